@@ -1,0 +1,336 @@
+r"""Horizon model and the operator's MPC design (Sections II-III of the paper).
+
+The prediction model (label ``eq2``, matrices of the figure labelled ``big``) is
+
+.. math:: \chi_k = \Phi X_k + \Gamma \nu_k \Upsilon_k + \Lambda \Xi_k ,
+
+and the operator's law (label ``eq:Upsilon``) is :math:`\Upsilon^* = -G^{-1} F X_k` with
+:math:`G_F = \Psi + \Delta^\Gamma \bar\nu` (TCP-like) or
+:math:`G_G = \Psi + \Delta^\Gamma \bar\nu + (I \odot \Delta^\Gamma)(I - \bar\nu)` (UDP-like),
+always built from the **nominal** delivery means :math:`\bar\nu = I_N \otimes M`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from ._validate import (
+    FloatArray,
+    as_float_array,
+    as_int,
+    as_matrix,
+    as_vector,
+    check_positive_diagonal,
+    check_probabilities,
+    check_psd,
+)
+from .errors import DefinitenessError, DimensionError, InputError, ReachabilityError
+from .plant import NetworkedPlant
+from .protocols import Protocol, as_protocol
+
+__all__ = ["AttackQuadratic", "MPCDesign", "prediction_matrices"]
+
+#: An attack argument: None (nominal), a float, an (m,) array or an (N, m) schedule.
+AttackLike = float | FloatArray | list[float] | list[list[float]] | None
+
+
+def prediction_matrices(
+    A: FloatArray, B: FloatArray, horizon: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    r"""Return :math:`(\Phi, \Gamma, \Lambda)` of the figure labelled ``big``.
+
+    ``Phi`` is (Nn x n) with blocks :math:`A^i` (i = 1..N); ``Gamma`` (Nn x Nm) and
+    ``Lambda`` (Nn x Nn) are block lower triangular with blocks :math:`A^{i-j} B` and
+    :math:`A^{i-j}`.
+    """
+    n, m = B.shape
+    N = horizon
+    powers = [np.eye(n)]
+    for _ in range(N):
+        powers.append(A @ powers[-1])
+    Phi = np.vstack(powers[1:])
+    Gamma = np.zeros((N * n, N * m))
+    Lam = np.zeros((N * n, N * n))
+    for i in range(N):
+        for j in range(i + 1):
+            Gamma[i * n : (i + 1) * n, j * m : (j + 1) * m] = powers[i - j] @ B
+            Lam[i * n : (i + 1) * n, j * n : (j + 1) * n] = powers[i - j]
+    return Phi, Gamma, Lam
+
+
+@dataclass(frozen=True)
+class AttackQuadratic:
+    r"""The paper's expected cost as a quadratic in the attack means.
+
+    ``expected_cost(protocol, x, attack=a) == a @ H @ a + c @ a + const`` where ``a`` is the
+    (N m,) vector of true delivery means, time-major (``a[k*m + i]`` is input ``i`` at step
+    ``k``). Section VI: UDP-like :math:`H = (\Delta^\Gamma - I\odot\Delta^\Gamma)\circ U`,
+    TCP-like :math:`H = \Delta^\Gamma \circ U`, with :math:`U = E[\Upsilon^*\Upsilon^{*\prime}]`.
+    """
+
+    H: FloatArray
+    c: FloatArray
+    const: float
+
+    def value(self, a: FloatArray) -> float:
+        """Evaluate ``a' H a + c' a + const``."""
+        return float(a @ self.H @ a + self.c @ a + self.const)
+
+
+class MPCDesign:
+    r"""The operator's receding-horizon design over a :class:`NetworkedPlant`.
+
+    Parameters
+    ----------
+    plant : NetworkedPlant
+        Plant and nominal channel.
+    horizon : int
+        Prediction horizon N >= 1.
+    Q : array_like, shape (n, n)
+        Weight of the current state, symmetric positive definite (label ``eq4``).
+    Omega : array_like, shape (n, n) or (Nn, Nn)
+        Weight of predicted states: per step (repeated on the block diagonal) or whole;
+        symmetric positive definite.
+    Psi : array_like, shape (m, m) or (Nm, Nm)
+        Input weight, diagonal with positive entries: per step or whole.
+
+    Raises
+    ------
+    NonFiniteError, InputError, DimensionError, DefinitenessError, StructureError,
+    ReachabilityError
+        Checked in this order: finite entries; horizon >= 1; shapes; Q and Omega symmetric
+        positive definite; Psi diagonal positive; reachability of (A, B); :math:`\Delta^\Gamma
+        \succ 0`.
+
+    Attributes
+    ----------
+    Phi, Gamma, Lambda : ndarray
+        Prediction matrices (figure ``big``).
+    Delta_Phi, Delta_Gamma, Delta_Lambda, F : ndarray
+        :math:`\Phi'\Omega\Phi`, :math:`\Gamma'\Omega\Gamma`, :math:`\Lambda'\Omega\Lambda`,
+        :math:`\Gamma'\Omega\Phi` (definitions after ``eq11``).
+    Vbar : ndarray
+        :math:`I_N \otimes M`, the operator's nominal delivery means.
+    Sigma_Xi : ndarray
+        :math:`I_N \otimes \Sigma_W`, covariance of the stacked noise :math:`\Xi_k`.
+    """
+
+    def __init__(self, plant: NetworkedPlant, horizon: int, Q: Any, Omega: Any, Psi: Any) -> None:
+        if not isinstance(plant, NetworkedPlant):
+            raise InputError(f"plant must be a dosctl.NetworkedPlant; found {type(plant).__name__}")
+        n, m = plant.n, plant.m
+        Qa = as_matrix("Q", Q)
+        Om = as_matrix("Omega", Omega)
+        Ps = as_matrix("Psi", Psi)
+        N = as_int("horizon", horizon, minimum=1)
+        Qa = as_matrix("Q", Qa, (n, n))
+        if Om.shape == (n, n):
+            Om = np.kron(np.eye(N), Om)
+        elif Om.shape != (N * n, N * n):
+            raise DimensionError(
+                f"Omega has the wrong shape; expected {n}x{n} (per step) or "
+                f"{N * n}x{N * n} (whole horizon), found {Om.shape[0]}x{Om.shape[1]}"
+            )
+        if Ps.shape == (m, m):
+            Ps = np.kron(np.eye(N), Ps)
+        elif Ps.shape != (N * m, N * m):
+            raise DimensionError(
+                f"Psi has the wrong shape; expected {m}x{m} (per step) or "
+                f"{N * m}x{N * m} (whole horizon), found {Ps.shape[0]}x{Ps.shape[1]}"
+            )
+        self.plant = plant
+        self.horizon: int = N
+        self.Q: FloatArray = check_psd("Q", Qa, strict=True)
+        self.Omega: FloatArray = check_psd("Omega", Om, strict=True)
+        self.Psi: FloatArray = check_positive_diagonal("Psi", Ps)
+        rank = plant.reachability_rank
+        if rank != n:
+            raise ReachabilityError(
+                f"(A, B) must be reachable; rank of [B, AB, ..., A^{n - 1}B] is {rank}, "
+                f"expected n = {n}"
+            )
+        self.Phi, self.Gamma, self.Lambda = prediction_matrices(plant.A, plant.B, N)
+        self.Delta_Phi: FloatArray = self.Phi.T @ self.Omega @ self.Phi
+        self.Delta_Gamma: FloatArray = self.Gamma.T @ self.Omega @ self.Gamma
+        self.Delta_Lambda: FloatArray = self.Lambda.T @ self.Omega @ self.Lambda
+        self.F: FloatArray = self.Gamma.T @ self.Omega @ self.Phi
+        eig_min = float(np.linalg.eigvalsh(self.Delta_Gamma).min())
+        scale = max(1.0, float(np.abs(self.Delta_Gamma).max()))
+        if eig_min <= 1e-12 * scale:
+            raise DefinitenessError(
+                f"Delta_Gamma = Gamma' Omega Gamma must be positive definite (needs rank B = m = "
+                f"{m}, found rank {np.linalg.matrix_rank(plant.B)}); smallest eigenvalue "
+                f"{eig_min:.6g}"
+            )
+        self.Vbar: FloatArray = np.kron(np.eye(N), plant.M)
+        self.Sigma_Xi: FloatArray = np.kron(np.eye(N), plant.noise_cov)
+        self._law: dict[Protocol, FloatArray] = {}
+
+    # ------------------------------------------------------------------ operator side
+    @cached_property
+    def Delta_Gamma_diag(self) -> FloatArray:
+        r""":math:`I \odot \Delta^\Gamma` as a matrix."""
+        return np.diag(np.diag(self.Delta_Gamma))
+
+    def gain(self, protocol: Protocol | str) -> FloatArray:
+        r"""Operator gain :math:`G_F` (TCP-like) or :math:`G_G` (UDP-like), (Nm x Nm).
+
+        Label ``eq:Upsilon``; always with the nominal :math:`\bar\nu`.
+        """
+        p = as_protocol(protocol)
+        G = self.Psi + self.Delta_Gamma @ self.Vbar
+        if p is Protocol.UDP:
+            G = G + self.Delta_Gamma_diag @ (np.eye(self.Vbar.shape[0]) - self.Vbar)
+        return G
+
+    def law_matrix(self, protocol: Protocol | str) -> FloatArray:
+        r""":math:`L = G^{-1} F` (Nm x n), so that :math:`\Upsilon^* = -L X_k` (``eq:Upsilon``)."""
+        p = as_protocol(protocol)
+        if p not in self._law:
+            self._law[p] = np.linalg.solve(self.gain(p), self.F)
+        return self._law[p]
+
+    def control_law(self, protocol: Protocol | str, x: Any) -> FloatArray:
+        r"""Operator's inputs :math:`\Upsilon^* = -G^{-1} F x` (Nm,), label ``eq:Upsilon``."""
+        xv = as_vector("x", x, self.plant.n)
+        return -self.law_matrix(protocol) @ xv
+
+    def feedback_gain(self, protocol: Protocol | str) -> FloatArray:
+        r"""Receding-horizon gain K (m x n): the applied input is ``u_k = -K x_k``.
+
+        K is the first m rows of :math:`G^{-1}F`: the first block of :math:`\Upsilon^*`.
+        """
+        return self.law_matrix(protocol)[: self.plant.m].copy()
+
+    # ------------------------------------------------------------------ attack side
+    def attack_means(self, attack: AttackLike = None) -> FloatArray:
+        """Return the true delivery means over the horizon as an (N, m) array.
+
+        Parameters
+        ----------
+        attack : None, float, array_like (m,) or (N, m)
+            ``None``: nominal means; a float: the same mean on every channel and step; an (m,)
+            array: per channel, constant over the horizon; an (N, m) schedule. A flat (N m,)
+            vector is read time-major.
+        """
+        N, m = self.horizon, self.plant.m
+        if attack is None:
+            return np.tile(self.plant.delivery, (N, 1))
+        a = as_float_array("attack", attack)
+        if a.ndim == 0:
+            out = np.full((N, m), float(a))
+        elif a.ndim == 1 and a.shape[0] == m:
+            out = np.tile(a, (N, 1))
+        elif a.ndim == 1 and a.shape[0] == N * m:
+            out = a.reshape(N, m)
+        elif a.ndim == 2 and a.shape == (N, m):
+            out = a.copy()
+        else:
+            raise DimensionError(
+                f"attack must be None, a float, an ({m},) array or an ({N}, {m}) schedule; "
+                f"found shape {a.shape}"
+            )
+        return check_probabilities("attack", out)
+
+    def _second_moment(self, x: Any) -> FloatArray:
+        """E[x x']: the outer product for a given state, the plant's moment for ``None``."""
+        if x is None:
+            return self.plant.second_moment
+        xv = as_vector("x", x, self.plant.n)
+        return np.outer(xv, xv)
+
+    def _moments(self, protocol: Protocol, x: Any) -> tuple[FloatArray, FloatArray, float]:
+        """Return (U, e, const): U = E[Y Y'], e_i = E[Y_i (F x)_i], const of the cost."""
+        S = self._second_moment(x)
+        L = self.law_matrix(protocol)
+        U = L @ S @ L.T
+        e = -np.einsum("ij,ij->i", L @ S, self.F)
+        const = float(np.trace((self.Q + self.Delta_Phi) @ S)) + float(
+            np.trace(self.Delta_Lambda @ self.Sigma_Xi)
+        )
+        return U, e, const
+
+    def attack_quadratic(self, protocol: Protocol | str, x: Any = None) -> AttackQuadratic:
+        """The paper's expected cost as a quadratic in the attack means (Section VI).
+
+        See :class:`AttackQuadratic`. UDP-like from labels ``eq11``/``eq:basic``, TCP-like from
+        label ``eq:31``. ``x=None`` takes the expectation over the initial-state distribution.
+        """
+        p = as_protocol(protocol)
+        U, e, const = self._moments(p, x)
+        DG = self.Delta_Gamma
+        dU = np.diag(U)
+        psi = np.diag(self.Psi)
+        if p is Protocol.UDP:
+            H = (DG - np.diag(np.diag(DG))) * U
+            c = 2.0 * e + dU * (psi + np.diag(DG))
+        else:
+            H = DG * U
+            c = 2.0 * e + dU * psi
+        return AttackQuadratic(H=0.5 * (H + H.T), c=c, const=const)
+
+    def expected_cost(
+        self, protocol: Protocol | str, x: Any = None, attack: AttackLike = None
+    ) -> float:
+        r"""The paper's expected horizon cost :math:`J_A` under the operator's nominal law.
+
+        UDP-like: labels ``eq11`` with ``eq:basic``; TCP-like: label ``eq:31``; both include
+        :math:`\mathrm{tr}(\Delta^\Lambda \Sigma_\Xi)`.
+
+        For UDP-like with independent channels this is the exact expectation over Bernoulli
+        deliveries. The TCP-like expression is the paper's **model**: it drops the variance term
+        :math:`(I\odot\Delta^\Gamma)\bar\nu^\alpha(I-\bar\nu^\alpha)`; and on a shared channel
+        the paper's :math:`I\odot\Delta^\Gamma` ignores the correlation of inputs gated by one
+        draw (NOTES §2). Use :meth:`exact_expected_cost` for the true expectation.
+
+        Parameters
+        ----------
+        protocol : Protocol or str
+            ``"tcp"`` or ``"udp"``.
+        x : array_like (n,) or None
+            Current state; ``None`` takes the expectation over the plant's initial-state
+            distribution.
+        attack : None, float, (m,) or (N, m)
+            True delivery means, see :meth:`attack_means`.
+        """
+        q = self.attack_quadratic(protocol, x)
+        return q.value(self.attack_means(attack).ravel())
+
+    def exact_expected_cost(
+        self, protocol: Protocol | str, x: Any = None, attack: AttackLike = None
+    ) -> float:
+        r"""Exact expectation of the horizon cost (label ``eq4``) over Bernoulli deliveries.
+
+        :math:`\Upsilon^*` is held fixed at the operator's nominal law; deliveries follow the
+        plant's channel model (shared: one draw per step gates all inputs; independent: one draw
+        per input and step) with the true means ``attack``. Equals :meth:`expected_cost` for
+        UDP-like with independent channels; differs for TCP-like (the paper's model drops a
+        variance term) and for a shared channel (NOTES §2).
+        """
+        p = as_protocol(protocol)
+        a_mat = self.attack_means(attack)
+        if self.plant.shared_channel and np.any(a_mat != a_mat[:, :1]):
+            raise InputError(
+                "attack must give one delivery mean per step on a shared channel (one draw "
+                "gates all inputs); found different means across inputs within a step"
+            )
+        U, e, const = self._moments(p, x)
+        a = a_mat.ravel()
+        var = a * (1.0 - a)
+        second = np.outer(a, a)
+        if self.plant.shared_channel:
+            m = self.plant.m
+            block = np.kron(np.eye(self.horizon), np.ones((m, m)))
+            second = second + block * var[:, None]
+        else:
+            second = second + np.diag(var)
+        quad = float(np.sum(self.Delta_Gamma * U * second))
+        lin = float(2.0 * e @ a + (np.diag(U) * np.diag(self.Psi)) @ a)
+        return const + lin + quad
+
+    def __repr__(self) -> str:
+        return f"MPCDesign(horizon={self.horizon}, plant={self.plant!r})"

@@ -1,0 +1,71 @@
+"""Exception classes of dosctl.
+
+Every error raised on purpose by dosctl derives from :class:`DosctlError`.  Errors caused by
+the caller's input also derive from :class:`ValueError`, so ``except ValueError`` keeps working.
+Messages name the offending argument, what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "ContinuousTimeError",
+    "DefinitenessError",
+    "DimensionError",
+    "DosctlError",
+    "InputError",
+    "NonFiniteError",
+    "ProbabilityError",
+    "ProtocolError",
+    "ReachabilityError",
+    "SolverError",
+    "StructureError",
+]
+
+
+class DosctlError(Exception):
+    """Base class of every error raised by dosctl."""
+
+
+class InputError(DosctlError, ValueError):
+    """An argument has a value dosctl cannot work with."""
+
+
+class ContinuousTimeError(InputError):
+    """A continuous-time system was given where a discrete-time one is required."""
+
+
+class NonFiniteError(InputError):
+    """An array argument contains NaN or infinite entries."""
+
+
+class DimensionError(InputError):
+    """An array argument has the wrong shape."""
+
+
+class ProbabilityError(InputError):
+    """A probability (delivery mean, detection threshold, ...) lies outside its range."""
+
+
+class DefinitenessError(InputError):
+    """A matrix that must be symmetric positive (semi)definite is not."""
+
+
+class StructureError(InputError):
+    """A matrix lacks a required structure (diagonal, positive entries, ...)."""
+
+
+class ReachabilityError(InputError):
+    """The pair (A, B) is not reachable."""
+
+
+class ProtocolError(InputError):
+    """An unknown protocol name was given."""
+
+
+class ConfigError(InputError):
+    """A system description file is missing, malformed or inconsistent."""
+
+
+class SolverError(DosctlError, RuntimeError):
+    """A numerical solver failed or returned an answer that does not pass its own check."""
