@@ -1,0 +1,950 @@
+r"""The closed loop under packet-drop attacks: exact moments and Monte Carlo simulation.
+
+The operator applies the first block of :math:`\Upsilon^*` (label ``eq:Upsilon``), a constant
+gain: :math:`u_k = -K X_k` (:meth:`dosctl.MPCDesign.feedback_gain`).  With the lossy channel of
+label ``eq1`` the loop is the jump linear system
+
+.. math:: X_{k+1} = A X_k - B V_k K X_k + W_k, \qquad W_k \sim N(0, \Sigma_W),
+
+``V_k = diag(v_k)`` with ``v_k`` Bernoulli deliveries (``1`` = delivered, NOTES section 1)
+whose true means are set by the attacker.  On a **shared channel** one draw per step gates
+all inputs (``v_k = nu_k 1_m``); with **independent channels** one draw per input and step.
+
+Stage cost (the horizon cost of label ``eq4`` restricted to its first step, the input cost
+charged on the delivered input):
+
+.. math:: l_k = X_k' Q X_k + (V_k u_k)' \Psi_0 (V_k u_k),
+
+with :math:`\Psi_0` the first ``m x m`` block of the design's ``Psi`` (diagonal).  The
+**cumulative cost** is ``cumulative_cost[k] = l_0 + ... + l_k`` (steps ``0..k``, so entry
+``steps - 1`` sums all ``steps`` stage costs; the final state ``X_steps`` is not costed).
+
+Contents
+--------
+* :func:`expected_closed_loop_cost` -- exact mean / second-moment recursion (the approach of
+  the Jitterbug toolbox, NOTES section 2 "Closed loop is a jump linear system");
+* :func:`second_moment_operator`, :func:`spectral_radius`, :func:`mean_square_stable`,
+  :func:`critical_delivery` -- mean-square stability from the exact linear operator;
+* :func:`simulate` -- Monte Carlo, vectorised over realisations, with fixed, per-step or
+  state-feedback attacks and the packet-loss monitor of label ``eq:region``;
+* :func:`_simulate_loop` -- the straightforward per-realisation reference implementation
+  (same random numbers), used by the tests and :mod:`dosctl.bench_closedloop`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeAlias
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+from scipy import stats
+from tqdm.auto import tqdm
+
+from ._validate import (
+    FloatArray,
+    as_float_array,
+    as_int,
+    as_matrix,
+    check_probabilities,
+    check_psd,
+)
+from .design import MPCDesign
+from .detection import DetectionRegion, Monitor, MonitorResult
+from .errors import DimensionError, InputError, ProbabilityError
+from .protocols import Protocol, as_protocol
+
+__all__ = [
+    "ATTACK_RESOLVERS",
+    "AttackPolicy",
+    "AttackResolver",
+    "AttackSpec",
+    "ClosedLoopMoments",
+    "Simulation",
+    "critical_delivery",
+    "expected_closed_loop_cost",
+    "mean_square_stable",
+    "second_moment_operator",
+    "simulate",
+    "spectral_radius",
+]
+
+BoolArray = NDArray[np.bool_]
+
+#: A state-feedback attacker: ``policy(k, X) -> means`` with ``k = 0..steps-1`` the time index
+#: of the delivery ``V_k`` that gates ``u_k = -K X_k``, ``X`` the current states
+#: ``(realizations, n)``; returns delivery means ``(realizations, m)`` or ``(m,)``.
+AttackPolicy: TypeAlias = Callable[[int, FloatArray], ArrayLike]
+
+#: What :func:`simulate` accepts as ``attack``: ``"nominal"``, a registered name, a fixed
+#: delivery (float, ``(m,)`` or ``(steps, m)``) or an :data:`AttackPolicy`.
+AttackSpec: TypeAlias = str | float | ArrayLike | AttackPolicy
+
+#: ``resolver(design, protocol, region) -> policy or fixed delivery``; ``region`` is the
+#: detection region the attacker must respect (``None`` when :func:`simulate` got no region).
+AttackResolver: TypeAlias = Callable[[MPCDesign, Protocol, DetectionRegion | None], AttackSpec]
+
+#: Registry of named attacks for :func:`simulate` (``"iid"``, ``"nonstationary"``, ...), filled
+#: by the modules that construct the attacks.  ``"nominal"`` is built in.
+ATTACK_RESOLVERS: dict[str, AttackResolver] = {}
+
+#: ``progress=None`` shows a bar only on a TTY and when ``realizations * steps`` reaches this.
+PROGRESS_MIN_WORK = 5_000_000
+
+
+# =========================================================================== helpers
+def _check_design(design: Any) -> MPCDesign:
+    if not isinstance(design, MPCDesign):
+        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
+    return design
+
+
+def _check_shared_rows(name: str, table: FloatArray) -> None:
+    """On a shared channel every row (one step) must hold one mean for all inputs."""
+    if np.any(table != table[..., :1]):
+        idx = np.argwhere(table != table[..., :1])[0]
+        raise InputError(
+            f"{name} must give one delivery mean per step on a shared channel (one draw gates "
+            f"all inputs); found different means across inputs at index {tuple(idx.tolist())}"
+        )
+
+
+def _delivery_table(design: MPCDesign, delivery: Any, steps: int, name: str) -> FloatArray:
+    """Resolve ``delivery`` to a ``(steps, m)`` table of true means.
+
+    ``None`` or ``"nominal"``: the plant's nominal means; a float; an ``(m,)`` array (per
+    channel); a ``(steps, m)`` (or ``(steps, 1)``) per-step schedule.
+    """
+    plant = design.plant
+    m = plant.m
+    if delivery is None or (isinstance(delivery, str) and delivery == "nominal"):
+        return np.tile(plant.delivery, (steps, 1))
+    if isinstance(delivery, str):
+        raise InputError(f"{name} must be None, 'nominal' or numeric; found {delivery!r}")
+    a = as_float_array(name, delivery)
+    if a.ndim == 0:
+        table = np.full((steps, m), float(a))
+    elif a.ndim == 1:
+        if a.shape[0] != m:
+            raise DimensionError(
+                f"{name} has the wrong length; expected {m} (one mean per input), found "
+                f"{a.shape[0]} (pass a per-step schedule as shape ({steps}, {m}))"
+            )
+        table = np.tile(a, (steps, 1))
+    elif a.ndim == 2:
+        if a.shape[0] != steps or a.shape[1] not in (1, m):
+            raise DimensionError(
+                f"{name} as a per-step schedule must have shape ({steps}, {m}); found {a.shape}"
+            )
+        table = np.array(np.broadcast_to(a, (steps, m)))
+    else:
+        raise DimensionError(f"{name} must have at most 2 dims; found shape {a.shape}")
+    check_probabilities(name, table)
+    if plant.shared_channel:
+        _check_shared_rows(name, table)
+    return table
+
+
+def _stationary_delivery(design: MPCDesign, delivery: Any) -> FloatArray:
+    """Resolve a stationary ``delivery`` (None, float or ``(m,)``) to an ``(m,)`` array."""
+    a = np.asarray(delivery) if delivery is not None and not isinstance(delivery, str) else None
+    if a is not None and a.ndim > 1:
+        raise DimensionError(
+            f"delivery must be stationary here (a float or an ({design.plant.m},) array); "
+            f"found shape {a.shape}"
+        )
+    return _delivery_table(design, delivery, 1, "delivery")[0]
+
+
+def _second_moment_of_v(p: FloatArray, shared: bool) -> FloatArray:
+    """``E[v v']`` for means ``p``: shared ``p 1 1'``, independent ``p p' + diag(p - p^2)``."""
+    if shared:
+        return np.full((p.size, p.size), float(p[0]))
+    return np.outer(p, p) + np.diag(p * (1.0 - p))
+
+
+def _psd_factor(mat: FloatArray) -> FloatArray:
+    """A factor ``L`` with ``L L' = mat`` for a symmetric PSD matrix (eigen-decomposition)."""
+    w, U = np.linalg.eigh(0.5 * (mat + mat.T))
+    return np.asarray(U * np.sqrt(np.clip(w, 0.0, None)), dtype=float)
+
+
+# =========================================================================== exact moments
+@dataclass(frozen=True)
+class ClosedLoopMoments:
+    """Exact first and second moments of the closed loop and its expected costs.
+
+    Attributes
+    ----------
+    mean : ndarray, shape (steps + 1, n)
+        ``E[X_k]``, ``k = 0..steps``.
+    cov : ndarray, shape (steps + 1, n, n)
+        ``Cov[X_k]``.
+    second_moment : ndarray, shape (steps + 1, n, n)
+        ``E[X_k X_k']``.
+    stage_cost : ndarray, shape (steps,)
+        ``E[l_k]``, ``k = 0..steps-1`` (module notes).
+    cumulative_cost : ndarray, shape (steps,)
+        ``cumulative_cost[k] = sum_{j=0}^{k} E[l_j]``.
+    delivery : ndarray, shape (steps, m)
+        True delivery means used at each step.
+    protocol : Protocol
+        Protocol of the operator's gain.
+    """
+
+    mean: FloatArray
+    cov: FloatArray
+    second_moment: FloatArray
+    stage_cost: FloatArray
+    cumulative_cost: FloatArray
+    delivery: FloatArray
+    protocol: Protocol
+
+    @property
+    def steps(self) -> int:
+        """Number of steps."""
+        return int(self.stage_cost.shape[0])
+
+    @property
+    def terminal_cost(self) -> float:
+        """``cumulative_cost[-1]``: the expected cost summed over all steps."""
+        return float(self.cumulative_cost[-1])
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Tidy table, one row per step ``k = 0..steps``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``step``, ``mean_i``, ``cov_i_j`` (``i <= j``), ``stage_cost`` and
+            ``cumulative_cost`` (NaN on the last row, whose state is not costed).
+        """
+        T1, n = self.mean.shape
+        data: dict[str, Any] = {"step": np.arange(T1)}
+        for i in range(n):
+            data[f"mean_{i}"] = self.mean[:, i]
+        for i in range(n):
+            for j in range(i, n):
+                data[f"cov_{i}_{j}"] = self.cov[:, i, j]
+        data["stage_cost"] = np.append(self.stage_cost, np.nan)
+        data["cumulative_cost"] = np.append(self.cumulative_cost, np.nan)
+        return pd.DataFrame(data)
+
+
+def _initial_moments(design: MPCDesign, x0: Any, x_cov: Any) -> tuple[FloatArray, FloatArray]:
+    plant = design.plant
+    n = plant.n
+    if x0 is None:
+        mean = plant.x_mean.copy()
+        cov = plant.x_cov.copy() if x_cov is None else as_matrix("x_cov", x_cov, (n, n))
+    else:
+        mean = as_float_array("x0", x0)
+        if mean.shape != (n,):
+            raise DimensionError(f"x0 must have shape ({n},); found {mean.shape}")
+        cov = np.zeros((n, n)) if x_cov is None else as_matrix("x_cov", x_cov, (n, n))
+    return mean, check_psd("x_cov", cov, strict=False)
+
+
+def expected_closed_loop_cost(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    delivery: Any = None,
+    *,
+    x0: ArrayLike | None = None,
+    x_cov: ArrayLike | None = None,
+    steps: int,
+) -> ClosedLoopMoments:
+    r"""Exact moments and expected costs of the closed loop under IID / scheduled deliveries.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design; the gain is ``design.feedback_gain(protocol)``.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    delivery : None, "nominal", float, array_like (m,) or (steps, m)
+        True delivery means (the attack): ``None``/``"nominal"`` uses the plant's nominal
+        means; a per-step schedule models a non-stationary attack.  On a shared channel all
+        entries of a step must be equal.
+    x0 : array_like (n,), optional
+        Mean of the initial state; ``None`` uses ``plant.x_mean``.
+    x_cov : array_like (n, n), optional
+        Covariance of the initial state; ``None`` uses ``plant.x_cov`` when ``x0`` is
+        ``None`` and zero (a known state) when ``x0`` is given.
+    steps : int
+        Number of steps (``>= 1``).
+
+    Returns
+    -------
+    ClosedLoopMoments
+
+    Notes
+    -----
+    With ``m_k = E[X_k]``, ``S_k = E[X_k X_k']``, ``P_k = diag(p_k)`` and
+    ``E_k = E[v_k v_k']`` (independent: ``p p' + diag(p (1 - p))``; shared:
+    ``p 1 1'`` since ``V = nu I`` and ``nu^2 = nu``), independence of ``V_k`` from ``X_k`` gives
+
+    .. math::
+
+        m_{k+1} &= (A - B P_k K) m_k, \\
+        S_{k+1} &= A S_k A' - A S_k K' P_k B' - B P_k K S_k A'
+                   + B \big(E_k \circ (K S_k K')\big) B' + \Sigma_W, \\
+        E[l_k] &= \mathrm{tr}(Q S_k) + \textstyle\sum_i \psi_i p_{k,i} (K S_k K')_{ii},
+
+    the middle term being the exact :math:`E[V_k K S_k K' V_k]` of the channel model.
+    """
+    design = _check_design(design)
+    proto = as_protocol(protocol)
+    steps = as_int("steps", steps, minimum=1)
+    table = _delivery_table(design, delivery, steps, "delivery")
+    plant = design.plant
+    n, m = plant.n, plant.m
+    A, B, Sw = plant.A, plant.B, plant.noise_cov
+    K = design.feedback_gain(proto)
+    Q = design.Q
+    psi = np.diag(design.Psi)[:m]
+    mu, cov0 = _initial_moments(design, x0, x_cov)
+    S = np.outer(mu, mu) + cov0
+    means = np.empty((steps + 1, n))
+    seconds = np.empty((steps + 1, n, n))
+    stage = np.empty(steps)
+    means[0], seconds[0] = mu, S
+    for k in range(steps):
+        p = table[k]
+        Ev = _second_moment_of_v(p, plant.shared_channel)
+        T = K @ S @ K.T
+        stage[k] = float(np.sum(Q * S)) + float(np.sum(psi * p * np.diag(T)))
+        BPK = B @ (p[:, None] * K)
+        ASBPK = A @ S @ BPK.T
+        S = A @ S @ A.T - ASBPK - ASBPK.T + B @ (Ev * T) @ B.T + Sw
+        S = 0.5 * (S + S.T)
+        mu = A @ mu - BPK @ mu
+        means[k + 1], seconds[k + 1] = mu, S
+    covs = seconds - np.einsum("ki,kj->kij", means, means)
+    return ClosedLoopMoments(
+        mean=means,
+        cov=0.5 * (covs + np.swapaxes(covs, 1, 2)),
+        second_moment=seconds,
+        stage_cost=stage,
+        cumulative_cost=np.cumsum(stage),
+        delivery=table,
+        protocol=proto,
+    )
+
+
+# =========================================================================== stability
+def _operator(
+    A: FloatArray, B: FloatArray, K: FloatArray, p: FloatArray, shared: bool
+) -> FloatArray:
+    """``E[(A - B V K) kron (A - B V K)]`` (row-major ``vec``)."""
+    BPK = B @ (p[:, None] * K)
+    Ev = _second_moment_of_v(p, shared)
+    BB = np.kron(B, B)
+    KK = np.kron(K, K)
+    return np.asarray(
+        np.kron(A, A) - np.kron(A, BPK) - np.kron(BPK, A) + (BB * Ev.ravel()) @ KK,
+        dtype=float,
+    )
+
+
+def second_moment_operator(
+    design: MPCDesign, protocol: Protocol | str, delivery: Any = None
+) -> FloatArray:
+    r"""The exact linear map ``S -> E[(A - B V K) S (A - B V K)']`` on ``vec(S)``.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    delivery : None, float or array_like (m,)
+        Stationary true delivery means (``None``: nominal); channel model of the plant.
+
+    Returns
+    -------
+    ndarray, shape (n^2, n^2)
+        ``L`` with ``vec(S_{k+1}) = L vec(S_k) + vec(Sigma_W)`` for row-major ``vec``
+        (``S.ravel()``): ``L = A⊗A - A⊗(BPK) - (BPK)⊗A + (B⊗B) diag(vec E[v v']) (K⊗K)``.
+    """
+    design = _check_design(design)
+    p = _stationary_delivery(design, delivery)
+    plant = design.plant
+    K = design.feedback_gain(as_protocol(protocol))
+    return _operator(plant.A, plant.B, K, p, plant.shared_channel)
+
+
+def spectral_radius(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> float:
+    """Spectral radius of :func:`second_moment_operator` (mean-square stable iff ``< 1``).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    delivery : None, float or array_like (m,)
+        Stationary true delivery means (``None``: nominal).
+
+    Returns
+    -------
+    float
+        ``max |eig(L)|``; the second moment grows (or decays) like ``rho^k``.
+    """
+    L = second_moment_operator(design, protocol, delivery)
+    return float(np.max(np.abs(np.linalg.eigvals(L))))
+
+
+def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> bool:
+    """Whether the closed loop is mean-square stable under IID deliveries with these means.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    delivery : None, float or array_like (m,)
+        Stationary true delivery means (``None``: nominal).
+
+    Returns
+    -------
+    bool
+        ``spectral_radius(...) < 1``.  Decided from the exact operator, never from simulation
+        (near the boundary sample means under-estimate the second moment, NOTES section 2).
+    """
+    return spectral_radius(design, protocol, delivery) < 1.0
+
+
+def critical_delivery(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    *,
+    grid: int = 201,
+    tol: float = 1e-10,
+) -> float:
+    r"""Smallest IID delivery probability keeping the closed loop mean-square stable.
+
+    The same mean ``p`` on every channel, the plant's channel model, the operator's gain
+    fixed at its nominal design (the operator does not know it is attacked).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    grid : int, optional
+        Number of points of the monotonicity scan of ``rho(p)`` on ``[0, 1]`` (default 201).
+    tol : float, optional
+        Width of the final bisection bracket (default ``1e-10``).
+
+    Returns
+    -------
+    float
+        ``p_c`` such that the loop is mean-square stable for every scanned ``p > p_c``
+        (``rho(p_c) = 1`` within ``tol``); ``0.0`` when it is stable for all ``p`` in
+        ``[0, 1]``.
+
+    Raises
+    ------
+    InputError
+        If the loop is not mean-square stable even at ``p = 1`` (no critical delivery).
+
+    Notes
+    -----
+    ``rho(p)`` is the spectral radius of :func:`second_moment_operator`.  On a shared channel
+    the operator is affine in ``p``, ``(1 - p) A⊗A + p (A - BK)⊗(A - BK)``, with independent
+    channels it is quadratic in ``p``; neither makes ``rho`` monotone in general (a gain that
+    over-corrects can make *more* delivery worse).  The function therefore does not assume
+    monotonicity: it scans ``rho`` on a grid, takes the largest unstable grid point below the
+    stable set that contains ``p = 1`` and bisects between it and the next grid point.  If
+    ``rho`` is monotone decreasing (the usual case, checked in the tests) this is *the*
+    critical delivery; otherwise it is the lower end of the stability interval ending at
+    ``p = 1`` (stable windows further down, separated by unstable points, are ignored).
+
+    A lower bound in the spirit of Schenato et al. (2007): the map is positive and dominates
+    its ``v = 0`` term, so ``rho(p) >= P(v = 0) rho(A)^2``; a shared channel therefore needs
+    ``p > 1 - 1/rho(A)^2`` whatever the gain.
+    """
+    design = _check_design(design)
+    proto = as_protocol(protocol)
+    grid = as_int("grid", grid, minimum=2)
+    if not (isinstance(tol, (int, float)) and tol > 0):
+        raise InputError(f"tol must be a positive float; found {tol!r}")
+    plant = design.plant
+    K = design.feedback_gain(proto)
+    m = plant.m
+
+    def rho(p: float) -> float:
+        L = _operator(plant.A, plant.B, K, np.full(m, p), plant.shared_channel)
+        return float(np.max(np.abs(np.linalg.eigvals(L))))
+
+    r1 = rho(1.0)
+    if r1 >= 1.0:
+        raise InputError(
+            "design is not mean-square stable even with perfect delivery (p = 1): spectral "
+            f"radius of the second-moment operator {r1:.6g} >= 1; no critical delivery exists"
+        )
+    ps = np.linspace(0.0, 1.0, grid)
+    rhos = np.array([rho(float(p)) for p in ps])
+    unstable = np.flatnonzero(rhos >= 1.0)
+    if unstable.size == 0:
+        return 0.0
+    j = int(unstable[-1])
+    lo, hi = float(ps[j]), float(ps[j + 1])
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if rho(mid) >= 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+# =========================================================================== simulation
+@dataclass(frozen=True)
+class Simulation:
+    """Monte Carlo realisations of the closed loop.
+
+    Attributes
+    ----------
+    states : ndarray, shape (R, steps + 1, n)
+        ``X_k``, ``k = 0..steps``.
+    inputs : ndarray, shape (R, steps, m)
+        Commanded inputs ``u_k = -K X_k`` (applied only where delivered).
+    delivered : ndarray of bool, shape (R, steps, m)
+        ``V_k`` (``True`` = delivered); equal columns on a shared channel.
+    means : ndarray, shape (R, steps, m)
+        True delivery means the attacker set at each step.
+    running_delivery : ndarray, shape (R, steps, m)
+        The monitor's running mean ``hat mu_k`` after ``k + 1`` samples (label ``eq:region``).
+    stage_cost : ndarray, shape (R, steps)
+        ``l_k`` per realisation.
+    cumulative_cost : ndarray, shape (R, steps)
+        ``sum_{j <= k} l_j``.
+    alarms : MonitorResult or None
+        Output of the monitor when :func:`simulate` got a ``region``, else ``None``.
+    protocol : Protocol
+        Protocol of the operator's gain.
+    """
+
+    states: FloatArray
+    inputs: FloatArray
+    delivered: BoolArray
+    means: FloatArray
+    running_delivery: FloatArray
+    stage_cost: FloatArray
+    cumulative_cost: FloatArray
+    alarms: MonitorResult | None
+    protocol: Protocol
+
+    @property
+    def realizations(self) -> int:
+        """Number of realisations ``R``."""
+        return int(self.states.shape[0])
+
+    @property
+    def steps(self) -> int:
+        """Number of steps."""
+        return int(self.stage_cost.shape[1])
+
+    @property
+    def terminal_cost(self) -> float:
+        """Mean over realisations of the last cumulative cost.
+
+        The paper's "terminal cost" (Section VII, 1000 realisations) is read as the sample mean
+        of ``sum_{k=0}^{steps-1} l_k``; it estimates
+        :attr:`ClosedLoopMoments.terminal_cost`.
+        """
+        return float(np.mean(self.cumulative_cost[:, -1]))
+
+    def terminal_cost_ci(self, level: float = 0.99) -> tuple[float, float]:
+        """Normal-approximation confidence interval of :attr:`terminal_cost`.
+
+        Parameters
+        ----------
+        level : float, optional
+            Confidence level in ``(0, 1)`` (default 0.99).
+
+        Returns
+        -------
+        (float, float)
+            ``mean -/+ z s / sqrt(R)``, ``s`` the sample standard deviation (``ddof = 1``).
+        """
+        if not (isinstance(level, (int, float)) and 0.0 < level < 1.0):
+            raise ProbabilityError(f"level must lie in (0, 1); found {level!r}")
+        c = self.cumulative_cost[:, -1]
+        R = c.shape[0]
+        mean = float(np.mean(c))
+        if R < 2:
+            return (-math.inf, math.inf)
+        z = float(stats.norm.ppf(0.5 + 0.5 * level))
+        half = z * float(np.std(c, ddof=1)) / math.sqrt(R)
+        return (mean - half, mean + half)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Tidy table, one row per realisation and step ``k = 0..steps``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``realization``, ``step``, ``state_i``, ``input_i``, ``delivered_i``,
+            ``mean_i``, ``running_delivery_i``, ``stage_cost``, ``cumulative_cost`` and, with a
+            monitor, ``alarm``.  Per-step quantities are NaN on the row ``step = steps``,
+            which holds the final state only.
+        """
+        R, T1, n = self.states.shape
+        T = T1 - 1
+        m = self.inputs.shape[2]
+
+        def pad(a: NDArray[Any]) -> FloatArray:
+            out = np.full((R, T1), np.nan)
+            out[:, :T] = a
+            return out.ravel()
+
+        data: dict[str, Any] = {
+            "realization": np.repeat(np.arange(R), T1),
+            "step": np.tile(np.arange(T1), R),
+        }
+        for i in range(n):
+            data[f"state_{i}"] = self.states[:, :, i].ravel()
+        for i in range(m):
+            data[f"input_{i}"] = pad(self.inputs[:, :, i])
+            data[f"delivered_{i}"] = pad(self.delivered[:, :, i].astype(float))
+            data[f"mean_{i}"] = pad(self.means[:, :, i])
+            data[f"running_delivery_{i}"] = pad(self.running_delivery[:, :, i])
+        data["stage_cost"] = pad(self.stage_cost)
+        data["cumulative_cost"] = pad(self.cumulative_cost)
+        if self.alarms is not None:
+            data["alarm"] = pad(self.alarms.alarm.astype(float))
+        return pd.DataFrame(data)
+
+
+@dataclass(frozen=True)
+class _Setup:
+    A: FloatArray
+    B: FloatArray
+    K: FloatArray
+    Q: FloatArray
+    psi: FloatArray
+    Lw: FloatArray
+    shared: bool
+    n: int
+    m: int
+    table: FloatArray | None  # fixed (steps, m) means, or None for a policy
+    policy: AttackPolicy | None
+    monitor: Monitor | None
+    protocol: Protocol
+
+
+def _resolve_attack(
+    design: MPCDesign,
+    proto: Protocol,
+    attack: Any,
+    region: DetectionRegion | None,
+    steps: int,
+) -> tuple[FloatArray | None, AttackPolicy | None]:
+    spec: Any = attack
+    if isinstance(spec, str) and spec.strip().lower() == "nominal":
+        spec = None
+    elif isinstance(spec, str):
+        key = spec.strip().lower()
+        if key not in ATTACK_RESOLVERS:
+            known = ", ".join(sorted(["nominal", *ATTACK_RESOLVERS]))
+            raise InputError(
+                f"attack names an unknown attack; expected one of: {known} (or a delivery, "
+                f"a policy(k, X)); found {spec!r}"
+            )
+        spec = ATTACK_RESOLVERS[key](design, proto, region)
+        if isinstance(spec, str) and spec != "nominal":
+            raise InputError(
+                f"attack resolver {key!r} must return a policy or a delivery; found {spec!r}"
+            )
+    if callable(spec):
+        return None, spec
+    return _delivery_table(design, spec, steps, "attack"), None
+
+
+def _setup(
+    design: Any,
+    protocol: Protocol | str,
+    attack: Any,
+    steps: int,
+    region: DetectionRegion | Monitor | None,
+) -> _Setup:
+    design = _check_design(design)
+    proto = as_protocol(protocol)
+    plant = design.plant
+    monitor: Monitor | None
+    if region is None:
+        monitor, reg = None, None
+    elif isinstance(region, Monitor):
+        monitor, reg = region, region.effective_region(steps)
+    elif isinstance(region, DetectionRegion):
+        monitor, reg = Monitor(region), region
+    else:
+        raise InputError(
+            f"region must be a DetectionRegion, a Monitor or None; found {type(region).__name__}"
+        )
+    table, policy = _resolve_attack(design, proto, attack, reg, steps)
+    m = plant.m
+    return _Setup(
+        A=plant.A,
+        B=plant.B,
+        K=design.feedback_gain(proto),
+        Q=design.Q,
+        psi=np.diag(design.Psi)[:m].copy(),
+        Lw=_psd_factor(plant.noise_cov),
+        shared=plant.shared_channel,
+        n=plant.n,
+        m=m,
+        table=table,
+        policy=policy,
+        monitor=monitor,
+        protocol=proto,
+    )
+
+
+def _policy_means(st: _Setup, k: int, X: FloatArray) -> FloatArray:
+    """Evaluate the attack at step ``k`` on states ``X`` (R, n); returns (R, m)."""
+    R = X.shape[0]
+    if st.table is not None:
+        return np.broadcast_to(st.table[k], (R, st.m))
+    assert st.policy is not None
+    name = f"attack policy output at step {k}"
+    P = as_float_array(name, st.policy(k, X))
+    if P.shape == (st.m,) or P.shape == (R, st.m):
+        P = np.broadcast_to(P, (R, st.m))
+    elif P.ndim == 0:
+        P = np.full((R, st.m), float(P))
+    else:
+        raise DimensionError(f"{name} must have shape ({R}, {st.m}) or ({st.m},); found {P.shape}")
+    check_probabilities(name, P)
+    if st.shared:
+        _check_shared_rows(name, P)
+    return P
+
+
+def _initial_states(design: MPCDesign, x0: Any, R: int, rng: np.random.Generator) -> FloatArray:
+    plant = design.plant
+    n = plant.n
+    if x0 is None:
+        Z0 = rng.standard_normal((R, n))
+        return np.asarray(plant.x_mean + Z0 @ _psd_factor(plant.x_cov).T, dtype=float)
+    X0 = as_float_array("x0", x0)
+    if X0.shape == (n,):
+        return np.array(np.broadcast_to(X0, (R, n)))
+    if X0.shape == (R, n):
+        return X0.copy()
+    raise DimensionError(f"x0 must have shape ({n},) or ({R}, {n}); found {X0.shape}")
+
+
+def _show_progress(progress: bool | None, work: int) -> bool:
+    if progress is None:
+        try:
+            tty = sys.stderr.isatty()
+        except (AttributeError, ValueError):
+            tty = False
+        return bool(tty and work >= PROGRESS_MIN_WORK)
+    return bool(progress)
+
+
+def _finish(
+    st: _Setup,
+    states: FloatArray,
+    inputs: FloatArray,
+    delivered: BoolArray,
+    means: FloatArray,
+    stage: FloatArray,
+) -> Simulation:
+    steps = stage.shape[1]
+    k = np.arange(1, steps + 1, dtype=float)[None, :, None]
+    running = np.cumsum(delivered, axis=1, dtype=np.int64) / k
+    alarms = st.monitor.run(delivered) if st.monitor is not None else None
+    return Simulation(
+        states=states,
+        inputs=inputs,
+        delivered=delivered,
+        means=means,
+        running_delivery=running,
+        stage_cost=stage,
+        cumulative_cost=np.cumsum(stage, axis=1),
+        alarms=alarms,
+        protocol=st.protocol,
+    )
+
+
+def simulate(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    attack: AttackSpec = "nominal",
+    *,
+    x0: ArrayLike | None = None,
+    steps: int,
+    realizations: int = 1000,
+    seed: int | np.random.Generator | None = 0,
+    region: DetectionRegion | Monitor | None = None,
+    progress: bool | None = None,
+) -> Simulation:
+    """Monte Carlo simulation of the attacked closed loop, vectorised over realisations.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design (gain ``design.feedback_gain(protocol)``, nominal means).
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    attack : str, float, array_like or callable
+        ``"nominal"`` (the plant's nominal means); a name registered in
+        :data:`ATTACK_RESOLVERS` (e.g. ``"iid"``, ``"nonstationary"``, resolved with
+        ``(design, protocol, region)``); a fixed delivery (float, ``(m,)`` or ``(steps, m)``);
+        or a state-feedback policy ``policy(k, X) -> means`` (:data:`AttackPolicy`).
+    x0 : array_like (n,) or (realizations, n), optional
+        Initial state(s); ``None`` draws ``X_0 ~ N(plant.x_mean, plant.x_cov)`` from the
+        generator.
+    steps : int
+        Number of steps.
+    realizations : int, optional
+        Number of independent realisations ``R`` (default 1000, as in the paper).
+    seed : int, numpy.random.Generator or None, optional
+        Seed of ``numpy.random.default_rng`` (default 0); the same seed gives the same numbers.
+    region : DetectionRegion or Monitor, optional
+        Packet-loss monitor of label ``eq:region``: a region (tested from ``k = 1``) or a
+        configured :class:`~dosctl.detection.Monitor` (burn-in, time-varying ``L_k``).  Named
+        attacks are resolved against the region (for a Monitor, the intersection of the regions
+        it tests, :meth:`~dosctl.detection.Monitor.effective_region`).
+    progress : bool or None, optional
+        ``True``/``False`` force a tqdm bar on or off; ``None`` shows it only on a TTY and when
+        ``realizations * steps >= PROGRESS_MIN_WORK``.
+
+    Returns
+    -------
+    Simulation
+
+    Notes
+    -----
+    Random numbers, in order: ``X_0`` normals ``(R, n)`` when ``x0`` is ``None``; then, for
+    each step, channel uniforms ``(R, c)`` (``c = 1`` on a shared channel: one draw gates all
+    inputs; ``c = m`` otherwise) with ``v = (uniform < mean)``, then noise normals ``(R, n)``
+    with ``W = Z L'``, ``L L' = Sigma_W``.  :func:`_simulate_loop` consumes the same numbers.
+    The loop runs over time only; everything within a step is vectorised over realisations.
+    """
+    steps = as_int("steps", steps, minimum=1)
+    R = as_int("realizations", realizations, minimum=1)
+    st = _setup(design, protocol, attack, steps, region)
+    rng = np.random.default_rng(seed)
+    n, m = st.n, st.m
+    c = 1 if st.shared else m
+    # time-major buffers: every per-step write is contiguous; transposed once at the end
+    states_t = np.empty((steps + 1, R, n))
+    inputs_t = np.empty((steps, R, m))
+    delivered_t = np.empty((steps, R, m), dtype=bool)
+    means_t = np.empty((steps, R, m)) if st.table is None else None
+    stage_t = np.empty((steps, R))
+    X = _initial_states(design, x0, R, rng)
+    states_t[0] = X
+    At, Bt, mKt, Lwt, Q, psi = st.A.T, st.B.T, -st.K.T, st.Lw.T, st.Q, st.psi
+    ones_n = np.ones(n)
+    for k in tqdm(
+        range(steps),
+        disable=not _show_progress(progress, R * steps),
+        desc="simulate",
+        leave=False,
+    ):
+        # fixed means: one row (m,) broadcast by the comparison; a policy: (R, m)
+        P = st.table[k] if st.table is not None else _policy_means(st, k, X)
+        Uc = rng.random((R, c))
+        W = rng.standard_normal((R, n))
+        v = delivered_t[k]
+        if st.shared:
+            v[:] = Uc < P[..., :1]
+        else:
+            np.less(Uc, P, out=v)
+        u = np.matmul(X, mKt, out=inputs_t[k])
+        vu = u * v
+        # x'Qx and sum_i psi_i (v_i u_i)^2 as matrix-vector products (fast on short rows)
+        stage_t[k] = ((X @ Q) * X) @ ones_n + (vu * vu) @ psi
+        X = np.matmul(X, At, out=states_t[k + 1])
+        X += vu @ Bt
+        X += W @ Lwt
+        if means_t is not None:
+            means_t[k] = P
+    if means_t is None:
+        assert st.table is not None
+        means = np.array(np.broadcast_to(st.table[None], (R, steps, m)))
+    else:
+        means = np.ascontiguousarray(means_t.transpose(1, 0, 2))
+    states = np.ascontiguousarray(states_t.transpose(1, 0, 2))
+    inputs = np.ascontiguousarray(inputs_t.transpose(1, 0, 2))
+    delivered = np.ascontiguousarray(delivered_t.transpose(1, 0, 2))
+    stage = np.ascontiguousarray(stage_t.T)
+    return _finish(st, states, inputs, delivered, means, stage)
+
+
+def _simulate_loop(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    attack: AttackSpec = "nominal",
+    *,
+    x0: ArrayLike | None = None,
+    steps: int,
+    realizations: int = 1000,
+    seed: int | np.random.Generator | None = 0,
+    region: DetectionRegion | Monitor | None = None,
+) -> Simulation:
+    """Reference implementation of :func:`simulate`: a plain loop over realisations and time.
+
+    Draws the same random numbers in the same order as :func:`simulate` (stored first), then
+    simulates each realisation on its own with vector-matrix products; a policy is called
+    with one state at a time (``X`` of shape ``(1, n)``).  Used by the tests (the vectorised
+    result must equal this one) and by :mod:`dosctl.bench_closedloop`.
+
+    Parameters
+    ----------
+    design, protocol, attack, x0, steps, realizations, seed, region
+        As for :func:`simulate`.
+
+    Returns
+    -------
+    Simulation
+    """
+    steps = as_int("steps", steps, minimum=1)
+    R = as_int("realizations", realizations, minimum=1)
+    st = _setup(design, protocol, attack, steps, region)
+    rng = np.random.default_rng(seed)
+    n, m = st.n, st.m
+    c = 1 if st.shared else m
+    X0 = _initial_states(design, x0, R, rng)
+    Us = np.empty((steps, R, c))
+    Ws = np.empty((steps, R, n))
+    for k in range(steps):
+        Us[k] = rng.random((R, c))
+        Ws[k] = rng.standard_normal((R, n))
+    states = np.empty((R, steps + 1, n))
+    inputs = np.empty((R, steps, m))
+    delivered = np.empty((R, steps, m), dtype=bool)
+    means = np.empty((R, steps, m))
+    stage = np.empty((R, steps))
+    for r in range(R):
+        x = X0[r].copy()
+        states[r, 0] = x
+        for k in range(steps):
+            p = _policy_means(st, k, x[None, :])[0]
+            if st.shared:
+                v = np.full(m, bool(Us[k, r, 0] < p[0]))
+            else:
+                v = Us[k, r] < p
+            u = -(st.K @ x)
+            vu = np.where(v, u, 0.0)
+            stage[r, k] = float(x @ st.Q @ x) + float(np.sum(st.psi * vu * vu))
+            x = st.A @ x + st.B @ vu + st.Lw @ Ws[k, r]
+            inputs[r, k] = u
+            delivered[r, k] = v
+            means[r, k] = p
+            states[r, k + 1] = x
+    return _finish(st, states, inputs, delivered, means, stage)
