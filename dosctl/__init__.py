@@ -15,8 +15,10 @@ from .closedloop import (
     spectral_radius,
 )
 from .config import SystemConfig, load_system
+from .cost_increase import cost_increase_table
 from .design import AttackQuadratic, MPCDesign, prediction_matrices
 from .detection import DetectionRegion, Monitor, alarm_probability, false_alarm_probability
+from .errata import errata
 from .errors import (
     ConfigError,
     ContinuousTimeError,
@@ -30,6 +32,18 @@ from .errors import (
     ReachabilityError,
     SolverError,
     StructureError,
+)
+from .iid import (
+    IIDAttack,
+    IIDPolicy,
+    ScalarAttackTerm,
+    alpha_max,
+    alpha_min,
+    curvature,
+    f_udp,
+    g_tcp,
+    iid_attack,
+    scalar_attack_term,
 )
 from .plant import NetworkedPlant, reachability_rank
 from .protocols import Protocol, as_protocol
@@ -45,6 +59,8 @@ __all__ = [
     "DetectionRegion",
     "DimensionError",
     "DosctlError",
+    "IIDAttack",
+    "IIDPolicy",
     "InputError",
     "MPCDesign",
     "Monitor",
@@ -54,19 +70,29 @@ __all__ = [
     "Protocol",
     "ProtocolError",
     "ReachabilityError",
+    "ScalarAttackTerm",
     "Simulation",
     "SolverError",
     "StructureError",
     "SystemConfig",
     "alarm_probability",
+    "alpha_max",
+    "alpha_min",
     "as_protocol",
+    "cost_increase_table",
     "critical_delivery",
+    "curvature",
+    "errata",
     "expected_closed_loop_cost",
+    "f_udp",
     "false_alarm_probability",
+    "g_tcp",
+    "iid_attack",
     "load_system",
     "mean_square_stable",
     "prediction_matrices",
     "reachability_rank",
+    "scalar_attack_term",
     "simulate",
     "spectral_radius",
 ]

@@ -1,0 +1,786 @@
+r"""IID attack construction (Section IV of the paper, "IID Attack Construction").
+
+The attacker replaces the true delivery means by :math:`\bar\nu^\alpha` while the operator
+keeps its nominal law :math:`\Upsilon^* = -G^{-1} F X_k` (label ``eq:Upsilon``). Write
+:math:`Y = \Upsilon^*`, :math:`D = I \odot \Delta^\Gamma` and, for a matrix :math:`M`,
+:math:`\langle M \rangle = Y^\top M Y` (with ``x=None``: :math:`\mathrm{tr}(M\,E[YY^\top])`,
+the expectation over the initial-state distribution).
+
+**Scalar channel attack** :math:`\bar\nu^\alpha = \alpha I` (same mean on every input and
+step). Using :math:`F X_k = -G Y`, the attack term of the expected cost (the cost minus its
+:math:`\alpha`-independent constant) is exactly quadratic,
+
+.. math::
+
+    f(\alpha) &= h_\mathrm{UDP}\,\alpha^2 + b_\mathrm{UDP}\,\alpha, \quad
+    h_\mathrm{UDP} = \langle \Delta^\Gamma - D \rangle, \quad
+    b_\mathrm{UDP} = \langle D + \Psi - 2 G_G \rangle
+    \qquad \text{(labels eq:f-UDP, eq:firstderiv, eq:secondderiv)}
+
+    g(\alpha) &= h_\mathrm{TCP}\,\alpha^2 + b_\mathrm{TCP}\,\alpha, \quad
+    h_\mathrm{TCP} = \langle \Delta^\Gamma \rangle, \quad
+    b_\mathrm{TCP} = -\langle 2\Delta^\Gamma\bar\nu + \Psi \rangle
+    \qquad \text{(labels eq:g-TCP, eq32, eq:second-deriv-TCP)}
+
+so that ``expected_cost(protocol, x, alpha) == const + f(alpha)`` exactly (``const`` the
+constant of :meth:`MPCDesign.attack_quadratic`; equivalently ``f(a) = a^2 1'H1 + a c'1``).
+The printed forms :math:`X^\top F^\top G^{-1}(\cdot)G^{-1}F X` equal :math:`\langle\cdot\rangle`
+only when ``G`` is symmetric, i.e. for a scalar nominal channel :math:`\bar\nu = \mu I`; with
+independent nominal channels the left factor is :math:`G^{-\top}` (see :mod:`dosctl.errata`).
+
+The stationary point :math:`-b/(2h)` is ``alpha_max`` (label ``eq24``) when ``f`` is concave
+and ``alpha_min`` (the minimiser of the convex ``g``, printed with :math:`G_G` where
+:math:`G_F` is meant) for TCP-like. On a scalar nominal channel
+:math:`\alpha_\mathrm{max} = \mu - \langle\Psi + D\rangle/(2|h_\mathrm{UDP}|) < \mu - 1/2`
+(because :math:`\langle\Delta^\Gamma\rangle > 0` gives :math:`|h_\mathrm{UDP}| < \langle D
+\rangle`), and :math:`\alpha_\mathrm{min} = \mu + \langle\Psi\rangle/(2h_\mathrm{TCP}) > \mu`.
+
+**Optimal attack** (:func:`iid_attack`). On a shared-channel region the candidates of Theorems
+1-2 (labels ``thm1``, ``thm2``) are the region bounds and the stationary point when it lies in
+the region; the attack returned is the **argmax** (the theorems print a maximum of values) and
+is always feasible. On an independent-channel region the attack is one mean per channel,
+constant over the horizon: a box QP in ``m`` variables with :math:`H_r = E^\top H E`,
+:math:`c_r = E^\top c`, :math:`E = 1_N \otimes I_m`. It is solved by proxqp only when it is
+concave (:math:`H_r \preceq 0`) and otherwise globally by exact face enumeration (``m <= 8``)
+or the certified :func:`dosctl.boxqp.maximize_box_qp`; proxqp never sees a nonconvex problem
+(NOTES, proxsuite trap).
+
+All costs here are the paper's model (:meth:`MPCDesign.expected_cost`): exact for UDP-like on
+independent channels, a model for TCP-like and on a shared channel (NOTES §2).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+from qpsolvers import solve_qp
+
+from ._validate import FloatArray, as_float_array, as_int, as_vector
+from .design import MPCDesign
+from .detection import DetectionRegion
+from .errors import DimensionError, InputError, SolverError
+from .protocols import Protocol, as_protocol
+
+__all__ = [
+    "CURVATURE_RTOL",
+    "ENUMERATION_MAX_CHANNELS",
+    "Curvature",
+    "IIDAttack",
+    "IIDPolicy",
+    "ScalarAttackTerm",
+    "alpha_max",
+    "alpha_min",
+    "attack_term",
+    "attack_term_derivative",
+    "attack_term_second_derivative",
+    "channel_quadratic",
+    "curvature",
+    "f_udp",
+    "g_tcp",
+    "iid_attack",
+    "law_moment",
+    "quadratic_form",
+    "scalar_attack_term",
+]
+
+#: Curvature class of the scalar attack term.
+Curvature = Literal["concave", "convex", "linear"]
+
+#: Relative tolerance of the curvature test: ``|f''| <= CURVATURE_RTOL * scale`` is "linear",
+#: with ``scale = 2 (<Delta^Gamma> + <I o Delta^Gamma>)`` (UDP-like) or
+#: ``2 <Delta^Gamma>`` (TCP-like), the sizes of the two terms whose difference is ``f''``.
+CURVATURE_RTOL = 1e-9
+
+#: Largest number of channels solved by exact face enumeration (``3**m`` faces).
+ENUMERATION_MAX_CHANNELS = 8
+
+#: Relative tolerance of the KKT check of a proxqp answer (concave problems only).
+KKT_RTOL = 1e-7
+
+
+# ---------------------------------------------------------------------------------- helpers
+def _check_design(design: Any) -> MPCDesign:
+    if not isinstance(design, MPCDesign):
+        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
+    return design
+
+
+def _check_region(region: Any) -> DetectionRegion:
+    if not isinstance(region, DetectionRegion):
+        raise InputError(f"region must be a dosctl.DetectionRegion; found {type(region).__name__}")
+    return region
+
+
+def state_moment(design: MPCDesign, x: Any) -> FloatArray:
+    r""":math:`E[X X^\top]`: ``x x'`` for a state, the plant's second moment for ``None``."""
+    if x is None:
+        return design.plant.second_moment
+    xv = as_vector("x", x, design.plant.n)
+    return np.outer(xv, xv)
+
+
+def law_moment(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> FloatArray:
+    r""":math:`U = E[\Upsilon^*\Upsilon^{*\top}] = L\,E[XX^\top]L^\top`, ``L = G^{-1}F``.
+
+    Label ``eq:Upsilon``; ``x=None`` takes the expectation over the initial state.
+    """
+    d = _check_design(design)
+    L = d.law_matrix(protocol)
+    return L @ state_moment(d, x) @ L.T
+
+
+def quadratic_form(design: MPCDesign, protocol: Protocol | str, x: Any, M: FloatArray) -> float:
+    r""":math:`\langle M\rangle = \Upsilon^{*\top} M \Upsilon^*` (or its expectation for ``None``).
+
+    Equals :math:`X^\top F^\top G^{-\top} M G^{-1} F X`; the paper writes :math:`G^{-1}` on
+    the left, which is the same only for symmetric ``G`` (scalar nominal channel).
+    """
+    U = law_moment(design, protocol, x)
+    return float(np.sum(np.asarray(M) * U))
+
+
+def _as_alpha(alpha: Any) -> FloatArray:
+    return as_float_array("alpha", alpha)
+
+
+def _out(v: FloatArray) -> float | FloatArray:
+    return float(v) if v.ndim == 0 else v
+
+
+# ------------------------------------------------------------------------ scalar attack term
+@dataclass(frozen=True)
+class ScalarAttackTerm:
+    r"""The attack term :math:`f` (UDP-like) or :math:`g` (TCP-like) as :math:`h\alpha^2 + b\alpha`.
+
+    Built by :func:`scalar_attack_term` from the paper's matrices (corrected forms, module
+    notes). ``h`` is half the second derivative (:math:`h_\mathrm{UDP}`, label ``eq24``, or
+    :math:`h_\mathrm{TCP}`), ``b`` the first derivative at 0.
+
+    Attributes
+    ----------
+    protocol : Protocol
+        The operator's protocol.
+    h, b : float
+        Coefficients, ``term(alpha) = h alpha^2 + b alpha``.
+    scale : float
+        Size of ``f''`` used by the curvature test (see :data:`CURVATURE_RTOL`).
+    nominal_value : float
+        The attack term at the nominal means, :math:`-\langle\bar\nu G\rangle`
+        (:math:`= -X^\top F^\top G^{-\top}\bar\nu F X`, label ``eq39``); for a scalar channel
+        equal to ``term(mu)``.
+    """
+
+    protocol: Protocol
+    h: float
+    b: float
+    scale: float
+    nominal_value: float
+
+    def value(self, alpha: Any) -> float | FloatArray:
+        """Attack term at ``alpha`` (float or array, any real value), labels eq:f-UDP/eq:g-TCP."""
+        a = _as_alpha(alpha)
+        return _out(self.h * a * a + self.b * a)
+
+    def derivative(self, alpha: Any) -> float | FloatArray:
+        """First derivative ``2 h alpha + b``, labels ``eq:firstderiv`` / ``eq32``."""
+        a = _as_alpha(alpha)
+        return _out(2.0 * self.h * a + self.b)
+
+    @property
+    def second_derivative(self) -> float:
+        """Second derivative ``2 h``, labels ``eq:secondderiv`` / ``eq:second-deriv-TCP``."""
+        return 2.0 * self.h
+
+    def curvature(self, rtol: float = CURVATURE_RTOL) -> Curvature:
+        """``"linear"`` if ``|f''| <= rtol * scale``, else ``"concave"`` / ``"convex"``."""
+        if rtol < 0:
+            raise InputError(f"rtol must be >= 0; found {rtol!r}")
+        if abs(self.second_derivative) <= rtol * self.scale or self.scale == 0.0:
+            return "linear"
+        return "concave" if self.h < 0 else "convex"
+
+    @property
+    def stationary_point(self) -> float | None:
+        """``-b / (2 h)`` (label ``eq24`` for UDP-like); ``None`` when the term is linear."""
+        if self.curvature() == "linear":
+            return None
+        return -self.b / (2.0 * self.h)
+
+    @property
+    def alpha_max(self) -> float | None:
+        """Global maximiser (label ``eq24``) when the term is concave, else ``None``."""
+        return self.stationary_point if self.curvature() == "concave" else None
+
+    @property
+    def alpha_min(self) -> float | None:
+        """Global minimiser when the term is convex (``alpha_min`` for TCP-like), else ``None``."""
+        return self.stationary_point if self.curvature() == "convex" else None
+
+
+def scalar_attack_term(
+    design: MPCDesign, protocol: Protocol | str, x: Any = None
+) -> ScalarAttackTerm:
+    r"""The scalar-channel attack term (``f``: label ``eq:f-UDP``; ``g``: label ``eq:g-TCP``).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design (nominal channel scalar or independent).
+    protocol : Protocol or str
+        ``"udp"`` for ``f``, ``"tcp"`` for ``g``.
+    x : array_like (n,) or None
+        State; ``None`` takes the expectation over the initial-state distribution.
+
+    Returns
+    -------
+    ScalarAttackTerm
+        ``h``, ``b`` of ``h alpha^2 + b alpha`` from the corrected closed forms:
+        UDP-like :math:`h = \langle\Delta^\Gamma - D\rangle`,
+        :math:`b = \langle D + \Psi - 2G_G\rangle`; TCP-like
+        :math:`h = \langle\Delta^\Gamma\rangle`, :math:`b = -\langle 2\Delta^\Gamma\bar\nu +
+        \Psi\rangle`.
+    """
+    d = _check_design(design)
+    p = as_protocol(protocol)
+    U = law_moment(d, p, x)
+
+    def qf(M: FloatArray) -> float:
+        return float(np.sum(M * U))
+
+    DG, Dd, Psi, G = d.Delta_Gamma, d.Delta_Gamma_diag, d.Psi, d.gain(p)
+    if p is Protocol.UDP:
+        h = qf(DG - Dd)
+        b = qf(Dd + Psi - 2.0 * G)
+        scale = 2.0 * (qf(DG) + qf(Dd))
+    else:
+        h = qf(DG)
+        b = -qf(2.0 * DG @ d.Vbar + Psi)
+        scale = 2.0 * qf(DG)
+    nominal = -qf(d.Vbar @ G)
+    return ScalarAttackTerm(protocol=p, h=h, b=b, scale=abs(scale), nominal_value=nominal)
+
+
+def attack_term(
+    design: MPCDesign, protocol: Protocol | str, x: Any, alpha: Any
+) -> float | FloatArray:
+    """Attack term ``f(alpha)`` (UDP-like, label ``eq:f-UDP``) or ``g(alpha)`` (``eq:g-TCP``).
+
+    Equals ``design.expected_cost(protocol, x, alpha) - design.attack_quadratic(protocol,
+    x).const`` for ``alpha`` in [0, 1]; defined for any real ``alpha`` (float or array).
+    """
+    return scalar_attack_term(design, protocol, x).value(alpha)
+
+
+def f_udp(design: MPCDesign, x: Any, alpha: Any) -> float | FloatArray:
+    """UDP-like attack term ``f(alpha)``, label ``eq:f-UDP`` (see :func:`attack_term`)."""
+    return attack_term(design, Protocol.UDP, x, alpha)
+
+
+def g_tcp(design: MPCDesign, x: Any, alpha: Any) -> float | FloatArray:
+    """TCP-like attack term ``g(alpha)``, label ``eq:g-TCP`` (see :func:`attack_term`)."""
+    return attack_term(design, Protocol.TCP, x, alpha)
+
+
+def attack_term_derivative(
+    design: MPCDesign, protocol: Protocol | str, x: Any, alpha: Any
+) -> float | FloatArray:
+    r"""First derivative, labels ``eq:firstderiv`` (UDP-like) and ``eq32`` (TCP-like).
+
+    UDP-like :math:`\langle 2\alpha\Delta^\Gamma + (1-2\alpha)D + \Psi - 2G_G\rangle`;
+    TCP-like :math:`-\langle \Delta^\Gamma(2\bar\nu - 2\alpha I) + \Psi\rangle`.
+    """
+    return scalar_attack_term(design, protocol, x).derivative(alpha)
+
+
+def attack_term_second_derivative(
+    design: MPCDesign, protocol: Protocol | str, x: Any = None
+) -> float:
+    r"""Second derivative, labels ``eq:secondderiv`` / ``eq:second-deriv-TCP``.
+
+    UDP-like :math:`2\langle\Delta^\Gamma - D\rangle` (any sign); TCP-like
+    :math:`2\langle\Delta^\Gamma\rangle \ge 0` (label ``lem4``).
+    """
+    return scalar_attack_term(design, protocol, x).second_derivative
+
+
+def curvature(
+    design: MPCDesign, protocol: Protocol | str, x: Any = None, rtol: float = CURVATURE_RTOL
+) -> Curvature:
+    """Curvature class of ``f`` / ``g``: ``"concave"``, ``"convex"`` or ``"linear"``.
+
+    ``"linear"`` when ``|f''| <= rtol * scale`` (:data:`CURVATURE_RTOL`), which includes
+    ``x = 0`` (the term vanishes).
+    """
+    return scalar_attack_term(design, protocol, x).curvature(rtol)
+
+
+def alpha_max(design: MPCDesign, x: Any = None) -> float | None:
+    r"""Maximiser of the concave UDP-like ``f`` (label ``eq24``); ``None`` if ``f`` is not concave.
+
+    :math:`\alpha_\mathrm{max} = \tfrac12 h_\mathrm{UDP}^{-1}\langle 2G_G - \Psi - D\rangle`
+    (printed correctly, up to :math:`G^{-\top}` for independent nominal channels).
+    """
+    return scalar_attack_term(design, Protocol.UDP, x).alpha_max
+
+
+def alpha_min(design: MPCDesign, x: Any = None) -> float | None:
+    r"""Minimiser of the convex TCP-like ``g`` (after label ``thm2``); ``None`` if ``g`` is linear.
+
+    :math:`\alpha_\mathrm{min} = \tfrac12 h_\mathrm{TCP}^{-1}\langle 2\Delta^\Gamma\bar\nu +
+    \Psi\rangle` with :math:`Y = -G_F^{-1}FX` — the paper prints :math:`G_G` (erratum).
+    """
+    return scalar_attack_term(design, Protocol.TCP, x).alpha_min
+
+
+# ------------------------------------------------------------------- independent channels
+def channel_quadratic(
+    design: MPCDesign, protocol: Protocol | str, x: Any = None
+) -> tuple[FloatArray, FloatArray, float]:
+    r"""Per-channel quadratic ``(H_r, c_r, const)`` of a time-constant attack (Section VI).
+
+    With ``p`` the (m,) per-channel means and :math:`E = 1_N \otimes I_m` (``a = E p``):
+    ``expected_cost(protocol, x, p) == p' H_r p + c_r' p + const``,
+    :math:`H_r = E^\top H E`, :math:`c_r = E^\top c` from :meth:`MPCDesign.attack_quadratic`.
+    """
+    d = _check_design(design)
+    q = d.attack_quadratic(protocol, x)
+    E = np.kron(np.ones((d.horizon, 1)), np.eye(d.plant.m))
+    Hr = E.T @ q.H @ E
+    return 0.5 * (Hr + Hr.T), E.T @ q.c, q.const
+
+
+def _box_value(H: FloatArray, c: FloatArray, p: FloatArray) -> float:
+    return float(p @ H @ p + c @ p)
+
+
+def _enumerate_box_qp(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray
+) -> tuple[FloatArray, float, int]:
+    """Global max of ``p'Hp + c'p`` on ``[lo, hi]`` by exact face enumeration (3**m faces).
+
+    On every face (each coordinate at lo, at hi, or free) the stationarity condition of the
+    free block, ``2 H_ff p_f = -(c_f + 2 H_fb p_b)``, is solved; feasible stationary points
+    and all vertices are candidates. The maximum of a quadratic over a box is a stationary
+    point of the relative interior of some face, so the best candidate is a global maximiser.
+    A singular free block is solved in the least-squares sense and kept only if consistent;
+    its stationary set is then an affine set on which the objective is constant, and the set
+    meets a lower-dimensional face where the same value is found.
+    """
+    m = c.shape[0]
+    best_p = lo.copy()
+    best_v = -np.inf
+    count = 0
+    scale = 1.0 + float(np.abs(H).max() if H.size else 0.0) + float(np.abs(c).max())
+    for states in itertools.product((0, 1, 2), repeat=m):
+        s = np.array(states)
+        free = s == 2
+        p = np.where(s == 0, lo, hi).astype(float)
+        if free.any():
+            Hff = H[np.ix_(free, free)]
+            rhs = -(c[free] + 2.0 * H[np.ix_(free, ~free)] @ p[~free])
+            sol, *_ = np.linalg.lstsq(2.0 * Hff, rhs, rcond=None)
+            if np.linalg.norm(2.0 * Hff @ sol - rhs) > 1e-9 * scale * (1.0 + np.linalg.norm(rhs)):
+                continue
+            tol = 1e-12 * (1.0 + np.abs(hi[free] - lo[free]))
+            if np.any(sol < lo[free] - tol) or np.any(sol > hi[free] + tol):
+                continue
+            p[free] = np.clip(sol, lo[free], hi[free])
+        count += 1
+        v = _box_value(H, c, p)
+        if v > best_v:
+            best_v, best_p = v, p
+    return best_p, best_v, count
+
+
+def _kkt_violation(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, p: FloatArray
+) -> float:
+    """Largest violation of the KKT conditions of ``max p'Hp + c'p`` on the box, relative."""
+    grad = 2.0 * H @ p + c
+    width = np.maximum(hi - lo, 1e-300)
+    at_lo = p <= lo + 1e-9 * width
+    at_hi = p >= hi - 1e-9 * width
+    viol = np.where(at_lo & at_hi, 0.0, np.abs(grad))
+    viol = np.where(at_lo & ~at_hi, np.maximum(grad, 0.0), viol)
+    viol = np.where(at_hi & ~at_lo, np.maximum(-grad, 0.0), viol)
+    scale = 1.0 + float(np.abs(c).max()) + float(np.abs(H).max()) * float(np.abs(p).max() + 1)
+    return float(viol.max() / scale) if viol.size else 0.0
+
+
+def _polish(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, p: FloatArray
+) -> FloatArray:
+    """Exact solve on the face proxqp's point lies on (free block stationarity)."""
+    width = np.maximum(hi - lo, 1e-300)
+    at_lo = p <= lo + 1e-7 * width
+    at_hi = (p >= hi - 1e-7 * width) & ~at_lo
+    free = ~(at_lo | at_hi)
+    q = np.where(at_lo, lo, np.where(at_hi, hi, p)).astype(float)
+    if free.any():
+        Hff = H[np.ix_(free, free)]
+        rhs = -(c[free] + 2.0 * H[np.ix_(free, ~free)] @ q[~free])
+        sol, *_ = np.linalg.lstsq(2.0 * Hff, rhs, rcond=None)
+        q[free] = np.clip(sol, lo[free], hi[free])
+    return q
+
+
+def _solve_concave_proxqp(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray
+) -> FloatArray | None:
+    """Run proxqp on the CONCAVE max (convex min of ``1/2 p'Pp + q'p``, ``P = -2H``, ``q = -c``)."""
+    P = -2.0 * H
+    try:
+        sol = solve_qp(P, -c, lb=lo, ub=hi, solver="proxqp", eps_abs=1e-11, eps_rel=0.0)
+    except Exception:  # any solver failure falls back to enumeration
+        return None
+    if sol is None or not np.all(np.isfinite(sol)):
+        return None
+    return np.clip(np.asarray(sol, dtype=float), lo, hi)
+
+
+# ------------------------------------------------------------------------------ the attack
+@dataclass(frozen=True, eq=False)
+class IIDAttack:
+    r"""An optimal IID attack (labels ``thm1``, ``thm2``; Section VI for independent channels).
+
+    Attributes
+    ----------
+    alpha : float or ndarray (m,)
+        The optimal true delivery mean: a float for a shared-channel region (the argmax of
+        Theorems 1-2), an (m,) array of per-channel means, constant over time, for an
+        independent-channel region. Always inside the region.
+    value : float
+        Attack term at ``alpha`` (expected cost minus the alpha-independent constant).
+    nominal_value : float
+        Attack term at the nominal means.
+    cost_increase : float
+        ``expected_cost(protocol, x, alpha) - expected_cost(protocol, x)``.
+    expected_cost, nominal_cost : float
+        The paper's expected horizon cost under the attack and nominally.
+    curvature : str
+        ``"concave"``, ``"convex"``, ``"linear"`` (or ``"indefinite"`` for independent
+        channels), of the objective in the attack variables.
+    candidates : pandas.DataFrame
+        Every candidate considered: ``candidate``, ``alpha``, ``value``, ``feasible``,
+        ``argmax``.
+    method : str
+        How the maximum was found.
+    protocol : Protocol
+        The operator's protocol.
+    """
+
+    alpha: float | FloatArray
+    value: float
+    nominal_value: float
+    cost_increase: float
+    expected_cost: float
+    nominal_cost: float
+    curvature: str
+    candidates: pd.DataFrame
+    method: str
+    protocol: Protocol
+
+    @property
+    def shared(self) -> bool:
+        """True when ``alpha`` is one mean for all inputs (shared-channel region)."""
+        return isinstance(self.alpha, float)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One-row summary; per-channel means as columns ``alpha[i]``."""
+        row: dict[str, Any] = {"protocol": str(self.protocol)}
+        if isinstance(self.alpha, float):
+            row["alpha"] = self.alpha
+        else:
+            for i, a in enumerate(np.asarray(self.alpha)):
+                row[f"alpha[{i}]"] = float(a)
+        row.update(
+            value=self.value,
+            nominal_value=self.nominal_value,
+            cost_increase=self.cost_increase,
+            expected_cost=self.expected_cost,
+            nominal_cost=self.nominal_cost,
+            curvature=self.curvature,
+            method=self.method,
+        )
+        return pd.DataFrame([row])
+
+
+def _shared_attack(
+    design: MPCDesign, p: Protocol, x: Any, region: DetectionRegion
+) -> tuple[float, float, str, pd.DataFrame, str]:
+    term = scalar_attack_term(design, p, x)
+    lo, hi = (float(b[0]) for b in region.bounds)
+    curv = term.curvature()
+    rows: list[dict[str, Any]] = [
+        {"candidate": "lower bound", "alpha": lo},
+        {"candidate": "upper bound", "alpha": hi},
+    ]
+    s = term.stationary_point
+    if s is not None:
+        if curv == "concave":
+            name = "alpha_max (eq24, maximiser)"
+        elif p is Protocol.TCP:
+            name = "alpha_min (minimiser)"
+        else:
+            name = "stationary point (minimiser)"
+        rows.append({"candidate": name, "alpha": float(s)})
+    for r in rows:
+        r["value"] = float(term.value(r["alpha"]))
+        r["feasible"] = bool(lo <= r["alpha"] <= hi)
+    feas = [i for i, r in enumerate(rows) if r["feasible"]]
+    best = max(feas, key=lambda i: rows[i]["value"])  # first maximum on ties
+    for i, r in enumerate(rows):
+        r["argmax"] = i == best
+    label = "Theorem 1 (thm1)" if p is Protocol.UDP else "Theorem 2 (thm2)"
+    method = (
+        f"closed form, {label}: argmax of the attack term over the region bounds and the "
+        f"stationary point if inside ({curv})"
+    )
+    return float(rows[best]["alpha"]), float(rows[best]["value"]), curv, pd.DataFrame(rows), method
+
+
+def _independent_attack(
+    design: MPCDesign, p: Protocol, x: Any, region: DetectionRegion
+) -> tuple[FloatArray, float, str, pd.DataFrame, str]:
+    m = design.plant.m
+    if region.dim != m:
+        raise DimensionError(
+            f"region must have one channel per input for an independent-channel attack; "
+            f"expected dim {m}, found {region.dim}"
+        )
+    if design.plant.shared_channel:
+        raise InputError(
+            "region has independent channels but the plant has one shared channel (one draw "
+            "gates all inputs); expected a shared-channel DetectionRegion (float delivery), "
+            f"found one with {region.dim} channels"
+        )
+    H, c, _ = channel_quadratic(design, p, x)
+    lo, hi = (np.asarray(b, dtype=float) for b in region.bounds)
+    eig = np.linalg.eigvalsh(H)
+    scale = max(float(np.abs(eig).max()), 1e-300)
+    tol = CURVATURE_RTOL * max(scale, float(np.abs(c).max()), 1e-300)
+    rows: list[dict[str, Any]] = []
+    if np.all(np.abs(eig) <= tol):
+        curv = "linear"
+        a = np.where(c > 0, hi, lo).astype(float)
+        method = "linear objective: each channel at the bound its coefficient favours (exact)"
+    elif eig.max() <= tol:
+        curv = "concave"
+        sol = _solve_concave_proxqp(H, c, lo, hi)
+        if sol is not None:
+            sol = _polish(H, c, lo, hi, sol)
+        if sol is not None and _kkt_violation(H, c, lo, hi, sol) <= KKT_RTOL:
+            a = sol
+            method = (
+                "proxqp via qpsolvers on the concave box QP (H_r negative semidefinite, "
+                f"largest eigenvalue {eig.max():.3g}): convex QP, KKT verified, global"
+            )
+        elif m <= ENUMERATION_MAX_CHANNELS:
+            a, _, n = _enumerate_box_qp(H, c, lo, hi)
+            method = f"concave box QP; proxqp failed its KKT check, exact face enumeration ({n})"
+        else:
+            viol = float("nan") if sol is None else _kkt_violation(H, c, lo, hi, sol)
+            raise SolverError(
+                f"proxqp failed the KKT check on a concave box QP with m = {m} channels; "
+                f"expected a KKT point, found violation {viol:.3g}"
+            )
+    else:
+        curv = "convex" if eig.min() >= -tol else "indefinite"
+        if m <= ENUMERATION_MAX_CHANNELS:
+            a, _, n = _enumerate_box_qp(H, c, lo, hi)
+            method = (
+                f"{curv} box QP (H_r eigenvalues {eig.min():.3g} .. {eig.max():.3g}): global "
+                f"maximum by exact face enumeration over 3^{m} faces ({n} feasible points); "
+                "proxqp not used (nonconvex)"
+            )
+        else:
+            try:
+                from .boxqp import maximize_box_qp
+            except ImportError:  # pragma: no cover - boxqp ships with dosctl
+                raise SolverError(
+                    f"nonconcave box QP with m = {m} > {ENUMERATION_MAX_CHANNELS} channels needs "
+                    "dosctl.boxqp.maximize_box_qp; found it missing"
+                ) from None
+            res = maximize_box_qp(H, c, lo, hi)
+            if not res.certified:
+                raise SolverError(
+                    f"maximize_box_qp did not certify the maximum (m = {m}); expected gap <= "
+                    f"tol, found gap {res.gap:.3g}"
+                )
+            a = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+            method = f"{curv} box QP: certified global maximum by dosctl.boxqp ({res.method})"
+    value = _box_value(H, c, a)
+    rows.append({"candidate": "optimum", "alpha": tuple(float(v) for v in a), "value": value})
+    # vertices as reference candidates (the UDP/TCP vertex structure of NOTES §2)
+    if m <= ENUMERATION_MAX_CHANNELS:
+        for bits in itertools.product((0, 1), repeat=m):
+            v = np.where(np.array(bits) == 1, hi, lo).astype(float)
+            rows.append(
+                {
+                    "candidate": "vertex " + "".join("h" if b else "l" for b in bits),
+                    "alpha": tuple(float(t) for t in v),
+                    "value": _box_value(H, c, v),
+                }
+            )
+    for r in rows:
+        arr = np.array(r["alpha"])
+        r["feasible"] = bool(np.all(arr >= lo) and np.all(arr <= hi))
+        r["argmax"] = r["candidate"] == "optimum"
+    return a, value, curv, pd.DataFrame(rows), method
+
+
+def iid_attack(
+    design: MPCDesign, protocol: Protocol | str, x: Any, region: DetectionRegion
+) -> IIDAttack:
+    r"""The optimal IID attack inside a detection region (labels ``thm1``, ``thm2``).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    x : array_like (n,) or None
+        State; ``None`` maximises the expectation over the initial-state distribution.
+    region : DetectionRegion
+        The safe region ``C(M, L)`` (label ``eq:region``). Shared-channel region (float
+        delivery): one mean :math:`\bar\nu^\alpha = \alpha I` for every input and step.
+        Independent-channel region: one mean per channel, constant over the horizon.
+
+    Returns
+    -------
+    IIDAttack
+        The argmax, always feasible, with its value, cost increase and candidate table.
+
+    Raises
+    ------
+    InputError, DimensionError
+        Bad arguments; an independent-channel region on a shared-channel plant; a region whose
+        dimension is not ``m``.
+    SolverError
+        A solver failed its own check (proxqp KKT, boxqp certificate).
+    """
+    d = _check_design(design)
+    p = as_protocol(protocol)
+    reg = _check_region(region)
+    if x is not None:
+        x = as_vector("x", x, d.plant.n)
+    alpha: float | FloatArray
+    if reg.shared:
+        alpha, value, curv, cand, method = _shared_attack(d, p, x, reg)
+    else:
+        alpha, value, curv, cand, method = _independent_attack(d, p, x, reg)
+    q = d.attack_quadratic(p, x)
+    nominal_cost = d.expected_cost(p, x)
+    cost = d.expected_cost(p, x, alpha)
+    return IIDAttack(
+        alpha=alpha,
+        value=float(value),
+        nominal_value=nominal_cost - q.const,
+        cost_increase=cost - nominal_cost,
+        expected_cost=cost,
+        nominal_cost=nominal_cost,
+        curvature=curv,
+        candidates=cand,
+        method=method,
+        protocol=p,
+    )
+
+
+# ------------------------------------------------------------------------------ the policy
+class IIDPolicy:
+    """State feedback attack: the IID attack from the current state, for closed-loop runs.
+
+    ``policy(x)`` returns the (m,) true delivery means to apply at the current step: the
+    optimal IID attack of :func:`iid_attack` for state ``x`` (a shared-channel region gives
+    the same mean on every input). The optimum depends on ``x`` only through ``x x'`` (NOTES
+    §2), hence only on its direction up to sign: results are cached by the unit direction
+    with a canonical sign, rounded to ``decimals`` digits (LRU, ``cache_size`` entries). At
+    ``x = 0`` the attack term vanishes and the region's centre (the nominal means) is
+    returned.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    region : DetectionRegion
+        The safe region ``C(M, L)``.
+    cache_size : int, optional
+        Largest number of cached directions (default 4096).
+    decimals : int, optional
+        Rounding of the direction used as cache key (default 10).
+    """
+
+    def __init__(
+        self,
+        design: MPCDesign,
+        protocol: Protocol | str,
+        region: DetectionRegion,
+        *,
+        cache_size: int = 4096,
+        decimals: int = 10,
+    ) -> None:
+        self.design = _check_design(design)
+        self.protocol = as_protocol(protocol)
+        self.region = _check_region(region)
+        self.cache_size = as_int("cache_size", cache_size, minimum=1)
+        self.decimals = as_int("decimals", decimals, minimum=1)
+        m = self.design.plant.m
+        if not self.region.shared and self.region.dim != m:
+            raise DimensionError(
+                f"region must have one channel per input; expected dim {m}, found {self.region.dim}"
+            )
+        self._cache: OrderedDict[tuple[float, ...], FloatArray] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def _centre(self) -> FloatArray:
+        m = self.design.plant.m
+        c = np.asarray(self.region.delivery, dtype=float)
+        return np.full(m, float(c[0])) if self.region.shared else c.copy()
+
+    def _means(self, alpha: float | FloatArray) -> FloatArray:
+        m = self.design.plant.m
+        if isinstance(alpha, float):
+            return np.full(m, alpha)
+        return np.asarray(alpha, dtype=float).copy()
+
+    def attack(self, x: Any) -> IIDAttack:
+        """The full :class:`IIDAttack` at state ``x`` (not cached)."""
+        return iid_attack(self.design, self.protocol, x, self.region)
+
+    def __call__(self, x: Any) -> FloatArray:
+        """(m,) delivery means of the optimal IID attack at state ``x``."""
+        xv = as_vector("x", x, self.design.plant.n)
+        norm = float(np.linalg.norm(xv))
+        if norm == 0.0:
+            return self._centre()
+        u = xv / norm
+        nz = np.flatnonzero(np.abs(u) > 1e-12)
+        if nz.size and u[nz[0]] < 0:
+            u = -u
+        key = tuple(float(v) for v in np.round(u, self.decimals))
+        hit = self._cache.get(key)
+        if hit is not None:
+            self.hits += 1
+            self._cache.move_to_end(key)
+            return hit.copy()
+        self.misses += 1
+        means = self._means(iid_attack(self.design, self.protocol, u, self.region).alpha)
+        self._cache[key] = means
+        if len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+        return means.copy()
+
+    def __repr__(self) -> str:
+        return (
+            f"IIDPolicy(protocol={self.protocol}, region shared={self.region.shared}, "
+            f"cached={len(self._cache)})"
+        )
