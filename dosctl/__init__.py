@@ -5,6 +5,7 @@ Implements and checks "Denial of Service Attacks on Control Systems with Packet 
 delivered (V = 1 means delivered).
 """
 
+from .boxqp import BoxQPResult, enumerate_box_qp, maximize_box_qp
 from .closedloop import (
     ClosedLoopMoments,
     Simulation,
@@ -45,6 +46,7 @@ from .iid import (
     iid_attack,
     scalar_attack_term,
 )
+from .nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
 from .plant import NetworkedPlant, reachability_rank
 from .protocols import Protocol, as_protocol
 
@@ -52,6 +54,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AttackQuadratic",
+    "BoxQPResult",
     "ClosedLoopMoments",
     "ConfigError",
     "ContinuousTimeError",
@@ -66,6 +69,8 @@ __all__ = [
     "Monitor",
     "NetworkedPlant",
     "NonFiniteError",
+    "NonStationaryAttack",
+    "NonStationaryPolicy",
     "ProbabilityError",
     "Protocol",
     "ProtocolError",
@@ -82,6 +87,7 @@ __all__ = [
     "cost_increase_table",
     "critical_delivery",
     "curvature",
+    "enumerate_box_qp",
     "errata",
     "expected_closed_loop_cost",
     "f_udp",
@@ -89,7 +95,9 @@ __all__ = [
     "g_tcp",
     "iid_attack",
     "load_system",
+    "maximize_box_qp",
     "mean_square_stable",
+    "nonstationary_attack",
     "prediction_matrices",
     "reachability_rank",
     "scalar_attack_term",

@@ -1,0 +1,435 @@
+r"""Non-stationary random attacks (Section VI of the paper).
+
+The attacker chooses a delivery mean per input and step over the horizon,
+:math:`\bar\nu^\alpha = \mathrm{diag}(a)` with ``a`` time-major (``a[k*m + i]`` is input ``i``
+at step ``k``), inside the detection region at every step.  The paper's expected cost is a
+quadratic in ``a`` (:meth:`dosctl.MPCDesign.attack_quadratic`),
+``a'Ha + c'a + const``, so the optimal attack is a box-constrained quadratic maximisation,
+solved with a certificate by :func:`dosctl.boxqp.maximize_box_qp`:
+
+* independent channels: one variable per input and step; ``H`` has a zero (UDP-like) or
+  nonnegative (TCP-like) diagonal, so the optimum is at a vertex (NOTES §2);
+* shared channel: one draw per step gates all inputs, ``a = kron(t, 1_m)``; the objective in
+  ``t`` (``E'HE``, ``E'c`` with ``E = kron(I_N, 1_m)``) can have negative diagonal entries and
+  interior optima: a general nonconvex box QP, branched spatially.
+
+The best IID attack (one mean per channel, constant over time) is a feasible non-stationary
+attack, so the non-stationary value is never below it; both are reported.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ._validate import FloatArray, as_float_array, as_int, as_vector
+from .boxqp import maximize_box_qp
+from .design import MPCDesign
+from .detection import DetectionRegion
+from .errors import DimensionError, InputError
+from .protocols import Protocol, as_protocol
+
+__all__ = ["NonStationaryAttack", "NonStationaryPolicy", "nonstationary_attack"]
+
+
+@dataclass(frozen=True)
+class NonStationaryAttack:
+    """An optimal non-stationary attack with its certificate and the best IID attack.
+
+    Attributes
+    ----------
+    delivery : numpy.ndarray, shape (N, m)
+        True delivery means per step (rows) and input (columns), inside the region.  On a
+        shared channel all entries of a row are equal.
+    value : float
+        Attack term ``a'Ha + c'a`` at the optimum.
+    expected_cost : float
+        ``value + const``: the paper's expected horizon cost under the attack.
+    upper_bound : float
+        Valid upper bound on the attack term over all non-stationary attacks.
+    gap : float
+        ``upper_bound - value``.
+    certified : bool
+        Whether the gap is closed to the tolerance (see :class:`dosctl.boxqp.BoxQPResult`).
+    nodes : int
+        Branch-and-bound nodes.
+    solve_time : float
+        Seconds for the non-stationary solve.
+    iid_value : float
+        Attack term of the best IID attack (constant over time).
+    iid_delivery : numpy.ndarray, shape (m,)
+        Means of the best IID attack.
+    const : float
+        The attack-independent part of the expected cost.
+    method : str
+        Method of the box-QP solver.
+    protocol : Protocol
+        The operator's protocol.
+    shared : bool
+        Whether the plant has one shared channel.
+    """
+
+    delivery: FloatArray
+    value: float
+    expected_cost: float
+    upper_bound: float
+    gap: float
+    certified: bool
+    nodes: int
+    solve_time: float
+    iid_value: float
+    iid_delivery: FloatArray
+    const: float
+    method: str
+    protocol: Protocol
+    shared: bool
+
+    @property
+    def iid_expected_cost(self) -> float:
+        """Expected cost of the best IID attack."""
+        return self.iid_value + self.const
+
+    @property
+    def gain_over_iid(self) -> float:
+        """``value - iid_value`` (>= 0): what memory in the attack adds."""
+        return self.value - self.iid_value
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One-row summary; the schedule as a tuple of per-step tuples in ``delivery``."""
+        return pd.DataFrame(
+            [
+                {
+                    "protocol": str(self.protocol),
+                    "shared": self.shared,
+                    "horizon": int(self.delivery.shape[0]),
+                    "value": self.value,
+                    "expected_cost": self.expected_cost,
+                    "upper_bound": self.upper_bound,
+                    "gap": self.gap,
+                    "certified": self.certified,
+                    "nodes": self.nodes,
+                    "solve_time": self.solve_time,
+                    "iid_value": self.iid_value,
+                    "iid_expected_cost": self.iid_expected_cost,
+                    "gain_over_iid": self.gain_over_iid,
+                    "method": self.method,
+                    "delivery": tuple(tuple(float(v) for v in row) for row in self.delivery),
+                    "iid_delivery": tuple(float(v) for v in self.iid_delivery),
+                }
+            ]
+        )
+
+
+def _check_design(design: Any) -> MPCDesign:
+    if not isinstance(design, MPCDesign):
+        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
+    return design
+
+
+def _check_region(region: Any) -> DetectionRegion:
+    if not isinstance(region, DetectionRegion):
+        raise InputError(f"region must be a dosctl.DetectionRegion; found {type(region).__name__}")
+    return region
+
+
+def step_bounds(design: MPCDesign, region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
+    """Per-step bounds of the attack variables: ``(m,)`` (independent) or ``(1,)`` (shared).
+
+    A shared-channel region (dim 1) on an independent-channel plant bounds every input by the
+    same interval; on a shared-channel plant an ``m``-channel region bounds the one mean per
+    step by the intersection of the channel intervals.
+
+    Raises
+    ------
+    DimensionError
+        If the region has neither 1 nor ``m`` channels.
+    InputError
+        If the intersection of the channel intervals is empty (shared plant).
+    """
+    m = design.plant.m
+    lo, hi = (np.asarray(b, dtype=float) for b in region.bounds)
+    if lo.shape[0] not in (1, m):
+        raise DimensionError(
+            f"region must have 1 or {m} channels (one per input); found {lo.shape[0]}"
+        )
+    if design.plant.shared_channel:
+        lo1, hi1 = float(np.max(lo)), float(np.min(hi))
+        if lo1 > hi1:
+            raise InputError(
+                "region: the channel intervals do not intersect, so a shared channel has no "
+                f"admissible mean; found max lo = {lo1:.6g} > min hi = {hi1:.6g}"
+            )
+        return np.array([lo1]), np.array([hi1])
+    if lo.shape[0] == 1:
+        return np.full(m, lo[0]), np.full(m, hi[0])
+    return lo, hi
+
+
+def _best_constant_1d(h: float, g: float, lo: float, hi: float) -> float:
+    """Exact maximiser of ``h t^2 + g t`` over ``[lo, hi]``."""
+    cands = [lo, hi]
+    if h < 0.0:
+        t = -g / (2.0 * h)
+        if lo < t < hi:
+            cands.append(t)
+    vals = [h * t * t + g * t for t in cands]
+    return float(cands[int(np.argmax(vals))])
+
+
+def nonstationary_attack(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    x: Any,
+    region: DetectionRegion,
+    *,
+    tol: float = 1e-6,
+    max_nodes: int = 100_000,
+    time_limit: float | None = None,
+) -> NonStationaryAttack:
+    r"""The optimal non-stationary attack over the horizon (Section VI), certified.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design (its plant says whether the channel is shared).
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    x : array_like (n,) or None
+        Current state; ``None`` takes the expectation over the initial-state distribution.
+    region : DetectionRegion
+        Safe region: every step's means must lie in ``region.bounds``.
+    tol : float, optional
+        Relative optimality tolerance of the certificate.
+    max_nodes, time_limit : optional
+        Limits passed to :func:`dosctl.boxqp.maximize_box_qp`.
+
+    Returns
+    -------
+    NonStationaryAttack
+        The schedule, its value, a valid upper bound, and the best IID attack.
+
+    Raises
+    ------
+    InputError, DimensionError
+        Bad arguments or a region that does not fit the plant.
+    """
+    d = _check_design(design)
+    p = as_protocol(protocol)
+    reg = _check_region(region)
+    if x is not None:
+        x = as_vector("x", x, d.plant.n)
+    N, m = d.horizon, d.plant.m
+    q = d.attack_quadratic(p, x)
+    H, c, const = q.H, q.c, float(q.const)
+    lo_s, hi_s = step_bounds(d, reg)
+    shared = bool(d.plant.shared_channel)
+    if shared:
+        E = np.kron(np.eye(N), np.ones((m, 1)))
+        Ht, ct = E.T @ H @ E, E.T @ c
+        res = maximize_box_qp(
+            Ht, ct, np.full(N, lo_s[0]), np.full(N, hi_s[0]),
+            tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+        )
+        a = np.repeat(res.x, m)
+        t_iid = _best_constant_1d(float(Ht.sum()), float(ct.sum()), float(lo_s[0]),
+                                  float(hi_s[0]))
+        iid_delivery = np.full(m, t_iid)
+    else:
+        res = maximize_box_qp(
+            H, c, np.tile(lo_s, N), np.tile(hi_s, N),
+            tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+        )
+        a = res.x
+        T = np.kron(np.ones((N, 1)), np.eye(m))
+        iid = maximize_box_qp(T.T @ H @ T, T.T @ c, lo_s, hi_s, tol=tol)
+        iid_delivery = iid.x
+    a_iid = np.tile(iid_delivery, N)
+    iid_value = float(a_iid @ H @ a_iid + c @ a_iid)
+    value = float(a @ H @ a + c @ a)
+    if iid_value > value:
+        # the IID attack is a feasible schedule: never report less than it
+        a, value = a_iid, iid_value
+    upper = max(float(res.upper_bound), value)
+    gap = upper - value
+    return NonStationaryAttack(
+        delivery=a.reshape(N, m).copy(),
+        value=value,
+        expected_cost=value + const,
+        upper_bound=upper,
+        gap=gap,
+        certified=bool(gap <= tol * max(1.0, abs(value))),
+        nodes=res.nodes,
+        solve_time=res.solve_time,
+        iid_value=iid_value,
+        iid_delivery=np.asarray(iid_delivery, dtype=float).copy(),
+        const=const,
+        method=res.method,
+        protocol=p,
+        shared=shared,
+    )
+
+
+class NonStationaryPolicy:
+    """State feedback attack: the first step of the optimal non-stationary schedule.
+
+    ``policy(x)`` re-solves :func:`nonstationary_attack` from state ``x`` and returns the
+    (m,) delivery means of its first step (receding horizon).  The objective is
+    ``x' M(a) x`` (homogeneous of degree 2), so the optimum depends on ``x`` only through its
+    direction up to sign: results are cached by the unit direction with a canonical sign,
+    rounded to ``decimals`` digits (LRU, ``cache_size`` entries).  At ``x = 0`` the attack term
+    vanishes and the nominal means are returned.
+
+    For two-state plants, :meth:`precompute` solves on a grid of angles in ``[0, pi)``; with
+    ``snap=True`` a call is answered from the nearest grid angle (an approximation whose
+    resolution is the grid step), otherwise grid entries only serve exact hits and any other
+    direction is solved exactly.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    region : DetectionRegion
+        The safe region.
+    tol : float, optional
+        Tolerance of each solve.
+    cache_size : int, optional
+        Largest number of cached directions (default 4096).
+    decimals : int, optional
+        Rounding of the unit direction used as cache key (default 10).
+    snap : bool, optional
+        Answer from the nearest precomputed grid angle (two-state plants, after
+        :meth:`precompute`).
+    """
+
+    def __init__(
+        self,
+        design: MPCDesign,
+        protocol: Protocol | str,
+        region: DetectionRegion,
+        *,
+        tol: float = 1e-6,
+        cache_size: int = 4096,
+        decimals: int = 10,
+        snap: bool = False,
+    ) -> None:
+        self.design = _check_design(design)
+        self.protocol = as_protocol(protocol)
+        self.region = _check_region(region)
+        step_bounds(self.design, self.region)  # validates the region against the plant
+        self.tol = float(tol)
+        self.cache_size = as_int("cache_size", cache_size, minimum=1)
+        self.decimals = as_int("decimals", decimals, minimum=1)
+        self.snap = bool(snap)
+        self._cache: OrderedDict[tuple[float, ...], FloatArray] = OrderedDict()
+        self._grid: FloatArray | None = None
+        self._grid_means: FloatArray | None = None
+        self.hits = 0
+        self.misses = 0
+
+    # -------------------------------------------------------------------------- helpers
+    def _canonical(self, x: FloatArray) -> FloatArray | None:
+        norm = float(np.linalg.norm(x))
+        if norm == 0.0:
+            return None
+        u = x / norm
+        nz = np.flatnonzero(np.abs(u) > 1e-12)
+        if nz.size and u[nz[0]] < 0:
+            u = -u
+        return u
+
+    def _key(self, u: FloatArray) -> tuple[float, ...]:
+        return tuple(float(v) + 0.0 for v in np.round(u, self.decimals))
+
+    def _nominal(self) -> FloatArray:
+        return np.asarray(self.design.plant.delivery, dtype=float).copy()
+
+    def attack(self, x: Any) -> NonStationaryAttack:
+        """The full :class:`NonStationaryAttack` at state ``x`` (not cached)."""
+        return nonstationary_attack(self.design, self.protocol, x, self.region, tol=self.tol)
+
+    def _solve_first(self, u: FloatArray) -> FloatArray:
+        sched = self.attack(u).delivery
+        return np.asarray(sched[0], dtype=float).copy()
+
+    def _store(self, key: tuple[float, ...], means: FloatArray) -> None:
+        self._cache[key] = means
+        self._cache.move_to_end(key)
+        while len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+
+    # -------------------------------------------------------------------------- public
+    def precompute(self, angles: int | Any = 360) -> FloatArray:
+        """Solve on a grid of directions ``(cos t, sin t)`` (two-state plants only).
+
+        Parameters
+        ----------
+        angles : int or array_like
+            Number of equally spaced angles in ``[0, pi)`` or the angles themselves.
+
+        Returns
+        -------
+        numpy.ndarray, shape (len(angles), m)
+            First-step means at each grid angle.
+        """
+        if self.design.plant.n != 2:
+            raise DimensionError(
+                f"precompute needs a two-state plant (angle grid); found n = "
+                f"{self.design.plant.n}"
+            )
+        if isinstance(angles, (int, np.integer)) and not isinstance(angles, bool):
+            k = as_int("angles", int(angles), minimum=1)
+            th = np.arange(k) * (np.pi / k)
+        else:
+            th = np.sort(np.mod(as_float_array("angles", angles).ravel(), np.pi))
+        means = np.empty((th.shape[0], self.design.plant.m))
+        for j, t in enumerate(th):
+            u = self._canonical(np.array([np.cos(t), np.sin(t)]))
+            assert u is not None
+            key = self._key(u)
+            hit = self._cache.get(key)
+            means[j] = hit if hit is not None else self._solve_first(u)
+            self._store(key, means[j].copy())
+        self._grid, self._grid_means = th, means
+        return means.copy()
+
+    def __call__(self, x: Any) -> FloatArray:
+        """(m,) delivery means of the first step of the optimal schedule from state ``x``."""
+        xv = as_vector("x", x, self.design.plant.n)
+        u = self._canonical(xv)
+        if u is None:
+            return self._nominal()
+        if self.snap and self._grid is not None and self._grid_means is not None:
+            t = float(np.mod(np.arctan2(u[1], u[0]), np.pi))
+            g = self._grid
+            dist = np.abs(g - t)
+            dist = np.minimum(dist, np.pi - dist)
+            self.hits += 1
+            return self._grid_means[int(np.argmin(dist))].copy()
+        key = self._key(u)
+        hit = self._cache.get(key)
+        if hit is not None:
+            self.hits += 1
+            self._cache.move_to_end(key)
+            return hit.copy()
+        self.misses += 1
+        means = self._solve_first(u)
+        self._store(key, means)
+        return means.copy()
+
+    def closed_loop(self, k: int, X: Any) -> FloatArray:
+        """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``."""
+        Xa = np.atleast_2d(as_float_array("X", X))
+        return np.vstack([self(row) for row in Xa])
+
+    def __repr__(self) -> str:
+        return (
+            f"NonStationaryPolicy(protocol={self.protocol}, "
+            f"shared={self.design.plant.shared_channel}, cached={len(self._cache)}, "
+            f"snap={self.snap})"
+        )
