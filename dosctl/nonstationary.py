@@ -285,8 +285,11 @@ class NonStationaryPolicy:
 
     For two-state plants, :meth:`precompute` solves on a grid of angles in ``[0, pi)``; with
     ``snap=True`` a call is answered from the nearest grid angle (an approximation whose
-    resolution is the grid step), otherwise grid entries only serve exact hits and any other
-    direction is solved exactly.
+    resolution is the grid step); with ``bracket=True`` a call whose two neighbouring grid
+    angles have the same first step is answered with it, and any other direction is solved
+    exactly (this misses only a first step that changes and changes back within one grid
+    cell); otherwise grid entries only serve exact hits and any other direction is solved
+    exactly.
 
     Parameters
     ----------
@@ -305,6 +308,9 @@ class NonStationaryPolicy:
     snap : bool, optional
         Answer from the nearest precomputed grid angle (two-state plants, after
         :meth:`precompute`).
+    bracket : bool, optional
+        Answer from the grid where both neighbouring grid angles agree, else solve exactly
+        (two-state plants, after :meth:`precompute`).
     """
 
     def __init__(
@@ -317,6 +323,7 @@ class NonStationaryPolicy:
         cache_size: int = 4096,
         decimals: int = 10,
         snap: bool = False,
+        bracket: bool = False,
     ) -> None:
         self.design = _check_design(design)
         self.protocol = as_protocol(protocol)
@@ -326,6 +333,7 @@ class NonStationaryPolicy:
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
         self.decimals = as_int("decimals", decimals, minimum=1)
         self.snap = bool(snap)
+        self.bracket = bool(bracket)
         self._cache: OrderedDict[tuple[float, ...], FloatArray] = OrderedDict()
         self._grid: FloatArray | None = None
         self._grid_means: FloatArray | None = None
@@ -404,13 +412,21 @@ class NonStationaryPolicy:
         u = self._canonical(xv)
         if u is None:
             return self._nominal()
-        if self.snap and self._grid is not None and self._grid_means is not None:
+        grid = self._grid is not None and self._grid_means is not None
+        if (self.snap or self.bracket) and grid and self._grid is not None:
+            assert self._grid_means is not None
             t = float(np.mod(np.arctan2(u[1], u[0]), np.pi))
             g = self._grid
-            dist = np.abs(g - t)
-            dist = np.minimum(dist, np.pi - dist)
-            self.hits += 1
-            return self._grid_means[int(np.argmin(dist))].copy()
+            if self.snap:
+                dist = np.abs(g - t)
+                dist = np.minimum(dist, np.pi - dist)
+                self.hits += 1
+                return self._grid_means[int(np.argmin(dist))].copy()
+            j = int(np.searchsorted(g, t, side="right")) % g.shape[0]
+            left, right = self._grid_means[j - 1], self._grid_means[j]
+            if np.array_equal(left, right):
+                self.hits += 1
+                return left.copy()
         key = self._key(u)
         hit = self._cache.get(key)
         if hit is not None:

@@ -205,3 +205,21 @@ def test_policy_grid_precompute() -> None:
     np.testing.assert_allclose(snap(x), grid[0], atol=1e-12)
     with pytest.raises(DimensionError, match="two-state"):
         NonStationaryPolicy(random_design(rng, n=3, m=2, N=2), "tcp", region).precompute(4)
+
+
+@pytest.mark.parametrize("protocol", ["udp", "tcp"])
+def test_bracketed_grid_policy_equals_direct_solves(protocol: str) -> None:
+    # the reproduction's attacker: 720-angle grid, exact solve where neighbours disagree
+    from dosctl import load_system
+
+    cfg = load_system()
+    design, region = cfg.designs["independent"], cfg.region("independent")
+    policy = NonStationaryPolicy(design, protocol, region, bracket=True)
+    grid = policy.precompute(720)
+    assert np.any(np.any(grid != np.roll(grid, 1, axis=0), axis=1))  # switches exist
+    rng = np.random.default_rng(5)
+    for t in rng.uniform(0, 2 * np.pi, size=40):
+        x = np.array([np.cos(t), np.sin(t)]) * rng.uniform(0.1, 3)
+        direct = nonstationary_attack(design, protocol, x, region).delivery[0]
+        np.testing.assert_allclose(policy(x), direct, atol=1e-9)
+    assert policy.hits > 0
