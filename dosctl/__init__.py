@@ -5,6 +5,7 @@ Implements and checks "Denial of Service Attacks on Control Systems with Packet 
 delivered (V = 1 means delivered).
 """
 
+from . import attacks as _attacks  # noqa: F401  (registers "iid"/"nonstationary" for simulate)
 from .boxqp import BoxQPResult, enumerate_box_qp, maximize_box_qp
 from .closedloop import (
     ClosedLoopMoments,

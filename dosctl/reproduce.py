@@ -26,13 +26,12 @@ import numpy as np
 import pandas as pd
 
 from ._io import save_figure_atomic, write_text_atomic
-from ._validate import FloatArray
+from .attacks import iid_delivery, nonstationary_closed_loop_policy
 from .closedloop import Simulation, expected_closed_loop_cost, simulate
 from .config import SystemConfig, load_system
 from .design import MPCDesign
 from .detection import DetectionRegion, Monitor, alarm_probability
-from .iid import iid_attack
-from .nonstationary import NonStationaryPolicy, nonstationary_attack
+from .nonstationary import nonstationary_attack
 from .protocols import Protocol, as_protocol
 
 __all__ = ["PAPER_TERMINAL_COSTS", "Reproduction", "reproduce", "run_reproduction"]
@@ -59,22 +58,6 @@ ATTACKS = ("nominal", "iid", "nonstationary")
 DETECTION_BURN_IN = 10
 
 
-def _nonstationary_policy(
-    design: MPCDesign, protocol: Protocol, region: DetectionRegion
-) -> Callable[[int, FloatArray], FloatArray]:
-    """The receding-horizon non-stationary attacker as a ``policy(k, X)`` for simulate.
-
-    Two-state plants: solved on a 720-angle grid, answered from the grid where both neighbouring
-    angles agree and solved exactly elsewhere (:class:`NonStationaryPolicy`, ``bracket=True``).
-    """
-    if design.plant.n == 2:
-        policy = NonStationaryPolicy(design, protocol, region, bracket=True)
-        policy.precompute(720)
-    else:
-        policy = NonStationaryPolicy(design, protocol, region)
-    return policy.closed_loop
-
-
 @dataclass
 class Reproduction:
     """Everything ``dosctl reproduce`` computes: tables, simulations and timing."""
@@ -99,20 +82,17 @@ class Reproduction:
 
 
 def _horizon_row(
-    design: MPCDesign, protocol: Protocol, x0: FloatArray, region: DetectionRegion
-) -> tuple[dict[str, Any], Any]:
-    iid = iid_attack(design, protocol, x0, region)
+    design: MPCDesign, protocol: Protocol, x0: Any, region: DetectionRegion, iid_means: Any
+) -> dict[str, Any]:
     ns = nonstationary_attack(design, protocol, x0, region)
-    nominal = design.expected_cost(protocol, x0)
-    row = {
-        "nominal": nominal,
-        "iid": iid.expected_cost,
+    return {
+        "nominal": design.expected_cost(protocol, x0),
+        "iid": design.expected_cost(protocol, x0, iid_means),
         "nonstationary": ns.expected_cost,
-        "iid alpha": np.array2string(np.atleast_1d(iid.alpha), precision=4),
+        "iid alpha": np.array2string(np.asarray(iid_means), precision=4),
         "ns certified": bool(ns.certified),
         "ns gap": float(ns.gap),
     }
-    return row, iid
 
 
 def run_reproduction(
@@ -148,18 +128,20 @@ def run_reproduction(
         monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
         x0 = design.plant.x_mean
         for pi, protocol in enumerate((Protocol.UDP, Protocol.TCP)):
-            hrow, iid = _horizon_row(design, protocol, x0, region)
+            iid_means = iid_delivery(design, protocol, region, x0)
+            hrow = _horizon_row(design, protocol, x0, region, iid_means)
             horizon_rows.append({"channel": channel, "protocol": str(protocol), **hrow})
-            iid_means = np.broadcast_to(np.asarray(iid.alpha, dtype=float), (design.plant.m,))
             specs: dict[str, Any] = {
                 "nominal": "nominal",
-                "iid": iid_means.copy(),
-                "nonstationary": _nonstationary_policy(design, protocol, region),
+                "iid": iid_means,
+                "nonstationary": nonstationary_closed_loop_policy(design, protocol, region),
             }
-            for ai, attack in enumerate(ATTACKS):
+            for attack in ATTACKS:
+                # common random numbers: the three attacks of a configuration share the seed,
+                # so their differences are the attack's, not the sampling's
                 sim = simulate(
                     design, protocol, specs[attack], steps=T, realizations=R,
-                    seed=base_seed + 100 * ci + 10 * pi + ai, region=monitor, progress=progress,
+                    seed=base_seed + 10 * ci + pi, region=monitor, progress=progress,
                 )
                 sims[(channel, protocol.value, attack)] = sim
                 lo, hi = sim.terminal_cost_ci(0.99)
@@ -217,6 +199,11 @@ def _pivot(costs: pd.DataFrame, column: str) -> dict[tuple[str, str, str], float
     }
 
 
+def _signed(v: float) -> str:
+    """``+0.1234``-style text that never prints rounding noise as ``-0.0000``."""
+    return f"{round(v, 10) + 0.0:+.4f}"
+
+
 def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
     """The paper's qualitative claims of Section VII and whether each holds here."""
     mc = _pivot(costs, "ours (MC)")
@@ -245,12 +232,14 @@ def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
         gap_tcp = mc[(ch, "tcp", "nonstationary")] - mc[(ch, "tcp", "iid")]
         add("for TCP-like, non-stationary and IID are close", ch,
             abs(gap_tcp) <= 0.05 * mc[(ch, "tcp", "nominal")],
-            f"terminal-cost difference {gap_tcp:+.4f} (5% of nominal = "
+            f"terminal-cost difference {_signed(gap_tcp)} (5% of nominal = "
             f"{0.05 * mc[(ch, 'tcp', 'nominal')]:.4f})")
     gap_s = mc[("shared", "udp", "nonstationary")] - mc[("shared", "udp", "iid")]
     gap_i = mc[("independent", "udp", "nonstationary")] - mc[("independent", "udp", "iid")]
-    add("the scalar-channel gap (non-stationary over IID) is small", "UDP",
-        abs(gap_s) < abs(gap_i), f"shared {gap_s:+.4f} vs independent {gap_i:+.4f}")
+    add("non-stationary outperforms IID in closed loop (paper: 18.217 vs 13.26)",
+        "independent, UDP", gap_i > 0, f"terminal-cost difference {_signed(gap_i)}")
+    add("the scalar-channel gap (non-stationary over IID) is smaller than the multi-channel one",
+        "UDP", abs(gap_s) <= abs(gap_i), f"shared {_signed(gap_s)} vs independent {_signed(gap_i)}")
     return pd.DataFrame(rows)
 
 
