@@ -75,7 +75,10 @@ def render(text: str, blocks: dict[str, str]) -> str:
         )
         if not pattern.search(text):
             raise KeyError(f"README has no generated block {name!r}")
-        text = pattern.sub(lambda m, b=body: m.group(1) + b + "\n" + m.group(2), text)
+        def fill(m: re.Match[str], body: str = body) -> str:
+            return m.group(1) + body + "\n" + m.group(2)
+
+        text = pattern.sub(fill, text)
     return text
 
 
