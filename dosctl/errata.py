@@ -273,6 +273,11 @@ def _close(a: float, b: float, rtol: float = _RTOL) -> bool:
 
 
 def _fmt(v: float) -> str:
+    """Six significant digits; rounding noise (|v| < 1e-9) prints as zero on every machine."""
+    if v == 0.0:
+        return "0"
+    if abs(v) < 1e-9:
+        return "0 (|.| < 1e-9)"
     return f"{v:.6g}"
 
 
@@ -517,6 +522,8 @@ def _rows_lem1(c: _Ctx) -> list[dict[str, Any]]:
     M = L.T @ K @ L
     M = 0.5 * (M + M.T)
     ev, V = np.linalg.eigh(M)
+    # fix the eigenvectors' signs (LAPACK builds may differ): first nonzero entry positive
+    V = V * np.where(V[np.argmax(np.abs(V) > 1e-12, axis=0), range(V.shape[1])] < 0, -1, 1)
     if ev[0] < 0 < ev[-1]:
         xz = np.sqrt(ev[-1]) * V[:, 0] + np.sqrt(-ev[0]) * V[:, -1]
         xz = xz / np.linalg.norm(xz)
