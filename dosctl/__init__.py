@@ -20,6 +20,7 @@ from .config import SystemConfig, load_system
 from .cost_increase import cost_increase_table
 from .design import AttackQuadratic, MPCDesign, prediction_matrices
 from .detection import DetectionRegion, Monitor, alarm_probability, false_alarm_probability
+from .detection_aware import DetectionAwareAttack, detection_aware_attack, detection_tradeoff
 from .errata import errata
 from .errors import (
     ConfigError,
@@ -60,6 +61,7 @@ __all__ = [
     "ConfigError",
     "ContinuousTimeError",
     "DefinitenessError",
+    "DetectionAwareAttack",
     "DetectionRegion",
     "DimensionError",
     "DosctlError",
@@ -88,6 +90,8 @@ __all__ = [
     "cost_increase_table",
     "critical_delivery",
     "curvature",
+    "detection_aware_attack",
+    "detection_tradeoff",
     "enumerate_box_qp",
     "errata",
     "expected_closed_loop_cost",
