@@ -200,8 +200,9 @@ def _pivot(costs: pd.DataFrame, column: str) -> dict[tuple[str, str, str], float
 
 
 def _signed(v: float) -> str:
-    """``+0.1234``-style text that never prints rounding noise as ``-0.0000``."""
-    return f"{round(v, 10) + 0.0:+.4f}"
+    """Signed text: ``+0.1234``, or ``-3.8e-06`` for a difference too small for 4 decimals."""
+    v = round(v, 12) + 0.0
+    return f"{v:+.4f}" if v == 0.0 or abs(v) >= 5e-5 else f"{v:+.2g}"
 
 
 def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
@@ -238,8 +239,10 @@ def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
     gap_i = mc[("independent", "udp", "nonstationary")] - mc[("independent", "udp", "iid")]
     add("non-stationary outperforms IID in closed loop (paper: 18.217 vs 13.26)",
         "independent, UDP", gap_i > 0, f"terminal-cost difference {_signed(gap_i)}")
+    vacuous = " (both zero: holds vacuously)" if max(abs(gap_s), abs(gap_i)) < 1e-12 else ""
     add("the scalar-channel gap (non-stationary over IID) is smaller than the multi-channel one",
-        "UDP", abs(gap_s) <= abs(gap_i), f"shared {_signed(gap_s)} vs independent {_signed(gap_i)}")
+        "UDP", abs(gap_s) <= abs(gap_i),
+        f"shared {_signed(gap_s)} vs independent {_signed(gap_i)}{vacuous}")
     return pd.DataFrame(rows)
 
 
