@@ -148,7 +148,8 @@ def sweep(
         CSV file for the final table. Finished points are journalled to ``<out>.journal.jsonl``
         as they finish; a rerun with the same ``out`` skips them.
     seed : int
-        Base seed mixed into every point's seed (:func:`point_seed`).
+        Base seed mixed into every point's seed (:func:`point_seed`). A grid column named
+        ``seed`` overrides it: that point gets exactly the seed it names.
     chunksize : int, optional
         Points per task (default: about 8 tasks per worker).
 
@@ -165,7 +166,12 @@ def sweep(
     out_path = Path(out) if out is not None else None
     journal = out_path.with_name(out_path.name + ".journal.jsonl") if out_path else None
     done = _read_journal(journal) if journal else {}
-    todo = [(k, p, point_seed(p, seed)) for k, p in zip(keys, points, strict=True) if k not in done]
+    # a grid column named "seed" is the user's own seed for that point and is kept as given
+    todo = [
+        (k, p, int(p["seed"]) if "seed" in p else point_seed(p, seed))
+        for k, p in zip(keys, points, strict=True)
+        if k not in done
+    ]
     pass_seed = _accepts_seed(analysis)
 
     own_pool = executor is None

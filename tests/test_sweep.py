@@ -90,3 +90,12 @@ def test_dask_local_cluster() -> None:
         df = sweep(an.noisy_sum, GRID, executor=client.get_executor(), progress=False)
     serial = sweep(an.noisy_sum, GRID, executor="serial", progress=False)
     pd.testing.assert_frame_equal(df, serial)
+
+
+def test_grid_seed_column_is_kept() -> None:
+    df = sweep(an.noisy_sum, {"a": [1.0], "b": [0.0], "seed": [7, 8]}, executor="serial",
+               progress=False)
+    assert df["seed"].tolist() == [7, 8]
+    import numpy as np
+
+    assert df["draw"].iloc[0] == float(np.random.default_rng(7).normal())
