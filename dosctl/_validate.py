@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -127,3 +127,13 @@ def as_int(name: str, value: Any, *, minimum: int) -> int:
     if value < minimum:
         raise InputError(f"{name} must be an integer >= {minimum}; found {value}")
     return int(value)
+
+
+_T = TypeVar("_T")
+
+
+def ensure_instance(name: str, value: Any, cls: type[_T]) -> _T:
+    """Return ``value`` if it is a ``cls``, else raise :class:`InputError` naming ``name``."""
+    if not isinstance(value, cls):
+        raise InputError(f"{name} must be a dosctl.{cls.__name__}; found {type(value).__name__}")
+    return value

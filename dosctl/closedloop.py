@@ -52,6 +52,7 @@ from ._validate import (
     as_matrix,
     check_probabilities,
     check_psd,
+    ensure_instance,
 )
 from .design import MPCDesign
 from .detection import DetectionRegion, Monitor, MonitorResult
@@ -97,11 +98,6 @@ PROGRESS_MIN_WORK = 5_000_000
 
 
 # =========================================================================== helpers
-def _check_design(design: Any) -> MPCDesign:
-    if not isinstance(design, MPCDesign):
-        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
-    return design
-
 
 def _check_shared_rows(name: str, table: FloatArray) -> None:
     """On a shared channel every row (one step) must hold one mean for all inputs."""
@@ -297,7 +293,7 @@ def expected_closed_loop_cost(
 
     the middle term being the exact :math:`E[V_k K S_k K' V_k]` of the channel model.
     """
-    design = _check_design(design)
+    design = ensure_instance("design", design, MPCDesign)
     proto = as_protocol(protocol)
     steps = as_int("steps", steps, minimum=1)
     table = _delivery_table(design, delivery, steps, "delivery")
@@ -371,7 +367,7 @@ def second_moment_operator(
         ``L`` with ``vec(S_{k+1}) = L vec(S_k) + vec(Sigma_W)`` for row-major ``vec``
         (``S.ravel()``): ``L = A⊗A - A⊗(BPK) - (BPK)⊗A + (B⊗B) diag(vec E[v v']) (K⊗K)``.
     """
-    design = _check_design(design)
+    design = ensure_instance("design", design, MPCDesign)
     p = _stationary_delivery(design, delivery)
     plant = design.plant
     K = design.feedback_gain(as_protocol(protocol))
@@ -471,7 +467,7 @@ def critical_delivery(
     its ``v = 0`` term, so ``rho(p) >= P(v = 0) rho(A)^2``; a shared channel therefore needs
     ``p > 1 - 1/rho(A)^2`` whatever the gain.
     """
-    design = _check_design(design)
+    design = ensure_instance("design", design, MPCDesign)
     proto = as_protocol(protocol)
     grid = as_int("grid", grid, minimum=2)
     if not (isinstance(tol, (int, float)) and tol > 0):
@@ -677,7 +673,7 @@ def _setup(
     steps: int,
     region: DetectionRegion | Monitor | None,
 ) -> _Setup:
-    design = _check_design(design)
+    design = ensure_instance("design", design, MPCDesign)
     proto = as_protocol(protocol)
     plant = design.plant
     monitor: Monitor | None

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._validate import FloatArray
+from ._validate import FloatArray, ensure_instance
 from .design import MPCDesign
 from .errors import InputError
 from .iid import law_moment, scalar_attack_term
@@ -72,11 +72,6 @@ def _qf(design: MPCDesign, protocol: Protocol, x: Any) -> Any:
     return qf
 
 
-def _check(design: Any) -> MPCDesign:
-    if not isinstance(design, MPCDesign):
-        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
-    return design
-
 
 def _scalar_mu(design: MPCDesign, what: str) -> float:
     d = design.plant.delivery
@@ -94,7 +89,7 @@ def direct_increase(design: MPCDesign, protocol: Protocol | str, x: Any, alpha: 
     For ``alpha`` outside [0, 1] (a stationary point may lie there) the cost's quadratic in
     the means (:meth:`MPCDesign.attack_quadratic`) is evaluated beyond the unit interval.
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     if 0.0 <= alpha <= 1.0:
         return d.expected_cost(protocol, x, float(alpha)) - d.expected_cost(protocol, x)
     q = d.attack_quadratic(protocol, x)
@@ -109,7 +104,7 @@ def open_loop_increase(design: MPCDesign, protocol: Protocol | str, x: Any = Non
     cost reduction the controller achieves nominally. The paper's :math:`G^{-1}` is right only
     for a scalar nominal channel.
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     return _qf(d, p, x)(d.Vbar @ d.gain(p))
 
@@ -122,7 +117,7 @@ def perfect_channel_increase(design: MPCDesign, protocol: Protocol | str, x: Any
     :math:`g(1) + X^\top F^\top G_F^{-\top}\bar\nu FX`, :math:`g(1) = \langle\Delta^\Gamma
     (I - 2\bar\nu) - \Psi\rangle` (label ``eq:g1``).
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     qf = _qf(d, p, x)
     G = d.gain(p)
@@ -145,7 +140,7 @@ def stationary_increase(design: MPCDesign, protocol: Protocol | str, x: Any = No
     InputError
         If the term is linear (no stationary point).
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     t = scalar_attack_term(d, p, x)
     if t.curvature() == "linear":
@@ -167,7 +162,7 @@ def alpha_max_increase(design: MPCDesign, x: Any = None) -> float:
     InputError
         If ``f`` is not concave (then :math:`\alpha_\mathrm{max}` does not exist).
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     t = scalar_attack_term(d, Protocol.UDP, x)
     if t.curvature() != "concave":
         raise InputError(
@@ -221,7 +216,7 @@ def perfect_channel_condition(
     InputError
         If the nominal channel is not scalar.
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     mu = _scalar_mu(d, "perfect_channel_condition")
     qf = _qf(d, p, x)
@@ -253,7 +248,7 @@ def perfect_channel_beats_open_loop(
     ``term(1)``. On :math:`[0, 1]` this decides :math:`\alpha^* = 1` (convex or linear term;
     a concave ``f`` has :math:`f(1) < 0` on a scalar channel).
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     qf = _qf(d, p, x)
     eye = np.eye(d.Vbar.shape[0])
@@ -302,7 +297,7 @@ def cost_increase_table(
         need a scalar nominal channel are omitted otherwise; the stationary row is omitted for
         a linear term.
     """
-    d = _check(design)
+    d = ensure_instance("design", design, MPCDesign)
     rows: list[dict[str, Any]] = []
 
     def add(p: Protocol, quantity: str, label: str, alpha: float, cf: float, direct: float) -> None:

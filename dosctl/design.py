@@ -27,6 +27,7 @@ from ._validate import (
     check_positive_diagonal,
     check_probabilities,
     check_psd,
+    ensure_instance,
 )
 from .errors import DefinitenessError, DimensionError, InputError, ReachabilityError
 from .plant import NetworkedPlant
@@ -120,8 +121,7 @@ class MPCDesign:
     """
 
     def __init__(self, plant: NetworkedPlant, horizon: int, Q: Any, Omega: Any, Psi: Any) -> None:
-        if not isinstance(plant, NetworkedPlant):
-            raise InputError(f"plant must be a dosctl.NetworkedPlant; found {type(plant).__name__}")
+        ensure_instance("plant", plant, NetworkedPlant)
         n, m = plant.n, plant.m
         Qa = as_matrix("Q", Q)
         Om = as_matrix("Omega", Omega)

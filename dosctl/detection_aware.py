@@ -96,7 +96,7 @@ from scipy.ndimage import maximum_filter
 from scipy.optimize import minimize
 from scipy.special import xlogy
 
-from ._validate import FloatArray, as_float_array, as_int
+from ._validate import FloatArray, as_float_array, as_int, ensure_instance
 from .design import MPCDesign
 from .detection import DetectionRegion, EpsilonSchedule, Monitor, alarm_probability
 from .errors import DimensionError, InputError, ProbabilityError
@@ -431,13 +431,8 @@ class _Problem:
         epsilon_schedule: EpsilonSchedule | None,
         grid: int,
     ) -> None:
-        if not isinstance(design, MPCDesign):
-            raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
-        if not isinstance(region, DetectionRegion):
-            raise InputError(
-                f"region must be a dosctl.DetectionRegion; found {type(region).__name__}"
-            )
-        self.design = design
+        self.design = ensure_instance("design", design, MPCDesign)
+        ensure_instance("region", region, DetectionRegion)
         self.protocol = as_protocol(protocol)
         self.x = x
         self.region = region

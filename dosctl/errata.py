@@ -31,7 +31,7 @@ import control
 import numpy as np
 import pandas as pd
 
-from ._validate import FloatArray, as_vector
+from ._validate import FloatArray, as_vector, ensure_instance
 from .config import load_system
 from .cost_increase import open_loop_increase, perfect_channel_increase
 from .design import MPCDesign, prediction_matrices
@@ -903,9 +903,7 @@ def errata(design: MPCDesign | None = None, x: Any = None) -> pd.DataFrame:
         main = cfg.designs["shared"]
         main_name = "paper system (shared, mu = 0.7)"
     else:
-        if not isinstance(design, MPCDesign):
-            raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
-        main = design
+        main = ensure_instance("design", design, MPCDesign)
         main_name = "given design"
     main_x = main.plant.x_mean.copy() if x is None else as_vector("x", x, main.plant.n)
     if not np.any(main_x):

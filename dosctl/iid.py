@@ -60,7 +60,7 @@ import numpy as np
 import pandas as pd
 from qpsolvers import solve_qp
 
-from ._validate import FloatArray, as_float_array, as_int, as_vector
+from ._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
 from .design import MPCDesign
 from .detection import DetectionRegion
 from .errors import DimensionError, InputError, SolverError
@@ -104,16 +104,6 @@ KKT_RTOL = 1e-7
 
 
 # ---------------------------------------------------------------------------------- helpers
-def _check_design(design: Any) -> MPCDesign:
-    if not isinstance(design, MPCDesign):
-        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
-    return design
-
-
-def _check_region(region: Any) -> DetectionRegion:
-    if not isinstance(region, DetectionRegion):
-        raise InputError(f"region must be a dosctl.DetectionRegion; found {type(region).__name__}")
-    return region
 
 
 def state_moment(design: MPCDesign, x: Any) -> FloatArray:
@@ -129,7 +119,7 @@ def law_moment(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> Fl
 
     Label ``eq:Upsilon``; ``x=None`` takes the expectation over the initial state.
     """
-    d = _check_design(design)
+    d = ensure_instance("design", design, MPCDesign)
     L = d.law_matrix(protocol)
     return L @ state_moment(d, x) @ L.T
 
@@ -245,7 +235,7 @@ def scalar_attack_term(
         :math:`h = \langle\Delta^\Gamma\rangle`, :math:`b = -\langle 2\Delta^\Gamma\bar\nu +
         \Psi\rangle`.
     """
-    d = _check_design(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     U = law_moment(d, p, x)
 
@@ -347,7 +337,7 @@ def channel_quadratic(
     ``expected_cost(protocol, x, p) == p' H_r p + c_r' p + const``,
     :math:`H_r = E^\top H E`, :math:`c_r = E^\top c` from :meth:`MPCDesign.attack_quadratic`.
     """
-    d = _check_design(design)
+    d = ensure_instance("design", design, MPCDesign)
     q = d.attack_quadratic(protocol, x)
     E = np.kron(np.ones((d.horizon, 1)), np.eye(d.plant.m))
     Hr = E.T @ q.H @ E
@@ -665,9 +655,9 @@ def iid_attack(
     SolverError
         A solver failed its own check (proxqp KKT, boxqp certificate).
     """
-    d = _check_design(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
-    reg = _check_region(region)
+    reg = ensure_instance("region", region, DetectionRegion)
     if x is not None:
         x = as_vector("x", x, d.plant.n)
     alpha: float | FloatArray
@@ -727,9 +717,9 @@ class IIDPolicy:
         cache_size: int = 4096,
         decimals: int = 10,
     ) -> None:
-        self.design = _check_design(design)
+        self.design = ensure_instance("design", design, MPCDesign)
         self.protocol = as_protocol(protocol)
-        self.region = _check_region(region)
+        self.region = ensure_instance("region", region, DetectionRegion)
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
         self.decimals = as_int("decimals", decimals, minimum=1)
         m = self.design.plant.m

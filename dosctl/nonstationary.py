@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._validate import FloatArray, as_float_array, as_int, as_vector
+from ._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
 from .boxqp import maximize_box_qp
 from .design import MPCDesign
 from .detection import DetectionRegion
@@ -124,16 +124,6 @@ class NonStationaryAttack:
         )
 
 
-def _check_design(design: Any) -> MPCDesign:
-    if not isinstance(design, MPCDesign):
-        raise InputError(f"design must be a dosctl.MPCDesign; found {type(design).__name__}")
-    return design
-
-
-def _check_region(region: Any) -> DetectionRegion:
-    if not isinstance(region, DetectionRegion):
-        raise InputError(f"region must be a dosctl.DetectionRegion; found {type(region).__name__}")
-    return region
 
 
 def step_bounds(design: MPCDesign, region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
@@ -217,9 +207,9 @@ def nonstationary_attack(
     InputError, DimensionError
         Bad arguments or a region that does not fit the plant.
     """
-    d = _check_design(design)
+    d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
-    reg = _check_region(region)
+    reg = ensure_instance("region", region, DetectionRegion)
     if x is not None:
         x = as_vector("x", x, d.plant.n)
     N, m = d.horizon, d.plant.m
@@ -325,9 +315,9 @@ class NonStationaryPolicy:
         snap: bool = False,
         bracket: bool = False,
     ) -> None:
-        self.design = _check_design(design)
+        self.design = ensure_instance("design", design, MPCDesign)
         self.protocol = as_protocol(protocol)
-        self.region = _check_region(region)
+        self.region = ensure_instance("region", region, DetectionRegion)
         step_bounds(self.design, self.region)  # validates the region against the plant
         self.tol = float(tol)
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
