@@ -98,9 +98,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "regime": studies.regime_study,
         "memory": studies.memory_study,
         "random": studies.random_plant_study,
+        "detection": studies.detection_study,
     }
     executor: Any = "serial" if args.workers == 1 else None
-    df = runners[args.study](executor=executor, out=args.out)
+    df = runners[args.study](executor=executor, out=args.out, progress=True)
     print(_fmt(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
     return 0
@@ -158,10 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
     ben.set_defaults(func=_cmd_bench)
 
     swp = sub.add_parser(
-        "sweep", help="studies beyond the paper (regimes, attacker memory, random plants)",
+        "sweep", help="studies beyond the paper (regimes, memory, random plants, detection)",
         description="Run a study over a parameter grid with a local process pool.",
     )
-    swp.add_argument("study", choices=["regime", "memory", "random"])
+    swp.add_argument("study", choices=["regime", "memory", "random", "detection"])
     swp.add_argument("--out", default=None, help="CSV file (resumable journal beside it)")
     swp.add_argument("--workers", type=int, default=None, help="1: serial (default: all cores)")
     swp.set_defaults(func=_cmd_sweep)

@@ -1051,3 +1051,47 @@ def detection_point(
     for key in ("protocol", "budget", "relative"):  # inputs of the point: already in the row
         row.pop(key, None)
     return row
+
+
+def detection_grid(
+    budgets: Sequence[float] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0),
+) -> list[dict[str, Any]]:
+    """Default grid of study (d): excess alarm budgets x protocols x channels of the paper system.
+
+    Budgets are excesses over the nominal false-alarm probability (``relative=True``), by step
+    50 with a burn-in of 10 steps.
+    """
+    return [
+        {"protocol": p, "channel": ch, "budget": float(b), "relative": True}
+        for p in ("udp", "tcp")
+        for ch in ("shared", "independent")
+        for b in budgets
+    ]
+
+
+def detection_study(
+    executor: Executor | str | None = None,
+    grid: Grid | None = None,
+    *,
+    progress: bool | None = False,
+    out: str | Path | None = None,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Run :func:`detection_point` over ``grid`` (default :func:`detection_grid`): study (d).
+
+    Parameters are those of :func:`regime_study`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per point: the detection-aware attack, its exact alarm probability and cost
+        increase.
+    """
+    return _study(
+        detection_point,
+        detection_grid() if grid is None else grid,
+        executor,
+        progress,
+        out,
+        seed,
+    )
