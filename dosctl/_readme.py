@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["BLOCKS", "errata_block", "render", "terminal_cost_block"]
+__all__ = ["BLOCKS", "errata_block", "findings_block", "render", "terminal_cost_block"]
 
 
 def _md(df: pd.DataFrame, digits: int = 4) -> str:
@@ -60,7 +60,37 @@ def errata_block() -> str:
     return _md(rows)
 
 
+def findings_block() -> str:
+    """Numbers quoted in "What was found beyond the paper", computed on the paper system."""
+    from .closedloop import critical_delivery
+    from .config import load_system
+    from .detection import alarm_probability, false_alarm_probability
+
+    cfg = load_system()
+    region = cfg.region("shared")
+    T = cfg.steps
+    lo = float(region.bounds[0][0])
+    rows = []
+    for burn in (0, 10, 20):
+        rows.append({
+            "monitor (shared channel, mu 0.7, eps 0.1)": f"burn-in {burn}",
+            f"false alarm by step {T}": float(false_alarm_probability(region, T, burn_in=burn)[-1]),
+            f"boundary attack (alpha = {lo:g}) caught by step {T}": float(
+                alarm_probability(lo, region, T, burn_in=burn)[-1]
+            ),
+        })
+    crit = [{
+        "channel": ch,
+        "protocol": f"{p.upper()}-like",
+        "model cost at X0": d.expected_cost(p),
+        "exact cost at X0": d.exact_expected_cost(p),
+        "critical delivery (mean-square)": critical_delivery(d, p),
+    } for ch, d in cfg.designs.items() for p in ("udp", "tcp")]
+    return _md(pd.DataFrame(rows)) + "\n\n" + _md(pd.DataFrame(crit))
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
+    "findings": findings_block,
     "terminal-costs": terminal_cost_block,
     "errata": errata_block,
 }
