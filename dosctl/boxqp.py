@@ -105,6 +105,8 @@ class BoxQPResult:
         Wall time in seconds.
     method : str
         ``"enumeration"``, ``"concave-qp"`` or ``"branch-and-bound"``.
+    tol : float
+        Relative tolerance of the certificate.
     """
 
     x: FloatArray
@@ -942,6 +944,9 @@ def maximize_box_qp(
     time_limit : float, optional
         Wall-time limit in seconds (None: no limit).  When a limit stops the search the best
         point and a valid (open) bound are returned with ``certified=False``.
+    method : str, optional
+        ``"auto"`` (enumeration for small vertex problems, one convex QP for concave ones,
+        branch and bound otherwise) or ``"branch-and-bound"`` to force the search.
 
     Returns
     -------

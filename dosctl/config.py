@@ -94,6 +94,11 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
 
     The format is documented in ``data/paper_test_system.toml``.
 
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file; ``None`` loads the embedded paper test system.
+
     Raises
     ------
     ConfigError

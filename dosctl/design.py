@@ -47,6 +47,15 @@ def prediction_matrices(
     ``Phi`` is (Nn x n) with blocks :math:`A^i` (i = 1..N); ``Gamma`` (Nn x Nm) and
     ``Lambda`` (Nn x Nn) are block lower triangular with blocks :math:`A^{i-j} B` and
     :math:`A^{i-j}`.
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        Dynamics matrix.
+    B : ndarray (n, m)
+        Input matrix.
+    horizon : int
+        Prediction horizon N.
     """
     n, m = B.shape
     N = horizon
@@ -71,6 +80,15 @@ class AttackQuadratic:
     (N m,) vector of true delivery means, time-major (``a[k*m + i]`` is input ``i`` at step
     ``k``). Section VI: UDP-like :math:`H = (\Delta^\Gamma - I\odot\Delta^\Gamma)\circ U`,
     TCP-like :math:`H = \Delta^\Gamma \circ U`, with :math:`U = E[\Upsilon^*\Upsilon^{*\prime}]`.
+
+    Attributes
+    ----------
+    H : ndarray (Nm, Nm)
+        Symmetric quadratic part.
+    c : ndarray (Nm,)
+        Linear part.
+    const : float
+        The part of the expected cost that does not depend on the attack.
     """
 
     H: FloatArray

@@ -937,11 +937,11 @@ def detection_tradeoff(
 
     Parameters
     ----------
-    design, protocol, x, region
+    design, protocol, x, region : see :func:`detection_aware_attack`
         As for :func:`detection_aware_attack`.
     budgets : iterable of float
         Budgets ``delta`` in ``[0, 1]`` (absolute, or excess with ``relative=True``).
-    steps, burn_in, epsilon_schedule, grid, relative, refine
+    steps, burn_in, epsilon_schedule, grid, relative, refine : see :func:`detection_aware_attack`
         As for :func:`detection_aware_attack`.
 
     Returns

@@ -267,12 +267,32 @@ def attack_term(
 
 
 def f_udp(design: MPCDesign, x: Any, alpha: Any) -> float | FloatArray:
-    """UDP-like attack term ``f(alpha)``, label ``eq:f-UDP`` (see :func:`attack_term`)."""
+    """UDP-like attack term ``f(alpha)``, label ``eq:f-UDP`` (see :func:`attack_term`).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    x : array_like (n,) or None
+        State; ``None`` takes the expectation over the initial-state distribution.
+    alpha : float or array_like
+        Attacker's delivery mean(s), the same on every input and step.
+    """
     return attack_term(design, Protocol.UDP, x, alpha)
 
 
 def g_tcp(design: MPCDesign, x: Any, alpha: Any) -> float | FloatArray:
-    """TCP-like attack term ``g(alpha)``, label ``eq:g-TCP`` (see :func:`attack_term`)."""
+    """TCP-like attack term ``g(alpha)``, label ``eq:g-TCP`` (see :func:`attack_term`).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    x : array_like (n,) or None
+        State; ``None`` takes the expectation over the initial-state distribution.
+    alpha : float or array_like
+        Attacker's delivery mean(s), the same on every input and step.
+    """
     return attack_term(design, Protocol.TCP, x, alpha)
 
 
@@ -305,6 +325,17 @@ def curvature(
 
     ``"linear"`` when ``|f''| <= rtol * scale`` (:data:`CURVATURE_RTOL`), which includes
     ``x = 0`` (the term vanishes).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"udp"`` (``f``) or ``"tcp"`` (``g``).
+    x : array_like (n,) or None
+        State; ``None`` takes the expectation over the initial-state distribution.
+    rtol : float
+        Relative tolerance on the second derivative for "linear".
     """
     return scalar_attack_term(design, protocol, x).curvature(rtol)
 
@@ -314,6 +345,13 @@ def alpha_max(design: MPCDesign, x: Any = None) -> float | None:
 
     :math:`\alpha_\mathrm{max} = \tfrac12 h_\mathrm{UDP}^{-1}\langle 2G_G - \Psi - D\rangle`
     (printed correctly, up to :math:`G^{-\top}` for independent nominal channels).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    x : array_like (n,) or None
+        State; ``None`` takes the expectation over the initial-state distribution.
     """
     return scalar_attack_term(design, Protocol.UDP, x).alpha_max
 
@@ -323,6 +361,13 @@ def alpha_min(design: MPCDesign, x: Any = None) -> float | None:
 
     :math:`\alpha_\mathrm{min} = \tfrac12 h_\mathrm{TCP}^{-1}\langle 2\Delta^\Gamma\bar\nu +
     \Psi\rangle` with :math:`Y = -G_F^{-1}FX` — the paper prints :math:`G_G` (erratum).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    x : array_like (n,) or None
+        State; ``None`` takes the expectation over the initial-state distribution.
     """
     return scalar_attack_term(design, Protocol.TCP, x).alpha_min
 

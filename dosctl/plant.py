@@ -22,7 +22,15 @@ __all__ = ["NetworkedPlant", "reachability_rank"]
 
 
 def reachability_rank(A: FloatArray, B: FloatArray) -> int:
-    """Rank of the reachability matrix ``[B, AB, ..., A^{n-1} B]`` (``control.ctrb``)."""
+    """Rank of the reachability matrix ``[B, AB, ..., A^{n-1} B]`` (``control.ctrb``).
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        Dynamics matrix.
+    B : ndarray (n, m)
+        Input matrix.
+    """
     return int(np.linalg.matrix_rank(np.asarray(control.ctrb(A, B))))
 
 

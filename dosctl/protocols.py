@@ -26,6 +26,11 @@ class Protocol(StrEnum):
 def as_protocol(protocol: Protocol | str) -> Protocol:
     """Return the :class:`Protocol` named by ``protocol`` ("tcp"/"udp", any case).
 
+    Parameters
+    ----------
+    protocol : Protocol or str
+        ``"tcp"``, ``"udp"``, ``"TCP-like"``, ... or a :class:`Protocol`.
+
     Raises
     ------
     ProtocolError

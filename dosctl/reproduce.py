@@ -254,6 +254,7 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
 
     paths = []
     labels = {"nominal": "nominal", "iid": "IID attack", "nonstationary": "non-stationary"}
+    styles = {"nominal": "-", "iid": "-", "nonstationary": "--"}  # dashed: visible when equal
     names = {("shared", "tcp"): "fig3", ("shared", "udp"): "fig3a",
              ("independent", "tcp"): "fig4", ("independent", "udp"): "fig4a"}
     for (channel, proto), fig_name in names.items():
@@ -265,7 +266,7 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
             mean = sim.states.mean(axis=0)
             q05, q95 = np.quantile(sim.states, [0.05, 0.95], axis=0)
             for i, ax in enumerate(axes[0]):
-                (line,) = ax.plot(t, mean[:, i], label=labels[attack])
+                (line,) = ax.plot(t, mean[:, i], styles[attack], label=labels[attack])
                 ax.fill_between(t, q05[:, i], q95[:, i], color=line.get_color(), alpha=0.15)
                 ax.set_xlabel("step k")
                 ax.set_ylabel(f"x{i + 1}")
