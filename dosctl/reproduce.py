@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from ._io import save_figure_atomic, write_text_atomic
 from .attacks import iid_delivery, nonstationary_closed_loop_policy
@@ -123,6 +124,14 @@ def run_reproduction(
     horizon_rows: list[dict[str, Any]] = []
     det_rows: list[dict[str, Any]] = []
     sims: dict[tuple[str, str, str], Simulation] = {}
+    # one bar over all runs; tqdm's disable=None keeps it quiet when not on a terminal
+    bar = tqdm(
+        total=2 * len(ATTACKS) * len(cfg.designs),
+        desc="reproduce",
+        unit="run",
+        disable=None if progress is None or progress else True,
+        leave=False,
+    )
     for ci, (channel, design) in enumerate(cfg.designs.items()):
         region = cfg.region(channel)
         monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
@@ -140,9 +149,16 @@ def run_reproduction(
                 # common random numbers: the three attacks of a configuration share the seed,
                 # so their differences are the attack's, not the sampling's
                 sim = simulate(
-                    design, protocol, specs[attack], steps=T, realizations=R,
-                    seed=base_seed + 10 * ci + pi, region=monitor, progress=progress,
+                    design,
+                    protocol,
+                    specs[attack],
+                    steps=T,
+                    realizations=R,
+                    seed=base_seed + 10 * ci + pi,
+                    region=monitor,
+                    progress=False,
                 )
+                bar.update(1)
                 sims[(channel, protocol.value, attack)] = sim
                 lo, hi = sim.terminal_cost_ci(0.99)
                 exact = np.nan
@@ -151,34 +167,43 @@ def run_reproduction(
                     exact = expected_closed_loop_cost(
                         design, protocol, delivery, x0=x0, steps=T
                     ).terminal_cost
-                cost_rows.append({
-                    "channel": channel,
-                    "protocol": str(protocol),
-                    "attack": attack,
-                    "paper": PAPER_TERMINAL_COSTS.get((channel, protocol.value, attack), np.nan),
-                    "ours (MC)": sim.terminal_cost,
-                    "99% CI low": lo,
-                    "99% CI high": hi,
-                    "exact": exact,
-                })
+                cost_rows.append(
+                    {
+                        "channel": channel,
+                        "protocol": str(protocol),
+                        "attack": attack,
+                        "paper": PAPER_TERMINAL_COSTS.get(
+                            (channel, protocol.value, attack), np.nan
+                        ),
+                        "ours (MC)": sim.terminal_cost,
+                        "99% CI low": lo,
+                        "99% CI high": hi,
+                        "exact": exact,
+                    }
+                )
                 alarms = sim.alarms
                 mc_rate = float(np.mean(alarms.first_alarm >= 0)) if alarms is not None else np.nan
                 exact_rate = np.nan
                 if attack != "nonstationary":
-                    p = design.plant.channel_delivery if attack == "nominal" else (
-                        float(iid_means[0]) if region.shared else iid_means
+                    p = (
+                        design.plant.channel_delivery
+                        if attack == "nominal"
+                        else (float(iid_means[0]) if region.shared else iid_means)
                     )
                     exact_rate = float(
                         alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1]
                     )
-                det_rows.append({
-                    "channel": channel,
-                    "protocol": str(protocol),
-                    "attack": attack,
-                    "alarm by last step (MC)": mc_rate,
-                    "alarm by last step (exact)": exact_rate,
-                    "mean delivery": float(sim.delivered.mean()),
-                })
+                det_rows.append(
+                    {
+                        "channel": channel,
+                        "protocol": str(protocol),
+                        "attack": attack,
+                        "alarm by last step (MC)": mc_rate,
+                        "alarm by last step (exact)": exact_rate,
+                        "mean delivery": float(sim.delivered.mean()),
+                    }
+                )
+    bar.close()
     costs = pd.DataFrame(cost_rows)
     horizon = pd.DataFrame(horizon_rows)
     return Reproduction(
@@ -223,26 +248,43 @@ def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
             p: max(mc[(ch, p, "iid")], mc[(ch, p, "nonstationary")]) - mc[(ch, p, "nominal")]
             for p in ("udp", "tcp")
         }
-        add("UDP-like is more vulnerable than TCP-like", ch, inc["udp"] > inc["tcp"],
-            f"largest terminal-cost increase UDP {inc['udp']:.4f} vs TCP {inc['tcp']:.4f}")
+        add(
+            "UDP-like is more vulnerable than TCP-like",
+            ch,
+            inc["udp"] > inc["tcp"],
+            f"largest terminal-cost increase UDP {inc['udp']:.4f} vs TCP {inc['tcp']:.4f}",
+        )
         for p in ("udp", "tcp"):
             h_ns, h_iid = hz[(ch, p, "nonstationary")], hz[(ch, p, "iid")]
-            add("non-stationary is never worse than the best IID attack (horizon cost)",
-                f"{ch}, {p.upper()}", h_ns >= h_iid - 1e-9 * max(1.0, abs(h_iid)),
-                f"expected horizon cost {h_ns:.4f} vs {h_iid:.4f}")
+            add(
+                "non-stationary is never worse than the best IID attack (horizon cost)",
+                f"{ch}, {p.upper()}",
+                h_ns >= h_iid - 1e-9 * max(1.0, abs(h_iid)),
+                f"expected horizon cost {h_ns:.4f} vs {h_iid:.4f}",
+            )
         gap_tcp = mc[(ch, "tcp", "nonstationary")] - mc[(ch, "tcp", "iid")]
-        add("for TCP-like, non-stationary and IID are close", ch,
+        add(
+            "for TCP-like, non-stationary and IID are close",
+            ch,
             abs(gap_tcp) <= 0.05 * mc[(ch, "tcp", "nominal")],
             f"terminal-cost difference {_signed(gap_tcp)} (5% of nominal = "
-            f"{0.05 * mc[(ch, 'tcp', 'nominal')]:.4f})")
+            f"{0.05 * mc[(ch, 'tcp', 'nominal')]:.4f})",
+        )
     gap_s = mc[("shared", "udp", "nonstationary")] - mc[("shared", "udp", "iid")]
     gap_i = mc[("independent", "udp", "nonstationary")] - mc[("independent", "udp", "iid")]
-    add("non-stationary outperforms IID in closed loop (paper: 18.217 vs 13.26)",
-        "independent, UDP", gap_i > 0, f"terminal-cost difference {_signed(gap_i)}")
+    add(
+        "non-stationary outperforms IID in closed loop (paper: 18.217 vs 13.26)",
+        "independent, UDP",
+        gap_i > 0,
+        f"terminal-cost difference {_signed(gap_i)}",
+    )
     vacuous = " (both zero: holds vacuously)" if max(abs(gap_s), abs(gap_i)) < 1e-12 else ""
-    add("the scalar-channel gap (non-stationary over IID) is smaller than the multi-channel one",
-        "UDP", abs(gap_s) <= abs(gap_i),
-        f"shared {_signed(gap_s)} vs independent {_signed(gap_i)}{vacuous}")
+    add(
+        "the scalar-channel gap (non-stationary over IID) is smaller than the multi-channel one",
+        "UDP",
+        abs(gap_s) <= abs(gap_i),
+        f"shared {_signed(gap_s)} vs independent {_signed(gap_i)}{vacuous}",
+    )
     return pd.DataFrame(rows)
 
 
@@ -255,8 +297,12 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     paths = []
     labels = {"nominal": "nominal", "iid": "IID attack", "nonstationary": "non-stationary"}
     styles = {"nominal": "-", "iid": "-", "nonstationary": "--"}  # dashed: visible when equal
-    names = {("shared", "tcp"): "fig3", ("shared", "udp"): "fig3a",
-             ("independent", "tcp"): "fig4", ("independent", "udp"): "fig4a"}
+    names = {
+        ("shared", "tcp"): "fig3",
+        ("shared", "udp"): "fig3a",
+        ("independent", "tcp"): "fig4",
+        ("independent", "udp"): "fig4a",
+    }
     for (channel, proto), fig_name in names.items():
         plant = rep.config.plants[channel]
         fig, axes = plt.subplots(1, plant.n, figsize=(5 * plant.n, 3.6), squeeze=False)
@@ -272,11 +318,12 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
                 ax.set_ylabel(f"x{i + 1}")
         delivery = plant.channel_delivery
         axes[0][0].legend()
-        fig.suptitle(f"{proto.upper()}-like, M = {delivery}, eps = {rep.config.epsilon[channel]}"
-                     f" ({fig_name}: mean of {sim.states.shape[0]} runs, 5-95% band)")
+        fig.suptitle(
+            f"{proto.upper()}-like, M = {delivery}, eps = {rep.config.epsilon[channel]}"
+            f" ({fig_name}: mean of {sim.states.shape[0]} runs, 5-95% band)"
+        )
         fig.tight_layout()
-        paths.append(save_figure_atomic(fig, outdir / f"{fig_name}_{channel}_{proto}.png",
-                                        dpi=110))
+        paths.append(save_figure_atomic(fig, outdir / f"{fig_name}_{channel}_{proto}.png", dpi=110))
         plt.close(fig)
     return paths
 
