@@ -49,6 +49,8 @@ def build(source: Path) -> Path:
     """Build and execute one notebook; return its path."""
     nb = nbformat.v4.new_notebook()
     nb.cells = parse(source.read_text(encoding="utf-8"))
+    for i, cell in enumerate(nb.cells):
+        cell.id = f"cell-{i:02d}"  # stable ids: rebuilding changes no line that did not change
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
                                  "language": "python"}
     NotebookClient(nb, timeout=900, kernel_name="python3",

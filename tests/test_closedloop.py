@@ -540,3 +540,13 @@ def test_bench_simulation_small() -> None:
     assert df.attrs["target_loop_ratio"] == TARGET_LOOP_RATIO
     assert df.attrs["loop_ratio"] > 1.0  # the >= 50x target is measured at full size
     assert df["terminal_cost"].iloc[0] == pytest.approx(df["terminal_cost"].iloc[1], rel=1e-12)
+
+
+def test_receding_law_without_terminal_cost_can_be_unstable_on_a_perfect_channel() -> None:
+    # x+ = 2x + 0.5 v u, UDP-like, N = 4, Psi = 0.1, nominal delivery 0.9: the first block of
+    # the horizon law does not stabilise the loop even when every packet is delivered
+    d = scalar_design(2.0, 0.5, 0.9, 0.1, N=4)
+    k = float(d.feedback_gain("udp")[0, 0])
+    rho = spectral_radius(d, "udp", 1.0)
+    assert rho == pytest.approx((2.0 - 0.5 * k) ** 2, rel=1e-12)  # closed form at p = 1
+    assert rho > 1.0
