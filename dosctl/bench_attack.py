@@ -16,13 +16,14 @@ Run ``python -m dosctl.bench_attack`` to print the table.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from ._timing import best_time
 from ._validate import as_int
 from .boxqp import enumerate_box_qp, maximize_box_qp
 from .design import MPCDesign
@@ -49,15 +50,6 @@ def paper_design(horizon: int) -> tuple[MPCDesign, DetectionRegion]:
     n, m = base.plant.n, base.plant.m
     design = MPCDesign(base.plant, horizon, base.Q, base.Omega[:n, :n], base.Psi[:m, :m])
     return design, cfg.region("independent")
-
-
-def _best(fn: Any, repeats: int) -> tuple[float, Any]:
-    best, out = np.inf, None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return float(best), out
 
 
 def _agree(a: float, b: float) -> bool:
@@ -118,14 +110,12 @@ def bench_nonstationary(
             for th in angles:
                 x = np.array([np.cos(th), np.sin(th)])
                 q = design.attack_quadratic(p, x)
-                t, res = _best(lambda q=q, lo=lo, hi=hi: maximize_box_qp(q.H, q.c, lo, hi), repeats)
+                t, res = best_time(partial(maximize_box_qp, q.H, q.c, lo, hi), repeats)
                 t_ours.append(t)
                 cert &= res.certified
                 nodes.append(res.nodes)
                 if nvar <= ENUM_MAX_VARIABLES:
-                    te, ref = _best(
-                        lambda q=q, lo=lo, hi=hi: enumerate_box_qp(q.H, q.c, lo, hi), 1
-                    )
+                    te, ref = best_time(partial(enumerate_box_qp, q.H, q.c, lo, hi), 1)
                     t_enum.append(te)
                     agree &= _agree(res.value, ref.value)
                     diffs.append(abs(res.value - ref.value) / max(1.0, abs(ref.value)))

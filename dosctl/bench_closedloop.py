@@ -13,13 +13,12 @@ Run ``python -m dosctl.bench_closedloop`` to print the table.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from ._timing import best_time
 from ._validate import as_int
 from .closedloop import _simulate_loop, expected_closed_loop_cost, simulate
 from .design import MPCDesign
@@ -29,15 +28,6 @@ __all__ = ["TARGET_LOOP_RATIO", "bench_simulation"]
 
 #: Required speed-up of the vectorised simulation over the per-realisation loop.
 TARGET_LOOP_RATIO = 50.0
-
-
-def _best_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
-    best, out = np.inf, None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return float(best), out
 
 
 def bench_simulation(
@@ -93,11 +83,11 @@ def bench_simulation(
     attack = "nominal" if delivery is None else delivery
     kw: dict[str, Any] = {"steps": steps, "realizations": realizations, "seed": seed}
 
-    t_vec, sim = _best_time(
+    t_vec, sim = best_time(
         lambda: simulate(design, protocol, attack, progress=False, **kw), repeats
     )
-    t_loop, ref = _best_time(lambda: _simulate_loop(design, protocol, attack, **kw), 1)
-    t_exact, mom = _best_time(
+    t_loop, ref = best_time(lambda: _simulate_loop(design, protocol, attack, **kw), 1)
+    t_exact, mom = best_time(
         lambda: expected_closed_loop_cost(design, protocol, delivery, steps=steps), repeats
     )
     lo, hi = sim.terminal_cost_ci(0.99)
