@@ -52,7 +52,6 @@ independent channels, a model for TCP-like and on a shared channel (NOTES §2).
 from __future__ import annotations
 
 import itertools
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -60,6 +59,7 @@ import numpy as np
 import pandas as pd
 from qpsolvers import solve_qp
 
+from ._direction_cache import DirectionCache
 from ._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
 from .design import MPCDesign
 from .detection import DetectionRegion
@@ -772,9 +772,17 @@ class IIDPolicy:
             raise DimensionError(
                 f"region must have one channel per input; expected dim {m}, found {self.region.dim}"
             )
-        self._cache: OrderedDict[tuple[float, ...], FloatArray] = OrderedDict()
-        self.hits = 0
-        self.misses = 0
+        self._cache = DirectionCache(self.cache_size, self.decimals)
+
+    @property
+    def hits(self) -> int:
+        """Calls answered from the cache."""
+        return self._cache.hits
+
+    @property
+    def misses(self) -> int:
+        """Calls that solved a new direction."""
+        return self._cache.misses
 
     def _centre(self) -> FloatArray:
         m = self.design.plant.m
@@ -793,26 +801,16 @@ class IIDPolicy:
 
     def __call__(self, x: Any) -> FloatArray:
         """(m,) delivery means of the optimal IID attack at state ``x``."""
-        xv = as_vector("x", x, self.design.plant.n)
-        norm = float(np.linalg.norm(xv))
-        if norm == 0.0:
+        u = DirectionCache.unit(as_vector("x", x, self.design.plant.n))
+        if u is None:
             return self._centre()
-        u = xv / norm
-        nz = np.flatnonzero(np.abs(u) > 1e-12)
-        if nz.size and u[nz[0]] < 0:
-            u = -u
-        key = tuple(float(v) for v in np.round(u, self.decimals))
-        hit = self._cache.get(key)
-        if hit is not None:
-            self.hits += 1
-            self._cache.move_to_end(key)
-            return hit.copy()
-        self.misses += 1
-        means = self._means(iid_attack(self.design, self.protocol, u, self.region).alpha)
-        self._cache[key] = means
-        if len(self._cache) > self.cache_size:
-            self._cache.popitem(last=False)
-        return means.copy()
+        return self._cache.lookup(
+            u, lambda v: self._means(iid_attack(self.design, self.protocol, v, self.region).alpha)
+        )
+
+    def closed_loop(self, k: int, X: Any) -> FloatArray:
+        """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``."""
+        return np.vstack([self(row) for row in np.atleast_2d(as_float_array("X", X))])
 
     def __repr__(self) -> str:
         return (

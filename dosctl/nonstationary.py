@@ -19,13 +19,13 @@ attack, so the non-stationary value is never below it; both are reported.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from ._direction_cache import DirectionCache
 from ._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
 from .boxqp import maximize_box_qp
 from .design import MPCDesign
@@ -124,8 +124,6 @@ class NonStationaryAttack:
         )
 
 
-
-
 def step_bounds(design: MPCDesign, region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
     """Per-step bounds of the attack variables: ``(m,)`` (independent) or ``(1,)`` (shared).
 
@@ -221,17 +219,26 @@ def nonstationary_attack(
         E = np.kron(np.eye(N), np.ones((m, 1)))
         Ht, ct = E.T @ H @ E, E.T @ c
         res = maximize_box_qp(
-            Ht, ct, np.full(N, lo_s[0]), np.full(N, hi_s[0]),
-            tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+            Ht,
+            ct,
+            np.full(N, lo_s[0]),
+            np.full(N, hi_s[0]),
+            tol=tol,
+            max_nodes=max_nodes,
+            time_limit=time_limit,
         )
         a = np.repeat(res.x, m)
-        t_iid = _best_constant_1d(float(Ht.sum()), float(ct.sum()), float(lo_s[0]),
-                                  float(hi_s[0]))
+        t_iid = _best_constant_1d(float(Ht.sum()), float(ct.sum()), float(lo_s[0]), float(hi_s[0]))
         iid_delivery = np.full(m, t_iid)
     else:
         res = maximize_box_qp(
-            H, c, np.tile(lo_s, N), np.tile(hi_s, N),
-            tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+            H,
+            c,
+            np.tile(lo_s, N),
+            np.tile(hi_s, N),
+            tol=tol,
+            max_nodes=max_nodes,
+            time_limit=time_limit,
         )
         a = res.x
         T = np.kron(np.ones((N, 1)), np.eye(m))
@@ -324,26 +331,21 @@ class NonStationaryPolicy:
         self.decimals = as_int("decimals", decimals, minimum=1)
         self.snap = bool(snap)
         self.bracket = bool(bracket)
-        self._cache: OrderedDict[tuple[float, ...], FloatArray] = OrderedDict()
+        self._cache = DirectionCache(self.cache_size, self.decimals)
         self._grid: FloatArray | None = None
         self._grid_means: FloatArray | None = None
-        self.hits = 0
-        self.misses = 0
+
+    @property
+    def hits(self) -> int:
+        """Calls answered from the cache or the grid."""
+        return self._cache.hits
+
+    @property
+    def misses(self) -> int:
+        """Directions solved exactly."""
+        return self._cache.misses
 
     # -------------------------------------------------------------------------- helpers
-    def _canonical(self, x: FloatArray) -> FloatArray | None:
-        norm = float(np.linalg.norm(x))
-        if norm == 0.0:
-            return None
-        u = x / norm
-        nz = np.flatnonzero(np.abs(u) > 1e-12)
-        if nz.size and u[nz[0]] < 0:
-            u = -u
-        return u
-
-    def _key(self, u: FloatArray) -> tuple[float, ...]:
-        return tuple(float(v) + 0.0 for v in np.round(u, self.decimals))
-
     def _nominal(self) -> FloatArray:
         return np.asarray(self.design.plant.delivery, dtype=float).copy()
 
@@ -354,12 +356,6 @@ class NonStationaryPolicy:
     def _solve_first(self, u: FloatArray) -> FloatArray:
         sched = self.attack(u).delivery
         return np.asarray(sched[0], dtype=float).copy()
-
-    def _store(self, key: tuple[float, ...], means: FloatArray) -> None:
-        self._cache[key] = means
-        self._cache.move_to_end(key)
-        while len(self._cache) > self.cache_size:
-            self._cache.popitem(last=False)
 
     # -------------------------------------------------------------------------- public
     def precompute(self, angles: int | Any = 360) -> FloatArray:
@@ -377,8 +373,7 @@ class NonStationaryPolicy:
         """
         if self.design.plant.n != 2:
             raise DimensionError(
-                f"precompute needs a two-state plant (angle grid); found n = "
-                f"{self.design.plant.n}"
+                f"precompute needs a two-state plant (angle grid); found n = {self.design.plant.n}"
             )
         if isinstance(angles, (int, np.integer)) and not isinstance(angles, bool):
             k = as_int("angles", int(angles), minimum=1)
@@ -387,19 +382,16 @@ class NonStationaryPolicy:
             th = np.sort(np.mod(as_float_array("angles", angles).ravel(), np.pi))
         means = np.empty((th.shape[0], self.design.plant.m))
         for j, t in enumerate(th):
-            u = self._canonical(np.array([np.cos(t), np.sin(t)]))
+            u = DirectionCache.unit(np.array([np.cos(t), np.sin(t)]))
             assert u is not None
-            key = self._key(u)
-            hit = self._cache.get(key)
-            means[j] = hit if hit is not None else self._solve_first(u)
-            self._store(key, means[j].copy())
+            means[j] = self._cache.lookup(u, self._solve_first)
         self._grid, self._grid_means = th, means
         return means.copy()
 
     def __call__(self, x: Any) -> FloatArray:
         """(m,) delivery means of the first step of the optimal schedule from state ``x``."""
         xv = as_vector("x", x, self.design.plant.n)
-        u = self._canonical(xv)
+        u = DirectionCache.unit(xv)
         if u is None:
             return self._nominal()
         grid = self._grid is not None and self._grid_means is not None
@@ -410,23 +402,14 @@ class NonStationaryPolicy:
             if self.snap:
                 dist = np.abs(g - t)
                 dist = np.minimum(dist, np.pi - dist)
-                self.hits += 1
+                self._cache.hits += 1
                 return self._grid_means[int(np.argmin(dist))].copy()
             j = int(np.searchsorted(g, t, side="right")) % g.shape[0]
             left, right = self._grid_means[j - 1], self._grid_means[j]
             if np.array_equal(left, right):
-                self.hits += 1
+                self._cache.hits += 1
                 return left.copy()
-        key = self._key(u)
-        hit = self._cache.get(key)
-        if hit is not None:
-            self.hits += 1
-            self._cache.move_to_end(key)
-            return hit.copy()
-        self.misses += 1
-        means = self._solve_first(u)
-        self._store(key, means)
-        return means.copy()
+        return self._cache.lookup(u, self._solve_first)
 
     def closed_loop(self, k: int, X: Any) -> FloatArray:
         """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``."""

@@ -47,3 +47,11 @@ def test_detection_study_matches_points() -> None:
         ref = detection_point(**point)
         assert row.value == pytest.approx(ref["value"], rel=1e-12)
     assert df["value"].is_monotonic_increasing
+
+
+def test_iid_policy_closed_loop_form(cfg: dosctl.SystemConfig) -> None:
+    d, r = cfg.designs["independent"], cfg.region("independent")
+    policy = dosctl.IIDPolicy(d, "udp", r)
+    X = np.random.default_rng(0).normal(size=(5, 2))
+    np.testing.assert_allclose(policy.closed_loop(0, X), np.vstack([policy(x) for x in X]))
+    assert policy.hits >= 5  # the second pass is served from the direction cache
