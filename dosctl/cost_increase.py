@@ -47,7 +47,7 @@ import pandas as pd
 from ._validate import FloatArray, ensure_instance
 from .design import MPCDesign
 from .errors import InputError
-from .iid import law_moment, scalar_attack_term
+from .iid import scalar_attack_term
 from .protocols import Protocol, as_protocol
 
 __all__ = [
@@ -64,7 +64,7 @@ __all__ = [
 
 
 def _qf(design: MPCDesign, protocol: Protocol, x: Any) -> Any:
-    U = law_moment(design, protocol, x)
+    U = design.law_moment(protocol, x)
 
     def qf(M: FloatArray) -> float:
         return float(np.sum(np.asarray(M) * U))

@@ -254,16 +254,37 @@ class MPCDesign:
             )
         return check_probabilities("attack", out)
 
-    def _second_moment(self, x: Any) -> FloatArray:
-        """E[x x']: the outer product for a given state, the plant's moment for ``None``."""
+    def state_moment(self, x: Any = None) -> FloatArray:
+        r""":math:`E[X X^\top]`: ``x x'`` for a state, the plant's second moment for ``None``.
+
+        Parameters
+        ----------
+        x : array_like (n,) or None
+            State; ``None`` takes the plant's initial-state distribution.
+        """
         if x is None:
             return self.plant.second_moment
         xv = as_vector("x", x, self.plant.n)
         return np.outer(xv, xv)
 
+    def law_moment(self, protocol: Protocol | str, x: Any = None) -> FloatArray:
+        r""":math:`U = E[\Upsilon^*\Upsilon^{*\top}] = L\,E[XX^\top]L^\top`, ``L = G^{-1}F``.
+
+        Label ``eq:Upsilon``.
+
+        Parameters
+        ----------
+        protocol : Protocol or str
+            ``"tcp"`` or ``"udp"``.
+        x : array_like (n,) or None
+            State; ``None`` takes the expectation over the initial-state distribution.
+        """
+        L = self.law_matrix(protocol)
+        return L @ self.state_moment(x) @ L.T
+
     def _moments(self, protocol: Protocol, x: Any) -> tuple[FloatArray, FloatArray, float]:
         """Return (U, e, const): U = E[Y Y'], e_i = E[Y_i (F x)_i], const of the cost."""
-        S = self._second_moment(x)
+        S = self.state_moment(x)
         L = self.law_matrix(protocol)
         U = L @ S @ L.T
         e = -np.einsum("ij,ij->i", L @ S, self.F)

@@ -83,7 +83,6 @@ __all__ = [
     "f_udp",
     "g_tcp",
     "iid_attack",
-    "law_moment",
     "quadratic_form",
     "scalar_attack_term",
 ]
@@ -106,31 +105,13 @@ KKT_RTOL = 1e-7
 # ---------------------------------------------------------------------------------- helpers
 
 
-def state_moment(design: MPCDesign, x: Any) -> FloatArray:
-    r""":math:`E[X X^\top]`: ``x x'`` for a state, the plant's second moment for ``None``."""
-    if x is None:
-        return design.plant.second_moment
-    xv = as_vector("x", x, design.plant.n)
-    return np.outer(xv, xv)
-
-
-def law_moment(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> FloatArray:
-    r""":math:`U = E[\Upsilon^*\Upsilon^{*\top}] = L\,E[XX^\top]L^\top`, ``L = G^{-1}F``.
-
-    Label ``eq:Upsilon``; ``x=None`` takes the expectation over the initial state.
-    """
-    d = ensure_instance("design", design, MPCDesign)
-    L = d.law_matrix(protocol)
-    return L @ state_moment(d, x) @ L.T
-
-
 def quadratic_form(design: MPCDesign, protocol: Protocol | str, x: Any, M: FloatArray) -> float:
     r""":math:`\langle M\rangle = \Upsilon^{*\top} M \Upsilon^*` (or its expectation for ``None``).
 
     Equals :math:`X^\top F^\top G^{-\top} M G^{-1} F X`; the paper writes :math:`G^{-1}` on
     the left, which is the same only for symmetric ``G`` (scalar nominal channel).
     """
-    U = law_moment(design, protocol, x)
+    U = ensure_instance("design", design, MPCDesign).law_moment(protocol, x)
     return float(np.sum(np.asarray(M) * U))
 
 
@@ -237,7 +218,7 @@ def scalar_attack_term(
     """
     d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
-    U = law_moment(d, p, x)
+    U = d.law_moment(p, x)
 
     def qf(M: FloatArray) -> float:
         return float(np.sum(M * U))

@@ -89,7 +89,7 @@ from .config import SystemConfig, load_system
 from .design import AttackQuadratic, MPCDesign
 from .detection import DetectionRegion
 from .errors import InputError
-from .iid import iid_attack, law_moment, scalar_attack_term
+from .iid import iid_attack, scalar_attack_term
 from .nonstationary import nonstationary_attack, step_bounds
 from .plant import NetworkedPlant
 from .protocols import Protocol, as_protocol
@@ -202,7 +202,7 @@ def exact_attack_quadratic(design: MPCDesign, protocol: Protocol | str, x: Any) 
     """
     p = as_protocol(protocol)
     q = design.attack_quadratic(p, x)
-    U = law_moment(design, p, x)
+    U = design.law_moment(p, x)
     W = design.Delta_Gamma * U
     # q.c = 2e + diag(U) (psi [+ diag(Delta_Gamma) for UDP-like])
     lin = q.c - (np.diag(U) * np.diag(design.Delta_Gamma) if p is Protocol.UDP else 0.0)
