@@ -12,12 +12,10 @@ from collections.abc import Sequence
 from typing import Any
 
 from .errors import DosctlError, InputError
+from .reproduce import format_table
 
 __all__ = ["build_parser", "main"]
 
-
-def _fmt(df: Any) -> str:
-    return str(df.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
 
 
 def _state(text: str | None) -> list[float] | None:
@@ -46,7 +44,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
         print(json.dumps({k: v.to_dict(orient="records") for k, v in tables.items()}, indent=2))
     else:
         for name, df in tables.items():
-            print(f"{name}:\n{_fmt(df)}\n")
+            print(f"{name}:\n{format_table(df)}\n")
     return 0
 
 
@@ -87,7 +85,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_benchmarks
 
     for name, df in run_benchmarks(quick=args.quick).items():
-        print(f"{name}:\n{_fmt(df)}\n", flush=True)
+        print(f"{name}:\n{format_table(df)}\n", flush=True)
     return 0
 
 
@@ -102,7 +100,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     }
     executor: Any = "serial" if args.workers == 1 else None
     df = runners[args.study](executor=executor, out=args.out, progress=True)
-    print(_fmt(df.head(20)))
+    print(format_table(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
     return 0
 

@@ -328,7 +328,8 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     return paths
 
 
-def _fmt(df: pd.DataFrame) -> str:
+def format_table(df: pd.DataFrame) -> str:
+    """A table as printed by the CLI: no index, floats at 4 decimals."""
     return df.to_string(index=False, float_format=lambda v: f"{v:.4f}")
 
 
@@ -360,7 +361,7 @@ def reproduce(
     }
     written = []
     for key, df in rep.tables.items():
-        echo(f"{titles[key]}:\n{_fmt(df)}\n")
+        echo(f"{titles[key]}:\n{format_table(df)}\n")
         written.append(write_text_atomic(outdir / f"{key}.csv", df.to_csv(index=False)))
     written += _figures(rep, outdir)
     echo(f"wrote {len(written)} files to {outdir}/ in {rep.seconds:.1f} s")
