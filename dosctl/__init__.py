@@ -5,7 +5,25 @@ Implements and checks "Denial of Service Attacks on Control Systems with Packet 
 delivered (V = 1 means delivered).
 """
 
-from . import attacks as _attacks  # noqa: F401  (registers "iid"/"nonstationary" for simulate)
+from .attacks.cost_increase import cost_increase_table
+from .attacks.detection_aware import (
+    DetectionAwareAttack,
+    detection_aware_attack,
+    detection_tradeoff,
+)
+from .attacks.iid import (
+    IIDAttack,
+    IIDPolicy,
+    ScalarAttackTerm,
+    alpha_max,
+    alpha_min,
+    curvature,
+    f_udp,
+    g_tcp,
+    iid_attack,
+    scalar_attack_term,
+)
+from .attacks.nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
 from .boxqp import BoxQPResult, enumerate_box_qp, maximize_box_qp
 from .closedloop import (
     ClosedLoopMoments,
@@ -17,11 +35,8 @@ from .closedloop import (
     spectral_radius,
 )
 from .config import SystemConfig, load_system
-from .cost_increase import cost_increase_table
 from .design import AttackQuadratic, MPCDesign, prediction_matrices
 from .detection import DetectionRegion, Monitor, alarm_probability, false_alarm_probability
-from .detection_aware import DetectionAwareAttack, detection_aware_attack, detection_tradeoff
-from .errata import errata
 from .errors import (
     ConfigError,
     ContinuousTimeError,
@@ -36,19 +51,7 @@ from .errors import (
     SolverError,
     StructureError,
 )
-from .iid import (
-    IIDAttack,
-    IIDPolicy,
-    ScalarAttackTerm,
-    alpha_max,
-    alpha_min,
-    curvature,
-    f_udp,
-    g_tcp,
-    iid_attack,
-    scalar_attack_term,
-)
-from .nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
+from .paper.errata import errata
 from .plant import NetworkedPlant, reachability_rank
 from .protocols import Protocol, as_protocol
 

@@ -9,10 +9,10 @@ import numpy as np
 import pandas as pd
 
 from ._validate import as_vector
+from .attacks.iid import iid_attack
+from .attacks.nonstationary import nonstationary_attack
 from .closedloop import critical_delivery, spectral_radius
 from .config import load_system
-from .iid import iid_attack
-from .nonstationary import nonstationary_attack
 from .protocols import Protocol
 
 __all__ = ["analyse_system"]

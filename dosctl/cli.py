@@ -1,4 +1,4 @@
-"""Command-line interface: ``dosctl reproduce | analyse | simulate | bench | sweep``.
+"""Command-line interface: ``dosctl reproduce | analyse | simulate | sweep``.
 
 Errors in the user's input print one line (``dosctl COMMAND: error: ...``) and exit with 2.
 """
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .errors import DosctlError, InputError
-from .reproduce import format_table
+from .tables import format_table
 
 __all__ = ["build_parser", "main"]
 
@@ -30,7 +30,7 @@ def _state(text: str | None) -> list[float] | None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
+    from .paper.reproduce import reproduce
 
     reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print)
     return 0
@@ -78,14 +78,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.out:
         write_text_atomic(args.out, sim.to_pandas().to_csv(index=False))
         print(f"wrote {args.out}")
-    return 0
-
-
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_benchmarks
-
-    for name, df in run_benchmarks(quick=args.quick).items():
-        print(f"{name}:\n{format_table(df)}\n", flush=True)
     return 0
 
 
@@ -148,13 +140,6 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default=None, help="write the tidy run to this CSV file")
     sim.set_defaults(func=_cmd_simulate)
 
-    ben = sub.add_parser(
-        "bench", help="benchmarks with ratios against baselines measured in the same run",
-        description="Solver vs SCIP and enumeration, vectorised vs loop Monte Carlo, exact "
-        "moments vs Monte Carlo, sweep throughput with 1 and 2 workers.",
-    )
-    ben.add_argument("--quick", action="store_true", help="smaller instances")
-    ben.set_defaults(func=_cmd_bench)
 
     swp = sub.add_parser(
         "sweep", help="studies beyond the paper (regimes, memory, random plants, detection)",

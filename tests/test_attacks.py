@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import dosctl
-from dosctl.attacks import iid_delivery
+from dosctl.attacks.named import iid_delivery
 from dosctl.studies import detection_point, detection_study
 
 

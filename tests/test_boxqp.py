@@ -220,7 +220,7 @@ def test_property_matches_enumeration(n: int, seed: int, diag_shift: float) -> N
 @pytest.mark.parametrize("kind", ["zero-diag", "indefinite"])
 def test_scip_reference_agrees(kind: str) -> None:
     pytest.importorskip("pyscipopt")
-    from dosctl._scip import solve_box_qp_scip
+    from benchmarks._scip import solve_box_qp_scip
 
     rng = np.random.default_rng(100 + KINDS.index(kind))
     n = 6

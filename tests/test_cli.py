@@ -10,12 +10,23 @@ import pytest
 from dosctl.cli import main
 
 
-@pytest.mark.parametrize("cmd", ["reproduce", "analyse", "simulate", "bench", "sweep"])
+@pytest.mark.parametrize("cmd", ["reproduce", "analyse", "simulate", "sweep"])
 def test_help(cmd: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main([cmd, "--help"])
     assert exc.value.code == 0
     assert "usage: dosctl" in capsys.readouterr().out
+
+
+def test_benchmarks_help() -> None:
+    # the benchmarks left the wheel (and the CLI) for benchmarks/ at the repository root
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-m", "benchmarks", "--help"], cwd=root,
+                         capture_output=True, text=True, check=True)
+    assert "usage: python -m benchmarks" in out.stdout
 
 
 def test_bad_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

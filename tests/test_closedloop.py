@@ -527,7 +527,7 @@ def test_bad_inputs() -> None:
 
 
 def test_bench_simulation_small() -> None:
-    from dosctl.bench_closedloop import TARGET_LOOP_RATIO, bench_simulation
+    from benchmarks.bench_closedloop import TARGET_LOOP_RATIO, bench_simulation
 
     df = bench_simulation(steps=10, realizations=40, repeats=1)
     assert list(df["method"].str.split().str[0]) == [

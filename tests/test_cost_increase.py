@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dosctl import InputError, load_system
-from dosctl.cost_increase import (
+from dosctl.attacks.cost_increase import (
     alpha_max_increase,
     cost_increase_table,
     direct_increase,
@@ -18,7 +18,7 @@ from dosctl.cost_increase import (
     perfect_channel_increase,
     stationary_increase,
 )
-from dosctl.iid import alpha_max, curvature, scalar_attack_term
+from dosctl.attacks.iid import alpha_max, curvature, scalar_attack_term
 
 from .helpers import random_design
 from .test_iid import CONCAVE_SHARED, X0, build, search_concave
@@ -135,7 +135,7 @@ def test_condition_needs_scalar_channel():
 
 def test_eq44_corrected_witness_on_the_paper_plant():
     # mu = 0.6: the printed eq44 fails but the alpha = 1 attack raises the cost
-    from dosctl.errata import paper_variant
+    from dosctl.paper.errata import paper_variant
 
     d = paper_variant(0.6)
     x = d.plant.x_mean

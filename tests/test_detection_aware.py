@@ -1,4 +1,4 @@
-"""Tests of dosctl.detection_aware: IID attacks under an exact alarm-probability budget."""
+"""Tests of dosctl.attacks.detection_aware: IID attacks under an exact alarm-probability budget."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from dosctl import DetectionRegion, Monitor, alarm_probability, load_system, simulate
-from dosctl.detection import false_alarm_probability
-from dosctl.detection_aware import (
+from dosctl.attacks.detection_aware import (
     ALARM_TOL,
     DetectionAwareAttack,
     _Channel,
     detection_aware_attack,
     detection_tradeoff,
 )
+from dosctl.detection import false_alarm_probability
 from dosctl.errors import DimensionError, InputError, ProbabilityError
 
 from .helpers import random_design

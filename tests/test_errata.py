@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from dosctl import InputError, load_system
-from dosctl.errata import FIXTURES, errata, fixture_design, paper_variant, printed
-from dosctl.iid import alpha_max, alpha_min, curvature, iid_attack, scalar_attack_term
+from dosctl.attacks.iid import alpha_max, alpha_min, curvature, iid_attack, scalar_attack_term
+from dosctl.paper.errata import FIXTURES, errata, fixture_design, paper_variant, printed
 
 from .helpers import random_design
 

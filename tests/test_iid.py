@@ -11,8 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dosctl import DimensionError, InputError, MPCDesign, NetworkedPlant, Protocol
-from dosctl.detection import DetectionRegion
-from dosctl.iid import (
+from dosctl.attacks.iid import (
     IIDPolicy,
     alpha_max,
     alpha_min,
@@ -26,6 +25,7 @@ from dosctl.iid import (
     iid_attack,
     scalar_attack_term,
 )
+from dosctl.detection import DetectionRegion
 
 from .helpers import random_design
 
@@ -209,8 +209,10 @@ def test_alpha_min_minimises_g(seed, shared):
     if amin is None:
         return
     q = d.attack_quadratic("tcp", x)
-    grid = np.linspace(amin - 1.0, amin + 1.0, 20001)
-    vals = q.H.sum() * grid**2 + q.c.sum() * grid
+    step = np.linspace(-1.0, 1.0, 20001)
+    grid = amin + step
+    # g(a) - g(amin), factored so that a large alpha_min loses no digits to cancellation
+    vals = step * (q.H.sum() * (grid + amin) + q.c.sum())
     assert grid[np.argmin(vals)] == pytest.approx(amin, abs=2e-4)
     if shared:
         assert amin > float(d.plant.delivery[0])  # alpha_min = mu + <Psi>/(2 h_TCP)
@@ -416,7 +418,7 @@ def test_lem1_corrected(seed, x_none):
 def test_lem1_alpha_one_can_be_the_minimiser():
     # ... but alpha = 1 can minimise f over [0, 1] (paper plant, mu = 0.9): the printed claim
     # "alpha = 1 is not a minimising solution" fails; the erratum is recorded.
-    from dosctl.errata import errata, paper_variant
+    from dosctl.paper.errata import errata, paper_variant
 
     d = paper_variant(0.9)
     x = d.plant.x_mean

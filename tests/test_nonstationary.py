@@ -1,4 +1,4 @@
-"""Tests of dosctl.nonstationary: certified non-stationary attacks (Section VI)."""
+"""Tests of dosctl.attacks.nonstationary: certified non-stationary attacks (Section VI)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from dosctl import DetectionRegion, load_system
+from dosctl.attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
 from dosctl.boxqp import enumerate_box_qp
 from dosctl.errors import DimensionError, InputError
-from dosctl.nonstationary import NonStationaryPolicy, nonstationary_attack
 
 from .helpers import random_design
 

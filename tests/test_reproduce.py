@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dosctl._readme import errata_block, findings_block, render, terminal_cost_block
 from dosctl.cli import main
+from tools.readme import errata_block, findings_block, render, terminal_cost_block
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,4 +64,4 @@ def test_readme_blocks_are_current(outdir: Path) -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     fresh = render(readme, {"terminal-costs": terminal_cost_block(costs),
                             "errata": errata_block(), "findings": findings_block()})
-    assert fresh == readme, "README is stale: run `uv run python -m dosctl._readme`"
+    assert fresh == readme, "README is stale: run `uv run python tools/readme.py`"

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from benchmarks.bench_sweep import bench_grid, bench_sweep
 from dosctl import (
     DetectionRegion,
     InputError,
@@ -20,7 +21,6 @@ from dosctl import (
     scalar_attack_term,
 )
 from dosctl import studies as st
-from dosctl.bench_sweep import bench_grid, bench_sweep
 from dosctl.sweep import sweep, sweep_points
 
 from .helpers import random_design
@@ -273,7 +273,7 @@ def test_pool_of_two_equals_serial() -> None:
 
 
 def test_detection_point_wraps_detection_aware() -> None:
-    from dosctl.detection_aware import detection_aware_attack
+    from dosctl.attacks.detection_aware import detection_aware_attack
 
     row = st.detection_point("udp", "shared", 0.9)
     d = CFG.designs["shared"]

@@ -12,7 +12,7 @@
 # This notebook computes what the test actually does: exact alarm probabilities by dynamic
 # programming over delivery counts (`dosctl.alarm_probability`), checked against Monte Carlo
 # (`dosctl.simulate` with a `dosctl.Monitor`), and — beyond the paper — IID attacks that respect
-# a budget on the **probability** of being detected (`dosctl.detection_aware`).
+# a budget on the **probability** of being detected (`dosctl.attacks.detection_aware`).
 
 # %%
 import matplotlib.pyplot as plt
@@ -21,7 +21,7 @@ import pandas as pd
 from scipy import stats
 
 import dosctl
-from dosctl.detection_aware import detection_aware_attack, detection_tradeoff
+from dosctl.attacks.detection_aware import detection_aware_attack, detection_tradeoff
 
 cfg = dosctl.load_system()
 T = cfg.steps  # run length of the paper system (50 steps)

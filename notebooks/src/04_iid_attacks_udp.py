@@ -40,8 +40,8 @@ import numpy as np
 import pandas as pd
 
 import dosctl
-from dosctl.errata import fixture_design, paper_variant, printed
-from dosctl.iid import channel_quadratic
+from dosctl.paper.errata import fixture_design, paper_variant, printed
+from dosctl.attacks.iid import channel_quadratic
 
 
 def num(v):

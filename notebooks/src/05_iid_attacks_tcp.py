@@ -38,7 +38,7 @@ import pandas as pd
 from scipy.optimize import brentq
 
 import dosctl
-from dosctl.errata import fixture_design, paper_variant, printed
+from dosctl.paper.errata import fixture_design, paper_variant, printed
 
 
 def num(v):

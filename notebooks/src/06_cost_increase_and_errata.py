@@ -21,7 +21,7 @@
 # $(1-\mu)\langle\Delta^\Gamma\rangle > \langle\Psi\rangle$ (TCP-like); the printed `eq44` is
 # instead $f(1) \ge f(0)$, the condition for $\alpha^* = 1$ on $[0, 1]$. Every closed form is
 # compared with a direct difference of expected costs (`cost_increase_table`); the complete
-# audit, with live witnesses, is `dosctl.errata()` at the end.
+# audit, with live witnesses, is `dosctl.paper.errata()` at the end.
 
 # %%
 import re
@@ -32,14 +32,14 @@ import numpy as np
 import pandas as pd
 
 import dosctl
-from dosctl.cost_increase import (
+from dosctl.attacks.cost_increase import (
     alpha_max_increase,
     open_loop_increase,
     perfect_channel_beats_open_loop,
     perfect_channel_condition,
     perfect_channel_increase,
 )
-from dosctl.errata import fixture_design, paper_variant, printed
+from dosctl.paper.errata import fixture_design, paper_variant, printed
 
 
 def num(v):
@@ -183,7 +183,7 @@ plt.show()
 
 # %% [markdown]
 # ## The errata table
-# `dosctl.errata()` evaluates every closed form of Sections IV–V **as printed** against direct
+# `dosctl.paper.errata()` evaluates every closed form of Sections IV–V **as printed** against direct
 # evaluation of the expected cost on real instances (the paper system, paper plant variants,
 # the fixtures) and records the corrected form and a numeric witness; rows whose printed form
 # holds are kept (`status = holds`), so the table is a complete audit. Each row is printed as
@@ -195,7 +195,7 @@ plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-table = dosctl.errata()
+table = dosctl.paper.errata()
 TINY = re.compile(r"-?\d+(?:\.\d+)?e-(\d+)")
 
 

@@ -8,7 +8,7 @@
 # per configuration and attack, and the mean state trajectories (figures `fig3`, `fig3a`,
 # `fig4`, `fig4a`).
 #
-# `dosctl.reproduce.run_reproduction()` runs all twelve simulations on the embedded system
+# `dosctl.paper.reproduce.run_reproduction()` runs all twelve simulations on the embedded system
 # (`data/paper_test_system.toml`), with three attacks:
 #
 # * **nominal** — the channel as the operator assumes it;
@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 import dosctl
-from dosctl.reproduce import PAPER_TERMINAL_COSTS, claims_table, run_reproduction
+from dosctl.paper.reproduce import PAPER_TERMINAL_COSTS, claims_table, run_reproduction
 
 fmt4 = lambda v: f"{v:.4f}"  # noqa: E731
 rep = run_reproduction()  # the embedded system, 1000 realisations x 50 steps (about 10-15 s)

@@ -26,7 +26,7 @@
 #
 # `executor=` takes any `concurrent.futures.Executor` (a dask `Client.get_executor()` works
 # unchanged). The full 1,000-point study (a) takes a few seconds (see `python -m
-# dosctl.bench_sweep`).
+# benchmarks.bench_sweep`).
 
 # %%
 import matplotlib.pyplot as plt

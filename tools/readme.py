@@ -3,7 +3,7 @@
 Blocks are delimited by ``<!-- generated:NAME -->`` and ``<!-- /generated:NAME -->``. Run from
 the repository root::
 
-    uv run python -m dosctl._readme
+    uv run python tools/readme.py
 
 The test suite checks that the blocks equal what the code produces now.
 """
@@ -17,38 +17,26 @@ from pathlib import Path
 
 import pandas as pd
 
+from dosctl.tables import format_markdown
+
 __all__ = ["BLOCKS", "errata_block", "findings_block", "render", "terminal_cost_block"]
-
-
-def _md(df: pd.DataFrame, digits: int = 4) -> str:
-    """A pipe table with fixed precision (no dependency on tabulate)."""
-    cols = [str(c) for c in df.columns]
-
-    def cell(v: object) -> str:
-        if isinstance(v, float):
-            return "—" if v != v else f"{v:.{digits}f}"
-        return str(v).replace("|", "\\|")
-
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
-    return "\n".join(lines)
 
 
 def terminal_cost_block(costs: pd.DataFrame | None = None) -> str:
     """Paper vs ours: the terminal-cost table of ``dosctl reproduce``."""
     if costs is None:
-        from .reproduce import run_reproduction
+        from dosctl.paper.reproduce import run_reproduction
 
         costs = run_reproduction().terminal_costs
     view = costs.rename(columns={"ours (MC)": "ours (Monte Carlo)", "exact": "ours (exact)"})
     view = view[["channel", "protocol", "attack", "paper", "ours (Monte Carlo)",
                  "99% CI low", "99% CI high", "ours (exact)"]]
-    return _md(view)
+    return format_markdown(view)
 
 
 def errata_block() -> str:
     """The errata found in the paper's closed forms (``dosctl.errata()``), one line each."""
-    from .errata import errata
+    from dosctl.paper.errata import errata
 
     df = errata()
     df = df[df["status"] == "erratum"]
@@ -57,14 +45,14 @@ def errata_block() -> str:
         "corrected": df["corrected"],
         "witness (live)": df["witness"],
     })
-    return _md(rows)
+    return format_markdown(rows)
 
 
 def findings_block() -> str:
     """Numbers quoted in "What was found beyond the paper", computed on the paper system."""
-    from .closedloop import critical_delivery
-    from .config import load_system
-    from .detection import alarm_probability, false_alarm_probability
+    from dosctl.closedloop import critical_delivery
+    from dosctl.config import load_system
+    from dosctl.detection import alarm_probability, false_alarm_probability
 
     cfg = load_system()
     region = cfg.region("shared")
@@ -86,7 +74,7 @@ def findings_block() -> str:
         "exact cost at X0": d.exact_expected_cost(p),
         "critical delivery (mean-square)": critical_delivery(d, p),
     } for ch, d in cfg.designs.items() for p in ("udp", "tcp")]
-    return _md(pd.DataFrame(rows)) + "\n\n" + _md(pd.DataFrame(crit))
+    return format_markdown(pd.DataFrame(rows)) + "\n\n" + format_markdown(pd.DataFrame(crit))
 
 
 BLOCKS: dict[str, Callable[[], str]] = {
@@ -114,7 +102,7 @@ def render(text: str, blocks: dict[str, str]) -> str:
 
 def main() -> None:
     """Rewrite README.md in the current folder (atomically)."""
-    from ._io import write_text_atomic
+    from dosctl._io import write_text_atomic
 
     path = Path("README.md")
     text = render(path.read_text(encoding="utf-8"), {k: f() for k, f in BLOCKS.items()})

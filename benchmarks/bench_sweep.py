@@ -29,10 +29,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import studies
-from ._validate import as_int
-from .errors import SolverError
-from .sweep import sweep, sweep_points
+from dosctl import studies
+from dosctl._validate import as_int
+from dosctl.errors import SolverError
+from dosctl.sweep import sweep, sweep_points
 
 __all__ = ["TARGET_SECONDS", "bench_grid", "bench_sweep"]
 

@@ -96,11 +96,11 @@ from scipy.ndimage import maximum_filter
 from scipy.optimize import minimize
 from scipy.special import xlogy
 
-from ._validate import FloatArray, as_float_array, as_int, ensure_instance
-from .design import MPCDesign
-from .detection import DetectionRegion, EpsilonSchedule, Monitor, alarm_probability
-from .errors import DimensionError, InputError, ProbabilityError
-from .protocols import Protocol, as_protocol
+from .._validate import FloatArray, as_float_array, as_int, ensure_instance
+from ..design import MPCDesign
+from ..detection import DetectionRegion, EpsilonSchedule, Monitor, alarm_probability
+from ..errors import DimensionError, InputError, ProbabilityError
+from ..protocols import Protocol, as_protocol
 
 __all__ = [
     "ALARM_TOL",

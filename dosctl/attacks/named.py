@@ -10,14 +10,14 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import FloatArray
-from .closedloop import ATTACK_RESOLVERS
-from .design import MPCDesign
-from .detection import DetectionRegion
-from .errors import InputError
+from .._validate import FloatArray
+from ..closedloop import ATTACK_RESOLVERS
+from ..design import MPCDesign
+from ..detection import DetectionRegion
+from ..errors import InputError
+from ..protocols import Protocol
 from .iid import iid_attack
 from .nonstationary import NonStationaryPolicy
-from .protocols import Protocol
 
 __all__ = ["iid_delivery", "nonstationary_closed_loop_policy"]
 

@@ -23,13 +23,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from dosctl._validate import as_int
+from dosctl.attacks.nonstationary import step_bounds
+from dosctl.boxqp import enumerate_box_qp, maximize_box_qp
+from dosctl.design import MPCDesign
+from dosctl.detection import DetectionRegion
+from dosctl.protocols import as_protocol
+
 from ._timing import best_time
-from ._validate import as_int
-from .boxqp import enumerate_box_qp, maximize_box_qp
-from .design import MPCDesign
-from .detection import DetectionRegion
-from .nonstationary import step_bounds
-from .protocols import as_protocol
 
 __all__ = ["ENUM_MAX_VARIABLES", "TARGET_SCIP_RATIO", "bench_nonstationary", "paper_design"]
 
@@ -43,7 +44,7 @@ AGREE_RTOL = 1e-6
 
 def paper_design(horizon: int) -> tuple[MPCDesign, DetectionRegion]:
     """The paper system with independent channels at the given horizon, and its region."""
-    from .config import load_system
+    from dosctl.config import load_system
 
     cfg = load_system()
     base = cfg.designs["independent"]

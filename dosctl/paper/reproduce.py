@@ -26,14 +26,15 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from ._io import save_figure_atomic, write_text_atomic
-from .attacks import iid_delivery, nonstationary_closed_loop_policy
-from .closedloop import Simulation, expected_closed_loop_cost, simulate
-from .config import SystemConfig, load_system
-from .design import MPCDesign
-from .detection import DetectionRegion, Monitor, alarm_probability
-from .nonstationary import nonstationary_attack
-from .protocols import Protocol, as_protocol
+from .._io import save_figure_atomic, write_text_atomic
+from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
+from ..attacks.nonstationary import nonstationary_attack
+from ..closedloop import Simulation, expected_closed_loop_cost, simulate
+from ..config import SystemConfig, load_system
+from ..design import MPCDesign
+from ..detection import DetectionRegion, Monitor, alarm_probability
+from ..protocols import Protocol, as_protocol
+from ..tables import format_table
 
 __all__ = ["PAPER_TERMINAL_COSTS", "Reproduction", "reproduce", "run_reproduction"]
 
@@ -326,11 +327,6 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
         paths.append(save_figure_atomic(fig, outdir / f"{fig_name}_{channel}_{proto}.png", dpi=110))
         plt.close(fig)
     return paths
-
-
-def format_table(df: pd.DataFrame) -> str:
-    """A table as printed by the CLI: no index, floats at 4 decimals."""
-    return df.to_string(index=False, float_format=lambda v: f"{v:.4f}")
 
 
 def reproduce(

@@ -1,4 +1,4 @@
-"""``dosctl bench``: every benchmark, each as ratios against a baseline timed in the same run."""
+"""Every benchmark, each as ratios against a baseline timed in the same run."""
 
 from __future__ import annotations
 

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import FloatArray
-from .boxqp import _validate
-from .errors import SolverError
+from dosctl._validate import FloatArray
+from dosctl.boxqp import _validate
+from dosctl.errors import SolverError
 
 __all__ = ["solve_box_qp_scip"]
 

@@ -44,11 +44,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._validate import FloatArray, ensure_instance
-from .design import MPCDesign
-from .errors import InputError
+from .._validate import FloatArray, ensure_instance
+from ..design import MPCDesign
+from ..errors import InputError
+from ..protocols import Protocol, as_protocol
 from .iid import scalar_attack_term
-from .protocols import Protocol, as_protocol
 
 __all__ = [
     "CostCondition",

@@ -18,11 +18,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from dosctl._validate import as_int
+from dosctl.closedloop import _simulate_loop, expected_closed_loop_cost, simulate
+from dosctl.design import MPCDesign
+from dosctl.protocols import Protocol
+
 from ._timing import best_time
-from ._validate import as_int
-from .closedloop import _simulate_loop, expected_closed_loop_cost, simulate
-from .design import MPCDesign
-from .protocols import Protocol
 
 __all__ = ["TARGET_LOOP_RATIO", "bench_simulation"]
 
@@ -74,7 +75,7 @@ def bench_simulation(
         Monte Carlo 99% interval).
     """
     if design is None:
-        from .config import load_system
+        from dosctl.config import load_system
 
         design = load_system().designs["independent"]
     steps = as_int("steps", steps, minimum=1)

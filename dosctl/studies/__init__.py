@@ -82,18 +82,18 @@ import control
 import numpy as np
 import pandas as pd
 
-from ._validate import FloatArray, as_int
-from .boxqp import maximize_box_qp
-from .closedloop import expected_closed_loop_cost
-from .config import SystemConfig, load_system
-from .design import AttackQuadratic, MPCDesign
-from .detection import DetectionRegion
-from .errors import InputError
-from .iid import iid_attack, scalar_attack_term
-from .nonstationary import nonstationary_attack, step_bounds
-from .plant import NetworkedPlant
-from .protocols import Protocol, as_protocol
-from .sweep import sweep
+from .._validate import FloatArray, as_int
+from ..attacks.iid import iid_attack, scalar_attack_term
+from ..attacks.nonstationary import nonstationary_attack, step_bounds
+from ..boxqp import maximize_box_qp
+from ..closedloop import expected_closed_loop_cost
+from ..config import SystemConfig, load_system
+from ..design import AttackQuadratic, MPCDesign
+from ..detection import DetectionRegion
+from ..errors import InputError
+from ..plant import NetworkedPlant
+from ..protocols import Protocol, as_protocol
+from ..sweep import sweep
 
 __all__ = [
     "MEMORY_PAYS_RTOL",
@@ -1031,7 +1031,7 @@ def detection_point(
         flat) without the point's own inputs.
     """
     del seed  # deterministic point
-    from .detection_aware import detection_aware_attack
+    from ..attacks.detection_aware import detection_aware_attack
 
     cfg = _paper()
     if channel not in cfg.designs:

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._validate import FloatArray
+from .._validate import FloatArray
 
 
 class DirectionCache:

@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
+from ..boxqp import maximize_box_qp
+from ..design import MPCDesign
+from ..detection import DetectionRegion
+from ..errors import DimensionError, InputError
+from ..protocols import Protocol, as_protocol
 from ._direction_cache import DirectionCache
-from ._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
-from .boxqp import maximize_box_qp
-from .design import MPCDesign
-from .detection import DetectionRegion
-from .errors import DimensionError, InputError
-from .protocols import Protocol, as_protocol
 
 __all__ = ["NonStationaryAttack", "NonStationaryPolicy", "nonstationary_attack"]
 

@@ -31,15 +31,15 @@ import control
 import numpy as np
 import pandas as pd
 
-from ._validate import FloatArray, as_vector, ensure_instance
-from .config import load_system
-from .cost_increase import open_loop_increase, perfect_channel_increase
-from .design import MPCDesign, prediction_matrices
-from .detection import DetectionRegion
-from .errors import InputError
-from .iid import iid_attack, scalar_attack_term
-from .plant import NetworkedPlant, reachability_rank
-from .protocols import Protocol, as_protocol
+from .._validate import FloatArray, as_vector, ensure_instance
+from ..attacks.cost_increase import open_loop_increase, perfect_channel_increase
+from ..attacks.iid import iid_attack, scalar_attack_term
+from ..config import load_system
+from ..design import MPCDesign, prediction_matrices
+from ..detection import DetectionRegion
+from ..errors import InputError
+from ..plant import NetworkedPlant, reachability_rank
+from ..protocols import Protocol, as_protocol
 
 __all__ = ["FIXTURES", "errata", "fixture_design", "paper_variant", "printed"]
 

@@ -59,12 +59,12 @@ import numpy as np
 import pandas as pd
 from qpsolvers import solve_qp
 
+from .._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
+from ..design import MPCDesign
+from ..detection import DetectionRegion
+from ..errors import DimensionError, InputError, SolverError
+from ..protocols import Protocol, as_protocol
 from ._direction_cache import DirectionCache
-from ._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
-from .design import MPCDesign
-from .detection import DetectionRegion
-from .errors import DimensionError, InputError, SolverError
-from .protocols import Protocol, as_protocol
 
 __all__ = [
     "CURVATURE_RTOL",
@@ -616,7 +616,7 @@ def _independent_attack(
             )
         else:
             try:
-                from .boxqp import maximize_box_qp
+                from ..boxqp import maximize_box_qp
             except ImportError:  # pragma: no cover - boxqp ships with dosctl
                 raise SolverError(
                     f"nonconcave box QP with m = {m} > {ENUMERATION_MAX_CHANNELS} channels needs "
