@@ -25,6 +25,7 @@ from .attacks.iid import (
 )
 from .attacks.nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
 from .boxqp import BoxQPResult, enumerate_box_qp, maximize_box_qp
+from .channel import Channel
 from .closedloop import (
     ClosedLoopMoments,
     Simulation,
@@ -36,7 +37,13 @@ from .closedloop import (
 )
 from .config import SystemConfig, load_system
 from .design import AttackQuadratic, MPCDesign, prediction_matrices
-from .detection import DetectionRegion, Monitor, alarm_probability, false_alarm_probability
+from .detection import (
+    DetectionRegion,
+    Monitor,
+    alarm_probability,
+    check_region,
+    false_alarm_probability,
+)
 from .errors import (
     ConfigError,
     ContinuousTimeError,
@@ -48,11 +55,13 @@ from .errors import (
     ProbabilityError,
     ProtocolError,
     ReachabilityError,
+    RegionDimensionError,
+    RegionError,
     SolverError,
     StructureError,
 )
 from .paper.errata import errata
-from .plant import NetworkedPlant, reachability_rank
+from .plant import NetworkedPlant, reachability_rank, reachable_subsystem, unreachable_modes
 from .protocols import Protocol, as_protocol
 
 __version__ = "0.1.0"
@@ -60,6 +69,7 @@ __version__ = "0.1.0"
 __all__ = [
     "AttackQuadratic",
     "BoxQPResult",
+    "Channel",
     "ClosedLoopMoments",
     "ConfigError",
     "ContinuousTimeError",
@@ -81,6 +91,8 @@ __all__ = [
     "Protocol",
     "ProtocolError",
     "ReachabilityError",
+    "RegionDimensionError",
+    "RegionError",
     "ScalarAttackTerm",
     "Simulation",
     "SolverError",
@@ -90,6 +102,7 @@ __all__ = [
     "alpha_max",
     "alpha_min",
     "as_protocol",
+    "check_region",
     "cost_increase_table",
     "critical_delivery",
     "curvature",
@@ -108,7 +121,9 @@ __all__ = [
     "nonstationary_attack",
     "prediction_matrices",
     "reachability_rank",
+    "reachable_subsystem",
     "scalar_attack_term",
     "simulate",
     "spectral_radius",
+    "unreachable_modes",
 ]

@@ -22,8 +22,34 @@ FloatArray = NDArray[np.floating[Any]]
 SYM_RTOL = 1e-9
 
 
+def _non_numeric(value: Any) -> str | None:
+    """Describe the first string or boolean inside ``value`` (nested lists/tuples), else None."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, (str, bytes)):
+            return f"a string ({v!r})"
+        if isinstance(v, (bool, np.bool_)):
+            return f"a boolean ({v!r})"
+        if isinstance(v, (list, tuple)):
+            stack.extend(v)
+        elif isinstance(v, np.ndarray):
+            if v.dtype.kind in "USb":
+                return f"an array of dtype {v.dtype}"
+            if v.dtype.kind == "O":
+                stack.extend(v.ravel().tolist())
+    return None
+
+
 def as_float_array(name: str, value: Any) -> FloatArray:
-    """Convert ``value`` to a float array, raising :class:`InputError` naming ``name``."""
+    """Convert ``value`` to a finite float array, raising :class:`InputError` naming ``name``.
+
+    Strings and booleans are rejected (``"1.5"`` and ``True`` are not numbers here), also
+    inside lists and object arrays.
+    """
+    bad = _non_numeric(value)
+    if bad is not None:
+        raise InputError(f"{name} must be numeric (array-like of floats); found {bad}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -31,9 +57,71 @@ def as_float_array(name: str, value: Any) -> FloatArray:
             f"{name} must be numeric (array-like of floats); found {type(value).__name__}: {exc}"
         ) from None
     if not np.all(np.isfinite(arr)):
-        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
-        raise NonFiniteError(f"{name} must have finite entries; found {bad} NaN/inf entries")
+        bad_count = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise NonFiniteError(
+            f"{name} must have finite entries; found {bad_count} NaN/inf entries"
+        )
     return arr
+
+
+def as_float(
+    name: str,
+    value: Any,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    strict_minimum: bool = False,
+) -> float:
+    """Return ``value`` as a finite Python float, optionally bounded.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    value : Any
+        A real number (int, float or numpy scalar); strings and booleans are rejected.
+    minimum, maximum : float, optional
+        Inclusive bounds (``minimum`` exclusive with ``strict_minimum=True``).
+    strict_minimum : bool, optional
+        Require ``value > minimum``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
+        raise InputError(f"{name} must be a real number; found {value!r}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise NonFiniteError(f"{name} must be finite; found {v}")
+    if minimum is not None and (v <= minimum if strict_minimum else v < minimum):
+        op = ">" if strict_minimum else ">="
+        raise InputError(f"{name} must be {op} {minimum:g}; found {v:g}")
+    if maximum is not None and v > maximum:
+        raise InputError(f"{name} must be <= {maximum:g}; found {v:g}")
+    return v
+
+
+def as_seed(name: str, value: Any) -> int | np.random.Generator | None:
+    """Return a seed for :func:`numpy.random.default_rng`: None, an int >= 0 or a Generator.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    value : Any
+        ``None`` (fresh entropy), an integer ``>= 0`` (not a boolean) or a
+        :class:`numpy.random.Generator`.
+    """
+    if value is None or isinstance(value, np.random.Generator):
+        return value
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(
+            f"{name} must be None, an integer >= 0 or a numpy.random.Generator; found {value!r}"
+        )
+    if value < 0:
+        raise InputError(
+            f"{name} must be None, an integer >= 0 or a numpy.random.Generator; found {value}"
+        )
+    return int(value)
 
 
 def as_matrix(name: str, value: Any, shape: tuple[int, int] | None = None) -> FloatArray:

@@ -33,6 +33,7 @@ Contents
 
 from __future__ import annotations
 
+import inspect
 import math
 import sys
 from collections.abc import Callable
@@ -42,20 +43,22 @@ from typing import Any, TypeAlias
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 from tqdm.auto import tqdm
 
 from ._validate import (
     FloatArray,
+    as_float,
     as_float_array,
     as_int,
     as_matrix,
+    as_seed,
     check_probabilities,
     check_psd,
     ensure_instance,
 )
+from .channel import Channel
 from .design import MPCDesign
-from .detection import DetectionRegion, Monitor, MonitorResult
+from .detection import DetectionRegion, Monitor, MonitorResult, check_region
 from .errors import DimensionError, InputError, ProbabilityError
 from .protocols import Protocol, as_protocol
 
@@ -86,8 +89,12 @@ AttackPolicy: TypeAlias = Callable[[int, FloatArray], ArrayLike]
 AttackSpec: TypeAlias = str | float | ArrayLike | AttackPolicy
 
 #: ``resolver(design, protocol, region) -> policy or fixed delivery``; ``region`` is the
-#: detection region the attacker must respect (``None`` when :func:`simulate` got no region).
-AttackResolver: TypeAlias = Callable[[MPCDesign, Protocol, DetectionRegion | None], AttackSpec]
+#: detection region the attacker must respect (``None`` when :func:`simulate` got no region),
+#: already checked against the plant.  A resolver that also takes a keyword ``x`` is called
+#: with ``x=`` the state the run starts from (``x0``, or the plant's ``x_mean`` when ``x0`` is
+#: ``None``): a stationary attack is solved there, and :attr:`Simulation.attack_state`
+#: records it.
+AttackResolver: TypeAlias = Callable[..., AttackSpec]
 
 #: Registry of named attacks for :func:`simulate` (``"iid"``, ``"nonstationary"``, ...), filled
 #: by the modules that construct the attacks.  ``"nominal"`` is built in.
@@ -98,70 +105,6 @@ PROGRESS_MIN_WORK = 5_000_000
 
 
 # =========================================================================== helpers
-
-def _check_shared_rows(name: str, table: FloatArray) -> None:
-    """On a shared channel every row (one step) must hold one mean for all inputs."""
-    if np.any(table != table[..., :1]):
-        idx = np.argwhere(table != table[..., :1])[0]
-        raise InputError(
-            f"{name} must give one delivery mean per step on a shared channel (one draw gates "
-            f"all inputs); found different means across inputs at index {tuple(idx.tolist())}"
-        )
-
-
-def _delivery_table(design: MPCDesign, delivery: Any, steps: int, name: str) -> FloatArray:
-    """Resolve ``delivery`` to a ``(steps, m)`` table of true means.
-
-    ``None`` or ``"nominal"``: the plant's nominal means; a float; an ``(m,)`` array (per
-    channel); a ``(steps, m)`` (or ``(steps, 1)``) per-step schedule.
-    """
-    plant = design.plant
-    m = plant.m
-    if delivery is None or (isinstance(delivery, str) and delivery == "nominal"):
-        return np.tile(plant.delivery, (steps, 1))
-    if isinstance(delivery, str):
-        raise InputError(f"{name} must be None, 'nominal' or numeric; found {delivery!r}")
-    a = as_float_array(name, delivery)
-    if a.ndim == 0:
-        table = np.full((steps, m), float(a))
-    elif a.ndim == 1:
-        if a.shape[0] != m:
-            raise DimensionError(
-                f"{name} has the wrong length; expected {m} (one mean per input), found "
-                f"{a.shape[0]} (pass a per-step schedule as shape ({steps}, {m}))"
-            )
-        table = np.tile(a, (steps, 1))
-    elif a.ndim == 2:
-        if a.shape[0] != steps or a.shape[1] not in (1, m):
-            raise DimensionError(
-                f"{name} as a per-step schedule must have shape ({steps}, {m}); found {a.shape}"
-            )
-        table = np.array(np.broadcast_to(a, (steps, m)))
-    else:
-        raise DimensionError(f"{name} must have at most 2 dims; found shape {a.shape}")
-    check_probabilities(name, table)
-    if plant.shared_channel:
-        _check_shared_rows(name, table)
-    return table
-
-
-def _stationary_delivery(design: MPCDesign, delivery: Any) -> FloatArray:
-    """Resolve a stationary ``delivery`` (None, float or ``(m,)``) to an ``(m,)`` array."""
-    a = np.asarray(delivery) if delivery is not None and not isinstance(delivery, str) else None
-    if a is not None and a.ndim > 1:
-        raise DimensionError(
-            f"delivery must be stationary here (a float or an ({design.plant.m},) array); "
-            f"found shape {a.shape}"
-        )
-    return _delivery_table(design, delivery, 1, "delivery")[0]
-
-
-def _second_moment_of_v(p: FloatArray, shared: bool) -> FloatArray:
-    """``E[v v']`` for means ``p``: shared ``p 1 1'``, independent ``p p' + diag(p - p^2)``."""
-    if shared:
-        return np.full((p.size, p.size), float(p[0]))
-    return np.outer(p, p) + np.diag(p * (1.0 - p))
-
 
 def _psd_factor(mat: FloatArray) -> FloatArray:
     """A factor ``L`` with ``L L' = mat`` for a symmetric PSD matrix (eigen-decomposition)."""
@@ -296,8 +239,8 @@ def expected_closed_loop_cost(
     design = ensure_instance("design", design, MPCDesign)
     proto = as_protocol(protocol)
     steps = as_int("steps", steps, minimum=1)
-    table = _delivery_table(design, delivery, steps, "delivery")
     plant = design.plant
+    table = plant.channel.table(delivery, steps, name="delivery")
     n, m = plant.n, plant.m
     A, B, Sw = plant.A, plant.B, plant.noise_cov
     K = design.feedback_gain(proto)
@@ -311,7 +254,7 @@ def expected_closed_loop_cost(
     means[0], seconds[0] = mu, S
     for k in range(steps):
         p = table[k]
-        Ev = _second_moment_of_v(p, plant.shared_channel)
+        Ev = plant.channel.second_moment(p)
         T = K @ S @ K.T
         stage[k] = float(np.sum(Q * S)) + float(np.sum(psi * p * np.diag(T)))
         BPK = B @ (p[:, None] * K)
@@ -334,11 +277,11 @@ def expected_closed_loop_cost(
 
 # =========================================================================== stability
 def _operator(
-    A: FloatArray, B: FloatArray, K: FloatArray, p: FloatArray, shared: bool
+    A: FloatArray, B: FloatArray, K: FloatArray, p: FloatArray, channel: Channel
 ) -> FloatArray:
     """``E[(A - B V K) kron (A - B V K)]`` (row-major ``vec``)."""
     BPK = B @ (p[:, None] * K)
-    Ev = _second_moment_of_v(p, shared)
+    Ev = channel.second_moment(p)
     BB = np.kron(B, B)
     KK = np.kron(K, K)
     return np.asarray(
@@ -368,10 +311,18 @@ def second_moment_operator(
         (``S.ravel()``): ``L = A⊗A - A⊗(BPK) - (BPK)⊗A + (B⊗B) diag(vec E[v v']) (K⊗K)``.
     """
     design = ensure_instance("design", design, MPCDesign)
-    p = _stationary_delivery(design, delivery)
+    return _second_moment_operator(design, as_protocol(protocol), delivery)
+
+
+def _second_moment_operator(design: MPCDesign, proto: Protocol, delivery: Any) -> FloatArray:
     plant = design.plant
-    K = design.feedback_gain(as_protocol(protocol))
-    return _operator(plant.A, plant.B, K, p, plant.shared_channel)
+    p = plant.channel.stationary(delivery)
+    return _operator(plant.A, plant.B, design.feedback_gain(proto), p, plant.channel)
+
+
+def _spectral_radius(design: MPCDesign, proto: Protocol, delivery: Any) -> float:
+    L = _second_moment_operator(design, proto, delivery)
+    return float(np.max(np.abs(np.linalg.eigvals(L))))
 
 
 def spectral_radius(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> float:
@@ -391,8 +342,8 @@ def spectral_radius(design: MPCDesign, protocol: Protocol | str, delivery: Any =
     float
         ``max |eig(L)|``; the second moment grows (or decays) like ``rho^k``.
     """
-    L = second_moment_operator(design, protocol, delivery)
-    return float(np.max(np.abs(np.linalg.eigvals(L))))
+    design = ensure_instance("design", design, MPCDesign)
+    return _spectral_radius(design, as_protocol(protocol), delivery)
 
 
 def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> bool:
@@ -413,7 +364,8 @@ def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: An
         ``spectral_radius(...) < 1``.  Decided from the exact operator, never from simulation
         (near the boundary sample means under-estimate the second moment, NOTES section 2).
     """
-    return spectral_radius(design, protocol, delivery) < 1.0
+    design = ensure_instance("design", design, MPCDesign)
+    return _spectral_radius(design, as_protocol(protocol), delivery) < 1.0
 
 
 def critical_delivery(
@@ -470,14 +422,13 @@ def critical_delivery(
     design = ensure_instance("design", design, MPCDesign)
     proto = as_protocol(protocol)
     grid = as_int("grid", grid, minimum=2)
-    if not (isinstance(tol, (int, float)) and tol > 0):
-        raise InputError(f"tol must be a positive float; found {tol!r}")
+    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
     plant = design.plant
     K = design.feedback_gain(proto)
     m = plant.m
 
     def rho(p: float) -> float:
-        L = _operator(plant.A, plant.B, K, np.full(m, p), plant.shared_channel)
+        L = _operator(plant.A, plant.B, K, np.full(m, p), plant.channel)
         return float(np.max(np.abs(np.linalg.eigvals(L))))
 
     r1 = rho(1.0)
@@ -527,6 +478,10 @@ class Simulation:
         Output of the monitor when :func:`simulate` got a ``region``, else ``None``.
     protocol : Protocol
         Protocol of the operator's gain.
+    attack_state : ndarray, shape (n,), or None
+        The state a named stationary attack (``"iid"``) was solved at: the run's ``x0``, or the
+        plant's ``x_mean`` when ``x0`` was ``None``.  ``None`` for other attacks (fixed
+        deliveries, policies that re-solve at every state).
     """
 
     states: FloatArray
@@ -538,6 +493,7 @@ class Simulation:
     cumulative_cost: FloatArray
     alarms: MonitorResult | None
     protocol: Protocol
+    attack_state: FloatArray | None = None
 
     @property
     def realizations(self) -> int:
@@ -572,13 +528,19 @@ class Simulation:
         (float, float)
             ``mean -/+ z s / sqrt(R)``, ``s`` the sample standard deviation (``ddof = 1``).
         """
-        if not (isinstance(level, (int, float)) and 0.0 < level < 1.0):
+        if (
+            isinstance(level, bool)
+            or not isinstance(level, (int, float, np.integer, np.floating))
+            or not 0.0 < level < 1.0
+        ):
             raise ProbabilityError(f"level must lie in (0, 1); found {level!r}")
         c = self.cumulative_cost[:, -1]
         R = c.shape[0]
         mean = float(np.mean(c))
         if R < 2:
             return (-math.inf, math.inf)
+        from scipy import stats  # lazy: scipy.stats is slow to import
+
         z = float(stats.norm.ppf(0.5 + 0.5 * level))
         half = z * float(np.std(c, ddof=1)) / math.sqrt(R)
         return (mean - half, mean + half)
@@ -592,7 +554,8 @@ class Simulation:
             Columns ``realization``, ``step``, ``state_i``, ``input_i``, ``delivered_i``,
             ``mean_i``, ``running_delivery_i``, ``stage_cost``, ``cumulative_cost`` and, with a
             monitor, ``alarm``.  Per-step quantities are NaN on the row ``step = steps``,
-            which holds the final state only.
+            which holds the final state only.  ``attrs["attack_state"]`` is
+            :attr:`attack_state` as a list (or ``None``), ``attrs["protocol"]`` the protocol.
         """
         R, T1, n = self.states.shape
         T = T1 - 1
@@ -618,7 +581,12 @@ class Simulation:
         data["cumulative_cost"] = pad(self.cumulative_cost)
         if self.alarms is not None:
             data["alarm"] = pad(self.alarms.alarm.astype(float))
-        return pd.DataFrame(data)
+        df = pd.DataFrame(data)
+        df.attrs["protocol"] = str(self.protocol)
+        df.attrs["attack_state"] = (
+            None if self.attack_state is None else [float(v) for v in self.attack_state]
+        )
+        return df
 
 
 @dataclass(frozen=True)
@@ -629,13 +597,40 @@ class _Setup:
     Q: FloatArray
     psi: FloatArray
     Lw: FloatArray
-    shared: bool
+    channel: Channel
     n: int
     m: int
     table: FloatArray | None  # fixed (steps, m) means, or None for a policy
     policy: AttackPolicy | None
     monitor: Monitor | None
     protocol: Protocol
+    attack_state: FloatArray | None
+
+    @property
+    def shared(self) -> bool:
+        return self.channel.is_shared
+
+
+def _start_state(design: MPCDesign, X0: FloatArray | None) -> FloatArray:
+    """The state a stationary named attack is solved at: ``x0`` or the plant's ``x_mean``."""
+    if X0 is None:
+        return design.plant.x_mean.copy()
+    if X0.ndim == 1:
+        return X0.copy()
+    if np.all(X0 == X0[:1]):
+        return X0[0].copy()
+    raise InputError(
+        "x0 must be one state (shape (n,)) for an attack solved at the start of the run; "
+        f"found {X0.shape[0]} different initial states (shape {X0.shape})"
+    )
+
+
+def _takes_state(resolver: AttackResolver) -> bool:
+    try:
+        params = inspect.signature(resolver).parameters
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return False
+    return "x" in params and params["x"].kind is not inspect.Parameter.POSITIONAL_ONLY
 
 
 def _resolve_attack(
@@ -644,8 +639,10 @@ def _resolve_attack(
     attack: Any,
     region: DetectionRegion | None,
     steps: int,
-) -> tuple[FloatArray | None, AttackPolicy | None]:
+    X0: FloatArray | None,
+) -> tuple[FloatArray | None, AttackPolicy | None, FloatArray | None]:
     spec: Any = attack
+    state: FloatArray | None = None
     if isinstance(spec, str) and spec.strip().lower() == "nominal":
         spec = None
     elif isinstance(spec, str):
@@ -656,14 +653,30 @@ def _resolve_attack(
                 f"attack names an unknown attack; expected one of: {known} (or a delivery, "
                 f"a policy(k, X)); found {spec!r}"
             )
-        spec = ATTACK_RESOLVERS[key](design, proto, region)
+        resolver = ATTACK_RESOLVERS[key]
+        if _takes_state(resolver):
+            state = _start_state(design, X0)
+            spec = resolver(design, proto, region, x=state)
+        else:
+            spec = resolver(design, proto, region)
         if isinstance(spec, str) and spec != "nominal":
             raise InputError(
                 f"attack resolver {key!r} must return a policy or a delivery; found {spec!r}"
             )
     if callable(spec):
-        return None, spec
-    return _delivery_table(design, spec, steps, "attack"), None
+        return None, spec, state
+    return design.plant.channel.table(spec, steps, name="attack"), None, state
+
+
+def _as_x0(design: MPCDesign, x0: Any, R: int) -> FloatArray | None:
+    """Parse ``x0``: None, one state (n,) or one per realisation (R, n)."""
+    if x0 is None:
+        return None
+    n = design.plant.n
+    X0 = as_float_array("x0", x0)
+    if X0.shape == (n,) or X0.shape == (R, n):
+        return X0
+    raise DimensionError(f"x0 must have shape ({n},) or ({R}, {n}); found {X0.shape}")
 
 
 def _setup(
@@ -672,6 +685,7 @@ def _setup(
     attack: Any,
     steps: int,
     region: DetectionRegion | Monitor | None,
+    X0: FloatArray | None,
 ) -> _Setup:
     design = ensure_instance("design", design, MPCDesign)
     proto = as_protocol(protocol)
@@ -680,14 +694,16 @@ def _setup(
     if region is None:
         monitor, reg = None, None
     elif isinstance(region, Monitor):
+        check_region(region.region, plant.channel)
         monitor, reg = region, region.effective_region(steps)
     elif isinstance(region, DetectionRegion):
+        check_region(region, plant.channel)
         monitor, reg = Monitor(region), region
     else:
         raise InputError(
             f"region must be a DetectionRegion, a Monitor or None; found {type(region).__name__}"
         )
-    table, policy = _resolve_attack(design, proto, attack, reg, steps)
+    table, policy, state = _resolve_attack(design, proto, attack, reg, steps, X0)
     m = plant.m
     return _Setup(
         A=plant.A,
@@ -696,13 +712,14 @@ def _setup(
         Q=design.Q,
         psi=np.diag(design.Psi)[:m].copy(),
         Lw=_psd_factor(plant.noise_cov),
-        shared=plant.shared_channel,
+        channel=plant.channel,
         n=plant.n,
         m=m,
         table=table,
         policy=policy,
         monitor=monitor,
         protocol=proto,
+        attack_state=state,
     )
 
 
@@ -721,23 +738,40 @@ def _policy_means(st: _Setup, k: int, X: FloatArray) -> FloatArray:
     else:
         raise DimensionError(f"{name} must have shape ({R}, {st.m}) or ({st.m},); found {P.shape}")
     check_probabilities(name, P)
-    if st.shared:
-        _check_shared_rows(name, P)
-    return P
+    return st.channel.check_rows(name, P)
 
 
-def _initial_states(design: MPCDesign, x0: Any, R: int, rng: np.random.Generator) -> FloatArray:
+def _initial_states(
+    design: MPCDesign, X0: FloatArray | None, R: int, rng: np.random.Generator
+) -> FloatArray:
     plant = design.plant
     n = plant.n
-    if x0 is None:
+    if X0 is None:
         Z0 = rng.standard_normal((R, n))
         return np.asarray(plant.x_mean + Z0 @ _psd_factor(plant.x_cov).T, dtype=float)
-    X0 = as_float_array("x0", x0)
     if X0.shape == (n,):
         return np.array(np.broadcast_to(X0, (R, n)))
-    if X0.shape == (R, n):
-        return X0.copy()
-    raise DimensionError(f"x0 must have shape ({n},) or ({R}, {n}); found {X0.shape}")
+    return X0.copy()
+
+
+def _entrance(
+    design: Any,
+    protocol: Protocol | str,
+    attack: Any,
+    x0: Any,
+    steps: Any,
+    realizations: Any,
+    seed: Any,
+    region: Any,
+) -> tuple[_Setup, int, int, FloatArray | None, np.random.Generator]:
+    """Parse every argument of :func:`simulate` once."""
+    steps = as_int("steps", steps, minimum=1)
+    R = as_int("realizations", realizations, minimum=1)
+    rng = np.random.default_rng(as_seed("seed", seed))
+    design = ensure_instance("design", design, MPCDesign)
+    X0 = _as_x0(design, x0, R)
+    st = _setup(design, protocol, attack, steps, region, X0)
+    return st, steps, R, X0, rng
 
 
 def _show_progress(progress: bool | None, work: int) -> bool:
@@ -772,6 +806,7 @@ def _finish(
         cumulative_cost=np.cumsum(stage, axis=1),
         alarms=alarms,
         protocol=st.protocol,
+        attack_state=st.attack_state,
     )
 
 
@@ -830,10 +865,10 @@ def simulate(
     with ``W = Z L'``, ``L L' = Sigma_W``.  :func:`_simulate_loop` consumes the same numbers.
     The loop runs over time only; everything within a step is vectorised over realisations.
     """
-    steps = as_int("steps", steps, minimum=1)
-    R = as_int("realizations", realizations, minimum=1)
-    st = _setup(design, protocol, attack, steps, region)
-    rng = np.random.default_rng(seed)
+    if progress is not None and not isinstance(progress, bool):
+        raise InputError(f"progress must be True, False or None; found {progress!r}")
+    st, steps, R, X0, rng = _entrance(design, protocol, attack, x0, steps, realizations, seed,
+                                      region)
     n, m = st.n, st.m
     c = 1 if st.shared else m
     # time-major buffers: every per-step write is contiguous; transposed once at the end
@@ -842,7 +877,7 @@ def simulate(
     delivered_t = np.empty((steps, R, m), dtype=bool)
     means_t = np.empty((steps, R, m)) if st.table is None else None
     stage_t = np.empty((steps, R))
-    X = _initial_states(design, x0, R, rng)
+    X = _initial_states(design, X0, R, rng)
     states_t[0] = X
     At, Bt, mKt, Lwt, Q, psi = st.A.T, st.B.T, -st.K.T, st.Lw.T, st.Q, st.psi
     ones_n = np.ones(n)
@@ -909,13 +944,11 @@ def _simulate_loop(
     -------
     Simulation
     """
-    steps = as_int("steps", steps, minimum=1)
-    R = as_int("realizations", realizations, minimum=1)
-    st = _setup(design, protocol, attack, steps, region)
-    rng = np.random.default_rng(seed)
+    st, steps, R, X0_, rng = _entrance(design, protocol, attack, x0, steps, realizations, seed,
+                                       region)
     n, m = st.n, st.m
     c = 1 if st.shared else m
-    X0 = _initial_states(design, x0, R, rng)
+    X0 = _initial_states(design, X0_, R, rng)
     Us = np.empty((steps, R, c))
     Ws = np.empty((steps, R, n))
     for k in range(steps):

@@ -20,23 +20,23 @@ import numpy as np
 
 from ._validate import (
     FloatArray,
-    as_float_array,
     as_int,
     as_matrix,
     as_vector,
     check_positive_diagonal,
-    check_probabilities,
     check_psd,
     ensure_instance,
 )
-from .errors import DefinitenessError, DimensionError, InputError, ReachabilityError
-from .plant import NetworkedPlant
+from .channel import DeliverySpec
+from .errors import DefinitenessError, DimensionError
+from .plant import NetworkedPlant, reachability_error
 from .protocols import Protocol, as_protocol
 
 __all__ = ["AttackQuadratic", "MPCDesign", "prediction_matrices"]
 
-#: An attack argument: None (nominal), a float, an (m,) array or an (N, m) schedule.
-AttackLike = float | FloatArray | list[float] | list[list[float]] | None
+#: An attack argument: None (nominal), a float, an (m,) array or an (N, m) schedule
+#: (see :meth:`dosctl.Channel.table`).
+AttackLike = DeliverySpec
 
 
 def prediction_matrices(
@@ -165,12 +165,8 @@ class MPCDesign:
         self.Q: FloatArray = check_psd("Q", Qa, strict=True)
         self.Omega: FloatArray = check_psd("Omega", Om, strict=True)
         self.Psi: FloatArray = check_positive_diagonal("Psi", Ps)
-        rank = plant.reachability_rank
-        if rank != n:
-            raise ReachabilityError(
-                f"(A, B) must be reachable; rank of [B, AB, ..., A^{n - 1}B] is {rank}, "
-                f"expected n = {n}"
-            )
+        if plant.reachability_rank != n:
+            raise reachability_error(plant.A, plant.B)
         self.Phi, self.Gamma, self.Lambda = prediction_matrices(plant.A, plant.B, N)
         self.Delta_Phi: FloatArray = self.Phi.T @ self.Omega @ self.Phi
         self.Delta_Gamma: FloatArray = self.Gamma.T @ self.Omega @ self.Gamma
@@ -184,7 +180,7 @@ class MPCDesign:
                 f"{m}, found rank {np.linalg.matrix_rank(plant.B)}); smallest eigenvalue "
                 f"{eig_min:.6g}"
             )
-        self.Vbar: FloatArray = np.kron(np.eye(N), plant.M)
+        self.Vbar: FloatArray = np.kron(np.eye(N), plant.channel.M)
         self.Sigma_Xi: FloatArray = np.kron(np.eye(N), plant.noise_cov)
         self._law: dict[Protocol, FloatArray] = {}
 
@@ -199,7 +195,9 @@ class MPCDesign:
 
         Label ``eq:Upsilon``; always with the nominal :math:`\bar\nu`.
         """
-        p = as_protocol(protocol)
+        return self._gain(as_protocol(protocol))
+
+    def _gain(self, p: Protocol) -> FloatArray:
         G = self.Psi + self.Delta_Gamma @ self.Vbar
         if p is Protocol.UDP:
             G = G + self.Delta_Gamma_diag @ (np.eye(self.Vbar.shape[0]) - self.Vbar)
@@ -207,52 +205,40 @@ class MPCDesign:
 
     def law_matrix(self, protocol: Protocol | str) -> FloatArray:
         r""":math:`L = G^{-1} F` (Nm x n), so that :math:`\Upsilon^* = -L X_k` (``eq:Upsilon``)."""
-        p = as_protocol(protocol)
+        return self._law_matrix(as_protocol(protocol))
+
+    def _law_matrix(self, p: Protocol) -> FloatArray:
         if p not in self._law:
-            self._law[p] = np.linalg.solve(self.gain(p), self.F)
+            self._law[p] = np.linalg.solve(self._gain(p), self.F)
         return self._law[p]
 
     def control_law(self, protocol: Protocol | str, x: Any) -> FloatArray:
         r"""Operator's inputs :math:`\Upsilon^* = -G^{-1} F x` (Nm,), label ``eq:Upsilon``."""
+        p = as_protocol(protocol)
         xv = as_vector("x", x, self.plant.n)
-        return -self.law_matrix(protocol) @ xv
+        return -self._law_matrix(p) @ xv
 
     def feedback_gain(self, protocol: Protocol | str) -> FloatArray:
         r"""Receding-horizon gain K (m x n): the applied input is ``u_k = -K x_k``.
 
         K is the first m rows of :math:`G^{-1}F`: the first block of :math:`\Upsilon^*`.
         """
-        return self.law_matrix(protocol)[: self.plant.m].copy()
+        return self._law_matrix(as_protocol(protocol))[: self.plant.m].copy()
 
     # ------------------------------------------------------------------ attack side
     def attack_means(self, attack: AttackLike = None) -> FloatArray:
         """Return the true delivery means over the horizon as an (N, m) array.
+
+        Resolved by the plant's channel (:meth:`dosctl.Channel.table` with ``steps = N``).
 
         Parameters
         ----------
         attack : None, float, array_like (m,) or (N, m)
             ``None``: nominal means; a float: the same mean on every channel and step; an (m,)
             array: per channel, constant over the horizon; an (N, m) schedule. A flat (N m,)
-            vector is read time-major.
+            vector is read time-major; on a shared channel an (N,) vector is one mean per step.
         """
-        N, m = self.horizon, self.plant.m
-        if attack is None:
-            return np.tile(self.plant.delivery, (N, 1))
-        a = as_float_array("attack", attack)
-        if a.ndim == 0:
-            out = np.full((N, m), float(a))
-        elif a.ndim == 1 and a.shape[0] == m:
-            out = np.tile(a, (N, 1))
-        elif a.ndim == 1 and a.shape[0] == N * m:
-            out = a.reshape(N, m)
-        elif a.ndim == 2 and a.shape == (N, m):
-            out = a.copy()
-        else:
-            raise DimensionError(
-                f"attack must be None, a float, an ({m},) array or an ({N}, {m}) schedule; "
-                f"found shape {a.shape}"
-            )
-        return check_probabilities("attack", out)
+        return self.plant.channel.table(attack, self.horizon, name="attack")
 
     def state_moment(self, x: Any = None) -> FloatArray:
         r""":math:`E[X X^\top]`: ``x x'`` for a state, the plant's second moment for ``None``.
@@ -279,13 +265,13 @@ class MPCDesign:
         x : array_like (n,) or None
             State; ``None`` takes the expectation over the initial-state distribution.
         """
-        L = self.law_matrix(protocol)
+        L = self._law_matrix(as_protocol(protocol))
         return L @ self.state_moment(x) @ L.T
 
     def _moments(self, protocol: Protocol, x: Any) -> tuple[FloatArray, FloatArray, float]:
         """Return (U, e, const): U = E[Y Y'], e_i = E[Y_i (F x)_i], const of the cost."""
         S = self.state_moment(x)
-        L = self.law_matrix(protocol)
+        L = self._law_matrix(protocol)
         U = L @ S @ L.T
         e = -np.einsum("ij,ij->i", L @ S, self.F)
         const = float(np.trace((self.Q + self.Delta_Phi) @ S)) + float(
@@ -299,7 +285,9 @@ class MPCDesign:
         See :class:`AttackQuadratic`. UDP-like from labels ``eq11``/``eq:basic``, TCP-like from
         label ``eq:31``. ``x=None`` takes the expectation over the initial-state distribution.
         """
-        p = as_protocol(protocol)
+        return self._attack_quadratic(as_protocol(protocol), x)
+
+    def _attack_quadratic(self, p: Protocol, x: Any) -> AttackQuadratic:
         U, e, const = self._moments(p, x)
         DG = self.Delta_Gamma
         dU = np.diag(U)
@@ -336,7 +324,7 @@ class MPCDesign:
         attack : None, float, (m,) or (N, m)
             True delivery means, see :meth:`attack_means`.
         """
-        q = self.attack_quadratic(protocol, x)
+        q = self._attack_quadratic(as_protocol(protocol), x)
         return q.value(self.attack_means(attack).ravel())
 
     def exact_expected_cost(
@@ -351,23 +339,10 @@ class MPCDesign:
         variance term) and for a shared channel (NOTES §2).
         """
         p = as_protocol(protocol)
-        a_mat = self.attack_means(attack)
-        if self.plant.shared_channel and np.any(a_mat != a_mat[:, :1]):
-            raise InputError(
-                "attack must give one delivery mean per step on a shared channel (one draw "
-                "gates all inputs); found different means across inputs within a step"
-            )
+        channel = self.plant.channel
+        a = self.attack_means(attack).ravel()
         U, e, const = self._moments(p, x)
-        a = a_mat.ravel()
-        var = a * (1.0 - a)
-        second = np.outer(a, a)
-        if self.plant.shared_channel:
-            m = self.plant.m
-            block = np.kron(np.eye(self.horizon), np.ones((m, m)))
-            second = second + block * var[:, None]
-        else:
-            second = second + np.diag(var)
-        quad = float(np.sum(self.Delta_Gamma * U * second))
+        quad = float(np.sum(self.Delta_Gamma * U * channel.second_moment(a)))
         lin = float(2.0 * e @ a + (np.diag(U) * np.diag(self.Psi)) @ a)
         return const + lin + quad
 

@@ -44,22 +44,25 @@ so they agree on every sequence.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import FloatArray, as_float_array, as_int, check_probabilities
-from .errors import DimensionError, InputError
+from .channel import Channel
+from .errors import DimensionError, InputError, RegionDimensionError, RegionError
 
 __all__ = [
     "COUNT_TOL",
+    "REGION_CENTRE_ATOL",
     "DetectionRegion",
     "EpsilonSchedule",
     "Monitor",
     "MonitorResult",
     "alarm_probability",
+    "check_region",
     "false_alarm_probability",
 ]
 
@@ -68,6 +71,10 @@ BoolArray = NDArray[np.bool_]
 
 #: Relative tolerance of the integer-count comparison: ``tol_k = COUNT_TOL * k``.
 COUNT_TOL = 1e-12
+
+#: Largest distance between a region's centre and the plant's nominal delivery that
+#: :func:`check_region` accepts (rounding only).
+REGION_CENTRE_ATOL = 1e-9
 
 #: A time-varying half-width: a callable ``k -> eps_k`` (``k = 1, 2, ...``; scalar or one value
 #: per region dimension) or an array whose row ``k - 1`` is ``eps_k`` (shape ``(T,)`` or
@@ -163,7 +170,34 @@ class DetectionRegion:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"DetectionRegion is immutable; cannot delete {name!r}")
 
+    @classmethod
+    def around(cls, channel: Any, epsilon: float | ArrayLike) -> DetectionRegion:
+        """The region ``C(M, L)`` centred at a channel's nominal delivery, shaped for its model.
+
+        Parameters
+        ----------
+        channel : Channel, NetworkedPlant or MPCDesign
+            The channel, or a plant or design whose channel it is (label ``eq:region``: the
+            region is centred at the nominal ``M``).
+        epsilon : float or sequence of float
+            Half-widths, as for the constructor (one per channel on independent channels).
+
+        Returns
+        -------
+        DetectionRegion
+            1-D for a shared channel, ``m``-dimensional for independent channels.
+        """
+        ch = _channel_of(channel, "channel")
+        return cls(ch.spec, epsilon)
+
     # ------------------------------------------------------------------ properties
+    @property
+    def channel(self) -> Channel:
+        """The nominal channel the region is centred at (a shared one is not bound to ``m``)."""
+        if self._shared:
+            return Channel.shared(float(self._delivery[0]))
+        return Channel.independent(self._delivery)
+
     @property
     def delivery(self) -> FloatArray:
         """Nominal delivery means ``M`` (length 1 for a shared channel, ``m`` otherwise)."""
@@ -569,40 +603,89 @@ class Monitor:
         return _alarm_probability(self, p, steps)
 
 
-def _delivery_table(p: ArrayLike, region: DetectionRegion, steps: int) -> FloatArray:
-    """Resolve ``p`` to a ``(steps, dim)`` table of per-step, per-dimension delivery means."""
-    arr = as_float_array("p", p)
-    dim = region.dim
-    if arr.ndim == 0:
-        table = np.broadcast_to(arr, (steps, dim))
-    elif arr.ndim == 1:
-        if region.shared:
-            if arr.size == 1:
-                table = np.broadcast_to(arr, (steps, 1))
-            elif arr.size == steps:
-                table = arr[:, None]
-            else:
-                raise DimensionError(
-                    "p for a shared-channel region must be a float or a per-step schedule of "
-                    f"length steps={steps}; found length {arr.size}"
-                )
+def _channel_of(obj: Any, name: str) -> Channel:
+    """The :class:`Channel` of a Channel, a plant (``.channel``) or a design (``.plant``)."""
+    if isinstance(obj, Channel):
+        return obj
+    ch = getattr(obj, "channel", None)
+    if isinstance(ch, Channel):
+        return ch
+    plant = getattr(obj, "plant", None)
+    ch = getattr(plant, "channel", None)
+    if isinstance(ch, Channel):
+        return ch
+    raise InputError(
+        f"{name} must be a dosctl.Channel, NetworkedPlant or MPCDesign; found {type(obj).__name__}"
+    )
+
+
+def check_region(region: Any, channel: Any, *, name: str = "region") -> DetectionRegion:
+    """Check that a detection region fits a plant's channel; return it.
+
+    The region of label ``eq:region`` is centred at the nominal delivery ``M`` and has one
+    dimension per independent draw: 1 on a shared channel (the interval ``C(mu, eps)`` of
+    Section IV), ``m`` on independent channels. Every analysis that takes a plant (or design)
+    and a region calls this at its entrance: a region built for another plant would silently
+    give another analysis. :meth:`DetectionRegion.around` builds a region that passes.
+
+    Parameters
+    ----------
+    region : DetectionRegion
+        The region to check.
+    channel : Channel, NetworkedPlant or MPCDesign
+        The plant's channel (or a plant or design holding it).
+    name : str, optional
+        Argument name used in messages (default ``"region"``).
+
+    Returns
+    -------
+    DetectionRegion
+        ``region`` itself.
+
+    Raises
+    ------
+    InputError
+        ``region`` is not a :class:`DetectionRegion`.
+    RegionError
+        A shared-channel region on independent channels or vice versa, or a centre other than
+        the nominal delivery (beyond :data:`REGION_CENTRE_ATOL`).
+    RegionDimensionError
+        An independent-channel region with a number of channels other than ``m``.
+    """
+    if not isinstance(region, DetectionRegion):
+        raise InputError(f"{name} must be a DetectionRegion; found {type(region).__name__}")
+    ch = _channel_of(channel, "channel")
+    want = f"a region around {ch!r} (DetectionRegion.around(plant, epsilon))"
+    if region.shared != ch.is_shared:
+        found = (
+            "a shared-channel region (float delivery)"
+            if region.shared
+            else f"an independent-channel region with {region.dim} channels"
+        )
+        if ch.is_shared:
+            what = "the plant has one shared channel (one draw gates all inputs)"
         else:
-            if arr.size != dim:
-                raise DimensionError(
-                    f"p must have one delivery mean per channel (length {dim}); found length "
-                    f"{arr.size} (pass a per-step schedule as shape (steps, {dim}))"
-                )
-            table = np.broadcast_to(arr, (steps, dim))
-    elif arr.ndim == 2:
-        if arr.shape[0] != steps or arr.shape[1] not in (1, dim):
-            raise DimensionError(
-                f"p as a per-step schedule must have shape ({steps}, {dim}); found {arr.shape}"
-            )
-        table = np.broadcast_to(arr, (steps, dim))
-    else:
-        raise DimensionError(f"p must have at most 2 dims; found shape {arr.shape}")
-    check_probabilities("p", np.asarray(table))
-    return np.array(table, dtype=float)
+            what = f"the plant has {ch.dim} independent channels (one draw per input)"
+        raise RegionError(f"{name} does not fit the plant: {what}; expected {want}; found {found}")
+    if region.dim != ch.dim:
+        raise RegionDimensionError(
+            f"{name} has the wrong number of channels for the plant; expected dim {ch.dim} "
+            f"(one per input, {want}); found dim {region.dim}"
+        )
+    gap = np.abs(region.delivery - ch.mean)
+    if np.any(gap > REGION_CENTRE_ATOL):
+        found_c = region.channel.spec
+        raise RegionError(
+            f"{name} must be centred at the plant's nominal delivery {ch.spec!r} ({want}); "
+            f"found a region centred at {found_c!r}"
+        )
+    return region
+
+
+def _delivery_table(p: ArrayLike, region: DetectionRegion, steps: int) -> FloatArray:
+    """Resolve ``p`` to a ``(steps, dim)`` table of per-step, per-draw delivery means."""
+    ch = region.channel
+    return np.ascontiguousarray(ch.draws(ch.table(p, steps, name="p")))
 
 
 def _alarm_probability(monitor: Monitor, p: ArrayLike, steps: int) -> FloatArray:
@@ -723,7 +806,6 @@ def false_alarm_probability(
     """
     if not isinstance(region, DetectionRegion):
         raise InputError(f"region must be a DetectionRegion; found {type(region).__name__}")
-    p: float | Sequence[float] = (
-        float(region.delivery[0]) if region.shared else region.delivery.tolist()
+    return alarm_probability(
+        region.channel.spec, region, steps, burn_in=burn_in, epsilon_schedule=epsilon_schedule
     )
-    return alarm_probability(p, region, steps, burn_in=burn_in, epsilon_schedule=epsilon_schedule)

@@ -18,6 +18,8 @@ __all__ = [
     "ProbabilityError",
     "ProtocolError",
     "ReachabilityError",
+    "RegionDimensionError",
+    "RegionError",
     "SolverError",
     "StructureError",
 ]
@@ -57,6 +59,19 @@ class StructureError(InputError):
 
 class ReachabilityError(InputError):
     """The pair (A, B) is not reachable."""
+
+
+class RegionError(InputError):
+    """A detection region does not fit the plant's channel.
+
+    Raised when a region is centred elsewhere than the plant's nominal delivery or is shaped
+    for the other channel model (a shared-channel region on independent channels or vice
+    versa).
+    """
+
+
+class RegionDimensionError(RegionError, DimensionError):
+    """A detection region has the wrong number of channels for the plant."""
 
 
 class ProtocolError(InputError):

@@ -2,23 +2,34 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import control
 import numpy as np
+from numpy.typing import NDArray
 
-from ._validate import (
-    FloatArray,
-    as_float_array,
-    as_matrix,
-    as_vector,
-    check_probabilities,
-    check_psd,
-)
-from .errors import ContinuousTimeError, DimensionError, InputError
+from ._validate import FloatArray, as_matrix, as_vector, check_psd
+from .channel import Channel, ChannelLike
+from .errors import ContinuousTimeError, DimensionError, InputError, ReachabilityError
 
-__all__ = ["NetworkedPlant", "reachability_rank"]
+__all__ = [
+    "NetworkedPlant",
+    "reachability_rank",
+    "reachable_subsystem",
+    "unreachable_modes",
+]
+
+#: Relative tolerance of the rank decisions on the reachability matrix.
+_RANK_RTOL = 1e-10
+
+
+def _reachable_basis(A: FloatArray, B: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Orthonormal bases ``(R, U)`` of the reachable subspace and its complement (SVD of ctrb)."""
+    C = np.asarray(control.ctrb(A, B), dtype=float)
+    Uf, s, _ = np.linalg.svd(C)
+    tol = _RANK_RTOL * max(1.0, float(s[0]) if s.size else 1.0) * max(C.shape)
+    r = int(np.sum(s > tol))
+    return Uf[:, :r], Uf[:, r:]
 
 
 def reachability_rank(A: FloatArray, B: FloatArray) -> int:
@@ -34,21 +45,111 @@ def reachability_rank(A: FloatArray, B: FloatArray) -> int:
     return int(np.linalg.matrix_rank(np.asarray(control.ctrb(A, B))))
 
 
+def unreachable_modes(A: FloatArray, B: FloatArray) -> NDArray[np.complexfloating[Any, Any]]:
+    r"""Eigenvalues of ``A`` on the unreachable part of the state space (Kalman decomposition).
+
+    With ``T = [R, U]`` orthonormal, ``R`` spanning the reachable subspace (range of
+    ``[B, AB, ..., A^{n-1}B]``), :math:`T^\top A T` is block upper triangular and the
+    unreachable modes are the eigenvalues of :math:`U^\top A U`.
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        Dynamics matrix.
+    B : ndarray (n, m)
+        Input matrix.
+
+    Returns
+    -------
+    ndarray of complex, shape (n - rank,)
+        Empty when (A, B) is reachable.
+    """
+    A = np.asarray(A, dtype=float)
+    _, U = _reachable_basis(A, np.asarray(B, dtype=float))
+    if U.shape[1] == 0:
+        return np.zeros(0, dtype=complex)
+    return np.asarray(np.linalg.eigvals(U.T @ A @ U), dtype=complex)
+
+
+def reachable_subsystem(sys: control.StateSpace) -> control.StateSpace:
+    r"""The reachable part of ``sys`` (Kalman reachability decomposition).
+
+    With ``R`` an orthonormal basis of the reachable subspace, returns
+    ``(R' A R, R' B, C R, D)`` with the same ``dt``: it is reachable, its eigenvalues are the
+    reachable modes of ``A``, and its transfer function from ``u`` equals that of ``sys``
+    (the unreachable part does not respond to ``u``). Use it when
+    :class:`~dosctl.MPCDesign` refuses a plant with a :class:`~dosctl.ReachabilityError`
+    whose unreachable modes are stable (they then only decay from the initial state).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        State-space system (discrete or continuous time).
+
+    Returns
+    -------
+    control.StateSpace
+        The reduced system (``sys`` itself, unchanged, when it is already reachable).
+    """
+    if not isinstance(sys, control.StateSpace):
+        raise InputError(
+            f"sys must be a control.StateSpace; found {type(sys).__name__}"
+            " (build one with control.ss(A, B, C, D, dt))"
+        )
+    A = as_matrix("sys.A", sys.A)
+    B = as_matrix("sys.B", sys.B)
+    R, U = _reachable_basis(A, B)
+    if U.shape[1] == 0:
+        return sys
+    C = np.asarray(sys.C, dtype=float)
+    D = np.asarray(sys.D, dtype=float)
+    return control.ss(R.T @ A @ R, R.T @ B, C @ R, D, sys.dt)
+
+
+def reachability_error(A: FloatArray, B: FloatArray) -> ReachabilityError:
+    """The :class:`ReachabilityError` for an unreachable (A, B): rank, modes, how to proceed."""
+    n = A.shape[0]
+    rank = reachability_rank(A, B)
+    modes = unreachable_modes(A, B)
+    parts = []
+    for lam in modes:
+        mag = abs(complex(lam))
+        txt = f"{lam.real:.6g}" if abs(lam.imag) < 1e-12 else f"{complex(lam):.6g}"
+        parts.append(f"{txt} (|lambda| = {mag:.4g}, {'stable' if mag < 1.0 else 'NOT stable'})")
+    all_stable = bool(np.all(np.abs(modes) < 1.0))
+    advice = (
+        "all unreachable modes are stable (stabilisable): reduce to the reachable subsystem "
+        "with dosctl.reachable_subsystem(sys) and analyse that"
+        if all_stable
+        else "an unreachable mode is not stable, so no input can stabilise it (not "
+        "stabilisable): change B or A; dosctl.reachable_subsystem(sys) gives the reachable "
+        "part if you want to analyse it alone"
+    )
+    return ReachabilityError(
+        f"(A, B) must be reachable; rank of [B, AB, ..., A^{n - 1}B] is {rank}, expected "
+        f"n = {n}; unreachable modes (eigenvalues of A on the unreachable part): "
+        f"{', '.join(parts)}; {advice}"
+    )
+
+
 class NetworkedPlant:
     r"""Discrete-time plant whose inputs pass through a lossy channel, eq. (eq1).
 
     .. math:: X_{k+1} = A X_k + B V_k U_k + W_k,
 
-    with :math:`V_k = 1` meaning the packet is **delivered** (NOTES, convention 1).
+    with :math:`V_k = 1` meaning the packet is **delivered**.
 
     Parameters
     ----------
     sys : control.StateSpace
         Discrete-time state-space system (``dt`` True or > 0); only ``A`` and ``B`` are used.
-    delivery : float or sequence of float
-        Delivery probability, in [0, 1]. A float is one shared channel: one Bernoulli draw
-        per step gates all ``m`` inputs. A length-``m`` sequence gives independent channels,
-        one draw per input and step.
+    delivery : Channel, float or sequence of float
+        The actuation channel and its nominal delivery probabilities, in [0, 1]. A
+        :class:`~dosctl.Channel` states the model explicitly. As a convenience a float is
+        ``Channel.shared(p)``: **one shared channel**, one Bernoulli draw per step gates all
+        ``m`` inputs; a length-``m`` sequence is ``Channel.independent(p)``: **independent
+        channels**, one draw per input and step. The model picked is :attr:`channel` and is
+        shown by ``repr``.
     noise_cov : array_like, shape (n, n)
         Process-noise covariance :math:`\Sigma_W`, symmetric positive semidefinite.
     x_mean : array_like, shape (n,), optional
@@ -61,12 +162,17 @@ class NetworkedPlant:
     ------
     ContinuousTimeError, NonFiniteError, DimensionError, ProbabilityError, DefinitenessError
         Checked in this order.
+
+    Attributes
+    ----------
+    channel : Channel
+        The channel model, bound to ``m`` inputs.
     """
 
     def __init__(
         self,
         sys: control.StateSpace,
-        delivery: float | Sequence[float] | FloatArray,
+        delivery: ChannelLike,
         noise_cov: Any,
         *,
         x_mean: Any = None,
@@ -87,43 +193,47 @@ class NetworkedPlant:
         B = as_matrix("sys.B", sys.B)
         n, m = B.shape
         A = as_matrix("sys.A", A, (n, n))
-        d = as_float_array("delivery", delivery)
         Sw = as_matrix("noise_cov", noise_cov)
-        xm = np.zeros(n) if x_mean is None else as_float_array("x_mean", x_mean)
+        xm = np.zeros(n) if x_mean is None else as_vector("x_mean", x_mean)
         xc = np.zeros((n, n)) if x_cov is None else as_matrix("x_cov", x_cov)
-        # shapes
-        if d.ndim > 1:
-            raise DimensionError(
-                f"delivery must be a float or a length-{m} sequence; found shape {d.shape}"
-            )
-        if d.ndim == 1 and d.shape[0] != m:
+        channel = Channel.coerce(delivery, name="delivery")
+        if not channel.is_shared and channel.dim != m:
             raise DimensionError(
                 f"delivery must have one entry per input (independent channels); "
-                f"expected length {m}, found {d.shape[0]}"
+                f"expected length {m}, found {channel.dim}"
             )
+        channel = channel.bind(m)
         Sw = as_matrix("noise_cov", Sw, (n, n))
         xm = as_vector("x_mean", xm, n)
         xc = as_matrix("x_cov", xc, (n, n))
-        check_probabilities("delivery", d)
         self.A: FloatArray = A
         self.B: FloatArray = B
         self.n: int = n
         self.m: int = m
-        self.shared_channel: bool = d.ndim == 0
-        self.delivery: FloatArray = np.full(m, float(d)) if d.ndim == 0 else d.copy()
+        self.channel: Channel = channel
         self.noise_cov: FloatArray = check_psd("noise_cov", Sw, strict=False)
         self.x_mean: FloatArray = xm
         self.x_cov: FloatArray = check_psd("x_cov", xc, strict=False)
 
     @property
+    def shared_channel(self) -> bool:
+        """Whether the plant has one shared channel (``channel.is_shared``)."""
+        return self.channel.is_shared
+
+    @property
+    def delivery(self) -> FloatArray:
+        """Nominal delivery mean of each input, shape (m,) (``channel.nominal``)."""
+        return self.channel.nominal
+
+    @property
     def M(self) -> FloatArray:
         """Diagonal matrix of nominal delivery probabilities (m x m), the paper's M."""
-        return np.diag(self.delivery)
+        return self.channel.M
 
     @property
     def channel_delivery(self) -> float | FloatArray:
-        """Nominal delivery as given: a float (shared channel) or an (m,) array."""
-        return float(self.delivery[0]) if self.shared_channel else self.delivery.copy()
+        """Nominal delivery as the model has it: a float (shared channel) or an (m,) array."""
+        return float(self.channel.mean[0]) if self.shared_channel else self.channel.nominal
 
     @property
     def reachability_rank(self) -> int:
@@ -136,20 +246,69 @@ class NetworkedPlant:
         return self.reachability_rank == self.n
 
     @property
+    def unreachable_modes(self) -> NDArray[np.complexfloating[Any, Any]]:
+        """Eigenvalues of ``A`` on the unreachable part (empty when reachable)."""
+        return unreachable_modes(self.A, self.B)
+
+    @property
     def second_moment(self) -> FloatArray:
         """E[X X'] = x_mean x_mean' + x_cov of the initial-state distribution."""
         return np.outer(self.x_mean, self.x_mean) + self.x_cov
 
-    def with_delivery(self, delivery: float | Sequence[float] | FloatArray) -> NetworkedPlant:
-        """Return a copy of this plant with another nominal delivery (and channel model)."""
+    def with_delivery(self, delivery: Any) -> NetworkedPlant:
+        """Return a copy with other nominal delivery means and the **same** channel model.
+
+        Parameters
+        ----------
+        delivery : float or sequence of float
+            On a shared channel: one float (a sequence is an error: use :meth:`with_channel`
+            to change the model). On independent channels: a length-``m`` sequence, or a
+            float, which gives every input that mean (the channels stay independent).
+
+        Raises
+        ------
+        InputError
+            A sequence on a shared-channel plant, or a :class:`~dosctl.Channel` (use
+            :meth:`with_channel`).
+        """
+        if isinstance(delivery, Channel):
+            raise InputError(
+                "delivery must be a float or a sequence of floats here; found a dosctl.Channel "
+                "(use with_channel to change the channel model)"
+            )
+        if self.shared_channel:
+            if np.ndim(delivery) != 0:
+                raise InputError(
+                    "delivery must be one float on a shared-channel plant (with_delivery keeps "
+                    f"the channel model, {self.channel!r}); found shape {np.shape(delivery)} "
+                    "(use with_channel(Channel.independent(...)) to switch to independent "
+                    "channels)"
+                )
+            channel = Channel.shared(delivery, inputs=self.m)
+        else:
+            d = delivery
+            if np.ndim(delivery) == 0 and not isinstance(delivery, str):
+                ch = Channel.shared(delivery)  # validates the float
+                d = np.full(self.m, float(ch.mean[0]))
+            channel = Channel.independent(d)
+        return self.with_channel(channel)
+
+    def with_channel(self, channel: Channel) -> NetworkedPlant:
+        """Return a copy of this plant with another channel (the model may change).
+
+        Parameters
+        ----------
+        channel : Channel
+            ``Channel.shared(p)`` or ``Channel.independent([...])`` for the ``m`` inputs.
+        """
+        if not isinstance(channel, Channel):
+            raise InputError(
+                f"channel must be a dosctl.Channel (Channel.shared(p) or "
+                f"Channel.independent([...])); found {type(channel).__name__}"
+            )
         return NetworkedPlant(
-            self.sys, delivery, self.noise_cov, x_mean=self.x_mean, x_cov=self.x_cov
+            self.sys, channel, self.noise_cov, x_mean=self.x_mean, x_cov=self.x_cov
         )
 
     def __repr__(self) -> str:
-        chan = (
-            f"shared channel, delivery {self.delivery[0]:g}"
-            if self.shared_channel
-            else f"independent channels, delivery {np.array2string(self.delivery)}"
-        )
-        return f"NetworkedPlant(n={self.n}, m={self.m}, {chan})"
+        return f"NetworkedPlant(n={self.n}, m={self.m}, channel={self.channel!r})"

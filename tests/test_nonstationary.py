@@ -203,8 +203,9 @@ def test_policy_grid_precompute() -> None:
     snap = NonStationaryPolicy(design, "tcp", region, snap=True)
     snap.precompute(12)
     np.testing.assert_allclose(snap(x), grid[0], atol=1e-12)
+    d3 = random_design(rng, n=3, m=2, N=2)
     with pytest.raises(DimensionError, match="two-state"):
-        NonStationaryPolicy(random_design(rng, n=3, m=2, N=2), "tcp", region).precompute(4)
+        NonStationaryPolicy(d3, "tcp", _region_for(d3, 0.2)).precompute(4)
 
 
 @pytest.mark.parametrize("protocol", ["udp", "tcp"])

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import FloatArray, ensure_instance
+from .._validate import FloatArray, as_float, ensure_instance
 from ..design import MPCDesign
 from ..errors import InputError
 from ..protocols import Protocol, as_protocol
@@ -90,11 +90,15 @@ def direct_increase(design: MPCDesign, protocol: Protocol | str, x: Any, alpha: 
     the means (:meth:`MPCDesign.attack_quadratic`) is evaluated beyond the unit interval.
     """
     d = ensure_instance("design", design, MPCDesign)
+    return _direct(d, as_protocol(protocol), x, as_float("alpha", alpha))
+
+
+def _direct(d: MPCDesign, p: Protocol, x: Any, alpha: float) -> float:
     if 0.0 <= alpha <= 1.0:
-        return d.expected_cost(protocol, x, float(alpha)) - d.expected_cost(protocol, x)
-    q = d.attack_quadratic(protocol, x)
+        return d.expected_cost(p, x, float(alpha)) - d.expected_cost(p, x)
+    q = d.attack_quadratic(p, x)
     a = np.full(d.horizon * d.plant.m, float(alpha))
-    return q.value(a) - d.expected_cost(protocol, x)
+    return q.value(a) - d.expected_cost(p, x)
 
 
 def open_loop_increase(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> float:
@@ -104,9 +108,11 @@ def open_loop_increase(design: MPCDesign, protocol: Protocol | str, x: Any = Non
     cost reduction the controller achieves nominally. The paper's :math:`G^{-1}` is right only
     for a scalar nominal channel.
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
-    return _qf(d, p, x)(d.Vbar @ d.gain(p))
+    return _open_loop(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+
+
+def _open_loop(d: MPCDesign, p: Protocol, x: Any) -> float:
+    return float(_qf(d, p, x)(d.Vbar @ d.gain(p)))
 
 
 def perfect_channel_increase(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> float:
@@ -117,8 +123,10 @@ def perfect_channel_increase(design: MPCDesign, protocol: Protocol | str, x: Any
     :math:`g(1) + X^\top F^\top G_F^{-\top}\bar\nu FX`, :math:`g(1) = \langle\Delta^\Gamma
     (I - 2\bar\nu) - \Psi\rangle` (label ``eq:g1``).
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    return _perfect(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+
+
+def _perfect(d: MPCDesign, p: Protocol, x: Any) -> float:
     qf = _qf(d, p, x)
     G = d.gain(p)
     eye = np.eye(G.shape[0])
@@ -140,15 +148,17 @@ def stationary_increase(design: MPCDesign, protocol: Protocol | str, x: Any = No
     InputError
         If the term is linear (no stationary point).
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    return _stationary(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+
+
+def _stationary(d: MPCDesign, p: Protocol, x: Any) -> float:
     t = scalar_attack_term(d, p, x)
     if t.curvature() == "linear":
         raise InputError(
             f"the {p} attack term must be curved for a stationary point; found it linear "
             f"(f'' = {t.second_derivative:.3g})"
         )
-    return open_loop_increase(d, p, x) - t.b * t.b / (4.0 * t.h)
+    return _open_loop(d, p, x) - t.b * t.b / (4.0 * t.h)
 
 
 def alpha_max_increase(design: MPCDesign, x: Any = None) -> float:
@@ -169,7 +179,7 @@ def alpha_max_increase(design: MPCDesign, x: Any = None) -> float:
             "alpha_max exists only for a concave f; expected f'' < 0, found "
             f"{t.curvature()} (f'' = {t.second_derivative:.6g})"
         )
-    return stationary_increase(d, Protocol.UDP, x)
+    return _stationary(d, Protocol.UDP, x)
 
 
 @dataclass(frozen=True)
@@ -216,8 +226,10 @@ def perfect_channel_condition(
     InputError
         If the nominal channel is not scalar.
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    return _condition(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+
+
+def _condition(d: MPCDesign, p: Protocol, x: Any) -> CostCondition:
     mu = _scalar_mu(d, "perfect_channel_condition")
     qf = _qf(d, p, x)
     if p is Protocol.UDP:
@@ -248,8 +260,10 @@ def perfect_channel_beats_open_loop(
     ``term(1)``. On :math:`[0, 1]` this decides :math:`\alpha^* = 1` (convex or linear term;
     a concave ``f`` has :math:`f(1) < 0` on a scalar channel).
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    return _beats(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+
+
+def _beats(d: MPCDesign, p: Protocol, x: Any) -> CostCondition:
     qf = _qf(d, p, x)
     eye = np.eye(d.Vbar.shape[0])
     if p is Protocol.UDP:
@@ -298,6 +312,10 @@ def cost_increase_table(
         a linear term.
     """
     d = ensure_instance("design", design, MPCDesign)
+    rtol = as_float("rtol", rtol, minimum=0.0)
+    if isinstance(protocols, str):
+        protocols = (protocols,)
+    parsed = [as_protocol(name) for name in protocols]
     rows: list[dict[str, Any]] = []
 
     def add(p: Protocol, quantity: str, label: str, alpha: float, cf: float, direct: float) -> None:
@@ -316,16 +334,15 @@ def cost_increase_table(
         )
 
     scalar = bool(np.all(d.plant.delivery == d.plant.delivery[0]))
-    for name in protocols:
-        p = as_protocol(name)
+    for p in parsed:
         lab0 = "eq39" if p is Protocol.UDP else "Sec. V-B alpha*->0"
         add(
             p,
             "increase, alpha -> 0",
             lab0,
             0.0,
-            open_loop_increase(d, p, x),
-            direct_increase(d, p, x, 0.0),
+            _open_loop(d, p, x),
+            _direct(d, p, x, 0.0),
         )
         lab1 = "Sec. V-A alpha*=1" if p is Protocol.UDP else "Sec. V-B alpha*=1"
         add(
@@ -333,8 +350,8 @@ def cost_increase_table(
             "increase, alpha = 1",
             lab1,
             1.0,
-            perfect_channel_increase(d, p, x),
-            direct_increase(d, p, x, 1.0),
+            _perfect(d, p, x),
+            _direct(d, p, x, 1.0),
         )
         t = scalar_attack_term(d, p, x)
         s = t.stationary_point
@@ -345,20 +362,20 @@ def cost_increase_table(
                 q, lab = "increase, stationary point (minimiser)", "eq24 (convex f)"
             else:
                 q, lab = "increase, alpha_min (minimiser)", "alpha_min (after thm2)"
-            add(p, q, lab, float(s), stationary_increase(d, p, x), direct_increase(d, p, x, s))
-        c = perfect_channel_beats_open_loop(d, p, x)
+            add(p, q, lab, float(s), _stationary(d, p, x), _direct(d, p, x, float(s)))
+        c = _beats(d, p, x)
         cost1 = d.expected_cost(p, x, 1.0) - d.expected_cost(p, x, 0.0)
         add(
             p, "condition: alpha=1 beats alpha->0 (margin = term(1))", c.label, 1.0, c.margin, cost1
         )
         if scalar:
-            c2 = perfect_channel_condition(d, p, x)
+            c2 = _condition(d, p, x)
             add(
                 p,
                 "condition: alpha=1 increases the cost (margin = increase)",
                 c2.label,
                 1.0,
                 c2.margin,
-                direct_increase(d, p, x, 1.0),
+                _direct(d, p, x, 1.0),
             )
     return pd.DataFrame(rows)

@@ -899,7 +899,10 @@ def detection_aware_attack(
     >>> bool(r.feasible and r.alarm_probability <= 0.9 + ALARM_TOL)
     True
     """
+    from ..detection import check_region  # the region must fit the plant's channel
+
     b = _check_budget(budget)
+    check_region(region, ensure_instance("design", design, MPCDesign).plant.channel)
     prob = _Problem(
         design,
         protocol,

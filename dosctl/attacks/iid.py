@@ -681,9 +681,11 @@ def iid_attack(
     SolverError
         A solver failed its own check (proxqp KKT, boxqp certificate).
     """
+    from ..detection import check_region  # the region must fit the plant's channel
+
     d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
-    reg = ensure_instance("region", region, DetectionRegion)
+    reg = check_region(region, d.plant.channel)
     if x is not None:
         x = as_vector("x", x, d.plant.n)
     alpha: float | FloatArray

@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray
+from .._validate import FloatArray, as_vector, ensure_instance
 from ..closedloop import ATTACK_RESOLVERS
 from ..design import MPCDesign
-from ..detection import DetectionRegion
+from ..detection import DetectionRegion, check_region
 from ..errors import InputError
-from ..protocols import Protocol
+from ..protocols import Protocol, as_protocol
 from .iid import iid_attack
 from .nonstationary import NonStationaryPolicy
 
@@ -39,11 +39,32 @@ def iid_delivery(
 ) -> FloatArray:
     """(m,) delivery means of the optimal IID attack at ``x`` (default: the plant's x_mean).
 
-    The IID attacker holds this mean fixed over the run (Theorems 1-2; per-channel box QP for
-    independent channels).
+    The IID attacker holds this mean fixed over the run (Theorems 1-2, labels ``thm1``,
+    ``thm2``; per-channel box QP for independent channels).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    region : DetectionRegion
+        The safe region, centred at the plant's nominal delivery
+        (:func:`dosctl.detection.check_region`).
+    x : array_like (n,), optional
+        State the attack is solved at; ``None`` takes the plant's ``x_mean``.
     """
-    xs = design.plant.x_mean if x is None else x
-    alpha = iid_attack(design, protocol, xs, region).alpha
+    d = ensure_instance("design", design, MPCDesign)
+    p = as_protocol(protocol)
+    reg = check_region(region, d.plant.channel)
+    xs = d.plant.x_mean if x is None else as_vector("x", x, d.plant.n)
+    return _iid_delivery(d, p, reg, xs)
+
+
+def _iid_delivery(
+    design: MPCDesign, p: Protocol, region: DetectionRegion, x: FloatArray
+) -> FloatArray:
+    alpha = iid_attack(design, p, x, region).alpha
     return np.broadcast_to(np.asarray(alpha, dtype=float), (design.plant.m,)).copy()
 
 
@@ -52,24 +73,46 @@ def nonstationary_closed_loop_policy(
 ) -> Callable[[int, FloatArray], FloatArray]:
     """The receding-horizon non-stationary attacker as ``policy(k, X) -> (R, m)`` (Section VI).
 
-    Re-solves from each current state and applies the first step. Two-state plants: solved on a
-    grid of :data:`POLICY_ANGLES` angles and answered from it where both neighbouring angles
-    agree, solved exactly elsewhere (``bracket=True``).
+    Re-solves from each current state and applies the first step, so it starts from the run's
+    first state by construction. Two-state plants: solved on a grid of :data:`POLICY_ANGLES`
+    angles and answered from it where both neighbouring angles agree, solved exactly elsewhere
+    (``bracket=True``).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol or str
+        ``"tcp"`` or ``"udp"``.
+    region : DetectionRegion
+        The safe region, centred at the plant's nominal delivery.
     """
+    d = ensure_instance("design", design, MPCDesign)
+    p = as_protocol(protocol)
+    reg = check_region(region, d.plant.channel)
+    return _ns_policy(d, p, reg)
+
+
+def _ns_policy(
+    design: MPCDesign, p: Protocol, region: DetectionRegion
+) -> Callable[[int, FloatArray], FloatArray]:
     if design.plant.n == 2:
-        policy = NonStationaryPolicy(design, protocol, region, bracket=True)
+        policy = NonStationaryPolicy(design, p, region, bracket=True)
         policy.precompute(POLICY_ANGLES)
     else:
-        policy = NonStationaryPolicy(design, protocol, region)
+        policy = NonStationaryPolicy(design, p, region)
     return policy.closed_loop
 
 
-def _resolve_iid(design: MPCDesign, protocol: Protocol, region: DetectionRegion | None) -> Any:
-    return iid_delivery(design, protocol, _need_region("iid", region))
+# simulate() has parsed design and protocol and checked the region against the plant.
+def _resolve_iid(
+    design: MPCDesign, protocol: Protocol, region: DetectionRegion | None, *, x: FloatArray
+) -> Any:
+    return _iid_delivery(design, protocol, _need_region("iid", region), x)
 
 
 def _resolve_ns(design: MPCDesign, protocol: Protocol, region: DetectionRegion | None) -> Any:
-    return nonstationary_closed_loop_policy(design, protocol, _need_region("nonstationary", region))
+    return _ns_policy(design, protocol, _need_region("nonstationary", region))
 
 
 ATTACK_RESOLVERS["iid"] = _resolve_iid

@@ -25,11 +25,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
+from .._validate import (
+    FloatArray,
+    as_float,
+    as_float_array,
+    as_int,
+    as_vector,
+    ensure_instance,
+)
 from ..boxqp import maximize_box_qp
 from ..design import MPCDesign
-from ..detection import DetectionRegion
-from ..errors import DimensionError, InputError
+from ..detection import DetectionRegion, check_region
+from ..errors import DimensionError
 from ..protocols import Protocol, as_protocol
 from ._direction_cache import DirectionCache
 
@@ -127,34 +134,22 @@ class NonStationaryAttack:
 def step_bounds(design: MPCDesign, region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
     """Per-step bounds of the attack variables: ``(m,)`` (independent) or ``(1,)`` (shared).
 
-    A shared-channel region (dim 1) on an independent-channel plant bounds every input by the
-    same interval; on a shared-channel plant an ``m``-channel region bounds the one mean per
-    step by the intersection of the channel intervals.
+    The region must fit the plant (:func:`dosctl.detection.check_region`): a 1-D region on a
+    shared channel, an ``m``-channel region on independent channels, centred at the nominal
+    delivery.
 
     Raises
     ------
-    DimensionError
-        If the region has neither 1 nor ``m`` channels.
-    InputError
-        If the intersection of the channel intervals is empty (shared plant).
+    RegionError, RegionDimensionError
+        If the region does not fit the plant's channel.
     """
-    m = design.plant.m
-    lo, hi = (np.asarray(b, dtype=float) for b in region.bounds)
-    if lo.shape[0] not in (1, m):
-        raise DimensionError(
-            f"region must have 1 or {m} channels (one per input); found {lo.shape[0]}"
-        )
-    if design.plant.shared_channel:
-        lo1, hi1 = float(np.max(lo)), float(np.min(hi))
-        if lo1 > hi1:
-            raise InputError(
-                "region: the channel intervals do not intersect, so a shared channel has no "
-                f"admissible mean; found max lo = {lo1:.6g} > min hi = {hi1:.6g}"
-            )
-        return np.array([lo1]), np.array([hi1])
-    if lo.shape[0] == 1:
-        return np.full(m, lo[0]), np.full(m, hi[0])
-    return lo, hi
+    d = ensure_instance("design", design, MPCDesign)
+    return _step_bounds(check_region(region, d.plant.channel))
+
+
+def _step_bounds(region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
+    lo, hi = region.bounds
+    return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
 
 def _best_constant_1d(h: float, g: float, lo: float, hi: float) -> float:
@@ -203,17 +198,36 @@ def nonstationary_attack(
     Raises
     ------
     InputError, DimensionError
-        Bad arguments or a region that does not fit the plant.
+        Bad arguments.
+    RegionError, RegionDimensionError
+        A region that does not fit the plant's channel (:func:`dosctl.detection.check_region`).
     """
     d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
-    reg = ensure_instance("region", region, DetectionRegion)
-    if x is not None:
-        x = as_vector("x", x, d.plant.n)
+    reg = check_region(region, d.plant.channel)
+    xv = None if x is None else as_vector("x", x, d.plant.n)
+    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
+    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
+    if time_limit is not None:
+        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    return _nonstationary_attack(d, p, xv, reg, tol=tol, max_nodes=max_nodes, time_limit=time_limit)
+
+
+def _nonstationary_attack(
+    d: MPCDesign,
+    p: Protocol,
+    x: FloatArray | None,
+    reg: DetectionRegion,
+    *,
+    tol: float,
+    max_nodes: int = 100_000,
+    time_limit: float | None = None,
+) -> NonStationaryAttack:
+    """:func:`nonstationary_attack` on parsed arguments (region checked against the plant)."""
     N, m = d.horizon, d.plant.m
     q = d.attack_quadratic(p, x)
     H, c, const = q.H, q.c, float(q.const)
-    lo_s, hi_s = step_bounds(d, reg)
+    lo_s, hi_s = _step_bounds(reg)
     shared = bool(d.plant.shared_channel)
     if shared:
         E = np.kron(np.eye(N), np.ones((m, 1)))
@@ -324,9 +338,8 @@ class NonStationaryPolicy:
     ) -> None:
         self.design = ensure_instance("design", design, MPCDesign)
         self.protocol = as_protocol(protocol)
-        self.region = ensure_instance("region", region, DetectionRegion)
-        step_bounds(self.design, self.region)  # validates the region against the plant
-        self.tol = float(tol)
+        self.region = check_region(region, self.design.plant.channel)
+        self.tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
         self.decimals = as_int("decimals", decimals, minimum=1)
         self.snap = bool(snap)
@@ -351,10 +364,12 @@ class NonStationaryPolicy:
 
     def attack(self, x: Any) -> NonStationaryAttack:
         """The full :class:`NonStationaryAttack` at state ``x`` (not cached)."""
-        return nonstationary_attack(self.design, self.protocol, x, self.region, tol=self.tol)
+        xv = None if x is None else as_vector("x", x, self.design.plant.n)
+        return _nonstationary_attack(self.design, self.protocol, xv, self.region, tol=self.tol)
 
     def _solve_first(self, u: FloatArray) -> FloatArray:
-        sched = self.attack(u).delivery
+        att = _nonstationary_attack(self.design, self.protocol, u, self.region, tol=self.tol)
+        sched = att.delivery
         return np.asarray(sched[0], dtype=float).copy()
 
     # -------------------------------------------------------------------------- public
