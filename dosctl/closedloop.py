@@ -57,10 +57,10 @@ from ._validate import (
     ensure_instance,
 )
 from .channel import Channel
-from .design import MPCDesign
+from .design import MPCDesign, parse_design_protocol
 from .detection import DetectionRegion, Monitor, MonitorResult, check_region
 from .errors import DimensionError, InputError, ProbabilityError
-from .protocols import Protocol, as_protocol
+from .protocols import Protocol
 
 __all__ = [
     "ATTACK_RESOLVERS",
@@ -236,14 +236,13 @@ def expected_closed_loop_cost(
 
     the middle term being the exact :math:`E[V_k K S_k K' V_k]` of the channel model.
     """
-    design = ensure_instance("design", design, MPCDesign)
-    proto = as_protocol(protocol)
+    design, proto = parse_design_protocol(design, protocol)
     steps = as_int("steps", steps, minimum=1)
     plant = design.plant
     table = plant.channel.table(delivery, steps, name="delivery")
     n, m = plant.n, plant.m
     A, B, Sw = plant.A, plant.B, plant.noise_cov
-    K = design.feedback_gain(proto)
+    K = design._feedback_gain(proto)
     Q = design.Q
     psi = np.diag(design.Psi)[:m]
     mu, cov0 = _initial_moments(design, x0, x_cov)
@@ -310,14 +309,13 @@ def second_moment_operator(
         ``L`` with ``vec(S_{k+1}) = L vec(S_k) + vec(Sigma_W)`` for row-major ``vec``
         (``S.ravel()``): ``L = A⊗A - A⊗(BPK) - (BPK)⊗A + (B⊗B) diag(vec E[v v']) (K⊗K)``.
     """
-    design = ensure_instance("design", design, MPCDesign)
-    return _second_moment_operator(design, as_protocol(protocol), delivery)
+    return _second_moment_operator(*parse_design_protocol(design, protocol), delivery)
 
 
 def _second_moment_operator(design: MPCDesign, proto: Protocol, delivery: Any) -> FloatArray:
     plant = design.plant
     p = plant.channel.stationary(delivery)
-    return _operator(plant.A, plant.B, design.feedback_gain(proto), p, plant.channel)
+    return _operator(plant.A, plant.B, design._feedback_gain(proto), p, plant.channel)
 
 
 def _spectral_radius(design: MPCDesign, proto: Protocol, delivery: Any) -> float:
@@ -342,8 +340,7 @@ def spectral_radius(design: MPCDesign, protocol: Protocol | str, delivery: Any =
     float
         ``max |eig(L)|``; the second moment grows (or decays) like ``rho^k``.
     """
-    design = ensure_instance("design", design, MPCDesign)
-    return _spectral_radius(design, as_protocol(protocol), delivery)
+    return _spectral_radius(*parse_design_protocol(design, protocol), delivery)
 
 
 def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> bool:
@@ -364,8 +361,7 @@ def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: An
         ``spectral_radius(...) < 1``.  Decided from the exact operator, never from simulation
         (near the boundary sample means under-estimate the second moment, NOTES section 2).
     """
-    design = ensure_instance("design", design, MPCDesign)
-    return _spectral_radius(design, as_protocol(protocol), delivery) < 1.0
+    return _spectral_radius(*parse_design_protocol(design, protocol), delivery) < 1.0
 
 
 def critical_delivery(
@@ -419,12 +415,11 @@ def critical_delivery(
     its ``v = 0`` term, so ``rho(p) >= P(v = 0) rho(A)^2``; a shared channel therefore needs
     ``p > 1 - 1/rho(A)^2`` whatever the gain.
     """
-    design = ensure_instance("design", design, MPCDesign)
-    proto = as_protocol(protocol)
+    design, proto = parse_design_protocol(design, protocol)
     grid = as_int("grid", grid, minimum=2)
     tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
     plant = design.plant
-    K = design.feedback_gain(proto)
+    K = design._feedback_gain(proto)
     m = plant.m
 
     def rho(p: float) -> float:
@@ -687,8 +682,7 @@ def _setup(
     region: DetectionRegion | Monitor | None,
     X0: FloatArray | None,
 ) -> _Setup:
-    design = ensure_instance("design", design, MPCDesign)
-    proto = as_protocol(protocol)
+    design, proto = parse_design_protocol(design, protocol)
     plant = design.plant
     monitor: Monitor | None
     if region is None:
@@ -708,7 +702,7 @@ def _setup(
     return _Setup(
         A=plant.A,
         B=plant.B,
-        K=design.feedback_gain(proto),
+        K=design._feedback_gain(proto),
         Q=design.Q,
         psi=np.diag(design.Psi)[:m].copy(),
         Lw=_psd_factor(plant.noise_cov),

@@ -32,7 +32,7 @@ from .errors import DefinitenessError, DimensionError
 from .plant import NetworkedPlant, reachability_error
 from .protocols import Protocol, as_protocol
 
-__all__ = ["AttackQuadratic", "MPCDesign", "prediction_matrices"]
+__all__ = ["AttackQuadratic", "MPCDesign", "parse_design_protocol", "prediction_matrices"]
 
 #: An attack argument: None (nominal), a float, an (m,) array or an (N, m) schedule
 #: (see :meth:`dosctl.Channel.table`).
@@ -214,16 +214,18 @@ class MPCDesign:
 
     def control_law(self, protocol: Protocol | str, x: Any) -> FloatArray:
         r"""Operator's inputs :math:`\Upsilon^* = -G^{-1} F x` (Nm,), label ``eq:Upsilon``."""
-        p = as_protocol(protocol)
-        xv = as_vector("x", x, self.plant.n)
-        return -self._law_matrix(p) @ xv
+        L = self.law_matrix(protocol)
+        return -L @ as_vector("x", x, self.plant.n)
 
     def feedback_gain(self, protocol: Protocol | str) -> FloatArray:
         r"""Receding-horizon gain K (m x n): the applied input is ``u_k = -K x_k``.
 
         K is the first m rows of :math:`G^{-1}F`: the first block of :math:`\Upsilon^*`.
         """
-        return self._law_matrix(as_protocol(protocol))[: self.plant.m].copy()
+        return self.law_matrix(protocol)[: self.plant.m].copy()
+
+    def _feedback_gain(self, p: Protocol) -> FloatArray:
+        return self._law_matrix(p)[: self.plant.m].copy()
 
     # ------------------------------------------------------------------ attack side
     def attack_means(self, attack: AttackLike = None) -> FloatArray:
@@ -265,7 +267,11 @@ class MPCDesign:
         x : array_like (n,) or None
             State; ``None`` takes the expectation over the initial-state distribution.
         """
-        L = self._law_matrix(as_protocol(protocol))
+        L = self.law_matrix(protocol)
+        return L @ self.state_moment(x) @ L.T
+
+    def _law_moment(self, p: Protocol, x: Any) -> FloatArray:
+        L = self._law_matrix(p)
         return L @ self.state_moment(x) @ L.T
 
     def _moments(self, protocol: Protocol, x: Any) -> tuple[FloatArray, FloatArray, float]:
@@ -324,8 +330,10 @@ class MPCDesign:
         attack : None, float, (m,) or (N, m)
             True delivery means, see :meth:`attack_means`.
         """
-        q = self._attack_quadratic(as_protocol(protocol), x)
-        return q.value(self.attack_means(attack).ravel())
+        return self.attack_quadratic(protocol, x).value(self.attack_means(attack).ravel())
+
+    def _expected_cost(self, p: Protocol, x: Any, attack: AttackLike = None) -> float:
+        return self._attack_quadratic(p, x).value(self.attack_means(attack).ravel())
 
     def exact_expected_cost(
         self, protocol: Protocol | str, x: Any = None, attack: AttackLike = None
@@ -348,3 +356,21 @@ class MPCDesign:
 
     def __repr__(self) -> str:
         return f"MPCDesign(horizon={self.horizon}, plant={self.plant!r})"
+
+
+def parse_design_protocol(design: Any, protocol: Protocol | str) -> tuple[MPCDesign, Protocol]:
+    """Parse the two leading arguments of an analysis once, at its entrance.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        Checked to be an :class:`MPCDesign` (:class:`~dosctl.InputError` naming ``design``).
+    protocol : Protocol or str
+        Parsed by :func:`dosctl.as_protocol` (:class:`~dosctl.ProtocolError`).
+
+    Returns
+    -------
+    (MPCDesign, Protocol)
+        The parsed pair; private helpers take these types and do not re-check them.
+    """
+    return ensure_instance("design", design, MPCDesign), as_protocol(protocol)

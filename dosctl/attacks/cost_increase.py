@@ -45,7 +45,7 @@ import numpy as np
 import pandas as pd
 
 from .._validate import FloatArray, as_float, ensure_instance
-from ..design import MPCDesign
+from ..design import MPCDesign, parse_design_protocol
 from ..errors import InputError
 from ..protocols import Protocol, as_protocol
 from .iid import scalar_attack_term
@@ -64,7 +64,7 @@ __all__ = [
 
 
 def _qf(design: MPCDesign, protocol: Protocol, x: Any) -> Any:
-    U = design.law_moment(protocol, x)
+    U = design._law_moment(protocol, x)
 
     def qf(M: FloatArray) -> float:
         return float(np.sum(np.asarray(M) * U))
@@ -89,16 +89,15 @@ def direct_increase(design: MPCDesign, protocol: Protocol | str, x: Any, alpha: 
     For ``alpha`` outside [0, 1] (a stationary point may lie there) the cost's quadratic in
     the means (:meth:`MPCDesign.attack_quadratic`) is evaluated beyond the unit interval.
     """
-    d = ensure_instance("design", design, MPCDesign)
-    return _direct(d, as_protocol(protocol), x, as_float("alpha", alpha))
+    return _direct(*parse_design_protocol(design, protocol), x, as_float("alpha", alpha))
 
 
 def _direct(d: MPCDesign, p: Protocol, x: Any, alpha: float) -> float:
     if 0.0 <= alpha <= 1.0:
-        return d.expected_cost(p, x, float(alpha)) - d.expected_cost(p, x)
-    q = d.attack_quadratic(p, x)
+        return d._expected_cost(p, x, float(alpha)) - d._expected_cost(p, x)
+    q = d._attack_quadratic(p, x)
     a = np.full(d.horizon * d.plant.m, float(alpha))
-    return q.value(a) - d.expected_cost(p, x)
+    return q.value(a) - d._expected_cost(p, x)
 
 
 def open_loop_increase(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> float:
@@ -108,11 +107,11 @@ def open_loop_increase(design: MPCDesign, protocol: Protocol | str, x: Any = Non
     cost reduction the controller achieves nominally. The paper's :math:`G^{-1}` is right only
     for a scalar nominal channel.
     """
-    return _open_loop(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+    return _open_loop(*parse_design_protocol(design, protocol), x)
 
 
 def _open_loop(d: MPCDesign, p: Protocol, x: Any) -> float:
-    return float(_qf(d, p, x)(d.Vbar @ d.gain(p)))
+    return float(_qf(d, p, x)(d.Vbar @ d._gain(p)))
 
 
 def perfect_channel_increase(design: MPCDesign, protocol: Protocol | str, x: Any = None) -> float:
@@ -123,12 +122,12 @@ def perfect_channel_increase(design: MPCDesign, protocol: Protocol | str, x: Any
     :math:`g(1) + X^\top F^\top G_F^{-\top}\bar\nu FX`, :math:`g(1) = \langle\Delta^\Gamma
     (I - 2\bar\nu) - \Psi\rangle` (label ``eq:g1``).
     """
-    return _perfect(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+    return _perfect(*parse_design_protocol(design, protocol), x)
 
 
 def _perfect(d: MPCDesign, p: Protocol, x: Any) -> float:
     qf = _qf(d, p, x)
-    G = d.gain(p)
+    G = d._gain(p)
     eye = np.eye(G.shape[0])
     if p is Protocol.UDP:
         return qf(d.Delta_Gamma + d.Psi) + qf((d.Vbar - 2.0 * eye) @ G)
@@ -148,7 +147,7 @@ def stationary_increase(design: MPCDesign, protocol: Protocol | str, x: Any = No
     InputError
         If the term is linear (no stationary point).
     """
-    return _stationary(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+    return _stationary(*parse_design_protocol(design, protocol), x)
 
 
 def _stationary(d: MPCDesign, p: Protocol, x: Any) -> float:
@@ -226,7 +225,7 @@ def perfect_channel_condition(
     InputError
         If the nominal channel is not scalar.
     """
-    return _condition(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+    return _condition(*parse_design_protocol(design, protocol), x)
 
 
 def _condition(d: MPCDesign, p: Protocol, x: Any) -> CostCondition:
@@ -260,7 +259,7 @@ def perfect_channel_beats_open_loop(
     ``term(1)``. On :math:`[0, 1]` this decides :math:`\alpha^* = 1` (convex or linear term;
     a concave ``f`` has :math:`f(1) < 0` on a scalar channel).
     """
-    return _beats(ensure_instance("design", design, MPCDesign), as_protocol(protocol), x)
+    return _beats(*parse_design_protocol(design, protocol), x)
 
 
 def _beats(d: MPCDesign, p: Protocol, x: Any) -> CostCondition:
@@ -364,7 +363,7 @@ def cost_increase_table(
                 q, lab = "increase, alpha_min (minimiser)", "alpha_min (after thm2)"
             add(p, q, lab, float(s), _stationary(d, p, x), _direct(d, p, x, float(s)))
         c = _beats(d, p, x)
-        cost1 = d.expected_cost(p, x, 1.0) - d.expected_cost(p, x, 0.0)
+        cost1 = d._expected_cost(p, x, 1.0) - d._expected_cost(p, x, 0.0)
         add(
             p, "condition: alpha=1 beats alpha->0 (margin = term(1))", c.label, 1.0, c.margin, cost1
         )

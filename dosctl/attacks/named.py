@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_vector, ensure_instance
+from .._validate import FloatArray, as_vector
 from ..closedloop import ATTACK_RESOLVERS
-from ..design import MPCDesign
+from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
 from ..errors import InputError
-from ..protocols import Protocol, as_protocol
+from ..protocols import Protocol
 from .iid import iid_attack
 from .nonstationary import NonStationaryPolicy
 
@@ -54,8 +54,7 @@ def iid_delivery(
     x : array_like (n,), optional
         State the attack is solved at; ``None`` takes the plant's ``x_mean``.
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    d, p = parse_design_protocol(design, protocol)
     reg = check_region(region, d.plant.channel)
     xs = d.plant.x_mean if x is None else as_vector("x", x, d.plant.n)
     return _iid_delivery(d, p, reg, xs)
@@ -87,8 +86,7 @@ def nonstationary_closed_loop_policy(
     region : DetectionRegion
         The safe region, centred at the plant's nominal delivery.
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    d, p = parse_design_protocol(design, protocol)
     reg = check_region(region, d.plant.channel)
     return _ns_policy(d, p, reg)
 

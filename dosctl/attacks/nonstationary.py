@@ -34,10 +34,10 @@ from .._validate import (
     ensure_instance,
 )
 from ..boxqp import maximize_box_qp
-from ..design import MPCDesign
+from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError
-from ..protocols import Protocol, as_protocol
+from ..protocols import Protocol
 from ._direction_cache import DirectionCache
 
 __all__ = ["NonStationaryAttack", "NonStationaryPolicy", "nonstationary_attack"]
@@ -202,8 +202,7 @@ def nonstationary_attack(
     RegionError, RegionDimensionError
         A region that does not fit the plant's channel (:func:`dosctl.detection.check_region`).
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    d, p = parse_design_protocol(design, protocol)
     reg = check_region(region, d.plant.channel)
     xv = None if x is None else as_vector("x", x, d.plant.n)
     tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
@@ -225,7 +224,7 @@ def _nonstationary_attack(
 ) -> NonStationaryAttack:
     """:func:`nonstationary_attack` on parsed arguments (region checked against the plant)."""
     N, m = d.horizon, d.plant.m
-    q = d.attack_quadratic(p, x)
+    q = d._attack_quadratic(p, x)
     H, c, const = q.H, q.c, float(q.const)
     lo_s, hi_s = _step_bounds(reg)
     shared = bool(d.plant.shared_channel)
@@ -336,8 +335,7 @@ class NonStationaryPolicy:
         snap: bool = False,
         bracket: bool = False,
     ) -> None:
-        self.design = ensure_instance("design", design, MPCDesign)
-        self.protocol = as_protocol(protocol)
+        self.design, self.protocol = parse_design_protocol(design, protocol)
         self.region = check_region(region, self.design.plant.channel)
         self.tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
