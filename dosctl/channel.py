@@ -52,6 +52,15 @@ class Channel:
     :class:`~dosctl.NetworkedPlant` binds it to its ``m``. Instances are immutable and
     hashable.
 
+    Parameters
+    ----------
+    mean : array_like, shape (dim,)
+        Nominal mean of each independent draw (already validated; prefer the constructors).
+    shared : bool
+        One draw per step for all inputs (``True``) or one per input (``False``).
+    inputs : int, optional
+        Number of inputs ``m`` (``None``: a shared channel not yet bound to a plant).
+
     Examples
     --------
     >>> Channel.shared(0.7, inputs=2)

@@ -6,7 +6,7 @@ label ``eq1`` the loop is the jump linear system
 
 .. math:: X_{k+1} = A X_k - B V_k K X_k + W_k, \qquad W_k \sim N(0, \Sigma_W),
 
-``V_k = diag(v_k)`` with ``v_k`` Bernoulli deliveries (``1`` = delivered, NOTES section 1)
+``V_k = diag(v_k)`` with ``v_k`` Bernoulli deliveries (``1`` = delivered)
 whose true means are set by the attacker.  On a **shared channel** one draw per step gates
 all inputs (``v_k = nu_k 1_m``); with **independent channels** one draw per input and step.
 
@@ -22,7 +22,7 @@ with :math:`\Psi_0` the first ``m x m`` block of the design's ``Psi`` (diagonal)
 Contents
 --------
 * :func:`expected_closed_loop_cost` -- exact mean / second-moment recursion (the approach of
-  the Jitterbug toolbox, NOTES section 2 "Closed loop is a jump linear system");
+  the Jitterbug toolbox: the closed loop is a jump linear system);
 * :func:`second_moment_operator`, :func:`spectral_radius`, :func:`mean_square_stable`,
   :func:`critical_delivery` -- mean-square stability from the exact linear operator;
 * :func:`simulate` -- Monte Carlo, vectorised over realisations, with fixed, per-step or
@@ -359,7 +359,7 @@ def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: An
     -------
     bool
         ``spectral_radius(...) < 1``.  Decided from the exact operator, never from simulation
-        (near the boundary sample means under-estimate the second moment, NOTES section 2).
+        (near the boundary sample means under-estimate the second moment).
     """
     return _spectral_radius(*parse_design_protocol(design, protocol), delivery) < 1.0
 
@@ -827,22 +827,29 @@ def simulate(
     attack : str, float, array_like or callable
         ``"nominal"`` (the plant's nominal means); a name registered in
         :data:`ATTACK_RESOLVERS` (e.g. ``"iid"``, ``"nonstationary"``, resolved with
-        ``(design, protocol, region)``); a fixed delivery (float, ``(m,)`` or ``(steps, m)``);
-        or a state-feedback policy ``policy(k, X) -> means`` (:data:`AttackPolicy`).
+        ``(design, protocol, region)``); a fixed delivery (any form of
+        :meth:`dosctl.Channel.table`: float, ``(m,)``, ``(steps, m)``, ...); or a
+        state-feedback policy ``policy(k, X) -> means`` (:data:`AttackPolicy`).  The IID
+        attack (``"iid"``, Theorems 1-2) is solved where the run starts: at ``x0`` when it is
+        one state, at ``plant.x_mean`` when ``x0`` is ``None``; :attr:`Simulation.attack_state`
+        records that state.  ``"nonstationary"`` re-solves at every state.
     x0 : array_like (n,) or (realizations, n), optional
         Initial state(s); ``None`` draws ``X_0 ~ N(plant.x_mean, plant.x_cov)`` from the
-        generator.
+        generator.  With ``"iid"``, an ``(R, n)`` ``x0`` must repeat one state.
     steps : int
         Number of steps.
     realizations : int, optional
         Number of independent realisations ``R`` (default 1000, as in the paper).
     seed : int, numpy.random.Generator or None, optional
-        Seed of ``numpy.random.default_rng`` (default 0); the same seed gives the same numbers.
+        Seed of ``numpy.random.default_rng`` (default 0): an integer ``>= 0`` (not a boolean),
+        a Generator, or ``None`` for fresh entropy; the same seed gives the same numbers.
     region : DetectionRegion or Monitor, optional
         Packet-loss monitor of label ``eq:region``: a region (tested from ``k = 1``) or a
         configured :class:`~dosctl.detection.Monitor` (burn-in, time-varying ``L_k``).  Named
         attacks are resolved against the region (for a Monitor, the intersection of the regions
-        it tests, :meth:`~dosctl.detection.Monitor.effective_region`).
+        it tests, :meth:`~dosctl.detection.Monitor.effective_region`).  The region must fit the
+        plant's channel (:func:`dosctl.detection.check_region`: centred at the nominal
+        delivery, shaped for the channel model), else :class:`~dosctl.RegionError`.
     progress : bool or None, optional
         ``True``/``False`` force a tqdm bar on or off; ``None`` shows it only on a TTY and when
         ``realizations * steps >= PROGRESS_MIN_WORK``.
@@ -850,6 +857,14 @@ def simulate(
     Returns
     -------
     Simulation
+
+    Raises
+    ------
+    InputError
+        A bad argument (each message names it): ``steps``/``realizations`` not integers >= 1,
+        ``seed`` not None / an integer >= 0 / a Generator, an unknown attack name, ...
+    RegionError
+        ``region`` does not fit the plant's channel.
 
     Notes
     -----

@@ -318,7 +318,8 @@ class MPCDesign:
         deliveries. The TCP-like expression is the paper's **model**: it drops the variance term
         :math:`(I\odot\Delta^\Gamma)\bar\nu^\alpha(I-\bar\nu^\alpha)`; and on a shared channel
         the paper's :math:`I\odot\Delta^\Gamma` ignores the correlation of inputs gated by one
-        draw (NOTES §2). Use :meth:`exact_expected_cost` for the true expectation.
+        draw (:meth:`dosctl.Channel.second_moment`). Use :meth:`exact_expected_cost` for the
+        true expectation.
 
         Parameters
         ----------
@@ -344,7 +345,8 @@ class MPCDesign:
         plant's channel model (shared: one draw per step gates all inputs; independent: one draw
         per input and step) with the true means ``attack``. Equals :meth:`expected_cost` for
         UDP-like with independent channels; differs for TCP-like (the paper's model drops a
-        variance term) and for a shared channel (NOTES §2).
+        variance term) and for a shared channel (block-diagonal second moment of the
+        deliveries, :meth:`dosctl.Channel.second_moment`).
         """
         p = as_protocol(protocol)
         channel = self.plant.channel

@@ -5,7 +5,7 @@ estimates the delivery mean of every actuation channel by the running average
 
 .. math:: \hat\mu_{i,k} = \frac1k \sum_{j=1}^k (V_j)_{i,i}
 
-(``V = 1`` means *delivered*, see ``NOTES.md`` section 1) and declares an attack at step ``k``
+(``V = 1`` means *delivered*) and declares an attack at step ``k``
 when :math:`\widehat M_k \notin C(M, L)`, the hypercube of ``eq:region`` centred at the
 nominal delivery means ``M`` with half-widths ``L = diag(eps_1, ..., eps_m)``, intersected
 with ``[0, 1]^m``.

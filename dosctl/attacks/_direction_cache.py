@@ -1,6 +1,7 @@
 """Cache of per-direction attack results.
 
-The optimal attacks depend on the state only through ``x x'`` (NOTES §2): on its direction up
+The optimal attacks depend on the state only through ``x x'`` (the law ``u = -G^{-1} F x`` is
+linear in ``x``, so the objective is ``x' M(a) x``): on its direction up
 to sign. Policies used in closed-loop runs cache their answers by the unit direction with a
 canonical sign (first nonzero entry positive), rounded to a number of decimals, in an LRU table.
 """

@@ -8,7 +8,8 @@ quadratic in ``a`` (:meth:`dosctl.MPCDesign.attack_quadratic`),
 solved with a certificate by :func:`dosctl.boxqp.maximize_box_qp`:
 
 * independent channels: one variable per input and step; ``H`` has a zero (UDP-like) or
-  nonnegative (TCP-like) diagonal, so the optimum is at a vertex (NOTES §2);
+  nonnegative (TCP-like) diagonal, so the objective is convex or linear in each variable and
+  the optimum is at a vertex;
 * shared channel: one draw per step gates all inputs, ``a = kron(t, 1_m)``; the objective in
   ``t`` (``E'HE``, ``E'c`` with ``E = kron(I_N, 1_m)``) can have negative diagonal entries and
   interior optima: a general nonconvex box QP, branched spatially.
