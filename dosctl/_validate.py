@@ -217,6 +217,16 @@ def as_int(name: str, value: Any, *, minimum: int) -> int:
     return int(value)
 
 
+def as_bool(name: str, value: Any) -> bool:
+    """Return ``value`` if it is a boolean (``True``/``False``, numpy bool), else raise.
+
+    ``bool("no")`` is ``True``: flags are never coerced from other types.
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be True or False; found {value!r}")
+    return bool(value)
+
+
 _T = TypeVar("_T")
 
 

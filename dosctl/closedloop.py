@@ -874,7 +874,7 @@ def simulate(
     with ``W = Z L'``, ``L L' = Sigma_W``.  :func:`_simulate_loop` consumes the same numbers.
     The loop runs over time only; everything within a step is vectorised over realisations.
     """
-    if progress is not None and not isinstance(progress, bool):
+    if progress is not None and not isinstance(progress, (bool, np.bool_)):
         raise InputError(f"progress must be True, False or None; found {progress!r}")
     st, steps, R, X0, rng = _entrance(design, protocol, attack, x0, steps, realizations, seed,
                                       region)

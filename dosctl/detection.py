@@ -91,6 +91,10 @@ def _readonly(arr: FloatArray) -> FloatArray:
 class DetectionRegion:
     """The safe operation region ``C(M, L)`` of ``eq:region``.
 
+    :meth:`around` builds the region of a plant's channel; every analysis that takes a plant
+    (or design) and a region checks them with :func:`check_region` (centre at the nominal
+    delivery, the channel model's shape) and raises :class:`~dosctl.RegionError` otherwise.
+
     Parameters
     ----------
     delivery : float or sequence of float

@@ -362,6 +362,8 @@ def test_entrance_types_in_my_modules() -> None:
         nonstationary_attack(di, "udp", None, DetectionRegion.around(di, 0.1), max_nodes=1.5)
     with pytest.raises(InputError, match="tol must be > 0"):
         dosctl.critical_delivery(d, "udp", tol=0.0)
+    with pytest.raises(InputError, match="snap must be True or False; found 'no'"):
+        dosctl.NonStationaryPolicy(di, "udp", DetectionRegion.around(di, 0.1), snap="no")
     with pytest.raises(InputError, match="alpha must be a real number"):
         from dosctl.attacks.cost_increase import direct_increase
 

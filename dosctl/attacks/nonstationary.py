@@ -28,6 +28,7 @@ import pandas as pd
 
 from .._validate import (
     FloatArray,
+    as_bool,
     as_float,
     as_float_array,
     as_int,
@@ -341,8 +342,8 @@ class NonStationaryPolicy:
         self.tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
         self.decimals = as_int("decimals", decimals, minimum=1)
-        self.snap = bool(snap)
-        self.bracket = bool(bracket)
+        self.snap = as_bool("snap", snap)
+        self.bracket = as_bool("bracket", bracket)
         self._cache = DirectionCache(self.cache_size, self.decimals)
         self._grid: FloatArray | None = None
         self._grid_means: FloatArray | None = None
