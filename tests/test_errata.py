@@ -164,3 +164,17 @@ def test_errata_is_live():
     a = errata().set_index("label").loc["eq:f-UDP", "witness"]
     b = errata(paper_variant(0.3)).set_index("label").loc["eq:f-UDP", "witness"]
     assert a != b
+
+
+def test_one_check_per_row_named_by_its_label(table):
+    from dosctl.paper.errata import CHECKS
+
+    assert [c.label for c in CHECKS] == list(table["label"])
+
+
+def test_fixtures_are_the_search_draws_at_their_seeds():
+    from dosctl.paper.fixtures import search_system
+
+    for f in FIXTURES.values():
+        A, B = search_system(f["seed"])
+        assert np.array_equal(A, np.array(f["A"])) and np.array_equal(B, np.array(f["B"]))
