@@ -29,8 +29,8 @@ def detection_point(
 ) -> dict[str, Any]:
     """Detection-aware IID attack on the paper system (:mod:`dosctl.attacks.detection_aware`).
 
-    A thin wrapper for sweeps: the file's design and region of ``channel`` (``"shared"`` or
-    ``"independent"``), state ``x_mean``, and
+    A thin wrapper for sweeps: the paper system's design and region of ``channel``
+    (``"shared"`` or ``"independent"``), state ``x_mean``, and
     :func:`dosctl.attacks.detection_aware.detection_aware_attack` with the given alarm budget.
 
     Parameters

@@ -102,7 +102,7 @@ def _memory_design(channel: str, delivery: float, delivery2: float | None, horiz
     else:
         chan = [delivery, delivery if delivery2 is None else delivery2]
     plant = base.with_delivery(chan)
-    # the file's per-step weights (Q = Omega = Psi = I), with this horizon
+    # the paper system's per-step weights (Q = Omega = Psi = I), with this horizon
     design = MPCDesign(
         plant, horizon, file_design.Q, file_design.Omega[:n, :n], file_design.Psi[:m, :m]
     )
@@ -131,7 +131,7 @@ def memory_gain_point(
     epsilon : float
         Region half-width (every channel).
     horizon : int, optional
-        Horizon ``N`` (default 10, the file's); weights ``Q``, ``Omega``, ``Psi`` are the file's
+        Horizon ``N`` (default 10, the paper system's); weights ``Q``, ``Omega``, ``Psi`` are its
         per-step ones.
     delivery2 : float, optional
         Second channel of independent channels (default: equal to ``delivery``); ``0.01`` with
