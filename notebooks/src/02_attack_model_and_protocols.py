@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 import dosctl
+from dosctl.paper.notebook import show
 
 cfg = dosctl.load_system()
 x0 = cfg.plants["independent"].x_mean
@@ -36,7 +37,7 @@ for channel, design in cfg.designs.items():
             "paper model": design.expected_cost(protocol, x0),
             "exact": design.exact_expected_cost(protocol, x0),
         })
-print(pd.DataFrame(rows).to_string(float_format=lambda v: f"{v:.4f}"))
+show(pd.DataFrame(rows))
 
 # %% [markdown]
 # ## The model against the exact expectation over the attacker's delivery mean
@@ -98,4 +99,4 @@ for protocol in ("udp", "tcp"):
                      "enumeration": enumerate_cost(small, protocol, x0, alpha),
                      "exact_expected_cost": small.exact_expected_cost(protocol, x0, alpha),
                      "paper model": small.expected_cost(protocol, x0, alpha)})
-print(pd.DataFrame(rows).to_string(float_format=lambda v: f"{v:.6f}"))
+show(pd.DataFrame(rows), 6)

@@ -22,14 +22,10 @@ from scipy import stats
 
 import dosctl
 from dosctl.attacks.detection_aware import detection_aware_attack, detection_tradeoff
+from dosctl.paper.notebook import show
 
 cfg = dosctl.load_system()
 T = cfg.steps  # run length of the paper system (50 steps)
-
-
-def fmt(digits):
-    """Fixed-precision float format for checked tables (no '-0.0000')."""
-    return lambda v: f"{0.0 if abs(v) < 0.5 * 10 ** -digits else v:.{digits}f}"
 
 
 # %% [markdown]
@@ -127,7 +123,7 @@ for channel in cfg.channels:
         fa = dosctl.false_alarm_probability(reg, max(ks), **kw)
         rows.append({"channel": channel, "monitor": name, **{f"k={j}": fa[j - 1] for j in ks}})
 fa_table = pd.DataFrame(rows)
-print(fa_table.to_string(index=False, float_format=fmt(4)))
+show(fa_table)
 
 # %%
 kk = np.arange(1, 501)
@@ -190,7 +186,7 @@ for name in ("burn-in 10", "eps_k schedule"):
                      "Monte Carlo": hits / R, "CI low": lo_ci, "CI high": hi_ci,
                      "in CI": bool(lo_ci <= exact <= hi_ci)})
 mc_table = pd.DataFrame(rows)
-print(mc_table.to_string(index=False, float_format=fmt(4)))
+show(mc_table)
 
 # %% [markdown]
 # ## "Undetectable in expectation" is not undetected
@@ -218,7 +214,7 @@ for alpha in (0.6, 0.65, 0.7):
         p = dosctl.alarm_probability(alpha, region, max(ks), **kw)
         rows.append({"alpha": alpha, "quantity": f"P(alarm by k), {name}",
                      **{f"k={j}": p[j - 1] for j in ks}})
-print(pd.DataFrame(rows).to_string(index=False, float_format=fmt(4)))
+show(pd.DataFrame(rows))
 
 # %%
 kk = np.arange(1, 1001)
@@ -302,8 +298,7 @@ trade = pd.concat(tables, ignore_index=True)
 trade["delivery"] = trade["delivery"].fillna(trade["delivery_0"])
 cols = ["monitor", "channel", "protocol", "budget", "delivery", "delivery_1", "cost_increase",
         "alarm_probability", "false_alarm_probability"]
-print(trade[cols].rename(columns={"delivery": "alpha_0", "delivery_1": "alpha_1"})
-      .to_string(index=False, float_format=fmt(4), na_rep="-"))
+show(trade[cols].rename(columns={"delivery": "alpha_0", "delivery_1": "alpha_1"}), na_rep="-")
 
 # %%
 fine_budgets = {"burn-in 10": np.linspace(0.0, 0.25, 26),

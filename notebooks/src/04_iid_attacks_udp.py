@@ -40,18 +40,9 @@ import numpy as np
 import pandas as pd
 
 import dosctl
-from dosctl.paper.errata import fixture_design, paper_variant, printed
+from dosctl.paper.fixtures import fixture_design, paper_variant, printed, search_system
+from dosctl.paper.notebook import direct_term, num, show
 from dosctl.attacks.iid import channel_quadratic
-
-
-def num(v):
-    """Fixed 4-decimal text; rounding noise near zero prints as 0.0000 (no '-0.0000')."""
-    s = f"{float(v):.4f}"
-    return "0.0000" if s == "-0.0000" else s
-
-
-def show(df):
-    print(df.to_string(float_format=num))
 
 
 cfg = dosctl.load_system()
@@ -61,11 +52,6 @@ x0 = cfg.plants["shared"].x_mean     # (1, 1)
 region = cfg.region("shared")        # C(0.7, 0.1)
 dc, xc = fixture_design("concave-udp")   # concave UDP-like fixture (shared channel, mu = 0.9)
 
-
-def direct_term(design, x, alpha):
-    """Attack term from the expected cost itself: E[J](alpha) - const (no closed form used)."""
-    q = design.attack_quadratic("udp", x)
-    return np.array([design.expected_cost("udp", x, float(a)) for a in np.atleast_1d(alpha)]) - q.const
 
 
 # %% [markdown]
@@ -85,7 +71,7 @@ grid01 = np.linspace(0.0, 1.0, 101)
 rows = []
 for name, (des, x) in instances.items():
     t = dosctl.scalar_attack_term(des, "udp", x)
-    err = np.abs(t.value(grid01) - direct_term(des, x, grid01)).max()
+    err = np.abs(t.value(grid01) - direct_term(des, "udp", x, grid01)).max()
     rows.append({"instance": name, "h_UDP": t.h, "b": t.b, "f''": t.second_derivative,
                  "curvature": t.curvature(),
                  "stationary point": t.stationary_point,
@@ -124,7 +110,7 @@ for ax, (name, (des, x)) in zip(axes, [("paper system, shared mu = 0.7", (d, x0)
     mu = float(des.plant.delivery[0])
     lo, hi = (float(b[0]) for b in dosctl.DetectionRegion(mu, 0.1).bounds)
     ax.plot(grid01, t.value(grid01), label="f (closed form)")
-    ax.plot(grid01[::5], direct_term(des, x, grid01[::5]), "o", ms=3, label="E[J] - const")
+    ax.plot(grid01[::5], direct_term(des, "udp", x, grid01[::5]), "o", ms=3, label="E[J] - const")
     ax.axvspan(lo, hi, color="tab:green", alpha=0.15, label="C(mu, 0.1)")
     ax.axvline(mu, color="k", ls=":", lw=1, label="mu")
     s = t.stationary_point
@@ -171,9 +157,7 @@ show(pd.DataFrame(rows))
 def search_plants(seeds=range(500)):
     out = []
     for seed in seeds:
-        rng = np.random.default_rng(seed)
-        A = np.round(0.7 * rng.normal(size=(2, 2)), 1)
-        B = np.round(rng.normal(size=(2, 2)), 1)
+        A, B = search_system(seed)   # the fixture search's draw (dosctl.paper.fixtures)
         try:
             out.append(dosctl.NetworkedPlant(control.ss(A, B, np.eye(2), np.zeros((2, 2)), True),
                                              0.9, 0.01 * np.eye(2), x_mean=[1.0, 1.0]))
@@ -219,7 +203,7 @@ show(pd.DataFrame(rows))
 # NBVAL_CHECK_OUTPUT
 grid = np.linspace(0.0, 1.0, 10001)
 tc = dosctl.scalar_attack_term(dc, "udp", xc)
-vals = direct_term(dc, xc, grid[::10])           # 1001 points of the expected cost
+vals = direct_term(dc, "udp", xc, grid[::10])           # 1001 points of the expected cost
 fine = tc.value(grid)
 print("printed eq24:               ", num(printed(dc, "udp", xc).alpha_max()))
 print("dosctl.alpha_max:           ", num(dosctl.alpha_max(dc, xc)))
@@ -426,7 +410,7 @@ dv = paper_variant(0.9)
 tv = dosctl.scalar_attack_term(dv, "udp", x0)
 print(f"eq49 on the paper system: f'(mu) closed form {num(dosctl.scalar_attack_term(d, 'udp', x0).derivative(0.7))}"
       f" = printed {num(printed(d, 'udp', x0).eq49())}")
-vals = direct_term(dv, x0, grid01)
+vals = direct_term(dv, "udp", x0, grid01)
 print(f"paper plant, mu = 0.9: argmin of E[J] over 101 points of [0, 1] is {num(grid01[np.argmin(vals)])},"
       f" f'(1) = {num(tv.derivative(1.0))} < 0, f(1) = {num(tv.value(1.0))} < f(0.9) = {num(tv.value(0.9))}")
 # a state where f'(1) = 0 on the paper system (mu = 0.7)

@@ -38,17 +38,8 @@ import pandas as pd
 from scipy.optimize import brentq
 
 import dosctl
-from dosctl.paper.errata import fixture_design, paper_variant, printed
-
-
-def num(v):
-    """Fixed 4-decimal text; rounding noise near zero prints as 0.0000 (no '-0.0000')."""
-    s = f"{float(v):.4f}"
-    return "0.0000" if s == "-0.0000" else s
-
-
-def show(df):
-    print(df.to_string(float_format=num))
+from dosctl.paper.fixtures import fixture_design, paper_variant, printed
+from dosctl.paper.notebook import direct_term, num, show
 
 
 cfg = dosctl.load_system()
@@ -59,11 +50,6 @@ region = cfg.region("shared")        # C(0.7, 0.1)
 dt, xt = fixture_design("tcp-independent-above-half")   # independent channels (0.6, 0.9)
 grid01 = np.linspace(0.0, 1.0, 101)
 
-
-def direct_term(design, x, alpha):
-    """TCP-like attack term from the expected cost itself: E[J](alpha) - const."""
-    q = design.attack_quadratic("tcp", x)
-    return np.array([design.expected_cost("tcp", x, float(a)) for a in np.atleast_1d(alpha)]) - q.const
 
 
 # %% [markdown]
@@ -81,7 +67,7 @@ instances = {
 rows = []
 for name, (des, x) in instances.items():
     t = dosctl.scalar_attack_term(des, "tcp", x)
-    err = np.abs(t.value(grid01) - direct_term(des, x, grid01)).max()
+    err = np.abs(t.value(grid01) - direct_term(des, "tcp", x, grid01)).max()
     a, h = 0.6, 1e-3
     c = [des.expected_cost("tcp", x, v) for v in (a - h, a, a + h)]
     rows.append({"instance": name, "h_TCP": t.h, "b": t.b, "curvature": t.curvature(),
@@ -97,7 +83,7 @@ fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
 for ax, (name, (des, x)) in zip(axes, list(instances.items())[::2]):
     t = dosctl.scalar_attack_term(des, "tcp", x)
     ax.plot(grid01, t.value(grid01), label="g (closed form)")
-    ax.plot(grid01[::5], direct_term(des, x, grid01[::5]), "o", ms=3, label="E[J] - const")
+    ax.plot(grid01[::5], direct_term(des, "tcp", x, grid01[::5]), "o", ms=3, label="E[J] - const")
     ax.axhline(0, color="k", lw=0.5)
     if t.alpha_min is not None and t.alpha_min <= 1:
         ax.plot([t.alpha_min], [t.value(t.alpha_min)], "r*", ms=12, label="alpha_min")
@@ -228,7 +214,7 @@ for mu in (0.3, 0.5, 0.7, 0.9):
     rows.append({"mu": mu, "printed (G_G)": printed(dv, "tcp", x0).alpha_min(),
                  "corrected (G_F)": dosctl.alpha_min(dv, x0),
                  "grid argmin of g": grid[np.argmin(t.value(grid))],
-                 "argmin of E[J] (101 pts)": grid01[np.argmin(direct_term(dv, x0, grid01))],
+                 "argmin of E[J] (101 pts)": grid01[np.argmin(direct_term(dv, "tcp", x0, grid01))],
                  "mu + <Psi>/(2h)": mu - t.derivative(mu) / (2 * t.h)})
 show(pd.DataFrame(rows))
 
@@ -369,4 +355,4 @@ for name, des in cfg.designs.items():
                  "model alpha*": fmt(a.alpha), "its increase: model": a.cost_increase,
                  "its increase: exact": des.exact_expected_cost("tcp", x0, a.alpha) - nom_exact,
                  "exact alpha*": fmt(best), "exact best increase": ex.max() - nom_exact})
-show(pd.DataFrame(rows).T)
+show(pd.DataFrame(rows).T, index=True)

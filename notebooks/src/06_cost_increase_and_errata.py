@@ -39,17 +39,8 @@ from dosctl.attacks.cost_increase import (
     perfect_channel_condition,
     perfect_channel_increase,
 )
-from dosctl.paper.errata import fixture_design, paper_variant, printed
-
-
-def num(v):
-    """Fixed 4-decimal text; rounding noise near zero prints as 0.0000 (no '-0.0000')."""
-    s = f"{float(v):.4f}"
-    return "0.0000" if s == "-0.0000" else s
-
-
-def show(df):
-    print(df.to_string(float_format=num))
+from dosctl.paper.fixtures import fixture_design, paper_variant, printed
+from dosctl.paper.notebook import num, show
 
 
 cfg = dosctl.load_system()

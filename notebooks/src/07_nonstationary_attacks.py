@@ -29,10 +29,10 @@ import pandas as pd
 import qpsolvers
 
 import dosctl
+from dosctl.paper.notebook import show
 
 cfg = dosctl.load_system()
 x0 = cfg.plants["independent"].x_mean
-fmt4 = lambda v: f"{v:.4f}"  # noqa: E731
 configs = [(ch, p) for ch in cfg.channels for p in ("udp", "tcp")]
 
 # %% [markdown]
@@ -59,7 +59,7 @@ for ch, p in configs:
         err = max(err, abs(q.value(sched.ravel()) - design.expected_cost(p, x0, attack=sched)))
     rows.append({"channel": ch, "protocol": p, "Nm": N * m, "const": q.const,
                  "max |quadratic - expected_cost| < 1e-10": err < 1e-10})
-print(pd.DataFrame(rows).to_string(float_format=fmt4))
+show(pd.DataFrame(rows))
 
 # %% [markdown]
 # ## Why the optimum is at a vertex for independent channels
@@ -86,7 +86,7 @@ for p in ("udp", "tcp"):
                  "min H_ii >= 0": bool(np.diag(H).min() >= 0),
                  "H PSD (min eig >= -1e-12 max|H|)": bool(ev.min() >= -1e-12 * scale),
                  "H indefinite (min eig < 0)": bool(ev.min() < -1e-6 * scale)})
-print(pd.DataFrame(rows).to_string(float_format=fmt4))
+show(pd.DataFrame(rows))
 
 # %% [markdown]
 # The certified optimum on the paper system (independent channels) indeed sits on vertices:
@@ -273,7 +273,7 @@ for name, H in problems.items():
         "enumeration": enum.value,
         "min of f on grid": float(fgrid.min()),
     })
-print(pd.DataFrame(rows).T.to_string(float_format=fmt4))
+show(pd.DataFrame(rows).T, index=True)
 H = problems["convex (PSD H, TCP-like)"]
 c = -2.0 * H @ np.array([0.4, 0.5])
 x_qp = qpsolvers.solve_qp(-2.0 * H, -c, lb=box_lo, ub=box_hi, solver="proxqp")
@@ -332,7 +332,7 @@ for ch, p in configs:
     rows.append({"channel": ch, "protocol": p, "method": att.method, "value": att.value,
                  "upper_bound": att.upper_bound, "gap < 1e-6": att.gap < 1e-6,
                  "certified": att.certified})
-print(pd.DataFrame(rows).to_string(float_format=fmt4))
+show(pd.DataFrame(rows))
 
 # %% [markdown]
 # ## The optimal schedule on the paper system
@@ -388,7 +388,7 @@ for ch, p in configs:
                  "expected_cost": att.expected_cost, "iid_expected_cost": att.iid_expected_cost,
                  "iid means": np.array2string(att.iid_delivery, precision=2),
                  "schedule = IID": bool(np.allclose(att.delivery, att.iid_delivery))})
-print(pd.DataFrame(rows).to_string(float_format=fmt4))
+show(pd.DataFrame(rows))
 
 # %% [markdown]
 # ## The optimum depends on the state only through its direction
@@ -454,4 +454,4 @@ for (ch, p), first in switches.items():
     for v, cnt in zip(vals, counts, strict=True):
         rows.append({"channel": ch, "protocol": p, "first-step means": np.array2string(v),
                      "directions": int(cnt), "share": cnt / first.shape[0]})
-print(pd.DataFrame(rows).to_string(float_format=fmt4))
+show(pd.DataFrame(rows))

@@ -34,13 +34,9 @@ import numpy as np
 import pandas as pd
 
 from dosctl import studies
+from dosctl.paper.notebook import show
 
 pd.set_option("display.width", 140)
-
-
-def show(df, digits=4):
-    """Print a table with fixed precision (deterministic text for nbval)."""
-    print(df.to_string(index=False, float_format=lambda v: f"{v:.{digits}f}"))
 
 
 # %% [markdown]
@@ -99,8 +95,9 @@ print("curvature of the attack term:", df_a.groupby("protocol")["curvature"]
 for proto in ("udp", "tcp"):
     m = studies.regime_map(df_a, proto)
     m.index = [f"{r:.3g}" for r in m.index]
+    m.columns = [f"{c:.2f}" for c in m.columns]
     print(f"{proto.upper()}-like: fraction 'upper' (rows: Omega/Psi ratio, columns: mu)")
-    print(m.to_string(float_format=lambda v: f"{v:.2f}"))
+    show(m, 2, index=True)
     print()
 
 # %% [markdown]
