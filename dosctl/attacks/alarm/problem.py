@@ -13,13 +13,89 @@ from ...errors import DimensionError, InputError
 from ...protocols import Protocol, as_protocol
 from .polynomial import ChannelAlarm, combine, log_survival
 
-__all__ = ["MAX_CHANNELS", "MAX_GRID_POINTS", "AlarmBudgetProblem"]
+__all__ = [
+    "MAX_CHANNELS",
+    "MAX_GRID_POINTS",
+    "AlarmBudgetProblem",
+    "check_grid",
+    "check_region",
+    "iid_quadratic",
+]
 
 #: Largest number of independent channels of the exhaustive product-grid search.
 MAX_CHANNELS = 3
 
 #: Largest number of points of the product grid (memory bound of the exhaustive search).
 MAX_GRID_POINTS = 20_000_000
+
+
+def check_region(design: MPCDesign, region: DetectionRegion) -> None:
+    """The region has the design's channel model, size and centre (the nominal means).
+
+    Raises
+    ------
+    InputError
+        A region of the other channel model, or centred elsewhere than the nominal means.
+    DimensionError
+        An independent-channel region with other than ``m`` channels.
+    """
+    plant = design.plant
+    shared = bool(plant.shared_channel)
+    if shared != region.shared:
+        raise InputError(
+            "region must match the design's channel; expected a "
+            f"{'shared' if shared else 'independent'}-channel region, found a "
+            f"{'shared' if region.shared else 'independent'}-channel region"
+        )
+    if not shared and region.dim != plant.m:
+        raise DimensionError(
+            f"region has the wrong number of channels; expected {plant.m} (inputs of the "
+            f"design), found {region.dim}"
+        )
+    if not np.allclose(region.delivery, plant.channel_delivery, rtol=0.0, atol=1e-12):
+        raise InputError(
+            "region must be centred at the plant's nominal delivery means; expected "
+            f"{np.atleast_1d(plant.channel_delivery).tolist()}, found "
+            f"{region.delivery.tolist()}"
+        )
+
+
+def check_grid(dim: int, grid: int) -> None:
+    """The product grid of ``dim`` channels with ``grid`` points each is searchable.
+
+    Raises
+    ------
+    DimensionError
+        More than :data:`MAX_CHANNELS` channels.
+    InputError
+        More than :data:`MAX_GRID_POINTS` grid points.
+    """
+    if dim > MAX_CHANNELS:
+        raise DimensionError(
+            "detection_aware_attack searches the product grid of the channel means; "
+            f"expected at most {MAX_CHANNELS} channels, found {dim}"
+        )
+    n_points = (grid + 1) ** dim
+    if n_points > MAX_GRID_POINTS:
+        raise InputError(
+            f"grid is too fine for {dim} channels; expected (grid + 1)^{dim} <= "
+            f"{MAX_GRID_POINTS}, found grid = {grid} ({n_points} points)"
+        )
+
+
+def iid_quadratic(
+    design: MPCDesign, protocol: Protocol, x: Any
+) -> tuple[FloatArray, FloatArray, float]:
+    """The expected cost as a quadratic ``alpha' H alpha + c' alpha + const`` in the IID means.
+
+    :meth:`dosctl.MPCDesign.attack_quadratic` (labels ``eq11``/``eq:basic``, ``eq:31``) with
+    ``a = E alpha``, ``E = 1_{Nm}`` (shared channel: one mean) or ``1_N (x) I_m`` (one mean
+    per channel, constant over the horizon).
+    """
+    m, N = design.plant.m, design.horizon
+    q = design.attack_quadratic(protocol, x)
+    E = np.ones((N * m, 1)) if design.plant.shared_channel else np.kron(np.ones((N, 1)), np.eye(m))
+    return E.T @ q.H @ E, E.T @ q.c, q.const
 
 
 class AlarmBudgetProblem:
@@ -70,38 +146,10 @@ class AlarmBudgetProblem:
         self.burn_in = as_int("burn_in", burn_in, minimum=0)
         self.epsilon_schedule = epsilon_schedule
         grid = as_int("grid", grid, minimum=2)
-        plant = design.plant
-        m, N = plant.m, design.horizon
-        self.shared = bool(plant.shared_channel)
-        if self.shared != region.shared:
-            raise InputError(
-                "region must match the design's channel; expected a "
-                f"{'shared' if self.shared else 'independent'}-channel region, found a "
-                f"{'shared' if region.shared else 'independent'}-channel region"
-            )
-        if not self.shared and region.dim != m:
-            raise DimensionError(
-                f"region has the wrong number of channels; expected {m} (inputs of the design), "
-                f"found {region.dim}"
-            )
-        if not np.allclose(region.delivery, plant.channel_delivery, rtol=0.0, atol=1e-12):
-            raise InputError(
-                "region must be centred at the plant's nominal delivery means; expected "
-                f"{np.atleast_1d(plant.channel_delivery).tolist()}, found "
-                f"{region.delivery.tolist()}"
-            )
+        self.shared = bool(design.plant.shared_channel)
+        check_region(self.design, region)
         dim = region.dim
-        if dim > MAX_CHANNELS:
-            raise DimensionError(
-                "detection_aware_attack searches the product grid of the channel means; "
-                f"expected at most {MAX_CHANNELS} channels, found {dim}"
-            )
-        n_points = (grid + 1) ** dim
-        if n_points > MAX_GRID_POINTS:
-            raise InputError(
-                f"grid is too fine for {dim} channels; expected (grid + 1)^{dim} <= "
-                f"{MAX_GRID_POINTS}, found grid = {grid} ({n_points} points)"
-            )
+        check_grid(dim, grid)
         self.dim = dim
         monitor = Monitor(region, burn_in=self.burn_in, epsilon_schedule=epsilon_schedule)
         eps_table = monitor.epsilon_table(self.steps)
@@ -109,12 +157,7 @@ class AlarmBudgetProblem:
             ChannelAlarm(float(region.delivery[i]), eps_table[:, i], self.steps, self.burn_in, grid)
             for i in range(dim)
         ]
-        # expected cost as a quadratic in alpha: a = E alpha, E = 1_{Nm} (shared) or 1_N (x) I_m
-        q = design.attack_quadratic(self.protocol, x)
-        E = np.ones((N * m, 1)) if self.shared else np.kron(np.ones((N, 1)), np.eye(m))
-        self.H = E.T @ q.H @ E
-        self.c = E.T @ q.c
-        self.const = q.const
+        self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x)
         self.nominal_cost = float(design.expected_cost(self.protocol, x, None))
         self.false_alarm = self.full_alarm(region.delivery)
         # the same, combined from the per-channel tables as the search does (module notes)
