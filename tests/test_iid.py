@@ -253,6 +253,8 @@ def _check_against_grid(d, protocol, x, region, att):
 )
 def test_shared_attack_is_the_grid_argmax(seed, protocol, mu, eps, x_none):
     d, x = draw(seed, shared=True, x_none=x_none)
+    # the region is centred at the plant's nominal delivery (an off-centre region is an error)
+    d = MPCDesign(d.plant.with_delivery(mu), d.horizon, d.Q, d.Omega, d.Psi)
     region = DetectionRegion(mu, eps)
     att = iid_attack(d, protocol, x, region)
     _check_against_grid(d, protocol, x, region, att)

@@ -1,0 +1,185 @@
+"""The alarm-budget attack problem: what the search needs that does not depend on the budget."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..._validate import FloatArray, as_int, ensure_instance
+from ...design import MPCDesign
+from ...detection import DetectionRegion, EpsilonSchedule, Monitor, alarm_probability, check_region
+from ...errors import DimensionError, InputError
+from ...protocols import Protocol, as_protocol
+from .polynomial import ChannelAlarm, combine, log_survival
+
+__all__ = [
+    "MAX_CHANNELS",
+    "MAX_GRID_POINTS",
+    "AlarmBudgetProblem",
+    "check_grid",
+    "iid_quadratic",
+]
+
+#: Largest number of independent channels of the exhaustive product-grid search.
+MAX_CHANNELS = 3
+
+#: Largest number of points of the product grid (memory bound of the exhaustive search).
+MAX_GRID_POINTS = 20_000_000
+
+
+def check_grid(dim: int, grid: int) -> None:
+    """The product grid of ``dim`` channels with ``grid`` points each is searchable.
+
+    Raises
+    ------
+    DimensionError
+        More than :data:`MAX_CHANNELS` channels.
+    InputError
+        More than :data:`MAX_GRID_POINTS` grid points.
+    """
+    if dim > MAX_CHANNELS:
+        raise DimensionError(
+            "detection_aware_attack searches the product grid of the channel means; "
+            f"expected at most {MAX_CHANNELS} channels, found {dim}"
+        )
+    n_points = (grid + 1) ** dim
+    if n_points > MAX_GRID_POINTS:
+        raise InputError(
+            f"grid is too fine for {dim} channels; expected (grid + 1)^{dim} <= "
+            f"{MAX_GRID_POINTS}, found grid = {grid} ({n_points} points)"
+        )
+
+
+def iid_quadratic(
+    design: MPCDesign, protocol: Protocol, x: Any
+) -> tuple[FloatArray, FloatArray, float]:
+    """The expected cost as a quadratic ``alpha' H alpha + c' alpha + const`` in the IID means.
+
+    :meth:`dosctl.MPCDesign.attack_quadratic` (labels ``eq11``/``eq:basic``, ``eq:31``) with
+    ``a = E alpha``, ``E = 1_{Nm}`` (shared channel: one mean) or ``1_N (x) I_m`` (one mean
+    per channel, constant over the horizon).
+    """
+    m, N = design.plant.m, design.horizon
+    q = design.attack_quadratic(protocol, x)
+    E = np.ones((N * m, 1)) if design.plant.shared_channel else np.kron(np.ones((N, 1)), np.eye(m))
+    return E.T @ q.H @ E, E.T @ q.c, q.const
+
+
+class AlarmBudgetProblem:
+    """Everything the search needs that does not depend on the budget.
+
+    The IID attack problem of labels ``eq:UDP-opt`` / ``eq:TCP-opt`` with the mean constraint
+    of ``eq:region`` replaced by the exact alarm probability: the expected cost as a quadratic
+    in the ``d`` attack means (``d = 1`` shared, ``d = m`` independent), the channels' alarm
+    tables and the nominal values. Arguments as for
+    :func:`dosctl.attacks.detection_aware.detection_aware_attack`, checked here once.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        Operator's design.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    x : array_like or None
+        State of the horizon cost.
+    region : DetectionRegion
+        The monitor's region, centred at the nominal means, of the design's channel model.
+    steps, burn_in : int
+        Monitor horizon and burn-in.
+    epsilon_schedule : callable or array_like or None
+        Time-varying half-widths.
+    grid : int
+        Grid points per channel.
+    """
+
+    def __init__(
+        self,
+        design: Any,
+        protocol: Protocol | str,
+        x: Any,
+        region: Any,
+        *,
+        steps: int,
+        burn_in: int,
+        epsilon_schedule: EpsilonSchedule | None,
+        grid: int,
+    ) -> None:
+        self.design = ensure_instance("design", design, MPCDesign)
+        ensure_instance("region", region, DetectionRegion)
+        self.protocol = as_protocol(protocol)
+        self.x = x
+        self.region = region
+        self.steps = as_int("steps", steps, minimum=1)
+        self.burn_in = as_int("burn_in", burn_in, minimum=0)
+        self.epsilon_schedule = epsilon_schedule
+        grid = as_int("grid", grid, minimum=2)
+        self.shared = bool(design.plant.shared_channel)
+        check_region(region, self.design.plant.channel)
+        dim = region.dim
+        check_grid(dim, grid)
+        self.dim = dim
+        monitor = Monitor(region, burn_in=self.burn_in, epsilon_schedule=epsilon_schedule)
+        eps_table = monitor.epsilon_table(self.steps)
+        self.channels = [
+            ChannelAlarm(float(region.delivery[i]), eps_table[:, i], self.steps, self.burn_in, grid)
+            for i in range(dim)
+        ]
+        self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x)
+        self.nominal_cost = float(design.expected_cost(self.protocol, x, None))
+        self.false_alarm = self.full_alarm(region.delivery)
+        # the same, combined from the per-channel tables as the search does (module notes)
+        self.false_alarm_search = float(
+            combine(sum(float(log_survival(ch.alarm_at(ch.mu))) for ch in self.channels))
+        )
+
+    def attack_arg(self, alpha: FloatArray) -> float | FloatArray:
+        """The means ``alpha`` as a delivery argument: a float (shared) or an array."""
+        return float(alpha[0]) if self.shared else np.array(alpha, dtype=float)
+
+    def full_alarm(self, alpha: FloatArray) -> float:
+        """Alarm probability by ``steps`` on the full region (the authoritative check)."""
+        p = float(alpha[0]) if self.shared else np.asarray(alpha, dtype=float)
+        out = alarm_probability(
+            p,
+            self.region,
+            self.steps,
+            burn_in=self.burn_in,
+            epsilon_schedule=self.epsilon_schedule,
+        )[-1]
+        return float(np.clip(out, 0.0, 1.0)) + 0.0
+
+    def cost(self, alpha: FloatArray) -> float:
+        """Expected horizon cost at the means ``alpha`` (the quadratic)."""
+        return float(alpha @ self.H @ alpha + self.c @ alpha + self.const)
+
+    def limit(self, budget: float, relative: bool) -> float:
+        """The alarm limit of a budget (an excess over the false alarm with ``relative``)."""
+        return min(1.0, self.false_alarm_search + budget) if relative else budget
+
+    def least_detectable(self) -> FloatArray:
+        """Per channel the grid minimiser of its alarm probability (separability)."""
+        return np.array([ch.grid[int(np.argmin(ch.alarm))] for ch in self.channels])
+
+    def feasible(self, ls: FloatArray | float, limit: float) -> FloatArray:
+        """The strict search test ``alarm <= limit`` from summed log-survivals."""
+        return np.asarray(combine(ls) <= limit)
+
+    def other_log_survival(self, alpha: FloatArray, i: int) -> float:
+        """Summed log-survival of every channel but ``i`` at the means ``alpha``."""
+        return float(
+            sum(
+                float(log_survival(cj.alarm_at(float(alpha[j]))))
+                for j, cj in enumerate(self.channels)
+                if j != i
+            )
+        )
+
+    def log_survival_at(self, alpha: FloatArray) -> FloatArray:
+        """Per-channel ``log1p(-P_i(alpha_i))``, shape (d,)."""
+        return np.array(
+            [
+                float(log_survival(ch.alarm_at(float(a))))
+                for ch, a in zip(self.channels, alpha, strict=True)
+            ]
+        )
