@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -12,45 +13,86 @@ from ._validate import as_vector
 from .attacks.iid import iid_attack
 from .attacks.nonstationary import nonstationary_attack
 from .closedloop import critical_delivery, spectral_radius
-from .config import load_system
+from .config import SystemConfig, load_system
+from .errors import DosctlWarning
 from .protocols import Protocol
 
 __all__ = ["analyse_system"]
 
 
-def analyse_system(path: str | Path | None = None, x: Any = None) -> dict[str, pd.DataFrame]:
+def analyse_system(
+    path: str | Path | SystemConfig | None = None, x: Any = None
+) -> dict[str, pd.DataFrame]:
     """Analyse every channel of a system file, both protocols.
 
     Parameters
     ----------
-    path : path, optional
-        System TOML file (format in ``data/paper_test_system.toml``); default: the paper system.
+    path : path or SystemConfig, optional
+        System TOML file (``dosctl template`` prints a commented one), or a loaded
+        :class:`~dosctl.SystemConfig`; default: the embedded paper test system.
     x : array_like (n,), optional
         State at which attacks are computed; default: the file's ``x_mean``. The optimal
-        attacks depend on the direction of ``x`` only (NOTES §2).
+        attacks depend on the direction of ``x`` only.
 
     Returns
     -------
     dict of DataFrame
-        ``gates`` (reachability rank, smallest eigenvalue of Delta_Gamma, mean-square stability
-        at the nominal channel, critical delivery) and ``attacks`` (nominal, IID and certified
-        non-stationary expected horizon costs, Sections IV-VI).
+        ``gates``: reachability rank, smallest eigenvalue of Delta_Gamma, spectral radius of
+        the second-moment operator at the nominal channel and at delivery 1, whether the loop
+        is mean-square stable at each, and the critical delivery (NaN when the loop is
+        unstable even at delivery 1).  ``attacks``: nominal, IID and certified non-stationary
+        expected horizon costs (Sections IV-VI).  The ``... cost`` columns are the paper's
+        model (labels ``eq11``/``eq:basic`` UDP-like, ``eq:31`` TCP-like); the ``... exact
+        cost`` columns are the exact expectation over Bernoulli deliveries
+        (:meth:`~dosctl.MPCDesign.exact_expected_cost`) of the same attack.  The two agree for
+        UDP-like on independent channels; the TCP-like model drops a variance term, and on a
+        shared channel the model ignores the correlation of inputs gated by one draw.
+
+    Warns
+    -----
+    DosctlWarning
+        For each channel and protocol whose loop is not mean-square stable at the nominal
+        delivery, or even at delivery 1 (a finding: the tables are still complete).
     """
-    cfg = load_system(path)
+    cfg = path if isinstance(path, SystemConfig) else load_system(path)
     gates, attacks = [], []
     for channel, design in cfg.designs.items():
         plant = design.plant
         region = cfg.region(channel)
         xs = plant.x_mean if x is None else as_vector("x", x, plant.n)
         for protocol in (Protocol.UDP, Protocol.TCP):
+            rho_nominal = spectral_radius(design, protocol)
+            rho_full = spectral_radius(design, protocol, 1.0)
+            if rho_full >= 1.0:
+                critical = float("nan")
+                warnings.warn(
+                    f"channel {channel!r}, {protocol}: the design is not mean-square stable "
+                    f"even at delivery 1 (spectral radius {rho_full:.6g} >= 1); no critical "
+                    "delivery exists: the state's second moment grows without bound",
+                    DosctlWarning,
+                    stacklevel=2,
+                )
+            else:
+                critical = critical_delivery(design, protocol)
+                if rho_nominal >= 1.0:
+                    warnings.warn(
+                        f"channel {channel!r}, {protocol}: the loop is not mean-square stable "
+                        f"at the nominal delivery (spectral radius {rho_nominal:.6g} >= 1; "
+                        f"critical delivery {critical:.6g})",
+                        DosctlWarning,
+                        stacklevel=2,
+                    )
             gates.append({
                 "channel": channel,
                 "protocol": str(protocol),
                 "reachability rank": plant.reachability_rank,
                 "n": plant.n,
                 "min eig Delta_Gamma": float(np.linalg.eigvalsh(design.Delta_Gamma).min()),
-                "spectral radius (nominal)": spectral_radius(design, protocol),
-                "critical delivery": critical_delivery(design, protocol),
+                "spectral radius (nominal)": rho_nominal,
+                "stable (nominal)": bool(rho_nominal < 1.0),
+                "spectral radius (delivery 1)": rho_full,
+                "stable (delivery 1)": bool(rho_full < 1.0),
+                "critical delivery": critical,
             })
             iid = iid_attack(design, protocol, xs, region)
             ns = nonstationary_attack(design, protocol, xs, region)
@@ -58,10 +100,15 @@ def analyse_system(path: str | Path | None = None, x: Any = None) -> dict[str, p
                 "channel": channel,
                 "protocol": str(protocol),
                 "nominal cost": iid.nominal_cost,
+                "nominal exact cost": design.exact_expected_cost(protocol, xs),
                 "iid alpha": np.atleast_1d(iid.alpha).round(6).tolist(),
                 "iid cost": iid.expected_cost,
+                "iid exact cost": design.exact_expected_cost(protocol, xs, iid.alpha),
                 "iid method": iid.method,
                 "nonstationary cost": ns.expected_cost,
+                "nonstationary exact cost": design.exact_expected_cost(
+                    protocol, xs, ns.delivery
+                ),
                 "nonstationary first step": np.asarray(ns.delivery[0]).round(6).tolist(),
                 "certified": bool(ns.certified),
                 "gap": float(ns.gap),

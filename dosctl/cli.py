@@ -1,50 +1,160 @@
-"""Command-line interface: ``dosctl reproduce | analyse | simulate | sweep``.
+"""Command-line interface: ``dosctl reproduce | analyse | simulate | sweep | template``.
 
-Errors in the user's input print one line (``dosctl COMMAND: error: ...``) and exit with 2.
+Every flag is checked when the command line is parsed, before any computation; a value the user
+typed is never replaced by a default.  An error in the user's input prints one line
+(``dosctl COMMAND: error: ...``) on stderr and exits with status 2; no traceback is shown.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
-from collections.abc import Sequence
-from typing import Any
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
 
 from .errors import DosctlError, InputError
 from .tables import format_table
 
 __all__ = ["build_parser", "main"]
 
+_ATTACKS = ("nominal", "iid", "nonstationary")
 
 
-def _state(text: str | None) -> list[float] | None:
-    if text is None:
-        return None
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: ``PROG: error: MESSAGE``."""
+
+    def error(self, message: str) -> NoReturn:
+        # argparse writes "argument --flag: MESSAGE"; our type functions already name the flag
+        head, sep, rest = message.partition(": ")
+        if sep and head.startswith("argument ") and rest.startswith(head[len("argument "):]):
+            message = rest
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
+def _integer(flag: str, minimum: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``minimum`` (never a float, never a default)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip(), 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{flag} must be an integer >= {minimum}; found {text!r}"
+            ) from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(
+                f"{flag} must be an integer >= {minimum}; found {value}"
+            )
+        return value
+
+    parse.__name__ = flag
+    return parse
+
+
+def _state(text: str) -> list[float]:
+    """An argparse type for ``--state``: comma-separated finite numbers."""
     try:
-        return [float(v) for v in text.split(",")]
+        values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise InputError(
+        raise argparse.ArgumentTypeError(
             f"--state must be comma-separated numbers like 1,0.5; found {text!r}"
         ) from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(
+            f"--state must be comma-separated finite numbers like 1,0.5; found {text!r}"
+        )
+    return values
+
+
+def _attack(text: str) -> str | float:
+    """An argparse type for ``--attack``: a name or a delivery probability in [0, 1]."""
+    if text in _ATTACKS:
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            "--attack must be nominal, iid, nonstationary or a delivery probability in "
+            f"[0, 1]; found {text!r}"
+        ) from None
+    if not 0.0 <= value <= 1.0:  # also rejects nan
+        raise argparse.ArgumentTypeError(
+            f"--attack must lie in [0, 1] (a delivery probability); found {text!r}"
+        )
+    return value
+
+
+def _out_file(text: str) -> Path:
+    """An argparse type for a file to be written: checked before anything is computed."""
+    path = Path(text)
+    if text == "":
+        raise argparse.ArgumentTypeError("--out must be a file path; found an empty string")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(
+            f"--out must be a file to write; found {text!r}, an existing directory"
+        )
+    parent = path.parent
+    if not parent.is_dir():
+        what = "is not a directory" if parent.exists() else "does not exist"
+        raise argparse.ArgumentTypeError(
+            f"--out must be in an existing directory; found {text!r}, whose folder "
+            f"{str(parent)!r} {what}"
+        )
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(
+            f"--out must be a writable file; found {text!r}, an existing read-only file"
+        )
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(
+            f"--out must be in a writable directory; found {text!r}, whose folder "
+            f"{str(parent)!r} is not writable"
+        )
+    return path
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .config import load_system
     from .paper.reproduce import reproduce
 
+    load_system(args.system)  # a bad system file is reported before any computation
     reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print)
     return 0
 
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
     from .analyse import analyse_system
+    from .config import load_system
 
-    tables = analyse_system(args.system, _state(args.state))
+    cfg = load_system(args.system)
+    if args.state is not None:
+        for channel, plant in cfg.plants.items():
+            if len(args.state) != plant.n:
+                raise InputError(
+                    f"--state must have n = {plant.n} numbers (one per state of channel "
+                    f"{channel!r}); found {len(args.state)}"
+                )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        tables = analyse_system(cfg, args.state)
+    found = [str(w.message) for w in caught]
+    for text in found:
+        print(f"dosctl analyse: warning: {text}", file=sys.stderr)
     if args.json:
-        print(json.dumps({k: v.to_dict(orient="records") for k, v in tables.items()}, indent=2))
+        # through pandas' JSON writer: NaN (no critical delivery) becomes null, not NaN
+        doc: dict[str, Any] = {
+            k: json.loads(v.to_json(orient="records")) for k, v in tables.items()
+        }
+        doc["warnings"] = found
+        print(json.dumps(doc, indent=2))
     else:
         for name, df in tables.items():
-            print(f"{name}:\n{format_table(df)}\n")
+            if len(df):
+                print(f"{name}:\n{format_table(df)}\n")
     return 0
 
 
@@ -59,29 +169,25 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"--channel must be one of {', '.join(cfg.designs)}; found {args.channel!r}"
         )
     design, region = cfg.designs[args.channel], cfg.region(args.channel)
-    attack: Any = args.attack
-    if attack not in ("nominal", "iid", "nonstationary"):
-        try:
-            attack = float(args.attack)
-        except ValueError:
-            raise InputError(
-                "--attack must be nominal, iid, nonstationary or a delivery probability; "
-                f"found {args.attack!r}"
-            ) from None
+    steps = cfg.steps if args.steps is None else args.steps
+    realizations = cfg.realizations if args.realizations is None else args.realizations
+    seed = cfg.seed if args.seed is None else args.seed
     sim = simulate(
-        design, args.protocol, attack, steps=args.steps or cfg.steps,
-        realizations=args.realizations or cfg.realizations, seed=args.seed, region=region,
+        design, args.protocol, args.attack, steps=steps, realizations=realizations, seed=seed,
+        region=region,
     )
     lo, hi = sim.terminal_cost_ci(0.99)
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
-          f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps")
-    if args.out:
+          f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
+    if args.out is not None:
         write_text_atomic(args.out, sim.to_pandas().to_csv(index=False))
         print(f"wrote {args.out}")
     return 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
     from . import studies
 
     runners = {
@@ -90,38 +196,61 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "random": studies.random_plant_study,
         "detection": studies.detection_study,
     }
-    executor: Any = "serial" if args.workers == 1 else None
-    df = runners[args.study](executor=executor, out=args.out, progress=True)
+    run = runners[args.study]
+    if args.workers is None:
+        df = run(executor=None, out=args.out, progress=True)
+    elif args.workers == 1:
+        df = run(executor="serial", out=args.out, progress=True)
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            df = run(executor=pool, out=args.out, progress=True)
     print(format_table(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
     return 0
 
 
+def _cmd_template(args: argparse.Namespace) -> int:
+    from .config import template
+
+    sys.stdout.write(template())
+    return 0
+
+
+_SYSTEM_HELP = "system TOML file (default: the embedded paper test system; `dosctl template` " \
+    "prints a commented one to start from)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dosctl`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="dosctl",
         description="Denial-of-service attacks on control systems with packet loss.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     rep = sub.add_parser(
-        "reproduce", help="reproduce the paper's numerical section on the embedded system",
+        "reproduce", help="reproduce the paper's numerical section (or run it on your system)",
         description="Reproduce Section VII of the paper: print the tables, write CSV and PNG.",
     )
-    rep.add_argument("--out", default="dosctl-output", help="output folder (default: %(default)s)")
-    rep.add_argument("--system", default=None, help="system TOML file (default: embedded)")
-    rep.add_argument("--realizations", type=int, default=None,
-                     help="Monte Carlo realisations (default: from the system file)")
+    rep.add_argument("--out", default="dosctl-output",
+                     help="output folder for the CSV and PNG files (default: %(default)s)")
+    rep.add_argument("--system", default=None, help=_SYSTEM_HELP)
+    rep.add_argument("--realizations", type=_integer("--realizations", 1), default=None,
+                     help="Monte Carlo realisations, an integer >= 1 (default: the system "
+                     "file's [simulation] realizations)")
     rep.set_defaults(func=_cmd_reproduce)
 
     ana = sub.add_parser(
         "analyse", help="gates and attack tables for your own system (TOML)",
-        description="Gates, IID and non-stationary attacks, both protocols, every channel of "
-        "SYSTEM (format: data/paper_test_system.toml).",
+        description="Gates (reachability, definiteness, mean-square stability), IID and "
+        "non-stationary attacks, both protocols, every channel of SYSTEM; costs as the "
+        "paper's model and as the exact expectation. Write a system file with `dosctl "
+        "template`.",
     )
-    ana.add_argument("system", help="system TOML file")
-    ana.add_argument("--state", default=None, help="state x as 'x1,x2,...' (default: x_mean)")
+    ana.add_argument("system", nargs="?", default=None, help=_SYSTEM_HELP)
+    ana.add_argument("--state", type=_state, default=None,
+                     help="state x at which the attacks are computed, as 'x1,x2,...' "
+                     "(default: the system file's x_mean)")
     ana.add_argument("--json", action="store_true", help="print JSON for scripts")
     ana.set_defaults(func=_cmd_analyse)
 
@@ -129,37 +258,77 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate", help="Monte Carlo closed-loop run under an attack",
         description="Simulate the closed loop (vectorised Monte Carlo) under an attack.",
     )
-    sim.add_argument("--system", default=None, help="system TOML file (default: embedded)")
-    sim.add_argument("--channel", default="independent", help="channel name in the file")
-    sim.add_argument("--protocol", default="udp", choices=["udp", "tcp"])
-    sim.add_argument("--attack", default="nominal",
-                     help="nominal, iid, nonstationary or a delivery probability")
-    sim.add_argument("--steps", type=int, default=None)
-    sim.add_argument("--realizations", type=int, default=None)
-    sim.add_argument("--seed", type=int, default=0)
-    sim.add_argument("--out", default=None, help="write the tidy run to this CSV file")
+    sim.add_argument("--system", default=None, help=_SYSTEM_HELP)
+    sim.add_argument("--channel", default="independent",
+                     help="channel configuration: a [channels.NAME] of the system file "
+                     "(default: %(default)s)")
+    sim.add_argument("--protocol", default="udp", choices=["udp", "tcp"],
+                     help="operator's protocol: udp (UDP-like) or tcp (TCP-like) "
+                     "(default: %(default)s)")
+    sim.add_argument("--attack", type=_attack, default="nominal",
+                     help="nominal, iid, nonstationary or a fixed delivery probability in "
+                     "[0, 1] (default: %(default)s)")
+    sim.add_argument("--steps", type=_integer("--steps", 1), default=None,
+                     help="run length in steps, an integer >= 1 (default: the system file's "
+                     "[simulation] steps)")
+    sim.add_argument("--realizations", type=_integer("--realizations", 1), default=None,
+                     help="Monte Carlo realisations, an integer >= 1 (default: the system "
+                     "file's [simulation] realizations)")
+    sim.add_argument("--seed", type=_integer("--seed", 0), default=None,
+                     help="random seed, an integer >= 0 (default: the system file's "
+                     "[simulation] seed)")
+    sim.add_argument("--out", type=_out_file, default=None,
+                     help="write the tidy run to this CSV file (checked before computing)")
     sim.set_defaults(func=_cmd_simulate)
-
 
     swp = sub.add_parser(
         "sweep", help="studies beyond the paper (regimes, memory, random plants, detection)",
         description="Run a study over a parameter grid with a local process pool.",
     )
-    swp.add_argument("study", choices=["regime", "memory", "random", "detection"])
-    swp.add_argument("--out", default=None, help="CSV file (resumable journal beside it)")
-    swp.add_argument("--workers", type=int, default=None, help="1: serial (default: all cores)")
+    swp.add_argument("study", choices=["regime", "memory", "random", "detection"],
+                     help="which study to run")
+    swp.add_argument("--out", type=_out_file, default=None,
+                     help="CSV file for the table (a resumable journal is kept beside it)")
+    swp.add_argument("--workers", type=_integer("--workers", 1), default=None,
+                     help="number of worker processes, an integer >= 1; 1 runs in this "
+                     "process (default: one per available core)")
     swp.set_defaults(func=_cmd_sweep)
+
+    tpl = sub.add_parser(
+        "template", help="print a commented system file to start from",
+        description="Print a commented system TOML file listing every table and key with its "
+        "type, default and meaning (the paper's test system as values). Save it with "
+        "`dosctl template > my_system.toml`.",
+    )
+    tpl.set_defaults(func=_cmd_template)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``dosctl`` command; returns the exit status."""
+    """Entry point of the ``dosctl`` command; returns the exit status.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for an error in the user's input (one line on stderr), 130 when
+        interrupted.
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        if exc.code in (0, None):
+            raise  # --help and --version end the program as argparse intends
+        return int(exc.code) if isinstance(exc.code, int) else 2
     try:
         status: int = args.func(args)
     except DosctlError as exc:
-        print(f"dosctl {args.command}: error: {exc}", file=sys.stderr)
+        print(f"dosctl {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"dosctl {args.command}: error: cannot write or read{where}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("dosctl: interrupted", file=sys.stderr)

@@ -13,6 +13,7 @@ __all__ = [
     "DefinitenessError",
     "DimensionError",
     "DosctlError",
+    "DosctlWarning",
     "InputError",
     "NonFiniteError",
     "ProbabilityError",
@@ -69,3 +70,7 @@ class ConfigError(InputError):
 
 class SolverError(DosctlError, RuntimeError):
     """A numerical solver failed or returned an answer that does not pass its own check."""
+
+
+class DosctlWarning(UserWarning):
+    """A finding dosctl reports without stopping (e.g. a design unstable at full delivery)."""
