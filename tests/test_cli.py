@@ -67,3 +67,162 @@ def test_simulate_writes_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert main(["simulate", "--attack", "iid", "--realizations", "20", "--steps", "5",
                  "--out", str(out)]) == 0
     assert out.is_file() and "terminal cost" in capsys.readouterr().out
+
+
+def _one_error_line(capsys: pytest.CaptureFixture[str], command: str) -> str:
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"dosctl {command}: error: ") and "Traceback" not in err
+    return lines[0]
+
+
+def test_template_prints_a_loadable_file(tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    from dosctl import load_system
+
+    assert main(["template"]) == 0
+    out = tmp_path / "mine.toml"
+    out.write_text(capsys.readouterr().out)
+    cfg = load_system(out)
+    assert cfg.channels == ["shared", "independent"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["simulate", "--steps", "0"], "--steps"),
+        (["simulate", "--realizations", "0"], "--realizations"),
+        (["simulate", "--seed", "-1"], "--seed"),
+        (["sweep", "regime", "--workers", "0"], "--workers"),
+        (["sweep", "regime", "--workers", "-4"], "--workers"),
+        (["reproduce", "--realizations", "0"], "--realizations"),
+    ],
+)
+def test_zero_and_negative_flags_are_errors(argv: list[str], flag: str,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    line = _one_error_line(capsys, argv[0])
+    assert f"{flag} must be an integer >=" in line and f"found {argv[-1]}" in line
+
+
+def test_simulate_uses_the_file_seed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from dosctl.config import default_system_path
+
+    mine = tmp_path / "seeded.toml"
+    mine.write_text(default_system_path().read_text().replace("seed = 0 ", "seed = 7 "))
+    base = ["simulate", "--realizations", "20", "--steps", "5"]
+    assert main([*base, "--system", str(mine)]) == 0
+    from_file = capsys.readouterr().out
+    assert main([*base, "--seed", "7"]) == 0
+    assert capsys.readouterr().out == from_file
+    assert "seed 7" in from_file
+    assert main(base) == 0
+    assert "seed 0" in capsys.readouterr().out
+
+
+def test_simulate_out_is_checked_before_computing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dosctl.closedloop
+
+    def boom(*args: object, **kwargs: object) -> None:
+        raise AssertionError("simulate ran before --out was checked")
+
+    monkeypatch.setattr(dosctl.closedloop, "simulate", boom)
+    for out, fact in [(tmp_path, "an existing directory"),
+                      (tmp_path / "no" / "run.csv", "does not exist")]:
+        assert main(["simulate", "--out", str(out)]) == 2
+        line = _one_error_line(capsys, "simulate")
+        assert "--out" in line and fact in line
+
+
+@pytest.mark.parametrize(("workers", "kind"), [(None, "default"), ("1", "serial"), ("3", 3)])
+def test_sweep_workers(workers: str | None, kind: object, monkeypatch: pytest.MonkeyPatch,
+                       capsys: pytest.CaptureFixture[str]) -> None:
+    import pandas as pd
+
+    import dosctl.studies
+
+    seen: list[object] = []
+
+    def fake(executor: object = None, out: object = None, progress: object = None) -> object:
+        seen.append(getattr(executor, "_max_workers", "default" if executor is None else executor))
+        return pd.DataFrame({"x": [1]})
+
+    monkeypatch.setattr(dosctl.studies, "regime_study", fake)
+    argv = ["sweep", "regime"] + ([] if workers is None else ["--workers", workers])
+    assert main(argv) == 0
+    assert seen == [kind]
+
+
+def test_analyse_without_a_file_uses_the_embedded_system(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import dosctl.analyse
+
+    seen: list[object] = []
+
+    def fake(cfg: object, x: object = None) -> dict[str, object]:
+        seen.append(cfg)
+        return {}
+
+    monkeypatch.setattr(dosctl.analyse, "analyse_system", fake)
+    assert main(["analyse"]) == 0
+    from dosctl.config import SystemConfig, default_system_path
+
+    assert isinstance(seen[0], SystemConfig) and seen[0].path == default_system_path()
+
+
+UNSTABLE = """name = "unstable at full delivery"
+[plant]
+A = [[1.5]]
+B = [[1.0]]
+noise_cov = [[0.01]]
+x_mean = [1.0]
+[design]
+horizon = 3
+Q = [[1.0]]
+Omega = [[1.0]]
+Psi = [[1000.0]]
+[channels.one]
+delivery = 0.7
+epsilon = 0.1
+"""
+
+
+def test_analyse_reports_an_unstable_design(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    p = tmp_path / "unstable.toml"
+    p.write_text(UNSTABLE)
+    assert main(["analyse", str(p), "--json"]) == 0
+    cap = capsys.readouterr()
+    doc = json.loads(cap.out)
+    assert len(doc["gates"]) == 2 and len(doc["attacks"]) == 2
+    assert all(row["critical delivery"] is None for row in doc["gates"])
+    assert not any(row["stable (delivery 1)"] for row in doc["gates"])
+    assert len(doc["warnings"]) == 2 and "even at delivery 1" in doc["warnings"][0]
+    warn = cap.err.strip().splitlines()
+    assert len(warn) == 2 and all(w.startswith("dosctl analyse: warning: ") for w in warn)
+    assert main(["analyse", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "gates:" in out and "attacks:" in out
+
+
+def test_analyse_state_length(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["analyse", "--state", "1,2,3"]) == 2
+    line = _one_error_line(capsys, "analyse")
+    assert "--state must have n = 2 numbers" in line and "found 3" in line
+
+
+def test_no_help_cites_repository_files() -> None:
+    import argparse
+
+    parser = main.__globals__["build_parser"]()
+    texts = [parser.format_help()]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            texts += [p.format_help() for p in action.choices.values()]
+    for text in texts:
+        assert "NOTES" not in text and "paper_test_system.toml" not in text
+    assert any("dosctl template" in t for t in texts)
