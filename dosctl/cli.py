@@ -8,6 +8,7 @@ typed is never replaced by a default.  An error in the user's input prints one l
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import math
 import os
@@ -226,6 +227,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="dosctl",
         description="Denial-of-service attacks on control systems with packet loss.",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"dosctl {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     rep = sub.add_parser(
@@ -304,6 +309,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _unrecognized(parser: argparse.ArgumentParser, command: str, extra: list[str]) -> NoReturn:
+    """Report arguments no parser took, as an error of the command (closest flag suggested)."""
+    sub = parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            sub = action.choices.get(command, parser)
+    flags = [f for a in sub._actions for f in a.option_strings]
+    hint = ""
+    first = next((e for e in extra if e.startswith("--")), None)
+    if first is not None:
+        close = difflib.get_close_matches(first.split("=")[0], flags, n=1)
+        hint = f"; did you mean {close[0]}?" if close else ""
+    sub.error(f"unrecognized arguments: {' '.join(extra)}{hint} (see dosctl {command} --help)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dosctl`` command; returns the exit status.
 
@@ -315,7 +335,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:
+            _unrecognized(parser, args.command, extra)
     except SystemExit as exc:
         if exc.code in (0, None):
             raise  # --help and --version end the program as argparse intends
