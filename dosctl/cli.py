@@ -165,6 +165,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .config import load_system
 
     cfg = load_system(args.system)
+    if args.channel is None:
+        if len(cfg.designs) == 1:
+            args.channel = next(iter(cfg.designs))
+        elif "independent" in cfg.designs:
+            args.channel = "independent"
+        else:
+            raise InputError(
+                f"--channel is required: the system file has the channels "
+                f"{', '.join(cfg.designs)}; found no --channel"
+            )
     if args.channel not in cfg.designs:
         raise InputError(
             f"--channel must be one of {', '.join(cfg.designs)}; found {args.channel!r}"
@@ -264,9 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate the closed loop (vectorised Monte Carlo) under an attack.",
     )
     sim.add_argument("--system", default=None, help=_SYSTEM_HELP)
-    sim.add_argument("--channel", default="independent",
+    sim.add_argument("--channel", default=None,
                      help="channel configuration: a [channels.NAME] of the system file "
-                     "(default: %(default)s)")
+                     "(default: the file's only channel, or 'independent')")
     sim.add_argument("--protocol", default="udp", choices=["udp", "tcp"],
                      help="operator's protocol: udp (UDP-like) or tcp (TCP-like) "
                      "(default: %(default)s)")
@@ -348,9 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"dosctl {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except OSError as exc:
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"dosctl {args.command}: error: cannot write or read{where}: "
-              f"{exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"dosctl {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("dosctl: interrupted", file=sys.stderr)

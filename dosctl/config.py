@@ -229,14 +229,17 @@ def template() -> str:
 
 # ---------------------------------------------------------------------------------- loading
 def default_system_path() -> Path:
-    """Path of the embedded paper test system (packaged in the wheel, or the repo's data/)."""
+    """Path of the embedded paper test system (packaged in the wheel, or in a source checkout)."""
     packaged = resources.files("dosctl").joinpath("data", _DEFAULT_NAME)
     if packaged.is_file():
         return Path(str(packaged))
     repo = Path(__file__).resolve().parents[1] / "data" / _DEFAULT_NAME
     if repo.is_file():
         return repo
-    raise ConfigError(f"the embedded system file {_DEFAULT_NAME} is missing from the install")
+    raise ConfigError(
+        "the embedded paper test system is missing from this install of dosctl; reinstall "
+        "dosctl, or pass your own system file (`dosctl template` prints one)"
+    )
 
 
 @dataclass(frozen=True)

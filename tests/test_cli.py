@@ -226,3 +226,24 @@ def test_no_help_cites_repository_files() -> None:
     for text in texts:
         assert "NOTES" not in text and "paper_test_system.toml" not in text
     assert any("dosctl template" in t for t in texts)
+    # help text on every flag of every command
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                for a in sub._actions:
+                    assert a.help, (name, a.dest)
+
+
+def test_channel_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from dosctl.config import default_system_path
+
+    text = default_system_path().read_text()
+    two = tmp_path / "two.toml"
+    two.write_text(text.replace("[channels.independent]", "[channels.wired]"))
+    assert main(["simulate", "--system", str(two), "--realizations", "5", "--steps", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "--channel is required" in err and "shared, wired" in err
+    start = text.index("\n[channels.independent]")
+    one = tmp_path / "one.toml"
+    one.write_text(text[:start] + text[text.index("\n[simulation]"):])
+    assert main(["simulate", "--system", str(one), "--realizations", "5", "--steps", "2"]) == 0
