@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dosctl import DosctlError, load_system
+from dosctl import DosctlError, MPCDesign, load_system
 from dosctl.analyse import analyse_system
 from dosctl.errors import DosctlWarning
 
@@ -29,17 +29,16 @@ epsilon = 0.1
 """
 
 
-def _brute_force(design: object, protocol: str, x: np.ndarray, means: np.ndarray) -> float:
+def _brute_force(d: MPCDesign, protocol: str, x: np.ndarray, means: np.ndarray) -> float:
     """E[horizon cost] over every delivery pattern, the law fixed at the nominal design."""
-    d = design  # an MPCDesign
-    Y = d.control_law(protocol, x)  # type: ignore[attr-defined]
+    Y = d.control_law(protocol, x)
     total = 0.0
     for pattern in itertools.product([0.0, 1.0], repeat=Y.size):
         v = np.array(pattern)
         prob = float(np.prod(np.where(v == 1.0, means, 1.0 - means)))
         u = v * Y
-        chi = d.Phi @ x + d.Gamma @ u  # type: ignore[attr-defined]
-        cost = x @ d.Q @ x + chi @ d.Omega @ chi + u @ d.Psi @ u  # type: ignore[attr-defined]
+        chi = d.Phi @ x + d.Gamma @ u
+        cost = x @ d.Q @ x + chi @ d.Omega @ chi + u @ d.Psi @ u
         total += prob * float(cost)
     return total
 

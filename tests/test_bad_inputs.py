@@ -200,7 +200,8 @@ TOML: list[tuple[str, str, str, str]] = [
     ("epsilon-negative", "epsilon = 0.1  ", "epsilon = -0.1  ", "channels.shared.epsilon"),
     ("channel-not-a-table", "[channels.shared]\n", "[channels]\n", "channels.delivery"),
     ("reason-not-text", 'seed = "Fixed', "seed = 3 #", "reasons.seed"),
-    ("plant-not-a-table", "\n[plant]\n", "\nplant = 1\n[plant_]\n", "plant"),
+    ("simulation-array-of-tables", "\n[simulation]\n", "\n[[simulation]]\n",
+     "simulation must be a table"),
 ]
 
 
