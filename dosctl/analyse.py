@@ -52,7 +52,8 @@ def analyse_system(
     -----
     DosctlWarning
         For each channel and protocol whose loop is not mean-square stable at the nominal
-        delivery, or even at delivery 1 (a finding: the tables are still complete).
+        delivery, or even at delivery 1 (a finding: the tables are still complete); and for
+        each channel analysed at the state x = 0, where no attack changes the cost.
     """
     cfg = path if isinstance(path, SystemConfig) else load_system(path)
     gates, attacks = [], []
@@ -60,6 +61,15 @@ def analyse_system(
         plant = design.plant
         region = cfg.region(channel)
         xs = plant.x_mean if x is None else as_vector("x", x, plant.n)
+        if not np.any(xs):
+            source = "plant.x_mean of the system file" if x is None else "the given state x"
+            warnings.warn(
+                f"channel {channel!r}: the attacks are computed at x = 0 ({source}), where the "
+                "operator's input is zero and no attack changes the cost; give a nonzero "
+                "x_mean or state",
+                DosctlWarning,
+                stacklevel=2,
+            )
         for protocol in (Protocol.UDP, Protocol.TCP):
             rho_nominal = spectral_radius(design, protocol)
             rho_full = spectral_radius(design, protocol, 1.0)

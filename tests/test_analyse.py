@@ -104,3 +104,13 @@ def test_unstable_at_nominal_only_warns(tmp_path: Path) -> None:
 def test_state_length_is_checked() -> None:
     with pytest.raises(DosctlError, match="x has the wrong length"):
         analyse_system(None, [1.0, 2.0, 3.0])
+
+
+def test_zero_state_warns(tmp_path: Path) -> None:
+    p = tmp_path / "zero.toml"
+    p.write_text(SCALAR.replace("x_mean = [1.0]\n", "").replace("A = [[2.0]]", "A = [[0.5]]"))
+    with pytest.warns(DosctlWarning, match="computed at x = 0"):
+        attacks = analyse_system(p)["attacks"]
+    assert np.allclose(attacks["iid cost"], attacks["nominal cost"])
+    with pytest.warns(DosctlWarning, match="the given state x"):
+        analyse_system(p, [0.0])

@@ -244,6 +244,8 @@ CLI: list[tuple[str, list[str], str]] = [
     ("simulate-system-missing", ["simulate", "--system", "{tmp}/none.toml"], "none.toml"),
     ("simulate-system-misspelt", ["simulate", "--system", "{bad}"], "plant.xmean"),
     ("simulate-unknown-flag", ["simulate", "--stpes", "3"], "--stpes"),
+    ("simulate-out-under-a-file", ["simulate", "--out", "{bad}/run.csv"], "--out"),
+    ("sweep-out-missing-folder", ["sweep", "regime", "--out", "{tmp}/no/t.csv"], "--out"),
     ("sweep-workers-zero", ["sweep", "regime", "--workers", "0"], "--workers"),
     ("sweep-workers-negative", ["sweep", "regime", "--workers", "-4"], "--workers"),
     ("sweep-workers-float", ["sweep", "regime", "--workers", "2.0"], "--workers"),
