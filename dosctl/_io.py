@@ -1,22 +1,68 @@
-"""Atomic file output: write to a temporary file in the target folder, then rename."""
+"""Atomic file output: write to a temporary file in the target folder, then rename.
+
+Temporary files are named ``.<target name>.dosctl-<pid>-<random>.tmp``, so a later run can
+recognise the leftovers of a process that was killed mid-write (:func:`remove_stale_temporaries`)
+without touching the temporaries of a run that is still alive. Files are created with the usual
+permissions (``0o666`` masked by the process umask), as :func:`open` would create them.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import os
-import tempfile
+import re
+import secrets
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
+
+__all__ = [
+    "TEMP_PATTERN",
+    "remove_stale_temporaries",
+    "save_figure_atomic",
+    "sha256_file",
+    "write_atomic",
+    "write_text_atomic",
+]
+
+#: Names of dosctl's temporary files: ``.<target>.dosctl-<pid>-<token>.tmp``.
+TEMP_PATTERN = re.compile(r"^\.(?P<target>.+)\.dosctl-(?P<pid>\d+)-[0-9a-f]+\.tmp$")
+
+
+def _temp_path(target: Path) -> Path:
+    return target.with_name(f".{target.name}.dosctl-{os.getpid()}-{secrets.token_hex(4)}.tmp")
 
 
 def write_atomic(path: str | Path, writer: Callable[[IO[Any]], None], *, binary: bool) -> Path:
     """Call ``writer(handle)`` on a temporary file beside ``path``, then rename it to ``path``.
 
-    A reader never sees a half-written file, and a failure leaves any old file untouched.
+    A reader never sees a half-written file, and a failure leaves any old file untouched. The
+    temporary file is named after :data:`TEMP_PATTERN` and created with mode ``0o666`` masked by
+    the umask (not ``mkstemp``'s ``0o600``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write; its folder is created if missing.
+    writer : callable
+        Called once with the open handle.
+    binary : bool
+        Open the handle in binary mode (else text, UTF-8).
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    while True:
+        tmp = _temp_path(target)
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:  # pragma: no cover - a 32-bit token collision
+            continue
     try:
         with os.fdopen(fd, "wb" if binary else "w", encoding=None if binary else "utf-8") as fh:
             writer(fh)
@@ -24,13 +70,13 @@ def write_atomic(path: str | Path, writer: Callable[[IO[Any]], None], *, binary:
             os.fsync(fh.fileno())
         os.replace(tmp, target)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return target
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically."""
+    """Write ``text`` to ``path`` atomically (see :func:`write_atomic`)."""
 
     def _write(fh: IO[Any]) -> None:
         fh.write(text)
@@ -42,3 +88,53 @@ def save_figure_atomic(fig: Any, path: str | Path, **kwargs: Any) -> Path:
     """Save a matplotlib figure to ``path`` atomically (format from the suffix)."""
     fmt = Path(path).suffix.lstrip(".") or "png"
     return write_atomic(path, lambda fh: fig.savefig(fh, format=fmt, **kwargs), binary=True)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: str | Path) -> list[Path]:
+    """Remove dosctl's temporary files in ``folder`` left by processes that no longer run.
+
+    Only names matching :data:`TEMP_PATTERN` whose process id is not alive are removed; the
+    temporaries of a live process (this one included) are kept.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder to clean (nothing happens if it does not exist).
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        return []
+    removed = []
+    for entry in root.iterdir():
+        m = TEMP_PATTERN.match(entry.name)
+        if m is None or not entry.is_file() or _alive(int(m["pid"])):
+            continue
+        entry.unlink(missing_ok=True)
+        removed.append(entry)
+    return sorted(removed)
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

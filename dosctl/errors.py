@@ -14,7 +14,9 @@ __all__ = [
     "DimensionError",
     "DosctlError",
     "InputError",
+    "JournalMismatchError",
     "NonFiniteError",
+    "OutputError",
     "ProbabilityError",
     "ProtocolError",
     "ReachabilityError",
@@ -69,3 +71,11 @@ class ConfigError(InputError):
 
 class SolverError(DosctlError, RuntimeError):
     """A numerical solver failed or returned an answer that does not pass its own check."""
+
+
+class OutputError(InputError):
+    """An output location (``out``) cannot be written: an existing file, an unwritable folder."""
+
+
+class JournalMismatchError(InputError):
+    """A sweep journal was written by another code version, analysis or base seed."""

@@ -6,6 +6,12 @@ so a point's result does not depend on the grid order, the executor or a resume.
 raises records its error in its row and the sweep goes on. With ``out``, every finished point is
 appended to a journal (one JSON line, flushed and fsynced) so an interrupted sweep resumes without
 redoing finished points; the final table is written atomically.
+
+Every journal line records where it came from (dosctl version, the analysis's name and a hash of
+its source, the base seed, the grid's hash). A journal written by another version, analysis or
+base seed is never reused silently: :class:`~dosctl.errors.JournalMismatchError`, or
+``resume=False`` to start afresh. The workers of the local process pool end when the sweeping
+process dies (``PR_SET_PDEATHSIG`` on Linux, a watchdog thread elsewhere).
 """
 
 from __future__ import annotations
@@ -16,6 +22,10 @@ import itertools
 import json
 import math
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -25,8 +35,8 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from ._io import write_text_atomic
-from .errors import InputError
+from ._io import remove_stale_temporaries, write_text_atomic
+from .errors import InputError, JournalMismatchError, OutputError
 
 __all__ = ["point_seed", "sweep", "sweep_points"]
 
@@ -104,7 +114,64 @@ def _run_chunk(
     return rows
 
 
-def _read_journal(path: Path) -> dict[str, dict[str, Any]]:
+def _watch_parent(parent: int) -> None:  # pragma: no cover - runs in a worker
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in a worker
+    """Pool initializer: end this worker when the process that started the pool dies.
+
+    On Linux the kernel sends SIGTERM on the parent's death (``prctl(PR_SET_PDEATHSIG)``);
+    elsewhere a daemon thread polls :func:`os.getppid`. A parent that died before the call is
+    caught by comparing ``os.getppid()`` with ``parent``.
+    """
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            armed = libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+    if os.getppid() != parent:
+        os._exit(1)
+    if not armed:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _analysis_identity(analysis: Callable[..., Any]) -> tuple[str, str]:
+    """``(name, source hash)`` of an analysis; the hash is of its source text where available."""
+    fn = inspect.unwrap(analysis)
+    name = f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', type(fn).__name__)}"
+    try:
+        text = inspect.getsource(fn)
+    except (OSError, TypeError):
+        text = repr(analysis)
+    return name, hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _origin(analysis: Callable[..., Any], keys: list[str], seed: int) -> dict[str, Any]:
+    """Where a journal line comes from: stored in every line, checked on resume."""
+    from . import __version__
+
+    name, code = _analysis_identity(analysis)
+    grid = hashlib.sha256("\n".join(keys).encode()).hexdigest()[:16]
+    return {"dosctl": __version__, "analysis": name, "code": code, "seed": seed, "grid": grid}
+
+
+#: Fields of a journal line's origin that must match for it to be reused (the grid may differ:
+#: a point's row depends only on the point, its seed, the analysis and the code version).
+_CHECKED = ("dosctl", "analysis", "code", "seed")
+
+
+def _read_journal(
+    path: Path, origin: dict[str, Any] | None = None
+) -> dict[str, dict[str, Any]]:
     done: dict[str, dict[str, Any]] = {}
     if not path.is_file():
         return done
@@ -113,9 +180,45 @@ def _read_journal(path: Path) -> dict[str, dict[str, Any]]:
             row = json.loads(line)
         except json.JSONDecodeError:
             continue  # a line cut by an interruption: that point is redone
-        if isinstance(row, dict) and "_key" in row:
-            done[row["_key"]] = row
+        if not (isinstance(row, dict) and "_key" in row):
+            continue
+        if origin is not None:
+            found = row.get("_origin")
+            if not isinstance(found, dict):
+                raise JournalMismatchError(
+                    f"out: the journal {path} has a line without an origin (an older journal "
+                    "format); expected lines of "
+                    f"{origin['analysis']} (dosctl {origin['dosctl']}). Pass resume=False to "
+                    "start afresh (the journal is replaced) or choose another out"
+                )
+            bad = [k for k in _CHECKED if found.get(k) != origin[k]]
+            if bad:
+                diff = "; ".join(
+                    f"{k}: expected {origin[k]!r}, found {found.get(k)!r}" for k in bad
+                )
+                raise JournalMismatchError(
+                    f"out: the journal {path} was written by another sweep ({diff}). Pass "
+                    "resume=False to start afresh (the journal is replaced) or choose another out"
+                )
+        done[row["_key"]] = row
     return done
+
+
+def _check_out(out_path: Path) -> None:
+    """Fail before any work if ``out`` cannot be written."""
+    if out_path.is_dir():
+        raise OutputError(f"out must be a CSV file path; found the existing folder {out_path}")
+    parent = out_path.parent
+    if parent.exists() and not parent.is_dir():
+        raise OutputError(f"out must be in a folder; found {parent} is a file")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            f"out must be in a writable folder; cannot create {parent} ({exc.strerror})"
+        ) from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"out must be in a writable folder; found {parent} is not writable")
 
 
 def sweep(
@@ -127,6 +230,7 @@ def sweep(
     out: str | Path | None = None,
     seed: int = 0,
     chunksize: int | None = None,
+    resume: bool = True,
 ) -> pd.DataFrame:
     """Evaluate ``analysis`` on every point of ``grid``; return one tidy row per point.
 
@@ -146,18 +250,34 @@ def sweep(
         Show a tqdm bar (only on a terminal; ``False`` or ``None``: never).
     out : path, optional
         CSV file for the final table. Finished points are journalled to ``<out>.journal.jsonl``
-        as they finish; a rerun with the same ``out`` skips them.
+        as they finish; a rerun with the same ``out`` skips them. Checked before any work: an
+        existing folder or an unwritable place raises :class:`~dosctl.errors.OutputError`.
+        Stale temporaries of killed runs beside ``out`` are removed.
     seed : int
         Base seed mixed into every point's seed (:func:`point_seed`). A grid column named
         ``seed`` overrides it: that point gets exactly the seed it names.
     chunksize : int, optional
         Points per task (default: about 8 tasks per worker).
+    resume : bool
+        Reuse the journal of an earlier run with the same ``out`` (default). Its lines must come
+        from the same dosctl version, analysis (name and source) and ``seed``, else
+        :class:`~dosctl.errors.JournalMismatchError`; the grid may differ (points in both grids
+        are reused). ``False``: ignore and replace the journal.
 
     Returns
     -------
     pandas.DataFrame
         Point columns, ``seed``, result columns and ``error`` (None where the point succeeded),
         in grid order.
+
+    Raises
+    ------
+    InputError
+        On a bad grid or executor.
+    OutputError
+        If ``out`` cannot be written (before any point is evaluated).
+    JournalMismatchError
+        If the journal at ``out`` comes from another sweep and ``resume`` is true.
     """
     points = sweep_points(grid)
     keys = [_key(p) for p in points]
@@ -165,7 +285,15 @@ def sweep(
         raise InputError("grid has repeated points; every point must be distinct")
     out_path = Path(out) if out is not None else None
     journal = out_path.with_name(out_path.name + ".journal.jsonl") if out_path else None
-    done = _read_journal(journal) if journal else {}
+    if not isinstance(resume, bool):
+        raise InputError(f"resume must be True or False; found {resume!r}")
+    origin = _origin(analysis, keys, seed)
+    if out_path is not None and journal is not None:
+        _check_out(out_path)
+        remove_stale_temporaries(out_path.parent)
+        if not resume:
+            journal.unlink(missing_ok=True)
+    done = _read_journal(journal, origin) if journal else {}
     # a grid column named "seed" is the user's own seed for that point and is kept as given
     todo = [
         (k, p, int(p["seed"]) if "seed" in p else point_seed(p, seed))
@@ -179,7 +307,11 @@ def sweep(
     if executor == "serial":
         pool = None
     elif executor is None:
-        pool = ProcessPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, len(todo) or 1)))
+        pool = ProcessPoolExecutor(
+            max_workers=max(1, min(os.cpu_count() or 1, len(todo) or 1)),
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
+        )
     elif isinstance(executor, Executor):
         pool = executor
     else:
@@ -210,7 +342,7 @@ def sweep(
             for row in rows:
                 done[row["_key"]] = row
                 if fh is not None:
-                    fh.write(json.dumps(row, default=str) + "\n")
+                    fh.write(json.dumps({**row, "_origin": origin}, default=str) + "\n")
             if fh is not None:
                 fh.flush()
                 os.fsync(fh.fileno())
@@ -232,7 +364,7 @@ def sweep(
         if own_pool and pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
 
-    df = pd.DataFrame([done[k] for k in keys]).drop(columns="_key")
+    df = pd.DataFrame([done[k] for k in keys]).drop(columns=["_key", "_origin"], errors="ignore")
     if out_path is not None:
         write_text_atomic(out_path, df.to_csv(index=False))
     return df
