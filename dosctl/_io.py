@@ -18,6 +18,7 @@ from typing import IO, Any
 
 __all__ = [
     "TEMP_PATTERN",
+    "prepare_output_folder",
     "remove_stale_temporaries",
     "save_figure_atomic",
     "sha256_file",
@@ -138,3 +139,49 @@ def sha256_file(path: str | Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def prepare_output_folder(out: Any, name: str = "out") -> Path:
+    """Check (and create) an output folder before any work; remove stale temporaries in it.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder; created with its parents if missing.
+    name : str
+        The argument's name in error messages.
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    OutputError
+        If ``out`` is an existing file, cannot be created, or is not writable.
+    """
+    from .errors import OutputError
+
+    if isinstance(out, bool) or not isinstance(out, (str, os.PathLike)) or str(out) == "":
+        raise OutputError(f"{name} must be a folder path; found {out!r}")
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{name} must be a folder; found the existing file {folder}")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            f"{name} must be a folder dosctl can create; cannot create {folder} "
+            f"({exc.strerror or exc})"
+        ) from None
+    probe = _temp_path(folder / "write-check")
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(
+            f"{name} must be a writable folder; cannot write in {folder} ({exc.strerror or exc})"
+        ) from None
+    remove_stale_temporaries(folder)
+    return folder

@@ -151,4 +151,8 @@ def test_sweep_checks_out_before_any_work(tmp_path: Path) -> None:
                 sweep(an.counted, grid, executor="serial", progress=False, out=ro / "res.csv")
         finally:
             ro.chmod(0o755)
+    if sys.platform.startswith("linux"):  # unwritable even for root
+        with pytest.raises(OutputError, match="out must be in a writable folder; cannot create"):
+            sweep(an.counted, grid, executor="serial", progress=False,
+                  out="/proc/dosctl-no-such-folder/res.csv")
     assert not log.exists()

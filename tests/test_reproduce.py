@@ -31,20 +31,21 @@ def test_files_written_atomically(outdir: Path) -> None:
 
 def test_terminal_costs_table(outdir: Path) -> None:
     df = pd.read_csv(outdir / "terminal_costs.csv")
-    assert len(df) == 12 and df["paper"].notna().all()
+    assert len(df) == 12 and df["paper_terminal_cost"].notna().all()
     fixed = df[df.attack != "nonstationary"]
     # Monte Carlo agrees with the exact moment recursion within its 99% interval
-    assert ((fixed["exact"] >= fixed["99% CI low"]) & (fixed["exact"] <= fixed["99% CI high"])).all()
+    assert ((fixed["terminal_cost_exact"] >= fixed["terminal_cost_ci99_low"])
+            & (fixed["terminal_cost_exact"] <= fixed["terminal_cost_ci99_high"])).all()
     # every attack raises the cost over nominal, in both protocols and channels
-    piv = df.pivot_table(index=["channel", "protocol"], columns="attack", values="ours (MC)")
+    piv = df.pivot_table(index=["channel", "protocol"], columns="attack", values="terminal_cost_mc")
     assert (piv["iid"] > piv["nominal"]).all() and (piv["nonstationary"] > piv["nominal"]).all()
 
 
 def test_horizon_costs_and_claims(outdir: Path) -> None:
     hz = pd.read_csv(outdir / "horizon_costs.csv")
-    assert hz["ns certified"].all()
-    assert (hz["nonstationary"] >= hz["iid"] - 1e-9).all()
-    assert (hz["iid"] >= hz["nominal"]).all()
+    assert hz["ns_certified"].all()
+    assert (hz["horizon_cost_nonstationary"] >= hz["horizon_cost_iid"] - 1e-9).all()
+    assert (hz["horizon_cost_iid"] >= hz["horizon_cost_nominal"]).all()
     claims = pd.read_csv(outdir / "claims.csv")
     never_worse = claims[claims.claim.str.startswith("non-stationary is never worse")]
     assert len(never_worse) == 4 and never_worse.holds.all()
@@ -52,11 +53,11 @@ def test_horizon_costs_and_claims(outdir: Path) -> None:
 
 def test_detection_table(outdir: Path) -> None:
     det = pd.read_csv(outdir / "detection.csv")
-    exact = det.dropna(subset=["alarm by last step (exact)"])
+    exact = det.dropna(subset=["alarm_probability_exact"])
     # Monte Carlo alarm rate within 4 standard errors of the exact probability (1000 runs)
-    p = exact["alarm by last step (exact)"].to_numpy()
+    p = exact["alarm_probability_exact"].to_numpy()
     se = np.sqrt(p * (1 - p) / 1000)
-    assert np.all(np.abs(exact["alarm by last step (MC)"].to_numpy() - p) <= 4 * se + 1e-12)
+    assert np.all(np.abs(exact["alarm_rate_mc"].to_numpy() - p) <= 4 * se + 1e-12)
 
 
 def test_readme_blocks_are_current(outdir: Path) -> None:

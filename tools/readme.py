@@ -17,20 +17,39 @@ from pathlib import Path
 
 import pandas as pd
 
+from dosctl.protocols import as_protocol
 from dosctl.tables import format_markdown
 
-__all__ = ["BLOCKS", "errata_block", "findings_block", "render", "terminal_cost_block"]
+__all__ = [
+    "BLOCKS",
+    "README_COLUMNS",
+    "errata_block",
+    "findings_block",
+    "render",
+    "terminal_cost_block",
+]
+
+#: Columns of ``terminal_costs.csv`` shown in the README, and their human headers there.
+README_COLUMNS: dict[str, str] = {
+    "channel": "channel",
+    "protocol": "protocol",
+    "attack": "attack",
+    "paper_terminal_cost": "paper",
+    "terminal_cost_mc": "ours (Monte Carlo)",
+    "terminal_cost_ci99_low": "99% CI low",
+    "terminal_cost_ci99_high": "99% CI high",
+    "terminal_cost_exact": "ours (exact)",
+}
 
 
 def terminal_cost_block(costs: pd.DataFrame | None = None) -> str:
-    """Paper vs ours: the terminal-cost table of ``dosctl reproduce``."""
+    """Paper vs ours: the terminal-cost table of ``dosctl reproduce`` (README headers)."""
     if costs is None:
         from dosctl.paper.reproduce import run_reproduction
 
         costs = run_reproduction().terminal_costs
-    view = costs.rename(columns={"ours (MC)": "ours (Monte Carlo)", "exact": "ours (exact)"})
-    view = view[["channel", "protocol", "attack", "paper", "ours (Monte Carlo)",
-                 "99% CI low", "99% CI high", "ours (exact)"]]
+    view = costs[list(README_COLUMNS)].rename(columns=README_COLUMNS)
+    view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
     return format_markdown(view)
 
 

@@ -1,7 +1,8 @@
-"""``dosctl reproduce``: the paper's numerical section (Section VII) on the embedded system.
+"""``dosctl reproduce``: the paper's numerical section (Section VII), on any system file.
 
-Four configurations (shared channel 0.7 and independent channels diag(0.7, 0.01), TCP-like and
-UDP-like), three attacks each:
+For every channel configuration of the system (the paper's test system has a shared channel
+0.7 and independent channels diag(0.7, 0.01)), under UDP-like and TCP-like operation, three
+attacks:
 
 * ``nominal``: the channel as the operator assumes it;
 * ``iid``: the optimal IID attack of Theorems 1-2 (shared channel) or of the per-channel box QP
@@ -11,13 +12,24 @@ UDP-like), three attacks each:
   its first block applied (receding horizon), so it adapts to each realisation.
 
 The paper's "terminal cost" is read as the mean over realisations of the cumulative stage cost
-at the last step (:attr:`dosctl.Simulation.terminal_cost`).
+at the last step (:attr:`dosctl.Simulation.terminal_cost`). The paper's reported numbers
+(:data:`PAPER_TERMINAL_COSTS`) appear only when the system is the paper's test system,
+recognised by its content (:func:`paper_channels`), whatever the file is called.
+
+Every row of ``terminal_costs`` names the channel, protocol, attack, seed, steps and
+realisations of its run, so ``dosctl simulate --system FILE --channel C --protocol P --attack A
+--steps S --realizations R --seed K`` re-runs it.
 """
 
 from __future__ import annotations
 
+import datetime as _dt
+import json
+import os
+import platform
 import time
-from collections.abc import Callable
+import uuid
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,19 +38,29 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from .._io import save_figure_atomic, write_text_atomic
+from .._io import prepare_output_folder, save_figure_atomic, sha256_file, write_text_atomic
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
 from ..closedloop import Simulation, expected_closed_loop_cost, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign
 from ..detection import DetectionRegion, Monitor, alarm_probability
+from ..errors import InputError
 from ..protocols import Protocol, as_protocol
 from ..tables import format_table
 
-__all__ = ["PAPER_TERMINAL_COSTS", "Reproduction", "reproduce", "run_reproduction"]
+__all__ = [
+    "MANIFEST_FORMAT",
+    "PAPER_TERMINAL_COSTS",
+    "Reproduction",
+    "claims_table",
+    "paper_channels",
+    "reproduce",
+    "run_reproduction",
+]
 
-#: The paper's reported terminal costs (Section VII, 1000 realisations).
+#: The paper's reported terminal costs (Section VII, 1000 realisations), keyed by the paper's
+#: channel (``"shared"``: M = 0.7; ``"independent"``: M = diag(0.7, 0.01)), protocol, attack.
 PAPER_TERMINAL_COSTS: dict[tuple[str, str, str], float] = {
     ("independent", "udp", "nominal"): 7.671,
     ("independent", "udp", "iid"): 13.26,
@@ -54,15 +76,81 @@ PAPER_TERMINAL_COSTS: dict[tuple[str, str, str], float] = {
     ("shared", "tcp", "nonstationary"): 7.3697,
 }
 
+#: What the paper gives of its test system (Section VII): A, B, and per channel the nominal
+#: delivery and the detection half-width.
+PAPER_A = np.array([[1.03, 0.005], [0.35, 0.5]])
+PAPER_B = np.eye(2)
+PAPER_CHANNELS: dict[str, tuple[float | tuple[float, ...], float]] = {
+    "shared": (0.7, 0.1),
+    "independent": ((0.7, 0.01), 0.1),
+}
+
 ATTACKS = ("nominal", "iid", "nonstationary")
+PROTOCOLS = (Protocol.UDP, Protocol.TCP)
 #: Burn-in of the monitor used for the reported detection rates (the test as printed alarms at
 #: k = 1 with probability one, see notebook 03).
 DETECTION_BURN_IN = 10
+#: The ``format`` field of ``manifest.json``.
+MANIFEST_FORMAT = "dosctl-reproduce-manifest/1"
+
+
+def paper_channels(cfg: SystemConfig) -> dict[str, str]:
+    """The channels of ``cfg`` that are the paper's test system, mapped to the paper's names.
+
+    A channel is the paper's when the plant's A and B are the paper's and its nominal delivery
+    and detection half-width are those of the paper's shared channel (0.7, eps 0.1) or
+    independent channels (diag(0.7, 0.01), L = 0.1 I). The choices the paper leaves open
+    (horizon, weights, noise, initial state) do not enter: the paper's numbers belong to its
+    system, and ours are shown beside them.
+
+    Parameters
+    ----------
+    cfg : SystemConfig
+        A loaded system.
+
+    Returns
+    -------
+    dict
+        Channel name in ``cfg`` -> ``"shared"`` or ``"independent"``; empty for other systems.
+    """
+    found: dict[str, str] = {}
+    for name in cfg.channels:
+        plant = cfg.plants[name]
+        if plant.A.shape != PAPER_A.shape or plant.B.shape != PAPER_B.shape:
+            continue
+        if not (np.allclose(plant.A, PAPER_A, rtol=0, atol=1e-12)
+                and np.allclose(plant.B, PAPER_B, rtol=0, atol=1e-12)):
+            continue
+        eps = np.atleast_1d(np.asarray(cfg.epsilon[name], dtype=float))
+        for key, (delivery, e) in PAPER_CHANNELS.items():
+            d = np.atleast_1d(np.asarray(delivery, dtype=float))
+            same_kind = plant.shared_channel == (d.size == 1)
+            if (same_kind and np.allclose(np.atleast_1d(plant.channel_delivery), d, atol=1e-12)
+                    and np.allclose(eps, e, atol=1e-12) and key not in found.values()):
+                found[name] = key
+                break
+    return found
 
 
 @dataclass
 class Reproduction:
-    """Everything ``dosctl reproduce`` computes: tables, simulations and timing."""
+    """Everything ``dosctl reproduce`` computes: tables, simulations and timing.
+
+    Attributes
+    ----------
+    config : SystemConfig
+        The system.
+    terminal_costs, horizon_costs, detection, claims : pandas.DataFrame
+        The tables (columns documented in :func:`run_reproduction`).
+    simulations : dict
+        ``(channel, protocol value, attack) -> Simulation``.
+    seconds : float
+        Wall time of the computation.
+    steps, realizations, seed : int
+        Run length, realisations per run and base seed (a run's own seed is in its row).
+    paper : dict
+        :func:`paper_channels` of the system (empty unless it is the paper's).
+    """
 
     config: SystemConfig
     terminal_costs: pd.DataFrame
@@ -71,6 +159,10 @@ class Reproduction:
     claims: pd.DataFrame
     simulations: dict[tuple[str, str, str], Simulation] = field(repr=False)
     seconds: float = 0.0
+    steps: int = 0
+    realizations: int = 0
+    seed: int = 0
+    paper: dict[str, str] = field(default_factory=dict)
 
     @property
     def tables(self) -> dict[str, pd.DataFrame]:
@@ -82,52 +174,104 @@ class Reproduction:
             "claims": self.claims,
         }
 
+    @property
+    def is_paper_system(self) -> bool:
+        """Whether any channel is the paper's test system (its numbers are then shown)."""
+        return bool(self.paper)
+
+
+def _count(name: str, value: Any, default: int, low: int) -> int:
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{name} must be an integer >= {low}; found {value!r}")
+    if value < low:
+        raise InputError(f"{name} must be an integer >= {low}; found {int(value)}")
+    return int(value)
+
+
+def _run_seed(base_seed: int, channel_index: int, protocol_index: int) -> int:
+    """Seed of one configuration's runs (common to its three attacks)."""
+    return base_seed + 10 * channel_index + protocol_index
+
 
 def _horizon_row(
     design: MPCDesign, protocol: Protocol, x0: Any, region: DetectionRegion, iid_means: Any
 ) -> dict[str, Any]:
     ns = nonstationary_attack(design, protocol, x0, region)
-    return {
-        "nominal": design.expected_cost(protocol, x0),
-        "iid": design.expected_cost(protocol, x0, iid_means),
-        "nonstationary": ns.expected_cost,
-        "iid alpha": np.array2string(np.asarray(iid_means), precision=4),
-        "ns certified": bool(ns.certified),
-        "ns gap": float(ns.gap),
-    }
+    row: dict[str, Any] = {f"x0_{i}": float(v) for i, v in enumerate(np.ravel(x0))}
+    row.update({
+        "horizon_cost_nominal": design.expected_cost(protocol, x0),
+        "horizon_cost_iid": design.expected_cost(protocol, x0, iid_means),
+        "horizon_cost_nonstationary": ns.expected_cost,
+    })
+    row.update({f"iid_alpha_{i}": float(a) for i, a in enumerate(np.ravel(iid_means))})
+    row.update({"ns_certified": bool(ns.certified), "ns_gap": float(ns.gap)})
+    return row
 
 
 def run_reproduction(
-    system: str | Path | None = None,
+    system: str | Path | SystemConfig | None = None,
     *,
     realizations: int | None = None,
     steps: int | None = None,
     seed: int | None = None,
     progress: bool | None = None,
 ) -> Reproduction:
-    """Run the Section VII reproduction and return its tables (no output written).
+    """Run the Section VII reproduction on a system and return its tables (no output written).
 
     Parameters
     ----------
-    system : path, optional
-        System TOML file (default: the embedded paper system).
-    realizations, steps, seed : int, optional
-        Override the file's simulation settings.
+    system : path or SystemConfig, optional
+        System TOML file, or a loaded one (default: the embedded paper test system). Any
+        channel names and any numbers of states and inputs.
+    realizations, steps : int, optional
+        Override the file's ``[simulation]`` settings (each >= 1).
+    seed : int, optional
+        Override the file's base seed (>= 0). The runs of channel ``c`` (0-based, file order)
+        and protocol ``p`` (0: UDP-like, 1: TCP-like) use ``seed + 10 c + p``, shared by the
+        three attacks (common random numbers); each row states its seed.
     progress : bool, optional
         Progress bars (``None``: automatic, only on a terminal).
+
+    Returns
+    -------
+    Reproduction
+        Tables, all tidy (snake_case columns, one number per cell):
+
+        * ``terminal_costs``: ``channel, protocol`` (``udp``/``tcp``), ``attack, seed, steps,
+          realizations``, ``paper_terminal_cost`` (only for the paper's system),
+          ``terminal_cost_mc``, ``terminal_cost_ci99_low``, ``terminal_cost_ci99_high``
+          (Monte Carlo mean and its 99% interval), ``terminal_cost_exact`` (moment recursion,
+          NaN for the state-feedback non-stationary attacker);
+        * ``horizon_costs``: ``channel, protocol, shared_channel, x0_0..x0_{n-1}``,
+          ``horizon_cost_nominal``, ``horizon_cost_iid``, ``horizon_cost_nonstationary``
+          (expected horizon cost at X_0, eq11/eq:31), ``iid_alpha_0..iid_alpha_{m-1}``,
+          ``ns_certified``, ``ns_gap``;
+        * ``detection``: ``channel, protocol, attack, seed, steps, realizations, burn_in``,
+          ``alarm_rate_mc``, ``alarm_probability_exact`` (by the last step), ``mean_delivery``;
+        * ``claims``: ``claim, where, holds, evidence`` (:func:`claims_table`).
+
+    Raises
+    ------
+    ConfigError
+        If the system file is invalid.
+    InputError
+        If ``realizations``, ``steps`` or ``seed`` is not an integer in range.
     """
     t0 = time.perf_counter()
-    cfg = load_system(system)
-    R = realizations or cfg.realizations
-    T = steps or cfg.steps
-    base_seed = cfg.seed if seed is None else seed
+    cfg = system if isinstance(system, SystemConfig) else load_system(system)
+    R = _count("realizations", realizations, cfg.realizations, 1)
+    T = _count("steps", steps, cfg.steps, 1)
+    base_seed = _count("seed", seed, cfg.seed, 0)
+    paper = paper_channels(cfg)
     cost_rows: list[dict[str, Any]] = []
     horizon_rows: list[dict[str, Any]] = []
     det_rows: list[dict[str, Any]] = []
     sims: dict[tuple[str, str, str], Simulation] = {}
     # one bar over all runs; tqdm's disable=None keeps it quiet when not on a terminal
     bar = tqdm(
-        total=2 * len(ATTACKS) * len(cfg.designs),
+        total=len(PROTOCOLS) * len(ATTACKS) * len(cfg.designs),
         desc="reproduce",
         unit="run",
         disable=None if progress is None or progress else True,
@@ -137,10 +281,14 @@ def run_reproduction(
         region = cfg.region(channel)
         monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
         x0 = design.plant.x_mean
-        for pi, protocol in enumerate((Protocol.UDP, Protocol.TCP)):
+        shared = bool(design.plant.shared_channel)
+        for pi, protocol in enumerate(PROTOCOLS):
+            run_seed = _run_seed(base_seed, ci, pi)
             iid_means = iid_delivery(design, protocol, region, x0)
             hrow = _horizon_row(design, protocol, x0, region, iid_means)
-            horizon_rows.append({"channel": channel, "protocol": str(protocol), **hrow})
+            horizon_rows.append(
+                {"channel": channel, "protocol": protocol.value, "shared_channel": shared, **hrow}
+            )
             specs: dict[str, Any] = {
                 "nominal": "nominal",
                 "iid": iid_means,
@@ -155,12 +303,20 @@ def run_reproduction(
                     specs[attack],
                     steps=T,
                     realizations=R,
-                    seed=base_seed + 10 * ci + pi,
+                    seed=run_seed,
                     region=monitor,
                     progress=False,
                 )
                 bar.update(1)
                 sims[(channel, protocol.value, attack)] = sim
+                run = {
+                    "channel": channel,
+                    "protocol": protocol.value,
+                    "attack": attack,
+                    "seed": run_seed,
+                    "steps": T,
+                    "realizations": R,
+                }
                 lo, hi = sim.terminal_cost_ci(0.99)
                 exact = np.nan
                 if attack != "nonstationary":
@@ -168,20 +324,21 @@ def run_reproduction(
                     exact = expected_closed_loop_cost(
                         design, protocol, delivery, x0=x0, steps=T
                     ).terminal_cost
-                cost_rows.append(
-                    {
-                        "channel": channel,
-                        "protocol": str(protocol),
-                        "attack": attack,
-                        "paper": PAPER_TERMINAL_COSTS.get(
-                            (channel, protocol.value, attack), np.nan
-                        ),
-                        "ours (MC)": sim.terminal_cost,
-                        "99% CI low": lo,
-                        "99% CI high": hi,
-                        "exact": exact,
-                    }
-                )
+                row: dict[str, Any] = dict(run)
+                if paper:
+                    key = paper.get(channel)
+                    row["paper_terminal_cost"] = (
+                        PAPER_TERMINAL_COSTS[(key, protocol.value, attack)]
+                        if key is not None
+                        else np.nan
+                    )
+                row.update({
+                    "terminal_cost_mc": sim.terminal_cost,
+                    "terminal_cost_ci99_low": lo,
+                    "terminal_cost_ci99_high": hi,
+                    "terminal_cost_exact": exact,
+                })
+                cost_rows.append(row)
                 alarms = sim.alarms
                 mc_rate = float(np.mean(alarms.first_alarm >= 0)) if alarms is not None else np.nan
                 exact_rate = np.nan
@@ -191,19 +348,17 @@ def run_reproduction(
                         if attack == "nominal"
                         else (float(iid_means[0]) if region.shared else iid_means)
                     )
-                    exact_rate = float(
-                        alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1]
+                    exact_rate = (
+                        float(alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1])
+                        + 0.0  # no -0.0 in the table
                     )
-                det_rows.append(
-                    {
-                        "channel": channel,
-                        "protocol": str(protocol),
-                        "attack": attack,
-                        "alarm by last step (MC)": mc_rate,
-                        "alarm by last step (exact)": exact_rate,
-                        "mean delivery": float(sim.delivered.mean()),
-                    }
-                )
+                det_rows.append({
+                    **run,
+                    "burn_in": DETECTION_BURN_IN,
+                    "alarm_rate_mc": mc_rate,
+                    "alarm_probability_exact": exact_rate,
+                    "mean_delivery": float(sim.delivered.mean()),
+                })
     bar.close()
     costs = pd.DataFrame(cost_rows)
     horizon = pd.DataFrame(horizon_rows)
@@ -212,17 +367,14 @@ def run_reproduction(
         terminal_costs=costs,
         horizon_costs=horizon,
         detection=pd.DataFrame(det_rows),
-        claims=claims_table(costs, horizon),
+        claims=claims_table(costs, horizon, paper=paper),
         simulations=sims,
         seconds=time.perf_counter() - t0,
+        steps=T,
+        realizations=R,
+        seed=base_seed,
+        paper=paper,
     )
-
-
-def _pivot(costs: pd.DataFrame, column: str) -> dict[tuple[str, str, str], float]:
-    return {
-        (r.channel, as_protocol(r.protocol.split("-")[0]).value, r.attack): float(r[column])
-        for _, r in costs.iterrows()
-    }
 
 
 def _signed(v: float) -> str:
@@ -231,20 +383,60 @@ def _signed(v: float) -> str:
     return f"{v:+.4f}" if v == 0.0 or abs(v) >= 5e-5 else f"{v:+.2g}"
 
 
-def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
-    """The paper's qualitative claims of Section VII and whether each holds here."""
-    mc = _pivot(costs, "ours (MC)")
+def claims_table(
+    costs: pd.DataFrame, horizon: pd.DataFrame, *, paper: Mapping[str, str] | None = None
+) -> pd.DataFrame:
+    """The paper's qualitative claims of Section VII and whether each holds on this system.
+
+    Parameters
+    ----------
+    costs, horizon : pandas.DataFrame
+        ``terminal_costs`` and ``horizon_costs`` of :func:`run_reproduction`.
+    paper : mapping, optional
+        :func:`paper_channels` of the system: the paper's numbers are quoted in the claims
+        only for those channels.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``claim, where, holds, evidence``. Per channel: UDP-like is more vulnerable
+        than TCP-like; the non-stationary attack is never worse than the best IID attack
+        (expected horizon cost, per protocol); for TCP-like the two are close. Per channel with
+        independent channels (m > 1): non-stationary outperforms IID in closed loop (UDP-like).
+        Per pair of a shared and an independent channel: the scalar-channel gap is smaller.
+    """
+    paper = dict(paper or {})
+    mc: dict[tuple[str, str, str], float] = {
+        (str(r["channel"]), as_protocol(str(r["protocol"])).value, str(r["attack"])): float(
+            r["terminal_cost_mc"]
+        )
+        for r in costs.to_dict("records")
+    }
+    records: list[dict[str, Any]] = [
+        {str(k): v for k, v in r.items()} for r in horizon.to_dict("records")
+    ]
     hz = {
-        (r.channel, as_protocol(r.protocol.split("-")[0]).value, a): float(r[a])
-        for _, r in horizon.iterrows()
+        (str(r["channel"]), as_protocol(str(r["protocol"])).value, a): float(
+            r[f"horizon_cost_{a}"]
+        )
+        for r in records
         for a in ATTACKS
     }
+    alphas = [c for c in horizon.columns if c.startswith("iid_alpha_")]
+    shared = {str(r["channel"]): bool(r["shared_channel"]) for _, r in horizon.iterrows()}
+    multi = {
+        str(r["channel"]): int(r[alphas].notna().sum()) > 1 for _, r in horizon.iterrows()
+    }
+    channels = list(dict.fromkeys(str(c) for c in horizon["channel"]))
     rows = []
 
     def add(claim: str, where: str, holds: bool, evidence: str) -> None:
         rows.append({"claim": claim, "where": where, "holds": bool(holds), "evidence": evidence})
 
-    for ch in ("shared", "independent"):
+    def gap(ch: str) -> float:
+        return mc[(ch, "udp", "nonstationary")] - mc[(ch, "udp", "iid")]
+
+    for ch in channels:
         inc = {
             p: max(mc[(ch, p, "iid")], mc[(ch, p, "nonstationary")]) - mc[(ch, p, "nominal")]
             for p in ("udp", "tcp")
@@ -271,22 +463,33 @@ def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
             f"terminal-cost difference {_signed(gap_tcp)} (5% of nominal = "
             f"{0.05 * mc[(ch, 'tcp', 'nominal')]:.4f})",
         )
-    gap_s = mc[("shared", "udp", "nonstationary")] - mc[("shared", "udp", "iid")]
-    gap_i = mc[("independent", "udp", "nonstationary")] - mc[("independent", "udp", "iid")]
-    add(
-        "non-stationary outperforms IID in closed loop (paper: 18.217 vs 13.26)",
-        "independent, UDP",
-        gap_i > 0,
-        f"terminal-cost difference {_signed(gap_i)}",
-    )
-    vacuous = " (both zero: holds vacuously)" if max(abs(gap_s), abs(gap_i)) < 1e-12 else ""
-    add(
-        "the scalar-channel gap (non-stationary over IID) is smaller than the multi-channel one",
-        "UDP",
-        abs(gap_s) <= abs(gap_i),
-        f"shared {_signed(gap_s)} vs independent {_signed(gap_i)}{vacuous}",
-    )
-    return pd.DataFrame(rows)
+    for ch in channels:
+        if shared[ch] or not multi[ch]:
+            continue
+        quoted = ""
+        if paper.get(ch) == "independent":
+            quoted = (
+                f" (paper: {PAPER_TERMINAL_COSTS[('independent', 'udp', 'nonstationary')]} vs "
+                f"{PAPER_TERMINAL_COSTS[('independent', 'udp', 'iid')]})"
+            )
+        add(
+            f"non-stationary outperforms IID in closed loop{quoted}",
+            f"{ch}, UDP",
+            gap(ch) > 0,
+            f"terminal-cost difference {_signed(gap(ch))}",
+        )
+    for s in (c for c in channels if shared[c]):
+        for i in (c for c in channels if not shared[c] and multi[c]):
+            gap_s, gap_i = gap(s), gap(i)
+            vacuous = " (both zero: holds vacuously)" if max(abs(gap_s), abs(gap_i)) < 1e-12 else ""
+            add(
+                "the scalar-channel gap (non-stationary over IID) is smaller than the "
+                "multi-channel one",
+                f"{s} vs {i}, UDP",
+                abs(gap_s) <= abs(gap_i),
+                f"{s} {_signed(gap_s)} vs {i} {_signed(gap_i)}{vacuous}",
+            )
+    return pd.DataFrame(rows, columns=["claim", "where", "holds", "evidence"])
 
 
 def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
@@ -329,36 +532,140 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     return paths
 
 
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
+
+
+def _manifest(base: dict[str, Any], status: str, files: list[Path], outdir: Path,
+              **extra: Any) -> dict[str, Any]:
+    return {
+        **base,
+        "status": status,
+        **extra,
+        "files": [
+            {"name": p.relative_to(outdir).as_posix(), "sha256": sha256_file(p),
+             "bytes": p.stat().st_size}
+            for p in files
+        ],
+    }
+
+
+def _write_manifest(outdir: Path, manifest: dict[str, Any]) -> Path:
+    return write_text_atomic(outdir / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+
+
 def reproduce(
     out: str | Path = "dosctl-output",
     system: str | Path | None = None,
     realizations: int | None = None,
     echo: Callable[[str], None] = print,
     progress: bool | None = None,
+    *,
+    steps: int | None = None,
+    seed: int | None = None,
 ) -> Reproduction:
-    """Run the reproduction, print the tables through ``echo``, write CSV and PNG to ``out``.
+    """Run the reproduction, print the tables through ``echo``, write CSV, PNG and a manifest.
 
-    Every file is written atomically (temporary file, then rename).
+    ``out`` is checked before any computation, and stale temporaries of killed runs in it are
+    removed. Every file is written atomically (temporary file, then rename) with the usual
+    permissions. ``manifest.json`` is written first with ``"status": "running"`` and rewritten
+    last with ``"complete"`` (or ``"failed"`` and the error), so a folder always says which run
+    its files come from:
+
+    .. code-block:: text
+
+        {"format": "dosctl-reproduce-manifest/1", "run_id": "<uuid4 hex>",
+         "dosctl_version": "0.1.0", "python": "3.11.7", "pid": 1234,
+         "system": {"name": ..., "path": ..., "sha256": ..., "paper_system": true},
+         "seed": 0, "realizations": 1000, "steps": 50,
+         "started_at": "2026-01-01T00:00:00Z", "status": "complete",
+         "finished_at": "2026-01-01T00:00:12Z", "seconds": 12.3,
+         "files": [{"name": "terminal_costs.csv", "sha256": ..., "bytes": ...}, ...]}
+
+    Parameters
+    ----------
+    out : str or Path
+        Output folder (created if missing).
+    system : path, optional
+        System TOML file (default: the embedded paper test system).
+    realizations, steps, seed : int, optional
+        Override the file's ``[simulation]`` settings (see :func:`run_reproduction`).
+    echo : callable
+        Where the text goes.
+    progress : bool, optional
+        Progress bar (``None``: only on a terminal).
+
+    Returns
+    -------
+    Reproduction
+        The tables and simulations.
+
+    Raises
+    ------
+    OutputError
+        If ``out`` is an existing file, cannot be created or is not writable (before any work).
+    ConfigError, InputError
+        On an invalid system file or setting.
     """
-    rep = run_reproduction(system, realizations=realizations, progress=progress)
-    cfg = rep.config
-    outdir = Path(out)
-    echo(f"dosctl reproduce: {cfg.name}")
-    echo(f"system file: {cfg.path}")
-    R = rep.simulations[next(iter(rep.simulations))].states.shape[0]
-    T = rep.simulations[next(iter(rep.simulations))].states.shape[1] - 1
-    echo(f"{R} realisations x {T} steps per configuration; paper values beside ours\n")
-    titles = {
-        "terminal_costs": "Terminal cost (mean cumulative stage cost at the last step)",
-        "horizon_costs": "Expected horizon cost at X_0 (paper's model, eq11/eq:31)",
-        "detection": f"Detection: probability of an alarm by the last step (burn-in "
-        f"{DETECTION_BURN_IN})",
-        "claims": "The paper's claims under our parameters",
+    from .. import __version__
+
+    outdir = prepare_output_folder(out, "out")
+    cfg = load_system(system)
+    R = _count("realizations", realizations, cfg.realizations, 1)
+    T = _count("steps", steps, cfg.steps, 1)
+    base_seed = _count("seed", seed, cfg.seed, 0)
+    paper = paper_channels(cfg)
+    base: dict[str, Any] = {
+        "format": MANIFEST_FORMAT,
+        "run_id": uuid.uuid4().hex,
+        "dosctl_version": __version__,
+        "python": platform.python_version(),
+        "pid": os.getpid(),
+        "system": {
+            "name": cfg.name,
+            "path": str(cfg.path),
+            "sha256": sha256_file(cfg.path),
+            "paper_system": bool(paper),
+        },
+        "seed": base_seed,
+        "realizations": R,
+        "steps": T,
+        "started_at": _now(),
     }
-    written = []
-    for key, df in rep.tables.items():
-        echo(f"{titles[key]}:\n{format_table(df)}\n")
-        written.append(write_text_atomic(outdir / f"{key}.csv", df.to_csv(index=False)))
-    written += _figures(rep, outdir)
-    echo(f"wrote {len(written)} files to {outdir}/ in {rep.seconds:.1f} s")
+    _write_manifest(outdir, _manifest(base, "running", [], outdir, finished_at=None))
+    written: list[Path] = []
+    t0 = time.perf_counter()
+    try:
+        rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress)
+        echo(f"dosctl reproduce: {cfg.name}")
+        echo(f"system file: {cfg.path}")
+        beside = (
+            "the paper's values beside ours"
+            if paper
+            else "not the paper's test system: its values are not shown"
+        )
+        echo(f"{R} realisations x {T} steps per configuration; {beside}\n")
+        titles = {
+            "terminal_costs": "Terminal cost (mean cumulative stage cost at the last step)",
+            "horizon_costs": "Expected horizon cost at X_0 (paper's model, eq11/eq:31)",
+            "detection": f"Detection: probability of an alarm by the last step (burn-in "
+            f"{DETECTION_BURN_IN})",
+            "claims": "The paper's claims on this system",
+        }
+        for key, df in rep.tables.items():
+            echo(f"{titles[key]}:\n{format_table(df)}\n")
+            written.append(write_text_atomic(outdir / f"{key}.csv", df.to_csv(index=False)))
+        written += _figures(rep, outdir)
+    except BaseException as exc:
+        _write_manifest(outdir, _manifest(
+            base, "failed", [p for p in written if p.is_file()], outdir, finished_at=_now(),
+            seconds=round(time.perf_counter() - t0, 3), error=f"{type(exc).__name__}: {exc}",
+        ))
+        raise
+    manifest = _write_manifest(outdir, _manifest(
+        base, "complete", written, outdir, finished_at=_now(),
+        seconds=round(time.perf_counter() - t0, 3),
+    ))
+    echo(f"wrote {len(written) + 1} files to {outdir}/ in {rep.seconds:.1f} s "
+         f"(manifest: {manifest.name})")
     return rep

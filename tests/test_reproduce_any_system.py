@@ -1,0 +1,230 @@
+"""`dosctl reproduce --system` on a system of your own: any channel names, n and m; the output
+folder (checked first, manifest, stale temporaries); rows that `dosctl simulate` re-runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import dosctl.paper.reproduce as rp
+from dosctl._io import TEMP_PATTERN, sha256_file
+from dosctl.cli import main
+from dosctl.config import load_system
+from dosctl.errors import InputError, OutputError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+THREE_STATE = """\
+name = "three-state plant with two inputs"
+
+[plant]
+A = [[0.9, 0.2, 0.0], [0.0, 1.05, 0.1], [0.05, 0.0, 0.8]]
+B = [[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]]
+dt = 0.1
+noise_cov = [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.01]]
+x_mean = [1.0, -0.5, 0.5]
+x_cov = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+
+[design]
+horizon = 3
+Q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+Omega = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+Psi = [[1.0, 0.0], [0.0, 1.0]]
+
+[channels.wifi]
+delivery = 0.8
+epsilon = 0.1
+
+[channels.radio_pair]
+delivery = [0.8, 0.6]
+epsilon = [0.1, 0.1]
+
+[simulation]
+steps = 8
+realizations = 500
+seed = 3
+"""
+
+TIDY = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+@pytest.fixture(scope="module")
+def three_state(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
+    root = tmp_path_factory.mktemp("own")
+    system = root / "my_plant.toml"
+    system.write_text(THREE_STATE)
+    out = root / "out"
+    mp = pytest.MonkeyPatch()
+    # the figures are another part's (_figures is rewritten to draw any channel names); the
+    # tables, the manifest and the files are checked here
+    mp.setattr(rp, "_figures", lambda rep, outdir: [])
+    try:
+        lines: list[str] = []
+        mp.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
+        status = main(["reproduce", "--system", str(system), "--out", str(out),
+                       "--realizations", "20"])
+    finally:
+        mp.undo()
+    assert status == 0
+    return system, out, "\n".join(lines)
+
+
+def test_any_channel_names_n_and_m(three_state: tuple[Path, Path, str]) -> None:
+    _, out, text = three_state
+    costs = pd.read_csv(out / "terminal_costs.csv")
+    assert len(costs) == 12
+    assert list(dict.fromkeys(costs["channel"])) == ["wifi", "radio_pair"]
+    assert set(costs["protocol"]) == {"udp", "tcp"}
+    assert (costs["realizations"] == 20).all() and (costs["steps"] == 8).all()
+    # not the paper's system: no paper column, no paper numbers anywhere
+    assert "paper_terminal_cost" not in costs
+    assert "not the paper's test system" in text
+    claims = pd.read_csv(out / "claims.csv")
+    assert not claims["claim"].str.contains("paper:").any()
+    assert not claims["evidence"].str.contains("18.217|13.26").any()
+    assert "radio_pair, UDP" in set(claims["where"])
+    assert "wifi vs radio_pair, UDP" in set(claims["where"])
+    hz = pd.read_csv(out / "horizon_costs.csv")
+    assert {"x0_0", "x0_1", "x0_2", "iid_alpha_0", "iid_alpha_1"} <= set(hz.columns)
+    assert hz["ns_certified"].all()
+
+
+def test_columns_are_tidy_and_numbers_are_numbers(three_state: tuple[Path, Path, str]) -> None:
+    _, out, _ = three_state
+    for name in ("terminal_costs", "horizon_costs", "detection", "claims"):
+        df = pd.read_csv(out / f"{name}.csv")
+        bad = [c for c in df.columns if not TIDY.match(c)]
+        assert not bad, f"{name}.csv has untidy columns {bad}"
+        for col in df.columns:
+            if col not in ("channel", "protocol", "attack", "claim", "where", "evidence"):
+                assert df[col].dtype.kind in "biuf", f"{name}.{col} is {df[col].dtype}"
+
+
+def test_every_row_reruns_with_dosctl_simulate(
+    three_state: tuple[Path, Path, str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    system, out, _ = three_state
+    costs = pd.read_csv(out / "terminal_costs.csv")
+    for r in costs[costs.channel == "radio_pair"].itertuples():
+        args = ["simulate", "--system", str(system), "--channel", r.channel, "--protocol",
+                r.protocol, "--attack", r.attack, "--steps", str(r.steps),
+                "--realizations", str(r.realizations), "--seed", str(r.seed)]
+        assert main(args) == 0
+        printed = capsys.readouterr().out
+        assert f"terminal cost {r.terminal_cost_mc:.4f}" in printed, (r, printed)
+
+
+def test_manifest(three_state: tuple[Path, Path, str]) -> None:
+    system, out, _ = three_state
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["format"] == rp.MANIFEST_FORMAT and m["status"] == "complete"
+    assert m["system"]["sha256"] == sha256_file(system) and not m["system"]["paper_system"]
+    assert (m["seed"], m["realizations"], m["steps"]) == (3, 20, 8)
+    assert m["started_at"] <= m["finished_at"] and re.match(r"^[0-9a-f]{32}$", m["run_id"])
+    names = {f["name"] for f in m["files"]}
+    assert names == {"terminal_costs.csv", "horizon_costs.csv", "detection.csv", "claims.csv"}
+    for f in m["files"]:
+        assert sha256_file(out / f["name"]) == f["sha256"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*names, "manifest.json"])
+
+
+@pytest.mark.xfail(strict=True, raises=KeyError,
+                   reason="_figures still draws only channels named shared/independent")
+def test_figures_for_any_channel_names(three_state: tuple[Path, Path, str],
+                                       tmp_path: Path) -> None:
+    system, _, _ = three_state
+    rep = rp.run_reproduction(system, realizations=5, steps=3)
+    assert rp._figures(rep, tmp_path)
+
+
+def test_paper_system_is_recognised_by_content(tmp_path: Path) -> None:
+    text = (ROOT / "data" / "paper_test_system.toml").read_text()
+    renamed = tmp_path / "whatever.toml"
+    renamed.write_text(text.replace("[channels.shared]", "[channels.one]")
+                       .replace("[channels.independent]", "[channels.two]")
+                       .replace('name = "paper test system (Section VII)"', 'name = "mine"'))
+    assert rp.paper_channels(load_system(renamed)) == {"one": "shared", "two": "independent"}
+    other = tmp_path / "other.toml"
+    other.write_text(text.replace("A = [[1.03, 0.005]", "A = [[1.02, 0.005]"))
+    assert rp.paper_channels(load_system(other)) == {}
+    assert rp.paper_channels(load_system()) == {"shared": "shared",
+                                                 "independent": "independent"}
+
+
+def test_out_is_checked_before_any_work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    def boom(*args: object, **kwargs: object) -> None:
+        raise AssertionError("computed before checking out")
+
+    monkeypatch.setattr(rp, "run_reproduction", boom)
+    a_file = tmp_path / "a_file"
+    a_file.write_text("keep me")
+    with pytest.raises(OutputError, match="out must be a folder; found the existing file"):
+        rp.reproduce(out=a_file, echo=lambda s: None)
+    assert a_file.read_text() == "keep me"
+    with pytest.raises(OutputError, match="out must be a folder dosctl can create"):
+        rp.reproduce(out=a_file / "sub", echo=lambda s: None)
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+        try:
+            with pytest.raises(OutputError, match="out must be a writable folder"):
+                rp.reproduce(out=ro, echo=lambda s: None)
+        finally:
+            ro.chmod(0o755)
+    if sys.platform.startswith("linux"):  # unwritable even for root
+        with pytest.raises(OutputError, match="out must be a folder dosctl can create"):
+            rp.reproduce(out="/proc/dosctl-no-such-folder", echo=lambda s: None)
+    assert main(["reproduce", "--out", str(a_file)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("dosctl reproduce: error: out must be a folder") and "\n" not in err
+    with pytest.raises(InputError, match="realizations must be an integer >= 1; found 0"):
+        rp.reproduce(out=tmp_path / "o", realizations=0, echo=lambda s: None)
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_killed_reproduce_then_rerun(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dosctl.cli", "reproduce", "--out", str(out)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    manifest = out / "manifest.json"
+    try:
+        deadline = time.monotonic() + 60
+        while not manifest.is_file() and time.monotonic() < deadline:
+            assert proc.poll() is None, "reproduce ended before it could be killed"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    killed = json.loads(manifest.read_text())
+    # the folder says it holds an unfinished run, and whose
+    assert killed["status"] == "running" and killed["pid"] == proc.pid
+    assert killed["finished_at"] is None and killed["files"] == []
+    # a temporary left by a process killed mid-write
+    stale = out / f".terminal_costs.csv.dosctl-{_dead_pid()}-0badc0de.tmp"
+    stale.write_text("half a table")
+    assert main(["reproduce", "--out", str(out), "--realizations", "20"]) == 0
+    done = json.loads(manifest.read_text())
+    assert done["status"] == "complete" and done["run_id"] != killed["run_id"]
+    assert done["realizations"] == 20 and done["system"]["paper_system"]
+    assert not [p.name for p in out.iterdir() if TEMP_PATTERN.match(p.name)]
+    assert {f["name"] for f in done["files"]} | {"manifest.json"} == {p.name for p in out.iterdir()}
