@@ -8,8 +8,9 @@
 # per configuration and attack, and the mean state trajectories (figures `fig3`, `fig3a`,
 # `fig4`, `fig4a`).
 #
-# `dosctl.paper.reproduce.run_reproduction()` runs all twelve simulations on the embedded system
-# (`data/paper_test_system.toml`), with three attacks:
+# `dosctl.paper.reproduce.run_reproduction()` runs all twelve simulations on the embedded paper
+# test system (the same function runs any system file: `run_reproduction("my_plant.toml")`),
+# with three attacks:
 #
 # * **nominal** — the channel as the operator assumes it;
 # * **iid** — the optimal IID attack (Theorems 1-2 on the shared channel, the per-channel box QP
@@ -20,6 +21,12 @@
 # The terminal cost is read as the mean over realisations of the cumulative stage cost at the
 # last step. All Monte Carlo runs are seeded, so the numbers below are deterministic; they are
 # printed at 4 decimals. Remember: $V = 1$ means **delivered**.
+#
+# The tables are tidy: snake_case columns, one number per cell (the IID means are
+# `iid_alpha_0`, `iid_alpha_1`, ...), and every row of `terminal_costs` names its `seed`,
+# `steps` and `realizations`, so `dosctl simulate --channel C --protocol P --attack A --steps S
+# --realizations R --seed K` re-runs it. The paper's numbers (`paper_terminal_cost`) appear
+# because this is the paper's system, recognised by its $A$, $B$ and channels.
 
 # %%
 import matplotlib.pyplot as plt
@@ -60,7 +67,8 @@ for key, reason in cfg.reasons.items():
 
 # %% [markdown]
 # ## Terminal costs: the paper beside ours
-# `ours (MC)` is the mean of 1000 realisations with its 99% confidence interval; `exact` is the
+# `terminal_cost_mc` is the mean of 1000 realisations with its 99% confidence interval
+# (`terminal_cost_ci99_low`, `terminal_cost_ci99_high`); `terminal_cost_exact` is the
 # expected cost from the exact first- and second-moment recursions of the jump-linear closed
 # loop (`dosctl.expected_closed_loop_cost`), available whenever the delivery means do not depend
 # on the state (nominal and IID). The non-stationary attacker is a state-feedback policy, so it
@@ -70,7 +78,7 @@ for key, reason in cfg.reasons.items():
 # NBVAL_CHECK_OUTPUT
 costs = rep.terminal_costs.copy()
 print(costs.to_string(index=False, float_format=fmt4))
-paper_col = {(r.channel, r.protocol.split("-")[0].lower(), r.attack): r.paper
+paper_col = {(r.channel, r.protocol, r.attack): r.paper_terminal_cost
              for r in costs.itertuples()}
 print("paper column = PAPER_TERMINAL_COSTS:", paper_col == PAPER_TERMINAL_COSTS)
 
@@ -87,9 +95,10 @@ for (ch, p), grp in costs.groupby(["channel", "protocol"], sort=False):
     for attack in ("iid", "nonstationary"):
         rows.append({
             "channel": ch, "protocol": p, "attack": attack,
-            "paper increase %": 100 * (g.loc[attack, "paper"] / g.loc["nominal", "paper"] - 1),
-            "ours increase % (MC)":
-                100 * (g.loc[attack, "ours (MC)"] / g.loc["nominal", "ours (MC)"] - 1),
+            "paper_increase_pct": 100 * (g.loc[attack, "paper_terminal_cost"]
+                                         / g.loc["nominal", "paper_terminal_cost"] - 1),
+            "ours_increase_pct_mc":
+                100 * (g.loc[attack, "terminal_cost_mc"] / g.loc["nominal", "terminal_cost_mc"] - 1),
         })
 print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.2f}"))
 
@@ -98,23 +107,25 @@ print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.2f}
 
 # %%
 # NBVAL_CHECK_OUTPUT
-ex = costs.dropna(subset=["exact"])
-inside = (ex["99% CI low"] <= ex["exact"]) & (ex["exact"] <= ex["99% CI high"])
+ex = costs.dropna(subset=["terminal_cost_exact"])
+inside = ((ex["terminal_cost_ci99_low"] <= ex["terminal_cost_exact"])
+          & (ex["terminal_cost_exact"] <= ex["terminal_cost_ci99_high"]))
 print("exact value inside the 99% CI:", int(inside.sum()), "of", len(ex))
-print(f"largest |MC - exact|: {np.abs(ex['ours (MC)'] - ex['exact']).max():.4f}")
+print(f"largest |MC - exact|: "
+      f"{np.abs(ex['terminal_cost_mc'] - ex['terminal_cost_exact']).max():.4f}")
 
 # %% [markdown]
 # ## Expected horizon cost at $X_0$ (the paper's model)
 # What each attacker optimises: the expected cost over one horizon at $X_0$ (`eq11`/`eq:basic`
-# for UDP-like, `eq:31` for TCP-like). The non-stationary optimum is certified (`ns gap` is its
+# for UDP-like, `eq:31` for TCP-like). The non-stationary optimum is certified (`ns_gap` is its
 # optimality gap). This is where "the non-stationary attack is never worse than IID" holds by
 # construction.
 
 # %%
 # NBVAL_CHECK_OUTPUT
 hz = rep.horizon_costs.copy()
-hz["ns gap < 1e-6"] = hz.pop("ns gap") < 1e-6
-hz["ns - iid"] = hz["nonstationary"] - hz["iid"]
+hz["ns_gap_below_1e-6"] = hz.pop("ns_gap") < 1e-6
+hz["ns_minus_iid"] = hz["horizon_cost_nonstationary"] - hz["horizon_cost_iid"]
 print(hz.to_string(index=False, float_format=fmt4))
 
 # %% [markdown]
@@ -157,7 +168,7 @@ for (ch, p), name in figures.items():
 # ## Detection
 # The operator's monitor tests the running mean of deliveries against $[\mu - \epsilon,
 # \mu + \epsilon]$. As printed, the test alarms at $k = 1$ with probability one (the running
-# mean is 0 or 1), so the reproduction uses a burn-in of 10 steps. `alarm by last step (exact)`
+# mean is 0 or 1), so the reproduction uses a burn-in of 10 steps. `alarm_probability_exact`
 # is the exact probability for a constant mean (dynamic programming over delivery counts,
 # `dosctl.alarm_probability`).
 
@@ -176,7 +187,7 @@ print(rep.detection.to_string(index=False, float_format=fmt4))
 
 # %%
 # NBVAL_CHECK_OUTPUT
-claims = claims_table(rep.terminal_costs, rep.horizon_costs)
+claims = claims_table(rep.terminal_costs, rep.horizon_costs, paper=rep.paper)
 with pd.option_context("display.max_colwidth", 200, "display.width", 250):
     print(claims.to_string(index=False))
 
