@@ -137,13 +137,31 @@ def test_manifest(three_state: tuple[Path, Path, str]) -> None:
     assert sorted(p.name for p in out.iterdir()) == sorted([*names, "manifest.json"])
 
 
+@pytest.fixture(scope="module")
+def small_rep(three_state: tuple[Path, Path, str]) -> rp.Reproduction:
+    return rp.run_reproduction(three_state[0], realizations=5, steps=3)
+
+
 @pytest.mark.xfail(strict=True, raises=KeyError,
                    reason="_figures still draws only channels named shared/independent")
-def test_figures_for_any_channel_names(three_state: tuple[Path, Path, str],
-                                       tmp_path: Path) -> None:
-    system, _, _ = three_state
-    rep = rp.run_reproduction(system, realizations=5, steps=3)
-    assert rp._figures(rep, tmp_path)
+def test_figures_for_any_channel_names(small_rep: rp.Reproduction, tmp_path: Path) -> None:
+    assert rp._figures(small_rep, tmp_path)
+
+
+def test_failed_run_says_so_in_the_manifest(
+    three_state: tuple[Path, Path, str], small_rep: rp.Reproduction, tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def broken(rep: rp.Reproduction, outdir: Path) -> list[Path]:
+        raise RuntimeError("no figures today")
+
+    monkeypatch.setattr(rp, "run_reproduction", lambda *a, **k: small_rep)
+    monkeypatch.setattr(rp, "_figures", broken)
+    with pytest.raises(RuntimeError, match="no figures today"):
+        rp.reproduce(out=tmp_path, system=three_state[0], echo=lambda s: None)
+    m = json.loads((tmp_path / "manifest.json").read_text())
+    assert m["status"] == "failed" and m["error"] == "RuntimeError: no figures today"
+    assert len(m["files"]) == 4 and m["finished_at"] is not None
 
 
 def test_paper_system_is_recognised_by_content(tmp_path: Path) -> None:
