@@ -208,6 +208,11 @@ def test_out_is_checked_before_any_work(tmp_path: Path, monkeypatch: pytest.Monk
     assert err.startswith("dosctl reproduce: error: out must be a folder") and "\n" not in err
     with pytest.raises(InputError, match="realizations must be an integer >= 1; found 0"):
         rp.reproduce(out=tmp_path / "o", realizations=0, echo=lambda s: None)
+    with pytest.raises(InputError, match="steps must be an integer >= 1; found 2.5"):
+        rp.reproduce(out=tmp_path / "o", steps=2.5, echo=lambda s: None)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="seed must be an integer >= 0; found True"):
+        rp.reproduce(out=tmp_path / "o", seed=True, echo=lambda s: None)
+    assert not (tmp_path / "o").exists()  # nothing created for a bad input
 
 
 def _dead_pid() -> int:

@@ -609,11 +609,12 @@ def reproduce(
     """
     from .. import __version__
 
-    outdir = prepare_output_folder(out, "out")
+    # every input is checked before anything is created or computed
     cfg = load_system(system)
     R = _count("realizations", realizations, cfg.realizations, 1)
     T = _count("steps", steps, cfg.steps, 1)
     base_seed = _count("seed", seed, cfg.seed, 0)
+    outdir = prepare_output_folder(out, "out")
     paper = paper_channels(cfg)
     base: dict[str, Any] = {
         "format": MANIFEST_FORMAT,
