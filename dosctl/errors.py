@@ -15,7 +15,9 @@ __all__ = [
     "DosctlError",
     "DosctlWarning",
     "InputError",
+    "JournalMismatchError",
     "NonFiniteError",
+    "OutputError",
     "ProbabilityError",
     "ProtocolError",
     "ReachabilityError",
@@ -89,3 +91,11 @@ class SolverError(DosctlError, RuntimeError):
 
 class DosctlWarning(UserWarning):
     """A finding dosctl reports without stopping (e.g. a design unstable at full delivery)."""
+
+
+class OutputError(InputError):
+    """An output location (``out``) cannot be written: an existing file, an unwritable folder."""
+
+
+class JournalMismatchError(InputError):
+    """A sweep journal was written by another code version, analysis or base seed."""
