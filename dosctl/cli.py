@@ -123,7 +123,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.reproduce import reproduce
 
     load_system(args.system)  # a bad system file is reported before any computation
-    reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print)
+    reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print,
+              steps=args.steps, seed=args.seed)
     return 0
 
 
@@ -197,9 +198,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from concurrent.futures import ProcessPoolExecutor
-
     from . import studies
+    from .sweep import process_pool
 
     runners = {
         "regime": studies.regime_study,
@@ -213,7 +213,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     elif args.workers == 1:
         df = run(executor="serial", out=args.out, progress=True)
     else:
-        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        with process_pool(args.workers) as pool:
             df = run(executor=pool, out=args.out, progress=True)
     print(format_table(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
@@ -253,6 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--realizations", type=_integer("--realizations", 1), default=None,
                      help="Monte Carlo realisations, an integer >= 1 (default: the system "
                      "file's [simulation] realizations)")
+    rep.add_argument("--steps", type=_integer("--steps", 1), default=None,
+                     help="run length in steps, an integer >= 1 (default: the system file's "
+                     "[simulation] steps)")
+    rep.add_argument("--seed", type=_integer("--seed", 0), default=None,
+                     help="base seed, an integer >= 0 (default: the system file's "
+                     "[simulation] seed)")
     rep.set_defaults(func=_cmd_reproduce)
 
     ana = sub.add_parser(

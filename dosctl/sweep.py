@@ -36,9 +36,10 @@ import pandas as pd
 from tqdm import tqdm
 
 from ._io import remove_stale_temporaries, write_text_atomic
+from ._validate import as_int
 from .errors import InputError, JournalMismatchError, OutputError
 
-__all__ = ["point_seed", "sweep", "sweep_points"]
+__all__ = ["point_seed", "process_pool", "sweep", "sweep_points"]
 
 Point = dict[str, Any]
 
@@ -142,6 +143,21 @@ def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in a worke
         os._exit(1)
     if not armed:
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """A local process pool of ``workers`` processes that end when this process dies.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes (>= 1).
+    """
+    return ProcessPoolExecutor(
+        max_workers=as_int("workers", workers, minimum=1),
+        initializer=_die_with_parent,
+        initargs=(os.getpid(),),
+    )
 
 
 def _analysis_identity(analysis: Callable[..., Any]) -> tuple[str, str]:
@@ -307,11 +323,7 @@ def sweep(
     if executor == "serial":
         pool = None
     elif executor is None:
-        pool = ProcessPoolExecutor(
-            max_workers=max(1, min(os.cpu_count() or 1, len(todo) or 1)),
-            initializer=_die_with_parent,
-            initargs=(os.getpid(),),
-        )
+        pool = process_pool(max(1, min(os.cpu_count() or 1, len(todo) or 1)))
     elif isinstance(executor, Executor):
         pool = executor
     else:
