@@ -1,0 +1,166 @@
+"""Rendering tests of dosctl.plot: each figure is drawn with Agg and its artists are checked."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import control
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.collections import PolyCollection
+from matplotlib.image import AxesImage
+
+from dosctl import (
+    DetectionRegion,
+    InputError,
+    MPCDesign,
+    NetworkedPlant,
+    expected_closed_loop_cost,
+    load_system,
+    nonstationary_attack,
+    simulate,
+)
+from dosctl import plot as dplot
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.fixture(scope="module")
+def paper():
+    cfg = load_system()
+    design = cfg.designs["shared"]
+    return cfg, design, cfg.region("shared")
+
+
+@pytest.fixture(scope="module")
+def sims(paper):
+    _, design, region = paper
+    return {
+        "nominal": simulate(design, "udp", "nominal", steps=12, realizations=40, seed=1),
+        "iid": simulate(design, "udp", "iid", steps=12, realizations=40, seed=1, region=region),
+        "nonstationary": simulate(design, "udp", 0.6, steps=12, realizations=40, seed=1),
+    }
+
+
+def _lines(ax):
+    return [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+
+
+def _legend(ax):
+    leg = ax.get_legend()
+    return [t.get_text() for t in leg.get_texts()] if leg is not None else []
+
+
+def test_trajectories_lines_bands_and_legend(sims):
+    fig = dplot.trajectories(sims, title="paper system, UDP-like")
+    fig.canvas.draw()
+    assert len(fig.axes) == 2
+    for ax in fig.axes:
+        lines = _lines(ax)
+        assert [ln.get_label() for ln in lines] == ["nominal", "IID attack", "non-stationary"]
+        # distinguishable without colour: line styles and markers all differ
+        assert len({ln.get_linestyle() for ln in lines}) == 3
+        assert len({ln.get_marker() for ln in lines}) == 3
+        bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+        assert len(bands) == 3
+        assert len({(b.get_hatch(), round(float(b.get_alpha()), 3)) for b in bands}) == 3
+    leg = _legend(fig.axes[0])
+    assert len(leg) == 6
+    for name in ("nominal", "IID attack", "non-stationary"):
+        assert name in leg and f"{name} 5-95 %" in leg
+    assert fig.axes[0].get_xlabel() == "step k"
+
+
+def test_trajectories_one_state_title_fits():
+    sys = control.ss([[0.9]], [[1.0]], [[1.0]], [[0.0]], True)
+    plant = NetworkedPlant(sys, 0.7, [[0.01]], x_mean=[1.0])
+    design = MPCDesign(plant, 3, [[1.0]], [[1.0]], [[0.1]])
+    sim = simulate(design, "tcp", "nominal", steps=5, realizations=10, seed=0)
+    title = "a long title for a one-state plant that would clip on a narrow figure " * 2
+    fig = dplot.trajectories({"nominal": sim, "other": sim}, title=title)
+    fig.canvas.draw()
+    assert len(fig.axes) == 1
+    assert {"nominal", "other"} <= set(_legend(fig.axes[0]))
+    bbox = fig._suptitle.get_window_extent(fig.canvas.get_renderer())
+    assert bbox.x0 >= 0 and bbox.x1 <= fig.bbox.width + 1
+
+
+def test_cost_over_time_with_exact(paper, sims):
+    _, design, _ = paper
+    exact = {"nominal": expected_closed_loop_cost(design, "udp", None, steps=12)}
+    fig = dplot.cost_over_time(sims, exact=exact)
+    (ax,) = fig.axes
+    labels = [ln.get_label() for ln in _lines(ax)]
+    assert labels == ["nominal", "IID attack", "non-stationary", "nominal (exact)"]
+    assert len(_lines(ax)[0].get_xdata()) == 12
+    assert ax.get_ylabel() == "cumulative stage cost"
+    assert len([c for c in ax.collections if isinstance(c, PolyCollection)]) == 3
+
+
+def test_attack_terms_marks_the_optimum(paper):
+    _, design, region = paper
+    fig = dplot.attack_terms(design, region, points=21)
+    assert len(fig.axes) == 2
+    lo, hi = region.bounds
+    for ax, name in zip(fig.axes, ("f", "g"), strict=True):
+        lines = _lines(ax)
+        assert lines[0].get_label().startswith(f"{name}(α)")
+        x = np.asarray(lines[0].get_xdata())
+        assert x[0] == pytest.approx(lo[0]) and x[-1] == pytest.approx(hi[0])
+        opt = [ln for ln in lines if ln.get_label().startswith("optimum")]
+        assert len(opt) == 1 and lo[0] - 1e-12 <= opt[0].get_xdata()[0] <= hi[0] + 1e-12
+        assert "nominal μ" in _legend(ax)
+
+
+def test_attack_terms_needs_shared_region(paper):
+    _, design, _ = paper
+    with pytest.raises(InputError, match="region"):
+        dplot.attack_terms(design, DetectionRegion([0.7, 0.7], 0.1))
+    with pytest.raises(InputError, match="points"):
+        dplot.attack_terms(design, DetectionRegion(0.7, 0.1), points=1)
+
+
+def test_alarm_curves(paper):
+    _, _, region = paper
+    fig = dplot.alarm_curves(region, 30, burn_in=5, attacks={"alpha = 0.65": 0.65})
+    (ax,) = fig.axes
+    lines = _lines(ax)
+    assert [ln.get_label() for ln in lines] == ["nominal", "boundary attack", "alpha = 0.65"]
+    for ln in lines:
+        y = np.asarray(ln.get_ydata())
+        assert len(y) == 30 and np.all(np.diff(y) >= -1e-12) and np.all(y[:5] == 0.0)
+    ind = dplot.alarm_curves(DetectionRegion([0.7, 0.01], 0.1), 10)
+    assert len(_lines(ind.axes[0])) == 2
+
+
+def test_schedule_heatmap(paper):
+    cfg = load_system()
+    design = cfg.designs["independent"]
+    region = cfg.region("independent")
+    att = nonstationary_attack(design, "udp", None, region)
+    fig = dplot.schedule_heatmap(att, region)
+    ax = fig.axes[0]
+    imgs = [a for a in ax.get_children() if isinstance(a, AxesImage)]
+    assert len(imgs) == 1
+    N, m = att.delivery.shape
+    assert imgs[0].get_array().shape == (m, N)
+    assert len(ax.texts) == N * m
+    assert len(fig.axes) == 2  # the image and its colour bar
+    fig2 = dplot.schedule_heatmap(np.full((40, 4), 0.5), annotate=None)
+    assert len(fig2.axes[0].texts) == 0
+
+
+def test_bad_inputs(sims):
+    with pytest.raises(InputError, match="simulations"):
+        dplot.trajectories({})
+    with pytest.raises(InputError, match="quantiles"):
+        dplot.trajectories(sims, quantiles=(0.9, 0.1))
+    with pytest.raises(Exception, match="schedule"):
+        dplot.schedule_heatmap(np.zeros((2, 2, 2)))
