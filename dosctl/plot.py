@@ -150,7 +150,8 @@ def _series(
             alpha=s.band_alpha,
             hatch=s.hatch or None,
             edgecolor=s.color,
-            linewidth=0.0,
+            linewidth=0.7,
+            linestyle=s.linestyle,
             label=f"{label} 5-95 %",
             zorder=1,
         )
@@ -181,10 +182,23 @@ def _quantiles(q: Sequence[float]) -> tuple[float, float]:
     return lo, hi
 
 
+def _draw_cost(ax: Axes, sims: Mapping[str, Simulation], qlo: float, qhi: float) -> None:
+    for i, (key, sim) in enumerate(sims.items()):
+        c = sim.cumulative_cost
+        t = np.arange(c.shape[1], dtype=float)
+        lo, hi = np.quantile(c, [qlo, qhi], axis=0)
+        _series(ax, t, c.mean(axis=0), lo, hi, i, _label(key))
+    ax.set_xlabel("step k")
+    ax.set_ylabel("cumulative stage cost")
+    ax.set_title("cost over time", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+
+
 def trajectories(
     simulations: Mapping[str, Simulation],
     *,
     quantiles: Sequence[float] = (0.05, 0.95),
+    cost_panel: bool = False,
     title: str | None = None,
 ) -> Figure:
     """Mean state trajectory with a quantile band, one panel per state, one series per run.
@@ -197,30 +211,37 @@ def trajectories(
         "non-stationary", other keys as given.
     quantiles : (float, float), optional
         Lower and upper quantile of the band (default 5 % and 95 %).
+    cost_panel : bool, optional
+        Add a last panel with the cumulative stage cost (as :func:`cost_over_time`).
     title : str, optional
         Figure title (wrapped to the figure width).
 
     Returns
     -------
     matplotlib.figure.Figure
-        ``n`` axes; each holds one line and one band per simulation.  The legend is on the
-        first axes.
+        ``n`` axes (``n + 1`` with ``cost_panel``); each holds one line and one band per
+        simulation.  The legend is on the first axes.
     """
     sims = _simulations(simulations)
     qlo, qhi = _quantiles(quantiles)
     n = next(iter(sims.values())).states.shape[2]
-    width = max(6.0, 4.6 * n)
-    fig, axes = _pyplot().subplots(1, n, figsize=(width, 3.8), squeeze=False, layout="constrained")
+    panels = n + int(bool(cost_panel))
+    width = max(6.0, 4.6 * panels)
+    fig, axes = _pyplot().subplots(
+        1, panels, figsize=(width, 3.8), squeeze=False, layout="constrained"
+    )
     for i, (key, sim) in enumerate(sims.items()):
         t = np.arange(sim.states.shape[1], dtype=float)
         mean = sim.states.mean(axis=0)
         lo, hi = np.quantile(sim.states, [qlo, qhi], axis=0)
-        for j, ax in enumerate(axes[0]):
+        for j, ax in enumerate(axes[0][:n]):
             _series(ax, t, mean[:, j], lo[:, j], hi[:, j], i, _label(key))
-    for j, ax in enumerate(axes[0]):
+    for j, ax in enumerate(axes[0][:n]):
         ax.set_xlabel("step k")
         ax.set_ylabel(f"state x{j + 1}")
         ax.grid(True, alpha=0.3)
+    if cost_panel:
+        _draw_cost(axes[0][n], sims, qlo, qhi)
     axes[0][0].legend(fontsize="small")
     _title(fig, title, width)
     return fig
@@ -258,11 +279,7 @@ def cost_over_time(
     width = 6.4
     fig, ax = _pyplot().subplots(figsize=(width, 4.0), layout="constrained")
     keys = list(sims)
-    for i, key in enumerate(keys):
-        c = sims[key].cumulative_cost
-        t = np.arange(c.shape[1], dtype=float)
-        lo, hi = np.quantile(c, [qlo, qhi], axis=0)
-        _series(ax, t, c.mean(axis=0), lo, hi, i, _label(key))
+    _draw_cost(ax, sims, qlo, qhi)
     for key, mom in ex.items():
         mom = ensure_instance(f"exact[{key!r}]", mom, ClosedLoopMoments)
         i = keys.index(key) if key in keys else len(keys)
@@ -280,9 +297,6 @@ def cost_over_time(
             label=f"{_label(key)} (exact)",
             zorder=10,
         )
-    ax.set_xlabel("step k")
-    ax.set_ylabel("cumulative stage cost")
-    ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     _title(fig, title, width)
     return fig

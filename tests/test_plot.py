@@ -60,6 +60,7 @@ def _legend(ax):
 
 def test_trajectories_lines_bands_and_legend(sims):
     fig = dplot.trajectories(sims, title="paper system, UDP-like")
+    assert len(dplot.trajectories(sims, cost_panel=True).axes) == 3
     fig.canvas.draw()
     assert len(fig.axes) == 2
     for ax in fig.axes:

@@ -290,14 +290,19 @@ def claims_table(costs: pd.DataFrame, horizon: pd.DataFrame) -> pd.DataFrame:
 
 
 def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
+    """Figs. 3-4 of the paper (labels fig3, fig3a, fig4, fig4a) with a cost-over-time panel.
+
+    One PNG per (channel, protocol): the mean state of each attack with its 5-95 % band
+    (:func:`dosctl.plot.trajectories`) and the cumulative stage cost beside it.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..plot import trajectories
+
     paths = []
-    labels = {"nominal": "nominal", "iid": "IID attack", "nonstationary": "non-stationary"}
-    styles = {"nominal": "-", "iid": "-", "nonstationary": "--"}  # dashed: visible when equal
     names = {
         ("shared", "tcp"): "fig3",
         ("shared", "udp"): "fig3a",
@@ -305,25 +310,16 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
         ("independent", "udp"): "fig4a",
     }
     for (channel, proto), fig_name in names.items():
+        if (channel, proto, ATTACKS[0]) not in rep.simulations:
+            continue
+        sims = {a: rep.simulations[(channel, proto, a)] for a in ATTACKS}
         plant = rep.config.plants[channel]
-        fig, axes = plt.subplots(1, plant.n, figsize=(5 * plant.n, 3.6), squeeze=False)
-        for attack in ATTACKS:
-            sim = rep.simulations[(channel, proto, attack)]
-            t = np.arange(sim.states.shape[1])
-            mean = sim.states.mean(axis=0)
-            q05, q95 = np.quantile(sim.states, [0.05, 0.95], axis=0)
-            for i, ax in enumerate(axes[0]):
-                (line,) = ax.plot(t, mean[:, i], styles[attack], label=labels[attack])
-                ax.fill_between(t, q05[:, i], q95[:, i], color=line.get_color(), alpha=0.15)
-                ax.set_xlabel("step k")
-                ax.set_ylabel(f"x{i + 1}")
-        delivery = plant.channel_delivery
-        axes[0][0].legend()
-        fig.suptitle(
-            f"{proto.upper()}-like, M = {delivery}, eps = {rep.config.epsilon[channel]}"
-            f" ({fig_name}: mean of {sim.states.shape[0]} runs, 5-95% band)"
+        R = sims[ATTACKS[0]].realizations
+        title = (
+            f"{fig_name}: {proto.upper()}-like, M = {plant.channel_delivery}, "
+            f"eps = {rep.config.epsilon[channel]} (mean of {R} runs, 5-95 % band)"
         )
-        fig.tight_layout()
+        fig = trajectories(sims, cost_panel=True, title=title)
         paths.append(save_figure_atomic(fig, outdir / f"{fig_name}_{channel}_{proto}.png", dpi=110))
         plt.close(fig)
     return paths
