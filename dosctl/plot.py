@@ -452,7 +452,7 @@ def schedule_heatmap(
     Parameters
     ----------
     schedule : NonStationaryAttack or array_like, shape (N, m)
-        The attack (its :attr:`~dosctl.NonStationaryAttack.delivery`) or the means directly.
+        The attack (its ``delivery``) or the means directly.
     region : DetectionRegion, optional
         Sets the colour scale to the region's bounds (otherwise ``[0, 1]``).
     annotate : bool, optional

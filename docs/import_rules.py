@@ -1,0 +1,111 @@
+"""Module groups of the repository and which group may import which (single source).
+
+Used by the architecture page and enforced by ``tests/test_docs_architecture.py``, which parses
+every module's imports with :mod:`ast` (function-level imports included).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+__all__ = ["ALLOWED", "GROUPS", "SURFACE", "group_of", "imports_of", "violations"]
+
+#: Top-level modules of ``dosctl/`` that face the user and may import every group of dosctl:
+#: the package's namespace, the command line and ``dosctl analyse``.
+SURFACE = ("dosctl/__init__.py", "dosctl/cli.py", "dosctl/analyse.py")
+
+#: group -> (what it is, the path patterns it covers).
+GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "surface": ("user-facing entry points: namespace, CLI, analyse", SURFACE),
+    "core": ("plant, channel, design, protocols, detection, closed loop, config, sweeps, "
+             "tables, validation, errors", ("dosctl/*.py",)),
+    "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp.py",)),
+    "attacks": ("IID, non-stationary and detection-aware attacks, cost increase",
+                ("dosctl/attacks/*.py",)),
+    "studies": ("studies beyond the paper (sweeps over plants, regimes, memory)",
+                ("dosctl/studies/*.py",)),
+    "plot": ("figures of a design under attack (matplotlib imported on call)",
+             ("dosctl/plot.py",)),
+    "paper": ("the paper itself: reproduction of Section VII, errata", ("dosctl/paper/*.py",)),
+    "benchmarks": ("timings against baselines (not in the wheel)", ("benchmarks/*.py",)),
+    "tools": ("repository maintenance (README blocks; not in the wheel)", ("tools/*.py",)),
+}
+
+_DOSCTL = ("surface", "core", "boxqp", "attacks", "studies", "plot", "paper")
+
+#: group -> the groups its modules may import (besides third-party packages).
+ALLOWED: dict[str, frozenset[str]] = {
+    "surface": frozenset(_DOSCTL),
+    "core": frozenset({"core", "boxqp"}),
+    "boxqp": frozenset({"core", "boxqp"}),
+    "attacks": frozenset({"core", "boxqp", "attacks"}),
+    "studies": frozenset({"core", "boxqp", "attacks", "studies"}),
+    "plot": frozenset({"core", "boxqp", "attacks", "plot"}),
+    "paper": frozenset({"core", "boxqp", "attacks", "plot", "paper"}),
+    "benchmarks": frozenset({*_DOSCTL, "benchmarks"}),
+    "tools": frozenset({*_DOSCTL, "tools"}),
+}
+
+
+def group_of(relpath: str) -> str | None:
+    """The group of a repository path such as ``dosctl/attacks/iid.py`` (``None``: none)."""
+    if relpath in SURFACE:
+        return "surface"
+    for name in ("boxqp", "plot", "attacks", "studies", "paper", "benchmarks", "tools", "core"):
+        for pattern in GROUPS[name][1]:
+            if Path(relpath).match(pattern) and relpath.count("/") == pattern.count("/"):
+                return name
+    return None
+
+
+def _module_path(module: str, root: Path) -> str | None:
+    parts = module.split(".")
+    if parts[0] not in ("dosctl", "benchmarks", "tools"):
+        return None
+    for i in range(len(parts), 0, -1):
+        base = root.joinpath(*parts[:i])
+        if (base / "__init__.py").is_file():
+            return (base / "__init__.py").relative_to(root).as_posix()
+        if base.with_suffix(".py").is_file():
+            return base.with_suffix(".py").relative_to(root).as_posix()
+    return None
+
+
+def imports_of(path: Path, root: Path) -> list[tuple[int, str]]:
+    """``(line, imported repository path)`` of every import of the repository's own modules."""
+    rel = path.relative_to(root)
+    package = list(rel.parent.parts)
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            names = [mod] + [f"{mod}.{a.name}" for a in node.names]
+        for name in names:
+            target = _module_path(name, root)
+            if target is not None:
+                out.append((node.lineno, target))
+    return out
+
+
+def violations(root: Path) -> list[str]:
+    """Every import that breaks :data:`ALLOWED`, as ``file:line: group -> group (target)``."""
+    bad: list[str] = []
+    files = [p for d in ("dosctl", "benchmarks", "tools") for p in (root / d).rglob("*.py")]
+    for path in sorted(files):
+        src = group_of(path.relative_to(root).as_posix())
+        if src is None:
+            continue
+        for line, target in imports_of(path, root):
+            dst = group_of(target)
+            msg = f"{path.relative_to(root)}:{line}: {src} -> {dst} ({target})"
+            if dst is not None and dst not in ALLOWED[src] and msg not in bad:
+                bad.append(msg)
+    return bad
