@@ -1,9 +1,17 @@
 """Build the notebooks from their sources in ``notebooks/src/`` and execute them.
 
 Each source is a Python file in the "percent" format: ``# %%`` starts a code cell and
-``# %% [markdown]`` a markdown cell (the text in ``#``-comments). The built notebook keeps the
-outputs of cells that carry ``# NBVAL_CHECK_OUTPUT`` (compared by ``pytest --nbval-lax``) and
-strips every other output. Run from the repository root::
+``# %% [markdown]`` a markdown cell (the text in ``#``-comments). The built notebook keeps
+
+* every output of the cells that carry ``# NBVAL_CHECK_OUTPUT`` (the only ones
+  ``pytest --nbval-lax`` compares);
+* in every other cell, the rich results a reader needs on a rendered page: figures
+  (``image/png``) and tables (``text/html``, e.g. pandas), each with its plain-text fallback;
+
+and strips the rest (printed text, warnings, execution counts), so that a rebuild changes
+nothing that did not change. Figures come from the kernel's inline backend (Agg, with
+``MPLBACKEND`` set for the kernel), whose PNGs carry no date, so a rebuild with the same
+versions and seeds gives the same bytes. Run from the repository root::
 
     uv run python notebooks/build.py            # all notebooks
     uv run python notebooks/build.py 01 04      # the ones whose names start so
@@ -11,6 +19,7 @@ strips every other output. Run from the repository root::
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -45,8 +54,25 @@ def parse(src: str) -> list[nbformat.NotebookNode]:
     return cells
 
 
+#: MIME types kept in the outputs of cells that nbval does not compare.
+RICH = ("image/png", "text/html")
+
+
+def rich_output(output: nbformat.NotebookNode) -> nbformat.NotebookNode | None:
+    """A figure or table output as ``display_data`` (no execution count), else ``None``."""
+    if output.get("output_type") not in ("display_data", "execute_result"):
+        return None
+    data = output.get("data", {})
+    if not any(k in data for k in RICH):
+        return None
+    keep = {k: v for k, v in data.items() if k in (*RICH, "text/plain")}
+    meta = {k: v for k, v in output.get("metadata", {}).items() if k in keep}
+    return nbformat.v4.new_output("display_data", data=keep, metadata=meta)
+
+
 def build(source: Path) -> Path:
     """Build and execute one notebook; return its path."""
+    os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"  # the kernel's
     nb = nbformat.v4.new_notebook()
     nb.cells = parse(source.read_text(encoding="utf-8"))
     for i, cell in enumerate(nb.cells):
@@ -58,7 +84,7 @@ def build(source: Path) -> Path:
     for cell in nb.cells:
         if cell.cell_type == "code":
             if CHECK not in cell.source:
-                cell.outputs = []
+                cell.outputs = [o for o in map(rich_output, cell.outputs) if o is not None]
                 cell.execution_count = None
             cell.metadata = {}
     target = HERE / (source.stem + ".ipynb")

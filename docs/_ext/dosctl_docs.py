@@ -346,7 +346,7 @@ def own_system_page(out: Path) -> None:
         "",
         "### A commented template",
         "",
-        "Printed by `dosctl template`:",
+        "The text of `dosctl.config.template()`, ready to edit:",
         "",
         "```toml",
         template_fn().rstrip("\n"),
