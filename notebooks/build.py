@@ -8,7 +8,7 @@ Each source is a Python file in the "percent" format: ``# %%`` starts a code cel
 * in every other cell, the rich results a reader needs on a rendered page: figures
   (``image/png``) and tables (``text/html``, e.g. pandas), each with its plain-text fallback;
 
-and strips the rest (printed text, warnings, execution counts), so that a rebuild changes
+and strips the rest (printed text, warnings), so that a rebuild changes
 nothing that did not change. Figures come from the kernel's inline backend (Agg, with
 ``MPLBACKEND`` set for the kernel), whose PNGs carry no date, so a rebuild with the same
 versions and seeds gives the same bytes. Run from the repository root::
@@ -70,6 +70,22 @@ def rich_output(output: nbformat.NotebookNode) -> nbformat.NotebookNode | None:
     return nbformat.v4.new_output("display_data", data=keep, metadata=meta)
 
 
+def strip(nb: nbformat.NotebookNode) -> None:
+    """Keep what :func:`rich_output` keeps outside the compared cells; number cells in order.
+
+    Every code cell gets its ordinal as execution count (what one run from the top gives):
+    nbval refuses a cell that has outputs but no count, and ordinals do not change per build.
+    """
+    k = 0
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            k += 1
+            if CHECK not in cell.source:
+                cell.outputs = [o for o in map(rich_output, cell.outputs) if o is not None]
+            cell.execution_count = k
+            cell.metadata = {}
+
+
 def build(source: Path) -> Path:
     """Build and execute one notebook; return its path."""
     os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"  # the kernel's
@@ -81,12 +97,7 @@ def build(source: Path) -> Path:
                                  "language": "python"}
     NotebookClient(nb, timeout=900, kernel_name="python3",
                    resources={"metadata": {"path": str(HERE)}}).execute()
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            if CHECK not in cell.source:
-                cell.outputs = [o for o in map(rich_output, cell.outputs) if o is not None]
-                cell.execution_count = None
-            cell.metadata = {}
+    strip(nb)
     target = HERE / (source.stem + ".ipynb")
     tmp = target.with_suffix(".ipynb.tmp")
     nbformat.write(nb, tmp)

@@ -31,9 +31,12 @@ def _draws_figures(nb: dict) -> bool:
 def test_outputs_kept_and_stripped(path):
     nb = json.loads(path.read_text(encoding="utf-8"))
     images = 0
+    k = 0
     for cell in nb["cells"]:
         if cell["cell_type"] != "code":
             continue
+        k += 1
+        assert cell["execution_count"] == k  # ordinals: nbval needs counts where outputs are
         checked = build.CHECK in "".join(cell["source"])
         for out in cell.get("outputs", []):
             images += "image/png" in out.get("data", {})
@@ -41,8 +44,6 @@ def test_outputs_kept_and_stripped(path):
                 # only rich outputs outside the compared cells: no printed text, no counts
                 assert out["output_type"] == "display_data", (path.name, out["output_type"])
                 assert set(out["data"]) & set(build.RICH)
-        if not checked:
-            assert cell["execution_count"] is None
     if _draws_figures(nb):
         assert images > 0, f"{path.name} draws figures but its committed outputs hold none"
 
