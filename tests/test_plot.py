@@ -165,3 +165,22 @@ def test_bad_inputs(sims):
         dplot.trajectories(sims, quantiles=(0.9, 0.1))
     with pytest.raises(Exception, match="schedule"):
         dplot.schedule_heatmap(np.zeros((2, 2, 2)))
+
+
+def test_reproduce_figures_any_channel_name(paper, sims, tmp_path):
+    from types import SimpleNamespace
+
+    from dosctl.paper.reproduce import _figures
+
+    _, design, _ = paper
+    rep = SimpleNamespace(
+        simulations={("mine", "udp", a): s for a, s in sims.items()}
+        | {("shared", "tcp", a): s for a, s in sims.items()},
+        config=SimpleNamespace(
+            plants={"mine": design.plant, "shared": design.plant},
+            epsilon={"mine": 0.1, "shared": 0.1},
+        ),
+    )
+    paths = _figures(rep, tmp_path)
+    assert [p.name for p in paths] == ["trajectories_mine_udp.png", "fig3_shared_tcp.png"]
+    assert all(p.stat().st_size > 0 for p in paths)

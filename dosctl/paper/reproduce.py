@@ -293,7 +293,9 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     """Figs. 3-4 of the paper (labels fig3, fig3a, fig4, fig4a) with a cost-over-time panel.
 
     One PNG per (channel, protocol): the mean state of each attack with its 5-95 % band
-    (:func:`dosctl.plot.trajectories`) and the cumulative stage cost beside it.
+    (:func:`dosctl.plot.trajectories`) and the cumulative stage cost beside it.  The paper's
+    channels ``shared`` / ``independent`` give ``fig3*`` / ``fig4*``; any other channel name
+    gives ``trajectories_{channel}_{protocol}.png``.
     """
     import matplotlib
 
@@ -309,9 +311,9 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
         ("independent", "tcp"): "fig4",
         ("independent", "udp"): "fig4a",
     }
-    for (channel, proto), fig_name in names.items():
-        if (channel, proto, ATTACKS[0]) not in rep.simulations:
-            continue
+    configs = list(dict.fromkeys((ch, pr) for ch, pr, _ in rep.simulations))
+    for channel, proto in configs:
+        fig_name = names.get((channel, proto), "trajectories")
         sims = {a: rep.simulations[(channel, proto, a)] for a in ATTACKS}
         plant = rep.config.plants[channel]
         R = sims[ATTACKS[0]].realizations
