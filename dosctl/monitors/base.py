@@ -1,0 +1,822 @@
+r"""The interface shared by every delivery monitor, and its alarm-probability result.
+
+A *delivery monitor* watches the 0/1 delivery indicators ``V_k`` of the actuation channels
+(``1`` = delivered, ``NOTES.md`` section 1) and raises an alarm when a statistic of them
+departs from the nominal delivery means ``mu`` (the operator's side of the paper's Section
+"Monitoring of Packet Losses and Attack Detection", label ``eq:region``).
+
+Channel models follow :class:`dosctl.detection.DetectionRegion`: a float ``mu`` is **one shared
+channel** (one draw per step gates every input, the monitor has one statistic), a sequence
+``(mu_1, ..., mu_m)`` is ``m`` independent channels, each with its own statistic.  An alarm of a
+multi-channel monitor is the union of its per-channel alarms; under independent deliveries
+``P(no alarm) = prod_i P(channel i has not alarmed)``.
+
+Every monitor offers
+
+* :meth:`DeliveryMonitor.reset` / :meth:`DeliveryMonitor.update` -- one step at a time;
+* :meth:`DeliveryMonitor.run` -- vectorised over realisations, equal to repeated ``update``;
+* :meth:`DeliveryMonitor.alarm_probability` -- ``P(alarm by step k)`` (or ``P(alarm at step
+  k)``) under independent Bernoulli deliveries, exact where the monitor's state is finite and
+  small, Monte Carlo with a Clopper-Pearson interval otherwise; the returned
+  :class:`AlarmProbability` says which.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, Literal, Self
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+from scipy import stats
+
+from .._validate import FloatArray, as_float_array, as_int, check_probabilities
+from ..detection import DetectionRegion
+from ..errors import DimensionError, InputError, ProbabilityError
+
+__all__ = [
+    "DEFAULT_CONFIDENCE",
+    "DEFAULT_REALIZATIONS",
+    "AlarmProbability",
+    "DeliveryMonitor",
+    "Method",
+    "clopper_pearson",
+]
+
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+#: ``"exact"`` or ``"monte_carlo"``.
+Method = Literal["exact", "monte_carlo"]
+
+#: Default number of Monte Carlo realisations.
+DEFAULT_REALIZATIONS = 20_000
+#: Default confidence level of Monte Carlo intervals.
+DEFAULT_CONFIDENCE = 0.99
+#: Realisations simulated per batch (memory bound; the numbers do not depend on it).
+_BATCH = 4096
+
+
+# ---------------------------------------------------------------------- validation helpers
+def real_scalar(
+    name: str,
+    value: Any,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    open_minimum: bool = False,
+) -> float:
+    """Return ``value`` as a finite float, rejecting bool, str and non-numbers.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : Any
+        The value to check.
+    minimum, maximum : float, optional
+        Inclusive bounds (``minimum`` exclusive when ``open_minimum``).
+    open_minimum : bool, optional
+        Make ``minimum`` a strict bound.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    InputError
+        If ``value`` is not a real number, not finite, or out of range.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
+        raise InputError(f"{name} must be a real number; found {type(value).__name__} {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise InputError(f"{name} must be finite; found {x!r}")
+    rng = f"in [{minimum}, {maximum}]" if minimum is not None and maximum is not None else ""
+    if minimum is not None and (x <= minimum if open_minimum else x < minimum):
+        op = ">" if open_minimum else ">="
+        raise InputError(f"{name} must be {rng or op + ' ' + str(minimum)}; found {x!r}")
+    if maximum is not None and x > maximum:
+        raise InputError(f"{name} must be {rng or '<= ' + str(maximum)}; found {x!r}")
+    return x
+
+
+def real_array(name: str, value: Any) -> FloatArray:
+    """Return ``value`` as a finite float array, rejecting bool and string entries.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : Any
+        A real number or array-like of real numbers.
+
+    Returns
+    -------
+    ndarray
+        The values as floats.
+
+    Raises
+    ------
+    InputError
+        For bool, str or other non-numeric input, or non-finite entries.
+    """
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged lists
+        raise InputError(f"{name} must be numeric; found {type(value).__name__}: {exc}") from None
+    if raw.dtype.kind not in "iuf":
+        raise InputError(
+            f"{name} must be real numbers; found dtype {raw.dtype} ({type(value).__name__})"
+        )
+    return as_float_array(name, raw)
+
+
+def resolve_nominal(nominal: Any) -> tuple[FloatArray, bool]:
+    """Nominal delivery means and channel model from a float, a sequence or a region.
+
+    Parameters
+    ----------
+    nominal : float, sequence of float or DetectionRegion
+        A float is one shared channel; a sequence is independent channels; a region gives its
+        ``delivery`` and ``shared``.
+
+    Returns
+    -------
+    mu : ndarray, shape (dim,)
+        Nominal delivery means (read-only).
+    shared : bool
+        Whether the monitor watches one shared channel.
+
+    Raises
+    ------
+    ProbabilityError
+        If a mean lies outside ``[0, 1]``.
+    DimensionError
+        If ``nominal`` has more than one axis or no entry.
+    """
+    if isinstance(nominal, DetectionRegion):
+        mu = np.array(nominal.delivery, dtype=float)
+        shared = nominal.shared
+    else:
+        arr = real_array("nominal", nominal)
+        if arr.ndim > 1:
+            raise DimensionError(
+                "nominal must be a float (shared channel) or a 1-D sequence (independent "
+                f"channels); found shape {arr.shape}"
+            )
+        shared = arr.ndim == 0
+        mu = arr.reshape(-1).copy()
+        if mu.size == 0:
+            raise DimensionError("nominal must have at least one channel; found length 0")
+        check_probabilities("nominal", mu)
+    mu.flags.writeable = False
+    return mu, shared
+
+
+def schedule_table(schedule: Any, dim: int, shared: bool, steps: int) -> FloatArray:
+    """Resolve a delivery-mean schedule to a ``(steps, dim)`` table.
+
+    Parameters
+    ----------
+    schedule : float or array_like
+        A float (all channels, all steps); shape ``(dim,)`` (per channel); shape
+        ``(steps, dim)`` or ``(steps, 1)`` (per step).  For a one-dimensional monitor (a shared
+        channel or a single channel) a vector of length ``steps`` is a per-step schedule.
+    dim : int
+        Number of monitored channels.
+    shared : bool
+        Whether the monitor watches one shared channel.
+    steps : int
+        Number of steps.
+
+    Returns
+    -------
+    ndarray, shape (steps, dim)
+        ``table[k - 1, i]`` is the delivery mean of channel ``i`` at step ``k``.
+
+    Raises
+    ------
+    DimensionError
+        If the shape fits none of the above.
+    ProbabilityError
+        If a mean lies outside ``[0, 1]``.
+    """
+    arr = real_array("schedule", schedule)
+    if arr.ndim == 0:
+        table = np.broadcast_to(arr, (steps, dim))
+    elif arr.ndim == 1:
+        if arr.size == dim:
+            table = np.broadcast_to(arr, (steps, dim))
+        elif dim == 1 and arr.size == steps:
+            table = arr[:, None]
+        else:
+            what = "1 (shared channel)" if shared else str(dim)
+            raise DimensionError(
+                f"schedule must be a float, one mean per channel (length {what}) or a per-step "
+                f"table of shape ({steps}, {dim}); found length {arr.size}"
+            )
+    elif arr.ndim == 2:
+        if arr.shape[0] != steps or arr.shape[1] not in (1, dim):
+            raise DimensionError(
+                f"schedule as a per-step table must have shape ({steps}, {dim}); found {arr.shape}"
+            )
+        table = np.broadcast_to(arr, (steps, dim))
+    else:
+        raise DimensionError(f"schedule must have at most 2 axes; found shape {arr.shape}")
+    check_probabilities("schedule", np.asarray(table))
+    return np.array(table, dtype=float)
+
+
+def make_rng(seed: Any) -> np.random.Generator:
+    """A :class:`numpy.random.Generator` from an int seed (or a Generator, used as is).
+
+    Parameters
+    ----------
+    seed : int or numpy.random.Generator
+        Seed ``>= 0``; the same seed gives the same numbers.
+
+    Returns
+    -------
+    numpy.random.Generator
+        The generator.
+
+    Raises
+    ------
+    InputError
+        If ``seed`` is neither.
+    """
+    if isinstance(seed, np.random.Generator):
+        return seed
+    return np.random.default_rng(as_int("seed", seed, minimum=0))
+
+
+def clopper_pearson(
+    successes: ArrayLike, trials: int, confidence: float
+) -> tuple[FloatArray, FloatArray]:
+    """Two-sided Clopper-Pearson interval of a binomial proportion.
+
+    Parameters
+    ----------
+    successes : array_like of int
+        Counts ``x`` (``0 <= x <= trials``).
+    trials : int
+        Number of trials ``n >= 1``.
+    confidence : float
+        Confidence level in ``(0, 1)``.
+
+    Returns
+    -------
+    low, high : ndarray
+        ``Beta(a/2; x, n - x + 1)`` and ``Beta(1 - a/2; x + 1, n - x)`` quantiles,
+        ``a = 1 - confidence`` (0 and 1 at the ends).  Conservative: covers with probability
+        at least ``confidence``.
+    """
+    x = np.asarray(successes, dtype=float)
+    n = float(trials)
+    a = 1.0 - confidence
+    with np.errstate(invalid="ignore"):
+        low = np.where(x > 0, stats.beta.ppf(a / 2, x, n - x + 1), 0.0)
+        high = np.where(x < n, stats.beta.ppf(1 - a / 2, x + 1, n - x), 1.0)
+    return np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+
+
+# ---------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class AlarmProbability:
+    """Alarm probabilities of a monitor and how they were obtained.
+
+    Attributes
+    ----------
+    values : ndarray, shape (steps,)
+        ``P(alarm by step k)`` (``cumulative=True``) or ``P(alarm at step k)``, ``k = 1..steps``.
+    method : {"exact", "monte_carlo"}
+        ``"exact"``: a finite-state propagation, no sampling error.  ``"monte_carlo"``:
+        sample frequencies over ``realizations`` runs of :meth:`DeliveryMonitor.run`.
+    ci_low, ci_high : ndarray, shape (steps,)
+        Pointwise Clopper-Pearson interval at level ``confidence`` (equal to ``values`` when
+        exact).
+    realizations : int
+        Number of Monte Carlo runs (0 when exact).
+    confidence : float
+        Level of the interval (``nan`` when exact).
+    cumulative : bool
+        Whether ``values`` are ``P(alarm by k)`` or ``P(alarm at k)``.
+    seed : int or None
+        Seed of the Monte Carlo (``None`` when exact or when a Generator was passed).
+    """
+
+    values: FloatArray
+    method: Method
+    ci_low: FloatArray
+    ci_high: FloatArray
+    realizations: int = 0
+    confidence: float = float("nan")
+    cumulative: bool = True
+    seed: int | None = None
+    note: str = field(default="")
+
+    @property
+    def exact(self) -> bool:
+        """``True`` when the values are exact."""
+        return self.method == "exact"
+
+    def contains(self, values: ArrayLike, atol: float = 0.0) -> bool:
+        """Whether ``values`` lie inside the interval at every step (with slack ``atol``).
+
+        Parameters
+        ----------
+        values : array_like, shape (steps,)
+            Probabilities to compare.
+        atol : float, optional
+            Absolute slack.
+
+        Returns
+        -------
+        bool
+            ``ci_low - atol <= values <= ci_high + atol`` everywhere.
+        """
+        v = np.asarray(values, dtype=float)
+        return bool(np.all((v >= self.ci_low - atol) & (v <= self.ci_high + atol)))
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per step: ``step``, ``probability``, ``ci_low``, ``ci_high``, ``method``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The table.
+        """
+        steps = np.arange(1, self.values.size + 1)
+        return pd.DataFrame(
+            {
+                "step": steps,
+                "probability": self.values,
+                "ci_low": self.ci_low,
+                "ci_high": self.ci_high,
+                "method": self.method,
+            }
+        )
+
+
+# ---------------------------------------------------------------------- interface
+class DeliveryMonitor(ABC):
+    """A test on the delivery indicators of the actuation channels.
+
+    Subclasses define the per-channel statistic and its alarm rule through three hooks:
+    :meth:`_reset_state` / :meth:`_step` (one step, for :meth:`update`), :meth:`_run_channels`
+    (vectorised, for :meth:`run`) and :meth:`_exact_channel` (finite-state propagation, or
+    ``None`` when the state space is too large).  The two simulation paths are written
+    separately and tested equal.
+
+    Parameters
+    ----------
+    nominal : float, sequence of float or DetectionRegion
+        Nominal delivery means ``mu``: a float is one shared channel, a sequence independent
+        channels (a region gives its own).
+    threshold : float
+        Alarm threshold ``>= 0`` (the meaning depends on the monitor).
+    """
+
+    #: Short family name used in tables.
+    family: str = "monitor"
+
+    def __init__(self, nominal: Any, threshold: Any) -> None:
+        self._mu, self._shared = resolve_nominal(nominal)
+        self._threshold = real_scalar("threshold", threshold, minimum=0.0)
+        self._k = 0
+        self._reset_state()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def nominal(self) -> FloatArray:
+        """Nominal delivery means ``mu`` (length 1 for a shared channel)."""
+        return self._mu
+
+    @property
+    def shared(self) -> bool:
+        """``True`` for one shared channel."""
+        return self._shared
+
+    @property
+    def dim(self) -> int:
+        """Number of monitored statistics: 1 for a shared channel, ``m`` otherwise."""
+        return int(self._mu.size)
+
+    @property
+    def threshold(self) -> float:
+        """The alarm threshold."""
+        return self._threshold
+
+    @property
+    def step_count(self) -> int:
+        """Number of :meth:`update` calls since the last :meth:`reset`."""
+        return self._k
+
+    def _nominal_arg(self) -> float | list[float]:
+        return float(self._mu[0]) if self._shared else self._mu.tolist()
+
+    @abstractmethod
+    def with_threshold(self, threshold: float) -> Self:
+        """The same monitor with another threshold (used by calibration).
+
+        Parameters
+        ----------
+        threshold : float
+            The new threshold.
+
+        Returns
+        -------
+        DeliveryMonitor
+            A new monitor of the same family.
+        """
+
+    def threshold_candidates(self, steps: int) -> FloatArray | None:
+        """Thresholds at which the alarm probability can change, or ``None`` if continuous.
+
+        For count- and lattice-based monitors the alarm event, hence its probability, is a
+        right-continuous step function of the threshold: constant on ``[c_j, c_{j+1})``.
+        The sorted candidates start at 0 and end at a threshold above which no alarm is
+        possible within ``steps``.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        ndarray or None
+            Sorted candidate thresholds.
+        """
+        del steps
+        return None
+
+    def threshold_ceiling(self, steps: int) -> float:
+        """A threshold at which no alarm is possible within ``steps`` (bisection bracket).
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        float
+            Upper end of the threshold bracket.
+        """
+        del steps
+        return 1.0
+
+    # ------------------------------------------------------------------ stepping
+    def reset(self) -> None:
+        """Forget all deliveries seen by :meth:`update`."""
+        self._k = 0
+        self._reset_state()
+
+    def update(self, deliveries: Any) -> bool:
+        """Feed one step of deliveries; return whether the monitor alarms at this step.
+
+        Parameters
+        ----------
+        deliveries : int, bool or array_like of {0, 1}
+            Shape ``(dim,)``; a scalar on a shared channel (or on one channel); on a shared
+            channel also ``(m,)`` with equal entries (the ``m`` inputs gated by one draw).
+
+        Returns
+        -------
+        bool
+            ``True`` if the test fails at this step (not cumulative).
+
+        Raises
+        ------
+        InputError
+            If an entry is not 0 or 1, or a shared channel gets unequal entries.
+        DimensionError
+            For a wrong number of channels.
+        """
+        v = np.asarray(deliveries)
+        if v.ndim == 0:
+            if self.dim != 1:
+                raise DimensionError(
+                    f"deliveries must have one entry per channel (length {self.dim}); "
+                    "found a scalar"
+                )
+            v = v.reshape(1)
+        if v.ndim != 1:
+            raise DimensionError(
+                f"deliveries must be a vector of length {self.dim}; found shape {v.shape}"
+            )
+        v = self._as_binary("deliveries", v)
+        if v.size != self.dim:
+            if not (self._shared and v.size >= 1):
+                raise DimensionError(
+                    f"deliveries has the wrong number of channels; expected {self.dim}, "
+                    f"found {v.size}"
+                )
+            if np.any(v != v[0]):
+                raise InputError(
+                    "deliveries must have equal entries on a shared channel (one draw gates "
+                    f"all {v.size} inputs); found {v.tolist()}"
+                )
+            v = v[:1]
+        self._k += 1
+        return bool(np.any(self._step(v.astype(np.int64))))
+
+    @staticmethod
+    def _as_binary(name: str, d: NDArray[Any]) -> NDArray[Any]:
+        if d.dtype == np.bool_:
+            return d
+        if d.dtype.kind not in "iuf":
+            raise InputError(f"{name} must be 0/1 or bool; found dtype {d.dtype}")
+        bad = (d != 0) & (d != 1)
+        if np.any(bad):
+            raise InputError(
+                f"{name} must contain only 0 (lost) and 1 (delivered); found "
+                f"{d[bad].ravel()[0].item()!r}"
+            )
+        return d
+
+    def run(self, delivered: Any) -> BoolArray:
+        """Apply the monitor to delivery sequences (vectorised over realisations).
+
+        Parameters
+        ----------
+        delivered : array_like of {0, 1} or bool, shape (R, steps, channels) or (steps, channels)
+            ``1`` = delivered; ``channels = dim``, or on a shared channel ``m >= 1`` equal
+            columns.  A 2-D input is one realisation.
+
+        Returns
+        -------
+        ndarray of bool, shape (R, steps) (or (steps,))
+            ``alarm[r, k - 1]``: the test fails at step ``k`` (not cumulative).  Equal to
+            :meth:`reset` followed by ``steps`` calls of :meth:`update`.
+
+        Raises
+        ------
+        InputError
+            If an entry is not 0 or 1, or a shared channel gets unequal columns.
+        DimensionError
+            For a wrong number of axes or channels.
+        """
+        d = np.asarray(delivered)
+        single = d.ndim == 2
+        if single:
+            d = d[None]
+        if d.ndim != 3:
+            raise DimensionError(
+                "delivered must have shape (realizations, steps, channels); "
+                f"found shape {np.shape(delivered)}"
+            )
+        d = self._as_binary("delivered", d)
+        _, steps, channels = d.shape
+        if steps == 0:
+            raise DimensionError("delivered must have at least one step; found 0")
+        if channels != self.dim:
+            if not (self._shared and channels >= 1):
+                raise DimensionError(
+                    f"delivered has the wrong number of channels; expected {self.dim}, "
+                    f"found {channels}"
+                )
+            if np.any(d != d[..., :1]):
+                raise InputError(
+                    "delivered must have equal columns on a shared channel (one draw gates "
+                    f"all {channels} inputs); found unequal columns"
+                )
+            d = d[..., :1]
+        alarm = np.any(self._run_channels(d.astype(np.int64)), axis=-1)
+        return alarm[0] if single else alarm
+
+    # ------------------------------------------------------------------ hooks
+    @abstractmethod
+    def _reset_state(self) -> None:
+        """Reset the per-channel state used by :meth:`_step`."""
+
+    @abstractmethod
+    def _step(self, v: IntArray) -> BoolArray:
+        """Advance the state by one step of deliveries ``v`` (dim,); per-channel alarms."""
+
+    @abstractmethod
+    def _run_channels(self, d: IntArray) -> BoolArray:
+        """Per-channel alarms (R, steps, dim) of deliveries ``d`` (R, steps, dim)."""
+
+    @abstractmethod
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        """Exact per-channel alarm probability (steps,) for means ``p`` (steps,), or ``None``."""
+
+    # ------------------------------------------------------------------ probabilities
+    def exact_available(self, steps: int) -> bool:
+        """Whether :meth:`alarm_probability` can be exact for runs of ``steps`` steps.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        bool
+            ``True`` when every channel has a finite, small enough state space.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        p = np.broadcast_to(self._mu, (steps, self.dim))
+        return all(
+            self._exact_channel(i, np.array(p[:, i]), True) is not None for i in range(self.dim)
+        )
+
+    def alarm_probability(
+        self,
+        schedule: Any,
+        steps: int,
+        *,
+        cumulative: bool = True,
+        method: Literal["auto", "exact", "monte_carlo"] = "auto",
+        realizations: int = DEFAULT_REALIZATIONS,
+        seed: int | np.random.Generator = 0,
+        confidence: float = DEFAULT_CONFIDENCE,
+    ) -> AlarmProbability:
+        """Probability that the monitor has alarmed by step ``k`` (or alarms at step ``k``).
+
+        Deliveries are independent Bernoulli variables with means ``schedule`` (the attacked
+        means ``M^alpha``, or the nominal ones for false alarms), independent across steps
+        and channels (a shared channel has one draw per step).
+
+        Parameters
+        ----------
+        schedule : float or array_like
+            Delivery means: a float, one per channel ``(dim,)``, or per step ``(steps, dim)``
+            (see :func:`schedule_table`).
+        steps : int
+            Number of steps ``>= 1``.
+        cumulative : bool, optional
+            ``True`` (default): ``P(alarm at some step j <= k)``; ``False``: ``P(alarm at
+            step k)`` (the per-step false-alarm rate).
+        method : {"auto", "exact", "monte_carlo"}, optional
+            ``"auto"`` is exact where available (:meth:`exact_available`), Monte Carlo
+            otherwise; ``"exact"`` raises if not available.
+        realizations : int, optional
+            Monte Carlo runs (default 20000).
+        seed : int or numpy.random.Generator, optional
+            Monte Carlo seed (default 0); the same seed gives the same numbers.
+        confidence : float, optional
+            Level of the Monte Carlo interval (default 0.99).
+
+        Returns
+        -------
+        AlarmProbability
+            Values, method, interval.
+
+        Raises
+        ------
+        InputError
+            For a bad ``method``, ``steps``, ``realizations``, ``seed`` or ``confidence``,
+            or ``method="exact"`` where no exact computation exists.
+        DimensionError, ProbabilityError
+            For a bad ``schedule``.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        if not isinstance(cumulative, bool):
+            raise InputError(f"cumulative must be a bool; found {cumulative!r}")
+        if method not in ("auto", "exact", "monte_carlo"):
+            raise InputError(f"method must be 'auto', 'exact' or 'monte_carlo'; found {method!r}")
+        table = schedule_table(schedule, self.dim, self._shared, steps)
+        if method != "monte_carlo":
+            exact = self._exact(table, cumulative)
+            if exact is not None:
+                return AlarmProbability(
+                    values=exact,
+                    method="exact",
+                    ci_low=exact.copy(),
+                    ci_high=exact.copy(),
+                    cumulative=cumulative,
+                )
+            if method == "exact":
+                raise InputError(
+                    f"method='exact' is not available for {self!r} over steps={steps} (state "
+                    "space too large or not finite); use method='auto' or 'monte_carlo'"
+                )
+        realizations = as_int("realizations", realizations, minimum=1)
+        confidence = real_scalar("confidence", confidence, minimum=0.0, open_minimum=True)
+        if confidence >= 1.0:
+            raise ProbabilityError(f"confidence must lie in (0, 1); found {confidence!r}")
+        seed_val = None if isinstance(seed, np.random.Generator) else seed
+        rng = make_rng(seed)
+        delivered = self.simulate_deliveries(table, realizations, rng)
+        alarms = self.run(delivered)
+        return monte_carlo_result(alarms, cumulative, confidence, seed_val)
+
+    def false_alarm_probability(self, steps: int, **kwargs: Any) -> AlarmProbability:
+        """:meth:`alarm_probability` at the nominal means ``mu``.
+
+        Parameters
+        ----------
+        steps : int
+            Number of steps.
+        **kwargs
+            Passed to :meth:`alarm_probability` (``cumulative``, ``method``, ...).
+
+        Returns
+        -------
+        AlarmProbability
+            False-alarm probabilities.
+        """
+        return self.alarm_probability(self._mu, steps, **kwargs)
+
+    def simulate_deliveries(
+        self, table: FloatArray, realizations: int, rng: np.random.Generator
+    ) -> BoolArray:
+        """Draw independent Bernoulli deliveries with means ``table``.
+
+        Parameters
+        ----------
+        table : ndarray, shape (steps, dim)
+            Delivery means (from :func:`schedule_table`).
+        realizations : int
+            Number of runs ``R``.
+        rng : numpy.random.Generator
+            Source of randomness; draws are taken in batches of a fixed size so the numbers
+            depend on the seed only.
+
+        Returns
+        -------
+        ndarray of bool, shape (R, steps, dim)
+            ``True`` = delivered.
+        """
+        steps, dim = table.shape
+        out = np.empty((realizations, steps, dim), dtype=bool)
+        for start in range(0, realizations, _BATCH):
+            stop = min(start + _BATCH, realizations)
+            out[start:stop] = rng.random((stop - start, steps, dim)) < table
+        return out
+
+    def _exact(self, table: FloatArray, cumulative: bool) -> FloatArray | None:
+        per = []
+        for i in range(self.dim):
+            a = self._exact_channel(i, np.ascontiguousarray(table[:, i]), cumulative)
+            if a is None:
+                return None
+            per.append(np.clip(a, 0.0, 1.0))
+        return combine_channels(np.array(per))
+
+
+def combine_channels(per_channel: FloatArray) -> FloatArray:
+    """Union of independent per-channel alarm events: ``1 - prod_i (1 - a_i)``.
+
+    Parameters
+    ----------
+    per_channel : ndarray, shape (dim, steps)
+        Per-channel probabilities.
+
+    Returns
+    -------
+    ndarray, shape (steps,)
+        Probability that some channel alarms.
+    """
+    if per_channel.shape[0] == 1:
+        return np.array(per_channel[0], dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.asarray(0.0 - np.expm1(np.sum(np.log1p(-per_channel), axis=0)), dtype=float)
+
+
+def monte_carlo_result(
+    alarms: BoolArray, cumulative: bool, confidence: float, seed: int | None
+) -> AlarmProbability:
+    """Frequencies of (cumulative) alarms with their Clopper-Pearson interval.
+
+    Parameters
+    ----------
+    alarms : ndarray of bool, shape (R, steps)
+        Per-step alarms from :meth:`DeliveryMonitor.run`.
+    cumulative : bool
+        Count alarms by step ``k`` (``True``) or at step ``k``.
+    confidence : float
+        Level of the interval.
+    seed : int or None
+        Seed recorded in the result.
+
+    Returns
+    -------
+    AlarmProbability
+        Method ``"monte_carlo"``.
+    """
+    R = alarms.shape[0]
+    events = np.logical_or.accumulate(alarms, axis=1) if cumulative else alarms
+    counts = events.sum(axis=0)
+    low, high = clopper_pearson(counts, R, confidence)
+    return AlarmProbability(
+        values=counts / R,
+        method="monte_carlo",
+        ci_low=low,
+        ci_high=high,
+        realizations=R,
+        confidence=confidence,
+        cumulative=cumulative,
+        seed=seed,
+    )

@@ -1,0 +1,353 @@
+r"""Thresholds calibrated to a false-alarm target (issue 15, item 1).
+
+:func:`calibrate` finds, for a monitor family (a monitor whose threshold is to be replaced, or
+a callable ``threshold -> monitor``), the threshold whose false-alarm probability at the
+nominal means meets a target ``beta``:
+
+* ``per_step=False``: ``P(alarm by step T) <= beta`` (the run false-alarm probability);
+* ``per_step=True``: ``max_{k <= T} P(alarm at step k) <= beta`` (every step's false-alarm
+  probability, alarms not absorbing).
+
+Every false-alarm probability is non-increasing in the threshold (the alarm events shrink).
+For count- and lattice-based monitors (running mean, window, CUSUM on a lattice) it is a
+right-continuous step function, constant between consecutive *candidate* thresholds
+(:meth:`DeliveryMonitor.threshold_candidates`); the bisection then runs over the sorted
+candidates and returns the **smallest** threshold that meets the target, with the rate it
+achieves (usually below ``beta``: the attainable rates are discrete).  Otherwise (EWMA,
+CUSUM off-lattice) it bisects the threshold interval down to a tolerance and returns the
+upper end of the final bracket, which meets the target.
+
+With exact probabilities the target is checked exactly.  With Monte Carlo, all thresholds
+are evaluated on the same simulated deliveries (common random numbers, so the estimate is
+monotone in the threshold) and the target must hold at the **upper end** of the
+Clopper-Pearson interval (for ``per_step``: at every step, pointwise).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+
+from .._validate import as_int
+from ..errors import InputError, ProbabilityError
+from .base import (
+    DEFAULT_CONFIDENCE,
+    DEFAULT_REALIZATIONS,
+    DeliveryMonitor,
+    Method,
+    make_rng,
+    monte_carlo_result,
+    real_scalar,
+    schedule_table,
+)
+
+__all__ = ["Calibration", "calibrate"]
+
+#: Slack of the exact check against floating-point rounding of the probabilities.
+EXACT_SLACK = 1e-15
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibrated monitor and the false-alarm rate it achieves.
+
+    Attributes
+    ----------
+    monitor : DeliveryMonitor
+        The family member with the calibrated threshold.
+    threshold : float
+        The threshold.
+    achieved : float
+        Its false-alarm rate (run probability by ``steps``, or largest per-step probability):
+        exact, or the Monte Carlo estimate.
+    ci_low, ci_high : float
+        Monte Carlo interval of ``achieved`` (equal to it when exact).
+    method : {"exact", "monte_carlo"}
+        How the rates were computed.
+    target : float
+        The target ``beta``.
+    steps : int
+        Run length ``T``.
+    per_step : bool
+        Whether the target is per step.
+    realizations : int
+        Monte Carlo runs (0 when exact).
+    confidence : float
+        Level of the Monte Carlo interval (``nan`` when exact).
+    evaluations : int
+        Number of thresholds evaluated.
+    search : {"candidates", "bisection"}
+        Bisection over the discrete candidate thresholds, or over an interval.
+    """
+
+    monitor: DeliveryMonitor
+    threshold: float
+    achieved: float
+    ci_low: float
+    ci_high: float
+    method: Method
+    target: float
+    steps: int
+    per_step: bool
+    realizations: int
+    confidence: float
+    evaluations: int
+    search: Literal["candidates", "bisection"]
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One-row table of the calibration.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``family``, ``monitor``, ``threshold``, ``achieved``, ``ci_low``,
+            ``ci_high``, ``target``, ``steps``, ``per_step``, ``method``.
+        """
+        return pd.DataFrame(
+            [
+                {
+                    "family": self.monitor.family,
+                    "monitor": repr(self.monitor),
+                    "threshold": self.threshold,
+                    "achieved": self.achieved,
+                    "ci_low": self.ci_low,
+                    "ci_high": self.ci_high,
+                    "target": self.target,
+                    "steps": self.steps,
+                    "per_step": self.per_step,
+                    "method": self.method,
+                }
+            ]
+        )
+
+
+class _NotExact(Exception):
+    pass
+
+
+def calibrate(
+    monitor_family: DeliveryMonitor | Callable[[float], DeliveryMonitor],
+    false_alarm: float,
+    steps: int,
+    per_step: bool = False,
+    *,
+    method: Literal["auto", "exact", "monte_carlo"] = "auto",
+    realizations: int = DEFAULT_REALIZATIONS,
+    seed: int | np.random.Generator = 0,
+    confidence: float = DEFAULT_CONFIDENCE,
+    tol: float = 1e-6,
+) -> Calibration:
+    """Smallest threshold whose false-alarm rate at the nominal means is at most ``false_alarm``.
+
+    Parameters
+    ----------
+    monitor_family : DeliveryMonitor or callable
+        A monitor (its threshold is replaced through ``with_threshold``) or a callable
+        ``threshold -> DeliveryMonitor`` (all members with the same nominal means).
+    false_alarm : float
+        Target ``beta`` in ``[0, 1]``.
+    steps : int
+        Run length ``T >= 1``.
+    per_step : bool, optional
+        ``False`` (default): ``P(alarm by T) <= beta``; ``True``:
+        ``P(alarm at step k) <= beta`` for every ``k <= T``.
+    method : {"auto", "exact", "monte_carlo"}, optional
+        ``"auto"``: exact where every evaluated threshold has an exact probability, Monte
+        Carlo otherwise.
+    realizations : int, optional
+        Monte Carlo runs (default 20000).
+    seed : int or numpy.random.Generator, optional
+        Monte Carlo seed (default 0).
+    confidence : float, optional
+        Level of the Monte Carlo interval (default 0.99).
+    tol : float, optional
+        Bracket width (relative to ``max(1, threshold)``) of the interval bisection.
+
+    Returns
+    -------
+    Calibration
+        The calibrated monitor, its threshold and achieved rate, and how they were found.
+
+    Raises
+    ------
+    InputError
+        For a bad family, ``steps``, ``method``, ``tol``, or ``method="exact"`` without an
+        exact probability; or when even the largest threshold misses the Monte Carlo target
+        (too few ``realizations``).
+    ProbabilityError
+        If ``false_alarm`` lies outside ``[0, 1]``.
+
+    Notes
+    -----
+    Module notes: step functions, common random numbers, the interval's upper end.
+    """
+    if isinstance(monitor_family, DeliveryMonitor):
+        make: Callable[[float], DeliveryMonitor] = monitor_family.with_threshold
+    elif callable(monitor_family):
+        make = monitor_family
+    else:
+        raise InputError(
+            "monitor_family must be a DeliveryMonitor or a callable threshold -> "
+            f"DeliveryMonitor; found {type(monitor_family).__name__}"
+        )
+    beta = real_scalar("false_alarm", false_alarm)
+    if not 0.0 <= beta <= 1.0:
+        raise ProbabilityError(f"false_alarm must lie in [0, 1]; found {beta!r}")
+    steps = as_int("steps", steps, minimum=1)
+    if not isinstance(per_step, bool):
+        raise InputError(f"per_step must be a bool; found {per_step!r}")
+    if method not in ("auto", "exact", "monte_carlo"):
+        raise InputError(f"method must be 'auto', 'exact' or 'monte_carlo'; found {method!r}")
+    tol = real_scalar("tol", tol, minimum=0.0, open_minimum=True)
+    template = _member(make, 0.0)
+
+    if method != "monte_carlo":
+        try:
+            return _search(
+                make,
+                template,
+                beta,
+                steps,
+                per_step,
+                _exact_rate(steps, per_step),
+                tol,
+                "exact",
+                0,
+                float("nan"),
+            )
+        except _NotExact:
+            if method == "exact":
+                raise InputError(
+                    f"method='exact' is not available for {template!r} over steps={steps}; "
+                    "use method='auto' or 'monte_carlo'"
+                ) from None
+    realizations = as_int("realizations", realizations, minimum=1)
+    confidence = real_scalar("confidence", confidence, minimum=0.0, open_minimum=True)
+    if confidence >= 1.0:
+        raise ProbabilityError(f"confidence must lie in (0, 1); found {confidence!r}")
+    table = schedule_table(template.nominal, template.dim, template.shared, steps)
+    delivered = template.simulate_deliveries(table, realizations, make_rng(seed))
+
+    def mc_rate(mon: DeliveryMonitor) -> tuple[float, float, float]:
+        res = monte_carlo_result(mon.run(delivered), not per_step, confidence, None)
+        k = int(np.argmax(res.ci_high)) if per_step else steps - 1
+        return float(res.values[k]), float(res.ci_low[k]), float(res.ci_high[k])
+
+    return _search(
+        make, template, beta, steps, per_step, mc_rate, tol, "monte_carlo", realizations, confidence
+    )
+
+
+def _member(make: Callable[[float], DeliveryMonitor], threshold: float) -> DeliveryMonitor:
+    mon = make(threshold)
+    if not isinstance(mon, DeliveryMonitor):
+        raise InputError(
+            f"monitor_family({threshold!r}) must return a DeliveryMonitor; found "
+            f"{type(mon).__name__}"
+        )
+    return mon
+
+
+def _exact_rate(
+    steps: int, per_step: bool
+) -> Callable[[DeliveryMonitor], tuple[float, float, float]]:
+    def rate(mon: DeliveryMonitor) -> tuple[float, float, float]:
+        table = schedule_table(mon.nominal, mon.dim, mon.shared, steps)
+        values = mon._exact(table, not per_step)  # the exact engine only, no fallback
+        if values is None:
+            raise _NotExact
+        v = float(values.max() if per_step else values[-1])
+        return v, v, v
+
+    return rate
+
+
+def _search(
+    make: Callable[[float], DeliveryMonitor],
+    template: DeliveryMonitor,
+    beta: float,
+    steps: int,
+    per_step: bool,
+    rate: Callable[[DeliveryMonitor], tuple[float, float, float]],
+    tol: float,
+    method: Method,
+    realizations: int,
+    confidence: float,
+) -> Calibration:
+    exact = method == "exact"
+    cache: dict[float, tuple[float, float, float]] = {}
+
+    def evaluate(h: float) -> tuple[float, float, float]:
+        if h not in cache:
+            cache[h] = rate(_member(make, h))
+        return cache[h]
+
+    def ok(h: float) -> bool:
+        v, _, hi = evaluate(h)
+        return v <= beta + EXACT_SLACK if exact else hi <= beta
+
+    candidates = template.threshold_candidates(steps)
+    search: Literal["candidates", "bisection"]
+    if candidates is not None:
+        search = "candidates"
+        lo_i, hi_i = 0, candidates.size - 1
+        if not ok(float(candidates[hi_i])):
+            _unreachable(template, float(candidates[hi_i]), beta, evaluate, method)
+        if ok(float(candidates[0])):
+            hi_i = 0
+        while hi_i - lo_i > 1:  # invariant: candidates[hi_i] meets the target, lo_i does not
+            mid = (lo_i + hi_i) // 2
+            if ok(float(candidates[mid])):
+                hi_i = mid
+            else:
+                lo_i = mid
+        h = float(candidates[hi_i])
+    else:
+        search = "bisection"
+        a, b = 0.0, template.threshold_ceiling(steps)
+        if not ok(b):
+            _unreachable(template, b, beta, evaluate, method)
+        if ok(a):
+            b = a
+        while b - a > tol * max(1.0, b):
+            half = 0.5 * (a + b)
+            if ok(half):
+                b = half
+            else:
+                a = half
+        h = b
+    v, clo, chi = evaluate(h)
+    return Calibration(
+        monitor=_member(make, h),
+        threshold=h,
+        achieved=v,
+        ci_low=clo,
+        ci_high=chi,
+        method=method,
+        target=beta,
+        steps=steps,
+        per_step=per_step,
+        realizations=realizations,
+        confidence=confidence,
+        evaluations=len(cache),
+        search=search,
+    )
+
+
+def _unreachable(
+    template: DeliveryMonitor,
+    h: float,
+    beta: float,
+    evaluate: Callable[[float], tuple[float, float, float]],
+    method: Method,
+) -> None:
+    v, _, hi = evaluate(h)
+    raise InputError(
+        f"false_alarm={beta!r} cannot be met by {type(template).__name__}: at the largest "
+        f"threshold {h:.6g} the rate is {v:.6g} ({method}, interval upper end {hi:.6g}); "
+        "with Monte Carlo, increase realizations"
+    )

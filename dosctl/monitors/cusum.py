@@ -1,0 +1,300 @@
+r"""Two-sided CUSUM test for a shift of the delivery mean in either direction.
+
+Channel ``i`` keeps (Page's recursion, both directions, ``S_0^+ = S_0^- = 0``)
+
+.. math::
+
+    S_k^+ = \max(0, S_{k-1}^+ + (V_k - \mu_i) - \kappa), \qquad
+    S_k^- = \max(0, S_{k-1}^- - (V_k - \mu_i) - \kappa),
+
+and alarms at step ``k`` when :math:`S_k^+ > h` or :math:`S_k^- > h`.  ``kappa >= 0`` is the
+allowance (half the smallest shift of interest), ``h`` the threshold.  Every step is tested.
+
+**The lattice.**  Write :math:`\mu_i = a/q` and :math:`\kappa = c/q` with a common denominator
+``q`` (the least one: the lcm of the denominators of the two rationals within ``1e-12`` of the
+floats, denominators up to ``max_denominator``, default 1000; ``mu = 0.7``, ``kappa = 0.1``
+give ``q = 10``).  The increments of ``q S^+`` are the integers ``q - a - c`` (delivered) and
+``-a - c`` (lost), those of ``q S^-`` are ``a - c`` (lost) and ``a - c - q`` (delivered), and the
+clip at 0 keeps integers integers, so ``q S^{+/-}`` are non-negative integers.  The alarm
+``S > h`` is ``q S > H`` with ``H = floor(q h + tol)``, ``tol = COUNT_TOL * max(1, q h)``.
+Among the runs that have not alarmed ``(q S^+, q S^-)`` lies in ``{0..H}^2``: a finite chain of
+``(H + 1)^2`` states, propagated exactly step by step (a time-varying schedule only changes
+the weights).  Per-step probabilities do not absorb, so they use the reachable range
+``0..steps * max(increment, 0)`` instead.  When the lattice exists, ``update`` and ``run``
+also compute in integer units of ``1/q``, so simulation and exact probabilities agree on
+every sequence.  Without a lattice (irrational-looking ``mu`` or ``kappa``), or when the chain
+exceeds ``max_states`` (default ``2^20``), the recursion is evaluated in floating point and
+``alarm_probability`` uses Monte Carlo.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from typing import Any, Self
+
+import numpy as np
+
+from .._validate import FloatArray, as_int
+from ..detection import COUNT_TOL
+from .base import BoolArray, DeliveryMonitor, IntArray, real_scalar
+
+__all__ = ["CusumMonitor", "lattice_denominator"]
+
+#: Default bound on the number of lattice states of the exact chain.
+MAX_CUSUM_STATES = 1 << 20
+
+
+def lattice_denominator(values: list[float], max_denominator: int = 1000) -> int | None:
+    """Least common denominator ``q`` of the rationals nearest to ``values``, if any.
+
+    Parameters
+    ----------
+    values : list of float
+        Numbers to put on a common grid ``Z / q``.
+    max_denominator : int, optional
+        Largest denominator tried per value.
+
+    Returns
+    -------
+    int or None
+        ``q`` such that every value is within ``1e-12`` of a multiple of ``1/q``, or ``None``
+        when some value has no rational of denominator ``<= max_denominator`` that close.
+    """
+    q = 1
+    for x in values:
+        frac = Fraction(x).limit_denominator(max_denominator)
+        if abs(float(frac) - x) > 1e-12:
+            return None
+        q = q * frac.denominator // math.gcd(q, frac.denominator)
+    return q
+
+
+class CusumMonitor(DeliveryMonitor):
+    r"""Two-sided CUSUM of deliveries (module notes).
+
+    Parameters
+    ----------
+    nominal : float, sequence of float or DetectionRegion
+        Nominal delivery means ``mu`` (float: shared channel).
+    threshold : float
+        Decision threshold ``h >= 0``.
+    drift : float
+        Allowance ``kappa >= 0`` subtracted from every increment.
+    max_denominator : int, optional
+        Largest denominator of ``mu_i`` and ``kappa`` searched for the lattice (default 1000).
+    max_states : int, optional
+        Bound on the lattice states of the exact chain (default ``2^20``).
+
+    Attributes
+    ----------
+    denominators : list of int or None
+        Lattice denominator ``q_i`` per channel (``None``: no lattice, floating point).
+    """
+
+    family = "cusum"
+
+    def __init__(
+        self,
+        nominal: Any,
+        threshold: Any,
+        *,
+        drift: Any,
+        max_denominator: int = 1000,
+        max_states: int = MAX_CUSUM_STATES,
+    ) -> None:
+        self.drift = real_scalar("drift", drift, minimum=0.0)
+        self.max_denominator = as_int("max_denominator", max_denominator, minimum=1)
+        self.max_states = as_int("max_states", max_states, minimum=1)
+        super().__init__(nominal, threshold)
+        self.denominators: list[int | None] = []
+        # integer increments (up on delivery, up on loss, down-stat on delivery, on loss)
+        self._inc: list[tuple[int, int, int, int]] = []
+        self._H: list[int] = []
+        for mu in self._mu:
+            q = lattice_denominator([float(mu), self.drift], self.max_denominator)
+            self.denominators.append(q)
+            if q is None:
+                self._inc.append((0, 0, 0, 0))
+                self._H.append(0)
+                continue
+            a = round(float(mu) * q)
+            c = round(self.drift * q)
+            self._inc.append((q - a - c, -a - c, a - c - q, a - c))
+            qh = q * self.threshold
+            self._H.append(math.floor(qh + COUNT_TOL * max(1.0, qh)))
+        self._lattice = all(q is not None for q in self.denominators)
+        self._reset_state()  # the base class reset before the lattice was known
+
+    def __repr__(self) -> str:
+        return (
+            f"CusumMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
+            f"drift={self.drift!r})"
+        )
+
+    @property
+    def lattice(self) -> bool:
+        """Whether every channel has a lattice (integer arithmetic, exact probabilities)."""
+        return self._lattice
+
+    def with_threshold(self, threshold: float) -> Self:
+        """Same nominal means and drift, another threshold.
+
+        Parameters
+        ----------
+        threshold : float
+            The new threshold ``h``.
+
+        Returns
+        -------
+        CusumMonitor
+            A new monitor.
+        """
+        return type(self)(
+            self._nominal_arg(),
+            threshold,
+            drift=self.drift,
+            max_denominator=self.max_denominator,
+            max_states=self.max_states,
+        )
+
+    def threshold_ceiling(self, steps: int) -> float:
+        """``steps * max(1 - mu - kappa, mu - kappa, 0)``: no statistic can exceed it.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        float
+            The bracket's upper end.
+        """
+        up = np.maximum(1.0 - self._mu - self.drift, self._mu - self.drift)
+        return float(steps * max(float(np.max(up)), 0.0)) + 1.0
+
+    def threshold_candidates(self, steps: int) -> FloatArray | None:
+        """Lattice points ``j / q_i`` up to the largest reachable statistic (lattice only).
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        ndarray or None
+            Sorted unique candidates, ``None`` without a lattice.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        if not self._lattice:
+            return None
+        vals = []
+        for q, inc in zip(self.denominators, self._inc, strict=True):
+            assert q is not None
+            top = steps * max(inc[0], inc[3], 0)
+            vals.append(np.arange(top + 1) / q)
+        return np.unique(np.concatenate(vals))
+
+    # ------------------------------------------------------------------ recursion
+    def _reset_state(self) -> None:
+        if getattr(self, "_lattice", False):
+            self._sp: Any = np.zeros(self.dim, dtype=np.int64)
+            self._sm: Any = np.zeros(self.dim, dtype=np.int64)
+        else:
+            self._sp = np.zeros(self.dim)
+            self._sm = np.zeros(self.dim)
+
+    def _int_increments(self) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+        arr = np.array(self._inc, dtype=np.int64)
+        return arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3]
+
+    def _advance(self, sp: Any, sm: Any, v: Any) -> tuple[Any, Any, BoolArray]:
+        # one step of both statistics, shared by update and run; v broadcasts over channels
+        if self._lattice:
+            up1, up0, dn1, dn0 = self._int_increments()
+            H = np.array(self._H, dtype=np.int64)
+            sp = np.maximum(0, sp + np.where(v == 1, up1, up0))
+            sm = np.maximum(0, sm + np.where(v == 1, dn1, dn0))
+            return sp, sm, (sp > H) | (sm > H)
+        dev = v - self._mu
+        sp = np.maximum(0.0, sp + dev - self.drift)
+        sm = np.maximum(0.0, sm - dev - self.drift)
+        return sp, sm, (sp > self.threshold) | (sm > self.threshold)
+
+    def _step(self, v: IntArray) -> BoolArray:
+        self._sp, self._sm, alarm = self._advance(
+            self._sp, self._sm, v if self._lattice else v.astype(float)
+        )
+        return np.asarray(alarm, dtype=bool)
+
+    def _run_channels(self, d: IntArray) -> BoolArray:
+        R, steps, dim = d.shape
+        if self._lattice:
+            sp: Any = np.zeros((R, dim), dtype=np.int64)
+            sm: Any = np.zeros((R, dim), dtype=np.int64)
+            dd: Any = d
+        else:
+            sp, sm, dd = np.zeros((R, dim)), np.zeros((R, dim)), d.astype(float)
+        alarm = np.empty((R, steps, dim), dtype=bool)
+        for k in range(steps):
+            sp, sm, alarm[:, k] = self._advance(sp, sm, dd[:, k])
+        return alarm
+
+    def statistics(self) -> tuple[FloatArray, FloatArray]:
+        """Current ``(S^+, S^-)`` per channel of the :meth:`update` state.
+
+        Returns
+        -------
+        s_plus, s_minus : ndarray, shape (dim,)
+            The statistics (in units of 1, also on the lattice).
+        """
+        if self._lattice:
+            q = np.array(self.denominators, dtype=float)
+            return self._sp / q, self._sm / q
+        return np.array(self._sp, dtype=float), np.array(self._sm, dtype=float)
+
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        if self.denominators[channel] is None:
+            return None
+        up1, up0, dn1, dn0 = self._inc[channel]
+        H = self._H[channel]
+        steps = p.size
+        if cumulative:
+            np_, nm = H + 1, H + 1
+        else:
+            np_ = steps * max(up1, 0) + 1
+            nm = steps * max(dn0, 0) + 1
+        if np_ * nm > self.max_states:
+            return None
+        grid_p, grid_m = np.meshgrid(np.arange(np_), np.arange(nm), indexing="ij")
+        sp, sm = grid_p.ravel(), grid_m.ravel()
+        targets = []
+        for du, dd in ((up0, dn0), (up1, dn1)):  # lost, delivered
+            tp = np.maximum(0, sp + du)
+            tm = np.maximum(0, sm + dd)
+            bad = (tp > H) | (tm > H)
+            idx = np.minimum(tp, np_ - 1) * nm + np.minimum(tm, nm - 1)
+            targets.append((idx, bad))
+        f = np.zeros(np_ * nm)
+        f[0] = 1.0
+        out = np.zeros(steps)
+        alarmed = 0.0
+        for k in range(steps):
+            pk = p[k]
+            new = np.zeros_like(f)
+            mass = 0.0
+            for (idx, bad), wv in zip(targets, (1.0 - pk, pk), strict=True):
+                g = f * wv
+                mass += float(g[bad].sum())
+                if cumulative:
+                    g = np.where(bad, 0.0, g)
+                new += np.bincount(idx, weights=g, minlength=f.size)
+            f = new
+            if cumulative:
+                alarmed += mass
+                out[k] = alarmed
+            else:
+                out[k] = mass
+        return out

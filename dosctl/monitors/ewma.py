@@ -1,0 +1,142 @@
+r"""Exponentially weighted moving average (EWMA) of deliveries.
+
+Channel ``i`` keeps :math:`z_{i,k} = (1 - \lambda) z_{i,k-1} + \lambda (V_k)_{i,i}`,
+:math:`z_{i,0} = \mu_i`, and alarms at step ``k`` when :math:`|z_{i,k} - \mu_i| > h`
+(every step is tested; ``z_0 = mu`` avoids the start-up alarms of the running mean).
+``lam = 1`` tests each delivery on its own; small ``lam`` approaches a long window.
+
+**Exact or Monte Carlo.**  The state ``z`` is continuous: after ``k`` steps it takes up to
+``2^k`` values (all distinct for generic ``lam``; for ``lam = 1/2`` they are the binary
+fractions, still ``2^k``), so no finite lattice exists in general.  The exact method here
+propagates the *distinct* values of ``z`` among the runs that have not alarmed, merging runs
+only when their floating-point states are equal (sound: the future of a run depends on its
+state only), with the same floating-point recursion as the simulation.  It is exact when the
+number of states stays at most ``max_states`` (default ``2^16``: short runs, or ``lam = 1``,
+or thresholds that prune most runs); otherwise ``alarm_probability`` uses Monte Carlo with a
+99 % Clopper-Pearson interval.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Self
+
+import numpy as np
+
+from .._validate import FloatArray, as_int
+from .base import BoolArray, DeliveryMonitor, IntArray, real_scalar
+
+__all__ = ["EWMAMonitor"]
+
+#: Default bound on the number of distinct EWMA states in the exact propagation.
+MAX_EWMA_STATES = 1 << 16
+
+
+class EWMAMonitor(DeliveryMonitor):
+    r"""EWMA of deliveries against the nominal mean.
+
+    Parameters
+    ----------
+    nominal : float, sequence of float or DetectionRegion
+        Nominal delivery means ``mu`` (float: shared channel); also the start ``z_0``.
+    threshold : float
+        Half-width ``h >= 0``: alarm when ``|z_k - mu_i| > h``.
+    lam : float
+        Smoothing weight ``lambda`` in ``(0, 1]``.
+    max_states : int, optional
+        Bound on the distinct states of the exact propagation (default ``2^16``).
+
+    Notes
+    -----
+    See the module notes for when the alarm probability is exact.
+    """
+
+    family = "ewma"
+
+    def __init__(
+        self, nominal: Any, threshold: Any, *, lam: Any, max_states: int = MAX_EWMA_STATES
+    ) -> None:
+        self.lam = real_scalar("lam", lam, minimum=0.0, maximum=1.0, open_minimum=True)
+        self.max_states = as_int("max_states", max_states, minimum=1)
+        super().__init__(nominal, threshold)
+
+    def __repr__(self) -> str:
+        return (
+            f"EWMAMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, lam={self.lam!r})"
+        )
+
+    def with_threshold(self, threshold: float) -> Self:
+        """Same nominal means and ``lam``, another half-width.
+
+        Parameters
+        ----------
+        threshold : float
+            The new half-width.
+
+        Returns
+        -------
+        EWMAMonitor
+            A new monitor.
+        """
+        return type(self)(self._nominal_arg(), threshold, lam=self.lam, max_states=self.max_states)
+
+    def threshold_ceiling(self, steps: int) -> float:
+        """``max_i max(mu_i, 1 - mu_i)``: ``z`` stays in ``[0, 1]``, so no alarm above it.
+
+        Parameters
+        ----------
+        steps : int
+            Run length (unused).
+
+        Returns
+        -------
+        float
+            The bracket's upper end.
+        """
+        del steps
+        return float(np.max(np.maximum(self._mu, 1.0 - self._mu)))
+
+    # ------------------------------------------------------------------ recursion
+    def _next(self, z: Any, v: Any) -> Any:
+        # the one recursion used by update, run and the exact propagation (bit-identical)
+        return (1.0 - self.lam) * z + self.lam * v
+
+    def _reset_state(self) -> None:
+        self._z = np.array(self._mu, dtype=float)
+
+    def _step(self, v: IntArray) -> BoolArray:
+        self._z = self._next(self._z, v.astype(float))
+        return np.asarray(np.abs(self._z - self._mu) > self.threshold, dtype=bool)
+
+    def _run_channels(self, d: IntArray) -> BoolArray:
+        R, steps, dim = d.shape
+        z = np.broadcast_to(self._mu, (R, dim)).astype(float)
+        alarm = np.empty((R, steps, dim), dtype=bool)
+        df = d.astype(float)
+        for k in range(steps):
+            z = self._next(z, df[:, k])
+            alarm[:, k] = np.abs(z - self._mu) > self.threshold
+        return alarm
+
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        mu = self._mu[channel]
+        z = np.array([mu])
+        w = np.array([1.0])
+        out = np.zeros(p.size)
+        alarmed = 0.0
+        for k in range(p.size):
+            pk = p[k]
+            z_all = np.concatenate([self._next(z, 0.0), self._next(z, 1.0)])
+            w_all = np.concatenate([w * (1.0 - pk), w * pk])
+            bad = np.abs(z_all - mu) > self.threshold
+            mass = float(w_all[bad].sum())
+            if cumulative:
+                alarmed += mass
+                out[k] = alarmed
+                z_all, w_all = z_all[~bad], w_all[~bad]
+            else:
+                out[k] = mass
+            z, inv = np.unique(z_all, return_inverse=True)
+            w = np.bincount(inv.ravel(), weights=w_all, minlength=z.size)
+            if z.size > self.max_states:
+                return None
+        return out

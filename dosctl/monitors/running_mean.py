@@ -1,0 +1,152 @@
+r"""The paper's running-mean test behind the :class:`DeliveryMonitor` interface (``eq:region``).
+
+An adapter over :class:`dosctl.detection.Monitor`: the statistic is
+:math:`\hat\mu_{i,k} = \frac1k \sum_{j \le k} (V_j)_{i,i}`, the alarm
+:math:`|\hat\mu_{i,k} - \mu_i| > \varepsilon` at the tested steps ``k > burn_in``.  ``run`` and
+the cumulative alarm probability are :meth:`dosctl.detection.Monitor.run` and its exact dynamic
+programme over delivery counts; ``update`` and the per-step probability use the same integer
+count bounds (:meth:`dosctl.detection.Monitor.count_bounds`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Self
+
+import numpy as np
+
+from .._validate import FloatArray, as_int
+from ..detection import DetectionRegion, Monitor
+from ..errors import InputError
+from .base import BoolArray, DeliveryMonitor, IntArray
+
+__all__ = ["RunningMeanMonitor"]
+
+
+class RunningMeanMonitor(DeliveryMonitor):
+    r"""Running mean of deliveries against ``C(M, L)`` (paper, label ``eq:region``).
+
+    Parameters
+    ----------
+    nominal : float, sequence of float or DetectionRegion
+        Nominal delivery means ``mu`` (float: shared channel).
+    threshold : float, optional
+        Half-width ``eps >= 0`` shared by all channels; ``None`` takes the region's
+        ``epsilon`` (which must then be equal on all channels).
+    burn_in : int, optional
+        No test for ``k <= burn_in`` (default 0; the test as printed alarms at ``k = 1``, see
+        :mod:`dosctl.detection`).
+
+    Notes
+    -----
+    Exact for every run length: ``O(steps^2)`` per channel (cumulative: the dynamic programme
+    of :func:`dosctl.detection.alarm_probability`; per step: the Poisson-binomial law of the
+    count).
+    """
+
+    family = "running_mean"
+
+    def __init__(self, nominal: Any, threshold: Any = None, *, burn_in: int = 0) -> None:
+        if threshold is None:
+            if not isinstance(nominal, DetectionRegion):
+                raise InputError(
+                    "threshold is required unless nominal is a DetectionRegion; found None"
+                )
+            eps = nominal.epsilon
+            if np.any(eps != eps[0]):
+                raise InputError(
+                    "threshold=None needs a region with one epsilon for all channels; found "
+                    f"{eps.tolist()}"
+                )
+            threshold = float(eps[0])
+        self.burn_in = as_int("burn_in", burn_in, minimum=0)
+        super().__init__(nominal, threshold)
+        region = DetectionRegion(self._nominal_arg(), self.threshold)
+        self.monitor = Monitor(region, burn_in=self.burn_in)
+        self._bounds_cache: tuple[IntArray, IntArray] = self.monitor.count_bounds(16)
+
+    def __repr__(self) -> str:
+        return (
+            f"RunningMeanMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
+            f"burn_in={self.burn_in})"
+        )
+
+    def with_threshold(self, threshold: float) -> Self:
+        """Same nominal means and burn-in, another half-width.
+
+        Parameters
+        ----------
+        threshold : float
+            The new half-width.
+
+        Returns
+        -------
+        RunningMeanMonitor
+            A new monitor.
+        """
+        return type(self)(self._nominal_arg(), threshold, burn_in=self.burn_in)
+
+    def threshold_candidates(self, steps: int) -> FloatArray:
+        """Deviations ``|c / k - mu_i|`` over tested ``k <= steps``, ``0 <= c <= k``, and 0.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        ndarray
+            Sorted unique candidates.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        vals = [np.zeros(1)]
+        for k in range(self.burn_in + 1, steps + 1):
+            c = np.arange(k + 1) / k
+            vals.append(np.abs(c[None, :] - self._mu[:, None]).ravel())
+        return np.unique(np.concatenate(vals))
+
+    # ------------------------------------------------------------------ hooks
+    def _bounds(self, k: int) -> tuple[IntArray, IntArray]:
+        lo, hi = self._bounds_cache
+        if lo.shape[0] < k:
+            self._bounds_cache = self.monitor.count_bounds(max(k, 2 * lo.shape[0]))
+            lo, hi = self._bounds_cache
+        return lo[k - 1], hi[k - 1]
+
+    def _reset_state(self) -> None:
+        self._count = np.zeros(self.dim, dtype=np.int64)
+
+    def _step(self, v: IntArray) -> BoolArray:
+        self._count = self._count + v
+        lo, hi = self._bounds(self._k)
+        return np.asarray((self._count < lo) | (self._count > hi), dtype=bool)
+
+    def _run_channels(self, d: IntArray) -> BoolArray:
+        # detection.Monitor.run gives the union over channels, which is all run needs
+        return self.monitor.run(d).alarm[..., None]
+
+    def _exact(self, table: FloatArray, cumulative: bool) -> FloatArray | None:
+        if cumulative:
+            return np.asarray(self.monitor.alarm_probability(table, table.shape[0]), dtype=float)
+        return super()._exact(table, cumulative)
+
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        steps = p.size
+        lo, hi = self.monitor.count_bounds(steps)
+        if cumulative:  # the channel's own dynamic programme, through the public API
+            region = DetectionRegion([float(self._mu[channel])], self.threshold)
+            return np.asarray(
+                Monitor(region, burn_in=self.burn_in).alarm_probability(p[:, None], steps),
+                dtype=float,
+            )
+        law = np.zeros(steps + 1)
+        law[0] = 1.0
+        out = np.zeros(steps)
+        c = np.arange(steps + 1)
+        for k in range(1, steps + 1):
+            law[1 : k + 1] = law[1 : k + 1] * (1.0 - p[k - 1]) + law[:k] * p[k - 1]
+            law[0] *= 1.0 - p[k - 1]
+            if k > self.burn_in:
+                outside = (c[: k + 1] < lo[k - 1, channel]) | (c[: k + 1] > hi[k - 1, channel])
+                out[k - 1] = law[: k + 1][outside].sum()
+        return out

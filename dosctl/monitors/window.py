@@ -1,0 +1,175 @@
+r"""Fixed-window mean of the last ``w`` deliveries.
+
+The statistic of channel ``i`` at step ``k >= w`` is
+:math:`\bar V_{i,k} = \frac1w \sum_{j=k-w+1}^{k} (V_j)_{i,i}`, the alarm
+:math:`|\bar V_{i,k} - \mu_i| > h`.  **Rule for the first ``w - 1`` steps: no test** (the window
+is not full; a partial window would be the running mean, with its start-up false alarms).
+
+Like :mod:`dosctl.detection` the comparison is on the integer window count
+:math:`s_k = w \bar V_{i,k}`: the test passes iff ``lo <= s_k <= hi`` with
+``lo = ceil(w (mu - h) - tol)``, ``hi = floor(w (mu + h) + tol)``, ``tol = COUNT_TOL * w``,
+so that a count sitting on the boundary is inside in the simulation and in the exact
+propagation alike.
+
+Exact alarm probabilities propagate, per channel, the law of the last ``w`` deliveries (the
+``2^w`` window patterns) restricted to the runs that have not alarmed; the pattern ``j`` has
+bit ``t`` equal to ``V_{k-t}``.  A step maps ``j`` to ``((j << 1) mod 2^w) | V_k``, so every
+pattern has two predecessors.  Cost ``O(steps 2^w)`` per channel; exact for
+``w <= max_exact_window`` (default 16), Monte Carlo beyond.  A time-varying schedule only
+changes the per-step weights.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Self
+
+import numpy as np
+
+from .._validate import FloatArray, as_int
+from ..detection import COUNT_TOL
+from .base import BoolArray, DeliveryMonitor, IntArray
+
+__all__ = ["WindowMonitor"]
+
+#: Largest window handled exactly by default (``2^16`` patterns per channel).
+MAX_EXACT_WINDOW = 16
+
+
+class WindowMonitor(DeliveryMonitor):
+    r"""Mean of the last ``window`` deliveries against the nominal mean.
+
+    Parameters
+    ----------
+    nominal : float, sequence of float or DetectionRegion
+        Nominal delivery means ``mu`` (float: shared channel).
+    threshold : float
+        Half-width ``h >= 0``: alarm when ``|window mean - mu_i| > h``.
+    window : int
+        Window length ``w >= 1``; steps ``k < w`` are not tested.
+    max_exact_window : int, optional
+        Largest ``w`` for the exact ``2^w``-pattern propagation (default 16).
+
+    Notes
+    -----
+    ``window = 1`` tests each delivery on its own.  Exact probabilities: module notes.
+    """
+
+    family = "window"
+
+    def __init__(
+        self,
+        nominal: Any,
+        threshold: Any,
+        *,
+        window: int,
+        max_exact_window: int = MAX_EXACT_WINDOW,
+    ) -> None:
+        self.window = as_int("window", window, minimum=1)
+        self.max_exact_window = as_int("max_exact_window", max_exact_window, minimum=1)
+        super().__init__(nominal, threshold)
+        w = self.window
+        tol = COUNT_TOL * w
+        lo = np.ceil(w * (self._mu - self.threshold) - tol).astype(np.int64)
+        hi = np.floor(w * (self._mu + self.threshold) + tol).astype(np.int64)
+        self.count_lo: IntArray = np.maximum(lo, 0)
+        self.count_hi: IntArray = np.minimum(hi, w)
+
+    def __repr__(self) -> str:
+        return (
+            f"WindowMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
+            f"window={self.window})"
+        )
+
+    def with_threshold(self, threshold: float) -> Self:
+        """Same nominal means and window, another half-width.
+
+        Parameters
+        ----------
+        threshold : float
+            The new half-width.
+
+        Returns
+        -------
+        WindowMonitor
+            A new monitor.
+        """
+        return type(self)(
+            self._nominal_arg(),
+            threshold,
+            window=self.window,
+            max_exact_window=self.max_exact_window,
+        )
+
+    def threshold_candidates(self, steps: int) -> FloatArray:
+        """Deviations ``|s / w - mu_i|``, ``0 <= s <= w``, and 0.
+
+        Parameters
+        ----------
+        steps : int
+            Run length (unused: the candidates do not depend on it).
+
+        Returns
+        -------
+        ndarray
+            Sorted unique candidates.
+        """
+        as_int("steps", steps, minimum=1)
+        s = np.arange(self.window + 1) / self.window
+        dev = np.abs(s[None, :] - self._mu[:, None]).ravel()
+        return np.unique(np.concatenate([np.zeros(1), dev]))
+
+    # ------------------------------------------------------------------ hooks
+    def _reset_state(self) -> None:
+        self._buffer = np.zeros((self.window, self.dim), dtype=np.int64)
+        self._sum = np.zeros(self.dim, dtype=np.int64)
+
+    def _step(self, v: IntArray) -> BoolArray:
+        slot = (self._k - 1) % self.window
+        self._sum = self._sum - self._buffer[slot] + v
+        self._buffer[slot] = v
+        if self._k < self.window:
+            return np.zeros(self.dim, dtype=bool)
+        return np.asarray((self._sum < self.count_lo) | (self._sum > self.count_hi), dtype=bool)
+
+    def _run_channels(self, d: IntArray) -> BoolArray:
+        R, steps, dim = d.shape
+        w = self.window
+        c = np.zeros((R, steps + 1, dim), dtype=np.int64)
+        np.cumsum(d, axis=1, out=c[:, 1:])
+        alarm = np.zeros((R, steps, dim), dtype=bool)
+        if steps >= w:
+            s = c[:, w:] - c[:, : steps + 1 - w]  # window counts at steps k = w..steps
+            alarm[:, w - 1 :] = (s < self.count_lo) | (s > self.count_hi)
+        return alarm
+
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        w = self.window
+        if w > self.max_exact_window:
+            return None
+        n = 1 << w
+        j = np.arange(n, dtype=np.int64)
+        pred0 = j >> 1
+        pred1 = pred0 | (1 << (w - 1))
+        last = (j & 1).astype(bool)
+        pop = np.zeros(n, dtype=np.int64)
+        for t in range(w):
+            pop += (j >> t) & 1
+        bad = (pop < self.count_lo[channel]) | (pop > self.count_hi[channel])
+        f = np.zeros(n)
+        f[0] = 1.0  # before the first step: the (virtual, untested) all-zero window
+        out = np.zeros(p.size)
+        alarmed = 0.0
+        for k in range(1, p.size + 1):
+            pk = p[k - 1]
+            f = (f[pred0] + f[pred1]) * np.where(last, pk, 1.0 - pk)
+            if k >= w:
+                mass = float(f[bad].sum())
+                if cumulative:
+                    alarmed += mass
+                    f[bad] = 0.0
+                    out[k - 1] = alarmed
+                else:
+                    out[k - 1] = mass
+            elif cumulative:
+                out[k - 1] = alarmed
+        return out
