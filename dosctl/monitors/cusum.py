@@ -17,14 +17,16 @@ give ``q = 10``).  The increments of ``q S^+`` are the integers ``q - a - c`` (d
 ``-a - c`` (lost), those of ``q S^-`` are ``a - c`` (lost) and ``a - c - q`` (delivered), and the
 clip at 0 keeps integers integers, so ``q S^{+/-}`` are non-negative integers.  The alarm
 ``S > h`` is ``q S > H`` with ``H = floor(q h + tol)``, ``tol = COUNT_TOL * max(1, q h)``.
-Among the runs that have not alarmed ``(q S^+, q S^-)`` lies in ``{0..H}^2``: a finite chain of
-``(H + 1)^2`` states, propagated exactly step by step (a time-varying schedule only changes
-the weights).  Per-step probabilities do not absorb, so they use the reachable range
-``0..steps * max(increment, 0)`` instead.  When the lattice exists, ``update`` and ``run``
-also compute in integer units of ``1/q``, so simulation and exact probabilities agree on
-every sequence.  Without a lattice (irrational-looking ``mu`` or ``kappa``), or when the chain
-exceeds ``max_states`` (default ``2^20``), the recursion is evaluated in floating point and
-``alarm_probability`` uses Monte Carlo.
+Among the runs that have not alarmed ``(q S^+, q S^-)`` lies in ``{0..H}^2``, and within
+``steps`` steps also in ``{0..steps u^+} x {0..steps u^-}`` (``u^+ = q - a - c`` and
+``u^- = a - c`` the largest increments; a statistic with ``u <= 0`` stays at 0): a finite chain,
+propagated exactly step by step (a time-varying schedule only changes the weights).
+Per-step probabilities do not absorb, so they use the reachable range alone.  When the
+lattice exists, ``update`` and ``run`` also compute in integer units of ``1/q``, so
+simulation and exact probabilities agree on every sequence.  Without a lattice
+(irrational-looking ``mu`` or ``kappa``) the recursion is evaluated in floating point and
+``alarm_probability`` uses Monte Carlo; so it does when the chain would exceed
+``max_states`` (default ``2^20``) states.
 """
 
 from __future__ import annotations
@@ -261,11 +263,11 @@ class CusumMonitor(DeliveryMonitor):
         up1, up0, dn1, dn0 = self._inc[channel]
         H = self._H[channel]
         steps = p.size
+        # reachable range of q S^+ and q S^- within `steps` steps; absorbing runs also stop at H
+        np_ = steps * max(up1, 0) + 1
+        nm = steps * max(dn0, 0) + 1
         if cumulative:
-            np_, nm = H + 1, H + 1
-        else:
-            np_ = steps * max(up1, 0) + 1
-            nm = steps * max(dn0, 0) + 1
+            np_, nm = min(np_, H + 1), min(nm, H + 1)
         if np_ * nm > self.max_states:
             return None
         grid_p, grid_m = np.meshgrid(np.arange(np_), np.arange(nm), indexing="ij")

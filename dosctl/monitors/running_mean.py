@@ -127,7 +127,10 @@ class RunningMeanMonitor(DeliveryMonitor):
 
     def _exact(self, table: FloatArray, cumulative: bool) -> FloatArray | None:
         if cumulative:
-            return np.asarray(self.monitor.alarm_probability(table, table.shape[0]), dtype=float)
+            # + 0.0 turns the -0.0 of 1 - prod(1 - 0) into 0.0
+            return (
+                np.asarray(self.monitor.alarm_probability(table, table.shape[0]), dtype=float) + 0.0
+            )
         return super()._exact(table, cumulative)
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
