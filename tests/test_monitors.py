@@ -481,3 +481,66 @@ def test_bad_call_arguments() -> None:
     for call, error, match in cases:
         with pytest.raises(error, match=match):
             call()
+
+
+# ---------------------------------------------------------------------- sanity and docs
+def test_shift_raises_the_alarm_probability() -> None:
+    # every family reacts to a drop of the delivery mean: P(alarm by T) above the false alarm
+    monitors = [
+        RunningMeanMonitor(0.7, 0.1, burn_in=10),
+        WindowMonitor(0.7, 0.25, window=10),
+        EWMAMonitor(0.7, 0.2, lam=0.1),
+        CusumMonitor(0.7, 1.5, drift=0.1),
+    ]
+    for mon in monitors:
+        fa = mon.false_alarm_probability(40, realizations=2000)
+        hit = mon.alarm_probability(0.4, 40, realizations=2000)
+        assert hit.ci_low[-1] > fa.ci_high[-1], mon
+
+
+def test_cusum_state_bound_falls_back_to_monte_carlo() -> None:
+    mon = CusumMonitor(0.7, 2.0, drift=0.1, max_states=10)
+    assert mon.lattice and not mon.exact_available(30)
+    res = mon.alarm_probability(0.7, 30, realizations=500)
+    assert res.method == "monte_carlo"
+    full = CusumMonitor(0.7, 2.0, drift=0.1)
+    assert full.exact_available(30)
+    assert res.contains(full.alarm_probability(0.7, 30).values)
+
+
+def _public_callables() -> list[tuple[str, object]]:
+    import inspect
+
+    import dosctl.monitors as mod
+
+    out: list[tuple[str, object]] = []
+    for name in mod.__all__:
+        obj = getattr(mod, name)
+        if inspect.isfunction(obj):
+            out.append((name, obj))
+        elif inspect.isclass(obj):
+            out.append((name, obj.__init__))
+            for meth, fn in vars(obj).items():
+                if not meth.startswith("_") and inspect.isfunction(fn):
+                    out.append((f"{name}.{meth}", fn))
+    return out
+
+
+@pytest.mark.parametrize(("name", "fn"), _public_callables(), ids=[n for n, _ in _public_callables()])
+def test_public_parameters_documented(name: str, fn: Callable[..., object]) -> None:
+    import inspect
+    import re
+
+    params = [p for p in inspect.signature(fn).parameters if p not in ("self", "kwargs")]
+    doc = inspect.getdoc(fn) or ""
+    if fn.__name__ == "__init__":
+        owner = getattr(__import__("dosctl.monitors", fromlist=["x"]), name)
+        doc = inspect.getdoc(owner) or ""
+    if not params:
+        return
+    assert doc, f"{name} has no docstring"
+    missing = [
+        p for p in params
+        if not re.search(rf"^\s*(\w+\s*,\s*)*{re.escape(p)}(\s*,\s*\w+)*\s*:", doc, re.M)
+    ]
+    assert not missing, f"{name}: parameters not documented: {missing}"

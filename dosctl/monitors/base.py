@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal, Self
 
 import numpy as np
@@ -321,7 +321,6 @@ class AlarmProbability:
     confidence: float = float("nan")
     cumulative: bool = True
     seed: int | None = None
-    note: str = field(default="")
 
     @property
     def exact(self) -> bool:
