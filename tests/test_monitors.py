@@ -41,6 +41,11 @@ EXACT_MONITORS: dict[str, Callable[[], DeliveryMonitor]] = {
     "cusum-shared": lambda: CusumMonitor(0.7, 0.8, drift=0.1),
     "cusum-indep": lambda: CusumMonitor([0.7, 0.25], 0.9, drift=0.05),
     "cusum-thirds": lambda: CusumMonitor(1 / 3, 1.0, drift=0.0),
+    # per-channel thresholds threshold * scale (channel 2 of cusum-scaled sits on a boundary)
+    "rm-scaled": lambda: RunningMeanMonitor([0.7, 0.2], 1.0, burn_in=3, scale=[0.2, 0.25]),
+    "win-scaled": lambda: WindowMonitor([0.7, 0.2], 2.0, window=3, scale=[0.15, 0.2]),
+    "ewma-scaled": lambda: EWMAMonitor([0.7, 0.2], 1.0, lam=0.4, scale=[0.35, 0.3]),
+    "cusum-scaled": lambda: CusumMonitor([0.7, 0.2], 2.0, drift=0.1, scale=[0.5, 0.35]),
 }
 
 
@@ -107,11 +112,12 @@ def test_alarms_happen_in_the_brute_force_cases() -> None:
 
 @pytest.mark.parametrize("name", list(EXACT_MONITORS))
 def test_exact_within_monte_carlo_interval(name: str) -> None:
-    # the whole curve against a simultaneous 99 % band (Bonferroni over the steps: pointwise
-    # level 1 - 0.01 / steps), so that one seeded run is a fair test of every step at once
+    # every curve of this test (all monitors, both modes, every step) against a family-wise
+    # 99 % band: Bonferroni, pointwise level 1 - 0.01 / (steps * curves), so that the seeded
+    # runs of the whole parametrised test fail by chance with probability at most 1 %
     mon = EXACT_MONITORS[name]()
     steps = 12 if name.startswith("ewma") else 25
-    level = 1.0 - 0.01 / steps
+    level = 1.0 - 0.01 / (steps * 2 * len(EXACT_MONITORS))
     rng = np.random.default_rng(3)
     table = rng.uniform(0.3, 0.9, size=(steps, mon.dim))
     for cumulative in (True, False):
@@ -253,6 +259,16 @@ def test_cusum_statistics_on_the_lattice() -> None:
     np.testing.assert_allclose(sm, [0.2], atol=1e-15)
 
 
+def test_scale_gives_per_channel_thresholds() -> None:
+    mon = CusumMonitor([0.7, 0.2], 2.0, drift=0.1, scale=[0.5, 0.35])
+    np.testing.assert_allclose(mon.thresholds, [1.0, 0.7])
+    assert mon.with_threshold(4.0).thresholds.tolist() == pytest.approx([2.0, 1.4])
+    assert "scale=[0.5, 0.35]" in repr(mon)
+    rm = RunningMeanMonitor([0.7, 0.2], 1.0, scale=[0.2, 0.25])
+    assert rm.monitor.region == DetectionRegion([0.7, 0.2], [0.2, 0.25])
+    assert "scale" not in repr(RunningMeanMonitor(0.7, 0.1))
+
+
 def test_lattice_denominator() -> None:
     assert lattice_denominator([0.7, 0.1]) == 10
     assert lattice_denominator([0.25, 0.05]) == 20
@@ -290,7 +306,7 @@ def test_large_exact_window_and_cusum_agree_with_monte_carlo() -> None:
         sched = np.full((60, 2), [0.62, 0.47])
         exact = mon.alarm_probability(sched, 60)
         mc = mon.alarm_probability(
-            sched, 60, method="monte_carlo", realizations=4000, seed=4, confidence=1 - 0.01 / 60
+            sched, 60, method="monte_carlo", realizations=4000, seed=4, confidence=1 - 0.01 / 120
         )
         assert exact.method == "exact"
         assert mc.contains(exact.values)
@@ -339,6 +355,10 @@ CALIBRATED = {
     "rm-shared": lambda: RunningMeanMonitor(0.7, 0.1),
     "window": lambda: WindowMonitor([0.7, 0.01], 0.1, window=10),
     "cusum": lambda: CusumMonitor([0.7, 0.01], 1.0, drift=0.05),
+    # thresholds in standard deviations of one delivery: one scalar, channels on one footing
+    "window-sd": lambda: WindowMonitor([0.7, 0.01], 1.0, window=10, scale=[0.21**0.5, 0.0099**0.5]),
+    "cusum-sd": lambda: CusumMonitor([0.7, 0.01], 1.0, drift=0.05, scale=[0.21**0.5, 0.0099**0.5]),
+    "rm-sd": lambda: RunningMeanMonitor([0.7, 0.01], 1.0, burn_in=10, scale=[0.21**0.5, 0.0099**0.5]),
 }
 
 
@@ -434,6 +454,9 @@ BAD = [
     (lambda: RunningMeanMonitor(0.7, 0.1, burn_in=-1), InputError, "burn_in"),
     (lambda: RunningMeanMonitor(0.7, 0.1, burn_in=1.0), InputError, "burn_in"),
     (lambda: RunningMeanMonitor(0.7), InputError, "threshold"),
+    (lambda: WindowMonitor([0.7, 0.2], 0.1, window=3, scale=[1.0]), DimensionError, "scale"),
+    (lambda: WindowMonitor([0.7, 0.2], 0.1, window=3, scale=[1.0, 0.0]), InputError, "scale"),
+    (lambda: CusumMonitor(0.7, 0.1, drift=0.1, scale=True), InputError, "scale"),
     (lambda: RunningMeanMonitor(DetectionRegion([0.7, 0.2], [0.1, 0.2])), InputError, "threshold"),
 ]
 
@@ -501,7 +524,7 @@ def test_shift_raises_the_alarm_probability() -> None:
 def test_cusum_state_bound_falls_back_to_monte_carlo() -> None:
     mon = CusumMonitor(0.7, 2.0, drift=0.1, max_states=10)
     assert mon.lattice and not mon.exact_available(30)
-    res = mon.alarm_probability(0.7, 30, realizations=500)
+    res = mon.alarm_probability(0.7, 30, realizations=500, confidence=1 - 0.01 / 30)
     assert res.method == "monte_carlo"
     full = CusumMonitor(0.7, 2.0, drift=0.1)
     assert full.exact_available(30)
@@ -544,3 +567,14 @@ def test_public_parameters_documented(name: str, fn: Callable[..., object]) -> N
         if not re.search(rf"^\s*(\w+\s*,\s*)*{re.escape(p)}(\s*,\s*\w+)*\s*:", doc, re.M)
     ]
     assert not missing, f"{name}: parameters not documented: {missing}"
+
+
+def test_calibrate_per_step_monte_carlo_checked_exactly() -> None:
+    beta, steps = 0.05, 20
+    mon = CusumMonitor([0.7, 0.4], 0.0, drift=0.1)
+    cal = calibrate(mon, beta, steps, per_step=True, method="monte_carlo", realizations=3000, seed=2)
+    assert cal.method == "monte_carlo" and cal.per_step and cal.ci_high <= beta
+    exact = cal.monitor.alarm_probability(mon.nominal, steps, cumulative=False, method="exact")
+    assert exact.values.max() <= beta
+    exact_cal = calibrate(mon, beta, steps, per_step=True)
+    assert exact_cal.method == "exact" and exact_cal.threshold <= cal.threshold

@@ -382,14 +382,36 @@ class DeliveryMonitor(ABC):
         channels (a region gives its own).
     threshold : float
         Alarm threshold ``>= 0`` (the meaning depends on the monitor).
+    scale : float or sequence of float, optional
+        Positive per-channel factors: channel ``i`` is tested against ``threshold * scale[i]``
+        (:attr:`thresholds`), so one scalar still calibrates a family whose channels differ
+        (e.g. ``scale = sqrt(mu (1 - mu))``, thresholds in standard deviations of a delivery).
+        Default: 1 on every channel.
     """
 
     #: Short family name used in tables.
     family: str = "monitor"
 
-    def __init__(self, nominal: Any, threshold: Any) -> None:
+    def __init__(self, nominal: Any, threshold: Any, scale: Any = None) -> None:
         self._mu, self._shared = resolve_nominal(nominal)
         self._threshold = real_scalar("threshold", threshold, minimum=0.0)
+        if scale is None:
+            sc: FloatArray = np.ones(self._mu.size)
+        else:
+            sc = real_array("scale", scale)
+            if sc.ndim > 1 or (sc.ndim == 1 and sc.size != self._mu.size):
+                raise DimensionError(
+                    f"scale must be a float or have one entry per channel (length "
+                    f"{self._mu.size}); found shape {sc.shape}"
+                )
+            sc = np.broadcast_to(sc, self._mu.shape).astype(float)
+            if np.any(sc <= 0.0):
+                raise InputError(f"scale must be > 0; found {float(np.min(sc))!r}")
+        sc.flags.writeable = False
+        self._scale = sc
+        th = self._threshold * sc
+        th.flags.writeable = False
+        self._thresholds = th
         self._k = 0
         self._reset_state()
 
@@ -413,6 +435,23 @@ class DeliveryMonitor(ABC):
     def threshold(self) -> float:
         """The alarm threshold."""
         return self._threshold
+
+    @property
+    def scale(self) -> FloatArray:
+        """Per-channel factors of the threshold (ones by default)."""
+        return self._scale
+
+    @property
+    def thresholds(self) -> FloatArray:
+        """Per-channel thresholds ``threshold * scale``."""
+        return self._thresholds
+
+    def _scale_arg(self) -> list[float] | None:
+        return None if np.all(self._scale == 1.0) else self._scale.tolist()
+
+    def _scale_repr(self) -> str:
+        s = self._scale_arg()
+        return "" if s is None else f", scale={s!r}"
 
     @property
     def step_count(self) -> int:

@@ -87,6 +87,8 @@ class CusumMonitor(DeliveryMonitor):
         Largest denominator of ``mu_i`` and ``kappa`` searched for the lattice (default 1000).
     max_states : int, optional
         Bound on the lattice states of the exact chain (default ``2^20``).
+    scale : float or sequence of float, optional
+        Per-channel factors: channel ``i`` uses ``h_i = threshold * scale[i]``.
 
     Attributes
     ----------
@@ -104,16 +106,17 @@ class CusumMonitor(DeliveryMonitor):
         drift: Any,
         max_denominator: int = 1000,
         max_states: int = MAX_CUSUM_STATES,
+        scale: Any = None,
     ) -> None:
         self.drift = real_scalar("drift", drift, minimum=0.0)
         self.max_denominator = as_int("max_denominator", max_denominator, minimum=1)
         self.max_states = as_int("max_states", max_states, minimum=1)
-        super().__init__(nominal, threshold)
+        super().__init__(nominal, threshold, scale)
         self.denominators: list[int | None] = []
         # integer increments (up on delivery, up on loss, down-stat on delivery, on loss)
         self._inc: list[tuple[int, int, int, int]] = []
         self._H: list[int] = []
-        for mu in self._mu:
+        for mu, h in zip(self._mu, self.thresholds, strict=True):
             q = lattice_denominator([float(mu), self.drift], self.max_denominator)
             self.denominators.append(q)
             if q is None:
@@ -123,7 +126,7 @@ class CusumMonitor(DeliveryMonitor):
             a = round(float(mu) * q)
             c = round(self.drift * q)
             self._inc.append((q - a - c, -a - c, a - c - q, a - c))
-            qh = q * self.threshold
+            qh = q * float(h)
             self._H.append(math.floor(qh + COUNT_TOL * max(1.0, qh)))
         self._lattice = all(q is not None for q in self.denominators)
         self._reset_state()  # the base class reset before the lattice was known
@@ -131,7 +134,7 @@ class CusumMonitor(DeliveryMonitor):
     def __repr__(self) -> str:
         return (
             f"CusumMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
-            f"drift={self.drift!r})"
+            f"drift={self.drift!r}{self._scale_repr()})"
         )
 
     @property
@@ -158,10 +161,11 @@ class CusumMonitor(DeliveryMonitor):
             drift=self.drift,
             max_denominator=self.max_denominator,
             max_states=self.max_states,
+            scale=self._scale_arg(),
         )
 
     def threshold_ceiling(self, steps: int) -> float:
-        """``steps * max(1 - mu - kappa, mu - kappa, 0)``: no statistic can exceed it.
+        """``steps * max(1 - mu_i - kappa, mu_i - kappa, 0) / scale_i`` (+ 1): above all.
 
         Parameters
         ----------
@@ -173,11 +177,11 @@ class CusumMonitor(DeliveryMonitor):
         float
             The bracket's upper end.
         """
-        up = np.maximum(1.0 - self._mu - self.drift, self._mu - self.drift)
-        return float(steps * max(float(np.max(up)), 0.0)) + 1.0
+        up = np.maximum(np.maximum(1.0 - self._mu - self.drift, self._mu - self.drift), 0.0)
+        return float(steps * np.max(up / self._scale)) + 1.0
 
     def threshold_candidates(self, steps: int) -> FloatArray | None:
-        """Lattice points ``j / q_i`` up to the largest reachable statistic (lattice only).
+        """Scaled lattice points ``j / (q_i scale_i)`` up to the largest reachable statistic.
 
         Parameters
         ----------
@@ -193,10 +197,10 @@ class CusumMonitor(DeliveryMonitor):
         if not self._lattice:
             return None
         vals = []
-        for q, inc in zip(self.denominators, self._inc, strict=True):
+        for q, inc, sc in zip(self.denominators, self._inc, self._scale, strict=True):
             assert q is not None
             top = steps * max(inc[0], inc[3], 0)
-            vals.append(np.arange(top + 1) / q)
+            vals.append(np.arange(top + 1) / q / sc)
         return np.unique(np.concatenate(vals))
 
     # ------------------------------------------------------------------ recursion
@@ -223,7 +227,7 @@ class CusumMonitor(DeliveryMonitor):
         dev = v - self._mu
         sp = np.maximum(0.0, sp + dev - self.drift)
         sm = np.maximum(0.0, sm - dev - self.drift)
-        return sp, sm, (sp > self.threshold) | (sm > self.threshold)
+        return sp, sm, (sp > self.thresholds) | (sm > self.thresholds)
 
     def _step(self, v: IntArray) -> BoolArray:
         self._sp, self._sm, alarm = self._advance(

@@ -44,6 +44,8 @@ class EWMAMonitor(DeliveryMonitor):
         Smoothing weight ``lambda`` in ``(0, 1]``.
     max_states : int, optional
         Bound on the distinct states of the exact propagation (default ``2^16``).
+    scale : float or sequence of float, optional
+        Per-channel factors: channel ``i`` uses ``h_i = threshold * scale[i]``.
 
     Notes
     -----
@@ -53,15 +55,22 @@ class EWMAMonitor(DeliveryMonitor):
     family = "ewma"
 
     def __init__(
-        self, nominal: Any, threshold: Any, *, lam: Any, max_states: int = MAX_EWMA_STATES
+        self,
+        nominal: Any,
+        threshold: Any,
+        *,
+        lam: Any,
+        max_states: int = MAX_EWMA_STATES,
+        scale: Any = None,
     ) -> None:
         self.lam = real_scalar("lam", lam, minimum=0.0, maximum=1.0, open_minimum=True)
         self.max_states = as_int("max_states", max_states, minimum=1)
-        super().__init__(nominal, threshold)
+        super().__init__(nominal, threshold, scale)
 
     def __repr__(self) -> str:
         return (
-            f"EWMAMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, lam={self.lam!r})"
+            f"EWMAMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
+            f"lam={self.lam!r}{self._scale_repr()})"
         )
 
     def with_threshold(self, threshold: float) -> Self:
@@ -77,10 +86,16 @@ class EWMAMonitor(DeliveryMonitor):
         EWMAMonitor
             A new monitor.
         """
-        return type(self)(self._nominal_arg(), threshold, lam=self.lam, max_states=self.max_states)
+        return type(self)(
+            self._nominal_arg(),
+            threshold,
+            lam=self.lam,
+            max_states=self.max_states,
+            scale=self._scale_arg(),
+        )
 
     def threshold_ceiling(self, steps: int) -> float:
-        """``max_i max(mu_i, 1 - mu_i)``: ``z`` stays in ``[0, 1]``, so no alarm above it.
+        """``max_i max(mu_i, 1 - mu_i) / scale_i``: ``z`` stays in ``[0, 1]``, no alarm above.
 
         Parameters
         ----------
@@ -93,7 +108,7 @@ class EWMAMonitor(DeliveryMonitor):
             The bracket's upper end.
         """
         del steps
-        return float(np.max(np.maximum(self._mu, 1.0 - self._mu)))
+        return float(np.max(np.maximum(self._mu, 1.0 - self._mu) / self._scale))
 
     # ------------------------------------------------------------------ recursion
     def _next(self, z: Any, v: Any) -> Any:
@@ -105,7 +120,7 @@ class EWMAMonitor(DeliveryMonitor):
 
     def _step(self, v: IntArray) -> BoolArray:
         self._z = self._next(self._z, v.astype(float))
-        return np.asarray(np.abs(self._z - self._mu) > self.threshold, dtype=bool)
+        return np.asarray(np.abs(self._z - self._mu) > self.thresholds, dtype=bool)
 
     def _run_channels(self, d: IntArray) -> BoolArray:
         R, steps, dim = d.shape
@@ -114,11 +129,12 @@ class EWMAMonitor(DeliveryMonitor):
         df = d.astype(float)
         for k in range(steps):
             z = self._next(z, df[:, k])
-            alarm[:, k] = np.abs(z - self._mu) > self.threshold
+            alarm[:, k] = np.abs(z - self._mu) > self.thresholds
         return alarm
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         mu = self._mu[channel]
+        h = self.thresholds[channel]
         z = np.array([mu])
         w = np.array([1.0])
         out = np.zeros(p.size)
@@ -127,7 +143,7 @@ class EWMAMonitor(DeliveryMonitor):
             pk = p[k]
             z_all = np.concatenate([self._next(z, 0.0), self._next(z, 1.0)])
             w_all = np.concatenate([w * (1.0 - pk), w * pk])
-            bad = np.abs(z_all - mu) > self.threshold
+            bad = np.abs(z_all - mu) > h
             mass = float(w_all[bad].sum())
             if cumulative:
                 alarmed += mass

@@ -30,11 +30,13 @@ class RunningMeanMonitor(DeliveryMonitor):
     nominal : float, sequence of float or DetectionRegion
         Nominal delivery means ``mu`` (float: shared channel).
     threshold : float, optional
-        Half-width ``eps >= 0`` shared by all channels; ``None`` takes the region's
-        ``epsilon`` (which must then be equal on all channels).
+        Half-width ``eps >= 0`` (times ``scale``); ``None`` takes the region's ``epsilon``
+        (which must then be equal on all channels).
     burn_in : int, optional
         No test for ``k <= burn_in`` (default 0; the test as printed alarms at ``k = 1``, see
         :mod:`dosctl.detection`).
+    scale : float or sequence of float, optional
+        Per-channel factors: channel ``i`` uses ``eps_i = threshold * scale[i]``.
 
     Notes
     -----
@@ -45,7 +47,9 @@ class RunningMeanMonitor(DeliveryMonitor):
 
     family = "running_mean"
 
-    def __init__(self, nominal: Any, threshold: Any = None, *, burn_in: int = 0) -> None:
+    def __init__(
+        self, nominal: Any, threshold: Any = None, *, burn_in: int = 0, scale: Any = None
+    ) -> None:
         if threshold is None:
             if not isinstance(nominal, DetectionRegion):
                 raise InputError(
@@ -59,15 +63,18 @@ class RunningMeanMonitor(DeliveryMonitor):
                 )
             threshold = float(eps[0])
         self.burn_in = as_int("burn_in", burn_in, minimum=0)
-        super().__init__(nominal, threshold)
-        region = DetectionRegion(self._nominal_arg(), self.threshold)
+        super().__init__(nominal, threshold, scale)
+        half_widths: float | list[float] = (
+            float(self.thresholds[0]) if self._shared else self.thresholds.tolist()
+        )
+        region = DetectionRegion(self._nominal_arg(), half_widths)
         self.monitor = Monitor(region, burn_in=self.burn_in)
         self._bounds_cache: tuple[IntArray, IntArray] = self.monitor.count_bounds(16)
 
     def __repr__(self) -> str:
         return (
             f"RunningMeanMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
-            f"burn_in={self.burn_in})"
+            f"burn_in={self.burn_in}{self._scale_repr()})"
         )
 
     def with_threshold(self, threshold: float) -> Self:
@@ -83,10 +90,12 @@ class RunningMeanMonitor(DeliveryMonitor):
         RunningMeanMonitor
             A new monitor.
         """
-        return type(self)(self._nominal_arg(), threshold, burn_in=self.burn_in)
+        return type(self)(
+            self._nominal_arg(), threshold, burn_in=self.burn_in, scale=self._scale_arg()
+        )
 
     def threshold_candidates(self, steps: int) -> FloatArray:
-        """Deviations ``|c / k - mu_i|`` over tested ``k <= steps``, ``0 <= c <= k``, and 0.
+        """Scaled deviations ``|c / k - mu_i| / scale_i`` (tested ``k <= steps``), and 0.
 
         Parameters
         ----------
@@ -102,7 +111,7 @@ class RunningMeanMonitor(DeliveryMonitor):
         vals = [np.zeros(1)]
         for k in range(self.burn_in + 1, steps + 1):
             c = np.arange(k + 1) / k
-            vals.append(np.abs(c[None, :] - self._mu[:, None]).ravel())
+            vals.append((np.abs(c[None, :] - self._mu[:, None]) / self._scale[:, None]).ravel())
         return np.unique(np.concatenate(vals))
 
     # ------------------------------------------------------------------ hooks
@@ -137,7 +146,7 @@ class RunningMeanMonitor(DeliveryMonitor):
         steps = p.size
         lo, hi = self.monitor.count_bounds(steps)
         if cumulative:  # the channel's own dynamic programme, through the public API
-            region = DetectionRegion([float(self._mu[channel])], self.threshold)
+            region = DetectionRegion([float(self._mu[channel])], float(self.thresholds[channel]))
             return np.asarray(
                 Monitor(region, burn_in=self.burn_in).alarm_probability(p[:, None], steps),
                 dtype=float,

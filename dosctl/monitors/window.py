@@ -48,6 +48,8 @@ class WindowMonitor(DeliveryMonitor):
         Window length ``w >= 1``; steps ``k < w`` are not tested.
     max_exact_window : int, optional
         Largest ``w`` for the exact ``2^w``-pattern propagation (default 16).
+    scale : float or sequence of float, optional
+        Per-channel factors: channel ``i`` uses ``h_i = threshold * scale[i]``.
 
     Notes
     -----
@@ -63,21 +65,22 @@ class WindowMonitor(DeliveryMonitor):
         *,
         window: int,
         max_exact_window: int = MAX_EXACT_WINDOW,
+        scale: Any = None,
     ) -> None:
         self.window = as_int("window", window, minimum=1)
         self.max_exact_window = as_int("max_exact_window", max_exact_window, minimum=1)
-        super().__init__(nominal, threshold)
+        super().__init__(nominal, threshold, scale)
         w = self.window
         tol = COUNT_TOL * w
-        lo = np.ceil(w * (self._mu - self.threshold) - tol).astype(np.int64)
-        hi = np.floor(w * (self._mu + self.threshold) + tol).astype(np.int64)
+        lo = np.ceil(w * (self._mu - self.thresholds) - tol).astype(np.int64)
+        hi = np.floor(w * (self._mu + self.thresholds) + tol).astype(np.int64)
         self.count_lo: IntArray = np.maximum(lo, 0)
         self.count_hi: IntArray = np.minimum(hi, w)
 
     def __repr__(self) -> str:
         return (
             f"WindowMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
-            f"window={self.window})"
+            f"window={self.window}{self._scale_repr()})"
         )
 
     def with_threshold(self, threshold: float) -> Self:
@@ -98,10 +101,11 @@ class WindowMonitor(DeliveryMonitor):
             threshold,
             window=self.window,
             max_exact_window=self.max_exact_window,
+            scale=self._scale_arg(),
         )
 
     def threshold_candidates(self, steps: int) -> FloatArray:
-        """Deviations ``|s / w - mu_i|``, ``0 <= s <= w``, and 0.
+        """Scaled deviations ``|s / w - mu_i| / scale_i``, ``0 <= s <= w``, and 0.
 
         Parameters
         ----------
@@ -115,7 +119,7 @@ class WindowMonitor(DeliveryMonitor):
         """
         as_int("steps", steps, minimum=1)
         s = np.arange(self.window + 1) / self.window
-        dev = np.abs(s[None, :] - self._mu[:, None]).ravel()
+        dev = (np.abs(s[None, :] - self._mu[:, None]) / self._scale[:, None]).ravel()
         return np.unique(np.concatenate([np.zeros(1), dev]))
 
     # ------------------------------------------------------------------ hooks
