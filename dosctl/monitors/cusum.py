@@ -203,6 +203,35 @@ class CusumMonitor(DeliveryMonitor):
             vals.append(np.arange(top + 1) / q / sc)
         return np.unique(np.concatenate(vals))
 
+    def _chain_size(self, channel: int, steps: int, cumulative: bool) -> tuple[int, int]:
+        up1, _, _, dn0 = self._inc[channel]
+        np_ = steps * max(up1, 0) + 1
+        nm = steps * max(dn0, 0) + 1
+        if cumulative:
+            H = self._H[channel]
+            np_, nm = min(np_, H + 1), min(nm, H + 1)
+        return np_, nm
+
+    def exact_available(self, steps: int) -> bool:
+        """``True`` iff every channel has a lattice and its chain has ``<= max_states`` states.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        bool
+            Whether ``P(alarm by k)`` is exact (per-step probabilities need the larger,
+            non-absorbing chain, see the module notes).
+        """
+        steps = as_int("steps", steps, minimum=1)
+        if not self._lattice:
+            return False
+        sizes = [self._chain_size(i, steps, True) for i in range(self.dim)]
+        return all(a * b <= self.max_states for a, b in sizes)
+
     # ------------------------------------------------------------------ recursion
     def _reset_state(self) -> None:
         if getattr(self, "_lattice", False):
@@ -268,10 +297,7 @@ class CusumMonitor(DeliveryMonitor):
         H = self._H[channel]
         steps = p.size
         # reachable range of q S^+ and q S^- within `steps` steps; absorbing runs also stop at H
-        np_ = steps * max(up1, 0) + 1
-        nm = steps * max(dn0, 0) + 1
-        if cumulative:
-            np_, nm = min(np_, H + 1), min(nm, H + 1)
+        np_, nm = self._chain_size(channel, steps, cumulative)
         if np_ * nm > self.max_states:
             return None
         grid_p, grid_m = np.meshgrid(np.arange(np_), np.arange(nm), indexing="ij")

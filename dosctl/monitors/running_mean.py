@@ -114,6 +114,22 @@ class RunningMeanMonitor(DeliveryMonitor):
             vals.append((np.abs(c[None, :] - self._mu[:, None]) / self._scale[:, None]).ravel())
         return np.unique(np.concatenate(vals))
 
+    def exact_available(self, steps: int) -> bool:
+        """Always ``True``: the dynamic programme over counts is exact for every run length.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        bool
+            ``True``.
+        """
+        as_int("steps", steps, minimum=1)
+        return True
+
     # ------------------------------------------------------------------ hooks
     def _bounds(self, k: int) -> tuple[IntArray, IntArray]:
         lo, hi = self._bounds_cache

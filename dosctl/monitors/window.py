@@ -122,6 +122,22 @@ class WindowMonitor(DeliveryMonitor):
         dev = (np.abs(s[None, :] - self._mu[:, None]) / self._scale[:, None]).ravel()
         return np.unique(np.concatenate([np.zeros(1), dev]))
 
+    def exact_available(self, steps: int) -> bool:
+        """``True`` iff ``window <= max_exact_window`` (the ``2^w`` patterns are few enough).
+
+        Parameters
+        ----------
+        steps : int
+            Run length (any).
+
+        Returns
+        -------
+        bool
+            Whether alarm probabilities are exact.
+        """
+        as_int("steps", steps, minimum=1)
+        return self.window <= self.max_exact_window
+
     # ------------------------------------------------------------------ hooks
     def _reset_state(self) -> None:
         self._buffer = np.zeros((self.window, self.dim), dtype=np.int64)
