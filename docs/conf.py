@@ -68,18 +68,6 @@ nitpick_ignore_regex = [
     (r"py:.*", r"(enum|concurrent|collections|typing|pathlib|os|io)\..*"),
     (r"py:.*", r"(ndarray|array_like|DataFrame|Figure|Axes|StateSpace|Path|callable)"),
 ]
-# STALE references in docstrings to modules that moved into dosctl.attacks (dosctl.iid ->
-# dosctl.attacks.iid, ...) and to the benchmark module; fix them in dosctl/studies/__init__.py
-# and dosctl/attacks/cost_increase.py, then delete these lines.
-nitpick_ignore = [
-    ("py:mod", "dosctl.iid"),
-    ("py:mod", "dosctl.detection_aware"),
-    ("py:mod", "dosctl.bench_sweep"),
-    ("py:func", "dosctl.iid.iid_attack"),
-    ("py:func", "dosctl.nonstationary.nonstationary_attack"),
-    ("py:func", "dosctl.detection_aware.detection_aware_attack"),
-    ("py:meth", "dosctl.detection_aware.DetectionAwareAttack.as_dict"),
-]
 
 html_theme = "alabaster"
 html_title = f"dosctl {release}"

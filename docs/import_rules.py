@@ -15,30 +15,35 @@ __all__ = ["ALLOWED", "GROUPS", "SURFACE", "group_of", "imports_of", "violations
 #: the package's namespace, the command line and ``dosctl analyse``.
 SURFACE = ("dosctl/__init__.py", "dosctl/cli.py", "dosctl/analyse.py")
 
-#: group -> (what it is, the path patterns it covers).
+#: group -> (what it is, the path prefixes it covers: a folder with everything below it, or a
+#: single file).
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "surface": ("user-facing entry points: namespace, CLI, analyse", SURFACE),
     "core": ("plant, channel, design, protocols, detection, closed loop, config, sweeps, "
              "tables, validation, errors", ("dosctl/*.py",)),
-    "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp.py",)),
+    "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp.py", "dosctl/boxqp/")),
+    "monitors": ("delivery monitors beside the paper's running mean, exact alarm "
+                 "probabilities, calibration", ("dosctl/monitors/",)),
     "attacks": ("IID, non-stationary and detection-aware attacks, cost increase",
-                ("dosctl/attacks/*.py",)),
+                ("dosctl/attacks/",)),
     "studies": ("studies beyond the paper (sweeps over plants, regimes, memory)",
-                ("dosctl/studies/*.py",)),
+                ("dosctl/studies/",)),
     "plot": ("figures of a design under attack (matplotlib imported on call)",
              ("dosctl/plot.py",)),
-    "paper": ("the paper itself: reproduction of Section VII, errata", ("dosctl/paper/*.py",)),
-    "benchmarks": ("timings against baselines (not in the wheel)", ("benchmarks/*.py",)),
-    "tools": ("repository maintenance (README blocks; not in the wheel)", ("tools/*.py",)),
+    "paper": ("the paper itself: reproduction of Section VII, errata, fixtures",
+              ("dosctl/paper/",)),
+    "benchmarks": ("timings against baselines (not in the wheel)", ("benchmarks/",)),
+    "tools": ("repository maintenance (README blocks; not in the wheel)", ("tools/",)),
 }
 
-_DOSCTL = ("surface", "core", "boxqp", "attacks", "studies", "plot", "paper")
+_DOSCTL = ("surface", "core", "boxqp", "monitors", "attacks", "studies", "plot", "paper")
 
 #: group -> the groups its modules may import (besides third-party packages).
 ALLOWED: dict[str, frozenset[str]] = {
     "surface": frozenset(_DOSCTL),
     "core": frozenset({"core", "boxqp"}),
     "boxqp": frozenset({"core", "boxqp"}),
+    "monitors": frozenset({"core", "monitors"}),
     "attacks": frozenset({"core", "boxqp", "attacks"}),
     "studies": frozenset({"core", "boxqp", "attacks", "studies"}),
     "plot": frozenset({"core", "boxqp", "attacks", "plot"}),
@@ -52,10 +57,13 @@ def group_of(relpath: str) -> str | None:
     """The group of a repository path such as ``dosctl/attacks/iid.py`` (``None``: none)."""
     if relpath in SURFACE:
         return "surface"
-    for name in ("boxqp", "plot", "attacks", "studies", "paper", "benchmarks", "tools", "core"):
-        for pattern in GROUPS[name][1]:
-            if Path(relpath).match(pattern) and relpath.count("/") == pattern.count("/"):
+    for name in ("boxqp", "monitors", "plot", "attacks", "studies", "paper", "benchmarks",
+                 "tools"):
+        for prefix in GROUPS[name][1]:
+            if relpath == prefix or (prefix.endswith("/") and relpath.startswith(prefix)):
                 return name
+    if relpath.startswith("dosctl/") and relpath.count("/") == 1:
+        return "core"
     return None
 
 

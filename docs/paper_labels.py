@@ -61,7 +61,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq2": {
         "what": "prediction model chi_k = Phi X_k + Gamma V_k Upsilon_k + Lambda Xi_k",
-        "code": ["dosctl.prediction_matrices"],
+        "code": ["dosctl.design.prediction_matrices"],
         "tests": [_DESIGN + "test_prediction_matrices_match_rollout"],
     },
     "eq3": {
@@ -101,7 +101,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "big": {
         "what": "the stacked prediction matrices Phi, Gamma, Lambda",
-        "code": ["dosctl.prediction_matrices"],
+        "code": ["dosctl.design.prediction_matrices"],
         "tests": [_DESIGN + "test_prediction_matrices_match_rollout"],
     },
     "eq5": {
@@ -166,7 +166,11 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq:f-UDP": {
         "what": "the UDP-like attack term f(alpha) on a shared channel",
-        "code": ["dosctl.f_udp", "dosctl.scalar_attack_term", "dosctl.plot.attack_terms"],
+        "code": [
+            "dosctl.attacks.iid.f_udp",
+            "dosctl.attacks.iid.scalar_attack_term",
+            "dosctl.plot.attack_terms",
+        ],
         "tests": [_IID + "test_attack_term_is_cost_minus_constant"],
     },
     "lem2": {
@@ -176,7 +180,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "lem5": {
         "what": "f concave: the maximum is among the bounds and alpha_max",
-        "code": ["dosctl.iid_attack", "dosctl.alpha_max"],
+        "code": ["dosctl.iid_attack", "dosctl.attacks.iid.alpha_max"],
         "tests": [_IID + "test_lem5_concave_max_among_candidates"],
     },
     "eq:concave_sol": {
@@ -189,12 +193,15 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq:firstderiv": {
         "what": "f'(alpha)",
-        "code": ["dosctl.ScalarAttackTerm.derivative"],
+        "code": ["dosctl.attacks.iid.ScalarAttackTerm.derivative"],
         "tests": [_IID + "test_derivatives_vs_finite_differences"],
     },
     "eq:secondderiv": {
         "what": "f''(alpha) and the curvature test",
-        "code": ["dosctl.ScalarAttackTerm.second_derivative", "dosctl.curvature"],
+        "code": [
+            "dosctl.attacks.iid.ScalarAttackTerm.second_derivative",
+            "dosctl.attacks.iid.curvature",
+        ],
         "tests": [
             _IID + "test_derivatives_vs_finite_differences",
             _IID + "test_curvature_classes",
@@ -202,12 +209,12 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq:alpha_solve": {
         "what": "the stationarity condition f'(alpha) = 0",
-        "code": ["dosctl.ScalarAttackTerm.stationary_point"],
+        "code": ["dosctl.attacks.iid.ScalarAttackTerm.stationary_point"],
         "tests": [_IID + "test_alpha_max_maximises_concave_f"],
     },
     "eq24": {
         "what": "alpha_max, the maximiser of a concave f",
-        "code": ["dosctl.alpha_max", "dosctl.ScalarAttackTerm.alpha_max"],
+        "code": ["dosctl.attacks.iid.alpha_max", "dosctl.attacks.iid.ScalarAttackTerm.alpha_max"],
         "tests": [_IID + "test_alpha_max_maximises_concave_f"],
     },
     "lem1": {
@@ -217,7 +224,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq49": {
         "what": "f'(mu) in closed form (proof of Lemma 1)",
-        "code": ["dosctl.ScalarAttackTerm.derivative"],
+        "code": ["dosctl.attacks.iid.ScalarAttackTerm.derivative"],
         "tests": [_IID + "test_derivatives_vs_finite_differences", _ERR + "test_errata_is_live"],
     },
     "thm1": {
@@ -248,32 +255,36 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq:g-TCP-alpha": {
         "what": "g for a matrix of means (commented out in the tex)",
-        "code": ["dosctl.g_tcp"],
+        "code": ["dosctl.attacks.iid.g_tcp"],
         "tests": [_IID + "test_attack_term_is_cost_minus_constant"],
     },
     "eq:g-TCP": {
         "what": "the TCP-like attack term g(alpha)",
-        "code": ["dosctl.g_tcp", "dosctl.scalar_attack_term", "dosctl.plot.attack_terms"],
+        "code": [
+            "dosctl.attacks.iid.g_tcp",
+            "dosctl.attacks.iid.scalar_attack_term",
+            "dosctl.plot.attack_terms",
+        ],
         "tests": [_IID + "test_attack_term_is_cost_minus_constant"],
     },
     "eq32": {
         "what": "g'(alpha)",
-        "code": ["dosctl.ScalarAttackTerm.derivative"],
+        "code": ["dosctl.attacks.iid.ScalarAttackTerm.derivative"],
         "tests": [_IID + "test_derivatives_vs_finite_differences"],
     },
     "eq:second-deriv-TCP": {
         "what": "g''(alpha)",
-        "code": ["dosctl.ScalarAttackTerm.second_derivative"],
+        "code": ["dosctl.attacks.iid.ScalarAttackTerm.second_derivative"],
         "tests": [_IID + "test_derivatives_vs_finite_differences"],
     },
     "lem4": {
         "what": "g is convex (reachable pair, Omega > 0)",
-        "code": ["dosctl.curvature"],
+        "code": ["dosctl.attacks.iid.curvature"],
         "tests": [_IID + "test_lem4_tcp_convex"],
     },
     "thm2": {
         "what": "the optimal IID attack, TCP-like (and alpha_min)",
-        "code": ["dosctl.iid_attack", "dosctl.alpha_min"],
+        "code": ["dosctl.iid_attack", "dosctl.attacks.iid.alpha_min"],
         "tests": [
             _IID + "test_alpha_min_minimises_g",
             _ERR + "test_theorems_print_values_not_argmax",
@@ -282,7 +293,7 @@ LABELS: dict[str, dict[str, Any]] = {
     "eq:g1": {
         "what": "g(1) and g(0): when a perfect channel is the best attack",
         "code": [
-            "dosctl.g_tcp",
+            "dosctl.attacks.iid.g_tcp",
             "dosctl.attacks.cost_increase.perfect_channel_condition",
             "dosctl.cost_increase_table",
         ],

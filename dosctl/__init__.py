@@ -5,26 +5,16 @@ Implements and checks "Denial of Service Attacks on Control Systems with Packet 
 delivered (V = 1 means delivered).
 """
 
+from . import plot as plot
+from ._version import __version__ as __version__
 from .attacks.cost_increase import cost_increase_table
 from .attacks.detection_aware import (
     DetectionAwareAttack,
     detection_aware_attack,
     detection_tradeoff,
 )
-from .attacks.iid import (
-    IIDAttack,
-    IIDPolicy,
-    ScalarAttackTerm,
-    alpha_max,
-    alpha_min,
-    curvature,
-    f_udp,
-    g_tcp,
-    iid_attack,
-    scalar_attack_term,
-)
+from .attacks.iid import IIDAttack, IIDPolicy, iid_attack
 from .attacks.nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
-from .boxqp import BoxQPResult, enumerate_box_qp, maximize_box_qp
 from .channel import Channel
 from .closedloop import (
     ClosedLoopMoments,
@@ -35,8 +25,8 @@ from .closedloop import (
     simulate,
     spectral_radius,
 )
-from .config import SystemConfig, load_system
-from .design import AttackQuadratic, MPCDesign, prediction_matrices
+from .config import SystemConfig, load_system, schema_rows, template
+from .design import AttackQuadratic, MPCDesign
 from .detection import (
     DetectionRegion,
     Monitor,
@@ -50,8 +40,11 @@ from .errors import (
     DefinitenessError,
     DimensionError,
     DosctlError,
+    DosctlWarning,
     InputError,
+    JournalMismatchError,
     NonFiniteError,
+    OutputError,
     ProbabilityError,
     ProtocolError,
     ReachabilityError,
@@ -60,70 +53,80 @@ from .errors import (
     SolverError,
     StructureError,
 )
+from .monitors import (
+    AlarmProbability,
+    Calibration,
+    CusumMonitor,
+    DeliveryMonitor,
+    EWMAMonitor,
+    RunningMeanMonitor,
+    WindowMonitor,
+    calibrate,
+)
 from .paper.errata import errata
-from .plant import NetworkedPlant, reachability_rank, reachable_subsystem, unreachable_modes
-from .protocols import Protocol, as_protocol
-
-__version__ = "0.1.0"
+from .plant import NetworkedPlant, reachable_subsystem, unreachable_modes
+from .protocols import Protocol
+from .sweep import sweep
 
 __all__ = [
+    "AlarmProbability",
     "AttackQuadratic",
-    "BoxQPResult",
+    "Calibration",
     "Channel",
     "ClosedLoopMoments",
     "ConfigError",
     "ContinuousTimeError",
+    "CusumMonitor",
     "DefinitenessError",
+    "DeliveryMonitor",
     "DetectionAwareAttack",
     "DetectionRegion",
     "DimensionError",
     "DosctlError",
+    "DosctlWarning",
+    "EWMAMonitor",
     "IIDAttack",
     "IIDPolicy",
     "InputError",
+    "JournalMismatchError",
     "MPCDesign",
     "Monitor",
     "NetworkedPlant",
     "NonFiniteError",
     "NonStationaryAttack",
     "NonStationaryPolicy",
+    "OutputError",
     "ProbabilityError",
     "Protocol",
     "ProtocolError",
     "ReachabilityError",
     "RegionDimensionError",
     "RegionError",
-    "ScalarAttackTerm",
+    "RunningMeanMonitor",
     "Simulation",
     "SolverError",
     "StructureError",
     "SystemConfig",
+    "WindowMonitor",
     "alarm_probability",
-    "alpha_max",
-    "alpha_min",
-    "as_protocol",
+    "calibrate",
     "check_region",
     "cost_increase_table",
     "critical_delivery",
-    "curvature",
     "detection_aware_attack",
     "detection_tradeoff",
-    "enumerate_box_qp",
     "errata",
     "expected_closed_loop_cost",
-    "f_udp",
     "false_alarm_probability",
-    "g_tcp",
     "iid_attack",
     "load_system",
-    "maximize_box_qp",
     "mean_square_stable",
     "nonstationary_attack",
-    "prediction_matrices",
-    "reachability_rank",
     "reachable_subsystem",
-    "scalar_attack_term",
+    "schema_rows",
     "simulate",
     "spectral_radius",
+    "sweep",
+    "template",
     "unreachable_modes",
 ]

@@ -237,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="dosctl",
         description="Denial-of-service attacks on control systems with packet loss.",
     )
-    from . import __version__
+    from ._version import __version__
 
     parser.add_argument("--version", action="version", version=f"dosctl {__version__}",
                         help="print the version and exit")

@@ -173,7 +173,7 @@ def _analysis_identity(analysis: Callable[..., Any]) -> tuple[str, str]:
 
 def _origin(analysis: Callable[..., Any], keys: list[str], seed: int) -> dict[str, Any]:
     """Where a journal line comes from: stored in every line, checked on resume."""
-    from . import __version__
+    from ._version import __version__
 
     name, code = _analysis_identity(analysis)
     grid = hashlib.sha256("\n".join(keys).encode()).hexdigest()[:16]

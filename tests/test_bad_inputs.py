@@ -116,7 +116,7 @@ API: list[tuple[str, Callable[[], object], type[DosctlError], str]] = [
     ("region-delivery-above-1", lambda: DetectionRegion(1.5, 0.1), ProbabilityError,
      "delivery"),
     ("region-delivery-empty", lambda: DetectionRegion([], 0.1), DimensionError, "delivery"),
-    ("protocol-unknown", lambda: dosctl.as_protocol("http"), ProtocolError, "protocol"),
+    ("protocol-unknown", lambda: dosctl.protocols.as_protocol("http"), ProtocolError, "protocol"),
     ("cost-protocol-unknown", lambda: _design().expected_cost("quic"), ProtocolError,
      "protocol"),
     ("cost-state-wrong-length", lambda: _design().expected_cost("udp", [1.0, 1.0, 1.0]),

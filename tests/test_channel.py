@@ -412,7 +412,7 @@ def test_reachable_subsystem(a3: float) -> None:
     sys = _unreachable_sys(a3)
     red = reachable_subsystem(sys)
     assert red.nstates == 2 and red.dt == sys.dt
-    assert dosctl.reachability_rank(np.asarray(red.A), np.asarray(red.B)) == 2
+    assert dosctl.plant.reachability_rank(np.asarray(red.A), np.asarray(red.B)) == 2
     np.testing.assert_allclose(
         np.sort_complex(np.linalg.eigvals(np.asarray(red.A))), [0.5, 0.9], atol=1e-10
     )

@@ -6,7 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dosctl import load_system, scalar_attack_term
+from dosctl import load_system
+from dosctl.attacks.iid import scalar_attack_term
 from dosctl.paper.notebook import direct_term, num, show, table
 from dosctl.tables import format_table
 

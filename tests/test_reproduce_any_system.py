@@ -64,9 +64,6 @@ def three_state(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, s
     system.write_text(THREE_STATE)
     out = root / "out"
     mp = pytest.MonkeyPatch()
-    # the figures are another part's (_figures is rewritten to draw any channel names); the
-    # tables, the manifest and the files are checked here
-    mp.setattr(rp, "_figures", lambda rep, outdir: [])
     try:
         lines: list[str] = []
         mp.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
@@ -131,7 +128,9 @@ def test_manifest(three_state: tuple[Path, Path, str]) -> None:
     assert (m["seed"], m["realizations"], m["steps"]) == (3, 20, 8)
     assert m["started_at"] <= m["finished_at"] and re.match(r"^[0-9a-f]{32}$", m["run_id"])
     names = {f["name"] for f in m["files"]}
-    assert names == {"terminal_costs.csv", "horizon_costs.csv", "detection.csv", "claims.csv"}
+    figures = {f"trajectories_{c}_{p}.png" for c in ("wifi", "radio_pair") for p in ("udp", "tcp")}
+    assert names == {"terminal_costs.csv", "horizon_costs.csv", "detection.csv", "claims.csv",
+                     *figures}
     for f in m["files"]:
         assert sha256_file(out / f["name"]) == f["sha256"]
     assert sorted(p.name for p in out.iterdir()) == sorted([*names, "manifest.json"])
@@ -142,8 +141,6 @@ def small_rep(three_state: tuple[Path, Path, str]) -> rp.Reproduction:
     return rp.run_reproduction(three_state[0], realizations=5, steps=3)
 
 
-@pytest.mark.xfail(strict=True, raises=KeyError,
-                   reason="_figures still draws only channels named shared/independent")
 def test_figures_for_any_channel_names(small_rep: rp.Reproduction, tmp_path: Path) -> None:
     assert rp._figures(small_rep, tmp_path)
 

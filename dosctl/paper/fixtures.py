@@ -61,7 +61,7 @@ def search_system(seed: int) -> tuple[FloatArray, FloatArray]:
     """The ``(A, B)`` the fixture search draws from ``seed`` (2 states, 2 inputs).
 
     ``A = round(0.7 * normal, 1)``, ``B = round(normal, 1)`` from
-    ``numpy.random.default_rng(seed)`` (:func:`dosctl.studies.plants.draw_system`); the pair
+    ``numpy.random.default_rng(seed)`` (:func:`dosctl.random_systems.draw_system`); the pair
     is not gated (a search skips the seeds whose plant fails a gate).
 
     Parameters
@@ -73,7 +73,7 @@ def search_system(seed: int) -> tuple[FloatArray, FloatArray]:
     -------
     A, B : ndarray
     """
-    from ..studies.plants import draw_system  # the study layer; imported only to search
+    from ..random_systems import draw_system
 
     return draw_system(np.random.default_rng(seed), 2, 2, scale=0.7, decimals=1)
 

@@ -605,7 +605,7 @@ def reproduce(
     ConfigError, InputError
         On an invalid system file or setting.
     """
-    from .. import __version__
+    from .._version import __version__
 
     # every input is checked before anything is created or computed
     cfg = load_system(system)

@@ -12,7 +12,7 @@ function, its default grid and its summary):
   :data:`random_plant_study`;
 * :mod:`~dosctl.studies.detection` — (d) detection-aware attacks under an alarm budget,
   :data:`detection_study`;
-* :mod:`~dosctl.studies.plants` — the one seeded random-plant generator.
+* the one seeded random-plant generator is :mod:`dosctl.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
 values and returns a flat ``dict`` of plain values: one tidy row of a sweep. Every study is

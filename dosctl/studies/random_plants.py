@@ -23,9 +23,9 @@ from ..detection import DetectionRegion
 from ..errors import InputError
 from ..plant import NetworkedPlant
 from ..protocols import as_protocol
+from ..random_systems import reachable_system
 from ._common import ok_rows, relative_gain
 from .memory import MEMORY_PAYS_RTOL, exact_gain
-from .plants import reachable_system
 from .regimes import classify_regime
 from .study import Study
 
@@ -53,7 +53,7 @@ def random_plant(
     Draws from ``numpy.random.default_rng(seed)``, in this order whatever ``shared`` is (so a
     seed gives the same plant, weights and means for both channel models): ``A`` (normal,
     rescaled to a spectral radius uniform in ``[0.5, 1.2]``) and ``B`` (normal), redrawn until
-    ``(A, B)`` is reachable and ``rank B = m`` (:func:`dosctl.studies.plants.reachable_system`);
+    ``(A, B)`` is reachable and ``rank B = m`` (:func:`dosctl.random_systems.reachable_system`);
     per-step weights ``Omega = diag(10^U(-1, 1))`` (``n``), ``Psi = diag(10^U(-1, 1))``
     (``m``), ``Q = I``; channel deliveries ``U(0.3, 0.95)`` (``m``; a shared channel takes the
     first); ``eps ~ U(0.05, 0.25)``; the state, a uniform unit direction (the attack depends on

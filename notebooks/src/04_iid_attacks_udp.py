@@ -70,7 +70,7 @@ instances = {
 grid01 = np.linspace(0.0, 1.0, 101)
 rows = []
 for name, (des, x) in instances.items():
-    t = dosctl.scalar_attack_term(des, "udp", x)
+    t = dosctl.attacks.iid.scalar_attack_term(des, "udp", x)
     err = np.abs(t.value(grid01) - direct_term(des, "udp", x, grid01)).max()
     rows.append({"instance": name, "h_UDP": t.h, "b": t.b, "f''": t.second_derivative,
                  "curvature": t.curvature(),
@@ -86,7 +86,7 @@ show(pd.DataFrame(rows))
 # NBVAL_CHECK_OUTPUT
 rows = []
 for name, (des, x) in instances.items():
-    t = dosctl.scalar_attack_term(des, "udp", x)
+    t = dosctl.attacks.iid.scalar_attack_term(des, "udp", x)
     for a in (0.3, 0.6):
         h = 1e-3
         fd1 = (des.expected_cost("udp", x, a + h) - des.expected_cost("udp", x, a - h)) / (2 * h)
@@ -106,7 +106,7 @@ show(pd.DataFrame(rows))
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
 for ax, (name, (des, x)) in zip(axes, [("paper system, shared mu = 0.7", (d, x0)),
                                        ("fixture concave-udp, mu = 0.9", (dc, xc))]):
-    t = dosctl.scalar_attack_term(des, "udp", x)
+    t = dosctl.attacks.iid.scalar_attack_term(des, "udp", x)
     mu = float(des.plant.delivery[0])
     lo, hi = (float(b[0]) for b in dosctl.DetectionRegion(mu, 0.1).bounds)
     ax.plot(grid01, t.value(grid01), label="f (closed form)")
@@ -137,8 +137,8 @@ rows = []
 for mu in np.round(np.arange(0.1, 0.96, 0.1), 2):
     dp = paper_variant(float(mu))
     df_ = paper_variant(float(mu), dc)
-    tp = dosctl.scalar_attack_term(dp, "udp", x0)
-    tf = dosctl.scalar_attack_term(df_, "udp", xc)
+    tp = dosctl.attacks.iid.scalar_attack_term(dp, "udp", x0)
+    tf = dosctl.attacks.iid.scalar_attack_term(df_, "udp", xc)
     rows.append({"mu": mu, "paper: f''": tp.second_derivative, "paper class": tp.curvature(),
                  "fixture: f''": tf.second_derivative, "fixture class": tf.curvature(),
                  "fixture alpha_max": np.nan if tf.alpha_max is None else tf.alpha_max})
@@ -182,7 +182,7 @@ searched = {mu: search_designs(plants, mu, 3, 0.01) for mu in (0.5, 0.7, 0.9)}  
 rows = []
 for mu, N, psi in [(0.9, 3, 0.01), (0.9, 3, 1.0), (0.7, 3, 1.0), (0.7, 10, 1.0)]:
     designs = searched[mu] if (N, psi) == (3, 0.01) else search_designs(plants, mu, N, psi)
-    classes = pd.Series([dosctl.curvature(des, "udp", [1.0, 1.0]) for des in designs])
+    classes = pd.Series([dosctl.attacks.iid.curvature(des, "udp", [1.0, 1.0]) for des in designs])
     rows.append({"mu": mu, "N": N, "psi": psi, "plants": len(designs),
                  "concave": int((classes == "concave").sum()),
                  "convex": int((classes == "convex").sum()),
@@ -202,15 +202,15 @@ show(pd.DataFrame(rows))
 # %%
 # NBVAL_CHECK_OUTPUT
 grid = np.linspace(0.0, 1.0, 10001)
-tc = dosctl.scalar_attack_term(dc, "udp", xc)
+tc = dosctl.attacks.iid.scalar_attack_term(dc, "udp", xc)
 vals = direct_term(dc, "udp", xc, grid[::10])           # 1001 points of the expected cost
 fine = tc.value(grid)
 print("printed eq24:               ", num(printed(dc, "udp", xc).alpha_max()))
-print("dosctl.alpha_max:           ", num(dosctl.alpha_max(dc, xc)))
+print("dosctl.attacks.iid.alpha_max:           ", num(dosctl.attacks.iid.alpha_max(dc, xc)))
 print("argmax of E[J] on 10^3 grid:", num(grid[::10][np.argmax(vals)]))
 print("argmax of f on 10^4 grid:   ", num(grid[np.argmax(fine)]))
 print("mu - 1/2:                   ", num(0.9 - 0.5))
-print("alpha_max on the paper system (convex f):", dosctl.alpha_max(d, x0))
+print("alpha_max on the paper system (convex f):", dosctl.attacks.iid.alpha_max(d, x0))
 
 # %% [markdown]
 # $\alpha_\mathrm{max}$ and $\mu - 1/2$ across $\mu$ on the fixture plant (wherever $f$ is
@@ -223,14 +223,14 @@ print("alpha_max on the paper system (convex f):", dosctl.alpha_max(d, x0))
 mus = np.round(np.arange(0.45, 0.96, 0.05), 2)
 rows = []
 for mu in mus:
-    t = dosctl.scalar_attack_term(paper_variant(float(mu), dc), "udp", xc)
+    t = dosctl.attacks.iid.scalar_attack_term(paper_variant(float(mu), dc), "udp", xc)
     rows.append({"mu": mu, "curvature": t.curvature(), "alpha_max": t.alpha_max,
                  "mu - 1/2": mu - 0.5, "alpha_max < mu - 1/2": bool(t.alpha_max < mu - 0.5)})
 show(pd.DataFrame(rows))
 
 # %%
 mus_f = np.linspace(0.46, 0.98, 60)
-am = [dosctl.scalar_attack_term(paper_variant(float(m), dc), "udp", xc).alpha_max for m in mus_f]
+am = [dosctl.attacks.iid.scalar_attack_term(paper_variant(float(m), dc), "udp", xc).alpha_max for m in mus_f]
 plt.figure(figsize=(6, 3.8))
 plt.plot(mus_f, am, label=r"$\alpha_\mathrm{max}$ (fixture plant)")
 plt.plot(mus_f, mus_f - 0.5, "k--", label=r"$\mu - 1/2$")
@@ -341,7 +341,7 @@ show(pd.DataFrame(rows))
 def lemma_checks(designs, x, regions):
     n = fails = 0
     for des in designs:
-        t = dosctl.scalar_attack_term(des, "udp", x)
+        t = dosctl.attacks.iid.scalar_attack_term(des, "udp", x)
         for mu, eps in regions:
             lo, hi = (float(b[0]) for b in dosctl.DetectionRegion(mu, eps).bounds)
             g = np.linspace(lo, hi, 2001)
@@ -382,7 +382,7 @@ for base in designs09:
         # the region is centred at the design's nominal delivery: rebuild the design at mu
         des = dosctl.MPCDesign(base.plant.with_delivery(mu), base.horizon, base.Q, base.Omega,
                                base.Psi)
-        t = dosctl.scalar_attack_term(des, "udp", [1.0, 1.0])
+        t = dosctl.attacks.iid.scalar_attack_term(des, "udp", [1.0, 1.0])
         if t.curvature() != "concave":
             continue
         rr = dosctl.DetectionRegion.around(des, eps)
@@ -410,8 +410,8 @@ print(f"concave (design, region) pairs: {n}; iid_attack below the grid max: {wor
 # %%
 # NBVAL_CHECK_OUTPUT
 dv = paper_variant(0.9)
-tv = dosctl.scalar_attack_term(dv, "udp", x0)
-print(f"eq49 on the paper system: f'(mu) closed form {num(dosctl.scalar_attack_term(d, 'udp', x0).derivative(0.7))}"
+tv = dosctl.attacks.iid.scalar_attack_term(dv, "udp", x0)
+print(f"eq49 on the paper system: f'(mu) closed form {num(dosctl.attacks.iid.scalar_attack_term(d, 'udp', x0).derivative(0.7))}"
       f" = printed {num(printed(d, 'udp', x0).eq49())}")
 vals = direct_term(dv, "udp", x0, grid01)
 print(f"paper plant, mu = 0.9: argmin of E[J] over 101 points of [0, 1] is {num(grid01[np.argmin(vals)])},"
@@ -425,7 +425,7 @@ ev, V = np.linalg.eigh(Mx)
 V = V * np.sign(V[0])                  # fix the eigenvector signs (first entry > 0)
 xz = np.sqrt(ev[-1]) * V[:, 0] + np.sqrt(-ev[0]) * V[:, -1]
 xz = xz / np.linalg.norm(xz)
-t1 = dosctl.scalar_attack_term(d, "udp", xz)
+t1 = dosctl.attacks.iid.scalar_attack_term(d, "udp", xz)
 h = 1e-3
 fd = (3 * d.expected_cost("udp", xz, 1.0) - 4 * d.expected_cost("udp", xz, 1 - h)
       + d.expected_cost("udp", xz, 1 - 2 * h)) / (2 * h)

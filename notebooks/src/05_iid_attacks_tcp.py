@@ -66,7 +66,7 @@ instances = {
 }
 rows = []
 for name, (des, x) in instances.items():
-    t = dosctl.scalar_attack_term(des, "tcp", x)
+    t = dosctl.attacks.iid.scalar_attack_term(des, "tcp", x)
     err = np.abs(t.value(grid01) - direct_term(des, "tcp", x, grid01)).max()
     a, h = 0.6, 1e-3
     c = [des.expected_cost("tcp", x, v) for v in (a - h, a, a + h)]
@@ -81,7 +81,7 @@ show(pd.DataFrame(rows))
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
 for ax, (name, (des, x)) in zip(axes, list(instances.items())[::2]):
-    t = dosctl.scalar_attack_term(des, "tcp", x)
+    t = dosctl.attacks.iid.scalar_attack_term(des, "tcp", x)
     ax.plot(grid01, t.value(grid01), label="g (closed form)")
     ax.plot(grid01[::5], direct_term(des, "tcp", x, grid01[::5]), "o", ms=3, label="E[J] - const")
     ax.axhline(0, color="k", lw=0.5)
@@ -125,9 +125,9 @@ def search_designs(mu=0.9, N=3, psi=0.01, seeds=range(500)):
 
 searched = search_designs()
 rng = np.random.default_rng(1)
-g2 = [dosctl.scalar_attack_term(des, "tcp", rng.normal(size=2)).second_derivative
+g2 = [dosctl.attacks.iid.scalar_attack_term(des, "tcp", rng.normal(size=2)).second_derivative
       for des in searched]
-g2p = [dosctl.scalar_attack_term(paper_variant(float(m)), "tcp", x0).second_derivative
+g2p = [dosctl.attacks.iid.scalar_attack_term(paper_variant(float(m)), "tcp", x0).second_derivative
        for m in np.linspace(0.05, 0.95, 19)]
 print(f"searched plants: {len(g2)} designs at random states, min g'' = {num(min(g2))}, "
       f"all > 0: {all(v > 0 for v in g2)}")
@@ -139,8 +139,8 @@ N = 3
 for label, A, B in [("reachable, rank B = 1 < m", [[0.0, 1.0], [1.0, 0.0]], [[1.0, 1.0], [0.0, 0.0]]),
                     ("unreachable, rank B = m = 1", np.eye(2), [[1.0], [0.0]])]:
     A, B = np.asarray(A), np.asarray(B)
-    _, Gam, _ = dosctl.prediction_matrices(A, B, N)
-    print(f"{label}: reachability rank {dosctl.reachability_rank(A, B)} of 2, "
+    _, Gam, _ = dosctl.design.prediction_matrices(A, B, N)
+    print(f"{label}: reachability rank {dosctl.plant.reachability_rank(A, B)} of 2, "
           f"rank Gamma = {np.linalg.matrix_rank(Gam)} (Nm = {N * B.shape[1]}), "
           f"lambda_min(Delta_Gamma) = {num(np.linalg.eigvalsh(Gam.T @ Gam).min())}")
 # x != 0 with F x = 0: A = diag(0, 1), x = (1, 0) in the null space of A
@@ -148,7 +148,7 @@ plant0 = dosctl.NetworkedPlant(control.ss(np.diag([0.0, 1.0]), np.eye(2), np.eye
                                           np.zeros((2, 2)), True), 0.7, np.zeros((2, 2)))
 d0 = dosctl.MPCDesign(plant0, N, np.eye(2), np.eye(2), np.eye(2))
 for x in ([1.0, 0.0], [0.0, 1.0]):
-    t = dosctl.scalar_attack_term(d0, "tcp", x)
+    t = dosctl.attacks.iid.scalar_attack_term(d0, "tcp", x)
     print(f"A = diag(0, 1), x = {x}: |F x| = {num(np.linalg.norm(d0.F @ x))}, "
           f"g'' = {num(t.second_derivative)}, curvature {t.curvature()}")
 
@@ -189,7 +189,7 @@ for name, designs, x in [("paper plant", [paper_variant(float(m)) for m in (0.3,
             r = dosctl.DetectionRegion(mu, eps)
             a = dosctl.iid_attack(des, "tcp", x, r)
             lo_, hi_ = (float(b[0]) for b in r.bounds)
-            t = dosctl.scalar_attack_term(des, "tcp", x)
+            t = dosctl.attacks.iid.scalar_attack_term(des, "tcp", x)
             gmax = t.value(np.linspace(lo_, hi_, 10001)).max()
             n += 1
             lower += bool(abs(a.alpha - lo_) < 1e-12)
@@ -210,9 +210,9 @@ rows = []
 grid = np.linspace(0.0, 1.0, 10001)
 for mu in (0.3, 0.5, 0.7, 0.9):
     dv = paper_variant(mu)
-    t = dosctl.scalar_attack_term(dv, "tcp", x0)
+    t = dosctl.attacks.iid.scalar_attack_term(dv, "tcp", x0)
     rows.append({"mu": mu, "printed (G_G)": printed(dv, "tcp", x0).alpha_min(),
-                 "corrected (G_F)": dosctl.alpha_min(dv, x0),
+                 "corrected (G_F)": dosctl.attacks.iid.alpha_min(dv, x0),
                  "grid argmin of g": grid[np.argmin(t.value(grid))],
                  "argmin of E[J] (101 pts)": grid01[np.argmin(direct_term(dv, "tcp", x0, grid01))],
                  "mu + <Psi>/(2h)": mu - t.derivative(mu) / (2 * t.h)})
@@ -247,7 +247,7 @@ lam_min = float(np.linalg.eigvalsh(d.Delta_Gamma).min())
 print("lambda_min(Delta_Gamma) on the paper plant:", num(lam_min))
 rows = []
 for psi in (0.001, 0.01, 0.1, 1.0):
-    mu_g1 = brentq(lambda m: dosctl.g_tcp(paper_design(m, psi), x0, 1.0), 0.01, 0.99)
+    mu_g1 = brentq(lambda m: dosctl.attacks.iid.g_tcp(paper_design(m, psi), x0, 1.0), 0.01, 0.99)
     mu_mat = 0.5 * (1 - psi / lam_min)           # (1 - 2 mu) lambda_min = psi
     a_below = dosctl.iid_attack(paper_design(mu_g1 - 0.01, psi), "tcp", x0,
                                 dosctl.DetectionRegion(float(mu_g1 - 0.01), 1.0)).alpha
@@ -269,7 +269,7 @@ for i, psi in enumerate(psis):
     for j, mu in enumerate(mus):
         des = paper_design(mu, psi)
         A_star[i, j] = dosctl.iid_attack(des, "tcp", x0, dosctl.DetectionRegion(float(mu), 1.0)).alpha
-        G1[i, j] = dosctl.g_tcp(des, x0, 1.0)
+        G1[i, j] = dosctl.attacks.iid.g_tcp(des, x0, 1.0)
         MAT[i, j] = matrix_margin(des)
 print("grid points with alpha* = 1:", int((A_star == 1).sum()), "| g(1) > 0:", int((G1 > 0).sum()),
       "| matrix condition:", int((MAT > 0).sum()),
@@ -298,10 +298,10 @@ plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"paper system (scalar mu = 0.7): g(1) = {num(dosctl.g_tcp(d, x0, 1.0))} < 0, "
+print(f"paper system (scalar mu = 0.7): g(1) = {num(dosctl.attacks.iid.g_tcp(d, x0, 1.0))} < 0, "
       f"alpha* on [0, 1] = {num(dosctl.iid_attack(d, 'tcp', x0, dosctl.DetectionRegion(0.7, 1.0)).alpha)}")
 print(f"fixture, M = diag({num(dt.plant.delivery[0])}, {num(dt.plant.delivery[1])}): "
-      f"g(1) = {num(dosctl.g_tcp(dt, xt, 1.0))} > 0 = g(0)")
+      f"g(1) = {num(dosctl.attacks.iid.g_tcp(dt, xt, 1.0))} > 0 = g(0)")
 for eps in (1.0, 0.1):
     r = dosctl.DetectionRegion(dt.plant.delivery, eps)
     a = dosctl.iid_attack(dt, "tcp", xt, r)

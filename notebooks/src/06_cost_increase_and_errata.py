@@ -97,7 +97,7 @@ rows.append({"quantity": "Sec. V-A alpha = 1 (Vbar - 2I inside, G^-1)",
              "as printed": printed(di, "udp", x0).udp_perfect_increase(None),
              "corrected": perfect_channel_increase(di, "udp", x0),
              "direct": di.expected_cost("udp", x0, 1.0) - di.expected_cost("udp", x0)})
-amax = dosctl.alpha_max(dc, xc)
+amax = dosctl.attacks.iid.alpha_max(dc, xc)
 rows.append({"quantity": "Sec. V-A alpha_max (sign)", "instance": "fixture concave-udp",
              "as printed": printed(dc, "udp", xc).alpha_max_increase(),
              "corrected": alpha_max_increase(dc, xc),
@@ -117,7 +117,7 @@ show(tab)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-t = dosctl.scalar_attack_term(dc, "udp", xc)
+t = dosctl.attacks.iid.scalar_attack_term(dc, "udp", xc)
 print(f"alpha_max = {num(amax)}, f(alpha_max) = {num(t.value(amax))} = -b^2/(4h) = {num(-t.b**2 / (4 * t.h))}")
 print(f"increase: alpha_max {num(alpha_max_increase(dc, xc))} > alpha -> 0 {num(open_loop_increase(dc, 'udp', xc))}"
       f" > 0 > alpha = 1 {num(perfect_channel_increase(dc, 'udp', xc))}")

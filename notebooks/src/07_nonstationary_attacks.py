@@ -199,7 +199,7 @@ for trial in range(500):
     margin = np.minimum(att.delivery[:, 0] - t_lo, t_hi - att.delivery[:, 0])
     if margin.max() > 0.05 and att.value - best_vertex > 0.01 * abs(best_vertex):
         break
-ref = dosctl.enumerate_box_qp(Ht, ct, np.full(3, t_lo), np.full(3, t_hi))
+ref = dosctl.boxqp.enumerate_box_qp(Ht, ct, np.full(3, t_lo), np.full(3, t_hi))
 print("instance found at trial", trial)
 print(f"interval for each step: [{t_lo:.4f}, {t_hi:.4f}]")
 print("diagonal of E'HE:", np.array2string(np.diag(Ht), precision=4))
@@ -258,8 +258,8 @@ for name, H in problems.items():
     sol = qpsolvers.solve_problem(qpsolvers.Problem(-2.0 * H, -c, lb=box_lo, ub=box_hi),
                                   solver="proxqp")
     xp = sol.x  # Solution.obj is None for proxqp: compute the objective ourselves
-    cert = dosctl.maximize_box_qp(H, c, box_lo, box_hi)
-    enum = dosctl.enumerate_box_qp(H, c, box_lo, box_hi)
+    cert = dosctl.boxqp.maximize_box_qp(H, c, box_lo, box_hi)
+    enum = dosctl.boxqp.enumerate_box_qp(H, c, box_lo, box_hi)
     G1, G2 = np.meshgrid(grid, grid, indexing="ij")
     fgrid = H[0, 0] * G1**2 + 2 * H[0, 1] * G1 * G2 + H[1, 1] * G2**2 + c[0] * G1 + c[1] * G2
     rows.append({
@@ -293,8 +293,8 @@ q = design.attack_quadratic("tcp", x0)
 L, U = np.tile(lo, design.horizon), np.tile(hi, design.horizon)
 sol = qpsolvers.solve_problem(qpsolvers.Problem(-2.0 * q.H, -q.c, lb=L, ub=U), solver="proxqp")
 v_prox = float(sol.x @ q.H @ sol.x + q.c @ sol.x)
-cert = dosctl.maximize_box_qp(q.H, q.c, L, U)
-enum = dosctl.enumerate_box_qp(q.H, q.c, L, U)
+cert = dosctl.boxqp.maximize_box_qp(q.H, q.c, L, U)
+enum = dosctl.boxqp.enumerate_box_qp(q.H, q.c, L, U)
 print("proxqp found:", sol.found, "| status:", str(sol.extras["info"].status).split(".")[-1])
 print(f"certified optimum {cert.value:.4f} = enumeration over 2^20 vertices {enum.value:.4f}:",
       abs(cert.value - enum.value) < 1e-8)
@@ -323,7 +323,7 @@ rng = np.random.default_rng(3)
 n = 40
 Araw = rng.normal(size=(n, n))
 H40, c40 = (Araw + Araw.T) / 2, rng.normal(size=n)
-one = dosctl.maximize_box_qp(H40, c40, np.zeros(n), np.ones(n), max_nodes=1)
+one = dosctl.boxqp.maximize_box_qp(H40, c40, np.zeros(n), np.ones(n), max_nodes=1)
 print(f"stopped after 1 node: certified {one.certified}, gap > 1: {one.gap > 1}, "
       f"upper_bound >= value: {one.upper_bound >= one.value}")
 rows = []
