@@ -3,9 +3,8 @@
 Three kinds of entrance: the Python API (a :class:`dosctl.DosctlError` subclass whose message
 names the argument), system files (:class:`dosctl.ConfigError` naming the file and
 ``table.key``) and the command line (exit status 2 and exactly one clean line on stderr that
-names the flag).  API cases use the checks of the plant, design, region, protocol and
-simulation entrances; seed, region-vs-plant and string/boolean checks of the API are added with
-their own modules.
+names the flag).  API cases cover the plant, design, region, protocol and simulation entrances,
+seeds, strings and booleans where numbers are meant, and regions that do not fit the plant.
 """
 
 from __future__ import annotations
@@ -138,6 +137,45 @@ API: list[tuple[str, Callable[[], object], type[DosctlError], str]] = [
      InputError, "design"),
     ("critical-delivery-grid", lambda: dosctl.critical_delivery(_design(), "udp", grid=1),
      InputError, "grid"),
+    # seeds and argument types (strings and booleans never pass where numbers are meant)
+    ("simulate-seed-negative", lambda: dosctl.simulate(_design(), "udp", steps=3, seed=-1),
+     InputError, "seed"),
+    ("simulate-seed-float", lambda: dosctl.simulate(_design(), "udp", steps=3, seed=1.5),  # type: ignore[arg-type]
+     InputError, "seed"),
+    ("simulate-seed-string", lambda: dosctl.simulate(_design(), "udp", steps=3, seed="abc"),  # type: ignore[arg-type]
+     InputError, "seed"),
+    ("simulate-seed-bool", lambda: dosctl.simulate(_design(), "udp", steps=3, seed=True),
+     InputError, "seed"),
+    ("simulate-steps-string", lambda: dosctl.simulate(_design(), "udp", steps="5"),  # type: ignore[arg-type]
+     InputError, "steps"),
+    ("simulate-attack-string", lambda: dosctl.simulate(_design(), "udp", "0.5", steps=3),
+     InputError, "attack"),
+    ("plant-delivery-string", lambda: _plant(delivery="0.7"), InputError, "delivery"),
+    ("plant-delivery-bool", lambda: _plant(delivery=True), InputError, "delivery"),
+    ("design-Q-string", lambda: _design(Q=[["1", "0"], ["0", "1"]]), InputError, "Q"),
+    ("cost-state-bool", lambda: _design().expected_cost("udp", [True, False]), InputError, "x"),
+    # regions must fit the plant's channel (centre and channel model)
+    ("iid-region-off-centre",
+     lambda: dosctl.iid_attack(_design(plant=_plant(delivery=0.7)), "udp", [1.0, 1.0],
+                               DetectionRegion(0.2, 0.1)), dosctl.RegionError, "region"),
+    ("iid-region-shared-on-independent",
+     lambda: dosctl.iid_attack(_design(), "udp", [1.0, 1.0], DetectionRegion(0.7, 0.1)),
+     dosctl.RegionError, "region"),
+    ("iid-region-independent-on-shared",
+     lambda: dosctl.iid_attack(_design(plant=_plant(delivery=0.7)), "udp", [1.0, 1.0],
+                               DetectionRegion([0.7, 0.7], 0.1)), dosctl.RegionError, "region"),
+    ("nonstationary-region-off-centre",
+     lambda: dosctl.nonstationary_attack(_design(), "udp", [1.0, 1.0],
+                                         DetectionRegion([0.7, 0.4], 0.1)),
+     dosctl.RegionError, "region"),
+    ("simulate-region-off-centre",
+     lambda: dosctl.simulate(_design(), "udp", "iid", steps=3,
+                             region=DetectionRegion([0.6, 0.5], 0.1)),
+     dosctl.RegionError, "region"),
+    ("detection-aware-region-off-centre",
+     lambda: dosctl.detection_aware_attack(_design(plant=_plant(delivery=0.7)), "udp", None,
+                                           DetectionRegion(0.5, 0.1), budget=0.9, steps=5),
+     dosctl.RegionError, "region"),
 ]
 
 

@@ -18,9 +18,9 @@ from dosctl import (
     iid_attack,
     load_system,
     nonstationary_attack,
-    scalar_attack_term,
 )
 from dosctl import studies as st
+from dosctl.attacks.iid import scalar_attack_term
 from dosctl.sweep import sweep, sweep_points
 
 from .helpers import random_design
