@@ -368,7 +368,7 @@ def parse_design_protocol(design: Any, protocol: Protocol | str) -> tuple[MPCDes
     design : MPCDesign
         Checked to be an :class:`MPCDesign` (:class:`~dosctl.InputError` naming ``design``).
     protocol : Protocol or str
-        Parsed by :func:`dosctl.as_protocol` (:class:`~dosctl.ProtocolError`).
+        Parsed by :func:`dosctl.protocols.as_protocol` (:class:`~dosctl.ProtocolError`).
 
     Returns
     -------

@@ -328,8 +328,8 @@ def attack_terms(
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes, UDP-like :math:`f` (:func:`dosctl.f_udp`) and TCP-like :math:`g`
-        (:func:`dosctl.g_tcp`), each with the curve, the nominal mean (vertical line) and the
+        Two axes, UDP-like :math:`f` (:func:`dosctl.attacks.iid.f_udp`) and TCP-like :math:`g`
+        (:func:`dosctl.attacks.iid.g_tcp`), each with the curve, the nominal mean (vertical line) and the
         optimum of :func:`dosctl.iid_attack` (a marker, label "optimum").
 
     Raises
