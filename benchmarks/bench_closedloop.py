@@ -5,7 +5,7 @@ Two comparisons, measured in the same run on the same problem:
 * the vectorised :func:`~dosctl.closedloop.simulate` against the per-realisation reference
   loop :func:`~dosctl.closedloop._simulate_loop` (same random numbers, same result; target
   speed-up ``>= 50x``);
-* the exact moment recursion :func:`~dosctl.closedloop.expected_closed_loop_cost` against
+* the exact moment recursion :func:`~dosctl.moments.expected_closed_loop_cost` against
   Monte Carlo for the same expected cumulative ("terminal") cost.
 
 Run ``python -m dosctl.bench_closedloop`` to print the table.
@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 
 from dosctl._validate import as_int
-from dosctl.closedloop import _simulate_loop, expected_closed_loop_cost, simulate
+from dosctl.closedloop import _simulate_loop, simulate
 from dosctl.design import MPCDesign
+from dosctl.moments import expected_closed_loop_cost
 from dosctl.protocols import Protocol
 
 from ._timing import best_time
@@ -52,7 +53,7 @@ def bench_simulation(
         ``"tcp"`` or ``"udp"`` (default ``"udp"``).
     delivery : optional
         True delivery means (``None``: nominal), as for
-        :func:`~dosctl.closedloop.expected_closed_loop_cost`.
+        :func:`~dosctl.moments.expected_closed_loop_cost`.
     steps : int, optional
         Run length (default 50, the test system's).
     realizations : int, optional

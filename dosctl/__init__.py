@@ -16,15 +16,7 @@ from .attacks.detection_aware import (
 from .attacks.iid import IIDAttack, IIDPolicy, iid_attack
 from .attacks.nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
 from .channel import Channel
-from .closedloop import (
-    ClosedLoopMoments,
-    Simulation,
-    critical_delivery,
-    expected_closed_loop_cost,
-    mean_square_stable,
-    simulate,
-    spectral_radius,
-)
+from .closedloop import Simulation, simulate
 from .config import SystemConfig, load_system, schema_rows, template
 from .design import AttackQuadratic, MPCDesign
 from .detection import (
@@ -52,6 +44,13 @@ from .errors import (
     RegionError,
     SolverError,
     StructureError,
+)
+from .moments import (
+    ClosedLoopMoments,
+    critical_delivery,
+    expected_closed_loop_cost,
+    mean_square_stable,
+    spectral_radius,
 )
 from .monitors import (
     AlarmProbability,

@@ -12,9 +12,9 @@ import pandas as pd
 from ._validate import as_vector
 from .attacks.iid import iid_attack
 from .attacks.nonstationary import nonstationary_attack
-from .closedloop import critical_delivery, spectral_radius
 from .config import SystemConfig, load_system
 from .errors import DosctlWarning
+from .moments import critical_delivery, spectral_radius
 from .protocols import Protocol
 
 __all__ = ["analyse_system"]

@@ -1,4 +1,4 @@
-r"""The closed loop under packet-drop attacks: exact moments and Monte Carlo simulation.
+r"""Monte Carlo simulation of the closed loop under packet-drop attacks.
 
 The operator applies the first block of :math:`\Upsilon^*` (label ``eq:Upsilon``), a constant
 gain: :math:`u_k = -K X_k` (:meth:`dosctl.MPCDesign.feedback_gain`).  With the lossy channel of
@@ -19,16 +19,18 @@ with :math:`\Psi_0` the first ``m x m`` block of the design's ``Psi`` (diagonal)
 **cumulative cost** is ``cumulative_cost[k] = l_0 + ... + l_k`` (steps ``0..k``, so entry
 ``steps - 1`` sums all ``steps`` stage costs; the final state ``X_steps`` is not costed).
 
+Exact moments and mean-square stability are in :mod:`dosctl.moments`.
+
 Contents
 --------
-* :func:`expected_closed_loop_cost` -- exact mean / second-moment recursion (the approach of
-  the Jitterbug toolbox: the closed loop is a jump linear system);
-* :func:`second_moment_operator`, :func:`spectral_radius`, :func:`mean_square_stable`,
-  :func:`critical_delivery` -- mean-square stability from the exact linear operator;
 * :func:`simulate` -- Monte Carlo, vectorised over realisations, with fixed, per-step or
   state-feedback attacks and the packet-loss monitor of label ``eq:region``;
 * :func:`_simulate_loop` -- the straightforward per-realisation reference implementation
-  (same random numbers), used by the tests and :mod:`dosctl.bench_closedloop`.
+  (same random numbers), used by the tests and the benchmarks.
+
+Over 500 lines for one reason: the vectorised simulation and its per-realisation reference
+implementation are one concept kept side by side, so that both draw the same random numbers
+and the tests can hold them equal.
 """
 
 from __future__ import annotations
@@ -47,13 +49,10 @@ from tqdm.auto import tqdm
 
 from ._validate import (
     FloatArray,
-    as_float,
     as_float_array,
     as_int,
-    as_matrix,
     as_seed,
     check_probabilities,
-    check_psd,
     ensure_instance,
 )
 from .channel import Channel
@@ -67,14 +66,8 @@ __all__ = [
     "AttackPolicy",
     "AttackResolver",
     "AttackSpec",
-    "ClosedLoopMoments",
     "Simulation",
-    "critical_delivery",
-    "expected_closed_loop_cost",
-    "mean_square_stable",
-    "second_moment_operator",
     "simulate",
-    "spectral_radius",
 ]
 
 BoolArray = NDArray[np.bool_]
@@ -112,340 +105,6 @@ def _psd_factor(mat: FloatArray) -> FloatArray:
     return np.asarray(U * np.sqrt(np.clip(w, 0.0, None)), dtype=float)
 
 
-# =========================================================================== exact moments
-@dataclass(frozen=True)
-class ClosedLoopMoments:
-    """Exact first and second moments of the closed loop and its expected costs.
-
-    Attributes
-    ----------
-    mean : ndarray, shape (steps + 1, n)
-        ``E[X_k]``, ``k = 0..steps``.
-    cov : ndarray, shape (steps + 1, n, n)
-        ``Cov[X_k]``.
-    second_moment : ndarray, shape (steps + 1, n, n)
-        ``E[X_k X_k']``.
-    stage_cost : ndarray, shape (steps,)
-        ``E[l_k]``, ``k = 0..steps-1`` (module notes).
-    cumulative_cost : ndarray, shape (steps,)
-        ``cumulative_cost[k] = sum_{j=0}^{k} E[l_j]``.
-    delivery : ndarray, shape (steps, m)
-        True delivery means used at each step.
-    protocol : Protocol
-        Protocol of the operator's gain.
-    """
-
-    mean: FloatArray
-    cov: FloatArray
-    second_moment: FloatArray
-    stage_cost: FloatArray
-    cumulative_cost: FloatArray
-    delivery: FloatArray
-    protocol: Protocol
-
-    @property
-    def steps(self) -> int:
-        """Number of steps."""
-        return int(self.stage_cost.shape[0])
-
-    @property
-    def terminal_cost(self) -> float:
-        """``cumulative_cost[-1]``: the expected cost summed over all steps."""
-        return float(self.cumulative_cost[-1])
-
-    def to_pandas(self) -> pd.DataFrame:
-        """Tidy table, one row per step ``k = 0..steps``.
-
-        Returns
-        -------
-        pandas.DataFrame
-            Columns ``step``, ``mean_i``, ``cov_i_j`` (``i <= j``), ``stage_cost`` and
-            ``cumulative_cost`` (NaN on the last row, whose state is not costed).
-        """
-        T1, n = self.mean.shape
-        data: dict[str, Any] = {"step": np.arange(T1)}
-        for i in range(n):
-            data[f"mean_{i}"] = self.mean[:, i]
-        for i in range(n):
-            for j in range(i, n):
-                data[f"cov_{i}_{j}"] = self.cov[:, i, j]
-        data["stage_cost"] = np.append(self.stage_cost, np.nan)
-        data["cumulative_cost"] = np.append(self.cumulative_cost, np.nan)
-        return pd.DataFrame(data)
-
-
-def _initial_moments(design: MPCDesign, x0: Any, x_cov: Any) -> tuple[FloatArray, FloatArray]:
-    plant = design.plant
-    n = plant.n
-    if x0 is None:
-        mean = plant.x_mean.copy()
-        cov = plant.x_cov.copy() if x_cov is None else as_matrix("x_cov", x_cov, (n, n))
-    else:
-        mean = as_float_array("x0", x0)
-        if mean.shape != (n,):
-            raise DimensionError(f"x0 must have shape ({n},); found {mean.shape}")
-        cov = np.zeros((n, n)) if x_cov is None else as_matrix("x_cov", x_cov, (n, n))
-    return mean, check_psd("x_cov", cov, strict=False)
-
-
-def expected_closed_loop_cost(
-    design: MPCDesign,
-    protocol: Protocol | str,
-    delivery: Any = None,
-    *,
-    x0: ArrayLike | None = None,
-    x_cov: ArrayLike | None = None,
-    steps: int,
-) -> ClosedLoopMoments:
-    r"""Exact moments and expected costs of the closed loop under IID / scheduled deliveries.
-
-    Parameters
-    ----------
-    design : MPCDesign
-        The operator's design; the gain is ``design.feedback_gain(protocol)``.
-    protocol : Protocol or str
-        ``"tcp"`` or ``"udp"``.
-    delivery : None, "nominal", float, array_like (m,) or (steps, m)
-        True delivery means (the attack): ``None``/``"nominal"`` uses the plant's nominal
-        means; a per-step schedule models a non-stationary attack.  On a shared channel all
-        entries of a step must be equal.
-    x0 : array_like (n,), optional
-        Mean of the initial state; ``None`` uses ``plant.x_mean``.
-    x_cov : array_like (n, n), optional
-        Covariance of the initial state; ``None`` uses ``plant.x_cov`` when ``x0`` is
-        ``None`` and zero (a known state) when ``x0`` is given.
-    steps : int
-        Number of steps (``>= 1``).
-
-    Returns
-    -------
-    ClosedLoopMoments
-
-    Notes
-    -----
-    With ``m_k = E[X_k]``, ``S_k = E[X_k X_k']``, ``P_k = diag(p_k)`` and
-    ``E_k = E[v_k v_k']`` (independent: ``p p' + diag(p (1 - p))``; shared:
-    ``p 1 1'`` since ``V = nu I`` and ``nu^2 = nu``), independence of ``V_k`` from ``X_k`` gives
-
-    .. math::
-
-        m_{k+1} &= (A - B P_k K) m_k, \\
-        S_{k+1} &= A S_k A' - A S_k K' P_k B' - B P_k K S_k A'
-                   + B \big(E_k \circ (K S_k K')\big) B' + \Sigma_W, \\
-        E[l_k] &= \mathrm{tr}(Q S_k) + \textstyle\sum_i \psi_i p_{k,i} (K S_k K')_{ii},
-
-    the middle term being the exact :math:`E[V_k K S_k K' V_k]` of the channel model.
-    """
-    design, proto = parse_design_protocol(design, protocol)
-    steps = as_int("steps", steps, minimum=1)
-    plant = design.plant
-    table = plant.channel.table(delivery, steps, name="delivery")
-    n, m = plant.n, plant.m
-    A, B, Sw = plant.A, plant.B, plant.noise_cov
-    K = design._feedback_gain(proto)
-    Q = design.Q
-    psi = np.diag(design.Psi)[:m]
-    mu, cov0 = _initial_moments(design, x0, x_cov)
-    S = np.outer(mu, mu) + cov0
-    means = np.empty((steps + 1, n))
-    seconds = np.empty((steps + 1, n, n))
-    stage = np.empty(steps)
-    means[0], seconds[0] = mu, S
-    for k in range(steps):
-        p = table[k]
-        Ev = plant.channel.second_moment(p)
-        T = K @ S @ K.T
-        stage[k] = float(np.sum(Q * S)) + float(np.sum(psi * p * np.diag(T)))
-        BPK = B @ (p[:, None] * K)
-        ASBPK = A @ S @ BPK.T
-        S = A @ S @ A.T - ASBPK - ASBPK.T + B @ (Ev * T) @ B.T + Sw
-        S = 0.5 * (S + S.T)
-        mu = A @ mu - BPK @ mu
-        means[k + 1], seconds[k + 1] = mu, S
-    covs = seconds - np.einsum("ki,kj->kij", means, means)
-    return ClosedLoopMoments(
-        mean=means,
-        cov=0.5 * (covs + np.swapaxes(covs, 1, 2)),
-        second_moment=seconds,
-        stage_cost=stage,
-        cumulative_cost=np.cumsum(stage),
-        delivery=table,
-        protocol=proto,
-    )
-
-
-# =========================================================================== stability
-def _operator(
-    A: FloatArray, B: FloatArray, K: FloatArray, p: FloatArray, channel: Channel
-) -> FloatArray:
-    """``E[(A - B V K) kron (A - B V K)]`` (row-major ``vec``)."""
-    BPK = B @ (p[:, None] * K)
-    Ev = channel.second_moment(p)
-    BB = np.kron(B, B)
-    KK = np.kron(K, K)
-    return np.asarray(
-        np.kron(A, A) - np.kron(A, BPK) - np.kron(BPK, A) + (BB * Ev.ravel()) @ KK,
-        dtype=float,
-    )
-
-
-def second_moment_operator(
-    design: MPCDesign, protocol: Protocol | str, delivery: Any = None
-) -> FloatArray:
-    r"""The exact linear map ``S -> E[(A - B V K) S (A - B V K)']`` on ``vec(S)``.
-
-    Parameters
-    ----------
-    design : MPCDesign
-        The operator's design.
-    protocol : Protocol or str
-        ``"tcp"`` or ``"udp"``.
-    delivery : None, float or array_like (m,)
-        Stationary true delivery means (``None``: nominal); channel model of the plant.
-
-    Returns
-    -------
-    ndarray, shape (n^2, n^2)
-        ``L`` with ``vec(S_{k+1}) = L vec(S_k) + vec(Sigma_W)`` for row-major ``vec``
-        (``S.ravel()``): ``L = A⊗A - A⊗(BPK) - (BPK)⊗A + (B⊗B) diag(vec E[v v']) (K⊗K)``.
-    """
-    return _second_moment_operator(*parse_design_protocol(design, protocol), delivery)
-
-
-def _second_moment_operator(design: MPCDesign, proto: Protocol, delivery: Any) -> FloatArray:
-    plant = design.plant
-    p = plant.channel.stationary(delivery)
-    return _operator(plant.A, plant.B, design._feedback_gain(proto), p, plant.channel)
-
-
-def _spectral_radius(design: MPCDesign, proto: Protocol, delivery: Any) -> float:
-    L = _second_moment_operator(design, proto, delivery)
-    return float(np.max(np.abs(np.linalg.eigvals(L))))
-
-
-def spectral_radius(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> float:
-    """Spectral radius of :func:`second_moment_operator` (mean-square stable iff ``< 1``).
-
-    Parameters
-    ----------
-    design : MPCDesign
-        The operator's design.
-    protocol : Protocol or str
-        ``"tcp"`` or ``"udp"``.
-    delivery : None, float or array_like (m,)
-        Stationary true delivery means (``None``: nominal).
-
-    Returns
-    -------
-    float
-        ``max |eig(L)|``; the second moment grows (or decays) like ``rho^k``.
-    """
-    return _spectral_radius(*parse_design_protocol(design, protocol), delivery)
-
-
-def mean_square_stable(design: MPCDesign, protocol: Protocol | str, delivery: Any = None) -> bool:
-    """Whether the closed loop is mean-square stable under IID deliveries with these means.
-
-    Parameters
-    ----------
-    design : MPCDesign
-        The operator's design.
-    protocol : Protocol or str
-        ``"tcp"`` or ``"udp"``.
-    delivery : None, float or array_like (m,)
-        Stationary true delivery means (``None``: nominal).
-
-    Returns
-    -------
-    bool
-        ``spectral_radius(...) < 1``.  Decided from the exact operator, never from simulation
-        (near the boundary sample means under-estimate the second moment).
-    """
-    return _spectral_radius(*parse_design_protocol(design, protocol), delivery) < 1.0
-
-
-def critical_delivery(
-    design: MPCDesign,
-    protocol: Protocol | str,
-    *,
-    grid: int = 201,
-    tol: float = 1e-10,
-) -> float:
-    r"""Smallest IID delivery probability keeping the closed loop mean-square stable.
-
-    The same mean ``p`` on every channel, the plant's channel model, the operator's gain
-    fixed at its nominal design (the operator does not know it is attacked).
-
-    Parameters
-    ----------
-    design : MPCDesign
-        The operator's design.
-    protocol : Protocol or str
-        ``"tcp"`` or ``"udp"``.
-    grid : int, optional
-        Number of points of the monotonicity scan of ``rho(p)`` on ``[0, 1]`` (default 201).
-    tol : float, optional
-        Width of the final bisection bracket (default ``1e-10``).
-
-    Returns
-    -------
-    float
-        ``p_c`` such that the loop is mean-square stable for every scanned ``p > p_c``
-        (``rho(p_c) = 1`` within ``tol``); ``0.0`` when it is stable for all ``p`` in
-        ``[0, 1]``.
-
-    Raises
-    ------
-    InputError
-        If the loop is not mean-square stable even at ``p = 1`` (no critical delivery).
-
-    Notes
-    -----
-    ``rho(p)`` is the spectral radius of :func:`second_moment_operator`.  On a shared channel
-    the operator is affine in ``p``, ``(1 - p) A⊗A + p (A - BK)⊗(A - BK)``, with independent
-    channels it is quadratic in ``p``; neither makes ``rho`` monotone in general (a gain that
-    over-corrects can make *more* delivery worse).  The function therefore does not assume
-    monotonicity: it scans ``rho`` on a grid, takes the largest unstable grid point below the
-    stable set that contains ``p = 1`` and bisects between it and the next grid point.  If
-    ``rho`` is monotone decreasing (the usual case, checked in the tests) this is *the*
-    critical delivery; otherwise it is the lower end of the stability interval ending at
-    ``p = 1`` (stable windows further down, separated by unstable points, are ignored).
-
-    A lower bound in the spirit of Schenato et al. (2007): the map is positive and dominates
-    its ``v = 0`` term, so ``rho(p) >= P(v = 0) rho(A)^2``; a shared channel therefore needs
-    ``p > 1 - 1/rho(A)^2`` whatever the gain.
-    """
-    design, proto = parse_design_protocol(design, protocol)
-    grid = as_int("grid", grid, minimum=2)
-    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
-    plant = design.plant
-    K = design._feedback_gain(proto)
-    m = plant.m
-
-    def rho(p: float) -> float:
-        L = _operator(plant.A, plant.B, K, np.full(m, p), plant.channel)
-        return float(np.max(np.abs(np.linalg.eigvals(L))))
-
-    r1 = rho(1.0)
-    if r1 >= 1.0:
-        raise InputError(
-            "design is not mean-square stable even with perfect delivery (p = 1): spectral "
-            f"radius of the second-moment operator {r1:.6g} >= 1; no critical delivery exists"
-        )
-    ps = np.linspace(0.0, 1.0, grid)
-    rhos = np.array([rho(float(p)) for p in ps])
-    unstable = np.flatnonzero(rhos >= 1.0)
-    if unstable.size == 0:
-        return 0.0
-    j = int(unstable[-1])
-    lo, hi = float(ps[j]), float(ps[j + 1])
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if rho(mid) >= 1.0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
 
 
 # =========================================================================== simulation

@@ -9,6 +9,9 @@ or table is an error that suggests the closest valid name, and every value must 
 schema type (a float is never read as an integer, a string never as a number, a boolean never
 as either).  Every message names the file and ``table.key``, what was expected and what was
 found.
+
+Over 500 lines for one reason: the schema, the loader that enforces it and the template printed
+from it are one concept (one table of keys), kept together so that they cannot drift apart.
 """
 
 from __future__ import annotations

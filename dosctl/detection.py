@@ -40,6 +40,11 @@ region even when ``k (mu +- eps)`` is not exactly representable: with ``mu = 0.7
 ``eps = 0.1``, ``10 * (0.7 + 0.1)`` evaluates to ``7.999999999999999`` and a count of 8 must
 not alarm.  The simulated monitor and the exact probabilities use the same integer bounds,
 so they agree on every sequence.
+
+Over 500 lines for one reason: the region, the running-mean monitor and its exact alarm
+probabilities are the paper's detector, one concept; they share the integer-count bounds
+(:meth:`Monitor.count_bounds`), which must be one piece of code for the simulated monitor and
+the dynamic programme to agree on every sequence.
 """
 
 from __future__ import annotations

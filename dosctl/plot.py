@@ -16,7 +16,8 @@ Every function takes the objects a user already has (a :class:`~dosctl.Simulatio
 
 Curves stay distinguishable in greyscale: each series has its own line style, marker and
 band hatching, not only its own colour. matplotlib is imported when a function is called,
-not when :mod:`dosctl` is imported.
+not when :mod:`dosctl` is imported. (Slightly over 500 lines: five small figure functions and
+their shared greyscale styling, one concept.)
 """
 
 from __future__ import annotations
@@ -31,10 +32,11 @@ import numpy as np
 from ._validate import FloatArray, ensure_instance
 from .attacks.iid import f_udp, g_tcp, iid_attack
 from .attacks.nonstationary import NonStationaryAttack
-from .closedloop import ClosedLoopMoments, Simulation
+from .closedloop import Simulation
 from .design import MPCDesign
 from .detection import DetectionRegion, alarm_probability
 from .errors import DimensionError, InputError
+from .moments import ClosedLoopMoments
 from .protocols import Protocol
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -328,9 +330,9 @@ def attack_terms(
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes, UDP-like :math:`f` (:func:`dosctl.attacks.iid.f_udp`) and TCP-like :math:`g`
-        (:func:`dosctl.attacks.iid.g_tcp`), each with the curve, the nominal mean (vertical line) and the
-        optimum of :func:`dosctl.iid_attack` (a marker, label "optimum").
+        Two axes, UDP-like :math:`f` (:func:`dosctl.attacks.iid.f_udp`) and TCP-like
+        :math:`g` (:func:`dosctl.attacks.iid.g_tcp`), each with the curve, the nominal mean
+        (vertical line) and the optimum of :func:`dosctl.iid_attack` (a marker, label "optimum").
 
     Raises
     ------

@@ -10,18 +10,16 @@ import pandas as pd
 import pytest
 
 from dosctl import MPCDesign, NetworkedPlant, load_system
-from dosctl.closedloop import (
-    ATTACK_RESOLVERS,
-    _simulate_loop,
+from dosctl.closedloop import ATTACK_RESOLVERS, _simulate_loop, simulate
+from dosctl.detection import DetectionRegion, Monitor
+from dosctl.errors import DimensionError, InputError, ProbabilityError, ProtocolError
+from dosctl.moments import (
     critical_delivery,
     expected_closed_loop_cost,
     mean_square_stable,
     second_moment_operator,
-    simulate,
     spectral_radius,
 )
-from dosctl.detection import DetectionRegion, Monitor
-from dosctl.errors import DimensionError, InputError, ProbabilityError, ProtocolError
 
 from .helpers import random_design
 

@@ -69,9 +69,9 @@ def errata_block() -> str:
 
 def findings_block() -> str:
     """Numbers quoted in "What was found beyond the paper", computed on the paper system."""
-    from dosctl.closedloop import critical_delivery
     from dosctl.config import load_system
     from dosctl.detection import alarm_probability, false_alarm_probability
+    from dosctl.moments import critical_delivery
 
     cfg = load_system()
     region = cfg.region("shared")

@@ -2,8 +2,9 @@ r"""Cost increase of IID attacks in closed form (Section V of the paper, "Cost I
 
 The increase of an attack with scalar mean :math:`\alpha` is
 ``expected_cost(protocol, x, alpha) - expected_cost(protocol, x)``; with the attack term
-:math:`f` / :math:`g` of :mod:`dosctl.attacks.iid` it is ``term(alpha) - nominal_value``. Notation as
-in :mod:`dosctl.attacks.iid`: :math:`Y = \Upsilon^* = -G^{-1}FX`, :math:`D = I\odot\Delta^\Gamma`,
+:math:`f` / :math:`g` of :mod:`dosctl.attacks.iid` it is ``term(alpha) - nominal_value``.
+Notation as in :mod:`dosctl.attacks.iid`: :math:`Y = \Upsilon^* = -G^{-1}FX`,
+:math:`D = I\odot\Delta^\Gamma`,
 :math:`\langle M\rangle = Y^\top M Y` (expectation over :math:`X` for ``x=None``), and the
 nominal attack term is :math:`-\langle\bar\nu G\rangle = -X^\top F^\top G^{-\top}\bar\nu F X`.
 

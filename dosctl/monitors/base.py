@@ -1,7 +1,7 @@
 r"""The interface shared by every delivery monitor, and its alarm-probability result.
 
 A *delivery monitor* watches the 0/1 delivery indicators ``V_k`` of the actuation channels
-(``1`` = delivered, ``NOTES.md`` section 1) and raises an alarm when a statistic of them
+(``1`` = delivered) and raises an alarm when a statistic of them
 departs from the nominal delivery means ``mu`` (the operator's side of the paper's Section
 "Monitoring of Packet Losses and Attack Detection", label ``eq:region``).
 
@@ -19,6 +19,10 @@ Every monitor offers
   k)``) under independent Bernoulli deliveries, exact where the monitor's state is finite and
   small, Monte Carlo with a Clopper-Pearson interval otherwise; the returned
   :class:`AlarmProbability` says which.
+
+Over 500 lines for one reason: the interface and the machinery every monitor shares (channel
+parsing, schedules, the exact/Monte Carlo switch, Clopper-Pearson intervals, calibration hooks)
+are one concept; the monitors themselves live in their own modules.
 """
 
 from __future__ import annotations

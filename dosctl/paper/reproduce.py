@@ -19,6 +19,10 @@ recognised by its content (:func:`paper_channels`), whatever the file is called.
 Every row of ``terminal_costs`` names the channel, protocol, attack, seed, steps and
 realisations of its run, so ``dosctl simulate --system FILE --channel C --protocol P --attack A
 --steps S --realizations R --seed K`` re-runs it.
+
+Over 500 lines for one reason: the reproduction is one concept (runs, tables, claims, figures,
+output folder and manifest of one ``dosctl reproduce``); the figures themselves are drawn by
+:mod:`dosctl.plot`.
 """
 
 from __future__ import annotations
@@ -41,11 +45,12 @@ from tqdm import tqdm
 from .._io import prepare_output_folder, save_figure_atomic, sha256_file, write_text_atomic
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
-from ..closedloop import Simulation, expected_closed_loop_cost, simulate
+from ..closedloop import Simulation, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign
 from ..detection import DetectionRegion, Monitor, alarm_probability
 from ..errors import InputError
+from ..moments import expected_closed_loop_cost
 from ..protocols import Protocol, as_protocol
 from ..tables import format_table
 

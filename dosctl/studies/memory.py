@@ -24,10 +24,10 @@ from .._validate import as_int
 from ..attacks.exact import best_attacks, exact_attack_quadratic
 from ..attacks.nonstationary import nonstationary_attack
 from ..channel import Channel
-from ..closedloop import expected_closed_loop_cost
 from ..design import MPCDesign
 from ..detection import DetectionRegion
 from ..errors import InputError
+from ..moments import expected_closed_loop_cost
 from ..protocols import Protocol, as_protocol
 from ._common import ok_rows, paper_system, positive, probability, relative_gain
 from .study import Study
