@@ -39,9 +39,14 @@ from ._io import remove_stale_temporaries, write_text_atomic
 from ._validate import as_int
 from .errors import InputError, JournalMismatchError, OutputError
 
-__all__ = ["point_seed", "process_pool", "sweep", "sweep_points"]
+__all__ = ["RESERVED", "point_seed", "process_pool", "sweep", "sweep_points"]
 
 Point = dict[str, Any]
+
+#: Column names sweep writes itself: a grid may not use them (a grid column ``seed`` is the
+#: exception: it is that point's own seed and is kept as given), and an analysis may not
+#: return them or a grid column's name.
+RESERVED = ("seed", "error", "_key", "_origin")
 
 
 def sweep_points(grid: Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]) -> list[Point]:
@@ -51,7 +56,9 @@ def sweep_points(grid: Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]
     mappings (or a DataFrame) is taken as the explicit list of points.
     """
     if isinstance(grid, pd.DataFrame):
-        return [{str(k): _plain(v) for k, v in row.items()} for _, row in grid.iterrows()]
+        return _check_names(
+            [{str(k): _plain(v) for k, v in row.items()} for _, row in grid.iterrows()]
+        )
     if isinstance(grid, Mapping):
         names = list(grid)
         for name in names:
@@ -61,10 +68,24 @@ def sweep_points(grid: Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]
                     f"grid[{name!r}] must be a sequence of values; found {type(vals).__name__}"
                 )
         values = [list(grid[k]) for k in names]
-        return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
+        return _check_names(
+            [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
+        )
     points = [dict(p) for p in grid]
     if not all(isinstance(p, dict) for p in points):
         raise InputError("grid must be a mapping of name -> values or an iterable of mappings")
+    return _check_names(points)
+
+
+def _check_names(points: list[Point]) -> list[Point]:
+    """Reject grid columns named like sweep's own columns (``seed`` is the user's own)."""
+    for p in points:
+        bad = sorted(set(p) & (set(RESERVED) - {"seed"}))
+        if bad:
+            raise InputError(
+                f"grid must not have columns named {bad}: sweep reserves {list(RESERVED)} "
+                "(a 'seed' column is kept as the point's own seed)"
+            )
     return points
 
 
@@ -105,10 +126,18 @@ def _run_chunk(
         try:
             kwargs = dict(point, seed=seed) if pass_seed else dict(point)
             result = analysis(**kwargs)
-            if isinstance(result, Mapping):
-                row.update({str(k): _plain(v) for k, v in result.items()})
-            else:
-                row["result"] = _plain(result)
+            out = (
+                {str(k): _plain(v) for k, v in result.items()}
+                if isinstance(result, Mapping)
+                else {"result": _plain(result)}
+            )
+            clash = sorted(set(out) & (set(point) | set(RESERVED)))
+            if clash:
+                raise InputError(
+                    f"analysis returned columns {clash}, which are grid columns or reserved "
+                    f"names of sweep ({', '.join(RESERVED)}); rename them"
+                )
+            row.update(out)
         except Exception as exc:  # a failing point must not stop the sweep
             row["error"] = f"{type(exc).__name__}: {exc}"
         rows.append(row)

@@ -99,3 +99,25 @@ def test_grid_seed_column_is_kept() -> None:
     import numpy as np
 
     assert df["draw"].iloc[0] == float(np.random.default_rng(7).normal())
+
+
+def _returns_x(x):
+    return {"x": 2 * x}
+
+
+def _returns_value(x, seed=0):
+    return {"value": 2 * x}
+
+
+def test_sweep_keeps_user_columns_and_reserves_its_own():
+    with pytest.raises(InputError, match="reserves"):
+        sweep(_returns_value, {"x": [1], "error": ["mine"]}, executor="serial", progress=False)
+    with pytest.raises(InputError, match="reserves"):
+        sweep_points([{"x": 1, "_key": "k"}])
+    df = sweep(_returns_x, {"x": [1, 2]}, executor="serial", progress=False)
+    assert df["x"].tolist() == [1, 2]  # the grid column is kept, never overwritten
+    assert all("grid columns or reserved" in e for e in df["error"])
+    df = sweep(_returns_value, [{"x": 1, "seed": 7}, {"x": 2, "seed": 9}], executor="serial",
+               progress=False)
+    assert df["seed"].tolist() == [7, 9] and df["value"].tolist() == [2, 4]
+    assert df["error"].isna().all()
