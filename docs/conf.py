@@ -57,7 +57,7 @@ add_module_names = False
 # notebooks: rendered with their committed outputs, never executed here
 nb_execution_mode = "off"
 nb_output_stderr = "remove"
-myst_enable_extensions = ["colon_fence"]
+myst_enable_extensions = ["colon_fence", "dollarmath", "amsmath"]
 myst_heading_anchors = 3
 suppress_warnings = ["myst.header"]
 
