@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from dosctl._validate import FloatArray
-from dosctl.boxqp import _validate
+from dosctl.boxqp._problem import _validate
 from dosctl.errors import SolverError
 
 __all__ = ["solve_box_qp_scip"]

@@ -1,0 +1,182 @@
+"""Best-first branch-and-bound on the normalised problem."""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import FloatArray
+from ._problem import _fval, _Normalised
+from .bounds import _lp_bound, _optimise_shift, _propagate, _qp_bound, _reduce, _shift_for
+from .enumeration import _enumerate_vertices
+from .local_search import _local_search
+
+#: Free binary coordinates at which a branch-and-bound node is finished by enumeration.
+ENUM_LEAF_MAX = 12
+
+
+@dataclass(order=True)
+class _Node:
+    key: float
+    seq: int
+    lw: FloatArray = field(compare=False)
+    up: FloatArray = field(compare=False)
+    bound: float = field(compare=False)
+
+
+class _Solver:
+    """Best-first branch-and-bound on the normalised problem over ``[0, 1]^n``."""
+
+    def __init__(
+        self,
+        prob: _Normalised,
+        tol: float,
+        max_nodes: int,
+        time_limit: float | None,
+        t0: float,
+    ) -> None:
+        self.Q = prob.Q
+        self.q = prob.q
+        self.k0 = prob.k0
+        self.vertex = prob.vertex
+        self.n = prob.q.shape[0]
+        self.tol = tol
+        self.max_nodes = max_nodes
+        self.deadline = None if time_limit is None else t0 + time_limit
+        self.best_z: NDArray[np.floating[Any]] = np.zeros(self.n)
+        self.best_val = -math.inf
+        self.nodes = 0
+        self.pruned_max = -math.inf
+        self.d_root = np.zeros(self.n)
+        self.seq = 0
+
+    # -- helpers -----------------------------------------------------------------------------
+    def _atol(self) -> float:
+        return 0.5 * self.tol * max(1.0, abs(self.best_val + self.k0))
+
+    def _offer(self, z: FloatArray) -> None:
+        zz, val = _local_search(self.Q, self.q, self.vertex, z)
+        if val > self.best_val:
+            self.best_val = val
+            self.best_z = zz
+
+    def _root_shift(self) -> None:
+        if self.n == 0:
+            return
+        lam = float(np.linalg.eigvalsh(self.Q).max())
+        d = np.full(self.n, lam)
+        d[~self.vertex] = np.maximum(d[~self.vertex], 0.0)
+        self.d_root = d
+
+    # -- node processing ---------------------------------------------------------------------
+    def _evaluate(
+        self, lw: FloatArray, up: FloatArray, root: bool
+    ) -> tuple[float, FloatArray | None, FloatArray, FloatArray]:
+        """Bound a node: returns (bound, relaxation point or None if exact, lw, up)."""
+        lw, up = _propagate(self.Q, self.q, self.vertex, lw, up)
+        F, QFF, qF, const = _reduce(self.Q, self.q, lw, up)
+        vF = self.vertex[F]
+        if F.shape[0] == 0:
+            val = _fval(self.Q, self.q, lw)
+            if val > self.best_val:
+                self.best_val, self.best_z = val, lw.copy()
+            return val, None, lw, up
+        if np.all(vF) and F.shape[0] <= ENUM_LEAF_MAX:
+            zF, v = _enumerate_vertices(QFF, qF)
+            z = lw.copy()
+            z[F] = zF
+            val = v + const
+            if val > self.best_val:
+                self.best_val, self.best_z = val, z
+            return val, None, lw, up
+        lF, uF = lw[F], up[F]
+        # concave relaxation
+        d = _shift_for(QFF, self.d_root[F], vF)
+        bq, zq = _qp_bound(QFF, qF, lF, uF, d)
+        bound = bq + const
+        zrel = lw.copy()
+        zrel[F] = zq
+        if root:
+            self._offer(zrel)
+        if bound <= self.best_val + self._atol():
+            return bound, zrel, lw, up
+        lp = _lp_bound(QFF, qF, lF, uF, vF, budget=0.1 * self._atol())
+        if lp is not None:
+            bl, zl = lp
+            if bl + const < bound:
+                bound = bl + const
+                zrel = lw.copy()
+                zrel[F] = zl
+        self._offer(zrel)
+        if root and bound > self.best_val + self._atol():
+            d_opt, b_opt = _optimise_shift(QFF, qF, vF, lF, uF, d, iters=12)
+            self.d_root[F] = d_opt
+            bound = min(bound, b_opt + const)
+        return bound, zrel, lw, up
+
+    def _branch_index(self, lw: FloatArray, up: FloatArray, z: FloatArray) -> int:
+        free = up > lw
+        rowmass = np.abs(self.q) + 2.0 * np.abs(self.Q).sum(axis=1)
+        frac = np.minimum(z - lw, up - z)
+        score_v = np.where(free & self.vertex, (frac + 1e-9) * rowmass, -1.0)
+        width = up - lw
+        curv = -np.diag(self.Q) + np.abs(self.Q).sum(axis=1)
+        score_s = np.where(free & ~self.vertex, 0.25 * width * width * curv + 1e-12, -1.0)
+        score = np.maximum(score_v, score_s)
+        return int(np.argmax(score))
+
+    def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
+        self.seq += 1
+        heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
+
+    def run(self) -> tuple[float, bool]:
+        """Run the search; return (upper bound on max f - k0, whether it finished)."""
+        self.heap: list[_Node] = []
+        self._root_shift()
+        for z0 in (np.zeros(self.n), np.ones(self.n), np.full(self.n, 0.5)):
+            self._offer(z0)
+        self._push(np.zeros(self.n), np.ones(self.n), math.inf)
+        finished = True
+        while self.heap:
+            node = self.heap[0]
+            if node.bound <= self.best_val + self._atol():
+                # every remaining node is within tolerance of the incumbent
+                self.pruned_max = max(self.pruned_max, node.bound)
+                self.heap.clear()
+                break
+            if self.nodes >= self.max_nodes or (
+                self.deadline is not None and time.perf_counter() > self.deadline
+            ):
+                finished = False
+                break
+            heapq.heappop(self.heap)
+            self.nodes += 1
+            bound, zrel, lw, up = self._evaluate(node.lw, node.up, root=self.nodes == 1)
+            bound = min(bound, node.bound)
+            if zrel is None or bound <= self.best_val + self._atol():
+                self.pruned_max = max(self.pruned_max, bound)
+                continue
+            i = self._branch_index(lw, up, zrel)
+            if self.vertex[i]:
+                for val in (0.0, 1.0):
+                    lc, uc = lw.copy(), up.copy()
+                    lc[i] = uc[i] = val
+                    self._push(lc, uc, bound)
+            else:
+                mid = 0.5 * (lw[i] + up[i])
+                lc, uc = lw.copy(), up.copy()
+                uc[i] = mid
+                self._push(lc, uc, bound)
+                lc, uc = lw.copy(), up.copy()
+                lc[i] = mid
+                self._push(lc, uc, bound)
+        upper = max(self.best_val, self.pruned_max)
+        if self.heap:
+            upper = max(upper, max(nd.bound for nd in self.heap))
+        return upper, finished

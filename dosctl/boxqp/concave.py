@@ -1,0 +1,58 @@
+"""The one place proxqp is called: concave (convex-minimisation) box QPs, with a safe bound."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import qpsolvers
+
+from .._validate import FloatArray
+from ..errors import SolverError
+
+
+def _fw_bound(
+    P: FloatArray, p: FloatArray, lw: FloatArray, up: FloatArray, z: FloatArray, curv: float
+) -> float:
+    """Valid upper bound on ``max z'Pz + p'z`` over ``[lw, up]`` from any point ``z`` of the box.
+
+    ``curv`` is an upper bound on the largest eigenvalue of ``P`` (``<= 0`` when concave).
+    """
+    z = np.clip(z, lw, up)
+    g = 2.0 * P @ z + p
+    val = float(z @ P @ z + p @ z)
+    fw = float(np.sum(np.maximum(g * (up - z), g * (lw - z))))
+    extra = max(curv, 0.0) * float(np.sum((up - lw) ** 2))
+    return val + fw + extra
+
+
+def _concave_max(
+    P: FloatArray, p: FloatArray, lw: FloatArray, up: FloatArray
+) -> tuple[float, FloatArray]:
+    """Bound and maximiser of the concave QP ``max z'Pz + p'z`` over ``[lw, up]`` via proxqp.
+
+    The caller guarantees ``P`` is negative semidefinite up to rounding; the returned bound
+    is the Frank-Wolfe bound at proxqp's point plus the curvature correction, valid however
+    inaccurate the solve was.
+    """
+    n = p.shape[0]
+    eig = float(np.linalg.eigvalsh(P).max()) if n else 0.0
+    curv = eig + 1e-14 * n * max(1.0, float(np.max(np.abs(P))) if n else 1.0)
+    if eig > 1e-9 * max(1.0, float(np.max(np.abs(P)))):
+        raise SolverError(
+            f"internal: the relaxation handed to proxqp is not concave (largest eigenvalue "
+            f"{eig:.3g}); refusing to call a convex solver on a nonconvex problem"
+        )
+    z: FloatArray | None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            z = qpsolvers.solve_qp(
+                -2.0 * P, -p, lb=lw, ub=up, solver="proxqp", eps_abs=1e-10, eps_rel=0.0
+            )
+        except Exception:  # any solver failure only loosens the bound
+            z = None
+    if z is None or not np.all(np.isfinite(z)):
+        z = 0.5 * (lw + up)
+    z = np.clip(np.asarray(z, dtype=float), lw, up)
+    return _fw_bound(P, p, lw, up, z, curv), z

@@ -1,0 +1,146 @@
+"""The public driver :func:`maximize_box_qp`: fast paths, then branch and bound."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from .._validate import FloatArray, as_int
+from ..errors import InputError
+from ._problem import _normalise, _Normalised, _objective, _to_original, _validate
+from .branch_and_bound import _Solver
+from .concave import _concave_max
+from .enumeration import _enumerate_vertices, _enumeration_size
+from .local_search import _local_search
+from .result import BoxQPResult
+
+__all__ = ["maximize_box_qp"]
+
+#: Largest number of vertex coordinates solved by plain enumeration inside the solver.
+ENUM_VERTEX_MAX = 16
+
+
+def _finish(
+    Hs: FloatArray,
+    cv: FloatArray,
+    lov: FloatArray,
+    hiv: FloatArray,
+    prob: _Normalised,
+    z: FloatArray,
+    upper_norm: float,
+    *,
+    tol: float,
+    nodes: int,
+    t0: float,
+    method: str,
+) -> BoxQPResult:
+    x = _to_original(prob, lov, hiv, z)
+    val = _objective(Hs, cv, x)
+    # the bound was computed on the normalised problem; allow for the rounding of the change
+    # of variables (relative 1e-13 of the terms involved)
+    amax = max(1.0, float(np.max(np.abs(np.r_[lov, hiv])))) if lov.size else 1.0
+    mag = float(np.abs(Hs).sum()) * amax**2 + float(np.abs(cv).sum()) * amax
+    upper = max(upper_norm + prob.k0 + 1e-13 * mag, val) if math.isfinite(upper_norm) else math.inf
+    gap = upper - val
+    certified = bool(gap <= tol * max(1.0, abs(val)))
+    return BoxQPResult(
+        x=x,
+        value=val,
+        upper_bound=upper,
+        gap=gap,
+        certified=certified,
+        nodes=nodes,
+        solve_time=time.perf_counter() - t0,
+        method=method,
+        tol=tol,
+    )
+
+
+def maximize_box_qp(
+    H: Any,
+    c: Any,
+    lo: Any,
+    hi: Any,
+    *,
+    tol: float = 1e-6,
+    max_nodes: int = 100_000,
+    time_limit: float | None = None,
+    method: str = "auto",
+) -> BoxQPResult:
+    """Globally maximise ``f(a) = a'Ha + c'a`` over ``lo <= a <= hi`` with a certificate.
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        Quadratic term, any inertia; it is symmetrised.
+    c : array_like, shape (n,)
+        Linear term.
+    lo, hi : array_like, shape (n,)
+        Box bounds with ``lo <= hi`` (equal bounds fix a coordinate).
+    tol : float, optional
+        Relative optimality tolerance: ``certified`` means
+        ``upper_bound - value <= tol * max(1, |value|)``.
+    max_nodes : int, optional
+        Node limit of the branch-and-bound.
+    time_limit : float, optional
+        Wall-time limit in seconds (None: no limit).  When a limit stops the search the best
+        point and a valid (open) bound are returned with ``certified=False``.
+    method : str, optional
+        ``"auto"`` (enumeration for small vertex problems, one convex QP for concave ones,
+        branch and bound otherwise) or ``"branch-and-bound"`` to force the search.
+
+    Returns
+    -------
+    BoxQPResult
+        The best point, its value, a valid upper bound and the certificate flag.
+
+    Raises
+    ------
+    DimensionError, NonFiniteError, InputError
+        Bad shapes, NaN/inf entries, ``lo > hi`` or bad options.
+    SolverError
+        If an internal consistency check fails.
+
+    Notes
+    -----
+    See the module docstring for the relaxations, why the bounds stay valid when the QP and LP
+    solvers are inexact, and the incumbent heuristics.
+    """
+    t0 = time.perf_counter()
+    Hs, cv, lov, hiv = _validate(H, c, lo, hi)
+    tol_f = float(tol)
+    if not (math.isfinite(tol_f) and tol_f >= 0.0):
+        raise InputError(f"tol must be a finite number >= 0; found {tol!r}")
+    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
+    if time_limit is not None and not (float(time_limit) > 0.0):
+        raise InputError(f"time_limit must be > 0 seconds or None; found {time_limit!r}")
+    if method not in ("auto", "branch-and-bound"):
+        raise InputError(f"method must be 'auto' or 'branch-and-bound'; found {method!r}")
+    auto = method == "auto"
+    prob = _normalise(Hs, cv, lov, hiv)
+    n = prob.q.shape[0]
+    v, s = _enumeration_size(prob.vertex)
+    if n == 0:
+        return _finish(Hs, cv, lov, hiv, prob, np.zeros(0), 0.0, tol=tol_f, nodes=1, t0=t0,
+                       method="enumeration")
+    if auto and s == 0 and v <= ENUM_VERTEX_MAX:
+        z, val = _enumerate_vertices(prob.Q, prob.q)
+        return _finish(Hs, cv, lov, hiv, prob, z, val, tol=tol_f, nodes=1, t0=t0,
+                       method="enumeration")
+    # concave problem: the (vertex-form) quadratic is negative semidefinite
+    lam = float(np.linalg.eigvalsh(prob.Q).max())
+    if auto and lam <= 1e-12 * max(1.0, float(np.max(np.abs(prob.Q)))):
+        ub, z = _concave_max(prob.Q, prob.q, np.zeros(n), np.ones(n))
+        z, _ = _local_search(prob.Q, prob.q, prob.vertex, z) if v > 0 else (z, 0.0)
+        res = _finish(Hs, cv, lov, hiv, prob, z, ub, tol=tol_f, nodes=1, t0=t0,
+                      method="concave-qp")
+        if res.certified:
+            return res
+    solver = _Solver(prob, tol_f, max_nodes, None if time_limit is None else float(time_limit),
+                     t0)
+    upper, _finished = solver.run()
+    return _finish(Hs, cv, lov, hiv, prob, solver.best_z, upper, tol=tol_f,
+                   nodes=solver.nodes, t0=t0, method="branch-and-bound")
