@@ -40,10 +40,12 @@ and ``alpha_min`` (the minimiser of the convex ``g``, printed with :math:`G_G` w
 the region; the attack returned is the **argmax** (the theorems print a maximum of values) and
 is always feasible. On an independent-channel region the attack is one mean per channel,
 constant over the horizon: a box QP in ``m`` variables with :math:`H_r = E^\top H E`,
-:math:`c_r = E^\top c`, :math:`E = 1_N \otimes I_m`. It is solved by proxqp only when it is
-concave (:math:`H_r \preceq 0`) and otherwise globally by exact face enumeration (``m <= 8``)
-or the certified :func:`dosctl.boxqp.maximize_box_qp`; proxqp never sees a nonconvex problem
-(NOTES, proxsuite trap).
+:math:`c_r = E^\top c`, :math:`E = 1_N \otimes I_m`. It is solved, whatever its curvature, by
+the one certified solver of the package, :func:`dosctl.boxqp.maximize_box_qp` (one convex QP
+through proxqp when :math:`H_r \preceq 0`, vertex enumeration or branch-and-bound otherwise),
+and an uncertified answer is an error; proxqp never sees a nonconvex problem (NOTES, proxsuite
+trap). The candidate table lists the optimum and, up to :data:`ENUMERATION_MAX_CHANNELS`
+channels, every vertex of the region.
 
 All costs here are the paper's model (:meth:`MPCDesign.expected_cost`): exact for UDP-like on
 independent channels, a model for TCP-like and on a shared channel (NOTES §2).
@@ -57,9 +59,9 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from qpsolvers import solve_qp
 
 from .._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
+from ..boxqp import maximize_box_qp
 from ..design import MPCDesign
 from ..detection import DetectionRegion
 from ..errors import DimensionError, InputError, SolverError
@@ -95,11 +97,8 @@ Curvature = Literal["concave", "convex", "linear"]
 #: ``2 <Delta^Gamma>`` (TCP-like), the sizes of the two terms whose difference is ``f''``.
 CURVATURE_RTOL = 1e-9
 
-#: Largest number of channels solved by exact face enumeration (``3**m`` faces).
+#: Largest number of channels for which the candidate table lists every vertex (``2**m`` rows).
 ENUMERATION_MAX_CHANNELS = 8
-
-#: Relative tolerance of the KKT check of a proxqp answer (concave problems only).
-KKT_RTOL = 1e-7
 
 
 # ---------------------------------------------------------------------------------- helpers
@@ -217,7 +216,16 @@ def scalar_attack_term(
         \Psi\rangle`.
     """
     d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
+    return _scalar_term(d, as_protocol(protocol), _as_state(d, x))
+
+
+def _as_state(d: MPCDesign, x: Any) -> FloatArray | None:
+    """The state as an (n,) vector, or None (expectation over the initial-state law)."""
+    return None if x is None else as_vector("x", x, d.plant.n)
+
+
+def _scalar_term(d: MPCDesign, p: Protocol, x: FloatArray | None) -> ScalarAttackTerm:
+    """:func:`scalar_attack_term` on parsed arguments."""
     U = d.law_moment(p, x)
 
     def qf(M: FloatArray) -> float:
@@ -364,7 +372,14 @@ def channel_quadratic(
     :math:`H_r = E^\top H E`, :math:`c_r = E^\top c` from :meth:`MPCDesign.attack_quadratic`.
     """
     d = ensure_instance("design", design, MPCDesign)
-    q = d.attack_quadratic(protocol, x)
+    return _channel_quadratic(d, as_protocol(protocol), _as_state(d, x))
+
+
+def _channel_quadratic(
+    d: MPCDesign, p: Protocol, x: FloatArray | None
+) -> tuple[FloatArray, FloatArray, float]:
+    """:func:`channel_quadratic` on parsed arguments."""
+    q = d.attack_quadratic(p, x)
     E = np.kron(np.ones((d.horizon, 1)), np.eye(d.plant.m))
     Hr = E.T @ q.H @ E
     return 0.5 * (Hr + Hr.T), E.T @ q.c, q.const
@@ -372,91 +387,6 @@ def channel_quadratic(
 
 def _box_value(H: FloatArray, c: FloatArray, p: FloatArray) -> float:
     return float(p @ H @ p + c @ p)
-
-
-def _enumerate_box_qp(
-    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray
-) -> tuple[FloatArray, float, int]:
-    """Global max of ``p'Hp + c'p`` on ``[lo, hi]`` by exact face enumeration (3**m faces).
-
-    On every face (each coordinate at lo, at hi, or free) the stationarity condition of the
-    free block, ``2 H_ff p_f = -(c_f + 2 H_fb p_b)``, is solved; feasible stationary points
-    and all vertices are candidates. The maximum of a quadratic over a box is a stationary
-    point of the relative interior of some face, so the best candidate is a global maximiser.
-    A singular free block is solved in the least-squares sense and kept only if consistent;
-    its stationary set is then an affine set on which the objective is constant, and the set
-    meets a lower-dimensional face where the same value is found.
-    """
-    m = c.shape[0]
-    best_p = lo.copy()
-    best_v = -np.inf
-    count = 0
-    scale = 1.0 + float(np.abs(H).max() if H.size else 0.0) + float(np.abs(c).max())
-    for states in itertools.product((0, 1, 2), repeat=m):
-        s = np.array(states)
-        free = s == 2
-        p = np.where(s == 0, lo, hi).astype(float)
-        if free.any():
-            Hff = H[np.ix_(free, free)]
-            rhs = -(c[free] + 2.0 * H[np.ix_(free, ~free)] @ p[~free])
-            sol, *_ = np.linalg.lstsq(2.0 * Hff, rhs, rcond=None)
-            if np.linalg.norm(2.0 * Hff @ sol - rhs) > 1e-9 * scale * (1.0 + np.linalg.norm(rhs)):
-                continue
-            tol = 1e-12 * (1.0 + np.abs(hi[free] - lo[free]))
-            if np.any(sol < lo[free] - tol) or np.any(sol > hi[free] + tol):
-                continue
-            p[free] = np.clip(sol, lo[free], hi[free])
-        count += 1
-        v = _box_value(H, c, p)
-        if v > best_v:
-            best_v, best_p = v, p
-    return best_p, best_v, count
-
-
-def _kkt_violation(
-    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, p: FloatArray
-) -> float:
-    """Largest violation of the KKT conditions of ``max p'Hp + c'p`` on the box, relative."""
-    grad = 2.0 * H @ p + c
-    width = np.maximum(hi - lo, 1e-300)
-    at_lo = p <= lo + 1e-9 * width
-    at_hi = p >= hi - 1e-9 * width
-    viol = np.where(at_lo & at_hi, 0.0, np.abs(grad))
-    viol = np.where(at_lo & ~at_hi, np.maximum(grad, 0.0), viol)
-    viol = np.where(at_hi & ~at_lo, np.maximum(-grad, 0.0), viol)
-    scale = 1.0 + float(np.abs(c).max()) + float(np.abs(H).max()) * float(np.abs(p).max() + 1)
-    return float(viol.max() / scale) if viol.size else 0.0
-
-
-def _polish(
-    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, p: FloatArray
-) -> FloatArray:
-    """Exact solve on the face proxqp's point lies on (free block stationarity)."""
-    width = np.maximum(hi - lo, 1e-300)
-    at_lo = p <= lo + 1e-7 * width
-    at_hi = (p >= hi - 1e-7 * width) & ~at_lo
-    free = ~(at_lo | at_hi)
-    q = np.where(at_lo, lo, np.where(at_hi, hi, p)).astype(float)
-    if free.any():
-        Hff = H[np.ix_(free, free)]
-        rhs = -(c[free] + 2.0 * H[np.ix_(free, ~free)] @ q[~free])
-        sol, *_ = np.linalg.lstsq(2.0 * Hff, rhs, rcond=None)
-        q[free] = np.clip(sol, lo[free], hi[free])
-    return q
-
-
-def _solve_concave_proxqp(
-    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray
-) -> FloatArray | None:
-    """Run proxqp on the CONCAVE max (convex min of ``1/2 p'Pp + q'p``, ``P = -2H``, ``q = -c``)."""
-    P = -2.0 * H
-    try:
-        sol = solve_qp(P, -c, lb=lo, ub=hi, solver="proxqp", eps_abs=1e-11, eps_rel=0.0)
-    except Exception:  # any solver failure falls back to enumeration
-        return None
-    if sol is None or not np.all(np.isfinite(sol)):
-        return None
-    return np.clip(np.asarray(sol, dtype=float), lo, hi)
 
 
 # ------------------------------------------------------------------------------ the attack
@@ -527,9 +457,9 @@ class IIDAttack:
 
 
 def _shared_attack(
-    design: MPCDesign, p: Protocol, x: Any, region: DetectionRegion
+    design: MPCDesign, p: Protocol, x: FloatArray | None, region: DetectionRegion
 ) -> tuple[float, float, str, pd.DataFrame, str]:
-    term = scalar_attack_term(design, p, x)
+    term = _scalar_term(design, p, x)
     lo, hi = (float(b[0]) for b in region.bounds)
     curv = term.curvature()
     rows: list[dict[str, Any]] = [
@@ -561,7 +491,7 @@ def _shared_attack(
 
 
 def _independent_attack(
-    design: MPCDesign, p: Protocol, x: Any, region: DetectionRegion
+    design: MPCDesign, p: Protocol, x: FloatArray | None, region: DetectionRegion
 ) -> tuple[FloatArray, float, str, pd.DataFrame, str]:
     m = design.plant.m
     if region.dim != m:
@@ -575,7 +505,7 @@ def _independent_attack(
             "gates all inputs); expected a shared-channel DetectionRegion (float delivery), "
             f"found one with {region.dim} channels"
         )
-    H, c, _ = channel_quadratic(design, p, x)
+    H, c, _ = _channel_quadratic(design, p, x)
     lo, hi = (np.asarray(b, dtype=float) for b in region.bounds)
     eig = np.linalg.eigvalsh(H)
     scale = max(float(np.abs(eig).max()), 1e-300)
@@ -585,51 +515,36 @@ def _independent_attack(
         curv = "linear"
         a = np.where(c > 0, hi, lo).astype(float)
         method = "linear objective: each channel at the bound its coefficient favours (exact)"
-    elif eig.max() <= tol:
-        curv = "concave"
-        sol = _solve_concave_proxqp(H, c, lo, hi)
-        if sol is not None:
-            sol = _polish(H, c, lo, hi, sol)
-        if sol is not None and _kkt_violation(H, c, lo, hi, sol) <= KKT_RTOL:
-            a = sol
+    else:
+        if eig.max() <= tol:
+            curv = "concave"
+        else:
+            curv = "convex" if eig.min() >= -tol else "indefinite"
+        res = maximize_box_qp(H, c, lo, hi)
+        if not res.certified:
+            raise SolverError(
+                f"maximize_box_qp did not certify the maximum of the {curv} box QP (m = {m}); "
+                f"expected gap <= {res.tol:.3g} * max(1, |value|), found gap {res.gap:.3g}"
+            )
+        a = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+        spectrum = f"H_r eigenvalues {eig.min():.3g} .. {eig.max():.3g}"
+        if res.method == "concave-qp":
             method = (
                 "proxqp via qpsolvers on the concave box QP (H_r negative semidefinite, "
-                f"largest eigenvalue {eig.max():.3g}): convex QP, KKT verified, global"
+                f"largest eigenvalue {eig.max():.3g}): convex QP in dosctl.boxqp, certified "
+                "by its Frank-Wolfe bound, global"
             )
-        elif m <= ENUMERATION_MAX_CHANNELS:
-            a, _, n = _enumerate_box_qp(H, c, lo, hi)
-            method = f"concave box QP; proxqp failed its KKT check, exact face enumeration ({n})"
-        else:
-            viol = float("nan") if sol is None else _kkt_violation(H, c, lo, hi, sol)
-            raise SolverError(
-                f"proxqp failed the KKT check on a concave box QP with m = {m} channels; "
-                f"expected a KKT point, found violation {viol:.3g}"
-            )
-    else:
-        curv = "convex" if eig.min() >= -tol else "indefinite"
-        if m <= ENUMERATION_MAX_CHANNELS:
-            a, _, n = _enumerate_box_qp(H, c, lo, hi)
+        elif res.method == "enumeration":
             method = (
-                f"{curv} box QP (H_r eigenvalues {eig.min():.3g} .. {eig.max():.3g}): global "
-                f"maximum by exact face enumeration over 3^{m} faces ({n} feasible points); "
-                "proxqp not used (nonconvex)"
+                f"{curv} box QP ({spectrum}): global maximum by exact enumeration of the "
+                f"2^{m} vertices in dosctl.boxqp; proxqp not used (nonconvex)"
             )
         else:
-            try:
-                from ..boxqp import maximize_box_qp
-            except ImportError:  # pragma: no cover - boxqp ships with dosctl
-                raise SolverError(
-                    f"nonconcave box QP with m = {m} > {ENUMERATION_MAX_CHANNELS} channels needs "
-                    "dosctl.boxqp.maximize_box_qp; found it missing"
-                ) from None
-            res = maximize_box_qp(H, c, lo, hi)
-            if not res.certified:
-                raise SolverError(
-                    f"maximize_box_qp did not certify the maximum (m = {m}); expected gap <= "
-                    f"tol, found gap {res.gap:.3g}"
-                )
-            a = np.clip(np.asarray(res.x, dtype=float), lo, hi)
-            method = f"{curv} box QP: certified global maximum by dosctl.boxqp ({res.method})"
+            method = (
+                f"{curv} box QP ({spectrum}): certified global maximum by dosctl.boxqp "
+                f"({res.method}, {res.nodes} nodes, gap {res.gap:.2g}); proxqp not used "
+                "(nonconvex)"
+            )
     value = _box_value(H, c, a)
     rows.append({"candidate": "optimum", "alpha": tuple(float(v) for v in a), "value": value})
     # vertices as reference candidates (the UDP/TCP vertex structure of NOTES §2)
@@ -679,7 +594,7 @@ def iid_attack(
         Bad arguments; an independent-channel region on a shared-channel plant; a region whose
         dimension is not ``m``.
     SolverError
-        A solver failed its own check (proxqp KKT, boxqp certificate).
+        The box-QP solver did not certify the maximum (independent channels).
     """
     d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)

@@ -56,3 +56,30 @@ def _concave_max(
         z = 0.5 * (lw + up)
     z = np.clip(np.asarray(z, dtype=float), lw, up)
     return _fw_bound(P, p, lw, up, z, curv), z
+
+
+def _polish_face(
+    P: FloatArray, p: FloatArray, lw: FloatArray, up: FloatArray, z: FloatArray
+) -> FloatArray:
+    """Exact stationary point on the face that ``z`` lies on, if it is better and inside.
+
+    Coordinates within ``1e-7`` of the width from a bound are put on it; the free block's
+    stationarity condition ``2 P_FF z_F = -(p_F + 2 P_FB z_B)`` is solved by least squares.
+    The polished point is returned only if it lies in the box and its objective is not lower,
+    so polishing can never make an incumbent worse (bounds never depend on it).
+    """
+    width = np.maximum(up - lw, 1e-300)
+    at_lo = z <= lw + 1e-7 * width
+    at_hi = (z >= up - 1e-7 * width) & ~at_lo
+    free = ~(at_lo | at_hi)
+    cand = np.where(at_lo, lw, np.where(at_hi, up, z)).astype(float)
+    if np.any(free):
+        rhs = -(p[free] + 2.0 * P[np.ix_(free, ~free)] @ cand[~free])
+        sol, *_ = np.linalg.lstsq(2.0 * P[np.ix_(free, free)], rhs, rcond=None)
+        if not np.all(np.isfinite(sol)):
+            return z
+        cand[free] = sol
+    cand = np.clip(cand, lw, up)
+    if float(cand @ P @ cand + p @ cand) >= float(z @ P @ z + p @ z):
+        return cand
+    return z

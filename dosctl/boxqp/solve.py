@@ -12,7 +12,7 @@ from .._validate import FloatArray, as_int
 from ..errors import InputError
 from ._problem import _normalise, _Normalised, _objective, _to_original, _validate
 from .branch_and_bound import _Solver
-from .concave import _concave_max
+from .concave import _concave_max, _fw_bound, _polish_face
 from .enumeration import _enumerate_vertices, _enumeration_size
 from .local_search import _local_search
 from .result import BoxQPResult
@@ -132,8 +132,13 @@ def maximize_box_qp(
                        method="enumeration")
     # concave problem: the (vertex-form) quadratic is negative semidefinite
     lam = float(np.linalg.eigvalsh(prob.Q).max())
-    if auto and lam <= 1e-12 * max(1.0, float(np.max(np.abs(prob.Q)))):
-        ub, z = _concave_max(prob.Q, prob.q, np.zeros(n), np.ones(n))
+    qmax = max(1.0, float(np.max(np.abs(prob.Q))))
+    if auto and lam <= 1e-12 * qmax:
+        lw, up = np.zeros(n), np.ones(n)
+        ub, z = _concave_max(prob.Q, prob.q, lw, up)
+        # an exact solve on proxqp's face sharpens both the point and the Frank-Wolfe bound
+        z = _polish_face(prob.Q, prob.q, lw, up, z)
+        ub = min(ub, _fw_bound(prob.Q, prob.q, lw, up, z, max(lam, 0.0) + 1e-14 * n * qmax))
         z, _ = _local_search(prob.Q, prob.q, prob.vertex, z) if v > 0 else (z, 0.0)
         res = _finish(Hs, cv, lov, hiv, prob, z, ub, tol=tol_f, nodes=1, t0=t0,
                       method="concave-qp")
