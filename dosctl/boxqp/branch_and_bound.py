@@ -13,8 +13,9 @@ from numpy.typing import NDArray
 
 from .._validate import FloatArray
 from ._problem import _fval, _Normalised
-from .bounds import _lp_bound, _optimise_shift, _propagate, _qp_bound, _reduce, _shift_for
+from .bounds import _optimise_shift, _propagate, _qp_bound, _reduce, _shift_for
 from .enumeration import _enumerate_vertices
+from .lagrangian import _mccormick_dual_bound
 from .local_search import _local_search
 
 #: Free binary coordinates at which a branch-and-bound node is finished by enumeration.
@@ -55,6 +56,7 @@ class _Solver:
         self.pruned_max = -math.inf
         self.d_root = np.zeros(self.n)
         self.seq = 0
+        self._shift_ready = False
 
     # -- helpers -----------------------------------------------------------------------------
     def _atol(self) -> float:
@@ -67,6 +69,7 @@ class _Solver:
             self.best_z = zz
 
     def _root_shift(self) -> None:
+        self._shift_ready = True
         if self.n == 0:
             return
         lam = float(np.linalg.eigvalsh(self.Q).max())
@@ -96,24 +99,32 @@ class _Solver:
                 self.best_val, self.best_z = val, z
             return val, None, lw, up
         lF, uF = lw[F], up[F]
-        # concave relaxation
-        d = _shift_for(QFF, self.d_root[F], vF)
-        bq, zq = _qp_bound(QFF, qF, lF, uF, d)
-        bound = bq + const
+        # the incumbent moved into the node and improved there: the point the cheap dual
+        # multipliers are made complementary to
+        zloc, vloc = _local_search(QFF, qF, vF, np.clip(self.best_z[F], lF, uF))
+        if vloc + const > self.best_val:
+            self.best_val = vloc + const
+            self.best_z = lw.copy()
+            self.best_z[F] = zloc
+        zloc = np.clip(zloc, lF, uF)
+        target = self.best_val + self._atol() - const
+        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target)
+        bound = bl + const
         zrel = lw.copy()
-        zrel[F] = zq
-        if root:
-            self._offer(zrel)
+        zrel[F] = zl
         if bound <= self.best_val + self._atol():
             return bound, zrel, lw, up
-        lp = _lp_bound(QFF, qF, lF, uF, vF, budget=0.1 * self._atol())
-        if lp is not None:
-            bl, zl = lp
-            if bl + const < bound:
-                bound = bl + const
-                zrel = lw.copy()
-                zrel[F] = zl
         self._offer(zrel)
+        # concave relaxation (diagonal shift)
+        if not self._shift_ready:
+            self._root_shift()
+        d = _shift_for(QFF, self.d_root[F], vF)
+        bq, zq = _qp_bound(QFF, qF, lF, uF, d)
+        zq_full = lw.copy()
+        zq_full[F] = zq
+        self._offer(zq_full)
+        if bq + const < bound:
+            bound, zrel = bq + const, zq_full
         if root and bound > self.best_val + self._atol():
             d_opt, b_opt = _optimise_shift(QFF, qF, vF, lF, uF, d, iters=12)
             self.d_root[F] = d_opt
@@ -138,7 +149,6 @@ class _Solver:
     def run(self) -> tuple[float, bool]:
         """Run the search; return (upper bound on max f - k0, whether it finished)."""
         self.heap: list[_Node] = []
-        self._root_shift()
         for z0 in (np.zeros(self.n), np.ones(self.n), np.full(self.n, 0.5)):
             self._offer(z0)
         self._push(np.zeros(self.n), np.ones(self.n), math.inf)
