@@ -10,6 +10,7 @@ raises :class:`PeerRefused`.
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -159,7 +160,9 @@ def solve_box_qp_xpress(
     Hs, cv, lov, hiv, vertex = _prepare(H, c, lo, hi, vertex)
     n = cv.shape[0]
     t0 = time.perf_counter()
-    p = xp.problem()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the community-licence notice
+        p = xp.problem()
     p.setControl({"outputlog": 0, "threads": 1, "miprelstop": PEER_GAP, "timelimit":
                   float(time_limit)})
     try:

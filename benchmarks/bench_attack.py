@@ -1,169 +1,321 @@
-"""Benchmark of the non-stationary attack solver against enumeration and SCIP.
+"""Benchmark of the certified box-QP solver against Gurobi, Xpress and SCIP.
 
-On the paper test system (``A = [[1.03, 0.005], [0.35, 0.5]]``, ``B = I``, independent
-channels with delivery ``(0.7, 0.01)``, ``epsilon = 0.1``; the CHOSEN weights of
-``data/paper_test_system.toml``) and for each horizon, protocol and state direction, the same
-box QP (:meth:`dosctl.MPCDesign.attack_quadratic` over the detection region) is solved by
+Instances
+---------
+* **Paper instances** (:func:`paper_instances`): the non-stationary attack QP of the paper's
+  test system (``A = [[1.03, 0.005], [0.35, 0.5]]``, ``B = I``; CHOSEN weights of
+  ``data/paper_test_system.toml``; region ``eps = 0.1``) for the shared channel (``M = 0.7``,
+  one variable per step, a general nonconvex box QP) and the independent channels
+  (``M = diag(0.7, 0.01)``, one binary-like variable per input and step), UDP-like and
+  TCP-like, ``Nm`` from 20 to 200, several state directions.
+* **Dense random box QPs** (:func:`dense_instance`): ``H`` symmetric with standard normal
+  entries, ``c = 0``, box ``[0, 1]``, ``n = 40`` (target: certified within 5 s).
 
-* :func:`dosctl.boxqp.maximize_box_qp` (ours, certified),
-* exhaustive enumeration :func:`dosctl.boxqp.enumerate_box_qp` where ``N m <= 20``,
-* SCIP through :func:`dosctl._scip.solve_box_qp_scip` (binary model; needs ``uv sync --extra
-  bench``).
-
-Times are per instance, the best of ``repeats`` runs, then the median over the directions.
-Run ``python -m dosctl.bench_attack`` to print the table.
+Protocol
+--------
+Every solver runs single-threaded on identical data, interleaved (one repeat of each solver in
+turn, ``repeats`` rounds after one untimed warm-up call of ours), and the median time is kept.
+Gurobi (``NonConvex=2``) and Xpress are asked for a relative gap of ``1e-6``, dosctl's
+certificate tolerance; SCIP runs at its defaults.  Optimum values must agree to ``1e-6``
+relative.  A peer that is not installed is skipped with one line saying how to install it;
+Gurobi's pip licence refuses models over 200 variables, which is reported, not failed.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from functools import partial
+import math
+import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from dosctl._validate import as_int
+from dosctl._validate import FloatArray
 from dosctl.attacks.nonstationary import step_bounds
-from dosctl.boxqp import enumerate_box_qp, maximize_box_qp
+from dosctl.boxqp import maximize_box_qp
 from dosctl.design import MPCDesign
 from dosctl.detection import DetectionRegion
+from dosctl.errors import SolverError
 from dosctl.protocols import as_protocol
 
-from ._timing import best_time
+from ._peers import INSTALL, PeerMissing, PeerRefused, solve_box_qp_gurobi, solve_box_qp_xpress
 
-__all__ = ["ENUM_MAX_VARIABLES", "TARGET_SCIP_RATIO", "bench_nonstationary", "paper_design"]
+__all__ = [
+    "AGREE_RTOL",
+    "PEERS",
+    "TARGET_DENSE_SECONDS",
+    "TARGET_GEOMEAN",
+    "bench_dense",
+    "bench_paper",
+    "dense_instance",
+    "paper_design",
+    "paper_instances",
+    "peer_status",
+]
 
-#: Speed-up over SCIP's solving time asked for at ``N m = 40`` and ``80``.
-TARGET_SCIP_RATIO = 2.0
-#: Enumeration is run only up to this many binary variables.
-ENUM_MAX_VARIABLES = 20
-#: Relative agreement required between the optimum values.
+#: Relative agreement required between the optimum values of two solvers.
 AGREE_RTOL = 1e-6
+#: Required geometric mean of Gurobi time / dosctl time over the paper instances.
+TARGET_GEOMEAN = 3.0
+#: Time within which dense random n = 40 problems must be certified.
+TARGET_DENSE_SECONDS = 5.0
+
+Instance = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
 
-def paper_design(horizon: int) -> tuple[MPCDesign, DetectionRegion]:
-    """The paper system with independent channels at the given horizon, and its region."""
+def paper_design(channel: str, horizon: int) -> tuple[MPCDesign, DetectionRegion]:
+    """The paper system (``"shared"`` or ``"independent"`` channel) at ``horizon``."""
     from dosctl.config import load_system
 
     cfg = load_system()
-    base = cfg.designs["independent"]
+    base = cfg.designs[channel]
     n, m = base.plant.n, base.plant.m
     design = MPCDesign(base.plant, horizon, base.Q, base.Omega[:n, :n], base.Psi[:m, :m])
-    return design, cfg.region("independent")
+    return design, cfg.region(channel)
+
+
+def paper_instance(channel: str, protocol: str, nm: int, theta: float) -> Instance:
+    """The attack QP ``(H, c, lo, hi)`` in the variables the solver sees.
+
+    ``nm`` is ``N m`` (``m = 2``), so the horizon is ``nm // 2``; a shared channel has one
+    variable per step (``N`` variables), independent channels one per input and step.
+    """
+    N = nm // 2
+    design, region = paper_design(channel, N)
+    lo_s, hi_s = step_bounds(design, region)
+    x = np.array([math.cos(theta), math.sin(theta)])
+    q = design.attack_quadratic(as_protocol(protocol), x)
+    if design.plant.shared_channel:
+        E = np.kron(np.eye(N), np.ones((design.plant.m, 1)))
+        return E.T @ q.H @ E, E.T @ q.c, np.full(N, lo_s[0]), np.full(N, hi_s[0])
+    return q.H, q.c, np.tile(lo_s, N), np.tile(hi_s, N)
+
+
+def paper_instances(
+    sizes: Sequence[int] = (20, 40, 80, 120, 200), directions: int = 3
+) -> list[dict[str, Any]]:
+    """Descriptions of the paper instances (channel, protocol, Nm, direction angle)."""
+    angles = [0.3 + k * math.pi / directions for k in range(directions)]
+    return [
+        {"channel": ch, "protocol": p, "Nm": nm, "theta": round(th, 4)}
+        for ch in ("shared", "independent")
+        for p in ("udp", "tcp")
+        for nm in sizes
+        for th in angles
+    ]
+
+
+def dense_instance(n: int, seed: int) -> Instance:
+    """``H`` symmetric with standard normal entries (``(M + M')/sqrt 2``), ``c = 0``, box [0, 1]."""
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(n, n))
+    return (M + M.T) / math.sqrt(2.0), np.zeros(n), np.zeros(n), np.ones(n)
+
+
+# ---------------------------------------------------------------------------------- peers
+def _ours(H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray,
+          time_limit: float) -> tuple[float, dict[str, Any]]:
+    res = maximize_box_qp(H, c, lo, hi, time_limit=time_limit)
+    return res.value, {"certified": res.certified, "nodes": res.nodes, "gap": res.gap}
+
+
+def _scip(H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray,
+          time_limit: float) -> tuple[float, dict[str, Any]]:
+    from ._scip import solve_box_qp_scip
+
+    _, val, info = solve_box_qp_scip(H, c, lo, hi, time_limit=time_limit)
+    return val, {"nodes": info["nodes"], "gap": info["gap"]}
+
+
+def _gurobi(H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray,
+            time_limit: float) -> tuple[float, dict[str, Any]]:
+    _, val, info = solve_box_qp_gurobi(H, c, lo, hi, time_limit=time_limit)
+    return val, {"nodes": info["nodes"], "gap": info["gap"]}
+
+
+def _xpress(H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray,
+            time_limit: float) -> tuple[float, dict[str, Any]]:
+    _, val, info = solve_box_qp_xpress(H, c, lo, hi, time_limit=time_limit)
+    return val, {"nodes": info["nodes"]}
+
+
+Solver = Callable[[FloatArray, FloatArray, FloatArray, FloatArray, float],
+                  tuple[float, dict[str, Any]]]
+
+#: The solvers compared, ours first, with their module names.
+PEERS: dict[str, tuple[str, Solver]] = {
+    "gurobi": ("gurobipy", _gurobi),
+    "xpress": ("xpress", _xpress),
+    "scip": ("pyscipopt", _scip),
+}
+
+
+def peer_status(peers: Sequence[str] = tuple(PEERS)) -> dict[str, str | None]:
+    """For each peer: None if it can run, else the one line saying how to install it."""
+    import importlib.util
+
+    out: dict[str, str | None] = {}
+    for name in peers:
+        module = PEERS[name][0]
+        out[name] = (
+            None
+            if importlib.util.find_spec(module) is not None
+            else f"{name}: skipped, {module} is not installed (`{INSTALL[name]}`)"
+        )
+    return out
 
 
 def _agree(a: float, b: float) -> bool:
     return abs(a - b) <= AGREE_RTOL * max(1.0, abs(a), abs(b))
 
 
-def bench_nonstationary(
-    horizons: Sequence[int] = (10, 20, 40),
-    protocols: Sequence[str] = ("udp", "tcp"),
-    directions: int = 6,
-    seed: int = 0,
+def _run_interleaved(
+    inst: Instance, peers: Sequence[str], repeats: int, time_limit: float
+) -> dict[str, Any]:
+    """Median wall time of each solver over ``repeats`` interleaved rounds, values, notes."""
+    H, c, lo, hi = inst
+    solvers: dict[str, Solver] = {"dosctl": _ours}
+    solvers.update({p: PEERS[p][1] for p in peers})
+    _ours(H, c, lo, hi, time_limit)  # warm-up (first-call costs of numpy / HiGHS / proxqp)
+    times: dict[str, list[float]] = {k: [] for k in solvers}
+    values: dict[str, float] = {}
+    notes: dict[str, str] = {}
+    info: dict[str, dict[str, Any]] = {}
+    for _ in range(repeats):
+        for name, fn in solvers.items():
+            if name in notes:
+                continue
+            t0 = time.perf_counter()
+            try:
+                val, inf = fn(H, c, lo, hi, time_limit)
+            except PeerRefused as exc:
+                notes[name] = f"refused: {exc}"
+                continue
+            except (PeerMissing, SolverError) as exc:
+                notes[name] = f"failed: {exc}"
+                continue
+            times[name].append(time.perf_counter() - t0)
+            values[name] = val
+            info[name] = inf
+    out: dict[str, Any] = {}
+    for name in solvers:
+        if times[name]:
+            out[f"{name}_s"] = float(np.median(times[name]))
+            out[f"{name}_value"] = values[name]
+        if name in notes:
+            out[f"{name}_note"] = notes[name]
+    ours = info.get("dosctl", {})
+    out["certified"] = bool(ours.get("certified", False))
+    out["nodes"] = int(ours.get("nodes", 0))
+    ref = values.get("dosctl", math.nan)
+    out["agree"] = all(_agree(ref, v) for k, v in values.items() if k != "dosctl")
+    for name in peers:
+        if f"{name}_s" in out and "dosctl_s" in out:
+            out[f"ratio_{name}"] = out[f"{name}_s"] / out["dosctl_s"]
+    return out
+
+
+def bench_paper(
+    sizes: Sequence[int] = (20, 40, 80, 120, 200),
+    directions: int = 3,
     *,
+    peers: Sequence[str] | None = None,
     repeats: int = 3,
-    scip: bool = True,
+    time_limit: float = 60.0,
 ) -> pd.DataFrame:
-    """Time ours vs enumeration vs SCIP on identical non-stationary attack instances.
+    """Time dosctl against the installed peers on every paper instance.
 
     Parameters
     ----------
-    horizons : sequence of int
-        Horizons N (``N m`` binary variables with ``m = 2``).
-    protocols : sequence of str
-        ``"udp"`` and/or ``"tcp"``.
+    sizes : sequence of int
+        Values of ``N m`` (``m = 2``).
     directions : int
-        Number of state directions ``(cos t, sin t)``, ``t = k pi / directions`` (the attack
-        depends on the direction up to sign only).
-    seed : int
-        Offsets the directions by a seeded random angle when nonzero (0: the regular grid).
-    repeats : int, optional
-        Runs per instance and solver; the best is kept.
-    scip : bool, optional
-        Whether to run SCIP (pyscipopt must be installed).
+        State directions per family.
+    peers : sequence of str, optional
+        Peers to compare (default: every installed one of :data:`PEERS`).
+    repeats : int
+        Interleaved rounds; the median is kept.
+    time_limit : float
+        Per-solve time limit in seconds.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (horizon, protocol): median times in seconds of ours (``ours_s``),
-        enumeration (``enum_s``, NaN where skipped), SCIP's solving time (``scip_s``) and
-        wall time (``scip_wall_s``); ``ratio_scip_ours = scip_s / ours_s``; ``certified``
-        (all directions), ``agree`` (values within relative 1e-6 of SCIP and enumeration),
-        ``max_rel_diff``, ``max_nodes`` and ``target_met`` (ratio >= 2 where ``N m`` is 40
-        or 80).
+        One row per instance: ``channel``, ``protocol``, ``Nm``, ``theta``, ``variables``,
+        ``<solver>_s`` (median seconds), ``ratio_<peer>`` (peer time / dosctl time),
+        ``certified``, ``agree``, ``nodes`` and any ``<solver>_note`` (refusals).
     """
-    directions = as_int("directions", directions, minimum=1)
-    repeats = as_int("repeats", repeats, minimum=1)
-    offset = 0.0 if seed == 0 else float(np.random.default_rng(seed).uniform(0, np.pi))
-    angles = offset + np.arange(directions) * np.pi / directions
-    rows: list[dict[str, Any]] = []
-    for N in horizons:
-        design, region = paper_design(int(N))
-        lo_s, hi_s = step_bounds(design, region)
-        lo, hi = np.tile(lo_s, int(N)), np.tile(hi_s, int(N))
-        nvar = lo.shape[0]
-        for proto in protocols:
-            p = as_protocol(proto)
-            t_ours, t_enum, t_scip, t_wall = [], [], [], []
-            cert, agree, diffs, nodes = True, True, [0.0], [0]
-            for th in angles:
-                x = np.array([np.cos(th), np.sin(th)])
-                q = design.attack_quadratic(p, x)
-                t, res = best_time(partial(maximize_box_qp, q.H, q.c, lo, hi), repeats)
-                t_ours.append(t)
-                cert &= res.certified
-                nodes.append(res.nodes)
-                if nvar <= ENUM_MAX_VARIABLES:
-                    te, ref = best_time(partial(enumerate_box_qp, q.H, q.c, lo, hi), 1)
-                    t_enum.append(te)
-                    agree &= _agree(res.value, ref.value)
-                    diffs.append(abs(res.value - ref.value) / max(1.0, abs(ref.value)))
-                if scip:
-                    from ._scip import solve_box_qp_scip
-
-                    best_s, best_w, val_s = np.inf, np.inf, np.nan
-                    for _ in range(repeats):
-                        _, val_s, info = solve_box_qp_scip(q.H, q.c, lo, hi, vertex=True)
-                        best_s = min(best_s, info["scip"])
-                        best_w = min(best_w, info["wall"])
-                    t_scip.append(best_s)
-                    t_wall.append(best_w)
-                    agree &= _agree(res.value, val_s)
-                    diffs.append(abs(res.value - val_s) / max(1.0, abs(val_s)))
-            ours = float(np.median(t_ours))
-            scip_s = float(np.median(t_scip)) if t_scip else np.nan
-            ratio = scip_s / ours if t_scip else np.nan
-            rows.append(
-                {
-                    "horizon": int(N),
-                    "Nm": nvar,
-                    "protocol": p.value,
-                    "directions": directions,
-                    "ours_s": ours,
-                    "ours_max_s": float(np.max(t_ours)),
-                    "enum_s": float(np.median(t_enum)) if t_enum else np.nan,
-                    "scip_s": scip_s,
-                    "scip_wall_s": float(np.median(t_wall)) if t_wall else np.nan,
-                    "ratio_scip_ours": ratio,
-                    "certified": bool(cert),
-                    "agree": bool(agree),
-                    "max_rel_diff": float(np.max(diffs)),
-                    "max_nodes": int(np.max(nodes)),
-                    "target_met": bool(ratio >= TARGET_SCIP_RATIO)
-                    if nvar in (40, 80) and t_scip
-                    else None,
-                }
-            )
+    status = peer_status(tuple(PEERS) if peers is None else peers)
+    use = [p for p, msg in status.items() if msg is None]
+    rows = []
+    for spec in paper_instances(sizes, directions):
+        inst = paper_instance(spec["channel"], spec["protocol"], spec["Nm"], spec["theta"])
+        row = dict(spec, variables=int(inst[1].shape[0]))
+        row.update(_run_interleaved(inst, use, repeats, time_limit))
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
-def main() -> None:
-    """Print the benchmark table."""
-    with pd.option_context("display.width", 200, "display.max_columns", 30):
-        print(bench_nonstationary())
+def bench_dense(
+    n: int = 40,
+    seeds: Sequence[int] = (0, 1, 2),
+    *,
+    peers: Sequence[str] | None = None,
+    repeats: int = 1,
+    time_limit: float = 60.0,
+) -> pd.DataFrame:
+    """Time dosctl and the peers on dense random box QPs (:func:`dense_instance`).
+
+    Parameters
+    ----------
+    n : int
+        Dimension.
+    seeds : sequence of int
+        One instance per seed.
+    peers : sequence of str, optional
+        Peers to compare (default: Gurobi and Xpress where installed; SCIP is slow here).
+    repeats : int
+        Interleaved rounds; the median is kept.
+    time_limit : float
+        Per-solve time limit in seconds.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per seed with the columns of :func:`bench_paper` and ``target_met``
+        (certified within :data:`TARGET_DENSE_SECONDS`).
+    """
+    status = peer_status(("gurobi", "xpress") if peers is None else peers)
+    use = [p for p, msg in status.items() if msg is None]
+    rows = []
+    for seed in seeds:
+        row: dict[str, Any] = {"n": n, "seed": int(seed)}
+        row.update(_run_interleaved(dense_instance(n, int(seed)), use, repeats, time_limit))
+        row["target_met"] = bool(row["certified"] and row["dosctl_s"] <= TARGET_DENSE_SECONDS)
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
-if __name__ == "__main__":
-    main()
+def summarise(df: pd.DataFrame) -> pd.DataFrame:
+    """Per family (channel, protocol): median and minimum of every ``ratio_*`` column."""
+    ratio_cols = [c for c in df.columns if c.startswith("ratio_")]
+    rows = []
+    for (ch, p), g in df.groupby(["channel", "protocol"], sort=False):
+        row: dict[str, Any] = {"channel": ch, "protocol": p, "instances": len(g)}
+        for col in ratio_cols:
+            v = g[col].dropna()
+            if len(v):
+                row[f"{col}_median"] = float(v.median())
+                row[f"{col}_min"] = float(v.min())
+                row[f"{col}_geomean"] = float(np.exp(np.log(v).mean()))
+        rows.append(row)
+    total: dict[str, Any] = {"channel": "all", "protocol": "all", "instances": len(df)}
+    for col in ratio_cols:
+        v = df[col].dropna()
+        if len(v):
+            total[f"{col}_median"] = float(v.median())
+            total[f"{col}_min"] = float(v.min())
+            total[f"{col}_geomean"] = float(np.exp(np.log(v).mean()))
+    rows.append(total)
+    return pd.DataFrame(rows)

@@ -108,14 +108,15 @@ class _Solver:
             self.best_z[F] = zloc
         zloc = np.clip(zloc, lF, uF)
         target = self.best_val + self._atol() - const
-        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target)
+        # vertex-only nodes: the LPs first (usually exact); with spatial coordinates the
+        # concave QP first (the McCormick tangents of the squares are weak there)
+        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target, lp=bool(np.all(vF)))
         bound = bl + const
         zrel = lw.copy()
         zrel[F] = zl
         if bound <= self.best_val + self._atol():
             return bound, zrel, lw, up
-        self._offer(zrel)
-        # concave relaxation (diagonal shift)
+        # concave relaxation (diagonal shift): one eigenvalue problem and one convex QP
         if not self._shift_ready:
             self._root_shift()
         d = _shift_for(QFF, self.d_root[F], vF)
@@ -125,6 +126,16 @@ class _Solver:
         self._offer(zq_full)
         if bq + const < bound:
             bound, zrel = bq + const, zq_full
+        if bound <= self.best_val + self._atol():
+            return bound, zrel, lw, up
+        # McCormick-Lagrangian bound with its LPs
+        target = self.best_val + self._atol() - const
+        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target)
+        if bl + const < bound:
+            bound = bl + const
+            zrel = lw.copy()
+            zrel[F] = zl
+            self._offer(zrel)
         if root and bound > self.best_val + self._atol():
             d_opt, b_opt = _optimise_shift(QFF, qF, vF, lF, uF, d, iters=12)
             self.d_root[F] = d_opt

@@ -254,21 +254,24 @@ def _mccormick_dual_bound(
     vertex: BoolArray,
     z: FloatArray,
     target: float,
+    *,
+    lp: bool = True,
 ) -> tuple[float, FloatArray]:
     """Valid McCormick-Lagrangian bound on ``max z'Qz + q'z`` over ``[lw, up]`` (vertex form).
 
     Cheapest first, stopping as soon as the bound is ``<= target``: (1) the multipliers
     complementary to the point ``z`` (usually the incumbent), pure arithmetic; (2) a small LP
     over the degenerate multipliers next to the coordinates where (1) is not tight; (3) the
-    full dual LP.  Every candidate is evaluated by :func:`_lagrangian_value`, valid for any
-    multipliers, and the smallest is returned with a relaxation point for branching.
+    full dual LP (``lp=False`` stops after (1)).  Every candidate is evaluated by
+    :func:`_lagrangian_value`, valid for any multipliers, and the smallest is returned with a
+    relaxation point for branching.
     """
     pr = _pairs(Q, q, lw, up, vertex)
     scale = 1e-12 * max(1.0, pr.mag)
     lam, deg = _complementary(pr, z, scale)
     best, _ = _lagrangian_value(pr, lam, lw, up)
     zrel = z
-    if best <= target or pr.iu.shape[0] == 0:
+    if best <= target or pr.iu.shape[0] == 0 or not lp:
         return best, zrel
     for hops in (1, 2):
         bad = _violations(pr, lam, lw, up, z) > scale

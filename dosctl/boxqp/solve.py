@@ -131,8 +131,11 @@ def maximize_box_qp(
         return _finish(Hs, cv, lov, hiv, prob, z, val, tol=tol_f, nodes=1, t0=t0,
                        method="enumeration")
     # concave problem: the (vertex-form) quadratic is negative semidefinite
-    lam = float(np.linalg.eigvalsh(prob.Q).max())
     qmax = max(1.0, float(np.max(np.abs(prob.Q))))
+    # a negative semidefinite matrix with a zero diagonal entry has a zero row: a vertex
+    # coordinate (zero diagonal in vertex form) with any coupling rules concavity out cheaply
+    coupled = np.any(np.abs(prob.Q[prob.vertex]) > 1e-12 * qmax) if v > 0 else False
+    lam = math.inf if coupled else float(np.linalg.eigvalsh(prob.Q).max())
     if auto and lam <= 1e-12 * qmax:
         lw, up = np.zeros(n), np.ones(n)
         ub, z = _concave_max(prob.Q, prob.q, lw, up)
