@@ -32,6 +32,14 @@ from ._problem import BoolArray
 _EPS = float(np.finfo(float).eps)
 
 
+def _scatter(
+    iu: NDArray[np.intp], ju: NDArray[np.intp], wi: FloatArray, wj: FloatArray, n: int
+) -> FloatArray:
+    """``out[k] = sum of wi where iu == k plus sum of wj where ju == k``."""
+    out = np.bincount(iu, weights=wi, minlength=n) + np.bincount(ju, weights=wj, minlength=n)
+    return np.asarray(out, dtype=float)
+
+
 @dataclass
 class _Pairs:
     """Affine faces of the McCormick envelopes of every product on a node box."""
@@ -71,7 +79,7 @@ def _pairs(
     a2j = b * ui
     b2 = -b * ui * np.where(pos, lj, uj)
     d = np.where(vertex, 0.0, np.minimum(np.diag(Q), 0.0))
-    rho = q + np.bincount(iu, a2i, n) + np.bincount(ju, a2j, n)
+    rho = q + _scatter(iu, ju, a2i, a2j, n)
     amax = max(1.0, float(np.max(np.abs(np.r_[lw, up])))) if n else 1.0
     mag = (float(np.abs(b).sum()) + float(np.abs(d).sum())) * amax**2 + float(
         np.abs(q).sum()
@@ -96,9 +104,9 @@ def _lagrangian_value(
     """Valid upper bound ``max_box F_lambda`` for any ``lam`` (clipped to [0, 1]) and its z."""
     lam = np.clip(lam, 0.0, 1.0)
     n = pr.rho.shape[0]
-    r = pr.rho + np.bincount(pr.iu, lam * pr.dai, n) + np.bincount(pr.ju, lam * pr.daj, n)
+    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, n)
     vals, z = _phi(r, pr.d, lw, up)
-    total = float(vals.sum()) + pr.const + float(lam @ pr.db)
+    total = float(vals.sum()) + pr.const + float(np.sum(lam * pr.db))
     # rounding of the sums above: a few ulps of every term involved
     return total + 8.0 * _EPS * (n + 4) * pr.mag, z
 
@@ -187,8 +195,8 @@ def _lagrangian_lp(
     sol = h.getSolution()
     x = np.asarray(sol.col_value, dtype=float)
     y = np.abs(np.asarray(sol.row_dual, dtype=float))
-    wsum = np.bincount(row_i, y, n)
-    zsum = np.bincount(row_i, y * row_t, n)
+    wsum = np.bincount(row_i, weights=y, minlength=n)
+    zsum = np.bincount(row_i, weights=y * row_t, minlength=n)
     z = np.where(wsum > 0.0, zsum / np.where(wsum > 0.0, wsum, 1.0), 0.5 * (lw + up))
     return x[n:], np.clip(z, lw, up)
 
@@ -200,10 +208,10 @@ def _subset(pr: _Pairs, keep: BoolArray, lam_fixed: FloatArray) -> _Pairs:
     lf = lam_fixed[fx]
     rho = (
         pr.rho
-        + np.bincount(pr.iu[fx], lf * pr.dai[fx], n)
-        + np.bincount(pr.ju[fx], lf * pr.daj[fx], n)
+        + np.bincount(pr.iu[fx], weights=lf * pr.dai[fx], minlength=n)
+        + np.bincount(pr.ju[fx], weights=lf * pr.daj[fx], minlength=n)
     )
-    const = pr.const + float(lf @ pr.db[fx])
+    const = pr.const + float(np.sum(lf * pr.db[fx]))
     return _Pairs(pr.iu[keep], pr.ju[keep], pr.a2i[keep], pr.a2j[keep], pr.b2[keep],
                   pr.dai[keep], pr.daj[keep], pr.db[keep], pr.d, rho, const, pr.mag)
 
@@ -228,7 +236,7 @@ def _violations(
 ) -> FloatArray:
     """Per coordinate: ``phi_i(r_i) - (r_i z_i + d_i z_i^2) >= 0`` (zero where z is optimal)."""
     n = pr.rho.shape[0]
-    r = pr.rho + np.bincount(pr.iu, lam * pr.dai, n) + np.bincount(pr.ju, lam * pr.daj, n)
+    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, n)
     vals, _ = _phi(r, pr.d, lw, up)
     return vals - (r * z + pr.d * z * z)
 
@@ -271,7 +279,9 @@ def _mccormick_dual_bound(
     lam, deg = _complementary(pr, z, scale)
     best, _ = _lagrangian_value(pr, lam, lw, up)
     zrel = z
-    if best <= target or pr.iu.shape[0] == 0 or not lp:
+    if best <= target or pr.iu.shape[0] == 0:
+        return best, zrel
+    if not lp:
         return best, zrel
     for hops in (1, 2):
         bad = _violations(pr, lam, lw, up, z) > scale

@@ -109,6 +109,41 @@ def maximize_box_qp(
     See the module docstring for the relaxations, why the bounds stay valid when the QP and LP
     solvers are inexact, and the incumbent heuristics.
     """
+    with _single_thread_blas():
+        return _maximize(H, c, lo, hi, tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+                         method=method)
+
+
+def _single_thread_blas() -> Any:
+    """Context limiting BLAS to one thread (restored on exit).
+
+    The solver's linear algebra is on small matrices, where BLAS threads only contend for the
+    cores (on a loaded 2-core machine a 1-D dot product took 20 ms with them); the peers are
+    compared single-threaded too.
+    """
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
+
+
+_CONTROLLER: Any = None
+
+
+def _maximize(
+    H: Any,
+    c: Any,
+    lo: Any,
+    hi: Any,
+    *,
+    tol: float,
+    max_nodes: int,
+    time_limit: float | None,
+    method: str,
+) -> BoxQPResult:
+    """:func:`maximize_box_qp` without the thread limit."""
     t0 = time.perf_counter()
     Hs, cv, lov, hiv = _validate(H, c, lo, hi)
     tol_f = float(tol)
