@@ -30,6 +30,8 @@ from .._validate import FloatArray
 from ._problem import BoolArray
 
 _EPS = float(np.finfo(float).eps)
+#: Free multipliers above which HiGHS's first-order LP solver (PDLP) is tried before simplex.
+PDLP_MIN_PAIRS = 8000
 
 
 def _scatter(
@@ -295,7 +297,7 @@ def _mccormick_dual_bound(
             break
         sub = _subset(pr, keep, lam)
         # a first-order LP solve is enough when it certifies: its multipliers are checked
-        for solver in ("pdlp", "simplex") if keep.sum() > 2000 else ("simplex",):
+        for solver in ("pdlp", "simplex") if keep.sum() > PDLP_MIN_PAIRS else ("simplex",):
             out = _lagrangian_lp(sub, lw, up, vertex, solver)
             if out is None:
                 continue
