@@ -21,7 +21,9 @@ primal McCormick LP with two rows and one column per pair.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -113,6 +115,22 @@ def _lagrangian_value(
     return total + 8.0 * _EPS * (n + 4) * pr.mag, z
 
 
+_LOCAL = threading.local()
+
+
+def _highs() -> Any:
+    """One HiGHS instance per thread, kept alive across nodes and calls (quiet, one thread)."""
+    h = getattr(_LOCAL, "highs", None)
+    if h is None:
+        import highspy
+
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", 1)
+        _LOCAL.highs = h
+    return h
+
+
 def _lagrangian_lp(
     pr: _Pairs, lw: FloatArray, up: FloatArray, vertex: BoolArray, solver: str = "simplex"
 ) -> tuple[FloatArray, FloatArray] | None:
@@ -183,9 +201,7 @@ def _lagrangian_lp(
     lp.a_matrix_.start_ = np.r_[s_start, p_start[1:]].astype(np.int32)
     lp.a_matrix_.index_ = np.r_[s_idx, idx].astype(np.int32)
     lp.a_matrix_.value_ = np.r_[s_val, val]
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("threads", 1)
+    h = _highs()
     h.setOptionValue("solver", solver)
     h.passModel(lp)
     h.run()
