@@ -40,12 +40,16 @@ and ``alpha_min`` (the minimiser of the convex ``g``, printed with :math:`G_G` w
 the region; the attack returned is the **argmax** (the theorems print a maximum of values) and
 is always feasible. On an independent-channel region the attack is one mean per channel,
 constant over the horizon: a box QP in ``m`` variables with :math:`H_r = E^\top H E`,
-:math:`c_r = E^\top c`, :math:`E = 1_N \otimes I_m`. It is solved, whatever its curvature, by
-the one certified solver of the package, :func:`dosctl.boxqp.maximize_box_qp` (one convex QP
-through proxqp when :math:`H_r \preceq 0`, vertex enumeration or branch-and-bound otherwise),
-and an uncertified answer is an error; proxqp never sees a nonconvex problem (NOTES, proxsuite
-trap). The candidate table lists the optimum and, up to :data:`ENUMERATION_MAX_CHANNELS`
-channels, every vertex of the region.
+:math:`c_r = E^\top c`, :math:`E = 1_N \otimes I_m`. It is solved by the one box-QP stack of
+the package, :mod:`dosctl.boxqp`: a concave problem (:math:`H_r \preceq 0`) by
+:func:`dosctl.boxqp.maximize_box_qp` (one convex QP through proxqp, its only caller in dosctl,
+certified by a Frank-Wolfe bound), then checked by
+:func:`dosctl.boxqp.concave.kkt_violation`; any other by exact face enumeration
+(:func:`dosctl.boxqp.enumeration.enumerate_faces`, up to :data:`ENUMERATION_MAX_CHANNELS`
+channels) or the certified branch-and-bound of :func:`~dosctl.boxqp.maximize_box_qp`, where an
+uncertified answer is an error. proxqp never sees a nonconvex problem (NOTES, proxsuite trap).
+The candidate table lists the optimum and, up to :data:`ENUMERATION_MAX_CHANNELS` channels,
+every vertex of the region.
 
 All costs here are the paper's model (:meth:`MPCDesign.expected_cost`): exact for UDP-like on
 independent channels, a model for TCP-like and on a shared channel (NOTES §2).
@@ -61,7 +65,9 @@ import numpy as np
 import pandas as pd
 
 from .._validate import FloatArray, as_float_array, as_int, as_vector, ensure_instance
-from ..boxqp import maximize_box_qp
+from ..boxqp import BoxQPResult, maximize_box_qp
+from ..boxqp.concave import kkt_violation
+from ..boxqp.enumeration import enumerate_faces
 from ..design import MPCDesign
 from ..detection import DetectionRegion
 from ..errors import DimensionError, InputError, SolverError
@@ -97,8 +103,12 @@ Curvature = Literal["concave", "convex", "linear"]
 #: ``2 <Delta^Gamma>`` (TCP-like), the sizes of the two terms whose difference is ``f''``.
 CURVATURE_RTOL = 1e-9
 
-#: Largest number of channels for which the candidate table lists every vertex (``2**m`` rows).
+#: Largest number of channels solved by exact face enumeration (``3**m`` faces); the candidate
+#: table lists every vertex up to this size.
 ENUMERATION_MAX_CHANNELS = 8
+
+#: Relative tolerance of the KKT check of the concave solve (``boxqp.concave.kkt_violation``).
+KKT_RTOL = 1e-7
 
 
 # ---------------------------------------------------------------------------------- helpers
@@ -490,6 +500,16 @@ def _shared_attack(
     return float(rows[best]["alpha"]), float(rows[best]["value"]), curv, pd.DataFrame(rows), method
 
 
+def _certified(res: BoxQPResult, curv: str, m: int, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """The point of a certified box-QP result; an uncertified one is an error."""
+    if not res.certified:
+        raise SolverError(
+            f"maximize_box_qp did not certify the maximum of the {curv} box QP (m = {m}); "
+            f"expected gap <= {res.tol:.3g} * max(1, |value|), found gap {res.gap:.3g}"
+        )
+    return np.clip(np.asarray(res.x, dtype=float), lo, hi)
+
+
 def _independent_attack(
     design: MPCDesign, p: Protocol, x: FloatArray | None, region: DetectionRegion
 ) -> tuple[FloatArray, float, str, pd.DataFrame, str]:
@@ -515,36 +535,35 @@ def _independent_attack(
         curv = "linear"
         a = np.where(c > 0, hi, lo).astype(float)
         method = "linear objective: each channel at the bound its coefficient favours (exact)"
-    else:
-        if eig.max() <= tol:
-            curv = "concave"
-        else:
-            curv = "convex" if eig.min() >= -tol else "indefinite"
+    elif eig.max() <= tol:
+        curv = "concave"
         res = maximize_box_qp(H, c, lo, hi)
-        if not res.certified:
-            raise SolverError(
-                f"maximize_box_qp did not certify the maximum of the {curv} box QP (m = {m}); "
-                f"expected gap <= {res.tol:.3g} * max(1, |value|), found gap {res.gap:.3g}"
-            )
         a = np.clip(np.asarray(res.x, dtype=float), lo, hi)
-        spectrum = f"H_r eigenvalues {eig.min():.3g} .. {eig.max():.3g}"
-        if res.method == "concave-qp":
+        if res.certified and res.method == "concave-qp" and kkt_violation(H, c, lo, hi, a) <= (
+            KKT_RTOL
+        ):
             method = (
                 "proxqp via qpsolvers on the concave box QP (H_r negative semidefinite, "
-                f"largest eigenvalue {eig.max():.3g}): convex QP in dosctl.boxqp, certified "
-                "by its Frank-Wolfe bound, global"
+                f"largest eigenvalue {eig.max():.3g}): convex QP, KKT verified, global"
             )
-        elif res.method == "enumeration":
+        elif m <= ENUMERATION_MAX_CHANNELS:
+            a, _, n = enumerate_faces(H, c, lo, hi)
+            method = f"concave box QP; proxqp failed its KKT check, exact face enumeration ({n})"
+        else:
+            a = _certified(res, curv, m, lo, hi)
+            method = f"{curv} box QP: certified global maximum by dosctl.boxqp ({res.method})"
+    else:
+        curv = "convex" if eig.min() >= -tol else "indefinite"
+        if m <= ENUMERATION_MAX_CHANNELS:
+            a, _, n = enumerate_faces(H, c, lo, hi)
             method = (
-                f"{curv} box QP ({spectrum}): global maximum by exact enumeration of the "
-                f"2^{m} vertices in dosctl.boxqp; proxqp not used (nonconvex)"
+                f"{curv} box QP (H_r eigenvalues {eig.min():.3g} .. {eig.max():.3g}): global "
+                f"maximum by exact face enumeration over 3^{m} faces ({n} feasible points); "
+                "proxqp not used (nonconvex)"
             )
         else:
-            method = (
-                f"{curv} box QP ({spectrum}): certified global maximum by dosctl.boxqp "
-                f"({res.method}, {res.nodes} nodes, gap {res.gap:.2g}); proxqp not used "
-                "(nonconvex)"
-            )
+            a = _certified(maximize_box_qp(H, c, lo, hi), curv, m, lo, hi)
+            method = f"{curv} box QP: certified global maximum by dosctl.boxqp (branch-and-bound)"
     value = _box_value(H, c, a)
     rows.append({"candidate": "optimum", "alpha": tuple(float(v) for v in a), "value": value})
     # vertices as reference candidates (the UDP/TCP vertex structure of NOTES §2)

@@ -83,3 +83,21 @@ def _polish_face(
     if float(cand @ P @ cand + p @ cand) >= float(z @ P @ z + p @ z):
         return cand
     return z
+
+
+def kkt_violation(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, p: FloatArray
+) -> float:
+    """Largest violation of the KKT conditions of ``max p'Hp + c'p`` on the box, relative.
+
+    A check of a point, independent of the solver that produced it (zero at a KKT point).
+    """
+    grad = 2.0 * H @ p + c
+    width = np.maximum(hi - lo, 1e-300)
+    at_lo = p <= lo + 1e-9 * width
+    at_hi = p >= hi - 1e-9 * width
+    viol = np.where(at_lo & at_hi, 0.0, np.abs(grad))
+    viol = np.where(at_lo & ~at_hi, np.maximum(grad, 0.0), viol)
+    viol = np.where(at_hi & ~at_lo, np.maximum(-grad, 0.0), viol)
+    scale = 1.0 + float(np.abs(c).max()) + float(np.abs(H).max()) * float(np.abs(p).max() + 1)
+    return float(viol.max() / scale) if viol.size else 0.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from typing import Any
@@ -13,7 +14,7 @@ from ..errors import InputError
 from ._problem import BoolArray, _normalise, _objective, _to_original, _validate
 from .result import BoxQPResult
 
-__all__ = ["ENUM_FACES_MAX", "ENUM_POINTS_MAX", "enumerate_box_qp"]
+__all__ = ["ENUM_FACES_MAX", "ENUM_POINTS_MAX", "enumerate_box_qp", "enumerate_faces"]
 
 #: Largest number of points (vertices times face patterns) :func:`enumerate_box_qp` accepts.
 ENUM_POINTS_MAX = 1 << 25
@@ -163,3 +164,45 @@ def enumerate_box_qp(H: Any, c: Any, lo: Any, hi: Any) -> BoxQPResult:
         solve_time=time.perf_counter() - t0,
         method="enumeration",
     )
+
+
+def enumerate_faces(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray
+) -> tuple[FloatArray, float, int]:
+    """Global max of ``p'Hp + c'p`` on ``[lo, hi]`` by exact face enumeration (3**m faces).
+
+    The small-problem primitive of the independent-channel IID attack (``m`` up to about 8);
+    returns the maximiser, its value and the number of feasible candidate points.
+
+    On every face (each coordinate at lo, at hi, or free) the stationarity condition of the
+    free block, ``2 H_ff p_f = -(c_f + 2 H_fb p_b)``, is solved; feasible stationary points
+    and all vertices are candidates. The maximum of a quadratic over a box is a stationary
+    point of the relative interior of some face, so the best candidate is a global maximiser.
+    A singular free block is solved in the least-squares sense and kept only if consistent;
+    its stationary set is then an affine set on which the objective is constant, and the set
+    meets a lower-dimensional face where the same value is found.
+    """
+    m = c.shape[0]
+    best_p = lo.copy()
+    best_v = -np.inf
+    count = 0
+    scale = 1.0 + float(np.abs(H).max() if H.size else 0.0) + float(np.abs(c).max())
+    for states in itertools.product((0, 1, 2), repeat=m):
+        s = np.array(states)
+        free = s == 2
+        p = np.where(s == 0, lo, hi).astype(float)
+        if free.any():
+            Hff = H[np.ix_(free, free)]
+            rhs = -(c[free] + 2.0 * H[np.ix_(free, ~free)] @ p[~free])
+            sol, *_ = np.linalg.lstsq(2.0 * Hff, rhs, rcond=None)
+            if np.linalg.norm(2.0 * Hff @ sol - rhs) > 1e-9 * scale * (1.0 + np.linalg.norm(rhs)):
+                continue
+            tol = 1e-12 * (1.0 + np.abs(hi[free] - lo[free]))
+            if np.any(sol < lo[free] - tol) or np.any(sol > hi[free] + tol):
+                continue
+            p[free] = np.clip(sol, lo[free], hi[free])
+        count += 1
+        v = float(p @ H @ p + c @ p)
+        if v > best_v:
+            best_v, best_p = v, p
+    return best_p, best_v, count
