@@ -37,7 +37,8 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, pd.DataFrame]:
     tables = {
         "solver_paper": paper,
         "solver_summary": summarise(paper),
-        "solver_dense": bench_dense(n=30 if quick else 40, seeds=(0,) if quick else (0, 1, 2)),
+        "solver_dense": bench_dense(n=30 if quick else 40, seeds=(0,) if quick else (0, 1, 2),
+                                    time_limit=30.0),
         "receding": bench_receding(realizations=20 if quick else 1000,
                                    steps=10 if quick else 50),
         "import": bench_import(repeats=3 if quick else 5),

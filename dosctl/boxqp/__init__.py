@@ -27,10 +27,15 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   never sees one).  ``d`` starts as the minimal uniform shift and is improved at the root by a
   few descent steps on the convex function :math:`v \mapsto \max g_{v + \lambda_{\max}(Q -
   \mathrm{diag}(v))}` when the cheaper bounds do not certify.
-* **McCormick linear relaxation.**  Each product ``z_i z_j`` is replaced by a variable inside
-  its McCormick envelope over the node box, each concave square by its tangents; the LP is
-  solved by HiGHS (``scipy.optimize.linprog``).  For the attack problems of dosctl this bound
-  is usually exact at the root.
+* **McCormick bound in Lagrangian form** (:mod:`~dosctl.boxqp.lagrangian`).  Each product
+  ``z_i z_j`` is over-estimated on the node box by a convex combination, with multiplier
+  :math:`\lambda_{ij} \in [0, 1]`, of the two faces of its McCormick envelope; the result is
+  separable, so its maximum over the box (squares kept exact) is a closed-form upper bound for
+  *every* choice of multipliers.  The multipliers are first made complementary to the
+  incumbent (pure arithmetic, often exact on the attack problems), then the degenerate ones
+  next to the coordinates where that is not tight are chosen by a small HiGHS LP (highspy,
+  one instance kept alive), and only then by the full dual LP.  On vertex-only nodes this
+  bound comes first; with spatial coordinates the concave one does.
 
 **Validity of the bounds under inexact solves.**  Neither solver's objective is trusted.
 
@@ -39,9 +44,9 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   by concavity whatever the accuracy of ``z``; if the computed largest eigenvalue ``e`` of the
   quadratic part is not negative (rounding), ``max(e, 0) * sum((u - l)**2)`` is added, which
   covers the missing curvature.
-* For the LP, the multipliers ``y >= 0`` returned by HiGHS are used in the weak-duality bound
-  :math:`b^\top y + \sum_j \max(r_j lb_j, r_j ub_j)`, ``r = c - A^\top y``, valid for any
-  ``y >= 0`` because every LP variable is boxed (a dual infeasibility only loosens the bound).
+* For the McCormick bound, whatever multipliers an LP solver returns are clipped to
+  ``[0, 1]`` and the bound is evaluated by our own arithmetic, with a rounding allowance of a
+  few ulps per term; the LP's objective and status are never used as a bound.
 
 Incumbents come from rounding relaxation solutions followed by 1-flip / 2-flip local search on
 vertex coordinates and exact coordinate ascent on spatial ones.  Gradient-sign propagation
@@ -53,8 +58,8 @@ Layout
 ------
 ``result`` (:class:`BoxQPResult`), ``_problem`` (checks, the change of variables),
 ``enumeration`` (exact reference), ``local_search`` (incumbents), ``concave`` (the only place
-dosctl calls proxqp), ``bounds`` (node relaxations), ``branch_and_bound`` and ``solve`` (the
-public driver).
+dosctl calls proxqp), ``bounds`` (propagation, diagonal shift), ``lagrangian`` (McCormick
+bound), ``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread).
 """
 
 from __future__ import annotations

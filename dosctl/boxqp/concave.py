@@ -5,7 +5,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import qpsolvers
 
 from .._validate import FloatArray
 from ..errors import SolverError
@@ -43,6 +42,8 @@ def _concave_max(
             f"internal: the relaxation handed to proxqp is not concave (largest eigenvalue "
             f"{eig:.3g}); refusing to call a convex solver on a nonconvex problem"
         )
+    import qpsolvers  # imported where used: it loads every installed QP backend
+
     z: FloatArray | None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
