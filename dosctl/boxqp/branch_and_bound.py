@@ -160,7 +160,10 @@ class _Solver:
     def run(self) -> tuple[float, bool]:
         """Run the search; return (upper bound on max f - k0, whether it finished)."""
         self.heap: list[_Node] = []
-        for z0 in (np.zeros(self.n), np.ones(self.n), np.full(self.n, 0.5)):
+        starts = [np.zeros(self.n), np.ones(self.n)]
+        if not np.all(self.vertex):  # on vertex coordinates 0.5 rounds to the zero start
+            starts.append(np.full(self.n, 0.5))
+        for z0 in starts:
             self._offer(z0)
         self._push(np.zeros(self.n), np.ones(self.n), math.inf)
         finished = True

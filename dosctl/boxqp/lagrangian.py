@@ -301,6 +301,10 @@ def _mccormick_dual_bound(
         return best, zrel
     if not lp:
         return best, zrel
+    # pairs whose multiplier can move the bound by little in total stay fixed (the bound
+    # stays valid for any multipliers; fixing them costs at most their summed weight)
+    weight = np.abs(pr.dai) + np.abs(pr.daj) + np.abs(pr.db)
+    slack = target - float(z @ Q @ z + q @ z)
     for hops in (1, 2):
         bad = _violations(pr, lam, lw, up, z) > scale
         for _ in range(hops - 1):
@@ -309,6 +313,11 @@ def _mccormick_dual_bound(
             near[pr.ju[bad[pr.iu]]] = True
             bad |= near
         keep = deg & (bad[pr.iu] | bad[pr.ju])
+        if slack > 0.0 and np.any(keep):
+            kidx = np.flatnonzero(keep)
+            order = kidx[np.argsort(weight[kidx], kind="stable")]
+            nfix = int(np.searchsorted(np.cumsum(weight[order]), 0.25 * slack, side="right"))
+            keep[order[:nfix]] = False
         if not np.any(keep):
             break
         sub = _subset(pr, keep, lam)
