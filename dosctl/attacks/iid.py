@@ -69,7 +69,7 @@ from ..boxqp import BoxQPResult, maximize_box_qp
 from ..boxqp.concave import kkt_violation
 from ..boxqp.enumeration import enumerate_faces
 from ..design import MPCDesign
-from ..detection import DetectionRegion
+from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError, SolverError
 from ..protocols import Protocol, as_protocol
 from ._direction_cache import DirectionCache
@@ -610,13 +610,12 @@ def iid_attack(
     Raises
     ------
     InputError, DimensionError
-        Bad arguments; an independent-channel region on a shared-channel plant; a region whose
-        dimension is not ``m``.
+        Bad arguments.
+    RegionError, RegionDimensionError
+        A region that does not fit the plant's channel (its model, centre or dimension).
     SolverError
         The box-QP solver did not certify the maximum (independent channels).
     """
-    from ..detection import check_region  # the region must fit the plant's channel
-
     d = ensure_instance("design", design, MPCDesign)
     p = as_protocol(protocol)
     reg = check_region(region, d.plant.channel)
@@ -681,14 +680,9 @@ class IIDPolicy:
     ) -> None:
         self.design = ensure_instance("design", design, MPCDesign)
         self.protocol = as_protocol(protocol)
-        self.region = ensure_instance("region", region, DetectionRegion)
+        self.region = check_region(region, self.design.plant.channel)
         self.cache_size = as_int("cache_size", cache_size, minimum=1)
         self.decimals = as_int("decimals", decimals, minimum=1)
-        m = self.design.plant.m
-        if not self.region.shared and self.region.dim != m:
-            raise DimensionError(
-                f"region must have one channel per input; expected dim {m}, found {self.region.dim}"
-            )
         self._cache = DirectionCache(self.cache_size, self.decimals)
 
     @property
