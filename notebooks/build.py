@@ -70,6 +70,19 @@ def rich_output(output: nbformat.NotebookNode) -> nbformat.NotebookNode | None:
     return nbformat.v4.new_output("display_data", data=keep, metadata=meta)
 
 
+def coalesce_streams(outputs: list[nbformat.NotebookNode]) -> list[nbformat.NotebookNode]:
+    """Merge consecutive stream outputs of the same stream (how the kernel chunks them varies)."""
+    merged: list[nbformat.NotebookNode] = []
+    for out in outputs:
+        prev = merged[-1] if merged else None
+        if (out.output_type == "stream" and prev is not None
+                and prev.output_type == "stream" and prev.name == out.name):
+            prev.text = prev.text + out.text
+        else:
+            merged.append(out)
+    return merged
+
+
 def strip(nb: nbformat.NotebookNode) -> None:
     """Keep what :func:`rich_output` keeps outside the compared cells; number cells in order.
 
@@ -82,6 +95,7 @@ def strip(nb: nbformat.NotebookNode) -> None:
             k += 1
             if CHECK not in cell.source:
                 cell.outputs = [o for o in map(rich_output, cell.outputs) if o is not None]
+            cell.outputs = coalesce_streams(cell.outputs)
             cell.execution_count = k
             cell.metadata = {}
 

@@ -73,3 +73,14 @@ def test_peer_reference_agrees(peer: str) -> None:
         ours = maximize_box_qp(H, c, lo, hi)
         assert np.all(x >= lo) and np.all(x <= hi)
         assert val == pytest.approx(ours.value, rel=1e-6, abs=1e-6)
+
+
+def test_highs_banner_never_reaches_stdout() -> None:
+    # HiGHS prints a copyright banner from C++ when a process builds its first instance; it
+    # must not land in a user's terminal or a notebook's output
+    import subprocess
+    import sys
+
+    code = "from dosctl.boxqp.lagrangian import _highs\n_highs()\n_highs()\nprint('done')"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout == "done\n" and "HiGHS" not in out.stderr

@@ -21,6 +21,8 @@ primal McCormick LP with two rows and one column per pair.
 
 from __future__ import annotations
 
+import os
+import sys
 import threading
 from dataclasses import dataclass
 from typing import Any
@@ -116,15 +118,42 @@ def _lagrangian_value(
 
 
 _LOCAL = threading.local()
+_BANNER_LOCK = threading.Lock()
+_BANNER_DONE = False
+
+
+def _quiet_highs() -> Any:
+    """A new ``highspy.Highs``; the first one of the process is built with stdout silenced.
+
+    HiGHS prints its copyright banner from C++ (file descriptor 1, before any option can be set)
+    when the first instance of a process is built: that line would land in the user's terminal
+    and in notebook outputs.
+    """
+    global _BANNER_DONE
+    import highspy
+
+    with _BANNER_LOCK:
+        if _BANNER_DONE:
+            return highspy.Highs()
+        sys.stdout.flush()
+        saved = os.dup(1)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 1)
+            h = highspy.Highs()
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(devnull)
+        _BANNER_DONE = True
+        return h
 
 
 def _highs() -> Any:
     """One HiGHS instance per thread, kept alive across nodes and calls (quiet, one thread)."""
     h = getattr(_LOCAL, "highs", None)
     if h is None:
-        import highspy
-
-        h = highspy.Highs()
+        h = _quiet_highs()
         h.setOptionValue("output_flag", False)
         h.setOptionValue("threads", 1)
         _LOCAL.highs = h
