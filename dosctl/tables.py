@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-__all__ = ["DIGITS", "format_markdown", "format_table"]
+__all__ = ["DIGITS", "format_html", "format_markdown", "format_table"]
 
 #: Decimals shown for floats in every table dosctl prints.
 DIGITS = 4
@@ -46,3 +46,19 @@ def format_markdown(df: pd.DataFrame, digits: int = DIGITS) -> str:
         for row in df.itertuples(index=False)
     ]
     return "\n".join(lines)
+
+
+def format_html(df: pd.DataFrame, digits: int = DIGITS) -> str:
+    """An HTML table with fixed precision (notebooks and the documentation site).
+
+    Parameters
+    ----------
+    df : DataFrame
+        The table.
+    digits : int
+        Decimals of float cells.
+    """
+    return df.to_html(
+        index=False, float_format=lambda v: f"{v:.{digits}f}", na_rep="—", border=0,
+        classes="dosctl-table",
+    )

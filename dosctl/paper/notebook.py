@@ -17,7 +17,7 @@ import pandas as pd
 from .._validate import FloatArray
 from ..design import MPCDesign
 from ..protocols import Protocol
-from ..tables import DIGITS, format_table
+from ..tables import DIGITS, format_html, format_table
 
 __all__ = ["direct_term", "num", "show", "table"]
 
@@ -61,18 +61,25 @@ def table(
     index : bool, optional
         Show the index (row labels) as the first column (default ``False``).
     """
+    return format_table(_cells(df, digits, na_rep, index), digits)
+
+
+def _cells(df: pd.DataFrame, digits: int, na_rep: str | None, index: bool) -> pd.DataFrame:
     if index:
         df = df.reset_index(names=[n if n is not None else "" for n in df.index.names])
     cells = df.apply(lambda col: col.map(lambda v: _unsigned_zero(v, digits)))
     if na_rep is not None:
         cells = cells.astype(object).where(cells.notna(), na_rep)
-    return format_table(cells, digits)
+    return cells
 
 
 def show(
     df: pd.DataFrame, digits: int = DIGITS, na_rep: str | None = None, *, index: bool = False
 ) -> None:
-    """Print :func:`table` of ``df``.
+    """Show ``df``: in a notebook as an HTML table with :func:`table` as its text form, else print.
+
+    Both forms carry the same fixed-precision cells, so nbval compares the same text on every
+    machine and the rendered notebooks (and the documentation site) show HTML tables.
 
     Parameters
     ----------
@@ -85,7 +92,20 @@ def show(
     index : bool, optional
         Show the index as the first column.
     """
-    print(table(df, digits, na_rep, index=index))
+    cells = _cells(df, digits, na_rep, index)
+    text = format_table(cells, digits)
+    try:
+        from IPython import get_ipython
+    except ImportError:  # no IPython: a plain interpreter
+        print(text)
+        return
+    shell = get_ipython()
+    if shell is None or getattr(shell, "kernel", None) is None:
+        print(text)
+        return
+    from IPython.display import display
+
+    display({"text/plain": text, "text/html": format_html(cells, digits)}, raw=True)
 
 
 def direct_term(
