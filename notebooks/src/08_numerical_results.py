@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 import dosctl
+from dosctl.paper.notebook import show
 from dosctl.paper.reproduce import PAPER_TERMINAL_COSTS, claims_table, run_reproduction
 
 fmt4 = lambda v: f"{v:.4f}"  # noqa: E731
@@ -77,7 +78,7 @@ for key, reason in cfg.reasons.items():
 # %%
 # NBVAL_CHECK_OUTPUT
 costs = rep.terminal_costs.copy()
-print(costs.to_string(index=False, float_format=fmt4))
+show(costs)
 paper_col = {(r.channel, r.protocol, r.attack): r.paper_terminal_cost
              for r in costs.itertuples()}
 print("paper column = PAPER_TERMINAL_COSTS:", paper_col == PAPER_TERMINAL_COSTS)
@@ -100,7 +101,7 @@ for (ch, p), grp in costs.groupby(["channel", "protocol"], sort=False):
             "ours_increase_pct_mc":
                 100 * (g.loc[attack, "terminal_cost_mc"] / g.loc["nominal", "terminal_cost_mc"] - 1),
         })
-print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+show(pd.DataFrame(rows), 2)
 
 # %% [markdown]
 # The Monte Carlo means agree with the exact values within their confidence intervals:
@@ -126,7 +127,7 @@ print(f"largest |MC - exact|: "
 hz = rep.horizon_costs.copy()
 hz["ns_gap_below_1e-6"] = hz.pop("ns_gap") < 1e-6
 hz["ns_minus_iid"] = hz["horizon_cost_nonstationary"] - hz["horizon_cost_iid"]
-print(hz.to_string(index=False, float_format=fmt4))
+show(hz)
 
 # %% [markdown]
 # ## Mean state trajectories (figures `fig3`, `fig3a`, `fig4`, `fig4a`)
@@ -174,7 +175,7 @@ for (ch, p), name in figures.items():
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(rep.detection.to_string(index=False, float_format=fmt4))
+show(rep.detection)
 
 # %% [markdown]
 # Even without an attack the monitor alarms in about 77-79% of the runs by step 50: with
@@ -189,7 +190,7 @@ print(rep.detection.to_string(index=False, float_format=fmt4))
 # NBVAL_CHECK_OUTPUT
 claims = claims_table(rep.terminal_costs, rep.horizon_costs, paper=rep.paper)
 with pd.option_context("display.max_colwidth", 200, "display.width", 250):
-    print(claims.to_string(index=False))
+    show(claims)
 
 # %% [markdown]
 # ## Memory in the attack: what the receding-horizon attacker actually does
@@ -210,7 +211,7 @@ for ch in cfg.channels:
                      "iid means": np.array2string(iid.means[0, 0], precision=2),
                      "share of (run, step) where ns differs": float(differs.mean()),
                      "runs where ns ever differs": float(differs.any(axis=1).mean())})
-print(pd.DataFrame(rows).to_string(index=False, float_format=fmt4))
+show(pd.DataFrame(rows))
 
 # %% [markdown]
 # On the shared channel the non-stationary attacker applies **exactly the IID means** at every
