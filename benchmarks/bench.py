@@ -46,9 +46,7 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, pd.DataFrame]:
             realizations=200 if quick else 1000, repeats=1 if quick else 3
         ),
     }
-    try:
-        from .bench_sweep import bench_sweep
-    except ImportError:  # pragma: no cover - the sweep benchmark ships with the studies
-        return tables
+    from .bench_sweep import bench_sweep
+
     tables["sweep"] = bench_sweep(points=100 if quick else 1000, verbose=False)
     return tables

@@ -119,10 +119,9 @@ def _out_file(text: str) -> Path:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .config import load_system
     from .paper.reproduce import reproduce
 
-    load_system(args.system)  # a bad system file is reported before any computation
+    # reproduce checks the system file, every setting and --out before any computation
     reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print,
               steps=args.steps, seed=args.seed)
     return 0

@@ -691,16 +691,12 @@ def check_region(region: Any, channel: Any, *, name: str = "region") -> Detectio
     return region
 
 
-def _delivery_table(p: ArrayLike, region: DetectionRegion, steps: int) -> FloatArray:
-    """Resolve ``p`` to a ``(steps, dim)`` table of per-step, per-draw delivery means."""
-    ch = region.channel
-    return np.ascontiguousarray(ch.draws(ch.table(p, steps, name="p")))
-
-
 def _alarm_probability(monitor: Monitor, p: ArrayLike, steps: int) -> FloatArray:
     steps = as_int("steps", steps, minimum=1)
     region = monitor.region
-    table = _delivery_table(p, region, steps)
+    ch = region.channel
+    # (steps, dim): per-step, per-draw delivery means
+    table = np.ascontiguousarray(ch.draws(ch.table(p, steps, name="p")))
     lo, hi = monitor.count_bounds(steps)
     dim = region.dim
     # f[i, c]: probability that channel i has c deliveries after k steps and has not alarmed.

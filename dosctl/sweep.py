@@ -56,10 +56,8 @@ def sweep_points(grid: Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]
     mappings (or a DataFrame) is taken as the explicit list of points.
     """
     if isinstance(grid, pd.DataFrame):
-        return _check_names(
-            [{str(k): _plain(v) for k, v in row.items()} for _, row in grid.iterrows()]
-        )
-    if isinstance(grid, Mapping):
+        points = [{str(k): _plain(v) for k, v in row.items()} for _, row in grid.iterrows()]
+    elif isinstance(grid, Mapping):
         names = list(grid)
         for name in names:
             vals = grid[name]
@@ -68,12 +66,13 @@ def sweep_points(grid: Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]
                     f"grid[{name!r}] must be a sequence of values; found {type(vals).__name__}"
                 )
         values = [list(grid[k]) for k in names]
-        return _check_names(
-            [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
-        )
-    points = [dict(p) for p in grid]
-    if not all(isinstance(p, dict) for p in points):
-        raise InputError("grid must be a mapping of name -> values or an iterable of mappings")
+        points = [dict(zip(names, combo, strict=True)) for combo in itertools.product(*values)]
+    else:
+        points = [dict(p) for p in grid]
+        if not all(isinstance(p, dict) for p in points):
+            raise InputError(
+                "grid must be a mapping of name -> values or an iterable of mappings"
+            )
     return _check_names(points)
 
 

@@ -43,13 +43,13 @@ import pandas as pd
 from tqdm import tqdm
 
 from .._io import prepare_output_folder, save_figure_atomic, sha256_file, write_text_atomic
+from .._validate import as_int
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
 from ..closedloop import Simulation, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign
 from ..detection import DetectionRegion, Monitor, alarm_probability
-from ..errors import InputError
 from ..moments import expected_closed_loop_cost
 from ..protocols import Protocol, as_protocol
 from ..tables import format_table
@@ -186,13 +186,8 @@ class Reproduction:
 
 
 def _count(name: str, value: Any, default: int, low: int) -> int:
-    if value is None:
-        return default
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InputError(f"{name} must be an integer >= {low}; found {value!r}")
-    if value < low:
-        raise InputError(f"{name} must be an integer >= {low}; found {int(value)}")
-    return int(value)
+    """``value`` checked as an integer >= ``low``; ``None`` takes the system file's ``default``."""
+    return default if value is None else as_int(name, value, minimum=low)
 
 
 def _run_seed(base_seed: int, channel_index: int, protocol_index: int) -> int:
