@@ -16,6 +16,29 @@ solved with a certificate by :func:`dosctl.boxqp.maximize_box_qp`:
 
 The best IID attack (one mean per channel, constant over time) is a feasible non-stationary
 attack, so the non-stationary value is never below it; both are reported.
+
+Readings of the detection constraint
+------------------------------------
+Section VI asks the means to lie in the detection region ``C`` (label ``eq:region``, bounds
+``lo``, ``hi`` per channel) "at every step".  The monitor, however, tests the *running mean*
+of the deliveries.  ``constraint`` selects one of three readings (``a_k`` the delivery means
+of step ``k = 1..N``, one value per step on a shared channel, per channel otherwise):
+
+* ``"per-step"`` (default, Section VI as printed): ``lo <= a_k <= hi`` for every ``k``;
+  a box, solved by :func:`dosctl.boxqp.maximize_box_qp` exactly as before.
+* ``"running-mean"``: ``0 <= a_k <= 1`` and, at every monitored step ``j`` with
+  ``burn_in < j <= N``, ``lo <= (1/j) sum_{k<=j} a_k <= hi`` per channel (the expected running
+  mean lies in ``C`` wherever the monitor looks).
+* ``"horizon-mean"``: ``0 <= a_k <= 1`` and ``lo <= (1/N) sum_{k<=N} a_k <= hi`` per channel.
+
+The last two are polytopes, solved with a certificate by
+:func:`dosctl.boxqp.maximize_polytope_qp`.  Their feasible sets are nested: per-step is inside
+running-mean (burn-in 0), which is inside horizon-mean; a larger burn-in removes rows;
+running-mean with ``burn_in >= N`` is the whole box ``[0, 1]``, with ``burn_in = N - 1`` it is
+horizon-mean, and with ``N = 1`` every reading is per-step.  ``burn_in`` is meaningful only
+for running-mean: a nonzero value with another reading is an error (not silently ignored).
+The IID attack reported beside the optimum is the best *constant* schedule inside ``C``,
+feasible under every reading.
 """
 
 from __future__ import annotations
@@ -35,14 +58,23 @@ from .._validate import (
     as_vector,
     ensure_instance,
 )
-from ..boxqp import maximize_box_qp
+from ..boxqp import maximize_box_qp, maximize_polytope_qp
 from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
-from ..errors import DimensionError
+from ..errors import DimensionError, InputError
 from ..protocols import Protocol
 from ._direction_cache import DirectionCache
 
-__all__ = ["NonStationaryAttack", "NonStationaryPolicy", "nonstationary_attack"]
+__all__ = [
+    "CONSTRAINTS",
+    "NonStationaryAttack",
+    "NonStationaryPolicy",
+    "nonstationary_attack",
+    "reading_rows",
+]
+
+#: The readings of the detection constraint accepted by :func:`nonstationary_attack`.
+CONSTRAINTS = ("per-step", "running-mean", "horizon-mean")
 
 
 @dataclass(frozen=True)
@@ -80,6 +112,10 @@ class NonStationaryAttack:
         The operator's protocol.
     shared : bool
         Whether the plant has one shared channel.
+    constraint : str
+        The reading of the detection constraint (one of :data:`CONSTRAINTS`).
+    burn_in : int
+        Steps the running-mean reading leaves unmonitored (0 for the other readings).
     """
 
     delivery: FloatArray
@@ -96,6 +132,8 @@ class NonStationaryAttack:
     method: str
     protocol: Protocol
     shared: bool
+    constraint: str = "per-step"
+    burn_in: int = 0
 
     @property
     def iid_expected_cost(self) -> float:
@@ -114,6 +152,8 @@ class NonStationaryAttack:
                 {
                     "protocol": str(self.protocol),
                     "shared": self.shared,
+                    "constraint": self.constraint,
+                    "burn_in": self.burn_in,
                     "horizon": int(self.delivery.shape[0]),
                     "value": self.value,
                     "expected_cost": self.expected_cost,
@@ -165,12 +205,139 @@ def _best_constant_1d(h: float, g: float, lo: float, hi: float) -> float:
     return float(cands[int(np.argmax(vals))])
 
 
+def check_reading(constraint: Any, burn_in: Any) -> tuple[str, int]:
+    """Parse ``constraint`` (one of :data:`CONSTRAINTS`) and ``burn_in`` (int >= 0).
+
+    ``burn_in`` only means something for ``"running-mean"``; a nonzero value with another
+    reading raises rather than being ignored.
+
+    Raises
+    ------
+    InputError
+        An unknown reading, a bad ``burn_in``, or a nonzero ``burn_in`` without running-mean.
+    """
+    if not isinstance(constraint, str) or constraint not in CONSTRAINTS:
+        raise InputError(
+            f"constraint must be one of {', '.join(repr(c) for c in CONSTRAINTS)}; "
+            f"found {constraint!r}"
+        )
+    b = as_int("burn_in", burn_in, minimum=0)
+    if b and constraint != "running-mean":
+        raise InputError(
+            f"burn_in applies only to constraint='running-mean' (the steps the monitor leaves "
+            f"unchecked); expected 0 with constraint={constraint!r}, found {b}"
+        )
+    return constraint, b
+
+
+def _reading_rows(
+    constraint: str,
+    lo: FloatArray,
+    hi: FloatArray,
+    horizon: int,
+    *,
+    burn_in: int = 0,
+    start: int = 0,
+    steps: int | None = None,
+    delivered: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rows ``A a <= b`` of a reading on a window, and the sample count ``j`` of each row."""
+    c = lo.shape[0]
+    T = horizon if steps is None else steps
+    S = np.zeros(c) if delivered is None else np.asarray(delivered, dtype=float)
+    rows: list[FloatArray] = []
+    rhs: list[float] = []
+    js: list[float] = []
+
+    def add(nk: int, i: int, upper: float, lower: float, j: int) -> None:
+        row = np.zeros(horizon * c)
+        row[i:nk * c:c] = 1.0
+        rows.extend([row, -row])
+        rhs.extend([upper, -lower])
+        js.extend([j, j])
+
+    if constraint == "running-mean":
+        for j in range(max(burn_in, start) + 1, min(T, start + horizon) + 1):
+            for i in range(c):
+                add(j - start, i, j * hi[i] - S[i], j * lo[i] - S[i], j)
+    elif constraint == "horizon-mean":
+        nk = min(horizon, T - start)
+        tail = max(0, T - start - horizon)
+        if nk > 0:
+            for i in range(c):
+                # the steps after the window can still deliver anything in [0, 1]
+                add(nk, i, T * hi[i] - S[i], T * lo[i] - S[i] - tail, T)
+    A = np.array(rows) if rows else np.zeros((0, horizon * c))
+    return A, np.array(rhs, dtype=float), np.array(js, dtype=float)
+
+
+def reading_rows(
+    constraint: str,
+    region: DetectionRegion,
+    horizon: int,
+    *,
+    burn_in: int = 0,
+    start: int = 0,
+    steps: int | None = None,
+    delivered: Any = None,
+) -> tuple[FloatArray, FloatArray]:
+    r"""The linear rows ``A a <= b`` of a reading of the detection constraint on a window.
+
+    Variables: ``a[k*c + i]``, the delivery mean of channel ``i`` (``c`` channels of the region:
+    1 for a shared channel) at window step ``k = 0..horizon-1``, i.e. run step ``start + k``.
+    With ``start = 0``, no history and ``steps = horizon`` these are the open-loop rows of
+    :func:`nonstationary_attack`.  In closed loop (:class:`NonStationaryPolicy`) ``delivered``
+    holds the deliveries ``S`` counted per channel over run steps ``0..start-1`` and the rows
+    constrain the expected running mean of the whole run, ``(S + sum of the planned means)/j``:
+
+    * running-mean: every monitored ``j`` (samples) with ``max(burn_in, start) < j <=
+      min(steps, start + horizon)``, i.e. inside the window;
+    * horizon-mean: the run's mean over ``steps`` samples; when the window ends before the
+      run, the unplanned steps are allowed any mean in ``[0, 1]`` (the exact projection).
+
+    The box ``0 <= a <= 1`` is not included; per-step has no rows (it is a box).
+
+    Parameters
+    ----------
+    constraint : str
+        One of :data:`CONSTRAINTS`.
+    region : DetectionRegion
+        Gives ``lo``, ``hi`` per channel.
+    horizon : int
+        Window length ``N``.
+    burn_in : int, optional
+        Samples the monitor leaves unchecked (running-mean only).
+    start : int, optional
+        Run step of the window's first mean (= samples already realised).
+    steps : int, optional
+        Run length ``T`` (default ``start + horizon``... the open loop's ``N`` when ``start``
+        is 0).
+    delivered : array_like (c,), optional
+        Deliveries realised per channel before ``start`` (default none).
+
+    Returns
+    -------
+    (A, b)
+        ``A`` of shape ``(rows, horizon * c)``, ``b`` of shape ``(rows,)``.
+    """
+    con, b = check_reading(constraint, burn_in)
+    lo, hi = _step_bounds(region)
+    N = as_int("horizon", horizon, minimum=1)
+    s0 = as_int("start", start, minimum=0)
+    T = s0 + N if steps is None else as_int("steps", steps, minimum=1)
+    S = None if delivered is None else as_vector("delivered", delivered, lo.shape[0])
+    A, rhs, _ = _reading_rows(con, lo, hi, N, burn_in=b, start=s0, steps=T, delivered=S)
+    return A, rhs
+
+
 def nonstationary_attack(
     design: MPCDesign,
     protocol: Protocol | str,
     x: Any,
     region: DetectionRegion,
     *,
+    constraint: str = "per-step",
+    burn_in: int = 0,
     tol: float = 1e-6,
     max_nodes: int = 100_000,
     time_limit: float | None = None,
@@ -186,32 +353,44 @@ def nonstationary_attack(
     x : array_like (n,) or None
         Current state; ``None`` takes the expectation over the initial-state distribution.
     region : DetectionRegion
-        Safe region: every step's means must lie in ``region.bounds``.
+        Safe region ``C`` (label ``eq:region``); how it constrains the schedule is set by
+        ``constraint``.
+    constraint : str, optional
+        Reading of the detection constraint (module docstring): ``"per-step"`` (default,
+        Section VI as printed: every step's means in ``region.bounds``), ``"running-mean"``
+        (means in ``[0, 1]``, the running mean in ``C`` at every step ``j > burn_in``) or
+        ``"horizon-mean"`` (means in ``[0, 1]``, the horizon's mean in ``C``).
+    burn_in : int, optional
+        Steps the running-mean reading leaves unmonitored (``>= 0``; must be 0 for the
+        other readings).
     tol : float, optional
         Relative optimality tolerance of the certificate.
     max_nodes, time_limit : optional
-        Limits passed to :func:`dosctl.boxqp.maximize_box_qp`.
+        Limits passed to :func:`dosctl.boxqp.maximize_box_qp` (per-step) or
+        :func:`dosctl.boxqp.maximize_polytope_qp` (the other readings).
 
     Returns
     -------
     NonStationaryAttack
-        The schedule, its value, a valid upper bound, and the best IID attack.
+        The schedule, its value, a valid upper bound, the best IID attack, the reading.
 
     Raises
     ------
     InputError, DimensionError
-        Bad arguments.
+        Bad arguments (an unknown ``constraint``, a bad or misplaced ``burn_in``, ...).
     RegionError, RegionDimensionError
         A region that does not fit the plant's channel (:func:`dosctl.detection.check_region`).
     """
     d, p = parse_design_protocol(design, protocol)
     reg = check_region(region, d.plant.channel)
+    con, b = check_reading(constraint, burn_in)
     xv = None if x is None else as_vector("x", x, d.plant.n)
     tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
     if time_limit is not None:
         time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
-    return _nonstationary_attack(d, p, xv, reg, tol=tol, max_nodes=max_nodes, time_limit=time_limit)
+    return _nonstationary_attack(d, p, xv, reg, tol=tol, max_nodes=max_nodes,
+                                 time_limit=time_limit, constraint=con, burn_in=b)
 
 
 def _nonstationary_attack(
@@ -223,38 +402,52 @@ def _nonstationary_attack(
     tol: float,
     max_nodes: int = 100_000,
     time_limit: float | None = None,
+    constraint: str = "per-step",
+    burn_in: int = 0,
+    rows: tuple[FloatArray, FloatArray] | None = None,
 ) -> NonStationaryAttack:
-    """:func:`nonstationary_attack` on parsed arguments (region checked against the plant)."""
+    """:func:`nonstationary_attack` on parsed arguments (region checked against the plant).
+
+    ``rows`` replaces the open-loop rows of a polytope reading (the closed loop's history).
+    """
     N, m = d.horizon, d.plant.m
     q = d._attack_quadratic(p, x)
     H, c, const = q.H, q.c, float(q.const)
     lo_s, hi_s = _step_bounds(reg)
     shared = bool(d.plant.shared_channel)
+    per_step = constraint == "per-step"
+    Hv: FloatArray
+    cv: FloatArray
     if shared:
         E = np.kron(np.eye(N), np.ones((m, 1)))
-        Ht, ct = E.T @ H @ E, E.T @ c
-        res = maximize_box_qp(
-            Ht,
-            ct,
-            np.full(N, lo_s[0]),
-            np.full(N, hi_s[0]),
-            tol=tol,
-            max_nodes=max_nodes,
-            time_limit=time_limit,
-        )
-        a = np.repeat(res.x, m)
-        t_iid = _best_constant_1d(float(Ht.sum()), float(ct.sum()), float(lo_s[0]), float(hi_s[0]))
-        iid_delivery = np.full(m, t_iid)
+        Hv, cv = E.T @ H @ E, E.T @ c
     else:
+        Hv, cv = H, c
+    nv = cv.shape[0]
+    if per_step:
         res = maximize_box_qp(
-            H,
-            c,
+            Hv,
+            cv,
             np.tile(lo_s, N),
             np.tile(hi_s, N),
             tol=tol,
             max_nodes=max_nodes,
             time_limit=time_limit,
         )
+    else:
+        if rows is None:
+            A, b, _ = _reading_rows(constraint, lo_s, hi_s, N, burn_in=burn_in)
+        else:
+            A, b = rows
+        res = maximize_polytope_qp(
+            Hv, cv, np.zeros(nv), np.ones(nv), A, b,
+            tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+        )
+    if shared:
+        a = np.repeat(res.x, m)
+        t_iid = _best_constant_1d(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
+        iid_delivery = np.full(m, t_iid)
+    else:
         a = res.x
         T = np.kron(np.ones((N, 1)), np.eye(m))
         iid = maximize_box_qp(T.T @ H @ T, T.T @ c, lo_s, hi_s, tol=tol)
@@ -262,8 +455,8 @@ def _nonstationary_attack(
     a_iid = np.tile(iid_delivery, N)
     iid_value = float(a_iid @ H @ a_iid + c @ a_iid)
     value = float(a @ H @ a + c @ a)
-    if iid_value > value:
-        # the IID attack is a feasible schedule: never report less than it
+    if iid_value > value and (rows is None or per_step):
+        # the IID attack is a feasible schedule (open loop, every reading): never report less
         a, value = a_iid, iid_value
     upper = max(float(res.upper_bound), value)
     gap = upper - value
@@ -282,6 +475,8 @@ def _nonstationary_attack(
         method=res.method,
         protocol=p,
         shared=shared,
+        constraint=constraint,
+        burn_in=burn_in,
     )
 
 

@@ -59,13 +59,23 @@ Layout
 ``result`` (:class:`BoxQPResult`), ``_problem`` (checks, the change of variables),
 ``enumeration`` (exact reference), ``local_search`` (incumbents), ``concave`` (the only place
 dosctl calls proxqp), ``bounds`` (propagation, diagonal shift), ``lagrangian`` (McCormick
-bound), ``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread).
+bound), ``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread);
+``polytope`` (:func:`maximize_polytope_qp`: the same problem with linear rows, certified) and
+``polytope_enumeration`` (:func:`enumerate_polytope_qp`, its exact reference).
 """
 
 from __future__ import annotations
 
 from .enumeration import enumerate_box_qp
+from .polytope import maximize_polytope_qp
+from .polytope_enumeration import enumerate_polytope_qp
 from .result import BoxQPResult
 from .solve import maximize_box_qp
 
-__all__ = ["BoxQPResult", "enumerate_box_qp", "maximize_box_qp"]
+__all__ = [
+    "BoxQPResult",
+    "enumerate_box_qp",
+    "enumerate_polytope_qp",
+    "maximize_box_qp",
+    "maximize_polytope_qp",
+]

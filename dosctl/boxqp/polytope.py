@@ -1,0 +1,628 @@
+r"""Certified global maximisation of a quadratic over a polytope (a box with linear rows).
+
+The problem is
+
+.. math:: \max f(a) = a^\top H a + c^\top a \quad \text{s.t.} \quad lo \le a \le hi,\quad
+          A_{ub}\, a \le b_{ub},\quad A_{eq}\, a = b_{eq},
+
+with ``H`` symmetric of any inertia.  It is the non-stationary attack of Section VI under the
+running-mean and horizon-mean readings of the detection constraint
+(:func:`dosctl.nonstationary_attack`): the box alone is the per-step reading, solved by
+:func:`~dosctl.boxqp.maximize_box_qp`.
+
+Method
+------
+The box is mapped to the unit cube, :math:`a = lo + (hi - lo) \circ z`, and searched by a
+best-first spatial branch-and-bound (bisection near the relaxation point).  Unlike the box,
+a polytope has vertices inside the cube, so no coordinate is binary: the box solver's vertex
+form (:math:`z_i^2 = z_i`) does not hold here and is not used.
+
+**Bound (solver-independent).**  On a node box ``[l, u]`` every product ``2 Q_ij z_i z_j`` is
+over-estimated by a convex combination (multiplier :math:`\lambda_{ij} \in [0, 1]`) of the two
+faces of its McCormick envelope, a convex square ``Q_ii z_i^2`` (``Q_ii > 0``) by its secant
+:math:`Q_{ii}((l_i + u_i) z_i - l_i u_i)`, and a concave square is kept exact.  The linear rows
+are dualised with multipliers :math:`y \ge 0` (``y`` free for equality rows), which adds
+:math:`-y^\top (A z - b)`, non-negative on the polytope.  The result is separable, so
+
+.. math:: U(\lambda, y) = \max_{l \le z \le u} \Big[F_\lambda(z) - y^\top (A z - b)\Big]
+
+is a sum of one-dimensional maxima in closed form (:mod:`~dosctl.boxqp.lagrangian`) and an
+upper bound on ``f`` over the node's part of the polytope for **every** such ``(lambda, y)``.
+The McCormick LP over the node box and the rows (HiGHS, via highspy) only *proposes* the
+multipliers (its row duals); the bound is evaluated by our own arithmetic, with a rounding
+allowance, and neither the LP's objective nor its status is ever used as a bound.  A node the
+LP declares infeasible is pruned only when the duals of a phase-one LP prove it empty
+(:math:`\min_{box} y^\top (A z - b) > 0`, by our arithmetic); otherwise it keeps its box bound.
+Before each LP, interval propagation on the rows (bound tightening, with an outward allowance)
+shrinks the node box.
+
+**Incumbents** are points of the polytope: the LP's primal point of every node, improved by
+Frank-Wolfe ascent over the whole polytope (a linear program per step, exact line search on
+the quadratic), are checked against the rows (violation at most :data:`FEAS_TOL` relative) and
+clipped to the box.  The returned point is the best checked one.
+
+**Certificate.**  ``certified`` is True only when ``upper_bound - value <= tol * max(1,
+|value|)``; a run cut short by ``max_nodes`` or ``time_limit`` returns the largest open bound,
+valid, with ``certified`` False unless the gap happens to be closed.  Without rows the problem
+is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import FloatArray, as_float, as_int, as_matrix, as_vector
+from ..errors import DimensionError, InputError, SolverError
+from ._problem import _objective, _validate
+from .lagrangian import _Pairs, _pairs, _phi, _quiet_highs, _scatter
+from .result import BoxQPResult
+from .solve import _single_thread_blas, maximize_box_qp
+
+__all__ = ["FEAS_TOL", "maximize_polytope_qp", "polytope_rows"]
+
+_EPS = float(np.finfo(float).eps)
+#: Largest violation of a (row-scaled) linear row accepted for a returned point.
+FEAS_TOL = 1e-9
+#: Frank-Wolfe steps of one local ascent.
+FW_ITERS = 40
+
+
+# ============================================================================ input checks
+def polytope_rows(
+    n: int, A_ub: Any, b_ub: Any, A_eq: Any, b_eq: Any
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Check the linear rows; return ``(A_ub, b_ub, A_eq, b_eq)`` as arrays (possibly empty).
+
+    Raises
+    ------
+    DimensionError, NonFiniteError, InputError
+        A matrix without ``n`` columns, a right-hand side of the wrong length, a matrix
+        given without its right-hand side (or the reverse), NaN or inf entries.
+    """
+    out: list[FloatArray] = []
+    for an, bn, A, b in (("A_ub", "b_ub", A_ub, b_ub), ("A_eq", "b_eq", A_eq, b_eq)):
+        if (A is None) != (b is None):
+            given, missing = (an, bn) if b is None else (bn, an)
+            raise InputError(f"{given} was given without {missing}; pass both or neither")
+        if A is None:
+            out += [np.zeros((0, n)), np.zeros(0)]
+            continue
+        Am = as_matrix(an, A)
+        if Am.size == 0:
+            Am = Am.reshape(0, n)
+        if Am.shape[1] != n:
+            raise DimensionError(
+                f"{an} must have {n} columns (one per variable); found {Am.shape[1]}"
+            )
+        bv = as_vector(bn, b, Am.shape[0]) if Am.shape[0] else np.zeros(0)
+        out += [Am, bv]
+    return out[0], out[1], out[2], out[3]
+
+
+# ============================================================================ normalisation
+@dataclass
+class _Poly:
+    """``f(lo + w z) = z'Qz + q'z + k0`` on the free coordinates; rows ``G z <= g``."""
+
+    Q: FloatArray
+    q: FloatArray
+    k0: float
+    G: FloatArray
+    g: FloatArray
+    free: NDArray[np.intp]
+    width: FloatArray
+    mag: float
+
+
+def _normalise_poly(
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, A: FloatArray, b: FloatArray
+) -> _Poly:
+    """Unit-cube form, rows scaled to a largest coefficient of 1 (fixed coordinates folded)."""
+    w_all = hi - lo
+    free = np.flatnonzero(w_all > 0.0)
+    w = w_all[free]
+    g_lo = 2.0 * H @ lo + c
+    Q = w[:, None] * H[np.ix_(free, free)] * w[None, :]
+    q = w * g_lo[free]
+    k0 = _objective(H, c, lo)
+    G = A[:, free] * w[None, :]
+    g = b - A @ lo
+    scale = np.max(np.abs(G), axis=1) if G.shape[1] else np.zeros(G.shape[0])
+    const_rows = scale == 0.0
+    if np.any(const_rows & (g < -FEAS_TOL * (1.0 + np.abs(b)))):
+        i = int(np.flatnonzero(const_rows & (g < -FEAS_TOL * (1.0 + np.abs(b))))[0])
+        raise InputError(
+            f"the polytope is empty: row {i} of the linear constraints cannot hold on the box "
+            f"(it involves only fixed coordinates and is violated by {-g[i]:.6g})"
+        )
+    keep = ~const_rows
+    G = G[keep] / scale[keep, None]
+    g = g[keep] / scale[keep]
+    amax = max(1.0, float(np.max(np.abs(np.r_[lo, hi])))) if lo.size else 1.0
+    mag = float(np.abs(H).sum()) * amax**2 + float(np.abs(c).sum()) * amax
+    return _Poly(Q=Q, q=q, k0=k0, G=G, g=g, free=free, width=w, mag=mag)
+
+
+def _to_original(pb: _Poly, lo: FloatArray, hi: FloatArray, z: FloatArray) -> FloatArray:
+    x = lo.copy()
+    x[pb.free] = lo[pb.free] + pb.width * np.clip(z, 0.0, 1.0)
+    return np.clip(x, lo, hi)
+
+
+def _violation(G: FloatArray, g: FloatArray, z: FloatArray) -> float:
+    """Largest violation of the scaled rows ``G z <= g`` (relative to ``1 + |g|``)."""
+    if G.shape[0] == 0:
+        return 0.0
+    return float(np.max((G @ z - g) / (1.0 + np.abs(g))))
+
+
+# ============================================================================ HiGHS helpers
+def _lp(
+    cost: FloatArray,
+    col_lo: FloatArray,
+    col_hi: FloatArray,
+    rows: FloatArray,
+    row_hi: FloatArray,
+    h: Any,
+) -> tuple[FloatArray, FloatArray] | None:
+    """``max cost'x`` s.t. ``rows x <= row_hi``, column bounds; (x, |row duals|) or None."""
+    import highspy
+
+    nrow, ncol = rows.shape
+    lp = highspy.HighsLp()
+    lp.num_col_ = ncol
+    lp.num_row_ = nrow
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(cost, dtype=float)
+    inf = highspy.kHighsInf
+    lp.col_lower_ = np.where(np.isfinite(col_lo), col_lo, -inf)
+    lp.col_upper_ = np.where(np.isfinite(col_hi), col_hi, inf)
+    lp.row_lower_ = np.full(nrow, -inf)
+    lp.row_upper_ = np.asarray(row_hi, dtype=float)
+    nz_r, nz_c = np.nonzero(rows.T)  # column-major order: (column, row) pairs
+    counts = np.bincount(nz_r, minlength=ncol)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.r_[0, np.cumsum(counts)].astype(np.int32)
+    lp.a_matrix_.index_ = nz_c.astype(np.int32)
+    lp.a_matrix_.value_ = rows.T[nz_r, nz_c].astype(float)
+    h.passModel(lp)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    sol = h.getSolution()
+    x = np.asarray(sol.col_value, dtype=float)
+    y = np.abs(np.asarray(sol.row_dual, dtype=float))
+    if x.shape[0] != ncol or not np.all(np.isfinite(x)) or not np.all(np.isfinite(y)):
+        return None
+    return x, y
+
+
+def _new_highs() -> Any:
+    h = _quiet_highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 1)
+    return h
+
+
+# ============================================================================ the bound
+@dataclass
+class _Relax:
+    """Separable over-estimator data of one node (McCormick pairs, secants, exact squares)."""
+
+    pr: _Pairs
+    sec_const: float
+    pos: NDArray[np.bool_]
+
+
+def _relax(Q: FloatArray, q: FloatArray, lw: FloatArray, up: FloatArray) -> _Relax:
+    d = np.diag(Q)
+    pos = d > 0.0
+    Qm = Q.copy()
+    Qm[np.diag_indices_from(Qm)] = np.where(pos, 0.0, d)
+    qs = q + np.where(pos, d * (lw + up), 0.0)
+    pr = _pairs(Qm, qs, lw, up, np.zeros(q.shape[0], dtype=bool))
+    sec = -float(np.sum(np.where(pos, d * lw * up, 0.0)))
+    pr.mag += float(np.sum(np.abs(np.where(pos, d, 0.0))))
+    return _Relax(pr=pr, sec_const=sec, pos=pos)
+
+
+def _bound(
+    rx: _Relax,
+    lam: FloatArray,
+    y: FloatArray,
+    G: FloatArray,
+    g: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+) -> tuple[float, FloatArray]:
+    """``U(lam, y)``: a valid bound over ``{lw <= z <= up, G z <= g}`` for any lam, y >= 0."""
+    pr = rx.pr
+    lam = np.clip(lam, 0.0, 1.0)
+    y = np.maximum(y, 0.0)
+    n = pr.rho.shape[0]
+    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, n) - G.T @ y
+    vals, z = _phi(r, pr.d, lw, up)
+    total = float(vals.sum()) + pr.const + float(np.sum(lam * pr.db)) + float(y @ g)
+    total += rx.sec_const
+    ymag = float(np.abs(y) @ (np.abs(G).sum(axis=1) + np.abs(g))) if y.size else 0.0
+    return total + 8.0 * _EPS * (n + G.shape[0] + 4) * (pr.mag + ymag), z
+
+
+def _mccormick_lp(
+    rx: _Relax,
+    Q: FloatArray,
+    G: FloatArray,
+    g: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+    h: Any,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """The McCormick LP over the node; returns (z, lam, y, per-coordinate gap) or None."""
+    pr = rx.pr
+    n = lw.shape[0]
+    P = pr.iu.shape[0]
+    S = np.flatnonzero(pr.d < 0.0)
+    fr = (0.0, 0.25, 0.5, 0.75, 1.0)
+    ns = S.shape[0]
+    ncol = n + P + ns
+    # rows: pair faces (2P), tangents (len(fr) ns), polytope rows
+    nrow = 2 * P + len(fr) * ns + G.shape[0]
+    R = np.zeros((nrow, ncol))
+    rhs = np.zeros(nrow)
+    pidx = np.arange(P)
+    a1i, a1j, b1 = pr.a2i + pr.dai, pr.a2j + pr.daj, pr.b2 + pr.db
+    # face 1: t_p - a1i z_i - a1j z_j <= b1 ; face 2 likewise
+    R[pidx, n + pidx] = 1.0
+    R[pidx, pr.iu] -= a1i
+    R[pidx, pr.ju] -= a1j
+    rhs[:P] = b1
+    R[P + pidx, n + pidx] = 1.0
+    R[P + pidx, pr.iu] -= pr.a2i
+    R[P + pidx, pr.ju] -= pr.a2j
+    rhs[P:2 * P] = pr.b2
+    row = 2 * P
+    for k, i in enumerate(S):
+        for f in fr:
+            tau = lw[i] + f * (up[i] - lw[i])
+            # s_i <= d_i (2 tau z_i - tau^2)
+            R[row, n + P + k] = 1.0
+            R[row, i] = -2.0 * pr.d[i] * tau
+            rhs[row] = -pr.d[i] * tau * tau
+            row += 1
+    R[row:, :n] = G
+    rhs[row:] = g
+    cost = np.r_[pr.rho - _scatter(pr.iu, pr.ju, pr.a2i, pr.a2j, n), np.ones(P + ns)]
+    col_lo = np.r_[lw, np.full(P + ns, -np.inf)]
+    col_hi = np.r_[up, np.full(P + ns, np.inf)]
+    out = _lp(cost, col_lo, col_hi, R, rhs, h)
+    if out is None:
+        return None
+    x, dual = out
+    z = np.clip(x[:n], lw, up)
+    mu1, mu2 = dual[:P], dual[P:2 * P]
+    tot = mu1 + mu2
+    lam = np.asarray(np.where(tot > 0.0, mu1 / np.where(tot > 0.0, tot, 1.0), 0.5), dtype=float)
+    y = dual[row:]
+    # over-estimation gap at the LP point, per coordinate (for branching)
+    t = x[n:n + P]
+    gp = np.maximum(t - 2.0 * Q[pr.iu, pr.ju] * z[pr.iu] * z[pr.ju], 0.0)
+    gap = _scatter(pr.iu, pr.ju, gp, gp, n)
+    dq = np.diag(Q)
+    gap += np.where(rx.pos, dq * ((lw + up) * z - lw * up - z * z), 0.0)
+    return z, lam, y, gap
+
+
+def _empty_certificate(
+    G: FloatArray, g: FloatArray, lw: FloatArray, up: FloatArray, h: Any
+) -> bool:
+    """True only if the phase-one LP's duals prove ``{lw <= z <= up, G z <= g}`` empty."""
+    m, n = G.shape
+    # max -sum s  s.t. G z - s <= g, s >= 0
+    R = np.hstack([G, -np.eye(m)])
+    out = _lp(np.r_[np.zeros(n), -np.ones(m)], np.r_[lw, np.zeros(m)],
+              np.r_[up, np.full(m, np.inf)], R, g, h)
+    if out is None:
+        return False
+    y = out[1]
+    a = G.T @ y
+    min_act = float(np.sum(np.minimum(a * lw, a * up))) - float(y @ g)
+    allowance = 8.0 * _EPS * (n + m + 4) * float(np.abs(y) @ (np.abs(G).sum(axis=1) + np.abs(g)))
+    return min_act > allowance + 1e-12 * float(np.sum(y))
+
+
+def _tighten(
+    G: FloatArray, g: FloatArray, lw: FloatArray, up: FloatArray, rounds: int = 4
+) -> tuple[FloatArray, FloatArray, bool]:
+    """Interval propagation on ``G z <= g``; returns (lw, up, possibly_nonempty)."""
+    lw, up = lw.copy(), up.copy()
+    if G.shape[0] == 0:
+        return lw, up, True
+    pos = G > 0.0
+    neg = G < 0.0
+    for _ in range(rounds):
+        mins = np.where(pos, G * lw[None, :], np.where(neg, G * up[None, :], 0.0))
+        total = mins.sum(axis=1)
+        slack = g - total
+        tolr = 1e-12 * (1.0 + np.abs(g) + np.abs(mins).sum(axis=1))
+        if np.any(slack < -(FEAS_TOL * (1.0 + np.abs(g)) + tolr)):
+            return lw, up, False
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cand = (slack[:, None] + mins) / np.where(G != 0.0, G, 1.0)
+        allow = (1e-12 + FEAS_TOL) * (1.0 + np.abs(cand))
+        new_up = np.min(np.where(pos, cand + allow, np.inf), axis=0)
+        new_lw = np.max(np.where(neg, cand - allow, -np.inf), axis=0)
+        up2 = np.minimum(up, new_up)
+        lw2 = np.maximum(lw, new_lw)
+        if np.any(lw2 > up2):
+            # crossing by more than the allowance: the node is empty
+            return lw, up, False
+        changed = np.any(up2 < up - 1e-9) or np.any(lw2 > lw + 1e-9)
+        lw, up = lw2, up2
+        if not changed:
+            break
+    return lw, up, True
+
+
+# ============================================================================ incumbents
+class _Ascent:
+    """Frank-Wolfe ascent over the whole polytope ``{0 <= z <= 1, G z <= g}``."""
+
+    def __init__(self, Q: FloatArray, q: FloatArray, G: FloatArray, g: FloatArray) -> None:
+        self.Q, self.q, self.G, self.g = Q, q, G, g
+        self.h = _new_highs()
+        n = q.shape[0]
+        self.lo, self.hi = np.zeros(n), np.ones(n)
+
+    def vertex(self, grad: FloatArray) -> FloatArray | None:
+        out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
+        return None if out is None else np.clip(out[0], 0.0, 1.0)
+
+    def run(self, z: FloatArray, iters: int = FW_ITERS) -> FloatArray:
+        Q, q = self.Q, self.q
+        scale = 1.0 + float(np.abs(q).max(initial=0.0)) + float(np.abs(Q).max(initial=0.0))
+        for _ in range(iters):
+            grad = 2.0 * Q @ z + q
+            v = self.vertex(grad)
+            if v is None:
+                break
+            d = v - z
+            slope = float(grad @ d)
+            if slope <= 1e-12 * scale:
+                break
+            curv = float(d @ Q @ d)
+            t = 1.0 if curv >= 0.0 else min(1.0, -slope / (2.0 * curv))
+            z = np.clip(z + t * d, 0.0, 1.0)
+        return z
+
+
+# ============================================================================ branch and bound
+@dataclass(order=True)
+class _Node:
+    key: float
+    seq: int
+    lw: FloatArray = field(compare=False)
+    up: FloatArray = field(compare=False)
+    bound: float = field(compare=False)
+
+
+class _PolySolver:
+    def __init__(
+        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None
+    ) -> None:
+        self.pb = pb
+        self.Q, self.q, self.G, self.g = pb.Q, pb.q, pb.G, pb.g
+        self.n = pb.q.shape[0]
+        self.tol = tol
+        self.max_nodes = max_nodes
+        self.deadline = deadline
+        self.best_val = -math.inf
+        self.best_z: FloatArray | None = None
+        self.nodes = 0
+        self.pruned_max = -math.inf
+        self.h = _new_highs()
+        self.ascent = _Ascent(self.Q, self.q, self.G, self.g)
+        self.seq = 0
+
+    def _atol(self) -> float:
+        return 0.5 * self.tol * max(1.0, abs(self.best_val + self.pb.k0))
+
+    def offer(self, z: FloatArray, ascend: bool) -> None:
+        z = np.clip(z, 0.0, 1.0)
+        if ascend:
+            z = self.ascent.run(z)
+        if _violation(self.G, self.g, z) > FEAS_TOL:
+            return
+        val = float(z @ self.Q @ z + self.q @ z)
+        if val > self.best_val:
+            self.best_val, self.best_z = val, z.copy()
+
+    def evaluate(
+        self, lw: FloatArray, up: FloatArray
+    ) -> tuple[float, FloatArray | None, FloatArray | None, FloatArray, FloatArray]:
+        """(bound, relaxation point, branching scores, lw, up) of a node; -inf if empty."""
+        lw, up, ok = _tighten(self.G, self.g, lw, up)
+        if not ok:
+            return -math.inf, None, None, lw, up
+        rx = _relax(self.Q, self.q, lw, up)
+        out = _mccormick_lp(rx, self.Q, self.G, self.g, lw, up, self.h)
+        if out is None:
+            if _empty_certificate(self.G, self.g, lw, up, self.h):
+                return -math.inf, None, None, lw, up
+            lam = np.full(rx.pr.iu.shape[0], 0.5)
+            b, zb = _bound(rx, lam, np.zeros(self.G.shape[0]), self.G, self.g, lw, up)
+            return b, zb, up - lw, lw, up
+        z, lam, y, gap = out
+        b, _ = _bound(rx, lam, y, self.G, self.g, lw, up)
+        improve = self.best_z is None or float(z @ self.Q @ z + self.q @ z) > self.best_val
+        self.offer(z, ascend=improve or self.nodes % 16 == 1)
+        return b, z, gap, lw, up
+
+    def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
+        self.seq += 1
+        heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
+
+    def run(self) -> tuple[float, bool]:
+        self.heap: list[_Node] = []
+        n = self.n
+        # starting points: the centre and an LP vertex for the linear part, ascended
+        v0 = self.ascent.vertex(self.q)
+        if v0 is not None:
+            self.offer(v0, ascend=True)
+        self._push(np.zeros(n), np.ones(n), math.inf)
+        finished = True
+        while self.heap:
+            node = self.heap[0]
+            if self.best_z is not None and node.bound <= self.best_val + self._atol():
+                self.pruned_max = max(self.pruned_max, node.bound)
+                self.heap.clear()
+                break
+            if self.nodes >= self.max_nodes or (
+                self.deadline is not None and time.perf_counter() > self.deadline
+            ):
+                finished = False
+                break
+            heapq.heappop(self.heap)
+            self.nodes += 1
+            bound, z, score, lw, up = self.evaluate(node.lw, node.up)
+            bound = min(bound, node.bound)
+            if z is None or score is None:
+                continue  # proved empty
+            if self.best_z is not None and bound <= self.best_val + self._atol():
+                self.pruned_max = max(self.pruned_max, bound)
+                continue
+            width = up - lw
+            sc = np.where(width > 1e-10, score * width + 1e-15 * width, -1.0)
+            i = int(np.argmax(sc))
+            if sc[i] < 0.0:
+                # every coordinate is (numerically) fixed: the bound is the node's value
+                self.pruned_max = max(self.pruned_max, bound)
+                continue
+            split = float(np.clip(z[i], lw[i] + 0.25 * width[i], up[i] - 0.25 * width[i]))
+            lc, uc = lw.copy(), up.copy()
+            uc[i] = split
+            self._push(lc, uc, bound)
+            lc, uc = lw.copy(), up.copy()
+            lc[i] = split
+            self._push(lc, uc, bound)
+        upper = max(self.best_val, self.pruned_max)
+        if self.heap:
+            upper = max(upper, max(nd.bound for nd in self.heap))
+        return upper, finished
+
+
+def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
+    """A point of the normalised polytope, or :class:`InputError` if it is empty."""
+    n = pb.q.shape[0]
+    out = _lp(np.zeros(n), np.zeros(n), np.ones(n), pb.G, pb.g, h)
+    if out is not None and _violation(pb.G, pb.g, out[0]) <= FEAS_TOL:
+        return np.clip(out[0], 0.0, 1.0)
+    m = pb.G.shape[0]
+    R = np.hstack([pb.G, -np.eye(m)])
+    ph = _lp(np.r_[np.zeros(n), -np.ones(m)], np.r_[np.zeros(n), np.zeros(m)],
+             np.r_[np.ones(n), np.full(m, np.inf)], R, pb.g, h)
+    least = "unknown" if ph is None else f"{float(np.sum(ph[0][n:])):.6g}"
+    raise InputError(
+        "the polytope {lo <= a <= hi, A_ub a <= b_ub, A_eq a = b_eq} is empty: no point "
+        f"satisfies the linear rows within the box (smallest total violation of the scaled "
+        f"rows: {least})"
+    )
+
+
+def maximize_polytope_qp(
+    H: Any,
+    c: Any,
+    lo: Any,
+    hi: Any,
+    A_ub: Any = None,
+    b_ub: Any = None,
+    A_eq: Any = None,
+    b_eq: Any = None,
+    *,
+    tol: float = 1e-6,
+    max_nodes: int = 100_000,
+    time_limit: float | None = None,
+) -> BoxQPResult:
+    r"""Globally maximise ``a'Ha + c'a`` over a polytope with a certificate.
+
+    The feasible set is ``{lo <= a <= hi, A_ub a <= b_ub, A_eq a = b_eq}``; the method and
+    why the bound is valid whatever the LP solver returns are in the module docstring.  This
+    is the optimisation behind the running-mean and horizon-mean readings of Section VI's
+    detection constraint (:func:`dosctl.nonstationary_attack`).
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        Quadratic term, any inertia; it is symmetrised.
+    c : array_like, shape (n,)
+        Linear term.
+    lo, hi : array_like, shape (n,)
+        Box bounds with ``lo <= hi``.
+    A_ub, b_ub : array_like, shape (k, n) and (k,), optional
+        Inequality rows ``A_ub a <= b_ub``.
+    A_eq, b_eq : array_like, shape (e, n) and (e,), optional
+        Equality rows ``A_eq a = b_eq``.
+    tol : float, optional
+        Relative optimality tolerance of the certificate.
+    max_nodes : int, optional
+        Node limit of the branch-and-bound.
+    time_limit : float, optional
+        Wall-time limit in seconds (None: no limit).
+
+    Returns
+    -------
+    BoxQPResult
+        The best point found (inside the box, rows satisfied to :data:`FEAS_TOL` relative),
+        its value, a valid upper bound, ``certified``; ``method`` is
+        ``"polytope-branch-and-bound"`` (or the box solver's method when there are no rows).
+
+    Raises
+    ------
+    DimensionError, NonFiniteError, InputError
+        Bad shapes, NaN/inf entries, ``lo > hi``, bad options, or an empty polytope (the
+        message gives the least total violation of the rows).
+    """
+    t0 = time.perf_counter()
+    Hs, cv, lov, hiv = _validate(H, c, lo, hi)
+    n = cv.shape[0]
+    Au, bu, Ae, be = polytope_rows(n, A_ub, b_ub, A_eq, b_eq)
+    tol_f = as_float("tol", tol, minimum=0.0)
+    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
+    if time_limit is not None:
+        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    A = np.vstack([Au, Ae, -Ae])
+    b = np.r_[bu, be, -be]
+    if A.shape[0] == 0:
+        return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
+                               time_limit=time_limit)
+    with _single_thread_blas():
+        pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
+        deadline = None if time_limit is None else t0 + time_limit
+        solver = _PolySolver(pb, tol_f, max_nodes, deadline)
+        z0 = _check_feasible(pb, solver.h)
+        solver.offer(z0, ascend=True)
+        upper_norm, _ = solver.run()
+    if solver.best_z is None:  # pragma: no cover - z0 is always offered
+        raise SolverError("internal: no feasible point was kept")
+    x = _to_original(pb, lov, hiv, solver.best_z)
+    val = _objective(Hs, cv, x)
+    upper = upper_norm + pb.k0 + 1e-13 * pb.mag if math.isfinite(upper_norm) else math.inf
+    upper = max(upper, val)
+    gap = upper - val
+    return BoxQPResult(
+        x=x,
+        value=val,
+        upper_bound=upper,
+        gap=gap,
+        certified=bool(gap <= tol_f * max(1.0, abs(val))),
+        nodes=solver.nodes,
+        solve_time=time.perf_counter() - t0,
+        method="polytope-branch-and-bound",
+        tol=tol_f,
+    )
