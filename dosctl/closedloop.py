@@ -66,6 +66,7 @@ __all__ = [
     "AttackPolicy",
     "AttackResolver",
     "AttackSpec",
+    "HistoryAttackPolicy",
     "Simulation",
     "simulate",
 ]
@@ -74,8 +75,16 @@ BoolArray = NDArray[np.bool_]
 
 #: A state-feedback attacker: ``policy(k, X) -> means`` with ``k = 0..steps-1`` the time index
 #: of the delivery ``V_k`` that gates ``u_k = -K X_k``, ``X`` the current states
-#: ``(realizations, n)``; returns delivery means ``(realizations, m)`` or ``(m,)``.
+#: ``(realizations, n)``; returns delivery means ``(realizations, m)`` or ``(m,)``.  A policy
+#: that also accepts a keyword ``delivered`` is a :data:`HistoryAttackPolicy`.
 AttackPolicy: TypeAlias = Callable[[int, FloatArray], ArrayLike]
+
+#: An attacker that sees the realised deliveries: ``policy(k, X, delivered=D) -> means``, with
+#: ``D`` the booleans ``V_0..V_{k-1}`` of each realisation, shape ``(realizations, k, m)``
+#: (``True`` = delivered; equal columns on a shared channel; a read-only view, valid during the
+#: call only).  :func:`simulate` detects it by the keyword ``delivered`` in the policy's
+#: signature (once per run); policies without it are called as ``policy(k, X)``, as before.
+HistoryAttackPolicy: TypeAlias = Callable[..., ArrayLike]
 
 #: What :func:`simulate` accepts as ``attack``: ``"nominal"``, a registered name, a fixed
 #: delivery (float, ``(m,)`` or ``(steps, m)``) or an :data:`AttackPolicy`.
@@ -256,6 +265,7 @@ class _Setup:
     m: int
     table: FloatArray | None  # fixed (steps, m) means, or None for a policy
     policy: AttackPolicy | None
+    history: bool  # the policy takes the realised deliveries (keyword ``delivered``)
     monitor: Monitor | None
     protocol: Protocol
     attack_state: FloatArray | None
@@ -277,6 +287,16 @@ def _start_state(design: MPCDesign, X0: FloatArray | None) -> FloatArray:
         "x0 must be one state (shape (n,)) for an attack solved at the start of the run; "
         f"found {X0.shape[0]} different initial states (shape {X0.shape})"
     )
+
+
+def _takes_history(policy: Any) -> bool:
+    """Whether a policy accepts the keyword ``delivered`` (a :data:`HistoryAttackPolicy`)."""
+    try:
+        params = inspect.signature(policy).parameters
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return False
+    p = params.get("delivered")
+    return p is not None and p.kind is not inspect.Parameter.POSITIONAL_ONLY
 
 
 def _takes_state(resolver: AttackResolver) -> bool:
@@ -370,20 +390,32 @@ def _setup(
         m=m,
         table=table,
         policy=policy,
+        history=policy is not None and _takes_history(policy),
         monitor=monitor,
         protocol=proto,
         attack_state=state,
     )
 
 
-def _policy_means(st: _Setup, k: int, X: FloatArray) -> FloatArray:
-    """Evaluate the attack at step ``k`` on states ``X`` (R, n); returns (R, m)."""
+def _policy_means(
+    st: _Setup, k: int, X: FloatArray, delivered: BoolArray | None = None
+) -> FloatArray:
+    """Evaluate the attack at step ``k`` on states ``X`` (R, n); returns (R, m).
+
+    ``delivered`` (R, k, m) is passed to a history policy (``st.history``).
+    """
     R = X.shape[0]
     if st.table is not None:
         return np.broadcast_to(st.table[k], (R, st.m))
     assert st.policy is not None
     name = f"attack policy output at step {k}"
-    P = as_float_array(name, st.policy(k, X))
+    if st.history:
+        D = np.zeros((R, 0, st.m), dtype=bool) if delivered is None else delivered
+        history_policy: Any = st.policy
+        out = history_policy(k, X, delivered=D)
+    else:
+        out = st.policy(k, X)
+    P = as_float_array(name, out)
     if P.shape == (st.m,) or P.shape == (R, st.m):
         P = np.broadcast_to(P, (R, st.m))
     elif P.ndim == 0:
@@ -488,7 +520,10 @@ def simulate(
         :data:`ATTACK_RESOLVERS` (e.g. ``"iid"``, ``"nonstationary"``, resolved with
         ``(design, protocol, region)``); a fixed delivery (any form of
         :meth:`dosctl.Channel.table`: float, ``(m,)``, ``(steps, m)``, ...); or a
-        state-feedback policy ``policy(k, X) -> means`` (:data:`AttackPolicy`).  The IID
+        state-feedback policy ``policy(k, X) -> means`` (:data:`AttackPolicy`), which
+        receives the realised deliveries as well if it takes a keyword ``delivered``
+        (:data:`HistoryAttackPolicy`, e.g. :meth:`dosctl.NonStationaryPolicy.closed_loop`
+        under the running-mean reading).  The IID
         attack (``"iid"``, Theorems 1-2) is solved where the run starts: at ``x0`` when it is
         one state, at ``plant.x_mean`` when ``x0`` is ``None``; :attr:`Simulation.attack_state`
         records that state.  ``"nonstationary"`` re-solves at every state.
@@ -556,7 +591,14 @@ def simulate(
         leave=False,
     ):
         # fixed means: one row (m,) broadcast by the comparison; a policy: (R, m)
-        P = st.table[k] if st.table is not None else _policy_means(st, k, X)
+        if st.table is not None:
+            P = st.table[k]
+        elif st.history:
+            hist = delivered_t[:k].transpose(1, 0, 2)
+            hist.flags.writeable = False
+            P = _policy_means(st, k, X, hist)
+        else:
+            P = _policy_means(st, k, X)
         Uc = rng.random((R, c))
         W = rng.standard_normal((R, n))
         v = delivered_t[k]
@@ -631,7 +673,8 @@ def _simulate_loop(
         x = X0[r].copy()
         states[r, 0] = x
         for k in range(steps):
-            p = _policy_means(st, k, x[None, :])[0]
+            hist = delivered[r:r + 1, :k] if st.history else None
+            p = _policy_means(st, k, x[None, :], hist)[0]
             if st.shared:
                 v = np.full(m, bool(Us[k, r, 0] < p[0]))
             else:

@@ -58,7 +58,7 @@ from .._validate import (
     as_vector,
     ensure_instance,
 )
-from ..boxqp import maximize_box_qp, maximize_polytope_qp
+from ..boxqp import BoxQPResult, maximize_box_qp, maximize_polytope_qp
 from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError
@@ -69,6 +69,8 @@ __all__ = [
     "CONSTRAINTS",
     "NonStationaryAttack",
     "NonStationaryPolicy",
+    "check_reading",
+    "least_violation",
     "nonstationary_attack",
     "reading_rows",
 ]
@@ -230,7 +232,7 @@ def check_reading(constraint: Any, burn_in: Any) -> tuple[str, int]:
     return constraint, b
 
 
-def _reading_rows(
+def _window_bounds(
     constraint: str,
     lo: FloatArray,
     hi: FloatArray,
@@ -241,34 +243,100 @@ def _reading_rows(
     steps: int | None = None,
     delivered: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Rows ``A a <= b`` of a reading on a window, and the sample count ``j`` of each row."""
+    """Bounds ``L <= s <= U`` of a reading on the window's cumulative planned deliveries.
+
+    ``s[k-1, i] = a_1 + ... + a_k`` (window-local, channel ``i``), ``k = 1..horizon``; entries
+    without a row are ``-inf`` / ``+inf``.  ``J`` holds the samples ``j`` of each row's running
+    mean (0 where there is none).  See :func:`reading_rows` for the definitions.
+    """
     c = lo.shape[0]
     T = horizon if steps is None else steps
     S = np.zeros(c) if delivered is None else np.asarray(delivered, dtype=float)
-    rows: list[FloatArray] = []
-    rhs: list[float] = []
-    js: list[float] = []
-
-    def add(nk: int, i: int, upper: float, lower: float, j: int) -> None:
-        row = np.zeros(horizon * c)
-        row[i:nk * c:c] = 1.0
-        rows.extend([row, -row])
-        rhs.extend([upper, -lower])
-        js.extend([j, j])
-
+    L = np.full((horizon, c), -np.inf)
+    U = np.full((horizon, c), np.inf)
+    J = np.zeros((horizon, c))
     if constraint == "running-mean":
         for j in range(max(burn_in, start) + 1, min(T, start + horizon) + 1):
-            for i in range(c):
-                add(j - start, i, j * hi[i] - S[i], j * lo[i] - S[i], j)
+            k = j - start
+            L[k - 1], U[k - 1], J[k - 1] = j * lo - S, j * hi - S, j
     elif constraint == "horizon-mean":
         nk = min(horizon, T - start)
         tail = max(0, T - start - horizon)
         if nk > 0:
-            for i in range(c):
-                # the steps after the window can still deliver anything in [0, 1]
-                add(nk, i, T * hi[i] - S[i], T * lo[i] - S[i] - tail, T)
+            # the steps after the window can still deliver anything in [0, 1]
+            L[nk - 1], U[nk - 1], J[nk - 1] = T * lo - S - tail, T * hi - S, T
+    return L, U, J
+
+
+def _reading_rows(
+    constraint: str,
+    lo: FloatArray,
+    hi: FloatArray,
+    horizon: int,
+    **kw: Any,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rows ``A a <= b`` of a reading on a window, and the sample count ``j`` of each row."""
+    L, U, J = _window_bounds(constraint, lo, hi, horizon, **kw)
+    c = lo.shape[0]
+    rows: list[FloatArray] = []
+    rhs: list[float] = []
+    js: list[float] = []
+    for k in range(horizon):
+        for i in range(c):
+            if J[k, i] == 0.0:
+                continue
+            row = np.zeros(horizon * c)
+            row[i:(k + 1) * c:c] = 1.0
+            rows.extend([row, -row])
+            rhs.extend([float(U[k, i]), -float(L[k, i])])
+            js.extend([J[k, i], J[k, i]])
     A = np.array(rows) if rows else np.zeros((0, horizon * c))
     return A, np.array(rhs, dtype=float), np.array(js, dtype=float)
+
+
+def _reachable(L: FloatArray, U: FloatArray) -> bool:
+    """Whether some increments in ``[0, 1]`` keep every cumulative sum within ``[L, U]``.
+
+    Exact: the sums reachable after ``k`` steps form an interval (a forward recursion).
+    """
+    rlo = np.zeros(L.shape[1])
+    rhi = np.zeros(L.shape[1])
+    for k in range(L.shape[0]):
+        rlo = np.maximum(rlo, L[k])
+        rhi = np.minimum(rhi + 1.0, U[k])
+        if np.any(rlo > rhi):
+            return False
+    return True
+
+
+#: Relative margin added to the least violation, so that the widened set is not empty.
+VIOLATION_MARGIN = 1e-9
+
+
+def least_violation(L: FloatArray, U: FloatArray, J: FloatArray) -> FloatArray:
+    """Smallest widening ``delta`` (per channel, running-mean units) that makes a window feasible.
+
+    The rows ``L <= s <= U`` on cumulative sums come from running means ``(S + s)/j`` bounded
+    by ``[lo, hi]``; widening the region to ``[lo - delta, hi + delta]`` moves each bound by
+    ``j delta``.  Returns ``delta = 0`` where the window is feasible, else the least such
+    ``delta`` found by bisection on the exact test :func:`_reachable`, plus
+    :data:`VIOLATION_MARGIN` (relative) and ``1e-12``; ``delta <= 1`` always suffices.
+    """
+    c = L.shape[1]
+    out = np.zeros(c)
+    for i in range(c):
+        Li, Ui, Ji = L[:, i:i + 1], U[:, i:i + 1], J[:, i:i + 1]
+        if _reachable(Li, Ui):
+            continue
+        a, b = 0.0, 1.0
+        for _ in range(60):
+            mid = 0.5 * (a + b)
+            if _reachable(Li - Ji * mid, Ui + Ji * mid):
+                b = mid
+            else:
+                a = mid
+        out[i] = b * (1.0 + VIOLATION_MARGIN) + 1e-12
+    return out
 
 
 def reading_rows(
@@ -328,6 +396,48 @@ def reading_rows(
     S = None if delivered is None else as_vector("delivered", delivered, lo.shape[0])
     A, rhs, _ = _reading_rows(con, lo, hi, N, burn_in=b, start=s0, steps=T, delivered=S)
     return A, rhs
+
+
+def _solve_cumulative(
+    Hv: FloatArray,
+    cv: FloatArray,
+    L: FloatArray,
+    U: FloatArray,
+    *,
+    tol: float,
+    max_nodes: int,
+    time_limit: float | None,
+) -> BoxQPResult:
+    r"""Maximise ``a'Hv a + cv'a`` over a reading's polytope, in cumulative variables.
+
+    With ``s_k = a_1 + ... + a_k`` per channel (``a = D s``, ``D`` the first difference), the
+    reading's rows are bounds on ``s`` (``[L, U]`` intersected with ``[0, k]``) and the box
+    ``0 <= a <= 1`` becomes the increment rows ``0 <= s_k - s_{k-1} <= 1``: the same polytope,
+    on which the McCormick envelopes of :func:`dosctl.boxqp.maximize_polytope_qp` are far
+    tighter.  The optimum is mapped back to ``a`` (clipped to ``[0, 1]``, a rounding-level
+    change) and the bound is widened by ``1e-12`` relative for the change of variables.
+    """
+    N, c = L.shape
+    Dn = np.eye(N) - np.eye(N, k=-1)
+    D = np.kron(Dn, np.eye(c))
+    Hs, cs = D.T @ Hv @ D, D.T @ cv
+    k = np.repeat(np.arange(1, N + 1, dtype=float), c)
+    slo = np.maximum(L.ravel(), 0.0)
+    shi = np.minimum(U.ravel(), k)
+    shi = np.maximum(shi, slo)  # a feasible window has slo <= shi up to rounding
+    Dr = D[c:]  # increments of steps 2..N (step 1 is the bound 0 <= s_1 <= 1)
+    A = np.vstack([Dr, -Dr])
+    b = np.r_[np.ones(Dr.shape[0]), np.zeros(Dr.shape[0])]
+    slo[:c] = np.maximum(slo[:c], 0.0)
+    shi[:c] = np.minimum(shi[:c], 1.0)
+    res = maximize_polytope_qp(Hs, cs, slo, np.maximum(shi, slo), A, b, tol=tol,
+                               max_nodes=max_nodes, time_limit=time_limit)
+    a = np.clip(D @ res.x, 0.0, 1.0)
+    val = float(a @ Hv @ a + cv @ a)
+    upper = max(res.upper_bound + 1e-12 * max(1.0, abs(res.upper_bound)), val)
+    return BoxQPResult(x=a, value=val, upper_bound=upper, gap=upper - val,
+                       certified=bool(upper - val <= tol * max(1.0, abs(val))),
+                       nodes=res.nodes, solve_time=res.solve_time, method=res.method, tol=tol)
 
 
 def nonstationary_attack(
@@ -404,11 +514,12 @@ def _nonstationary_attack(
     time_limit: float | None = None,
     constraint: str = "per-step",
     burn_in: int = 0,
-    rows: tuple[FloatArray, FloatArray] | None = None,
+    bounds: tuple[FloatArray, FloatArray] | None = None,
 ) -> NonStationaryAttack:
     """:func:`nonstationary_attack` on parsed arguments (region checked against the plant).
 
-    ``rows`` replaces the open-loop rows of a polytope reading (the closed loop's history).
+    ``bounds`` (``L``, ``U`` of :func:`_window_bounds`, feasible) replace the open-loop bounds
+    of a polytope reading: the closed loop's history.
     """
     N, m = d.horizon, d.plant.m
     q = d._attack_quadratic(p, x)
@@ -423,7 +534,6 @@ def _nonstationary_attack(
         Hv, cv = E.T @ H @ E, E.T @ c
     else:
         Hv, cv = H, c
-    nv = cv.shape[0]
     if per_step:
         res = maximize_box_qp(
             Hv,
@@ -435,14 +545,12 @@ def _nonstationary_attack(
             time_limit=time_limit,
         )
     else:
-        if rows is None:
-            A, b, _ = _reading_rows(constraint, lo_s, hi_s, N, burn_in=burn_in)
+        if bounds is None:
+            L, U, _ = _window_bounds(constraint, lo_s, hi_s, N, burn_in=burn_in)
         else:
-            A, b = rows
-        res = maximize_polytope_qp(
-            Hv, cv, np.zeros(nv), np.ones(nv), A, b,
-            tol=tol, max_nodes=max_nodes, time_limit=time_limit,
-        )
+            L, U = bounds
+        res = _solve_cumulative(Hv, cv, L, U, tol=tol, max_nodes=max_nodes,
+                                time_limit=time_limit)
     if shared:
         a = np.repeat(res.x, m)
         t_iid = _best_constant_1d(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
@@ -455,7 +563,7 @@ def _nonstationary_attack(
     a_iid = np.tile(iid_delivery, N)
     iid_value = float(a_iid @ H @ a_iid + c @ a_iid)
     value = float(a @ H @ a + c @ a)
-    if iid_value > value and (rows is None or per_step):
+    if iid_value > value and (bounds is None or per_step):
         # the IID attack is a feasible schedule (open loop, every reading): never report less
         a, value = a_iid, iid_value
     upper = max(float(res.upper_bound), value)
@@ -518,6 +626,43 @@ class NonStationaryPolicy:
     bracket : bool, optional
         Answer from the grid where both neighbouring grid angles agree, else solve exactly
         (two-state plants, after :meth:`precompute`).
+    constraint : str, optional
+        Reading of the detection constraint (:data:`CONSTRAINTS`, see the module docstring);
+        default ``"per-step"``, the behaviour above, unchanged.
+    burn_in : int, optional
+        Samples the monitor leaves unchecked (running-mean only, else it must be 0).
+    steps : int, optional
+        Run length ``T``: the monitor's last sample.  Required for horizon-mean; for
+        running-mean ``None`` means every sample in the window is monitored (no end).
+    max_nodes : int, optional
+        Node limit of each windowed solve under the history readings (default 2000); a solve
+        cut short applies its best feasible schedule and counts in :attr:`uncertified`.
+
+    Notes
+    -----
+    **The running-mean and horizon-mean readings in closed loop** (:meth:`closed_loop` with
+    ``delivered``; :func:`dosctl.simulate` passes it).  What the attacker knows at run step
+    ``t`` (0-based; ``t`` samples realised): the current state ``x_t``, and the realised
+    deliveries of its channel(s) so far, of which only the counts ``S_t`` per channel matter.
+    It plans means for the window of steps ``t..t+N-1`` and constrains the *expected running
+    mean of the whole run*, ``(S_t + planned means up to j)/j``, at the monitored samples
+    inside its window (running-mean: ``burn_in < j <= T``, ``t < j <= t + N``; horizon-mean:
+    ``j = T``, with the steps after the window allowed any mean in ``[0, 1]``), and applies
+    the first step (:func:`reading_rows` gives the rows).  Monitored samples after the window
+    are not looked ahead.
+
+    **When the history makes the window infeasible** (the realised running mean is too far
+    out to be brought back into ``C`` at the window's monitored samples), the attacker steers
+    back at the least violation: it widens the region by the smallest ``delta`` per channel
+    (running-mean units, :func:`least_violation`) that makes the window feasible, and
+    maximises its cost inside the widened region; it never raises mid-simulation.
+    :attr:`relaxed` counts such windows (solved ones: cache hits are not counted again) and
+    :attr:`max_violation` records the largest ``delta``.
+
+    Answers are cached by ``(unit direction, t, S_t)`` (the constraint depends on the history
+    only through ``t`` and ``S_t``); the angle grid (``snap``, ``bracket``,
+    :meth:`precompute`) applies to per-step only.  ``"per-step"`` ignores ``delivered`` and
+    behaves exactly as before.
     """
 
     def __init__(
@@ -531,6 +676,10 @@ class NonStationaryPolicy:
         decimals: int = 10,
         snap: bool = False,
         bracket: bool = False,
+        constraint: str = "per-step",
+        burn_in: int = 0,
+        steps: int | None = None,
+        max_nodes: int = 2000,
     ) -> None:
         self.design, self.protocol = parse_design_protocol(design, protocol)
         self.region = check_region(region, self.design.plant.channel)
@@ -539,9 +688,29 @@ class NonStationaryPolicy:
         self.decimals = as_int("decimals", decimals, minimum=1)
         self.snap = as_bool("snap", snap)
         self.bracket = as_bool("bracket", bracket)
+        self.constraint, self.burn_in = check_reading(constraint, burn_in)
+        self.steps = None if steps is None else as_int("steps", steps, minimum=1)
+        self.max_nodes = as_int("max_nodes", max_nodes, minimum=1)
+        if self.constraint == "horizon-mean" and self.steps is None:
+            raise InputError(
+                "steps (the run length T) is required with constraint='horizon-mean': the "
+                "constraint is on the run's mean over T samples; found None"
+            )
+        if self.constraint != "per-step" and (self.snap or self.bracket):
+            raise InputError(
+                "snap and bracket answer from an angle grid that does not know the history; "
+                f"expected both False with constraint={self.constraint!r}, found "
+                f"snap={self.snap}, bracket={self.bracket}"
+            )
         self._cache = DirectionCache(self.cache_size, self.decimals)
         self._grid: FloatArray | None = None
         self._grid_means: FloatArray | None = None
+        #: Calls whose window was infeasible and was widened (least violation).
+        self.relaxed = 0
+        #: Largest widening ``delta`` applied (running-mean units).
+        self.max_violation = 0.0
+        #: Windows solved (history readings) whose certificate did not close in max_nodes.
+        self.uncertified = 0
 
     @property
     def hits(self) -> int:
@@ -585,6 +754,11 @@ class NonStationaryPolicy:
             raise DimensionError(
                 f"precompute needs a two-state plant (angle grid); found n = {self.design.plant.n}"
             )
+        if self.constraint != "per-step":
+            raise InputError(
+                "precompute solves without history; it applies to constraint='per-step' only, "
+                f"found constraint={self.constraint!r}"
+            )
         if isinstance(angles, (int, np.integer)) and not isinstance(angles, bool):
             k = as_int("angles", int(angles), minimum=1)
             th = np.arange(k) * (np.pi / k)
@@ -621,14 +795,123 @@ class NonStationaryPolicy:
                 return left.copy()
         return self._cache.lookup(u, self._solve_first)
 
-    def closed_loop(self, k: int, X: Any) -> FloatArray:
-        """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``."""
+    @property
+    def uses_history(self) -> bool:
+        """Whether the reading depends on the realised deliveries (not ``"per-step"``)."""
+        return self.constraint != "per-step"
+
+    def _window(
+        self, t: int, counts: FloatArray
+    ) -> tuple[FloatArray, FloatArray, float]:
+        """Feasible cumulative bounds of the window at run step ``t``; widening delta (max)."""
+        lo, hi = _step_bounds(self.region)
+        N = self.design.horizon
+        T = t + N if self.steps is None else self.steps
+        L, U, J = _window_bounds(self.constraint, lo, hi, N, burn_in=self.burn_in, start=t,
+                                 steps=T, delivered=counts)
+        delta = least_violation(L, U, J)
+        if np.any(delta > 0.0):
+            L = L - J * delta[None, :]
+            U = U + J * delta[None, :]
+        return L, U, float(delta.max(initial=0.0))
+
+    def _counts(self, delivered: Any, t: int, R: int) -> FloatArray:
+        """Deliveries so far per realisation and channel, ``(R, c)``, from ``(R, t, m)``."""
+        m = self.design.plant.m
+        if delivered is None:
+            if t == 0:
+                D = np.zeros((R, 0, m), dtype=bool)
+            else:
+                raise InputError(
+                    f"delivered (the realised deliveries of steps 0..{t - 1}, shape "
+                    f"({R}, {t}, {m})) is required at step {t} with "
+                    f"constraint={self.constraint!r}; found None"
+                )
+        else:
+            D = np.asarray(delivered)
+            if D.shape != (R, t, m):
+                raise DimensionError(
+                    f"delivered must have shape ({R}, {t}, {m}) at step {t}; found {D.shape}"
+                )
+        if self.design.plant.shared_channel:
+            return np.asarray(D[:, :, :1].sum(axis=1), dtype=float)
+        return np.asarray(D.sum(axis=1), dtype=float)
+
+    def attack_at(self, x: Any, t: int = 0, delivered: Any = None) -> NonStationaryAttack:
+        """The window's :class:`NonStationaryAttack` at run step ``t`` given the history.
+
+        Parameters
+        ----------
+        x : array_like (n,)
+            Current state.
+        t : int, optional
+            Run step (samples already realised).
+        delivered : array_like (c,), optional
+            Deliveries realised so far per channel (``c = 1`` on a shared channel); default
+            none.  Ignored by ``"per-step"``.
+
+        Returns
+        -------
+        NonStationaryAttack
+            Schedule of the window (first row: the means applied at step ``t``).
+        """
+        xv = as_vector("x", x, self.design.plant.n)
+        t = as_int("t", t, minimum=0)
+        if self.constraint == "per-step":
+            return self.attack(xv)
+        c = _step_bounds(self.region)[0].shape[0]
+        S = np.zeros(c) if delivered is None else as_vector("delivered", delivered, c)
+        self._check_step(t)
+        L, U, delta = self._window(t, S)
+        if delta > 0.0:
+            self.relaxed += 1
+            self.max_violation = max(self.max_violation, delta)
+        att = _nonstationary_attack(self.design, self.protocol, xv, self.region, tol=self.tol,
+                                    max_nodes=self.max_nodes, constraint=self.constraint,
+                                    burn_in=self.burn_in, bounds=(L, U))
+        if not att.certified:
+            self.uncertified += 1
+        return att
+
+    def _check_step(self, t: int) -> None:
+        if self.steps is not None and t >= self.steps:
+            raise InputError(
+                f"step {t} is past the run this policy was built for (steps={self.steps}); "
+                "build it with the simulation's steps"
+            )
+
+    def closed_loop(self, k: int, X: Any, delivered: Any = None) -> FloatArray:
+        """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``.
+
+        ``delivered`` (``(R, k, m)`` booleans, the realised deliveries of steps ``0..k-1``)
+        is what :func:`dosctl.simulate` passes to a policy that accepts it; ``"per-step"``
+        ignores it.
+        """
         Xa = np.atleast_2d(as_float_array("X", X))
-        return np.vstack([self(row) for row in Xa])
+        if self.constraint == "per-step":
+            return np.vstack([self(row) for row in Xa])
+        k = as_int("k", k, minimum=0)
+        self._check_step(k)
+        S = self._counts(delivered, k, Xa.shape[0])
+        out = np.empty((Xa.shape[0], self.design.plant.m))
+        for r, row in enumerate(Xa):
+            out[r] = self._first_with_history(row, k, S[r])
+        return out
+
+    def _first_with_history(self, x: FloatArray, t: int, S: FloatArray) -> FloatArray:
+        u = DirectionCache.unit(x)
+        if u is None:
+            u = np.zeros_like(x)
+
+        def solve(_key: FloatArray) -> FloatArray:
+            att = self.attack_at(u, t, S)
+            return np.asarray(att.delivery[0], dtype=float).copy()
+
+        return self._cache.lookup(np.r_[u, float(t), S], solve)
 
     def __repr__(self) -> str:
         return (
             f"NonStationaryPolicy(protocol={self.protocol}, "
             f"shared={self.design.plant.shared_channel}, cached={len(self._cache)}, "
-            f"snap={self.snap})"
+            f"snap={self.snap}, constraint={self.constraint!r}, burn_in={self.burn_in})"
         )

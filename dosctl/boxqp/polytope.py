@@ -17,7 +17,18 @@ best-first spatial branch-and-bound (bisection near the relaxation point).  Unli
 a polytope has vertices inside the cube, so no coordinate is binary: the box solver's vertex
 form (:math:`z_i^2 = z_i`) does not hold here and is not used.
 
-**Bound (solver-independent).**  On a node box ``[l, u]`` every product ``2 Q_ij z_i z_j`` is
+**Bound (solver-independent).**  Each node is bounded by a lifted LP (RLT): variables ``z``
+and :math:`W_{ij} \approx z_i z_j`, the four McCormick inequalities of every ``W_ij`` on the
+node box, the rows, and (as cutting planes) the products of every row's slack with every
+bound slack, :math:`(b_r - A_r z)(z_i - l_i) \ge 0`, :math:`(b_r - A_r z)(u_i - z_i) \ge 0`.
+All are valid for ``W = z z'`` on the polytope, so for *any* row multipliers ``mu >= 0``,
+:math:`f \le \mu^\top r + \max_{\text{cols}} (\text{cost} - R^\top \mu)^\top (z, W)`,
+the maximum of an affine function over the column bounds (each ``W_ij`` in the interval of
+``z_i z_j`` on the box), in closed form.  HiGHS's duals only propose ``mu``; the bound is our
+arithmetic with a rounding allowance.  On the attack problems the root usually closes the
+gap.  If that LP fails, the node falls back to the separable bound below.
+
+**Fallback bound.**  On a node box ``[l, u]`` every product ``2 Q_ij z_i z_j`` is
 over-estimated by a convex combination (multiplier :math:`\lambda_{ij} \in [0, 1]`) of the two
 faces of its McCormick envelope, a convex square ``Q_ii z_i^2`` (``Q_ii > 0``) by its secant
 :math:`Q_{ii}((l_i + u_i) z_i - l_i u_i)`, and a concave square is kept exact.  The linear rows
@@ -70,6 +81,10 @@ __all__ = ["FEAS_TOL", "maximize_polytope_qp", "polytope_rows"]
 _EPS = float(np.finfo(float).eps)
 #: Largest violation of a (row-scaled) linear row accepted for a returned point.
 FEAS_TOL = 1e-9
+#: Whether nodes are bounded by the lifted (RLT) LP (else the McCormick-Lagrangian one).
+RLT = True
+#: Largest number of cutting-plane rounds of RLT products per node LP.
+RLT_ROUNDS = 8
 #: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
@@ -208,6 +223,7 @@ def _new_highs() -> Any:
     h = _quiet_highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("threads", 1)
+    h.setOptionValue("presolve", "off")
     return h
 
 
@@ -319,6 +335,231 @@ def _mccormick_lp(
     return z, lam, y, gap
 
 
+def _rlt_lp(
+    Q: FloatArray,
+    q: FloatArray,
+    G: FloatArray,
+    g: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+    h: Any,
+) -> tuple[float, FloatArray, FloatArray] | None:
+    r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
+
+    Variables ``z`` and ``W_ij ~ z_i z_j`` (``i <= j``).  Rows: the four McCormick inequalities
+    of every ``W_ij``, the rows ``G z <= g``, and the products of each row's slack with each
+    bound slack, :math:`(g_r - G_r z)(z_i - l_i) \ge 0` and :math:`(g_r - G_r z)(u_i - z_i)
+    \ge 0`, linearised; the products are added as cutting planes (those violated at the LP
+    point, HiGHS warm-started) until none is violated by more than ``1e-9``, at most
+    :data:`RLT_ROUNDS` rounds.  Every row is valid for ``W = z z'`` on the node's polytope, so
+    for any multipliers ``mu >= 0`` of the rows
+    ``f(z) <= mu'rhs + max_{cols in bounds} (cost - R'mu)'(z, W)``, evaluated here in closed
+    form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  Returns
+    ``(bound, z, branching score)`` or None if the LP failed.
+    """
+    import highspy
+    import scipy.sparse as sp
+
+    n = lw.shape[0]
+    iu, ju = np.triu_indices(n)
+    P = iu.shape[0]
+    widx = n + np.arange(P)
+    li, ui, lj, uj = lw[iu], up[iu], lw[ju], up[ju]
+    prods = np.stack([li * lj, li * uj, ui * lj, ui * uj])
+    wl, wu = prods.min(axis=0), prods.max(axis=0)
+    same = iu == ju
+    wl = np.where(same, np.where((li <= 0.0) & (ui >= 0.0), 0.0, wl), wl)
+    rows_i: list[NDArray[np.intp]] = []
+    rows_j: list[NDArray[np.intp]] = []
+    vals: list[FloatArray] = []
+    rhs: list[FloatArray] = []
+    nrow = 0
+    pr = np.arange(P)
+    # McCormick: -W + lj zi + li zj <= li lj ; -W + uj zi + ui zj <= ui uj
+    #            W - uj zi - li zj <= -li uj ; W - lj zi - ui zj <= -ui lj
+    for sgn, ci, cj, rr in (
+        (-1.0, lj, li, li * lj),
+        (-1.0, uj, ui, ui * uj),
+        (1.0, -uj, -li, -li * uj),
+        (1.0, -lj, -ui, -ui * lj),
+    ):
+        r = nrow + pr
+        rows_i += [r, r, r]
+        rows_j += [widx, iu, ju]
+        vals += [np.full(P, sgn), ci, cj]
+        rhs.append(rr)
+        nrow += P
+    m = G.shape[0]
+    if m:
+        gr, gc = np.nonzero(G)
+        rows_i.append(nrow + gr)
+        rows_j.append(gc)
+        vals.append(G[gr, gc])
+        rhs.append(g.copy())
+        nrow += m
+    ncol = n + P
+    R = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows_i), np.concatenate(rows_j))),
+        shape=(nrow, ncol),
+    )
+    b = np.concatenate(rhs)
+    cost = np.r_[q, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
+    col_lo = np.r_[lw, wl]
+    col_hi = np.r_[up, wu]
+    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h)
+    if out is None:
+        return None
+    x, mu = out
+    blocks = [R]
+    rhs_all = [b]
+    if m:
+        pos = np.zeros((n, n), dtype=np.intp)
+        pos[iu, ju] = widx
+        pos[ju, iu] = widx
+        Gs = sp.csr_matrix(G)
+        for _ in range(RLT_ROUNDS):
+            z = x[:n]
+            Wf = np.empty((n, n))
+            Wf[iu, ju] = x[n:]
+            Wf[ju, iu] = x[n:]
+            psd = _psd_cuts(Wf, z, iu, ju, ncol, n)
+            GW = G @ Wf
+            Gz = G @ z
+            # violation of the linearised products at (z, W), rows (r, i)
+            v_lo = -g[:, None] * z[None, :] + GW - lw[None, :] * Gz[:, None] + g[:, None] * lw
+            v_up = g[:, None] * z[None, :] - GW + up[None, :] * Gz[:, None] - g[:, None] * up
+            thr = 1e-9 * (1.0 + np.abs(g))[:, None]
+            sel_lo = np.argwhere(v_lo > thr)
+            sel_up = np.argwhere(v_up > thr)
+            if sel_lo.shape[0] + sel_up.shape[0] == 0 and psd is None:
+                break
+            new_rows = []
+            new_rhs = []
+            if psd is not None:
+                new_rows.append(psd[0])
+                new_rhs.append(psd[1])
+            for sel, lower in ((sel_lo, True), (sel_up, False)):
+                if sel.shape[0] == 0:
+                    continue
+                rsel, ii = sel[:, 0], sel[:, 1]
+                k = rsel.shape[0]
+                bnd = (lw if lower else up)[ii]
+                sg = 1.0 if lower else -1.0
+                # lower: -g_r z_i + sum_j G_rj W_ij - l_i sum_j G_rj z_j <= -g_r l_i
+                # upper:  g_r z_i - sum_j G_rj W_ij + u_i sum_j G_rj z_j <= g_r u_i
+                Gsel = Gs[rsel]
+                coo = Gsel.tocoo()
+                ri_, cj_ = coo.row, coo.col
+                ii_ = ii[ri_]
+                data = np.r_[-sg * g[rsel], sg * coo.data, -sg * bnd[ri_] * coo.data]
+                rows_ = np.r_[np.arange(k), ri_, ri_]
+                cols_ = np.r_[ii, pos[ii_, cj_], cj_]
+                new_rows.append(sp.csr_matrix((data, (rows_, cols_)), shape=(k, ncol)))
+                new_rhs.append(-sg * g[rsel] * bnd)
+            Rn = sp.vstack(new_rows).tocsr()
+            Rn.sum_duplicates()
+            bn = np.concatenate(new_rhs)
+            h.addRows(Rn.shape[0], np.full(Rn.shape[0], -highspy.kHighsInf), bn,
+                      Rn.nnz, Rn.indptr[:-1].astype(np.int32), Rn.indices.astype(np.int32),
+                      Rn.data)
+            blocks.append(Rn)
+            rhs_all.append(bn)
+            h.run()
+            if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+                return None
+            sol = h.getSolution()
+            x = np.asarray(sol.col_value, dtype=float)
+            mu = np.abs(np.asarray(sol.row_dual, dtype=float))
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(mu))):
+                return None
+    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else R
+    ball = np.concatenate(rhs_all)
+    if mu.shape[0] != Rall.shape[0]:  # pragma: no cover - HiGHS returned a short dual
+        return None
+    red = cost - Rall.T @ mu
+    val = float(mu @ ball) + float(np.sum(np.maximum(red * col_lo, red * col_hi)))
+    amax = max(1.0, float(np.max(np.abs(np.r_[col_lo, col_hi]))))
+    mag = float(mu @ (abs(Rall) @ np.full(ncol, amax) + np.abs(ball))) + float(
+        np.abs(cost).sum()) * amax
+    val += 8.0 * _EPS * (ncol + Rall.shape[0] + 4) * mag
+    z = np.clip(x[:n], lw, up)
+    W = x[n:]
+    err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
+    score = _scatter(iu, ju, err, err, n)
+    return val, z, score
+
+
+def _psd_cuts(
+    Wf: FloatArray, z: FloatArray, iu: NDArray[np.intp], ju: NDArray[np.intp], ncol: int,
+    n: int,
+) -> tuple[Any, FloatArray] | None:
+    """Tangent cuts of ``W - z z' >= 0`` at the LP point, for its negative eigenvectors.
+
+    For any ``v``, ``(v'z)^2 <= v'Wv`` holds at ``W = z z'`` and the square is above its tangent
+    at ``zh``: ``v'Wv >= 2 (v'zh)(v'z) - (v'zh)^2``, a valid linear row; it cuts off the LP
+    point when ``v'(W - zh zh')v < 0``.  Also the tangents of ``z_i^2`` at ``zh_i``.
+    """
+    import scipy.sparse as sp
+
+    w, V = np.linalg.eigh(Wf - np.outer(z, z))
+    vecs = [V[:, k] for k in np.flatnonzero(w < -1e-9)]
+    diag_gap = np.diag(Wf) - z * z
+    for i in np.flatnonzero(diag_gap < -1e-9):
+        e = np.zeros(n)
+        e[i] = 1.0
+        vecs.append(e)
+    if not vecs:
+        return None
+    Vm = np.array(vecs)  # (k, n)
+    k = Vm.shape[0]
+    vz = Vm @ z
+    coefW = Vm[:, iu] * Vm[:, ju] * np.where(iu == ju, 1.0, 2.0)[None, :]
+    # -v'Wv + 2 (v'zh) v'z <= (v'zh)^2
+    rows = np.hstack([2.0 * vz[:, None] * Vm, -coefW])
+    R = sp.csr_matrix(rows)
+    R.eliminate_zeros()
+    assert R.shape == (k, ncol)
+    return R, vz * vz
+
+
+def _lp_sparse(
+    cost: FloatArray,
+    col_lo: FloatArray,
+    col_hi: FloatArray,
+    R: Any,
+    row_hi: FloatArray,
+    h: Any,
+) -> tuple[FloatArray, FloatArray] | None:
+    """:func:`_lp` for a scipy CSC matrix."""
+    import highspy
+
+    nrow, ncol = R.shape
+    lp = highspy.HighsLp()
+    lp.num_col_ = ncol
+    lp.num_row_ = nrow
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(cost, dtype=float)
+    inf = highspy.kHighsInf
+    lp.col_lower_ = np.asarray(col_lo, dtype=float)
+    lp.col_upper_ = np.asarray(col_hi, dtype=float)
+    lp.row_lower_ = np.full(nrow, -inf)
+    lp.row_upper_ = np.asarray(row_hi, dtype=float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = R.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = R.indices.astype(np.int32)
+    lp.a_matrix_.value_ = R.data.astype(float)
+    h.passModel(lp)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    sol = h.getSolution()
+    x = np.asarray(sol.col_value, dtype=float)
+    y = np.abs(np.asarray(sol.row_dual, dtype=float))
+    if x.shape[0] != ncol or not np.all(np.isfinite(x)) or not np.all(np.isfinite(y)):
+        return None
+    return x, y
+
+
 def _empty_certificate(
     G: FloatArray, g: FloatArray, lw: FloatArray, up: FloatArray, h: Any
 ) -> bool:
@@ -399,6 +640,58 @@ class _Ascent:
             curv = float(d @ Q @ d)
             t = 1.0 if curv >= 0.0 else min(1.0, -slope / (2.0 * curv))
             z = np.clip(z + t * d, 0.0, 1.0)
+        return self.polish(z)
+
+    def polish(self, z: FloatArray) -> FloatArray:
+        """Exact stationary point on the face of ``z`` (its active rows and bounds), if better.
+
+        Solves the KKT system of the face by least squares; the candidate replaces ``z`` only
+        if it satisfies every row and bound and its value is not lower.
+        """
+        Q, q, G, g = self.Q, self.q, self.G, self.g
+        n = z.shape[0]
+        act_lo = z <= 1e-9
+        act_hi = z >= 1.0 - 1e-9
+        act_r = (G @ z - g) >= -1e-9 * (1.0 + np.abs(g)) if G.shape[0] else np.zeros(0, bool)
+        E = np.eye(n)
+        M = np.vstack([E[act_lo], E[act_hi], G[act_r]])
+        r = np.r_[np.zeros(int(act_lo.sum())), np.ones(int(act_hi.sum())), g[act_r]]
+        e = M.shape[0]
+        K = np.block([[2.0 * Q, -M.T], [M, np.zeros((e, e))]])
+        sol, *_ = np.linalg.lstsq(K, np.r_[-q, r], rcond=None)
+        cand = sol[:n]
+        if not np.all(np.isfinite(cand)) or np.any(cand < -1e-12) or np.any(cand > 1 + 1e-12):
+            return z
+        cand = np.clip(cand, 0.0, 1.0)
+        if _violation(G, g, cand) > 0.1 * FEAS_TOL:
+            return z
+        if float(cand @ Q @ cand + q @ cand) >= float(z @ Q @ z + q @ z):
+            return cand
+        return z
+
+    def slsqp(self, z: FloatArray) -> FloatArray:
+        """SLSQP (scipy) from ``z``; its point replaces ``z`` only if feasible and better."""
+        import warnings
+
+        from scipy.optimize import minimize
+
+        Q, q, G, g = self.Q, self.q, self.G, self.g
+        cons = [{"type": "ineq", "fun": lambda v: g - G @ v, "jac": lambda v: -G}]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                res = minimize(lambda v: -(v @ Q @ v + q @ v), z,
+                               jac=lambda v: -(2.0 * Q @ v + q), bounds=[(0.0, 1.0)] * z.shape[0],
+                               constraints=cons, method="SLSQP",
+                               options={"maxiter": 200, "ftol": 1e-14})
+            except (ValueError, np.linalg.LinAlgError):  # pragma: no cover - scipy failure
+                return z
+        cand = np.clip(np.asarray(res.x, dtype=float), 0.0, 1.0)
+        if not np.all(np.isfinite(cand)) or _violation(G, g, cand) > 0.1 * FEAS_TOL:
+            return z
+        cand = self.polish(cand)
+        if float(cand @ Q @ cand + q @ cand) > float(z @ Q @ z + q @ z):
+            return cand
         return z
 
 
@@ -440,6 +733,9 @@ class _PolySolver:
         if _violation(self.G, self.g, z) > FEAS_TOL:
             return
         val = float(z @ self.Q @ z + self.q @ z)
+        if val > self.best_val and ascend:
+            z = self.ascent.slsqp(z)
+            val = float(z @ self.Q @ z + self.q @ z)
         if val > self.best_val:
             self.best_val, self.best_z = val, z.copy()
 
@@ -450,6 +746,13 @@ class _PolySolver:
         lw, up, ok = _tighten(self.G, self.g, lw, up)
         if not ok:
             return -math.inf, None, None, lw, up
+        if RLT:
+            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h)
+            if lifted is not None:
+                b, z, score = lifted
+                self._offer_relaxed(z)
+                return b, z, score, lw, up
+        # the McCormick-Lagrangian LP: the fallback when the lifted LP fails
         rx = _relax(self.Q, self.q, lw, up)
         out = _mccormick_lp(rx, self.Q, self.G, self.g, lw, up, self.h)
         if out is None:
@@ -460,9 +763,13 @@ class _PolySolver:
             return b, zb, up - lw, lw, up
         z, lam, y, gap = out
         b, _ = _bound(rx, lam, y, self.G, self.g, lw, up)
+        self._offer_relaxed(z)
+        return b, z, gap, lw, up
+
+    def _offer_relaxed(self, z: FloatArray) -> None:
+        """Offer a relaxation point; ascend from it when it improves (or every 16th node)."""
         improve = self.best_z is None or float(z @ self.Q @ z + self.q @ z) > self.best_val
         self.offer(z, ascend=improve or self.nodes % 16 == 1)
-        return b, z, gap, lw, up
 
     def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
         self.seq += 1
