@@ -866,9 +866,23 @@ class NonStationaryPolicy:
         if delta > 0.0:
             self.relaxed += 1
             self.max_violation = max(self.max_violation, delta)
-        att = _nonstationary_attack(self.design, self.protocol, xv, self.region, tol=self.tol,
-                                    max_nodes=self.max_nodes, constraint=self.constraint,
-                                    burn_in=self.burn_in, bounds=(L, U))
+
+        def solve(Lw: FloatArray, Uw: FloatArray) -> NonStationaryAttack:
+            return _nonstationary_attack(self.design, self.protocol, xv, self.region,
+                                         tol=self.tol, max_nodes=self.max_nodes,
+                                         constraint=self.constraint, burn_in=self.burn_in,
+                                         bounds=(Lw, Uw))
+
+        try:
+            att = solve(L, U)
+        except InputError:
+            # a window widened to the margin of feasibility that the LP tolerances reject:
+            # widen by 1e-7 more (running-mean units) rather than stop the simulation
+            _, _, J = _window_bounds(self.constraint, *_step_bounds(self.region),
+                                     self.design.horizon, burn_in=self.burn_in, start=t,
+                                     steps=t + self.design.horizon if self.steps is None
+                                     else self.steps, delivered=S)
+            att = solve(L - 1e-7 * J, U + 1e-7 * J)
         if not att.certified:
             self.uncertified += 1
         return att

@@ -224,6 +224,8 @@ def _new_highs() -> Any:
     h.setOptionValue("output_flag", False)
     h.setOptionValue("threads", 1)
     h.setOptionValue("presolve", "off")
+    # LP points become incumbents: keep HiGHS's row violations below FEAS_TOL
+    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
     return h
 
 
