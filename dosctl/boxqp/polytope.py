@@ -84,7 +84,7 @@ FEAS_TOL = 1e-9
 #: Whether nodes are bounded by the lifted (RLT) LP (else the McCormick-Lagrangian one).
 RLT = True
 #: Largest number of cutting-plane rounds of RLT products per node LP.
-RLT_ROUNDS = 8
+RLT_ROUNDS = 3
 #: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
