@@ -25,8 +25,12 @@ All are valid for ``W = z z'`` on the polytope, so for *any* row multipliers ``m
 :math:`f \le \mu^\top r + \max_{\text{cols}} (\text{cost} - R^\top \mu)^\top (z, W)`,
 the maximum of an affine function over the column bounds (each ``W_ij`` in the interval of
 ``z_i z_j`` on the box), in closed form.  HiGHS's duals only propose ``mu``; the bound is our
-arithmetic with a rounding allowance.  On the attack problems the root usually closes the
-gap.  If that LP fails, the node falls back to the separable bound below.
+arithmetic with a rounding allowance.  Tangent cuts of the semidefinite condition
+:math:`W - z z^\top \succeq 0` at the LP point (:math:`v^\top W v \ge 2 (v^\top \hat z)
+(v^\top z) - (v^\top \hat z)^2` for its negative eigenvectors ``v``, valid for ``W = z z'``)
+are added with the product rows; they close the gap at interior optima (concave directions).
+On the attack problems the root usually closes the gap.  If that LP fails, the node falls
+back to the separable bound below.
 
 **Fallback bound.**  On a node box ``[l, u]`` every product ``2 Q_ij z_i z_j`` is
 over-estimated by a convex combination (multiplier :math:`\lambda_{ij} \in [0, 1]`) of the two
@@ -49,13 +53,20 @@ shrinks the node box.
 
 **Incumbents** are points of the polytope: the LP's primal point of every node, improved by
 Frank-Wolfe ascent over the whole polytope (a linear program per step, exact line search on
-the quadratic), are checked against the rows (violation at most :data:`FEAS_TOL` relative) and
-clipped to the box.  The returned point is the best checked one.
+the quadratic), then by an exact stationary point on the active face and by SLSQP (scipy),
+each accepted only if it satisfies the rows and does not lower the value; every incumbent is
+checked against the rows (violation at most :data:`FEAS_TOL` relative) and clipped to the
+box.  The returned point is the best checked one.
 
 **Certificate.**  ``certified`` is True only when ``upper_bound - value <= tol * max(1,
 |value|)``; a run cut short by ``max_nodes`` or ``time_limit`` returns the largest open bound,
 valid, with ``certified`` False unless the gap happens to be closed.  Without rows the problem
 is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
+
+Over 500 lines for one reason: the two node bounds (lifted LP, and the separable fallback),
+their LPs, the incumbent heuristics and the search are one solver, written beside the box
+solver's modules without editing them; splitting the bounds into their own module is the
+natural next step.
 """
 
 from __future__ import annotations
