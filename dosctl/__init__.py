@@ -7,6 +7,7 @@ delivered (V = 1 means delivered).
 
 from . import plot as plot
 from ._version import __version__ as __version__
+from .attacks.budgeted import BudgetedAttack, budgeted_attack
 from .attacks.cost_increase import cost_increase_table
 from .attacks.detection_aware import (
     DetectionAwareAttack,
@@ -70,6 +71,7 @@ from .sweep import sweep
 __all__ = [
     "AlarmProbability",
     "AttackQuadratic",
+    "BudgetedAttack",
     "Calibration",
     "Channel",
     "ClosedLoopMoments",
@@ -108,6 +110,7 @@ __all__ = [
     "SystemConfig",
     "WindowMonitor",
     "alarm_probability",
+    "budgeted_attack",
     "calibrate",
     "check_region",
     "cost_increase_table",

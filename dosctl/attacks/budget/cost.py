@@ -1,0 +1,235 @@
+r"""Exact expected closed-loop cost of delivery schedules, batched, with its adjoint gradient.
+
+The recursion is the one of :func:`dosctl.expected_closed_loop_cost` (module notes of
+:mod:`dosctl.moments`): with ``S_k = E[X_k X_k']``, ``P_k = diag(p_k)``, ``E_k = E[v_k v_k']``
+(independent channels ``p p' + diag(p (1 - p))``, shared channel ``t 1 1'``),
+
+.. math::
+
+    S_{k+1} = A S_k A' - A S_k K' P_k B' - B P_k K S_k A' + B (E_k \circ K S_k K') B'
+    + \Sigma_W, \qquad J = \sum_{k=0}^{T-1} \mathrm{tr}(Q S_k) + \psi' (p_k \circ
+    \mathrm{diag}(K S_k K')),
+
+written here over a batch of schedules (``numpy`` broadcasting) because the structured
+families evaluate tens of thousands of them; :func:`dosctl.expected_closed_loop_cost` stays
+the reference (the tests compare the two to ``1e-12``).  ``J`` is the same number as
+:attr:`dosctl.ClosedLoopMoments.terminal_cost`, the cost ``dosctl reproduce`` reports.
+
+The gradient is the adjoint of the recursion: with ``Lambda_T = 0`` and
+``Lambda_k = Q + K' diag(psi p_k) K + A' Lambda A - A' Lambda B P K - (B P K)' Lambda A
++ K' (E_k \circ B' Lambda B) K`` (``Lambda = Lambda_{k+1}``),
+``dJ/dp_{k,i} = psi_i (K S_k K')_{ii} - 2 (B' Lambda A S_k K')_{ii} + <B' Lambda B \circ
+K S_k K', dE_k/dp_{k,i}>`` (tested against finite differences).
+
+A remark the structured families rely on: ``S_k`` is a polynomial in the means of steps
+``0..k-1`` of degree at most one in each of them (``E_k`` is ``p_i p_j`` off the diagonal and
+``p_i`` on it), so for a schedule constant from step ``d`` on, ``J`` is a polynomial of degree
+at most ``T - d`` in each channel's constant mean.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..._validate import FloatArray
+from ...design import MPCDesign
+from ...moments import expected_closed_loop_cost
+from ...protocols import Protocol
+
+__all__ = ["CostModel"]
+
+
+class CostModel:
+    """The exact expected closed-loop cost of schedules of delivery means over ``steps`` steps.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design (checked by the caller).
+    protocol : Protocol
+        The operator's protocol.
+    x0, x_cov : array_like or None
+        Initial state as for :func:`dosctl.expected_closed_loop_cost`.
+    steps : int
+        Run length ``T``.
+    """
+
+    def __init__(
+        self, design: MPCDesign, protocol: Protocol, x0: Any, x_cov: Any, steps: int
+    ) -> None:
+        plant = design.plant
+        self.design, self.protocol, self.steps = design, protocol, steps
+        self.x0, self.x_cov = x0, x_cov
+        self.m, self.n = plant.m, plant.n
+        self.shared = bool(plant.shared_channel)
+        self.A, self.B, self.Sw = plant.A, plant.B, plant.noise_cov
+        self.K = design.feedback_gain(protocol)
+        self.Q = design.Q
+        self.psi = np.diag(design.Psi)[: self.m].copy()
+        # the initial second moment, from the reference (one step)
+        ref = expected_closed_loop_cost(design, protocol, None, x0=x0, x_cov=x_cov, steps=1)
+        self.S0 = ref.second_moment[0].copy()
+        self.nominal_table = plant.channel.table(None, steps)
+
+    # ------------------------------------------------------------------ helpers
+    def table(self, z: FloatArray) -> FloatArray:
+        """A ``(steps, m)`` delivery table from monitor-shaped means ``(steps, dim)``."""
+        z = np.asarray(z, dtype=float)
+        return np.repeat(z, self.m, axis=-1) if self.shared else z
+
+    def _second(self, p: FloatArray) -> FloatArray:
+        """``E[v v']`` for a batch of means ``p`` (b, m)."""
+        if self.shared:
+            return p[:, :1, None] * np.ones((1, self.m, self.m))
+        E = p[:, :, None] * p[:, None, :]
+        idx = np.arange(self.m)
+        E[:, idx, idx] = p
+        return E
+
+    # ------------------------------------------------------------------ values
+    def costs(self, tables: FloatArray, start: FloatArray | None = None) -> FloatArray:
+        """Expected costs of a batch of ``(steps, m)`` tables, shape (b, steps, m) -> (b,).
+
+        ``start`` (b, n, n) replaces ``S_0`` (to continue from a common prefix); the tables
+        then cover the remaining steps only.
+        """
+        return self.prefix(tables, start)[1]
+
+    def prefix(
+        self, tables: FloatArray, start: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Second moments after a batch of (prefix) schedules and their accumulated costs.
+
+        Parameters
+        ----------
+        tables : ndarray, shape (b, d, m)
+            Schedules of ``d`` steps.
+        start : ndarray, shape (b, n, n) or (n, n), optional
+            Second moment at the first of these steps (default ``S_0``).
+
+        Returns
+        -------
+        S : ndarray, shape (b, n, n)
+            The second moment after the ``d`` steps.
+        cost : ndarray, shape (b,)
+            ``sum`` of the ``d`` expected stage costs.
+        """
+        P = np.asarray(tables, dtype=float)
+        b = P.shape[0]
+        S = np.broadcast_to(self.S0 if start is None else start, (b, self.n, self.n)).copy()
+        A, B, K, Q, psi = self.A, self.B, self.K, self.Q, self.psi
+        total = np.zeros(b)
+        Kt, At, Bt = K.T, A.T, B.T
+        diag = np.arange(self.m)
+        for k in range(P.shape[1]):
+            p = P[:, k, :]
+            T = K @ S @ Kt
+            total += np.sum(Q * S, axis=(1, 2)) + (p * T[:, diag, diag]) @ psi
+            BPK = (B * p[:, None, :]) @ K
+            AS = A @ S
+            ASBPK = AS @ np.swapaxes(BPK, 1, 2)
+            S = AS @ At - ASBPK - np.swapaxes(ASBPK, 1, 2) + B @ (self._second(p) * T) @ Bt
+            S += self.Sw
+            S = 0.5 * (S + np.swapaxes(S, 1, 2))
+        return S, total
+
+    def operators(self, p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The one-step linear maps of a batch of constant means ``p`` (b, m).
+
+        Returns ``L`` (b, n^2, n^2), the exact second-moment operator of
+        :func:`dosctl.moments.second_moment_operator` (row-major ``vec``), and ``w``
+        (b, n^2) with ``E[l_k] = w . vec(S_k)``.
+        """
+        p = np.asarray(p, dtype=float)
+        b, n = p.shape[0], self.n
+        A, B, K = self.A, self.B, self.K
+        BPK = (B * p[:, None, :]) @ K
+        AA = np.kron(A, A)
+        ABPK = np.einsum("ij,bkl->bikjl", A, BPK).reshape(b, n * n, n * n)
+        BPKA = np.einsum("bij,kl->bikjl", BPK, A).reshape(b, n * n, n * n)
+        BB = np.kron(B, B)
+        KK = np.kron(K, K)
+        Ev = self._second(p).reshape(b, -1)
+        L = AA - ABPK - BPKA + (BB[None] * Ev[:, None, :]) @ KK
+        Kq = np.einsum("ij,ik->ijk", K, K).reshape(self.m, n * n)  # rows vec(K_i' K_i)
+        w = self.Q.reshape(-1)[None] + (p * self.psi) @ Kq
+        return L, w
+
+    def constant_costs(
+        self, p: FloatArray, steps: int, start: FloatArray | None = None
+    ) -> FloatArray:
+        """Expected costs of ``steps`` steps at constant means ``p`` (b, m), from ``start``.
+
+        The same numbers as :meth:`costs` on constant tables, through the one-step operator
+        (faster for constant schedules).
+        """
+        p = np.asarray(p, dtype=float)
+        b, n = p.shape[0], self.n
+        L, w = self.operators(p)
+        S = np.broadcast_to(self.S0 if start is None else start, (b, n, n))
+        s = np.array(S.reshape(b, n * n))
+        sw = self.Sw.reshape(-1)
+        total = np.zeros(b)
+        for _ in range(steps):
+            total += np.einsum("bi,bi->b", w, s)
+            s = np.einsum("bij,bj->bi", L, s) + sw
+        return total
+
+    def cost(self, table: FloatArray) -> float:
+        """Expected cost of one ``(steps, m)`` table."""
+        return float(self.costs(np.asarray(table, dtype=float)[None])[0])
+
+    def reference_cost(self, table: FloatArray) -> float:
+        """:func:`dosctl.expected_closed_loop_cost` of one table (the authoritative value)."""
+        return expected_closed_loop_cost(
+            self.design, self.protocol, table, x0=self.x0, x_cov=self.x_cov, steps=self.steps
+        ).terminal_cost
+
+    def value_and_gradient(self, z: FloatArray) -> tuple[float, FloatArray]:
+        """Cost and its gradient in the monitor-shaped means ``z`` (steps, dim).
+
+        ``dim = 1`` on a shared channel (the gradient is then with respect to the one mean
+        of each step), ``m`` with independent channels.
+        """
+        P = self.table(z)
+        steps = P.shape[0]
+        A, B, K, Q, psi = self.A, self.B, self.K, self.Q, self.psi
+        S = self.S0.copy()
+        Ss = []
+        total = 0.0
+        for k in range(steps):
+            p = P[k]
+            Ss.append(S)
+            T = K @ S @ K.T
+            total += float(np.sum(Q * S) + np.sum(psi * p * np.diag(T)))
+            BPK = B @ (p[:, None] * K)
+            ASBPK = A @ S @ BPK.T
+            S = A @ S @ A.T - ASBPK - ASBPK.T + B @ (self._second(p[None])[0] * T) @ B.T + self.Sw
+            S = 0.5 * (S + S.T)
+        grad = np.zeros((steps, 1 if self.shared else self.m))
+        Lam = np.zeros_like(S)
+        for k in range(steps - 1, -1, -1):
+            p, S = P[k], Ss[k]
+            T = K @ S @ K.T
+            G = B.T @ Lam @ B
+            H = G * T
+            cross = np.diag(B.T @ Lam @ A @ S @ K.T)
+            if self.shared:
+                grad[k, 0] = float(np.sum(psi * np.diag(T)) - 2.0 * np.sum(cross) + np.sum(H))
+            else:
+                dH = 2.0 * (H @ p) - 2.0 * np.diag(H) * p + np.diag(H)
+                grad[k] = psi * np.diag(T) - 2.0 * cross + dH
+            BPK = B @ (p[:, None] * K)
+            E = self._second(p[None])[0]
+            Lam = (
+                Q
+                + K.T @ ((psi * p)[:, None] * K)
+                + A.T @ Lam @ A
+                - A.T @ Lam @ BPK
+                - BPK.T @ Lam @ A
+                + K.T @ (E * G) @ K
+            )
+            Lam = 0.5 * (Lam + Lam.T)
+        return total, grad

@@ -1,0 +1,490 @@
+r"""The worst attack against a delivery monitor under an exact alarm budget (issues 14 and 15).
+
+Beyond the paper.  The attacker fixes in advance a schedule of delivery means ``a_k`` (one
+per step, per channel; one per step on a shared channel) over a run of ``T = steps`` steps and
+solves
+
+.. math::
+
+    \max_{a \in [0, 1]^{T \times d}} J(a) = \sum_{k=0}^{T-1} E[l_k]
+    \quad\text{s.t.}\quad P_a(\text{monitor alarms by step } T) \le \beta,
+
+where ``J`` is the exact expected closed-loop cost of the run
+(:func:`dosctl.expected_closed_loop_cost`, the ``terminal_cost`` ``dosctl reproduce``
+reports; Section VII) and the alarm probability is the monitor's own exact dynamic programme
+for time-varying means (:meth:`dosctl.DeliveryMonitor.alarm_probability`).  For a monitor
+without an exact computation the constraint is the upper end of a seeded Monte Carlo
+interval, and the result says so (``alarm_method = "monte_carlo"``).
+
+The default budget is the monitor's detection probability of the paper's optimal IID attack on
+the detection region (Theorems 1-2, labels ``thm1``/``thm2``; the attack ``dosctl reproduce``
+runs, solved at the initial mean state), so attacks are compared at equal risk.  A given budget
+is used as given.
+
+Families
+--------
+``"iid"``
+    One constant mean per channel.  Searched on a grid, polished by SLSQP and **certified**
+    for exact monitors: cost and alarm are polynomials of degree ``<= T`` per channel mean,
+    recovered by Chebyshev interpolation, and a box subdivision with second-order Taylor
+    bounds gives an upper bound on the family's optimum
+    (:mod:`dosctl.attacks.budget.structured`).
+``"front-loaded"``
+    All means 0 for ``d`` steps, then a constant mean ``c`` per channel, over ``d = 0..T``
+    and ``c`` (``d = 0`` is IID); certified the same way, per ``d``.
+``"schedule"``
+    A free time-varying schedule: SLSQP on the exact cost (adjoint gradient) and the exact
+    alarm probability, from the best structured optima and seeded perturbations
+    (:mod:`dosctl.attacks.budget.schedule`); always ``"local"``.  Needs an exact monitor.
+
+Every schedule returned is accepted by the monitor's own computation (``P <= budget``
+exactly, or the Monte Carlo upper end ``<= budget``); a point that an optimiser returns beyond
+the budget is pulled back along the segment from an accepted start.  The problem is
+nonconvex: the overall ``status`` is ``"certified"`` only when every requested family is
+certified (so never when ``"schedule"`` is requested), and ``upper_bound`` then bounds the
+optimum over the union of the requested families.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from .._validate import FloatArray, as_int
+from ..design import MPCDesign, parse_design_protocol
+from ..detection import DetectionRegion, check_region
+from ..errors import DimensionError, InputError, ProbabilityError
+from ..monitors import AlarmProbability, DeliveryMonitor
+from ..monitors.base import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS
+from ..protocols import Protocol
+from .budget.alarm import AlarmModel
+from .budget.cost import CostModel
+from .budget.schedule import search_schedule
+from .budget.structured import FamilyResult, search_structured
+from .named import iid_delivery
+
+__all__ = ["FAMILIES", "MAX_STRUCTURED_CHANNELS", "BudgetedAttack", "budgeted_attack"]
+
+#: The families of :func:`budgeted_attack`.
+FAMILIES = ("iid", "front-loaded", "schedule")
+#: Largest number of monitored channels of the gridded structured families.
+MAX_STRUCTURED_CHANNELS = 3
+_GRID = {1: 101, 2: 101, 3: 21}
+_GRID_FRONT = {1: 41, 2: 21, 3: 9}
+
+
+@dataclass(frozen=True)
+class BudgetedAttack:
+    """The worst schedule of delivery means found against a monitor under an alarm budget.
+
+    Attributes
+    ----------
+    delivery : ndarray, shape (steps, m)
+        True delivery means per step and input (equal columns on a shared channel).
+    expected_cost : float
+        Exact expected closed-loop cost of the run (:func:`dosctl.expected_closed_loop_cost`,
+        ``terminal_cost``).
+    nominal_cost : float
+        The same at the nominal means.
+    cost_increase : float
+        ``expected_cost - nominal_cost``.
+    alarm_probability : float
+        ``P(alarm by step steps)`` under ``delivery`` (Monte Carlo: the point estimate).
+    alarm_method : {"exact", "monte_carlo"}
+        How it was computed.
+    alarm_interval : tuple of float
+        Its interval (equal ends when exact); the constraint is on the upper end.
+    budget : float
+        ``beta``.
+    budget_source : str
+        ``"given"`` or ``"iid boundary attack"`` (the default budget).
+    family : str
+        The family of the winner.
+    status : {"certified", "local"}
+        ``"certified"``: every requested family certified and ``upper_bound`` bounds them all.
+    upper_bound : float or None
+        Certified bound on the optimum over the requested families (``None`` unless certified).
+    families : pandas.DataFrame
+        One row per requested family: ``family, expected_cost, cost_increase,
+        alarm_probability, alarm_method, status, upper_bound, drop_steps, seconds, note``.
+    steps : int
+        Run length.
+    protocol : Protocol
+        The operator's protocol.
+    monitor : DeliveryMonitor
+        The monitor.
+    """
+
+    delivery: FloatArray
+    expected_cost: float
+    nominal_cost: float
+    cost_increase: float
+    alarm_probability: float
+    alarm_method: str
+    alarm_interval: tuple[float, float]
+    budget: float
+    budget_source: str
+    family: str
+    status: str
+    upper_bound: float | None
+    families: pd.DataFrame
+    steps: int
+    protocol: Protocol
+    monitor: DeliveryMonitor = field(repr=False)
+
+    @property
+    def schedule(self) -> FloatArray:
+        """The means as the monitor sees them, shape (steps, monitor.dim)."""
+        return self.delivery[:, :1].copy() if self.monitor.shared else self.delivery.copy()
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One-row summary (the schedule itself is :attr:`delivery`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``protocol, steps, monitor, budget, budget_source, family, status,
+            expected_cost, nominal_cost, cost_increase, alarm_probability, alarm_method,
+            alarm_ci_low, alarm_ci_high, upper_bound``.
+        """
+        return pd.DataFrame([{
+            "protocol": self.protocol.value,
+            "steps": self.steps,
+            "monitor": repr(self.monitor),
+            "budget": self.budget,
+            "budget_source": self.budget_source,
+            "family": self.family,
+            "status": self.status,
+            "expected_cost": self.expected_cost,
+            "nominal_cost": self.nominal_cost,
+            "cost_increase": self.cost_increase,
+            "alarm_probability": self.alarm_probability,
+            "alarm_method": self.alarm_method,
+            "alarm_ci_low": self.alarm_interval[0],
+            "alarm_ci_high": self.alarm_interval[1],
+            "upper_bound": np.nan if self.upper_bound is None else self.upper_bound,
+        }])
+
+    def verify(
+        self,
+        realizations: int = DEFAULT_REALIZATIONS,
+        seed: int = 0,
+        confidence: float = DEFAULT_CONFIDENCE,
+    ) -> AlarmProbability:
+        """Monte Carlo of the same monitor under :attr:`delivery` (an independent check).
+
+        Parameters
+        ----------
+        realizations : int, optional
+            Runs (default 20000).
+        seed : int, optional
+            Seed (default 0).
+        confidence : float, optional
+            Level of the Clopper-Pearson interval (default 0.99).
+
+        Returns
+        -------
+        AlarmProbability
+            ``method = "monte_carlo"``; ``.ci_high[-1] >= alarm_probability`` is expected at
+            the interval's confidence, and ``.contains`` compares with exact values.
+        """
+        return self.monitor.alarm_probability(
+            self.schedule,
+            self.steps,
+            method="monte_carlo",
+            realizations=realizations,
+            seed=seed,
+            confidence=confidence,
+        )
+
+
+# =========================================================================== checks
+def _check_budget(budget: Any) -> float | None:
+    if budget is None:
+        return None
+    if isinstance(budget, (bool, np.bool_)) or not isinstance(
+        budget, (int, float, np.integer, np.floating)
+    ):
+        raise InputError(f"budget must be None or a number in [0, 1]; found {budget!r}")
+    b = float(budget)
+    if not 0.0 <= b <= 1.0:  # also rejects nan
+        raise ProbabilityError(f"budget must lie in [0, 1] (an alarm probability); found {b!r}")
+    return b
+
+
+def _check_families(families: Any) -> tuple[str, ...]:
+    if isinstance(families, str):
+        families = (families,)
+    try:
+        fams = tuple(families)
+    except TypeError:
+        raise InputError(
+            f"families must be a sequence of names from {FAMILIES}; found {families!r}"
+        ) from None
+    if not fams:
+        raise InputError(f"families must name at least one of {FAMILIES}; found none")
+    for f in fams:
+        if f not in FAMILIES:
+            raise InputError(f"families: unknown family {f!r}; expected one of {FAMILIES}")
+    if len(set(fams)) != len(fams):
+        raise InputError(f"families must not repeat a name; found {list(fams)}")
+    return fams
+
+
+def _check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor:
+    if not isinstance(monitor, DeliveryMonitor):
+        raise InputError(
+            f"monitor must be a DeliveryMonitor; found {type(monitor).__name__} {monitor!r}"
+        )
+    mon = monitor
+    plant = design.plant
+    shared = bool(plant.shared_channel)
+    want = 1 if shared else plant.m
+    if mon.shared != shared or mon.dim != want:
+        kind = "a shared channel (dim 1)" if shared else f"{plant.m} independent channels"
+        found = "a shared channel" if mon.shared else f"{mon.dim} independent channel(s)"
+        raise DimensionError(
+            f"monitor must watch the plant's channel model, {kind}; found {found} ({mon!r})"
+        )
+    return mon
+
+
+def _row(name: str, r: FamilyResult, nominal: float) -> dict[str, Any]:
+    ap = r.alarm
+    return {
+        "family": name,
+        "expected_cost": r.cost,
+        "cost_increase": r.cost - nominal,
+        "alarm_probability": float(ap.values[-1]) if isinstance(ap, AlarmProbability) else np.nan,
+        "alarm_method": ap.method if isinstance(ap, AlarmProbability) else "",
+        "status": r.status,
+        "upper_bound": r.upper_bound,
+        "drop_steps": r.drop_steps,
+        "seconds": r.seconds,
+        "note": r.note,
+    }
+
+
+# =========================================================================== entrance
+def budgeted_attack(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    monitor: DeliveryMonitor,
+    *,
+    steps: int,
+    budget: float | None = None,
+    region: DetectionRegion | None = None,
+    families: Sequence[str] = FAMILIES,
+    x0: Any = None,
+    x_cov: Any = None,
+    seed: int = 0,
+    grid: int | None = None,
+    certify_rtol: float = 1e-4,
+    random_starts: int = 2,
+    schedule_iterations: int = 60,
+    realizations: int = DEFAULT_REALIZATIONS,
+    confidence: float = DEFAULT_CONFIDENCE,
+    progress: bool | None = None,
+) -> BudgetedAttack:
+    r"""The worst schedule of delivery means against ``monitor`` with ``P(alarm by T) <= beta``.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design; its plant fixes the channel model.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    monitor : DeliveryMonitor
+        The operator's monitor, of the plant's channel model (one statistic on a shared
+        channel, ``m`` with independent channels).
+    steps : int
+        Run length ``T >= 1`` (cost and alarm over the same run).
+    budget : float, optional
+        ``beta`` in ``[0, 1]``.  ``None``: the monitor's detection probability of the paper's
+        optimal IID attack on ``region`` (the Monte Carlo upper end for a monitor without an
+        exact computation), so that the attack is compared at equal risk.
+    region : DetectionRegion, optional
+        The paper's detection region ``C(M, L)`` (label ``eq:region``); required when
+        ``budget`` is ``None``.  Its IID attack is also a candidate of the ``"iid"`` family.
+    families : sequence of str, optional
+        Any of ``"iid"``, ``"front-loaded"``, ``"schedule"`` (module notes).
+    x0, x_cov : array_like, optional
+        Initial state as for :func:`dosctl.expected_closed_loop_cost` (``None``: the plant's
+        ``x_mean`` and ``x_cov``); the IID attack of the default budget is solved at ``x0``
+        (or ``x_mean``).
+    seed : int, optional
+        Seed of the schedule family's perturbed starts and of every Monte Carlo (default 0).
+    grid : int, optional
+        Grid points per channel of the IID search (default 101; the front-loaded family uses
+        a coarser grid per drop length).  The certificate subdivides from there.
+    certify_rtol : float, optional
+        A family is ``"certified"`` when its bound exceeds its value by at most
+        ``certify_rtol * |nominal_cost|`` (default ``1e-4``).
+    random_starts : int, optional
+        Seeded perturbed starts of the schedule family (default 2).
+    schedule_iterations : int, optional
+        SLSQP iterations per start (default 60).
+    realizations : int, optional
+        Monte Carlo runs where no exact alarm probability exists (default 20000).
+    confidence : float, optional
+        Level of the Monte Carlo interval (default 0.99).
+    progress : bool, optional
+        A tqdm bar over the families (``None``: only on a terminal).
+
+    Returns
+    -------
+    BudgetedAttack
+
+    Raises
+    ------
+    InputError
+        A bad argument (named in the message): ``steps < 1``, an unknown or repeated family,
+        ``budget=None`` without ``region``, a monitor that is not a
+        :class:`~dosctl.DeliveryMonitor`; or no schedule of the requested families meets the
+        budget (the message gives the least alarm probability met).
+    ProbabilityError
+        ``budget`` outside ``[0, 1]``.
+    DimensionError
+        A monitor of another channel model or dimension than the plant; more than
+        :data:`MAX_STRUCTURED_CHANNELS` channels for the structured families.
+    RegionError
+        ``region`` does not fit the plant's channel.
+
+    Examples
+    --------
+    >>> import dosctl
+    >>> cfg = dosctl.load_system()
+    >>> mon = dosctl.RunningMeanMonitor(cfg.region("shared"), burn_in=10)
+    >>> r = budgeted_attack(cfg.designs["shared"], "udp", mon, steps=50,
+    ...                     region=cfg.region("shared"), families=("iid",))
+    >>> (r.status, r.alarm_probability <= r.budget)
+    ('certified', True)
+    """
+    design, proto = parse_design_protocol(design, protocol)
+    steps = as_int("steps", steps, minimum=1)
+    mon = _check_monitor(monitor, design)
+    beta = _check_budget(budget)
+    fams = _check_families(families)
+    seed = as_int("seed", seed, minimum=0)
+    random_starts = as_int("random_starts", random_starts, minimum=0)
+    schedule_iterations = as_int("schedule_iterations", schedule_iterations, minimum=1)
+    realizations = as_int("realizations", realizations, minimum=1)
+    if isinstance(certify_rtol, bool) or not isinstance(certify_rtol, (int, float)) or not (
+        certify_rtol >= 0.0
+    ):
+        raise InputError(f"certify_rtol must be a number >= 0; found {certify_rtol!r}")
+    if region is not None:
+        region = check_region(region, design.plant.channel)
+    if beta is None and region is None:
+        raise InputError(
+            "region is required when budget is None (the default budget is the detection "
+            "probability of the paper's IID attack on the region); found region=None"
+        )
+    dim = mon.dim
+    structured = [f for f in fams if f != "schedule"]
+    if structured and dim > MAX_STRUCTURED_CHANNELS:
+        raise DimensionError(
+            f"the iid and front-loaded families grid at most {MAX_STRUCTURED_CHANNELS} "
+            f"channels; found a monitor of {dim}"
+        )
+    grid_iid = _GRID[min(dim, 3)] if grid is None else as_int("grid", grid, minimum=2)
+    grid_front = _GRID_FRONT[min(dim, 3)] if grid is None else max(2, grid // 5)
+
+    cost = CostModel(design, proto, x0, x_cov, steps)
+    alarm = AlarmModel(mon, steps, realizations=realizations, seed=seed, confidence=confidence)
+    nominal = cost.reference_cost(cost.nominal_table)
+    tol = certify_rtol * abs(nominal)
+    extra: list[FloatArray] = []
+    if region is not None:
+        x_at = design.plant.x_mean if x0 is None else x0
+        a = iid_delivery(design, proto, region, x_at)
+        z_iid = np.tile(a[:dim] if not mon.shared else a[:1], (steps, 1))
+        extra.append(z_iid)
+    source = "given"
+    if beta is None:
+        beta = alarm.value(extra[0])
+        source = "iid boundary attack"
+
+    results: dict[str, FamilyResult] = {}
+    bar = tqdm(
+        total=len(fams), desc="budgeted_attack", unit="family", leave=False,
+        disable=None if progress is None or progress else True,
+    )
+    for name in ("iid", "front-loaded"):
+        if name in fams:
+            t0 = time.perf_counter()
+            drops = [0] if name == "iid" else list(range(steps + 1))
+            g = grid_iid if name == "iid" else grid_front
+            r = search_structured(cost, alarm, beta, drops, g, tol, extra)
+            r.seconds = time.perf_counter() - t0
+            results[name] = r
+            bar.update(1)
+    if "schedule" in fams:
+        t0 = time.perf_counter()
+        starts = sorted(
+            (r for r in results.values() if r.z is not None), key=lambda r: -r.cost
+        )
+        exact = alarm.exact and all(
+            alarm.channel(i, np.zeros(steps)) is not None for i in range(dim)
+        )
+        if not starts:  # no structured start asked for: the IID family gives one
+            s = search_structured(cost, alarm, beta, [0], grid_iid, tol, extra)
+            starts = [s] if s.z is not None else []
+        if starts and exact:
+            r = search_schedule(
+                cost, alarm, beta, [s.z for s in starts if s.z is not None],
+                random_starts=random_starts, seed=seed, maxiter=schedule_iterations,
+            )
+        elif starts:
+            best = starts[0]
+            r = FamilyResult(best.z, best.cost, best.alarm, "local", np.nan, best.drop_steps,
+                             "not optimised: the monitor has no exact alarm probability "
+                             "(Monte Carlo gives no gradient); best structured start")
+        else:
+            r = FamilyResult(None, np.nan, None, "local", np.nan, 0,
+                             "no structured start meets the budget")
+        r.seconds = time.perf_counter() - t0
+        results["schedule"] = r
+        bar.update(1)
+    bar.close()
+
+    table = pd.DataFrame([_row(n, results[n], nominal) for n in fams])
+    found = [(n, r) for n, r in results.items() if r.z is not None]
+    if not found:
+        raise InputError(
+            f"budget {beta!r}: no schedule of the families {list(fams)} meets it "
+            f"(alarm probability <= budget); found none"
+        )
+    name, win = max(found, key=lambda t: t[1].cost)
+    all_cert = all(r.status == "certified" for r in results.values())
+    upper = None
+    if all_cert:
+        upper = max(float(r.upper_bound) for r in results.values())
+        if upper - win.cost > tol:  # pragma: no cover - each family is within tol
+            all_cert, upper = False, None
+    ap = win.alarm
+    assert isinstance(ap, AlarmProbability) and win.z is not None
+    return BudgetedAttack(
+        delivery=cost.table(win.z),
+        expected_cost=win.cost,
+        nominal_cost=nominal,
+        cost_increase=win.cost - nominal,
+        alarm_probability=float(ap.values[-1]),
+        alarm_method=ap.method,
+        alarm_interval=(float(ap.ci_low[-1]), float(ap.ci_high[-1])),
+        budget=beta,
+        budget_source=source,
+        family=name,
+        status="certified" if all_cert else "local",
+        upper_bound=upper,
+        families=table,
+        steps=steps,
+        protocol=proto,
+        monitor=mon,
+    )

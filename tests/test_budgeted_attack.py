@@ -1,0 +1,270 @@
+"""Tests of dosctl.attacks.budgeted: the worst schedule against a monitor under an alarm budget."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from dosctl import (
+    BudgetedAttack,
+    CusumMonitor,
+    DetectionRegion,
+    EWMAMonitor,
+    RunningMeanMonitor,
+    WindowMonitor,
+    budgeted_attack,
+    expected_closed_loop_cost,
+    load_system,
+    simulate,
+)
+from dosctl.attacks.budget.alarm import AlarmModel
+from dosctl.attacks.budget.cost import CostModel
+from dosctl.attacks.budget.structured import _nodes, _Polys
+from dosctl.errors import DimensionError, InputError, ProbabilityError
+from dosctl.moments import second_moment_operator
+from dosctl.protocols import as_protocol
+
+STEPS = 14
+BURN = 4
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_system()
+
+
+def monitors(channel: str) -> dict[str, object]:
+    """Several monitors of the paper's channel ``channel`` (small enough to be fast)."""
+    mu: float | list[float] = 0.7 if channel == "shared" else [0.7, 0.01]
+    region = DetectionRegion(mu, 0.1)
+    return {
+        "running-mean": RunningMeanMonitor(region, burn_in=BURN),
+        "window": WindowMonitor(mu, 0.3, window=4),
+        "cusum": CusumMonitor(mu, 1.0, drift=0.1),
+    }
+
+
+def exact_alarm(mon, r: BudgetedAttack) -> float:
+    return float(mon.alarm_probability(r.schedule, r.steps, method="exact").values[-1])
+
+
+# --------------------------------------------------------------------------- the cost engine
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+@pytest.mark.parametrize("protocol", ["udp", "tcp"])
+def test_cost_engine_equals_moments(cfg, channel, protocol):
+    design = cfg.designs[channel]
+    cm = CostModel(design, as_protocol(protocol), None, None, STEPS)
+    dim = 1 if cm.shared else design.plant.m
+    rng = np.random.default_rng(3)
+    z = rng.uniform(size=(6, STEPS, dim))
+    tables = cm.table(z)
+    ref = [
+        expected_closed_loop_cost(design, protocol, t, steps=STEPS).terminal_cost for t in tables
+    ]
+    np.testing.assert_allclose(cm.costs(tables), ref, rtol=1e-12, atol=0)
+    # constant schedules through the one-step operator, and the operator itself
+    c = cm.table(rng.uniform(size=(4, dim)))
+    L, _ = cm.operators(c)
+    for i in range(4):
+        np.testing.assert_allclose(
+            L[i], second_moment_operator(design, protocol, c[i]), rtol=0, atol=1e-13
+        )
+    np.testing.assert_allclose(
+        cm.constant_costs(c, STEPS), cm.costs(np.repeat(c[:, None], STEPS, 1)), rtol=1e-11
+    )
+    # a prefix then the rest equals the whole
+    S, pre = cm.prefix(tables[:, :5])
+    np.testing.assert_allclose(pre + cm.costs(tables[:, 5:], S), ref, rtol=1e-11)
+    # adjoint gradient against central differences of the reference
+    v, g = cm.value_and_gradient(z[0])
+    assert v == pytest.approx(ref[0], rel=1e-12)
+    h = 1e-6
+    for k, i in [(0, 0), (5, dim - 1), (STEPS - 1, 0)]:
+        zp, zm = z[0].copy(), z[0].copy()
+        zp[k, i] += h
+        zm[k, i] -= h
+        fd = (cm.reference_cost(cm.table(zp)) - cm.reference_cost(cm.table(zm))) / (2 * h)
+        assert g[k, i] == pytest.approx(fd, rel=1e-6, abs=1e-8)
+
+
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+def test_chebyshev_interpolants_are_the_functions(cfg, channel):
+    """Cost and alarm are polynomials of degree <= n: the interpolants equal them."""
+    design = cfg.designs[channel]
+    cm = CostModel(design, as_protocol("udp"), None, None, STEPS)
+    mon = monitors(channel)["running-mean"]
+    am = AlarmModel(mon, STEPS, realizations=10, seed=0, confidence=0.99)
+    d = 3
+    S, pre = cm.prefix(np.zeros((1, d, design.plant.m)))
+    poly = _Polys(cm, am, d, S[0], float(pre[0]))
+    rng = np.random.default_rng(0)
+    for c in rng.uniform(size=(5, mon.dim)):
+        z = np.vstack([np.zeros((d, mon.dim)), np.tile(c, (STEPS - d, 1))])
+        J, dJ, P, _ = poly.evaluate(c[None])
+        assert J[0] == pytest.approx(cm.reference_cost(cm.table(z)), rel=1e-11)
+        exact = mon.alarm_probability(z, STEPS, method="exact").values[-1]
+        assert P[0] == pytest.approx(exact, abs=1e-12)
+        # the derivative polynomial against a central difference of the reference
+        h = 1e-6
+        e = np.zeros(mon.dim)
+        e[0] = h
+        zp = z.copy()
+        zm = z.copy()
+        zp[d:] += e
+        zm[d:] -= e
+        fd = (cm.reference_cost(cm.table(zp)) - cm.reference_cost(cm.table(zm))) / (2 * h)
+        assert dJ[0, 0] == pytest.approx(fd, rel=1e-5)
+    # the curvature bound dominates the second difference found on a fine line
+    x = np.linspace(0.0, 1.0, 2001)
+    pts = np.tile(rng.uniform(size=mon.dim), (x.size, 1))
+    pts[:, 0] = x
+    J = poly.evaluate(pts)[0]
+    second = np.abs(np.diff(J, 2)) / (x[1] - x[0]) ** 2
+    assert second.max() <= poly.MJ[0, 0]
+    assert _nodes(4).min() > 0.0 and _nodes(4).max() < 1.0
+
+
+# --------------------------------------------------------------------------- the budget
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+@pytest.mark.parametrize("protocol", ["udp", "tcp"])
+def test_never_exceeds_budget_exact(cfg, channel, protocol):
+    design = cfg.designs[channel]
+    for name, mon in monitors(channel).items():
+        fa = float(mon.false_alarm_probability(STEPS).values[-1])
+        for budget in (0.0, 0.5 * fa, min(1.0, fa + 0.02)):
+            try:
+                r = budgeted_attack(
+                    design, protocol, mon, steps=STEPS, budget=budget,
+                    families=("iid", "front-loaded"),
+                )
+            except InputError as exc:  # only when nothing meets the budget
+                assert "no schedule" in str(exc)
+                assert budget < fa  # above the false alarm the nominal-like means meet it
+                continue
+            assert r.alarm_method == "exact"
+            assert r.budget == budget  # a given budget is never replaced
+            p = exact_alarm(mon, r)
+            assert p == r.alarm_probability
+            assert p <= budget, (name, budget, p)
+            assert set(r.families["family"]) == {"iid", "front-loaded"}
+            assert (r.families["alarm_probability"].dropna() <= budget).all()
+
+
+def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
+    design = cfg.designs["independent"]
+    region = cfg.region("independent")
+    mon = RunningMeanMonitor(region, burn_in=BURN)
+    r = budgeted_attack(
+        design, "udp", mon, steps=STEPS, region=region, random_starts=1,
+        schedule_iterations=15,
+    )
+    assert r.budget_source == "iid boundary attack"
+    assert exact_alarm(mon, r) <= r.budget
+    rows = r.families.set_index("family")
+    # the schedule family starts from the structured optima: never below them
+    assert rows.loc["schedule", "expected_cost"] >= rows.loc["front-loaded", "expected_cost"]
+    assert rows.loc["front-loaded", "expected_cost"] >= rows.loc["iid", "expected_cost"] - 1e-12
+    assert r.status == "local" and r.upper_bound is None  # a free schedule is never certified
+    mc = r.verify(realizations=4000, seed=1)
+    assert mc.method == "monte_carlo"
+    exact = mon.alarm_probability(r.schedule, STEPS, method="exact").values
+    assert mc.contains(exact)
+
+
+def test_monte_carlo_monitor_uses_the_upper_end(cfg):
+    design = cfg.designs["shared"]
+    mon = EWMAMonitor(0.7, 0.4, lam=0.3, max_states=4)  # too many states: Monte Carlo
+    assert not mon.exact_available(STEPS)
+    r = budgeted_attack(
+        design, "udp", mon, steps=STEPS, budget=0.5, families=("iid", "schedule"),
+        realizations=2000,
+    )
+    assert r.alarm_method == "monte_carlo"
+    assert r.alarm_interval[1] <= 0.5
+    assert r.status == "local"
+    # the same seed gives the same interval; an independent seed covers it
+    again = mon.alarm_probability(r.schedule, STEPS, realizations=2000, seed=0).ci_high[-1]
+    assert again == r.alarm_interval[1]
+    other = r.verify(realizations=2000, seed=7)
+    assert other.ci_low[-1] <= r.alarm_interval[1]
+
+
+# --------------------------------------------------------------------------- optimality
+def test_iid_against_brute_force(cfg):
+    design = cfg.designs["independent"]
+    steps = 12
+    mon = RunningMeanMonitor(DetectionRegion([0.7, 0.01], 0.1), burn_in=3)
+    budget = float(mon.false_alarm_probability(steps).values[-1]) + 0.05
+    r = budgeted_attack(design, "udp", mon, steps=steps, budget=budget, families=("iid",))
+    assert r.status == "certified"
+    g = np.linspace(0.0, 1.0, 41)
+    best = -np.inf
+    for a, b in itertools.product(g, g):
+        z = np.tile([a, b], (steps, 1))
+        if mon.alarm_probability(z, steps).values[-1] <= budget:
+            best = max(best, expected_closed_loop_cost(design, "udp", z, steps=steps).terminal_cost)
+    assert r.expected_cost >= best - 1e-12
+    assert r.upper_bound is not None and r.upper_bound >= r.expected_cost
+    assert r.upper_bound - r.expected_cost <= 1e-4 * abs(r.nominal_cost)
+
+
+def test_budget_one_is_the_unconstrained_optimum(cfg):
+    """The cost is affine in each step's mean, so the free optimum is a vertex: enumerate."""
+    design = cfg.designs["shared"]
+    steps = 8
+    mon = RunningMeanMonitor(0.7, 0.1, burn_in=2)
+    for protocol in ("udp", "tcp"):
+        r = budgeted_attack(
+            design, protocol, mon, steps=steps, budget=1.0, random_starts=0,
+            schedule_iterations=30,
+        )
+        best = max(
+            expected_closed_loop_cost(design, protocol, np.array(v, float), steps=steps)
+            .terminal_cost
+            for v in itertools.product([0.0, 1.0], repeat=steps)
+        )
+        assert r.expected_cost == pytest.approx(best, rel=1e-10)
+
+
+# --------------------------------------------------------------------------- cost check
+def test_cost_matches_monte_carlo(cfg):
+    design = cfg.designs["shared"]
+    mon = RunningMeanMonitor(0.7, 0.1, burn_in=BURN)
+    budget = float(mon.false_alarm_probability(STEPS).values[-1]) + 0.05
+    r = budgeted_attack(design, "udp", mon, steps=STEPS, budget=budget,
+                        families=("front-loaded",))
+    sim = simulate(design, "udp", r.delivery, steps=STEPS, realizations=4000, seed=3)
+    lo, hi = sim.terminal_cost_ci(0.99)
+    assert lo <= r.expected_cost <= hi
+    assert r.expected_cost == pytest.approx(
+        expected_closed_loop_cost(design, "udp", r.delivery, steps=STEPS).terminal_cost,
+        rel=1e-12,
+    )
+
+
+# --------------------------------------------------------------------------- bad input
+def test_bad_input(cfg):
+    design = cfg.designs["independent"]
+    mon = RunningMeanMonitor([0.7, 0.01], 0.1)
+    with pytest.raises(DimensionError, match="monitor"):
+        budgeted_attack(design, "udp", RunningMeanMonitor(0.7, 0.1), steps=5, budget=0.5)
+    with pytest.raises(DimensionError, match="monitor"):
+        budgeted_attack(design, "udp", RunningMeanMonitor([0.7, 0.1, 0.2], 0.1), steps=5,
+                        budget=0.5)
+    for b in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ProbabilityError, match="budget"):
+            budgeted_attack(design, "udp", mon, steps=5, budget=b)
+    with pytest.raises(InputError, match="budget"):
+        budgeted_attack(design, "udp", mon, steps=5, budget=True)
+    with pytest.raises(InputError, match="steps"):
+        budgeted_attack(design, "udp", mon, steps=0, budget=0.5)
+    with pytest.raises(InputError, match="family"):
+        budgeted_attack(design, "udp", mon, steps=5, budget=0.5, families=("greedy",))
+    with pytest.raises(InputError, match="families"):
+        budgeted_attack(design, "udp", mon, steps=5, budget=0.5, families=())
+    with pytest.raises(InputError, match="region"):
+        budgeted_attack(design, "udp", mon, steps=5)
+    with pytest.raises(InputError, match="monitor"):
+        budgeted_attack(design, "udp", "running-mean", steps=5, budget=0.5)
