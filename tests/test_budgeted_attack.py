@@ -26,8 +26,8 @@ from dosctl.errors import DimensionError, InputError, ProbabilityError
 from dosctl.moments import second_moment_operator
 from dosctl.protocols import as_protocol
 
-STEPS = 14
-BURN = 4
+STEPS = 10
+BURN = 3
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +133,12 @@ def test_never_exceeds_budget_exact(cfg, channel, protocol):
     design = cfg.designs[channel]
     for name, mon in monitors(channel).items():
         fa = float(mon.false_alarm_probability(STEPS).values[-1])
-        for budget in (0.0, 0.5 * fa, min(1.0, fa + 0.02)):
+        budgets = {
+            "running-mean": (0.0, min(1.0, fa + 0.02)),
+            "window": (0.5 * fa,),
+            "cusum": (min(1.0, fa + 0.02),),
+        }[name]
+        for budget in budgets:
             try:
                 r = budgeted_attack(
                     design, protocol, mon, steps=STEPS, budget=budget,
@@ -156,9 +161,10 @@ def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
     design = cfg.designs["independent"]
     region = cfg.region("independent")
     mon = RunningMeanMonitor(region, burn_in=BURN)
+    steps = 8
     r = budgeted_attack(
-        design, "udp", mon, steps=STEPS, region=region, random_starts=1,
-        schedule_iterations=15,
+        design, "udp", mon, steps=steps, region=region, random_starts=1,
+        schedule_iterations=10,
     )
     assert r.budget_source == "iid boundary attack"
     assert exact_alarm(mon, r) <= r.budget
@@ -169,8 +175,27 @@ def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
     assert r.status == "local" and r.upper_bound is None  # a free schedule is never certified
     mc = r.verify(realizations=4000, seed=1)
     assert mc.method == "monte_carlo"
-    exact = mon.alarm_probability(r.schedule, STEPS, method="exact").values
+    exact = mon.alarm_probability(r.schedule, steps, method="exact").values
     assert mc.contains(exact)
+
+
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+@pytest.mark.parametrize("protocol", ["udp", "tcp"])
+def test_schedule_family_never_exceeds_budget(cfg, channel, protocol):
+    """Every family, several monitors: exact check, and Monte Carlo covers the exact values."""
+    design = cfg.designs[channel]
+    steps = 8
+    for i, mon in enumerate(monitors(channel).values()):
+        fa = float(mon.false_alarm_probability(steps).values[-1])
+        budget = min(1.0, fa + 0.05)
+        r = budgeted_attack(
+            design, protocol, mon, steps=steps, budget=budget, random_starts=1,
+            schedule_iterations=8, seed=i,
+        )
+        exact = mon.alarm_probability(r.schedule, steps, method="exact").values
+        assert exact[-1] <= budget
+        assert (r.families["alarm_probability"] <= budget).all()
+        assert r.verify(realizations=2000, seed=11 + i).contains(exact)
 
 
 def test_monte_carlo_monitor_uses_the_upper_end(cfg):

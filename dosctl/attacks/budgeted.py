@@ -286,8 +286,8 @@ def budgeted_attack(
     seed: int = 0,
     grid: int | None = None,
     certify_rtol: float = 1e-4,
-    random_starts: int = 2,
-    schedule_iterations: int = 60,
+    random_starts: int = 1,
+    schedule_iterations: int = 150,
     realizations: int = DEFAULT_REALIZATIONS,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: bool | None = None,
@@ -327,9 +327,9 @@ def budgeted_attack(
         A family is ``"certified"`` when its bound exceeds its value by at most
         ``certify_rtol * |nominal_cost|`` (default ``1e-4``).
     random_starts : int, optional
-        Seeded perturbed starts of the schedule family (default 2).
+        Seeded perturbed starts of the schedule family (default 1).
     schedule_iterations : int, optional
-        SLSQP iterations per start (default 60).
+        SLSQP iterations per start (default 150).
     realizations : int, optional
         Monte Carlo runs where no exact alarm probability exists (default 20000).
     confidence : float, optional

@@ -74,6 +74,7 @@ def search_schedule(
     random_starts: int,
     seed: int,
     maxiter: int,
+    rounds: int = 3,
 ) -> FamilyResult:
     """SLSQP from each start; the best schedule the monitor accepts (module notes).
 
@@ -90,7 +91,10 @@ def search_schedule(
     seed : int
         Seed of the perturbations.
     maxiter : int
-        SLSQP iterations per start.
+        SLSQP iterations per start and round.
+    rounds : int, optional
+        SLSQP runs per start (default 3): when a run stops beyond the budget, its pulled-back
+        point starts the next run.
 
     Returns
     -------
@@ -115,25 +119,35 @@ def search_schedule(
     if budget < 1.0:
         cons.append({
             "type": "ineq",
-            "fun": lambda x: (budget - P(x)[0]) * 1e3,
-            "jac": lambda x: -P(x)[1] * 1e3,
+            "fun": lambda x: (budget - P(x)[0]) * 10.0,
+            "jac": lambda x: -P(x)[1] * 10.0,
         })
     best = accept_segment(cost, alarm, budget, base, base)
     assert best is not None
     for z0 in inits:
-        res = minimize(
-            fun,
-            z0.ravel(),
-            jac=True,
-            bounds=[(0.0, 1.0)] * z0.size,
-            constraints=cons,
-            method="SLSQP",
-            options={"maxiter": maxiter, "ftol": 1e-12},
-        )
-        z = np.clip(np.asarray(res.x, dtype=float).reshape(base.shape), 0.0, 1.0)
-        got = accept_segment(cost, alarm, budget, base, z)
-        if got is not None and got[1] > best[1]:
-            best = got
+        start, anchor = z0, base
+        for _ in range(rounds):
+            res = minimize(
+                fun,
+                start.ravel(),
+                jac=True,
+                bounds=[(0.0, 1.0)] * start.size,
+                constraints=cons,
+                method="SLSQP",
+                options={"maxiter": maxiter, "ftol": 1e-12},
+            )
+            z = np.clip(np.asarray(res.x, dtype=float).reshape(base.shape), 0.0, 1.0)
+            got = accept_segment(cost, alarm, budget, anchor, z)
+            if got is None:
+                break
+            improved = got[1] > best[1] + 1e-9 * abs(best[1])
+            if got[1] > best[1]:
+                best = got
+            if bool(res.success) and got[0] is z:
+                break  # converged to an accepted point
+            if not improved:
+                break
+            start, anchor = got[0], got[0]  # restart from the pulled-back point
     z, val, ap = best
     note = f"SLSQP from {len(starts)} structured + {random_starts} seeded starts"
     return FamilyResult(z, val, ap, "local", np.nan, 0, note, time.perf_counter() - t0)
