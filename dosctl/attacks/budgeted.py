@@ -321,8 +321,10 @@ def budgeted_attack(
     seed : int, optional
         Seed of the schedule family's perturbed starts and of every Monte Carlo (default 0).
     grid : int, optional
-        Grid points per channel of the IID search (default 101; the front-loaded family uses
-        a coarser grid per drop length).  The certificate subdivides from there.
+        Grid points per channel of the IID search (default 101; 21 for three channels).  The
+        front-loaded family searches ``max(2, grid // 5)`` points per channel and drop length
+        (by default 41 on a shared channel, 21 for two channels, 9 for three).  The
+        certificates subdivide from these grids.
     certify_rtol : float, optional
         A family is ``"certified"`` when its bound exceeds its value by at most
         ``certify_rtol * |nominal_cost|`` (default ``1e-4``).

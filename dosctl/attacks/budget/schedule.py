@@ -11,7 +11,10 @@ differences of each channel's own exact propagation (``T`` calls per channel).  
 best structured schedules and a few seeded perturbations of the best one.  Every answer goes
 through :func:`~dosctl.attacks.budget.structured.accept_segment` from the best structured
 schedule (accepted by the monitor), so the schedule returned never breaks the budget and its
-value is never below that start.  The problem is nonconvex: the result is ``"local"``.
+value is never below that start.  An answer beyond the budget is first brought back by exact
+coordinate moves (:func:`coordinate_restore`), and a run stopped there restarts from the
+point it was brought back to; the best answer gets an exact coordinate ascent
+(:func:`coordinate_polish`).  The problem is nonconvex: the result is ``"local"``.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from .alarm import AlarmModel
 from .cost import CostModel
 from .structured import FamilyResult, accept_segment
 
-__all__ = ["FD_STEP", "search_schedule"]
+__all__ = ["FD_STEP", "coordinate_polish", "coordinate_restore", "search_schedule"]
 
 #: Forward-difference step of the alarm gradient.
 FD_STEP = 1e-7
@@ -65,6 +68,113 @@ class _Alarm:
         return self._val
 
 
+def coordinate_polish(
+    cost: CostModel, alarm: AlarmModel, budget: float, z: FloatArray, sweeps: int
+) -> FloatArray:
+    """Exact coordinate ascent from an accepted schedule ``z`` (steps, dim).
+
+    Both the cost and the alarm probability are affine in any one mean ``z[k, i]`` (the cost:
+    ``S_{k+1}`` and ``E[l_k]`` are affine in ``p_k``, module notes of
+    :mod:`~dosctl.attacks.budget.cost`; the alarm: the probability of any event is affine in
+    one Bernoulli parameter).  So the best value of one coordinate, the others fixed, is an end
+    of its feasible interval, found from the values at 0 and 1 (two propagations of its
+    channel, two costs).  Sweeps stop when no coordinate improves.  The result is re-checked
+    by the monitor; if rounding made it break the budget, ``z`` is returned.
+    """
+    T, dim = z.shape
+    cur = z.copy()
+    surv = np.array([1.0 - float(alarm.channel(i, cur[:, i]) or 0.0) for i in range(dim)])
+    J = cost.cost(cost.table(cur))
+    floor = 1.0 - budget + 1e-13  # survival needed (with a rounding margin)
+    for _ in range(sweeps):
+        gained = False
+        for k in range(T):
+            for i in range(dim):
+                s0, s1, J0, J1 = _coordinate_ends(cost, alarm, cur, surv, k, i)
+                lo, hi = 0.0, 1.0
+                if s1 > 0:
+                    lo = max(lo, (floor - s0) / s1)
+                elif s1 < 0:
+                    hi = min(hi, (floor - s0) / s1)
+                elif s0 < floor:
+                    continue
+                if lo > hi:
+                    continue
+                p_new = hi if J1 > J0 else lo
+                J_new = J0 + (J1 - J0) * p_new
+                if J_new > J + 1e-12 * max(1.0, abs(J)):
+                    cur[k, i] = p_new
+                    surv[i] = 1.0 - float(alarm.channel(i, cur[:, i]) or 0.0)
+                    J = J_new
+                    gained = True
+        if not gained:
+            break
+    return cur if alarm.value(cur) <= budget else z
+
+
+def _coordinate_ends(
+    cost: CostModel, alarm: AlarmModel, cur: FloatArray, surv: FloatArray, k: int, i: int
+) -> tuple[float, float, float, float]:
+    """Survival ``s0 + s1 p`` and cost ``J0 + (J1 - J0) p`` of coordinate ``(k, i)``."""
+    others = float(np.prod(np.delete(surv, i)))
+    ends = []
+    for v in (0.0, 1.0):
+        p = cur[:, i].copy()
+        p[k] = v
+        ends.append(1.0 - float(alarm.channel(i, p) or 0.0))
+    tab = np.repeat(cur[None], 2, axis=0)
+    tab[0, k, i], tab[1, k, i] = 0.0, 1.0
+    J0, J1 = cost.costs(cost.table(tab))
+    return others * ends[0], others * (ends[1] - ends[0]), float(J0), float(J1)
+
+
+def coordinate_restore(
+    cost: CostModel, alarm: AlarmModel, budget: float, z: FloatArray, moves: int
+) -> FloatArray | None:
+    """Bring a schedule beyond the budget back inside it, one exact coordinate move at a time.
+
+    Each move is the one-coordinate change (cost and alarm affine in it,
+    :func:`coordinate_polish`) that reaches the budget at the least cost; when no single
+    coordinate can, the one with the best survival gain per unit of cost lost goes to its end.
+    Keeps the structure of an optimiser's answer better than a segment back to the start.
+    Returns ``None`` when ``moves`` moves do not suffice.
+    """
+    T, dim = z.shape
+    cur = z.copy()
+    floor = 1.0 - budget + 1e-13
+    for _ in range(moves):
+        surv = np.array([1.0 - float(alarm.channel(i, cur[:, i]) or 0.0) for i in range(dim)])
+        if float(np.prod(surv)) >= floor:
+            return cur if alarm.value(cur) <= budget else None
+        best_reach: tuple[float, int, int, float] | None = None
+        best_step: tuple[float, int, int, float] | None = None
+        for k in range(T):
+            for i in range(dim):
+                s0, s1, J0, J1 = _coordinate_ends(cost, alarm, cur, surv, k, i)
+                pc = cur[k, i]
+                if s1 == 0.0:
+                    continue
+                Jc = J0 + (J1 - J0) * pc
+                target = (floor - s0) / s1
+                if 0.0 <= target <= 1.0:
+                    loss = Jc - (J0 + (J1 - J0) * target)
+                    if best_reach is None or loss < best_reach[0]:
+                        best_reach = (loss, k, i, target)
+                end = 1.0 if s1 > 0 else 0.0
+                gain = (s0 + s1 * end) - (s0 + s1 * pc)
+                if gain > 0:
+                    loss = Jc - (J0 + (J1 - J0) * end)
+                    ratio = max(loss, 0.0) / gain
+                    if best_step is None or ratio < best_step[0]:
+                        best_step = (ratio, k, i, end)
+        pick = best_reach if best_reach is not None else best_step
+        if pick is None:
+            return None
+        _, k, i, v = pick
+        cur[k, i] = min(1.0, max(0.0, v))
+    return None
+
+
 def search_schedule(
     cost: CostModel,
     alarm: AlarmModel,
@@ -75,6 +185,8 @@ def search_schedule(
     seed: int,
     maxiter: int,
     rounds: int = 3,
+    polish_sweeps: int = 10,
+    restore_moves: int = 10,
 ) -> FamilyResult:
     """SLSQP from each start; the best schedule the monitor accepts (module notes).
 
@@ -95,6 +207,11 @@ def search_schedule(
     rounds : int, optional
         SLSQP runs per start (default 3): when a run stops beyond the budget, its pulled-back
         point starts the next run.
+    polish_sweeps : int, optional
+        Sweeps of :func:`coordinate_polish` on the best answer (default 10).
+    restore_moves : int, optional
+        Moves of :func:`coordinate_restore` for an answer beyond the budget (default 10);
+        what remains is pulled back along the segment from the start.
 
     Returns
     -------
@@ -137,6 +254,10 @@ def search_schedule(
                 options={"maxiter": maxiter, "ftol": 1e-12},
             )
             z = np.clip(np.asarray(res.x, dtype=float).reshape(base.shape), 0.0, 1.0)
+            if alarm.value(z) > budget:
+                restored = coordinate_restore(cost, alarm, budget, z, restore_moves)
+                if restored is not None:
+                    z = restored
             got = accept_segment(cost, alarm, budget, anchor, z)
             if got is None:
                 break
@@ -148,6 +269,13 @@ def search_schedule(
             if not improved:
                 break
             start, anchor = got[0], got[0]  # restart from the pulled-back point
+    polished = coordinate_polish(cost, alarm, budget, best[0], polish_sweeps)
+    got = accept_segment(cost, alarm, budget, best[0], polished)
+    if got is not None and got[1] > best[1]:
+        best = got
     z, val, ap = best
-    note = f"SLSQP from {len(starts)} structured + {random_starts} seeded starts"
+    note = (
+        f"SLSQP from {len(starts)} structured + {random_starts} seeded starts, exact "
+        "coordinate polish"
+    )
     return FamilyResult(z, val, ap, "local", np.nan, 0, note, time.perf_counter() - t0)

@@ -34,9 +34,10 @@ rounding margin, :data:`ROUNDING`).  The value itself is the best grid node that
 re-checked exactly; the family is ``"certified"`` when bound minus value is within the
 tolerance.
 
-Monitors without an exact computation: the grid only; the constraint is the upper end of the
-seeded Monte Carlo interval, candidates are checked in decreasing order of cost until one is
-accepted; the result is ``"local"`` (no bound).
+Monitors without an exact computation: the grid only (every drop length together); the
+constraint is the upper end of the seeded Monte Carlo interval, and grid schedules are checked
+in decreasing order of cost (at most :data:`MAX_MC_CHECKS`) until one is accepted, which is
+then the grid's optimum under that constraint; the result is ``"local"`` (no bound).
 """
 
 from __future__ import annotations
@@ -52,11 +53,15 @@ from ...monitors import AlarmProbability
 from .alarm import AlarmModel
 from .cost import CostModel
 
-__all__ = ["FamilyResult", "accept_segment", "search_structured"]
+__all__ = ["MAX_MC_CHECKS", "ROUNDING", "FamilyResult", "accept_segment", "search_structured"]
 
 #: Relative rounding margin added to the bounds (the interpolants agree with the direct
 #: computations to about 1e-12 in the tests).
 ROUNDING = 1e-9
+
+#: Most grid schedules checked by Monte Carlo (in decreasing cost) for a monitor without an
+#: exact computation.
+MAX_MC_CHECKS = 400
 
 
 @dataclass
@@ -401,6 +406,7 @@ def search_structured(
     polys: dict[int, _Polys] = {}
     allzero_value = -np.inf
     per_d = []
+    mc_pool: list[tuple[float, int, FloatArray]] = []
     for d in drops:
         if d > 0:
             S_d, pre_arr = cost.prefix(zeros[:, :d])
@@ -428,12 +434,16 @@ def search_structured(
         else:
             pts = _grid_tensor([g] * dim)
             vals = cost.constant_costs(cost.table(pts), T - d, start) + pre
-            for idx in np.argsort(vals)[::-1][:200]:
-                z = _schedule(d, pts[idx], T)
-                ap = alarm.evaluate(z)
-                if alarm.bound(ap) <= budget:
-                    cands.append((z, cost.reference_cost(cost.table(z)), ap, d))
-                    break
+            mc_pool.extend((float(v), d, c) for v, c in zip(vals, pts, strict=True))
+    if not exact:
+        # the grid's best point accepted by the Monte Carlo bound: check in decreasing cost
+        mc_pool.sort(key=lambda t: -t[0])
+        for _, d, c in mc_pool[:MAX_MC_CHECKS]:
+            z = _schedule(d, c, T)
+            ap = alarm.evaluate(z)
+            if alarm.bound(ap) <= budget:
+                cands.append((z, cost.reference_cost(cost.table(z)), ap, d))
+                break
     per_d.sort(key=lambda t: -t[0])
 
     def polish(d: int, nodes: FloatArray) -> None:
