@@ -34,12 +34,15 @@ Families
     and ``c`` (``d = 0`` is IID); certified the same way, per ``d``.
 ``"schedule"``
     A free time-varying schedule: SLSQP on the exact cost (adjoint gradient) and the exact
-    alarm probability, from the best structured optima and seeded perturbations
-    (:mod:`dosctl.attacks.budget.schedule`); always ``"local"``.  Needs an exact monitor.
+    alarm probability, from the best structured optima and seeded perturbations, with exact
+    one-coordinate moves (cost and alarm are affine in any one mean) to restore and polish
+    (:mod:`dosctl.attacks.budget.schedule`); always ``"local"``.  Needs an exact monitor
+    (otherwise its row is the best structured schedule, marked as not optimised).
 
 Every schedule returned is accepted by the monitor's own computation (``P <= budget``
 exactly, or the Monte Carlo upper end ``<= budget``); a point that an optimiser returns beyond
-the budget is pulled back along the segment from an accepted start.  The problem is
+the budget is brought back by exact coordinate moves, else along the segment from an accepted
+start.  The problem is
 nonconvex: the overall ``status`` is ``"certified"`` only when every requested family is
 certified (so never when ``"schedule"`` is requested), and ``upper_bound`` then bounds the
 optimum over the union of the requested families.
