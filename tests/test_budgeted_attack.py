@@ -21,6 +21,7 @@ from dosctl import (
 )
 from dosctl.attacks.budget.alarm import AlarmModel
 from dosctl.attacks.budget.cost import CostModel
+from dosctl.attacks.budget.schedule import coordinate_polish, coordinate_restore
 from dosctl.attacks.budget.structured import _nodes, _Polys
 from dosctl.errors import DimensionError, InputError, ProbabilityError
 from dosctl.moments import second_moment_operator
@@ -124,6 +125,39 @@ def test_chebyshev_interpolants_are_the_functions(cfg, channel):
     second = np.abs(np.diff(J, 2)) / (x[1] - x[0]) ** 2
     assert second.max() <= poly.MJ[0, 0]
     assert _nodes(4).min() > 0.0 and _nodes(4).max() < 1.0
+
+
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+def test_cost_and_alarm_are_affine_in_one_mean(cfg, channel):
+    """What the coordinate moves rely on; and they keep (or restore) the budget."""
+    design = cfg.designs[channel]
+    cm = CostModel(design, as_protocol("tcp"), None, None, STEPS)
+    rng = np.random.default_rng(5)
+    restored = 0
+    for name, mon in monitors(channel).items():
+        am = AlarmModel(mon, STEPS, realizations=10, seed=0, confidence=0.99)
+        z = rng.uniform(size=(STEPS, mon.dim))
+        k, i = int(rng.integers(STEPS)), int(rng.integers(mon.dim))
+        vals = []
+        for v in (0.0, 0.3, 1.0):
+            zz = z.copy()
+            zz[k, i] = v
+            vals.append((cm.reference_cost(cm.table(zz)), am.value(zz)))
+        (J0, P0), (Jm, Pm), (J1, P1) = vals
+        assert Jm == pytest.approx(0.7 * J0 + 0.3 * J1, rel=1e-12), name
+        assert Pm == pytest.approx(0.7 * P0 + 0.3 * P1, abs=1e-13), name
+        # restore from beyond the budget, then polish: inside the budget, cost not lowered
+        budget = 0.8 * am.value(z)
+        assert am.value(z) > budget
+        zr = coordinate_restore(cm, am, budget, z, 4 * STEPS)
+        if zr is None:  # allowed (the caller falls back to the segment), but not always
+            continue
+        restored += 1
+        assert am.value(zr) <= budget
+        zp = coordinate_polish(cm, am, budget, zr, 3)
+        assert am.value(zp) <= budget
+        assert cm.cost(cm.table(zp)) >= cm.cost(cm.table(zr)) - 1e-12
+    assert restored >= 1
 
 
 # --------------------------------------------------------------------------- the budget
