@@ -13,7 +13,10 @@ import numpy as np
 from ..._validate import FloatArray
 from ...monitors import AlarmProbability, DeliveryMonitor
 
-__all__ = ["AlarmModel"]
+__all__ = ["SCREEN_REALIZATIONS", "AlarmModel"]
+
+#: Monte Carlo runs of the screening test (:meth:`AlarmModel.screen_out`).
+SCREEN_REALIZATIONS = 500
 
 
 class AlarmModel:
@@ -62,6 +65,21 @@ class AlarmModel:
     def value(self, z: FloatArray) -> float:
         """:meth:`bound` of :meth:`evaluate`."""
         return self.bound(self.evaluate(z))
+
+    def screen_out(self, z: FloatArray, budget: float) -> bool:
+        """Whether a small Monte Carlo rules the schedule out (skip the full one).
+
+        :data:`SCREEN_REALIZATIONS` runs with the same seed; ``True`` when the lower end of
+        their interval lies above ``budget``.  A screen never accepts: accepted schedules pass
+        :meth:`value`.  ``False`` for exact monitors.
+        """
+        if self.exact or self.realizations <= SCREEN_REALIZATIONS:
+            return False
+        ap = self.monitor.alarm_probability(
+            np.asarray(z, dtype=float), self.steps, method="monte_carlo",
+            realizations=SCREEN_REALIZATIONS, seed=self.seed, confidence=self.confidence,
+        )
+        return bool(ap.ci_low[-1] > budget)
 
     def channel(self, i: int, p: FloatArray) -> float | None:
         """Exact ``P(channel i alarms by T)`` for its means ``p`` (steps,), or ``None``.

@@ -60,8 +60,9 @@ __all__ = ["MAX_MC_CHECKS", "ROUNDING", "FamilyResult", "accept_segment", "searc
 ROUNDING = 1e-9
 
 #: Most grid schedules checked by Monte Carlo (in decreasing cost) for a monitor without an
-#: exact computation.
-MAX_MC_CHECKS = 400
+#: exact computation (each first screened by a small Monte Carlo,
+#: :meth:`~dosctl.attacks.budget.alarm.AlarmModel.screen_out`).
+MAX_MC_CHECKS = 5000
 
 
 @dataclass
@@ -440,6 +441,8 @@ def search_structured(
         mc_pool.sort(key=lambda t: -t[0])
         for _, d, c in mc_pool[:MAX_MC_CHECKS]:
             z = _schedule(d, c, T)
+            if alarm.screen_out(z, budget):
+                continue
             ap = alarm.evaluate(z)
             if alarm.bound(ap) <= budget:
                 cands.append((z, cost.reference_cost(cost.table(z)), ap, d))
