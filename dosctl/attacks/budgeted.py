@@ -60,6 +60,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from .._validate import FloatArray, as_int
+from ..boxqp.solve import _single_thread_blas
 from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError, ProbabilityError
@@ -274,6 +275,68 @@ def _row(name: str, r: FamilyResult, nominal: float) -> dict[str, Any]:
     }
 
 
+def _run_families(
+    cost: CostModel,
+    alarm: AlarmModel,
+    beta: float,
+    fams: tuple[str, ...],
+    steps: int,
+    dim: int,
+    grid_iid: int,
+    grid_front: int,
+    tol: float,
+    extra: list[FloatArray],
+    random_starts: int,
+    seed: int,
+    schedule_iterations: int,
+    progress: bool | None,
+) -> dict[str, FamilyResult]:
+    """The requested families' results, in the order iid, front-loaded, schedule."""
+    results: dict[str, FamilyResult] = {}
+    bar = tqdm(
+        total=len(fams), desc="budgeted_attack", unit="family", leave=False,
+        disable=None if progress is None or progress else True,
+    )
+    for name in ("iid", "front-loaded"):
+        if name in fams:
+            t0 = time.perf_counter()
+            drops = [0] if name == "iid" else list(range(steps + 1))
+            g = grid_iid if name == "iid" else grid_front
+            r = search_structured(cost, alarm, beta, drops, g, tol, extra)
+            r.seconds = time.perf_counter() - t0
+            results[name] = r
+            bar.update(1)
+    if "schedule" in fams:
+        t0 = time.perf_counter()
+        starts = sorted(
+            (r for r in results.values() if r.z is not None), key=lambda r: -r.cost
+        )
+        exact = alarm.exact and all(
+            alarm.channel(i, np.zeros(steps)) is not None for i in range(dim)
+        )
+        if not starts:  # no structured start asked for: the IID family gives one
+            s = search_structured(cost, alarm, beta, [0], grid_iid, tol, extra)
+            starts = [s] if s.z is not None else []
+        if starts and exact:
+            r = search_schedule(
+                cost, alarm, beta, [s.z for s in starts if s.z is not None],
+                random_starts=random_starts, seed=seed, maxiter=schedule_iterations,
+            )
+        elif starts:
+            best = starts[0]
+            r = FamilyResult(best.z, best.cost, best.alarm, "local", np.nan, best.drop_steps,
+                             "not optimised: the monitor has no exact alarm probability "
+                             "(Monte Carlo gives no gradient); best structured start")
+        else:
+            r = FamilyResult(None, np.nan, None, "local", np.nan, 0,
+                             "no structured start meets the budget")
+        r.seconds = time.perf_counter() - t0
+        results["schedule"] = r
+        bar.update(1)
+    bar.close()
+    return results
+
+
 # =========================================================================== entrance
 def budgeted_attack(
     design: MPCDesign,
@@ -416,48 +479,11 @@ def budgeted_attack(
         beta = alarm.value(extra[0])
         source = "iid boundary attack"
 
-    results: dict[str, FamilyResult] = {}
-    bar = tqdm(
-        total=len(fams), desc="budgeted_attack", unit="family", leave=False,
-        disable=None if progress is None or progress else True,
-    )
-    for name in ("iid", "front-loaded"):
-        if name in fams:
-            t0 = time.perf_counter()
-            drops = [0] if name == "iid" else list(range(steps + 1))
-            g = grid_iid if name == "iid" else grid_front
-            r = search_structured(cost, alarm, beta, drops, g, tol, extra)
-            r.seconds = time.perf_counter() - t0
-            results[name] = r
-            bar.update(1)
-    if "schedule" in fams:
-        t0 = time.perf_counter()
-        starts = sorted(
-            (r for r in results.values() if r.z is not None), key=lambda r: -r.cost
+    with _single_thread_blas():  # small matrices: BLAS threads only contend for the cores
+        results = _run_families(
+            cost, alarm, beta, fams, steps, dim, grid_iid, grid_front, tol, extra,
+            random_starts, seed, schedule_iterations, progress,
         )
-        exact = alarm.exact and all(
-            alarm.channel(i, np.zeros(steps)) is not None for i in range(dim)
-        )
-        if not starts:  # no structured start asked for: the IID family gives one
-            s = search_structured(cost, alarm, beta, [0], grid_iid, tol, extra)
-            starts = [s] if s.z is not None else []
-        if starts and exact:
-            r = search_schedule(
-                cost, alarm, beta, [s.z for s in starts if s.z is not None],
-                random_starts=random_starts, seed=seed, maxiter=schedule_iterations,
-            )
-        elif starts:
-            best = starts[0]
-            r = FamilyResult(best.z, best.cost, best.alarm, "local", np.nan, best.drop_steps,
-                             "not optimised: the monitor has no exact alarm probability "
-                             "(Monte Carlo gives no gradient); best structured start")
-        else:
-            r = FamilyResult(None, np.nan, None, "local", np.nan, 0,
-                             "no structured start meets the budget")
-        r.seconds = time.perf_counter() - t0
-        results["schedule"] = r
-        bar.update(1)
-    bar.close()
 
     table = pd.DataFrame([_row(n, results[n], nominal) for n in fams])
     found = [(n, r) for n, r in results.items() if r.z is not None]

@@ -653,6 +653,17 @@ class DeliveryMonitor(ABC):
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         """Exact per-channel alarm probability (steps,) for means ``p`` (steps,), or ``None``."""
 
+    def _survival_gradient_channel(
+        self, channel: int, p: FloatArray
+    ) -> tuple[float, FloatArray] | None:
+        """Exact ``P(channel has not alarmed by step steps)`` and its gradient in ``p``.
+
+        One forward and one backward pass of the channel's finite-state chain (``p`` of shape
+        (steps,); gradient of shape (steps,)), or ``None`` where the monitor has none (the
+        default).  See :meth:`alarm_gradient`.
+        """
+        return None
+
     # ------------------------------------------------------------------ probabilities
     def exact_available(self, steps: int) -> bool:
         """Whether :meth:`alarm_probability` can be exact for runs of ``steps`` steps.
@@ -753,6 +764,88 @@ class DeliveryMonitor(ABC):
         delivered = self.simulate_deliveries(table, realizations, rng)
         alarms = self.run(delivered)
         return monte_carlo_result(alarms, cumulative, confidence, seed_val)
+
+    def gradient_available(self, steps: int) -> bool:
+        """Whether :meth:`alarm_gradient` is available for runs of ``steps`` steps.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        bool
+            ``True`` when every channel has an exact forward-backward pass.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        p = np.broadcast_to(self._mu, (steps, self.dim))
+        return all(
+            self._survival_gradient_channel(i, np.array(p[:, i])) is not None
+            for i in range(self.dim)
+        )
+
+    def alarm_gradient(self, schedule: Any, steps: int) -> tuple[float, FloatArray]:
+        r"""Exact ``P(alarm by step steps)`` and its gradient in every per-step mean.
+
+        Each channel's exact computation is a Markov chain over a finite state whose
+        one-step matrix is affine in that step's mean ``p_k``, so the survival
+        ``S_i = P(channel i has not alarmed by T)`` is a product of such matrices and all
+        ``T`` partial derivatives ``dS_i / dp_k = b_k' (dA_k / dp_k) f_{k-1}`` come from the
+        forward vectors ``f`` and backward vectors ``b`` of one pass each, ``O(T x states)``
+        (instead of ``T`` propagations for finite differences).  Channels are independent:
+        ``P = 1 - prod_i S_i`` and ``dP / dp_{k,i} = -dS_i / dp_k prod_{j != i} S_j``.
+        Beyond the paper (the exact probability behind the budget of
+        :func:`dosctl.budgeted_attack`).
+
+        Parameters
+        ----------
+        schedule : float or array_like
+            Delivery means as for :meth:`alarm_probability`.
+        steps : int
+            Number of steps ``>= 1``.
+
+        Returns
+        -------
+        probability : float
+            ``P(alarm at some step k <= steps)`` (``1 - prod_i S_i``; agrees with
+            :meth:`alarm_probability` to rounding).
+        gradient : ndarray, shape (steps, dim)
+            Its partial derivatives with respect to ``schedule[k, i]`` (on a shared channel,
+            the one mean of step ``k``).
+
+        Raises
+        ------
+        InputError
+            Bad ``steps``, or no exact forward-backward pass for this monitor
+            (:meth:`gradient_available`).
+        DimensionError, ProbabilityError
+            For a bad ``schedule``.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        table = schedule_table(schedule, self.dim, self._shared, steps)
+        out = self._alarm_gradient(table)
+        if out is None:
+            raise InputError(
+                f"alarm_gradient is not available for {self!r} over steps={steps} (no exact "
+                "finite-state forward-backward pass); found gradient_available() False"
+            )
+        return out
+
+    def _alarm_gradient(self, table: FloatArray) -> tuple[float, FloatArray] | None:
+        """:meth:`alarm_gradient` of a checked ``(steps, dim)`` table, or ``None``."""
+        surv = np.empty(self.dim)
+        grads = np.empty(table.shape)
+        for i in range(self.dim):
+            got = self._survival_gradient_channel(i, np.ascontiguousarray(table[:, i]))
+            if got is None:
+                return None
+            surv[i], grads[:, i] = got
+        surv = np.clip(surv, 0.0, 1.0)
+        grad = np.empty(table.shape)
+        for i in range(self.dim):
+            grad[:, i] = -grads[:, i] * float(np.prod(np.delete(surv, i)))
+        return 1.0 - float(np.prod(surv)), grad
 
     def false_alarm_probability(self, steps: int, **kwargs: Any) -> AlarmProbability:
         """:meth:`alarm_probability` at the nominal means ``mu``.

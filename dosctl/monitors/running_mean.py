@@ -70,6 +70,14 @@ class RunningMeanMonitor(DeliveryMonitor):
         region = DetectionRegion(self._nominal_arg(), half_widths)
         self.monitor = Monitor(region, burn_in=self.burn_in)
         self._bounds_cache: tuple[IntArray, IntArray] = self.monitor.count_bounds(16)
+        # one single-channel Monitor per channel, built once (for _exact_channel)
+        self._channel_monitors = [
+            Monitor(
+                DetectionRegion([float(self._mu[i])], float(self.thresholds[i])),
+                burn_in=self.burn_in,
+            )
+            for i in range(self.dim)
+        ]
 
     def __repr__(self) -> str:
         return (
@@ -160,13 +168,12 @@ class RunningMeanMonitor(DeliveryMonitor):
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         steps = p.size
-        lo, hi = self.monitor.count_bounds(steps)
         if cumulative:  # the channel's own dynamic programme, through the public API
-            region = DetectionRegion([float(self._mu[channel])], float(self.thresholds[channel]))
             return np.asarray(
-                Monitor(region, burn_in=self.burn_in).alarm_probability(p[:, None], steps),
+                self._channel_monitors[channel].alarm_probability(p[:, None], steps),
                 dtype=float,
             )
+        lo, hi = self.monitor.count_bounds(steps)
         law = np.zeros(steps + 1)
         law[0] = 1.0
         out = np.zeros(steps)
@@ -178,3 +185,44 @@ class RunningMeanMonitor(DeliveryMonitor):
                 outside = (c[: k + 1] < lo[k - 1, channel]) | (c[: k + 1] > hi[k - 1, channel])
                 out[k - 1] = law[: k + 1][outside].sum()
         return out
+
+    def _survival_gradient_channel(
+        self, channel: int, p: FloatArray
+    ) -> tuple[float, FloatArray] | None:
+        # The count chain: f_k[c] = P(count c after k steps, no alarm yet) (the dynamic
+        # programme of dosctl.detection.alarm_probability), u_k = mix of f_{k-1} by p_k,
+        # f_k = m_k * u_k (m_k the passing counts of step k).  Backward: g_T = 1,
+        # h_k = m_k * g_k, dS/dp_k = f_{k-1} . (h_k[1:] - h_k[:-1]),
+        # g_{k-1} = (1 - p_k) h_k[:-1] + p_k h_k[1:].
+        steps = p.size
+        self._bounds(steps)
+        lo = self._bounds_cache[0][:steps, channel]
+        hi = self._bounds_cache[1][:steps, channel]
+        counts = np.arange(steps + 1)
+        fs: list[FloatArray] = []
+        masks: list[FloatArray | None] = []
+        f = np.ones(1)
+        for k in range(1, steps + 1):
+            pk = p[k - 1]
+            fs.append(f)
+            u = np.zeros(k + 1)
+            u[:k] = f * (1.0 - pk)
+            u[1:] += f * pk
+            if k > self.burn_in:
+                c = counts[: k + 1]
+                m = ((c >= lo[k - 1]) & (c <= hi[k - 1])).astype(float)
+                u *= m
+                masks.append(m)
+            else:
+                masks.append(None)
+            f = u
+        surv = float(f.sum())
+        grad = np.empty(steps)
+        g = np.ones(steps + 1)
+        for k in range(steps, 0, -1):
+            pk = p[k - 1]
+            m = masks[k - 1]
+            h = g if m is None else g * m
+            grad[k - 1] = float(fs[k - 1] @ (h[1:] - h[:-1]))
+            g = (1.0 - pk) * h[:-1] + pk * h[1:]
+        return surv, grad

@@ -89,3 +89,11 @@ class AlarmModel:
         """
         out = self.monitor._exact_channel(i, np.ascontiguousarray(p, dtype=float), True)
         return None if out is None else float(np.clip(out[-1], 0.0, 1.0))
+
+    def survival_gradient(self, i: int, p: FloatArray) -> tuple[float, FloatArray] | None:
+        """Exact ``P(channel i has not alarmed by T)`` and its gradient in ``p`` (steps,).
+
+        The monitor's forward-backward pass
+        (:meth:`~dosctl.DeliveryMonitor.alarm_gradient`), or ``None`` where it has none.
+        """
+        return self.monitor._survival_gradient_channel(i, np.ascontiguousarray(p, dtype=float))

@@ -194,42 +194,34 @@ class CostModel:
         of each step), ``m`` with independent channels.
         """
         P = self.table(z)
-        steps = P.shape[0]
-        A, B, K, Q, psi = self.A, self.B, self.K, self.Q, self.psi
-        S = self.S0.copy()
-        Ss = []
-        total = 0.0
+        steps, n = P.shape[0], self.n
+        A, B, K, psi = self.A, self.B, self.K, self.psi
+        # the recursion in vec form (row-major): s_{k+1} = L_k s_k + vec(Sigma_W),
+        # J = sum_k w_k . s_k; the one-step maps of all steps at once (:meth:`operators`)
+        L, w = self.operators(P)
+        sw = self.Sw.reshape(-1)
+        s = np.empty((steps + 1, n * n))
+        s[0] = self.S0.reshape(-1)
         for k in range(steps):
-            p = P[k]
-            Ss.append(S)
-            T = K @ S @ K.T
-            total += float(np.sum(Q * S) + np.sum(psi * p * np.diag(T)))
-            BPK = B @ (p[:, None] * K)
-            ASBPK = A @ S @ BPK.T
-            S = A @ S @ A.T - ASBPK - ASBPK.T + B @ (self._second(p[None])[0] * T) @ B.T + self.Sw
-            S = 0.5 * (S + S.T)
-        grad = np.zeros((steps, 1 if self.shared else self.m))
-        Lam = np.zeros_like(S)
+            s[k + 1] = L[k] @ s[k] + sw
+        total = float(np.einsum("ki,ki->", w, s[:steps]))
+        # adjoint: lam_k = w_k + L_k' lam_{k+1}, lam_T = 0 (lam_k = vec(Lambda_k))
+        lam = np.zeros((steps + 1, n * n))
         for k in range(steps - 1, -1, -1):
-            p, S = P[k], Ss[k]
-            T = K @ S @ K.T
-            G = B.T @ Lam @ B
-            H = G * T
-            cross = np.diag(B.T @ Lam @ A @ S @ K.T)
-            if self.shared:
-                grad[k, 0] = float(np.sum(psi * np.diag(T)) - 2.0 * np.sum(cross) + np.sum(H))
-            else:
-                dH = 2.0 * (H @ p) - 2.0 * np.diag(H) * p + np.diag(H)
-                grad[k] = psi * np.diag(T) - 2.0 * cross + dH
-            BPK = B @ (p[:, None] * K)
-            E = self._second(p[None])[0]
-            Lam = (
-                Q
-                + K.T @ ((psi * p)[:, None] * K)
-                + A.T @ Lam @ A
-                - A.T @ Lam @ BPK
-                - BPK.T @ Lam @ A
-                + K.T @ (E * G) @ K
-            )
-            Lam = 0.5 * (Lam + Lam.T)
-        return total, grad
+            lam[k] = w[k] + lam[k + 1] @ L[k]
+        S = s[:steps].reshape(steps, n, n)
+        S = 0.5 * (S + np.swapaxes(S, 1, 2))
+        Lam = lam[1:].reshape(steps, n, n)  # Lambda_{k+1}
+        Lam = 0.5 * (Lam + np.swapaxes(Lam, 1, 2))
+        T = np.einsum("ij,kjl,ml->kim", K, S, K)  # K S_k K'
+        dT = np.einsum("kii->ki", T)
+        G = np.einsum("ji,kjl,lm->kim", B, Lam, B)  # B' Lambda B
+        H = G * T
+        # diag(B' Lambda A S K')
+        cross = np.einsum("ji,kjl,lo,kop,ip->ki", B, Lam, A, S, K)
+        if self.shared:
+            grad = (dT @ psi - 2.0 * cross.sum(axis=1) + H.sum(axis=(1, 2)))[:, None]
+        else:
+            dH = np.einsum("kii->ki", H)
+            grad = psi * dT - 2.0 * cross + 2.0 * np.einsum("kij,kj->ki", H, P) - 2.0 * dH * P + dH
+        return total, np.asarray(grad, dtype=float)

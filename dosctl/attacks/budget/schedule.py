@@ -36,7 +36,12 @@ FD_STEP = 1e-7
 
 
 class _Alarm:
-    """``P(z)`` and its finite-difference gradient, cached at the last point."""
+    """``P(z)`` and its gradient, cached at the last point.
+
+    The gradient is exact where the monitor has a forward-backward pass
+    (:meth:`~dosctl.DeliveryMonitor.alarm_gradient`: one pass per channel), else forward
+    differences of the channel's own propagation (``T`` propagations per channel).
+    """
 
     def __init__(self, alarm: AlarmModel, steps: int) -> None:
         self.alarm, self.steps = alarm, steps
@@ -48,24 +53,74 @@ class _Alarm:
         assert v is not None
         return 1.0 - v
 
+    def _fd(self, i: int, p: FloatArray, s: float) -> FloatArray:
+        """Forward differences of channel ``i``'s survival at ``p`` (value ``s``)."""
+        out = np.empty(self.steps)
+        for k in range(self.steps):
+            q = p.copy()
+            step = FD_STEP if q[k] + FD_STEP <= 1.0 else -FD_STEP
+            q[k] += step
+            out[k] = (self._surv(i, q) - s) / step
+        return out
+
     def __call__(self, x: FloatArray) -> tuple[float, FloatArray]:
         key = x.tobytes()
         if key == self._key:
             return self._val
         z = x.reshape(self.steps, -1)
-        dim = z.shape[1]
-        S = np.array([self._surv(i, z[:, i]) for i in range(dim)])
-        grad = np.zeros_like(z)
-        for i in range(dim):
-            others = float(np.prod(np.delete(S, i)))
-            for k in range(self.steps):
-                p = z[:, i].copy()
-                step = FD_STEP if p[k] + FD_STEP <= 1.0 else -FD_STEP
-                p[k] += step
-                grad[k, i] = -(self._surv(i, p) - S[i]) / step * others
+        S, dS = _survivals(self.alarm, z)
+        if dS is None:  # no forward-backward pass: finite differences
+            dS = np.stack([self._fd(i, z[:, i].copy(), S[i]) for i in range(z.shape[1])], 1)
+        grad = -dS * _others(S)[None, :]
         self._key = key
         self._val = (1.0 - float(np.prod(S)), np.asarray(grad.ravel(), dtype=float))
         return self._val
+
+
+def _others(S: FloatArray) -> FloatArray:
+    """``prod_{j != i} S_j`` for every channel ``i``."""
+    return np.array([float(np.prod(np.delete(S, i))) for i in range(S.size)])
+
+
+def _survivals(alarm: AlarmModel, z: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+    """Per-channel survivals ``S_i`` (dim,) and, where available, ``dS_i / dz[k, i]``.
+
+    Both from the monitor's forward-backward pass where every channel has one; else the
+    survivals from its own propagation (:meth:`AlarmModel.channel`) and ``None``.
+    """
+    T, dim = z.shape
+    S = np.empty(dim)
+    dS = np.empty((T, dim))
+    for i in range(dim):
+        got = alarm.survival_gradient(i, z[:, i])
+        if got is None:
+            S = np.array([1.0 - float(alarm.channel(j, z[:, j]) or 0.0) for j in range(dim)])
+            return S, None
+        S[i], dS[:, i] = got
+    return np.clip(S, 0.0, 1.0), dS
+
+
+def _all_ends(
+    cost: CostModel, alarm: AlarmModel, cur: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float] | None:
+    """:func:`_coordinate_ends` of every coordinate at once, from exact gradients.
+
+    Survival and cost are affine in each coordinate (:func:`coordinate_polish`), so the
+    values at ``z[k, i] = 0`` and ``1`` follow from the value and partial derivative at
+    ``cur``: one forward-backward pass per channel and one adjoint cost gradient instead of
+    two propagations and two costs per coordinate.  Returns ``(s0, s1, J0, J1, J)`` with
+    arrays of shape (steps, dim) and ``S = prod_i S_i`` (the monitor's own survival at
+    ``cur``), or ``None`` without a forward-backward pass.
+    """
+    S, dS = _survivals(alarm, cur)
+    if dS is None:
+        return None
+    others = _others(S)[None, :]
+    J, gJ = cost.value_and_gradient(cur)
+    s1 = others * dS
+    s0 = others * S[None, :] - s1 * cur
+    J0 = J - gJ * cur
+    return s0, s1, J0, J0 + gJ, float(J), float(np.prod(S))
 
 
 def coordinate_polish(
@@ -83,24 +138,66 @@ def coordinate_polish(
     """
     T, dim = z.shape
     cur = z.copy()
+    floor = 1.0 - budget + 1e-13  # survival needed (with a rounding margin)
+    ends = _all_ends(cost, alarm, cur)
+    if ends is None:
+        return _polish_direct(cost, alarm, budget, z, sweeps)
+    J = ends[4]
+    for _ in range(sweeps):
+        gained = False
+        for k in range(T):
+            for i in range(dim):
+                s0, s1, J0, J1 = (float(e[k, i]) for e in ends[:4])
+                p_new = _best_end(s0, s1, J0, J1, floor)
+                if p_new is None:
+                    continue
+                J_new = J0 + (J1 - J0) * p_new
+                if J_new > J + 1e-12 * max(1.0, abs(J)):
+                    old_p = cur[k, i]
+                    cur[k, i] = p_new
+                    got = _all_ends(cost, alarm, cur)
+                    assert got is not None
+                    if got[5] < floor:  # rounding: undo the move
+                        cur[k, i] = old_p
+                        continue
+                    ends, J = got, got[4]
+                    gained = True
+        if not gained:
+            break
+    return cur if alarm.value(cur) <= budget else z
+
+
+def _best_end(s0: float, s1: float, J0: float, J1: float, floor: float) -> float | None:
+    """The best feasible end of one coordinate (``None``: no feasible value)."""
+    lo, hi = 0.0, 1.0
+    if s1 > 0:
+        lo = max(lo, (floor - s0) / s1)
+    elif s1 < 0:
+        hi = min(hi, (floor - s0) / s1)
+    elif s0 < floor:
+        return None
+    if lo > hi:
+        return None
+    return hi if J1 > J0 else lo
+
+
+def _polish_direct(
+    cost: CostModel, alarm: AlarmModel, budget: float, z: FloatArray, sweeps: int
+) -> FloatArray:
+    """:func:`coordinate_polish` by two propagations per coordinate (no gradient pass)."""
+    T, dim = z.shape
+    cur = z.copy()
     surv = np.array([1.0 - float(alarm.channel(i, cur[:, i]) or 0.0) for i in range(dim)])
     J = cost.cost(cost.table(cur))
-    floor = 1.0 - budget + 1e-13  # survival needed (with a rounding margin)
+    floor = 1.0 - budget + 1e-13
     for _ in range(sweeps):
         gained = False
         for k in range(T):
             for i in range(dim):
                 s0, s1, J0, J1 = _coordinate_ends(cost, alarm, cur, surv, k, i)
-                lo, hi = 0.0, 1.0
-                if s1 > 0:
-                    lo = max(lo, (floor - s0) / s1)
-                elif s1 < 0:
-                    hi = min(hi, (floor - s0) / s1)
-                elif s0 < floor:
+                p_new = _best_end(s0, s1, J0, J1, floor)
+                if p_new is None:
                     continue
-                if lo > hi:
-                    continue
-                p_new = hi if J1 > J0 else lo
                 J_new = J0 + (J1 - J0) * p_new
                 if J_new > J + 1e-12 * max(1.0, abs(J)):
                     cur[k, i] = p_new
@@ -139,6 +236,46 @@ def coordinate_restore(
     Keeps the structure of an optimiser's answer better than a segment back to the start.
     Returns ``None`` when ``moves`` moves do not suffice.
     """
+    dim = z.shape[1]
+    cur = z.copy()
+    floor = 1.0 - budget + 1e-13
+    for _ in range(moves):
+        ends = _all_ends(cost, alarm, cur)
+        if ends is None:
+            return _restore_direct(cost, alarm, budget, cur, moves)
+        s0, s1, J0, J1, _, surv = ends
+        if surv >= floor:
+            return cur if alarm.value(cur) <= budget else None
+        live = s1 != 0.0
+        Jc = J0 + (J1 - J0) * cur
+        with np.errstate(divide="ignore", invalid="ignore"):
+            target = np.where(live, (floor - s0) / s1, np.nan)
+        reach = live & (target >= 0.0) & (target <= 1.0)
+        end = np.where(s1 > 0, 1.0, 0.0)
+        gain = s1 * (end - cur)
+        step = live & (gain > 0)
+        if reach.any():
+            loss = np.where(reach, Jc - (J0 + (J1 - J0) * target), np.inf)
+            at = int(np.argmin(loss))  # first least loss in (k, i) order
+            v = float(target.flat[at])
+        elif step.any():
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(
+                    step, np.maximum(Jc - (J0 + (J1 - J0) * end), 0.0) / gain, np.inf
+                )
+            at = int(np.argmin(ratio))
+            v = float(end.flat[at])
+        else:
+            return None
+        k, i = divmod(at, dim)
+        cur[k, i] = min(1.0, max(0.0, v))
+    return None
+
+
+def _restore_direct(
+    cost: CostModel, alarm: AlarmModel, budget: float, z: FloatArray, moves: int
+) -> FloatArray | None:
+    """:func:`coordinate_restore` by two propagations per coordinate (no gradient pass)."""
     T, dim = z.shape
     cur = z.copy()
     floor = 1.0 - budget + 1e-13
