@@ -664,6 +664,20 @@ class DeliveryMonitor(ABC):
         """
         return None
 
+    def _exact_channel_final(self, channel: int, P: FloatArray) -> FloatArray | None:
+        """Exact ``P(channel alarms by step steps)`` for a batch of means ``P`` (b, steps).
+
+        Shape (b,), clipped to ``[0, 1]``; the last entries of :meth:`_exact_channel`
+        (the default loops over it; a monitor may propagate the batch at once), or ``None``.
+        """
+        out = np.empty(P.shape[0])
+        for j in range(P.shape[0]):
+            a = self._exact_channel(channel, np.ascontiguousarray(P[j]), True)
+            if a is None:
+                return None
+            out[j] = float(np.clip(a[-1], 0.0, 1.0))
+        return out
+
     # ------------------------------------------------------------------ probabilities
     def exact_available(self, steps: int) -> bool:
         """Whether :meth:`alarm_probability` can be exact for runs of ``steps`` steps.

@@ -186,6 +186,31 @@ class RunningMeanMonitor(DeliveryMonitor):
                 out[k - 1] = law[: k + 1][outside].sum()
         return out
 
+    def _exact_channel_final(self, channel: int, P: FloatArray) -> FloatArray | None:
+        # the dynamic programme of dosctl.detection.alarm_probability, over a batch of
+        # schedules at once (same operations per schedule)
+        b, steps = P.shape
+        self._bounds(steps)
+        lo = self._bounds_cache[0][:steps, channel]
+        hi = self._bounds_cache[1][:steps, channel]
+        counts = np.arange(steps + 1)
+        f = np.zeros((b, steps + 1))
+        f[:, 0] = 1.0
+        alarmed = np.zeros(b)
+        for k in range(1, steps + 1):
+            pk = P[:, k - 1][:, None]
+            prev = f[:, :k]
+            new = np.zeros((b, k + 1))
+            new[:, :k] = prev * (1.0 - pk)
+            new[:, 1:] += prev * pk
+            if k > self.burn_in:
+                c = counts[: k + 1]
+                outside = (c < lo[k - 1]) | (c > hi[k - 1])
+                alarmed += np.where(outside, new, 0.0).sum(axis=1)
+                new[:, outside] = 0.0
+            f[:, : k + 1] = new
+        return np.clip(alarmed, 0.0, 1.0)
+
     def _survival_gradient_channel(
         self, channel: int, p: FloatArray
     ) -> tuple[float, FloatArray] | None:

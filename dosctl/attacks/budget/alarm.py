@@ -90,6 +90,10 @@ class AlarmModel:
         out = self.monitor._exact_channel(i, np.ascontiguousarray(p, dtype=float), True)
         return None if out is None else float(np.clip(out[-1], 0.0, 1.0))
 
+    def channel_batch(self, i: int, P: FloatArray) -> FloatArray | None:
+        """:meth:`channel` for a batch of means ``P`` (b, steps) at once, shape (b,)."""
+        return self.monitor._exact_channel_final(i, np.ascontiguousarray(P, dtype=float))
+
     def survival_gradient(self, i: int, p: FloatArray) -> tuple[float, FloatArray] | None:
         """Exact ``P(channel i has not alarmed by T)`` and its gradient in ``p`` (steps,).
 

@@ -188,13 +188,11 @@ class _Polys:
         self.cost_der = [_pad_der(self.cost_coef, i) for i in range(dim)]
         self.MJ = _curvature(self.cost_coef)
         self.alarm_coef = []
+        sched = np.concatenate([np.zeros((x.size, d)), np.repeat(x[:, None], n, axis=1)], 1)
         for i in range(dim):
-            a = []
-            for c in x:
-                v = alarm.channel(i, np.concatenate([np.zeros(d), np.full(n, c)]))
-                assert v is not None
-                a.append(v)
-            self.alarm_coef.append(Vinv @ np.array(a))
+            a = alarm.channel_batch(i, sched)
+            assert a is not None
+            self.alarm_coef.append(Vinv @ a)
         self.alarm_der = [_pad_der(b, 0) for b in self.alarm_coef]
         LP = np.array([_lipschitz(b)[0] for b in self.alarm_coef])
         self.MP = np.outer(LP, LP)
