@@ -290,6 +290,52 @@ class CusumMonitor(DeliveryMonitor):
             return self._sp / q, self._sm / q
         return np.array(self._sp, dtype=float), np.array(self._sm, dtype=float)
 
+    def _survival_gradient_channel(
+        self, channel: int, p: FloatArray
+    ) -> tuple[float, FloatArray] | None:
+        # the chain of _exact_channel (cumulative): f_k = sum_t bincount(idx_t, w_t f_{k-1}
+        # off bad_t), w_t = 1 - p_k (lost) or p_k (delivered).  Backward: g_T = 1,
+        # dS/dp_k = f_{k-1} . (keep_1 g_k[idx_1] - keep_0 g_k[idx_0]),
+        # g_{k-1} = sum_t w_t keep_t g_k[idx_t].
+        if self.denominators[channel] is None:
+            return None
+        up1, up0, dn1, dn0 = self._inc[channel]
+        H = self._H[channel]
+        steps = p.size
+        np_, nm = self._chain_size(channel, steps, True)
+        if np_ * nm > self.max_states:
+            return None
+        grid_p, grid_m = np.meshgrid(np.arange(np_), np.arange(nm), indexing="ij")
+        sp, sm = grid_p.ravel(), grid_m.ravel()
+        targets = []
+        for du, dd in ((up0, dn0), (up1, dn1)):  # lost, delivered
+            tp = np.maximum(0, sp + du)
+            tm = np.maximum(0, sm + dd)
+            keep = ~((tp > H) | (tm > H))
+            idx = np.minimum(tp, np_ - 1) * nm + np.minimum(tm, nm - 1)
+            targets.append((idx, keep))
+        (i0, k0), (i1, k1) = targets
+        size = np_ * nm
+        fs: list[FloatArray] = []
+        f = np.zeros(size)
+        f[0] = 1.0
+        for k in range(steps):
+            pk = p[k]
+            fs.append(f)
+            f = np.bincount(i0, weights=np.where(k0, f * (1.0 - pk), 0.0), minlength=size) + (
+                np.bincount(i1, weights=np.where(k1, f * pk, 0.0), minlength=size)
+            )
+        surv = float(f.sum())
+        grad = np.empty(steps)
+        g = np.ones(size)
+        for k in range(steps - 1, -1, -1):
+            pk = p[k]
+            a0 = np.where(k0, g[i0], 0.0)
+            a1 = np.where(k1, g[i1], 0.0)
+            grad[k] = float(fs[k] @ (a1 - a0))
+            g = (1.0 - pk) * a0 + pk * a1
+        return surv, grad
+
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         if self.denominators[channel] is None:
             return None

@@ -193,3 +193,47 @@ class WindowMonitor(DeliveryMonitor):
             elif cumulative:
                 out[k - 1] = alarmed
         return out
+
+    def _survival_gradient_channel(
+        self, channel: int, p: FloatArray
+    ) -> tuple[float, FloatArray] | None:
+        # chain over the last w deliveries (bit 0 the newest): u_k = q_k * w_k with
+        # q_k = f_{k-1}[pred0] + f_{k-1}[pred1], w_k = p_k or 1 - p_k by the newest bit,
+        # f_k = u_k outside the alarm set (k >= w).  Backward: h_k = g_k off the alarm set,
+        # dS/dp_k = sum h_k q_k (+-1), g_{k-1} = scatter of h_k w_k to both predecessors.
+        w = self.window
+        if w > self.max_exact_window:
+            return None
+        n = 1 << w
+        j = np.arange(n, dtype=np.int64)
+        pred0 = j >> 1
+        pred1 = pred0 | (1 << (w - 1))
+        last = (j & 1).astype(bool)
+        sign = np.where(last, 1.0, -1.0)
+        pop = np.zeros(n, dtype=np.int64)
+        for t in range(w):
+            pop += (j >> t) & 1
+        keep = ~((pop < self.count_lo[channel]) | (pop > self.count_hi[channel]))
+        steps = p.size
+        qs: list[FloatArray] = []
+        f = np.zeros(n)
+        f[0] = 1.0
+        for k in range(1, steps + 1):
+            pk = p[k - 1]
+            q = f[pred0] + f[pred1]
+            qs.append(q)
+            f = q * np.where(last, pk, 1.0 - pk)
+            if k >= w:
+                f = np.where(keep, f, 0.0)
+        surv = float(f.sum())
+        grad = np.empty(steps)
+        g = np.ones(n)
+        for k in range(steps, 0, -1):
+            pk = p[k - 1]
+            h = np.where(keep, g, 0.0) if k >= w else g
+            grad[k - 1] = float(np.sum(h * qs[k - 1] * sign))
+            hw = h * np.where(last, pk, 1.0 - pk)
+            g = np.bincount(pred0, weights=hw, minlength=n) + np.bincount(
+                pred1, weights=hw, minlength=n
+            )
+        return surv, grad
