@@ -21,7 +21,15 @@ from dosctl import (
 )
 from dosctl.attacks.budget.alarm import AlarmModel
 from dosctl.attacks.budget.cost import CostModel
-from dosctl.attacks.budget.schedule import coordinate_polish, coordinate_restore
+from dosctl.attacks.budget.schedule import (
+    _Alarm,
+    _all_ends,
+    _coordinate_ends,
+    _polish_direct,
+    _restore_direct,
+    coordinate_polish,
+    coordinate_restore,
+)
 from dosctl.attacks.budget.structured import _nodes, _Polys
 from dosctl.errors import DimensionError, InputError, ProbabilityError
 from dosctl.moments import second_moment_operator
@@ -158,6 +166,46 @@ def test_cost_and_alarm_are_affine_in_one_mean(cfg, channel):
         assert am.value(zp) <= budget
         assert cm.cost(cm.table(zp)) >= cm.cost(cm.table(zr)) - 1e-12
     assert restored >= 1
+
+
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+def test_gradient_moves_equal_the_direct_moves(cfg, channel):
+    """The coordinate ends from one gradient pass equal two propagations per coordinate;
+    restore and polish from gradients give the direct versions' schedules; the constraint
+    gradient of SLSQP equals its finite-difference version."""
+    design = cfg.designs[channel]
+    cm = CostModel(design, as_protocol("udp"), None, None, STEPS)
+    rng = np.random.default_rng(8)
+    for name, mon in monitors(channel).items():
+        am = AlarmModel(mon, STEPS, realizations=10, seed=0, confidence=0.99)
+        z = rng.uniform(size=(STEPS, mon.dim))
+        ends = _all_ends(cm, am, z)
+        assert ends is not None, name
+        surv = np.array([1.0 - am.channel(i, z[:, i]) for i in range(mon.dim)])
+        assert ends[5] == pytest.approx(float(np.prod(surv)), abs=1e-14)
+        for k in range(STEPS):
+            for i in range(mon.dim):
+                direct = _coordinate_ends(cm, am, z, surv, k, i)
+                got = [float(e[k, i]) for e in ends[:4]]
+                np.testing.assert_allclose(got, direct, rtol=1e-11, atol=1e-13)
+        budget = 0.8 * am.value(z)
+        zr = coordinate_restore(cm, am, budget, z, 4 * STEPS)
+        ref = _restore_direct(cm, am, budget, z, 4 * STEPS)
+        if ref is not None:  # the gradient moves restore whenever the direct ones do
+            assert zr is not None, name
+        if zr is not None:
+            assert am.value(zr) <= budget
+            zp, zq = coordinate_polish(cm, am, budget, zr, 3), _polish_direct(cm, am, budget, zr, 3)
+            assert am.value(zp) <= budget
+            assert cm.cost(cm.table(zp)) == pytest.approx(cm.cost(cm.table(zq)), rel=1e-9), name
+        # SLSQP's constraint: exact gradient against the finite-difference fallback
+        P = _Alarm(am, STEPS)
+        v, g = P(z.ravel())
+        assert v == pytest.approx(am.value(z), abs=1e-14)
+        S = [1.0 - am.channel(i, z[:, i]) for i in range(mon.dim)]
+        fd = np.stack([P._fd(i, z[:, i].copy(), S[i]) for i in range(mon.dim)], 1)
+        others = np.array([np.prod(np.delete(S, i)) for i in range(mon.dim)])
+        np.testing.assert_allclose(g, (-fd * others).ravel(), atol=1e-6)
 
 
 # --------------------------------------------------------------------------- the budget

@@ -322,8 +322,10 @@ class CusumMonitor(DeliveryMonitor):
         for k in range(steps):
             pk = p[k]
             fs.append(f)
-            f = np.bincount(i0, weights=np.where(k0, f * (1.0 - pk), 0.0), minlength=size) + (
-                np.bincount(i1, weights=np.where(k1, f * pk, 0.0), minlength=size)
+            f = np.asarray(
+                np.bincount(i0, weights=np.where(k0, f * (1.0 - pk), 0.0), minlength=size)
+                + np.bincount(i1, weights=np.where(k1, f * pk, 0.0), minlength=size),
+                dtype=float,
             )
         surv = float(f.sum())
         grad = np.empty(steps)

@@ -233,7 +233,9 @@ class WindowMonitor(DeliveryMonitor):
             h = np.where(keep, g, 0.0) if k >= w else g
             grad[k - 1] = float(np.sum(h * qs[k - 1] * sign))
             hw = h * np.where(last, pk, 1.0 - pk)
-            g = np.bincount(pred0, weights=hw, minlength=n) + np.bincount(
-                pred1, weights=hw, minlength=n
+            g = np.asarray(
+                np.bincount(pred0, weights=hw, minlength=n)
+                + np.bincount(pred1, weights=hw, minlength=n),
+                dtype=float,
             )
         return surv, grad

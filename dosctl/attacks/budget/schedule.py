@@ -157,7 +157,7 @@ def coordinate_polish(
                     cur[k, i] = p_new
                     got = _all_ends(cost, alarm, cur)
                     assert got is not None
-                    if got[5] < floor:  # rounding: undo the move
+                    if got[5] < 1.0 - budget:  # rounding beyond the margin: undo the move
                         cur[k, i] = old_p
                         continue
                     ends, J = got, got[4]
