@@ -191,7 +191,9 @@ class CostModel:
         """Cost and its gradient in the monitor-shaped means ``z`` (steps, dim).
 
         ``dim = 1`` on a shared channel (the gradient is then with respect to the one mean
-        of each step), ``m`` with independent channels.
+        of each step), ``m`` with independent channels.  The recursion and its adjoint run in
+        ``vec`` form on the one-step maps of all steps (:meth:`operators`, built at once);
+        the partial derivatives (module notes) are then evaluated for all steps together.
         """
         P = self.table(z)
         steps, n = P.shape[0], self.n

@@ -6,15 +6,20 @@ r"""The free schedule: local optimisation of all ``steps x dim`` delivery means.
 
 by SLSQP (:func:`scipy.optimize.minimize`) with the exact cost and its adjoint gradient
 (:meth:`~dosctl.attacks.budget.cost.CostModel.value_and_gradient`) and the monitor's exact
-alarm probability ``P = 1 - prod_i (1 - P_i(z_i))``, whose gradient is taken by forward
-differences of each channel's own exact propagation (``T`` calls per channel).  Starts: the
+alarm probability ``P = 1 - prod_i (1 - P_i(z_i))``, whose gradient comes from one
+forward-backward pass of each channel's chain
+(:meth:`~dosctl.DeliveryMonitor.alarm_gradient`; forward differences of the channel's own
+propagation, ``T`` calls per channel, for a monitor without one).  Starts: the
 best structured schedules and a few seeded perturbations of the best one.  Every answer goes
 through :func:`~dosctl.attacks.budget.structured.accept_segment` from the best structured
 schedule (accepted by the monitor), so the schedule returned never breaks the budget and its
 value is never below that start.  An answer beyond the budget is first brought back by exact
 coordinate moves (:func:`coordinate_restore`), and a run stopped there restarts from the
 point it was brought back to; the best answer gets an exact coordinate ascent
-(:func:`coordinate_polish`).  The problem is nonconvex: the result is ``"local"``.
+(:func:`coordinate_polish`).  The coordinate moves take the values of every coordinate at its
+ends from one gradient pass (both functions are affine in one mean); the schedules they
+return are re-checked by the monitor's exact computation.  The problem is nonconvex: the
+result is ``"local"``.
 """
 
 from __future__ import annotations
