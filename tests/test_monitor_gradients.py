@@ -9,6 +9,7 @@ delivery sequences through the monitor's own ``run``.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -36,6 +37,10 @@ GRADIENT_MONITORS: dict[str, Callable[[], DeliveryMonitor]] = {
     "cusum-indep": lambda: CusumMonitor([0.7, 0.25], 0.9, drift=0.05),
     "cusum-thirds": lambda: CusumMonitor(1 / 3, 1.0, drift=0.0),
     "cusum-scaled": lambda: CusumMonitor([0.7, 0.2], 2.0, drift=0.1, scale=[0.5, 0.35]),
+    "ewma-shared": lambda: EWMAMonitor(0.7, 0.25, lam=0.3),
+    "ewma-indep": lambda: EWMAMonitor([0.7, 0.2], 0.3, lam=0.5),
+    "ewma-lam1": lambda: EWMAMonitor([0.6, 0.95], 0.5, lam=1.0),
+    "ewma-scaled": lambda: EWMAMonitor([0.7, 0.2], 1.0, lam=0.4, scale=[0.35, 0.3]),
 }
 STEPS = 9
 
@@ -71,7 +76,9 @@ def test_gradient_equals_end_differences_and_finite_differences(name):
             assert g[k, i] == pytest.approx(fd, abs=1e-8)
 
 
-@pytest.mark.parametrize("name", ["rm-shared", "rm-indep", "win-indep", "cusum-shared"])
+@pytest.mark.parametrize(
+    "name", ["rm-shared", "rm-indep", "win-indep", "cusum-shared", "ewma-indep"]
+)
 def test_gradient_against_enumeration(name):
     """``dS/dp_k`` = sum over alarm-free sequences of their probability without step ``k``'s
     factor, signed by the delivery at ``k``."""
@@ -121,10 +128,18 @@ def test_batched_final_values_equal_the_channel_propagation(name):
 
 
 def test_no_gradient_and_bad_input():
-    ewma = EWMAMonitor([0.7, 0.2], 0.3, lam=0.5)
-    assert not ewma.gradient_available(5)
-    with pytest.raises(InputError, match="alarm_gradient is not available"):
-        ewma.alarm_gradient(0.5, 5)
+    """No forward-backward pass where the exact computation itself has none."""
+    for mon, steps in [
+        (EWMAMonitor(0.7, 0.3, lam=0.3, max_states=1000), 30),
+        (WindowMonitor(0.7, 0.1, window=17), 20),
+        (CusumMonitor(1 / math.pi, 1.0, drift=0.05), 10),
+        (CusumMonitor(0.7, 2.0, drift=0.1, max_states=10), 30),
+    ]:
+        assert not mon.exact_available(steps)
+        assert not mon.gradient_available(steps)
+        with pytest.raises(InputError, match="alarm_gradient is not available"):
+            mon.alarm_gradient(0.5, steps)
+    assert EWMAMonitor(0.7, 0.3, lam=0.3, max_states=1000).gradient_available(8)
     mon = GRADIENT_MONITORS["rm-indep"]()
     with pytest.raises(InputError, match="steps"):
         mon.alarm_gradient(0.5, 0)

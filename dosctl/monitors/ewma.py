@@ -156,3 +156,39 @@ class EWMAMonitor(DeliveryMonitor):
             if z.size > self.max_states:
                 return None
         return out
+
+    def _survival_gradient_channel(
+        self, channel: int, p: FloatArray
+    ) -> tuple[float, FloatArray] | None:
+        # the chain of _exact_channel (cumulative) over the reachable statistics: each state
+        # splits into lost / delivered (weights 1 - p_k, p_k), alarmed ones are dropped and
+        # equal statistics merged.  Backward through the same maps: a = g_k pulled back to
+        # the split states, dS/dp_k = w_{k-1} . (a_delivered - a_lost).
+        mu = self._mu[channel]
+        h = self.thresholds[channel]
+        z = np.array([mu])
+        w = np.array([1.0])
+        tape: list[tuple[FloatArray, BoolArray, IntArray]] = []
+        for k in range(p.size):
+            pk = p[k]
+            z_all = np.concatenate([self._next(z, 0.0), self._next(z, 1.0)])
+            w_all = np.concatenate([w * (1.0 - pk), w * pk])
+            keep = ~(np.abs(z_all - mu) > h)
+            z, inv = np.unique(z_all[keep], return_inverse=True)
+            inv = inv.ravel()
+            tape.append((w, keep, inv))
+            w = np.bincount(inv, weights=w_all[keep], minlength=z.size)
+            if z.size > self.max_states:
+                return None
+        surv = float(w.sum())
+        grad = np.empty(p.size)
+        g = np.ones(w.size)
+        for k in range(p.size - 1, -1, -1):
+            pk = p[k]
+            w_prev, keep, inv = tape[k]
+            a = np.zeros(keep.size)
+            a[keep] = g[inv]
+            n = w_prev.size
+            grad[k] = float(w_prev @ (a[n:] - a[:n]))
+            g = (1.0 - pk) * a[:n] + pk * a[n:]
+        return surv, grad
