@@ -172,6 +172,37 @@ def coordinate_polish(
     return cur if alarm.value(cur) <= budget else z
 
 
+def _tighten(
+    cost: CostModel, alarm: AlarmModel, budget: float, z: FloatArray
+) -> FloatArray | None:
+    """The one-coordinate move of most gain up to the budget itself (no rounding margin).
+
+    :func:`coordinate_polish` stops :math:`10^{-13}` short of the budget; this move may end
+    beyond it by rounding, so the caller checks it along the segment from ``z``
+    (:func:`~dosctl.attacks.budget.structured.accept_segment`).  ``None`` without a
+    gradient pass or a gaining move.
+    """
+    ends = _all_ends(cost, alarm, z)
+    if ends is None:
+        return None
+    s0, s1, J0, J1, J, _ = ends
+    best: tuple[float, int, int, float] | None = None
+    for k in range(z.shape[0]):
+        for i in range(z.shape[1]):
+            p = _best_end(float(s0[k, i]), float(s1[k, i]), float(J0[k, i]), float(J1[k, i]),
+                          1.0 - budget)
+            if p is None:
+                continue
+            gain = float(J0[k, i] + (J1[k, i] - J0[k, i]) * p) - J
+            if gain > 0 and (best is None or gain > best[0]):
+                best = (gain, k, i, p)
+    if best is None:
+        return None
+    out = z.copy()
+    out[best[1], best[2]] = best[3]
+    return out
+
+
 def _best_end(s0: float, s1: float, J0: float, J1: float, floor: float) -> float | None:
     """The best feasible end of one coordinate (``None``: no feasible value)."""
     lo, hi = 0.0, 1.0
@@ -415,6 +446,11 @@ def search_schedule(
     got = accept_segment(cost, alarm, budget, best[0], polished)
     if got is not None and got[1] > best[1]:
         best = got
+    tight = _tighten(cost, alarm, budget, best[0])
+    if tight is not None:  # the last step to the budget itself, checked by the monitor
+        got = accept_segment(cost, alarm, budget, best[0], tight)
+        if got is not None and got[1] > best[1]:
+            best = got
     z, val, ap = best
     note = (
         f"SLSQP from {len(starts)} structured + {random_starts} seeded starts, exact "
