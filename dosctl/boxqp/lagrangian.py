@@ -315,7 +315,8 @@ def _mccormick_dual_bound(
     """Valid McCormick-Lagrangian bound on ``max z'Qz + q'z`` over ``[lw, up]`` (vertex form).
 
     Cheapest first, stopping as soon as the bound is ``<= target``: (1) the multipliers
-    complementary to the point ``z`` (usually the incumbent), pure arithmetic; (2) a small LP
+    complementary to the point ``z`` (usually the incumbent), pure arithmetic, then, on
+    vertex-only nodes, their greedy repair (:mod:`~dosctl.boxqp.repair`); (2) a small LP
     over the degenerate multipliers next to the coordinates where (1) is not tight; (3) the
     full dual LP (``lp=False`` stops after (1)).  Every candidate is evaluated by
     :func:`_lagrangian_value`, valid for any multipliers, and the smallest is returned with a
@@ -328,6 +329,15 @@ def _mccormick_dual_bound(
     zrel = z
     if best <= target or pr.iu.shape[0] == 0:
         return best, zrel
+    if np.all(vertex):
+        from .repair import _repair_multipliers
+
+        cand = _repair_multipliers(pr, lam, deg, lw, up, z, scale)
+        b, _ = _lagrangian_value(pr, cand, lw, up)
+        if b < best:
+            best, lam = b, cand
+        if best <= target:
+            return best, zrel
     if not lp:
         return best, zrel
     # pairs whose multiplier can move the bound by little in total stay fixed (the bound

@@ -3,9 +3,39 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._validate import FloatArray
 from ._problem import BoolArray, _fval
+
+
+def _block_ascent(
+    Q: FloatArray, q: FloatArray, V: NDArray[np.intp], z: FloatArray, g: FloatArray, eps: float,
+    rounds: int = 30,
+) -> tuple[FloatArray, FloatArray]:
+    """Move every vertex coordinate to the bound its partial derivative favours, at once.
+
+    One round sets ``z_V`` to ``[g_V > 0]`` (ties keep their value) and is kept only if ``f``
+    rises: a cheap start for the 1-flip search, which otherwise needs one step per flip (on
+    the convex TCP-like problems of the paper about half of the coordinates move from a
+    bound start).
+    """
+    if V.shape[0] == 0:
+        return z, g
+    val = _fval(Q, q, z)
+    for _ in range(rounds):
+        gv = g[V]
+        new = np.where(gv > 0.0, 1.0, np.where(gv < 0.0, 0.0, z[V]))
+        if np.array_equal(new, z[V]):
+            break
+        zc = z.copy()
+        zc[V] = new
+        vc = _fval(Q, q, zc)
+        if not vc > val + eps:
+            break
+        z, val = zc, vc
+        g = 2.0 * Q @ z + q
+    return z, g
 
 
 def _local_search(
@@ -27,6 +57,7 @@ def _local_search(
     scale = max(1.0, float(np.max(np.abs(q))), float(np.max(np.abs(Q))))
     eps = 1e-13 * scale
     QVV = Q[np.ix_(V, V)]
+    z, g = _block_ascent(Q, q, V, z, g, eps)
     for _ in range(max_rounds):
         improved = False
         # 1-flip hill climbing on vertex coordinates (steepest first)
