@@ -332,7 +332,9 @@ def _mccormick_dual_bound(
     if np.all(vertex):
         from .repair import _repair_multipliers
 
-        cand = _repair_multipliers(pr, lam, deg, lw, up, z, scale)
+        slack_z = target - float(z @ Q @ z + q @ z)
+        cand = _repair_multipliers(pr, lam, deg, lw, up, z, scale,
+                                   budget=max(0.5 * slack_z, 0.0))
         b, _ = _lagrangian_value(pr, cand, lw, up)
         if b < best:
             best, lam = b, cand

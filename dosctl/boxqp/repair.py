@@ -9,11 +9,12 @@ At a vertex ``z`` of a node box where the multipliers are complementary
 with ``w_i = u_i - l_i`` and ``sigma_i = +1`` where ``z_i = l_i``, ``-1`` where ``z_i = u_i``.
 The multiplier of a *degenerate* pair (both faces tight at ``z``) can move freely in
 ``[0, 1]`` without changing ``F_lambda(z)``; moving it shifts slope between its two
-coordinates.  :func:`_repair_multipliers` walks the coordinates with ``s_i > 0`` and moves
-their degenerate multipliers, taking only what the partner coordinate can give without becoming
-positive itself (partners that improve first).  It is a heuristic for the small LP of
-:func:`~dosctl.boxqp.lagrangian._mccormick_dual_bound`, which it runs before: on the paper's
-convex (TCP-like) attack problems it usually certifies the incumbent on its own.  The bound is
+coordinates.  :func:`_repair_multipliers` takes all coordinates with ``s_i > 0`` at once and
+moves their degenerate multipliers, taking only what the partner coordinate can give without
+becoming positive itself (moves that help the partner too first, each tier in proportion).  It
+is a heuristic run before the small LP of
+:func:`~dosctl.boxqp.lagrangian._mccormick_dual_bound`: on the paper's attack problems (UDP-like
+and TCP-like, independent channels) it certifies the incumbent on its own.  The bound is
 never taken from here: the caller evaluates the returned multipliers by
 :func:`~dosctl.boxqp.lagrangian._lagrangian_value`, valid for any multipliers in ``[0, 1]``.
 """
@@ -36,6 +37,7 @@ def _repair_multipliers(
     z: FloatArray,
     tol: float,
     rounds: int = 8,
+    budget: float = 0.0,
 ) -> FloatArray:
     """Multipliers with a smaller violation sum at the vertex ``z`` (a copy; ``lam`` kept).
 
@@ -58,6 +60,9 @@ def _repair_multipliers(
         Slopes ``s_i <= tol`` count as satisfied.
     rounds : int
         Largest number of rounds.
+    budget : float
+        Stop once the violation sum ``sum_i w_i max(0, s_i)`` is at most this (the slack
+        the caller can afford above ``f(z)``).
 
     Returns
     -------
@@ -80,6 +85,9 @@ def _repair_multipliers(
     for _ in range(rounds):
         r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, n)
         s = sigma * r
+        pos = np.maximum(s, 0.0)
+        if float(np.sum((up - lw) * pos)) <= budget:
+            break
         bad = np.flatnonzero(s > tol)
         # the incident entries of every violated coordinate, segment by segment
         bad = bad[starts[bad + 1] > starts[bad]]
@@ -112,19 +120,20 @@ def _repair_multipliers(
             )
         move = np.minimum(room, cap)
         gain = np.abs(a) * move
-        # per segment: partners that improve too first, then the largest gains
-        pri = np.lexsort((-gain, rate_j > 0.0, seg))
-        g_sorted = gain[pri]
-        cum = np.cumsum(g_sorted)
-        seg_start = cum[first] - g_sorted[first]
-        prev = cum - g_sorted - seg_start[seg[pri]]
-        need = (s[bad] - tol)[seg[pri]]
+        # per segment: the moves whose partner improves too first, then the others, each
+        # tier scaled down in proportion when it offers more than the coordinate needs
+        need = s[bad] - tol
+        nseg = bad.shape[0]
+        tier_b = rate_j > 0.0
+        ga = np.bincount(seg, weights=np.where(tier_b, 0.0, gain), minlength=nseg)
+        gb = np.bincount(seg, weights=np.where(tier_b, gain, 0.0), minlength=nseg)
         with np.errstate(divide="ignore", invalid="ignore"):
-            frac = np.where(g_sorted > 0.0, np.clip((need - prev) / g_sorted, 0.0, 1.0), 0.0)
-        take = np.zeros(tot)
-        take[pri] = move[pri] * frac
+            fa = np.where(ga > 0.0, np.minimum(1.0, need / ga), 0.0)
+            fb = np.where(gb > 0.0, np.minimum(1.0, np.maximum(need - ga, 0.0) / gb), 0.0)
+        take = move * np.where(tier_b, fb[seg], fa[seg])
+        take = np.where(gain > 0.0, take, 0.0)
         if not np.any(take > 0.0):
             break
-        np.add.at(lam, p, sgn * take)
+        lam += np.bincount(p, weights=sgn * take, minlength=lam.shape[0])
         np.clip(lam, 0.0, 1.0, out=lam)
     return lam
