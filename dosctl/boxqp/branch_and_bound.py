@@ -57,6 +57,8 @@ class _Solver:
         self.d_root = np.zeros(self.n)
         self.seq = 0
         self._shift_ready = False
+        #: whether best_z is the output of a local search on the whole box
+        self._best_is_local = False
 
     # -- helpers -----------------------------------------------------------------------------
     def _atol(self) -> float:
@@ -67,6 +69,7 @@ class _Solver:
         if val > self.best_val:
             self.best_val = val
             self.best_z = zz
+            self._best_is_local = True
 
     def _root_shift(self) -> None:
         self._shift_ready = True
@@ -89,6 +92,7 @@ class _Solver:
             val = _fval(self.Q, self.q, lw)
             if val > self.best_val:
                 self.best_val, self.best_z = val, lw.copy()
+                self._best_is_local = False
             return val, None, lw, up
         if np.all(vF) and F.shape[0] <= ENUM_LEAF_MAX:
             zF, v = _enumerate_vertices(QFF, qF)
@@ -97,15 +101,22 @@ class _Solver:
             val = v + const
             if val > self.best_val:
                 self.best_val, self.best_z = val, z
+                self._best_is_local = False
             return val, None, lw, up
         lF, uF = lw[F], up[F]
         # the incumbent moved into the node and improved there: the point the cheap dual
         # multipliers are made complementary to
-        zloc, vloc = _local_search(QFF, qF, vF, np.clip(self.best_z[F], lF, uF))
+        if self._best_is_local and F.shape[0] == self.n:
+            # nothing fixed and the incumbent is the local search's output: already optimal
+            # for 1- and 2-flips on this box
+            zloc, vloc = self.best_z, self.best_val
+        else:
+            zloc, vloc = _local_search(QFF, qF, vF, np.clip(self.best_z[F], lF, uF))
         if vloc + const > self.best_val:
             self.best_val = vloc + const
             self.best_z = lw.copy()
             self.best_z[F] = zloc
+            self._best_is_local = False
         zloc = np.clip(zloc, lF, uF)
         target = self.best_val + self._atol() - const
         # vertex-only nodes: the LPs first (usually exact); with spatial coordinates the
