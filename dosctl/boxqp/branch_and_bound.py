@@ -17,9 +17,18 @@ from .bounds import _optimise_shift, _propagate, _qp_bound, _reduce, _shift_for
 from .enumeration import _enumerate_vertices
 from .lagrangian import _mccormick_dual_bound
 from .local_search import _local_search
+from .shor import _optimise_rlt, _RLTObjective
 
 #: Free binary coordinates at which a branch-and-bound node is finished by enumeration.
 ENUM_LEAF_MAX = 12
+#: Subgradient steps of the root's Shor-RLT bound (:mod:`~dosctl.boxqp.shor`).
+RLT_ITERS = 150
+#: Nodes after which the Shor-RLT multipliers are computed.
+RLT_AFTER_NODES = 10
+#: The LP after the Shor-RLT bound: first trials, required pruning rate, resampling period.
+LP_TRIAL = 10
+LP_WIN_RATE = 0.25
+LP_RESAMPLE = 8
 
 
 @dataclass(order=True)
@@ -59,6 +68,12 @@ class _Solver:
         self._shift_ready = False
         #: whether best_z is the output of a local search on the whole box
         self._best_is_local = False
+        #: the objective with the root's Shor-RLT multipliers folded in (None: not computed)
+        self.rlt: _RLTObjective | None = None
+        self._root_data: tuple[Any, ...] | None = None
+        self.lp_tries = 0
+        self.d_plain = self.d_root
+        self.lp_wins = 0
 
     # -- helpers -----------------------------------------------------------------------------
     def _atol(self) -> float:
@@ -130,8 +145,21 @@ class _Solver:
         # concave relaxation (diagonal shift): one eigenvalue problem and one convex QP
         if not self._shift_ready:
             self._root_shift()
-        d = _shift_for(QFF, self.d_root[F], vF)
-        bq, zq = _qp_bound(QFF, qF, lF, uF, d)
+        if self.rlt is None:
+            d = _shift_for(QFF, self.d_root[F], vF)
+            bq, zq = _qp_bound(QFF, qF, lF, uF, d)
+        else:  # the root's Shor-RLT multipliers folded in (valid on every sub-box)
+            _, QrFF, qrF, constr = _reduce(self.rlt.Q, self.rlt.q, lw, up)
+            d = _shift_for(QrFF, self.d_root[F], vF)
+            bq, zq = _qp_bound(QrFF, qrF, lF, uF, d)
+            bq += constr + self.rlt.k - const
+            if bq + const > self.best_val + self._atol():
+                # the root's bound-factor products do not shrink with the node box; the plain
+                # shift on the node box does (its error is of the order of the width squared)
+                d0 = _shift_for(QFF, self.d_plain[F], vF)
+                b0, z0 = _qp_bound(QFF, qF, lF, uF, d0)
+                if b0 < bq:
+                    bq, zq = b0, z0
         zq_full = lw.copy()
         zq_full[F] = zq
         self._offer(zq_full)
@@ -139,7 +167,10 @@ class _Solver:
             bound, zrel = bq + const, zq_full
         if bound <= self.best_val + self._atol():
             return bound, zrel, lw, up
-        # McCormick-Lagrangian bound with its LPs
+        # McCormick-Lagrangian bound with its LPs; after the Shor-RLT bound only while it
+        # keeps pruning nodes that bound left open (and on every LP_RESAMPLE-th node)
+        if self.rlt is not None and not self._lp_pays():
+            return bound, zrel, lw, up
         target = self.best_val + self._atol() - const
         bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target)
         if bl + const < bound:
@@ -147,11 +178,45 @@ class _Solver:
             zrel = lw.copy()
             zrel[F] = zl
             self._offer(zrel)
+        if self.rlt is not None:
+            self.lp_tries += 1
+            self.lp_wins += bound <= self.best_val + self._atol()
         if root and bound > self.best_val + self._atol():
             d_opt, b_opt = _optimise_shift(QFF, qF, vF, lF, uF, d, iters=12)
             self.d_root[F] = d_opt
             bound = min(bound, b_opt + const)
+            if np.all(lF == 0.0) and np.all(uF == 1.0):
+                # the root's free problem, for the Shor-RLT bound if the search runs long
+                self._root_data = (F, QFF, qF, vF, const)
         return bound, zrel, lw, up
+
+    def _lp_pays(self) -> bool:
+        """Whether the McCormick LP has pruned often enough after the Shor-RLT bound."""
+        return (
+            self.lp_tries < LP_TRIAL
+            or self.lp_wins >= LP_WIN_RATE * self.lp_tries
+            or self.nodes % LP_RESAMPLE == 0
+        )
+
+    def _root_rlt(self) -> None:
+        """Shor-RLT multipliers of the root box (:mod:`~dosctl.boxqp.shor`), kept for the nodes.
+
+        Computed once, when the search reaches :data:`RLT_AFTER_NODES` nodes (problems closed
+        sooner never pay for it); every node evaluated afterwards uses them.
+        """
+        data, self._root_data = self._root_data, None
+        if data is None:
+            return
+        F, QFF, qF, vF, const = data
+        target = self.best_val + self._atol() - const
+        obj, d, _ = _optimise_rlt(QFF, qF, vF, self.d_root[F], RLT_ITERS, target,
+                                  lower=self.best_val - const)
+        Qr, qr = self.Q.copy(), self.q.copy()
+        Qr[np.ix_(F, F)] = obj.Q
+        qr[F] += obj.q - qF
+        self.rlt = _RLTObjective(Qr, qr, obj.k)
+        self.d_plain = self.d_root.copy()
+        self.d_root[F] = d
 
     def _branch_index(self, lw: FloatArray, up: FloatArray, z: FloatArray) -> int:
         free = up > lw
@@ -191,6 +256,8 @@ class _Solver:
                 finished = False
                 break
             heapq.heappop(self.heap)
+            if self.nodes == RLT_AFTER_NODES:
+                self._root_rlt()
             self.nodes += 1
             bound, zrel, lw, up = self._evaluate(node.lw, node.up, root=self.nodes == 1)
             bound = min(bound, node.bound)

@@ -76,7 +76,7 @@ def _local_search(
         # exact coordinate ascent on spatial coordinates
         for i in S:
             b = g[i] - 2.0 * Q[i, i] * z[i]  # derivative without the own square term
-            t = float(np.clip(-b / (2.0 * Q[i, i]), 0.0, 1.0))
+            t = min(max(float(-b / (2.0 * Q[i, i])), 0.0), 1.0)
             old = z[i]
             gain_t = Q[i, i] * (t * t - old * old) + b * (t - old)
             if gain_t > eps:
