@@ -1,8 +1,11 @@
-"""``uv run python -m benchmarks [--quick] [--out DIR]``: run every benchmark, print, save.
+"""``uv run python -m benchmarks [--quick] [--only GROUP ...] [--family CH-PROTO ...] [--out DIR]``.
 
-Each table is printed and written to ``DIR/<name>.csv`` (default ``benchmarks/results``),
-with ``DIR/meta.json`` holding ``date``, ``machine``, ``python`` and ``command``, so the docs
-can render the last committed run.
+Runs the benchmarks (all, or the groups named by ``--only``: solver, receding, import,
+monte_carlo, sweep), prints them and writes each table to ``DIR/<name>.csv`` (default
+``benchmarks/results``), with ``DIR/meta.json`` holding ``date``, ``machine``, ``python``,
+``command`` and ``tables`` (the tables that command wrote; with ``--only`` the other CSVs are
+from the run recorded in ``other_tables``), so the docs can render the last committed run.
+``--family independent-tcp`` (repeatable) limits the solver benchmark's paper instances.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from pathlib import Path
 
 from dosctl.tables import format_table
 
-from .bench import run_benchmarks
+from .bench import GROUPS, run_benchmarks
 
 #: Where the results are written by default.
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -41,24 +44,43 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="smaller instances")
     parser.add_argument("--out", type=Path, default=RESULTS, help="directory of the CSV files")
+    parser.add_argument("--only", nargs="+", choices=list(GROUPS), default=None,
+                        help="benchmark groups to run (default: all)")
+    parser.add_argument("--family", action="append", default=None,
+                        choices=[f"{c}-{p}" for c in ("shared", "independent")
+                                 for p in ("udp", "tcp")],
+                        help="paper family of the solver benchmark (repeatable; default: all)")
     args = parser.parse_args()
+    families = None if args.family is None else [tuple(f.split("-")) for f in args.family]
     from .bench_attack import peer_status
 
     for msg in peer_status().values():
         if msg is not None:
             print(msg, flush=True)
-    tables = run_benchmarks(quick=args.quick)
+    tables = run_benchmarks(quick=args.quick, only=args.only, families=families)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     for name, df in tables.items():
         print(f"{name}:\n{format_table(df)}\n", flush=True)
         df.to_csv(out / f"{name}.csv", index=False)
+    command = "uv run python -m benchmarks" + (" --quick" if args.quick else "")
+    if args.only:
+        command += " --only " + " ".join(args.only)
+    for f in args.family or ():
+        command += f" --family {f}"
     meta = {
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "machine": _machine(),
         "python": sys.version.split()[0],
-        "command": "uv run python -m benchmarks" + (" --quick" if args.quick else ""),
+        "command": command,
+        "tables": ", ".join(tables),
     }
+    old_meta = out / "meta.json"
+    if args.only and old_meta.is_file():
+        prev = json.loads(old_meta.read_text(encoding="utf-8"))
+        meta["other_tables"] = prev.get("other_tables") or (
+            f"{prev.get('date', '?')}: {prev.get('command', '?')}"
+        )
     (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
 
 

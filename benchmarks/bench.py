@@ -2,18 +2,39 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import pandas as pd
 
-__all__ = ["run_benchmarks"]
+__all__ = ["GROUPS", "run_benchmarks"]
 
 
-def run_benchmarks(*, quick: bool = False) -> dict[str, pd.DataFrame]:
+#: The benchmark groups ``--only`` selects, with the tables each writes.
+GROUPS: dict[str, tuple[str, ...]] = {
+    "solver": ("solver_paper", "solver_summary", "solver_dense"),
+    "receding": ("receding",),
+    "import": ("import",),
+    "monte_carlo": ("monte_carlo",),
+    "sweep": ("sweep",),
+}
+
+
+def run_benchmarks(
+    *,
+    quick: bool = False,
+    only: Sequence[str] | None = None,
+    families: Sequence[tuple[str, str]] | None = None,
+) -> dict[str, pd.DataFrame]:
     """Run the benchmarks and return one table per benchmark.
 
     Parameters
     ----------
     quick : bool
         Smaller instances and fewer repeats (for a smoke run).
+    only : sequence of str, optional
+        Groups of :data:`GROUPS` to run (default: all).
+    families : sequence of (channel, protocol), optional
+        Paper families of the solver benchmark (default: all four).
 
     Returns
     -------
@@ -23,30 +44,42 @@ def run_benchmarks(*, quick: bool = False) -> dict[str, pd.DataFrame]:
         random n = 40), ``receding`` (the receding non-stationary attacker in closed loop
         against the IID one), ``import`` (``import dosctl`` time), ``monte_carlo``
         (vectorised vs per-realisation loop; exact moments vs Monte Carlo) and ``sweep``
-        (points per second with 1 and 2 workers).
+        (points per second with 1 and 2 workers); only those of the groups run.
     """
-    from .bench_attack import bench_dense, bench_paper, summarise
-    from .bench_closedloop import bench_simulation
-    from .bench_receding import bench_import, bench_receding
+    groups = tuple(GROUPS) if only is None else tuple(only)
+    unknown = [g for g in groups if g not in GROUPS]
+    if unknown:
+        raise ValueError(f"unknown benchmark group(s) {unknown}; expected some of {list(GROUPS)}")
+    tables: dict[str, pd.DataFrame] = {}
+    if "solver" in groups:
+        from .bench_attack import bench_dense, bench_paper, summarise
 
-    paper = bench_paper(
-        sizes=(20, 80, 200) if quick else (20, 40, 80, 120, 200),
-        directions=1 if quick else 3,
-        repeats=1 if quick else 3,
-    )
-    tables = {
-        "solver_paper": paper,
-        "solver_summary": summarise(paper),
-        "solver_dense": bench_dense(n=30 if quick else 40, seeds=(0,) if quick else (0, 1, 2),
-                                    time_limit=30.0),
-        "receding": bench_receding(realizations=20 if quick else 1000,
-                                   steps=10 if quick else 50),
-        "import": bench_import(repeats=3 if quick else 5),
-        "monte_carlo": bench_simulation(
+        paper = bench_paper(
+            sizes=(20, 80, 200) if quick else (20, 40, 80, 120, 200),
+            directions=1 if quick else 3,
+            repeats=1 if quick else 3,
+            families=families,
+        )
+        tables["solver_paper"] = paper
+        tables["solver_summary"] = summarise(paper)
+        tables["solver_dense"] = bench_dense(n=30 if quick else 40,
+                                             seeds=(0,) if quick else (0, 1, 2), time_limit=30.0)
+    if "receding" in groups or "import" in groups:
+        from .bench_receding import bench_import, bench_receding
+
+        if "receding" in groups:
+            tables["receding"] = bench_receding(realizations=20 if quick else 1000,
+                                                steps=10 if quick else 50)
+        if "import" in groups:
+            tables["import"] = bench_import(repeats=3 if quick else 5)
+    if "monte_carlo" in groups:
+        from .bench_closedloop import bench_simulation
+
+        tables["monte_carlo"] = bench_simulation(
             realizations=200 if quick else 1000, repeats=1 if quick else 3
-        ),
-    }
-    from .bench_sweep import bench_sweep
+        )
+    if "sweep" in groups:
+        from .bench_sweep import bench_sweep
 
-    tables["sweep"] = bench_sweep(points=100 if quick else 1000, verbose=False)
+        tables["sweep"] = bench_sweep(points=100 if quick else 1000, verbose=False)
     return tables

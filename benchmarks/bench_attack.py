@@ -93,14 +93,20 @@ def paper_instance(channel: str, protocol: str, nm: int, theta: float) -> Instan
 
 
 def paper_instances(
-    sizes: Sequence[int] = (20, 40, 80, 120, 200), directions: int = 3
+    sizes: Sequence[int] = (20, 40, 80, 120, 200),
+    directions: int = 3,
+    families: Sequence[tuple[str, str]] | None = None,
 ) -> list[dict[str, Any]]:
-    """Descriptions of the paper instances (channel, protocol, Nm, direction angle)."""
+    """Descriptions of the paper instances (channel, protocol, Nm, direction angle).
+
+    ``families`` keeps only the given ``(channel, protocol)`` pairs (default: all four).
+    """
     angles = [0.3 + k * math.pi / directions for k in range(directions)]
     return [
         {"channel": ch, "protocol": p, "Nm": nm, "theta": round(th, 4)}
         for ch in ("shared", "independent")
         for p in ("udp", "tcp")
+        if families is None or (ch, p) in families
         for nm in sizes
         for th in angles
     ]
@@ -223,6 +229,7 @@ def bench_paper(
     peers: Sequence[str] | None = None,
     repeats: int = 3,
     time_limit: float = 60.0,
+    families: Sequence[tuple[str, str]] | None = None,
 ) -> pd.DataFrame:
     """Time dosctl against the installed peers on every paper instance.
 
@@ -238,6 +245,8 @@ def bench_paper(
         Interleaved rounds; the median is kept.
     time_limit : float
         Per-solve time limit in seconds.
+    families : sequence of (channel, protocol), optional
+        Families to run (default: all four).
 
     Returns
     -------
@@ -249,7 +258,7 @@ def bench_paper(
     status = peer_status(tuple(PEERS) if peers is None else peers)
     use = [p for p, msg in status.items() if msg is None]
     rows = []
-    for spec in paper_instances(sizes, directions):
+    for spec in paper_instances(sizes, directions, families):
         inst = paper_instance(spec["channel"], spec["protocol"], spec["Nm"], spec["theta"])
         row = dict(spec, variables=int(inst[1].shape[0]))
         row.update(_run_interleaved(inst, use, repeats, time_limit))

@@ -35,7 +35,16 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   incumbent (pure arithmetic, often exact on the attack problems), then the degenerate ones
   next to the coordinates where that is not tight are chosen by a small HiGHS LP (highspy,
   one instance kept alive), and only then by the full dual LP.  On vertex-only nodes this
-  bound comes first; with spatial coordinates the concave one does.
+  bound comes first; with spatial coordinates the concave one does.  Between the
+  complementary multipliers and the LPs, a greedy repair (:mod:`~dosctl.boxqp.repair`) moves
+  the free multipliers at the incumbent vertex so that it maximises the separable bound; on
+  the paper's attack problems it certifies the root without any LP.
+* **Shor-RLT bound** (:mod:`~dosctl.boxqp.shor`).  When the search passes 10 nodes,
+  non-negative products of the root box's bound factors and a diagonal shift are folded into
+  the objective, with multipliers from Polyak subgradient steps on the root bound (the
+  Lagrangian dual of the Shor relaxation with RLT constraints).  Every later node bounds that
+  objective by the concave QP (with its own shift on the node box) beside the plain shift,
+  and runs the McCormick LP only while the LP keeps pruning nodes the other bounds left open.
 
 **Validity of the bounds under inexact solves.**  Neither solver's objective is trusted.
 
@@ -44,6 +53,8 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   by concavity whatever the accuracy of ``z``; if the computed largest eigenvalue ``e`` of the
   quadratic part is not negative (rounding), ``max(e, 0) * sum((u - l)**2)`` is added, which
   covers the missing curvature.
+* The Shor-RLT multipliers come from our own iteration; the objective they define is
+  bounded by the same Frank-Wolfe check, so an inexact iteration only loosens the bound.
 * For the McCormick bound, whatever multipliers an LP solver returns are clipped to
   ``[0, 1]`` and the bound is evaluated by our own arithmetic, with a rounding allowance of a
   few ulps per term; the LP's objective and status are never used as a bound.
@@ -59,7 +70,8 @@ Layout
 ``result`` (:class:`BoxQPResult`), ``_problem`` (checks, the change of variables),
 ``enumeration`` (exact reference), ``local_search`` (incumbents), ``concave`` (the only place
 dosctl calls proxqp), ``bounds`` (propagation, diagonal shift), ``lagrangian`` (McCormick
-bound), ``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread).
+bound), ``repair`` (its multipliers at a vertex without an LP), ``shor`` (Shor-RLT bound),
+``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread).
 """
 
 from __future__ import annotations
