@@ -210,7 +210,7 @@ class _Solver:
         F, QFF, qF, vF, const = data
         target = self.best_val + self._atol() - const
         obj, d, _ = _optimise_rlt(QFF, qF, vF, self.d_root[F], RLT_ITERS, target,
-                                  lower=self.best_val - const)
+                                  lower=self.best_val - const, deadline=self.deadline)
         Qr, qr = self.Q.copy(), self.q.copy()
         Qr[np.ix_(F, F)] = obj.Q
         qr[F] += obj.q - qF

@@ -23,6 +23,7 @@ arithmetic; the nodes then reuse ``mu`` (valid on every sub-box) with their own 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +89,7 @@ def _optimise_rlt(
     iters: int,
     target: float = -np.inf,
     lower: float = -np.inf,
+    deadline: float | None = None,
 ) -> tuple[_RLTObjective, FloatArray, float]:
     """Projected subgradient descent on the Shor-RLT root bound over ``(mu, v)``.
 
@@ -103,6 +105,8 @@ def _optimise_rlt(
         Stop once the bound is at most this.
     lower : float
         A value the maximum reaches (the incumbent's), for Polyak's step size.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which no further step is taken.
 
     Returns
     -------
@@ -132,7 +136,7 @@ def _optimise_rlt(
     cur = best
     gamma, stall = 1.0, 0
     for _ in range(iters):
-        if best <= target:
+        if best <= target or (deadline is not None and time.perf_counter() > deadline):
             break
         # projected subgradient: no push below zero for multipliers already at zero
         gm_p = np.where((mu <= 0.0) & (gm > 0.0), 0.0, gm)
