@@ -12,6 +12,9 @@ function, its default grid and its summary):
   :data:`random_plant_study`;
 * :mod:`~dosctl.studies.detection` — (d) detection-aware attacks under an alarm budget,
   :data:`detection_study`;
+* :mod:`~dosctl.studies.fit` — (e) the paper's unknown parameters: which setting of a
+  documented family comes closest to its twelve terminal costs, under each reading of the
+  detection constraint, :data:`fit_study` (then :func:`fit_residuals`);
 * the one seeded random-plant generator is :mod:`dosctl.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
@@ -31,6 +34,17 @@ from __future__ import annotations
 from ..attacks.exact import exact_attack_quadratic
 from ._common import paper_system as _paper
 from .detection import detection_grid, detection_point, detection_study
+from .fit import (
+    FIT_READINGS,
+    best_fit,
+    fit_grid,
+    fit_point,
+    fit_residuals,
+    fit_study,
+    fitted_costs,
+    mean_path_schedule,
+    summarise_fit,
+)
 from .memory import (
     MEMORY_PAYS_RTOL,
     memory_gain_grid,
@@ -60,15 +74,23 @@ from .regimes import (
 from .study import Grid, Study, run_study
 
 __all__ = [
+    "FIT_READINGS",
     "MEMORY_PAYS_RTOL",
     "REGIMES",
     "Grid",
     "Study",
+    "best_fit",
     "classify_regime",
     "detection_grid",
     "detection_point",
     "detection_study",
     "exact_attack_quadratic",
+    "fit_grid",
+    "fit_point",
+    "fit_residuals",
+    "fit_study",
+    "fitted_costs",
+    "mean_path_schedule",
     "memory_gain_grid",
     "memory_gain_point",
     "memory_gain_study",
@@ -83,6 +105,7 @@ __all__ = [
     "regime_point",
     "regime_study",
     "run_study",
+    "summarise_fit",
     "summarise_memory_gain",
     "summarise_random_plants",
     "summarise_regimes",
