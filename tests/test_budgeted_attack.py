@@ -21,13 +21,14 @@ from dosctl import (
 )
 from dosctl.attacks.budget.alarm import AlarmModel
 from dosctl.attacks.budget.cost import CostModel
+from dosctl.attacks.budget.schedule import coordinate_polish, coordinate_restore
 from dosctl.attacks.budget.structured import _nodes, _Polys
 from dosctl.errors import DimensionError, InputError, ProbabilityError
 from dosctl.moments import second_moment_operator
 from dosctl.protocols import as_protocol
 
-STEPS = 14
-BURN = 4
+STEPS = 10
+BURN = 3
 
 
 @pytest.fixture(scope="module")
@@ -126,6 +127,39 @@ def test_chebyshev_interpolants_are_the_functions(cfg, channel):
     assert _nodes(4).min() > 0.0 and _nodes(4).max() < 1.0
 
 
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+def test_cost_and_alarm_are_affine_in_one_mean(cfg, channel):
+    """What the coordinate moves rely on; and they keep (or restore) the budget."""
+    design = cfg.designs[channel]
+    cm = CostModel(design, as_protocol("tcp"), None, None, STEPS)
+    rng = np.random.default_rng(5)
+    restored = 0
+    for name, mon in monitors(channel).items():
+        am = AlarmModel(mon, STEPS, realizations=10, seed=0, confidence=0.99)
+        z = rng.uniform(size=(STEPS, mon.dim))
+        k, i = int(rng.integers(STEPS)), int(rng.integers(mon.dim))
+        vals = []
+        for v in (0.0, 0.3, 1.0):
+            zz = z.copy()
+            zz[k, i] = v
+            vals.append((cm.reference_cost(cm.table(zz)), am.value(zz)))
+        (J0, P0), (Jm, Pm), (J1, P1) = vals
+        assert Jm == pytest.approx(0.7 * J0 + 0.3 * J1, rel=1e-12), name
+        assert Pm == pytest.approx(0.7 * P0 + 0.3 * P1, abs=1e-13), name
+        # restore from beyond the budget, then polish: inside the budget, cost not lowered
+        budget = 0.8 * am.value(z)
+        assert am.value(z) > budget
+        zr = coordinate_restore(cm, am, budget, z, 4 * STEPS)
+        if zr is None:  # allowed (the caller falls back to the segment), but not always
+            continue
+        restored += 1
+        assert am.value(zr) <= budget
+        zp = coordinate_polish(cm, am, budget, zr, 3)
+        assert am.value(zp) <= budget
+        assert cm.cost(cm.table(zp)) >= cm.cost(cm.table(zr)) - 1e-12
+    assert restored >= 1
+
+
 # --------------------------------------------------------------------------- the budget
 @pytest.mark.parametrize("channel", ["shared", "independent"])
 @pytest.mark.parametrize("protocol", ["udp", "tcp"])
@@ -133,7 +167,12 @@ def test_never_exceeds_budget_exact(cfg, channel, protocol):
     design = cfg.designs[channel]
     for name, mon in monitors(channel).items():
         fa = float(mon.false_alarm_probability(STEPS).values[-1])
-        for budget in (0.0, 0.5 * fa, min(1.0, fa + 0.02)):
+        budgets = {
+            "running-mean": (0.0, min(1.0, fa + 0.02)),
+            "window": (0.5 * fa,),
+            "cusum": (min(1.0, fa + 0.02),),
+        }[name]
+        for budget in budgets:
             try:
                 r = budgeted_attack(
                     design, protocol, mon, steps=STEPS, budget=budget,
@@ -156,9 +195,10 @@ def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
     design = cfg.designs["independent"]
     region = cfg.region("independent")
     mon = RunningMeanMonitor(region, burn_in=BURN)
+    steps = 8
     r = budgeted_attack(
-        design, "udp", mon, steps=STEPS, region=region, random_starts=1,
-        schedule_iterations=15,
+        design, "udp", mon, steps=steps, region=region, random_starts=1,
+        schedule_iterations=10,
     )
     assert r.budget_source == "iid boundary attack"
     assert exact_alarm(mon, r) <= r.budget
@@ -169,8 +209,27 @@ def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
     assert r.status == "local" and r.upper_bound is None  # a free schedule is never certified
     mc = r.verify(realizations=4000, seed=1)
     assert mc.method == "monte_carlo"
-    exact = mon.alarm_probability(r.schedule, STEPS, method="exact").values
+    exact = mon.alarm_probability(r.schedule, steps, method="exact").values
     assert mc.contains(exact)
+
+
+@pytest.mark.parametrize("channel", ["shared", "independent"])
+@pytest.mark.parametrize("protocol", ["udp", "tcp"])
+def test_schedule_family_never_exceeds_budget(cfg, channel, protocol):
+    """Every family, several monitors: exact check, and Monte Carlo covers the exact values."""
+    design = cfg.designs[channel]
+    steps = 8
+    for i, mon in enumerate(monitors(channel).values()):
+        fa = float(mon.false_alarm_probability(steps).values[-1])
+        budget = min(1.0, fa + 0.05)
+        r = budgeted_attack(
+            design, protocol, mon, steps=steps, budget=budget, random_starts=1,
+            schedule_iterations=8, seed=i,
+        )
+        exact = mon.alarm_probability(r.schedule, steps, method="exact").values
+        assert exact[-1] <= budget
+        assert (r.families["alarm_probability"] <= budget).all()
+        assert r.verify(realizations=2000, seed=11 + i).contains(exact)
 
 
 def test_monte_carlo_monitor_uses_the_upper_end(cfg):

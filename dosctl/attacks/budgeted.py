@@ -34,12 +34,15 @@ Families
     and ``c`` (``d = 0`` is IID); certified the same way, per ``d``.
 ``"schedule"``
     A free time-varying schedule: SLSQP on the exact cost (adjoint gradient) and the exact
-    alarm probability, from the best structured optima and seeded perturbations
-    (:mod:`dosctl.attacks.budget.schedule`); always ``"local"``.  Needs an exact monitor.
+    alarm probability, from the best structured optima and seeded perturbations, with exact
+    one-coordinate moves (cost and alarm are affine in any one mean) to restore and polish
+    (:mod:`dosctl.attacks.budget.schedule`); always ``"local"``.  Needs an exact monitor
+    (otherwise its row is the best structured schedule, marked as not optimised).
 
 Every schedule returned is accepted by the monitor's own computation (``P <= budget``
 exactly, or the Monte Carlo upper end ``<= budget``); a point that an optimiser returns beyond
-the budget is pulled back along the segment from an accepted start.  The problem is
+the budget is brought back by exact coordinate moves, else along the segment from an accepted
+start.  The problem is
 nonconvex: the overall ``status`` is ``"certified"`` only when every requested family is
 certified (so never when ``"schedule"`` is requested), and ``upper_bound`` then bounds the
 optimum over the union of the requested families.
@@ -286,8 +289,8 @@ def budgeted_attack(
     seed: int = 0,
     grid: int | None = None,
     certify_rtol: float = 1e-4,
-    random_starts: int = 2,
-    schedule_iterations: int = 60,
+    random_starts: int = 1,
+    schedule_iterations: int = 150,
     realizations: int = DEFAULT_REALIZATIONS,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: bool | None = None,
@@ -321,15 +324,17 @@ def budgeted_attack(
     seed : int, optional
         Seed of the schedule family's perturbed starts and of every Monte Carlo (default 0).
     grid : int, optional
-        Grid points per channel of the IID search (default 101; the front-loaded family uses
-        a coarser grid per drop length).  The certificate subdivides from there.
+        Grid points per channel of the IID search (default 101; 21 for three channels).  The
+        front-loaded family searches ``max(2, grid // 5)`` points per channel and drop length
+        (by default 41 on a shared channel, 21 for two channels, 9 for three).  The
+        certificates subdivide from these grids.
     certify_rtol : float, optional
         A family is ``"certified"`` when its bound exceeds its value by at most
         ``certify_rtol * |nominal_cost|`` (default ``1e-4``).
     random_starts : int, optional
-        Seeded perturbed starts of the schedule family (default 2).
+        Seeded perturbed starts of the schedule family (default 1).
     schedule_iterations : int, optional
-        SLSQP iterations per start (default 60).
+        SLSQP iterations per start (default 150).
     realizations : int, optional
         Monte Carlo runs where no exact alarm probability exists (default 20000).
     confidence : float, optional
