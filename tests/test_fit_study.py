@@ -111,3 +111,23 @@ def test_bad_inputs_and_the_monitor_burn_in() -> None:
         fit.fit_point("per-step", 3, 5, -1.0, 1.0, 0.0)
     with pytest.raises(InputError, match="missing"):
         fit.fit_residuals(fit.fit_study(executor="serial", grid=[POINT]), {})
+
+
+def test_looser_readings_open_loop_then_iid_and_whether_they_hold_over_the_run() -> None:
+    d, region = _design("independent", 0.0)
+    u = np.array([math.cos(0.7), math.sin(0.7)])
+    lo, hi = (np.broadcast_to(b, (2,)) for b in region.bounds)
+    sched, ok = fit.open_loop_schedule(d, "udp", region, u, 12, reading="horizon-mean")
+    att = nonstationary_attack(d, "udp", u, region, constraint="horizon-mean")
+    assert np.allclose(sched[:3], att.delivery) and np.allclose(sched[3:], att.iid_delivery)
+    run_mean = sched.mean(axis=0)  # the run's mean, computed directly
+    assert ok and np.all(run_mean >= lo - 1e-9) and np.all(run_mean <= hi + 1e-9)
+    # a horizon of 3 inside a burn-in of 10 leaves the first steps free: the running mean of
+    # the run can leave C after the burn-in, and the flag must say so when it does
+    sched, ok = fit.open_loop_schedule(d, "udp", region, u, 12, reading="running-mean",
+                                       burn_in=10)
+    means = np.cumsum(sched, axis=0) / np.arange(1, 13)[:, None]
+    inside = bool(np.all(means[10:] >= lo - 1e-9) and np.all(means[10:] <= hi + 1e-9))
+    assert ok == inside
+    rows = fit.fit_study(executor="serial", grid=[{**POINT, "reading": "horizon-mean"}])
+    assert bool(rows["meets_reading"].iloc[0])

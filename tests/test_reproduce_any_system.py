@@ -84,6 +84,8 @@ def test_any_channel_names_n_and_m(three_state: tuple[Path, Path, str]) -> None:
     assert (costs["realizations"] == 20).all() and (costs["steps"] == 8).all()
     # not the paper's system: no paper column, no paper numbers anywhere
     assert "paper_terminal_cost" not in costs
+    memory = pd.read_csv(out / "memory.csv")
+    assert len(memory) == 4 * len(rp.READINGS) and "paper_terminal_cost" not in memory
     assert "not the paper's test system" in text
     claims = pd.read_csv(out / "claims.csv")
     assert not claims["claim"].str.contains("paper:").any()
@@ -97,12 +99,13 @@ def test_any_channel_names_n_and_m(three_state: tuple[Path, Path, str]) -> None:
 
 def test_columns_are_tidy_and_numbers_are_numbers(three_state: tuple[Path, Path, str]) -> None:
     _, out, _ = three_state
-    for name in ("terminal_costs", "horizon_costs", "detection", "claims"):
+    for name in ("terminal_costs", "horizon_costs", "detection", "claims", "memory"):
         df = pd.read_csv(out / f"{name}.csv")
         bad = [c for c in df.columns if not TIDY.match(c)]
         assert not bad, f"{name}.csv has untidy columns {bad}"
         for col in df.columns:
-            if col not in ("channel", "protocol", "attack", "claim", "where", "evidence"):
+            if col not in ("channel", "protocol", "attack", "claim", "where", "evidence",
+                           "reading", "attacker", "status", "catch_method"):
                 assert df[col].dtype.kind in "biuf", f"{name}.{col} is {df[col].dtype}"
 
 
@@ -130,7 +133,7 @@ def test_manifest(three_state: tuple[Path, Path, str]) -> None:
     names = {f["name"] for f in m["files"]}
     figures = {f"trajectories_{c}_{p}.png" for c in ("wifi", "radio_pair") for p in ("udp", "tcp")}
     assert names == {"terminal_costs.csv", "horizon_costs.csv", "detection.csv", "claims.csv",
-                     *figures}
+                     "memory.csv", *figures}
     for f in m["files"]:
         assert sha256_file(out / f["name"]) == f["sha256"]
     assert sorted(p.name for p in out.iterdir()) == sorted([*names, "manifest.json"])
@@ -158,7 +161,7 @@ def test_failed_run_says_so_in_the_manifest(
         rp.reproduce(out=tmp_path, system=three_state[0], echo=lambda s: None)
     m = json.loads((tmp_path / "manifest.json").read_text())
     assert m["status"] == "failed" and m["error"] == "RuntimeError: no figures today"
-    assert len(m["files"]) == 4 and m["finished_at"] is not None
+    assert len(m["files"]) == 5 and m["finished_at"] is not None  # the five CSV tables
 
 
 def test_paper_system_is_recognised_by_content(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 import sys
 from collections.abc import Callable
+from typing import Any
 from pathlib import Path
 
 import pandas as pd
@@ -25,6 +26,7 @@ __all__ = [
     "README_COLUMNS",
     "errata_block",
     "findings_block",
+    "memory_block",
     "render",
     "terminal_cost_block",
 ]
@@ -96,7 +98,67 @@ def findings_block() -> str:
     return format_markdown(pd.DataFrame(rows)) + "\n\n" + format_markdown(pd.DataFrame(crit))
 
 
+#: Columns of ``memory.csv`` shown in the README, and their headers there.
+MEMORY_COLUMNS: dict[str, str] = {
+    "channel": "channel",
+    "protocol": "protocol",
+    "reading": "reading",
+    "horizon_gain_over_iid_pct": "open loop at X0: gain over IID (%)",
+    "terminal_cost_mc": "closed loop: terminal cost",
+    "gain_over_iid_pct": "gain over IID (%)",
+    "catch_probability": "P(caught by the end)",
+    "paper_gain_over_iid_pct": "paper: gain (%)",
+}
+
+
+def _pct(v: float) -> str:
+    return f"{round(v, 1) + 0.0:+.1f} %"
+
+
+def memory_block(memory: pd.DataFrame | None = None) -> str:
+    """Does memory pay? The answer in sentences and the ``memory`` table of ``dosctl reproduce``.
+
+    Every number is read from the table (a fresh run when ``memory`` is ``None``).
+    """
+    if memory is None:
+        from dosctl.paper.reproduce import run_reproduction
+
+        memory = run_reproduction().memory
+    m = memory.set_index(["channel", "protocol", "reading"])
+
+    def at(reading: str, col: str, channel: str = "independent", proto: str = "udp") -> float:
+        value: Any = m.loc[(channel, proto, reading), col]
+        return float(value)
+
+    T = int(memory["steps"].iloc[0])
+    per_step = memory[memory["reading"] == "per-step"]
+    budget = memory[memory["reading"] == "alarm-budget"]
+    best = float(per_step["gain_over_iid_pct"].abs().max())
+    text = (
+        f"Under Section VI as printed (every step's mean in C) memory pays nothing in closed "
+        f"loop: the receding attacker's terminal cost is within {best:.2f} % of the IID "
+        f"attack's in every configuration ({_pct(at('per-step', 'gain_over_iid_pct'))} with "
+        f"independent channels under UDP-like, where the paper reports "
+        f"{_pct(at('per-step', 'paper_gain_over_iid_pct'))}). "
+        f"Looser readings let the attacker gain much more over one horizon at X0 (independent "
+        f"UDP-like: {_pct(at('horizon-mean', 'horizon_gain_over_iid_pct'))} when only the "
+        f"horizon's mean must lie in C, {_pct(at('running-mean', 'horizon_gain_over_iid_pct'))} "
+        f"under the monitor's running mean, which tests no step of a horizon inside its "
+        f"burn-in). "
+        f"At equal risk, under an exact alarm budget equal to the IID attack's probability of "
+        f"being caught by step {T} ({at('alarm-budget', 'budget'):.3f}), the best schedule "
+        f"found raises the terminal cost by {_pct(float(budget['gain_over_iid_pct'].min()))} "
+        f"to {_pct(float(budget['gain_over_iid_pct'].max()))} over IID "
+        f"({', '.join(sorted(set(budget['status'])))}): memory pays when the attacker times "
+        f"its drops against the monitor, not under the paper's per-step reading."
+    )
+    view = memory[list(MEMORY_COLUMNS)].rename(columns=MEMORY_COLUMNS)
+    view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
+    return text + "\n\n" + format_markdown(view)
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
+    "memory": memory_block,
     "findings": findings_block,
     "terminal-costs": terminal_cost_block,
     "errata": errata_block,

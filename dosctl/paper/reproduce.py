@@ -11,6 +11,21 @@ attacks:
 * ``nonstationary``: the Section VI attack, re-solved from the current state at every step with
   its first block applied (receding horizon), so it adapts to each realisation.
 
+The table ``memory`` answers the paper's claim that memory pays (issue 14) for each reading of
+the detection constraint (:data:`READINGS`): Section VI as printed (``per-step``: the receding
+attacker of the run above), the monitor's running mean after its burn-in (``running-mean``)
+and the mean over the horizon (``horizon-mean``), and the attack under an exact alarm budget
+equal to the IID attack's detection probability
+(:func:`dosctl.attacks.budgeted.budgeted_attack`, ``alarm-budget``: a schedule fixed in
+advance over the run, its terminal cost and catch probability exact, its run Monte Carlo).
+Every reading but the budget also gets its certified open-loop optimum at ``X_0`` over the
+horizon (expected horizon cost, the paper's model, and its gain over the best constant
+schedule). **Cut:** the receding attacker that keeps the monitor's history under
+``running-mean`` and ``horizon-mean`` is not run in closed loop here: each of its ``R x T``
+decisions is a certified polytope QP (measured on the paper system: 0.2-9 s per solve for
+running-mean, 10-25 ms for horizon-mean, and no reuse across realisations since the history
+differs), hours at 1000 x 50; its rows say ``closed loop not run``.
+
 The paper's "terminal cost" is read as the mean over realisations of the cumulative stage cost
 at the last step (:attr:`dosctl.Simulation.terminal_cost`). The paper's reported numbers
 (:data:`PAPER_TERMINAL_COSTS`) appear only when the system is the paper's test system,
@@ -44,6 +59,7 @@ from tqdm import tqdm
 
 from .._io import prepare_output_folder, save_figure_atomic, sha256_file, write_text_atomic
 from .._validate import as_int
+from ..attacks.budgeted import BudgetedAttack, budgeted_attack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
 from ..closedloop import Simulation, simulate
@@ -51,6 +67,7 @@ from ..config import SystemConfig, load_system
 from ..design import MPCDesign
 from ..detection import DetectionRegion, Monitor, alarm_probability
 from ..moments import expected_closed_loop_cost
+from ..monitors import RunningMeanMonitor, clopper_pearson
 from ..protocols import Protocol, as_protocol
 from ..tables import format_table
 
@@ -95,6 +112,24 @@ PROTOCOLS = (Protocol.UDP, Protocol.TCP)
 #: Burn-in of the monitor used for the reported detection rates (the test as printed alarms at
 #: k = 1 with probability one, see notebook 03).
 DETECTION_BURN_IN = 10
+#: The readings of the detection constraint of the "memory" table (issue 14): the
+#: non-stationary attacker under Section VI as printed, under the monitor's running mean after
+#: its burn-in and under the mean over the run, then the attack under an exact alarm budget.
+READINGS = ("per-step", "running-mean", "horizon-mean", "alarm-budget")
+#: Columns of the "memory" table printed by ``dosctl reproduce`` (the CSV has all of them).
+MEMORY_PRINTED = (
+    "channel", "protocol", "reading", "status", "horizon_gain_over_iid_pct", "terminal_cost_mc",
+    "terminal_cost_ci99_low", "terminal_cost_ci99_high", "gain_over_iid_pct",
+    "catch_probability", "catch_ci99_low", "catch_ci99_high", "iid_catch_probability",
+    "paper_terminal_cost", "paper_gain_over_iid_pct",
+)
+#: Families of the alarm-budgeted attack in the reproduction: the IID and front-loaded
+#: families, each certified (Chebyshev bounds and subdivision), a few seconds per
+#: configuration. The free-schedule family (SLSQP, local) takes 40-80 s per configuration on
+#: the paper system and is left to notebook 10 and :func:`dosctl.attacks.budgeted.budgeted_attack`.
+MEMORY_BUDGET_FAMILIES = ("iid", "front-loaded")
+#: Confidence level of the Monte Carlo intervals of the "memory" table.
+MEMORY_LEVEL = 0.99
 #: The ``format`` field of ``manifest.json``.
 MANIFEST_FORMAT = "dosctl-reproduce-manifest/1"
 
@@ -145,16 +180,21 @@ class Reproduction:
     ----------
     config : SystemConfig
         The system.
-    terminal_costs, horizon_costs, detection, claims : pandas.DataFrame
+    terminal_costs, horizon_costs, detection, claims, memory : pandas.DataFrame
         The tables (columns documented in :func:`run_reproduction`).
     simulations : dict
-        ``(channel, protocol value, attack) -> Simulation``.
+        ``(channel, protocol value, attack) -> Simulation`` for the attacks of
+        ``terminal_costs``, and ``(channel, protocol value, "alarm-budget")`` for the run of
+        the ``memory`` table's alarm-budgeted attack.
     seconds : float
         Wall time of the computation.
     steps, realizations, seed : int
         Run length, realisations per run and base seed (a run's own seed is in its row).
     paper : dict
         :func:`paper_channels` of the system (empty unless it is the paper's).
+    budgeted : dict
+        ``(channel, protocol value) -> BudgetedAttack``: the alarm-budgeted attacks of the
+        ``memory`` table (with their families' table).
     """
 
     config: SystemConfig
@@ -162,12 +202,14 @@ class Reproduction:
     horizon_costs: pd.DataFrame
     detection: pd.DataFrame
     claims: pd.DataFrame
+    memory: pd.DataFrame
     simulations: dict[tuple[str, str, str], Simulation] = field(repr=False)
     seconds: float = 0.0
     steps: int = 0
     realizations: int = 0
     seed: int = 0
     paper: dict[str, str] = field(default_factory=dict)
+    budgeted: dict[tuple[str, str], BudgetedAttack] = field(default_factory=dict, repr=False)
 
     @property
     def tables(self) -> dict[str, pd.DataFrame]:
@@ -177,6 +219,7 @@ class Reproduction:
             "horizon_costs": self.horizon_costs,
             "detection": self.detection,
             "claims": self.claims,
+            "memory": self.memory,
         }
 
     @property
@@ -208,6 +251,131 @@ def _horizon_row(
     row.update({f"iid_alpha_{i}": float(a) for i, a in enumerate(np.ravel(iid_means))})
     row.update({"ns_certified": bool(ns.certified), "ns_gap": float(ns.gap)})
     return row
+
+
+def _catch_mc(sim: Simulation) -> tuple[float, float, float]:
+    """Monte Carlo P(alarm by the last step) with its Clopper-Pearson interval."""
+    assert sim.alarms is not None
+    caught = int(np.sum(sim.alarms.first_alarm >= 0))
+    lo, hi = clopper_pearson(caught, sim.realizations, MEMORY_LEVEL)
+    return caught / sim.realizations, float(lo), float(hi)
+
+
+def _reading_burn_in(reading: str) -> int:
+    """The burn-in of a reading: the monitor's for the running mean, none otherwise."""
+    return DETECTION_BURN_IN if reading == "running-mean" else 0
+
+
+def _memory_rows(
+    design: MPCDesign,
+    protocol: Protocol,
+    region: DetectionRegion,
+    monitor: Monitor,
+    run: dict[str, Any],
+    sims: dict[str, Simulation],
+    iid_catch: float,
+    iid_exact: float,
+    paper_key: str | None,
+    bar: Any,
+    keep: dict[str, Any],
+) -> list[dict[str, Any]]:
+    """The rows of the "memory" table of one channel and protocol (one per reading).
+
+    The run of the alarm-budgeted attack is stored in ``keep`` under ``"alarm-budget"``, the
+    attack itself under ``"budgeted"``.
+    """
+    T, R, seed = int(run["steps"]), int(run["realizations"]), int(run["seed"])
+    x0 = design.plant.x_mean
+    iid_cost = sims["iid"].terminal_cost
+    rows = []
+    for reading in READINGS:
+        nan = np.nan
+        closed: dict[str, Any] = dict.fromkeys(
+            ("terminal_cost_mc", "terminal_cost_ci99_low", "terminal_cost_ci99_high",
+             "terminal_cost_exact", "gain_over_iid", "gain_over_iid_pct", "catch_probability",
+             "catch_ci99_low", "catch_ci99_high", "catch_rate_mc"), nan)
+        horizon = {"horizon_cost": nan, "iid_horizon_cost": nan, "horizon_gain_over_iid_pct": nan}
+        budget, method, attacker = nan, "", "state feedback"
+        sim: Simulation | None = None
+        if reading == "alarm-budget":
+            monitor_b = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
+            att = budgeted_attack(design, protocol, monitor_b, steps=T, region=region,
+                                  families=MEMORY_BUDGET_FAMILIES, progress=False)
+            sim = simulate(design, protocol, att.delivery, steps=T, realizations=R, seed=seed,
+                           region=monitor, progress=False)
+            keep[reading], keep["budgeted"] = sim, att
+            bar.update(1)
+            exact = expected_closed_loop_cost(design, protocol, att.delivery, x0=x0,
+                                              steps=T).terminal_cost
+            catch = float(alarm_probability(att.schedule, region, T,
+                                            burn_in=DETECTION_BURN_IN)[-1]) + 0.0
+            closed.update(terminal_cost_exact=exact, catch_probability=catch,
+                          catch_ci99_low=catch, catch_ci99_high=catch)
+            budget, method, attacker = float(att.budget), "exact", "fixed schedule"
+            status = f"{att.status} ({att.family})"
+        else:
+            ns = nonstationary_attack(design, protocol, x0, region, constraint=reading,
+                                      burn_in=_reading_burn_in(reading))
+            horizon = {
+                "horizon_cost": ns.expected_cost,
+                "iid_horizon_cost": ns.iid_expected_cost,
+                "horizon_gain_over_iid_pct": 100.0 * (ns.expected_cost - ns.iid_expected_cost)
+                / ns.iid_expected_cost,
+            }
+            if reading == "per-step":
+                sim = sims["nonstationary"]
+                status = "receding"
+            else:
+                # the receding attacker that keeps the monitor's history: not run (module notes)
+                attacker, status = "open loop at X_0", "closed loop not run"
+        if sim is not None:
+            lo, hi = sim.terminal_cost_ci(MEMORY_LEVEL)
+            rate, c_lo, c_hi = _catch_mc(sim)
+            closed.update(
+                terminal_cost_mc=sim.terminal_cost, terminal_cost_ci99_low=lo,
+                terminal_cost_ci99_high=hi, gain_over_iid=sim.terminal_cost - iid_cost,
+                gain_over_iid_pct=100.0 * (sim.terminal_cost - iid_cost) / iid_cost,
+                catch_rate_mc=rate,
+            )
+            if method != "exact":
+                method = "monte carlo"
+                closed.update(catch_probability=rate, catch_ci99_low=c_lo, catch_ci99_high=c_hi)
+        row: dict[str, Any] = {
+            "channel": run["channel"],
+            "protocol": run["protocol"],
+            "reading": reading,
+            "burn_in": _reading_burn_in(reading) if reading != "alarm-budget" else nan,
+            "attacker": attacker,
+            "status": status,
+            "seed": seed,
+            "steps": T,
+            "realizations": R,
+            **{k: closed[k] for k in ("terminal_cost_mc", "terminal_cost_ci99_low",
+                                      "terminal_cost_ci99_high", "terminal_cost_exact")},
+            "iid_terminal_cost_mc": iid_cost,
+            "iid_terminal_cost_exact": iid_exact,
+            "gain_over_iid": closed["gain_over_iid"],
+            "gain_over_iid_pct": closed["gain_over_iid_pct"],
+            "catch_probability": closed["catch_probability"],
+            "catch_ci99_low": closed["catch_ci99_low"],
+            "catch_ci99_high": closed["catch_ci99_high"],
+            "catch_method": method,
+            "catch_rate_mc": closed["catch_rate_mc"],
+            "iid_catch_probability": iid_catch,
+            "budget": budget,
+            **horizon,
+        }
+        if paper_key is not None:
+            ns_p = PAPER_TERMINAL_COSTS[(paper_key, protocol.value, "nonstationary")]
+            iid_p = PAPER_TERMINAL_COSTS[(paper_key, protocol.value, "iid")]
+            row.update({
+                "paper_terminal_cost": ns_p,
+                "paper_iid_terminal_cost": iid_p,
+                "paper_gain_over_iid": ns_p - iid_p,
+                "paper_gain_over_iid_pct": 100.0 * (ns_p - iid_p) / iid_p,
+            })
+        rows.append(row)
+    return rows
 
 
 def run_reproduction(
@@ -250,7 +418,23 @@ def run_reproduction(
           ``ns_certified``, ``ns_gap``;
         * ``detection``: ``channel, protocol, attack, seed, steps, realizations, burn_in``,
           ``alarm_rate_mc``, ``alarm_probability_exact`` (by the last step), ``mean_delivery``;
-        * ``claims``: ``claim, where, holds, evidence`` (:func:`claims_table`).
+        * ``claims``: ``claim, where, holds, evidence`` (:func:`claims_table`);
+        * ``memory`` (does memory pay?): per channel, protocol and reading of
+          :data:`READINGS`, ``channel, protocol, reading, burn_in`` (of the reading's
+          constraint), ``attacker`` (``state feedback`` or ``fixed schedule``), ``status``
+          (``receding``, or the budgeted attack's certificate status), ``seed, steps,
+          realizations``, ``terminal_cost_mc`` with ``terminal_cost_ci99_low/high`` (the
+          terminal-cost measure), ``terminal_cost_exact`` (moment recursion, fixed schedules
+          only), ``iid_terminal_cost_mc``, ``iid_terminal_cost_exact``, ``gain_over_iid``
+          (``terminal_cost_mc - iid_terminal_cost_mc``, common random numbers),
+          ``gain_over_iid_pct``, ``catch_probability`` (P(alarm by the last step), burn-in
+          :data:`DETECTION_BURN_IN`) with ``catch_ci99_low/high`` and ``catch_method``
+          (``exact``: the monitor's dynamic programme; ``monte carlo``: Clopper-Pearson 99 %),
+          ``catch_rate_mc`` (the run's alarm rate, also for fixed schedules),
+          ``iid_catch_probability`` (exact), ``budget`` (the alarm budget) and, for the paper's
+          system, ``paper_terminal_cost``, ``paper_iid_terminal_cost``,
+          ``paper_gain_over_iid`` and ``paper_gain_over_iid_pct`` (the paper's non-stationary
+          and IID numbers).
 
     Raises
     ------
@@ -268,10 +452,12 @@ def run_reproduction(
     cost_rows: list[dict[str, Any]] = []
     horizon_rows: list[dict[str, Any]] = []
     det_rows: list[dict[str, Any]] = []
+    memory_rows: list[dict[str, Any]] = []
+    budgeted: dict[tuple[str, str], BudgetedAttack] = {}
     sims: dict[tuple[str, str, str], Simulation] = {}
     # one bar over all runs; tqdm's disable=None keeps it quiet when not on a terminal
     bar = tqdm(
-        total=len(PROTOCOLS) * len(ATTACKS) * len(cfg.designs),
+        total=len(PROTOCOLS) * (len(ATTACKS) + 1) * len(cfg.designs),
         desc="reproduce",
         unit="run",
         disable=None if progress is None or progress else True,
@@ -294,6 +480,7 @@ def run_reproduction(
                 "iid": iid_means,
                 "nonstationary": nonstationary_closed_loop_policy(design, protocol, region),
             }
+            exact_of: dict[str, tuple[float, float]] = {}
             for attack in ATTACKS:
                 # common random numbers: the three attacks of a configuration share the seed,
                 # so their differences are the attack's, not the sampling's
@@ -352,6 +539,7 @@ def run_reproduction(
                         float(alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1])
                         + 0.0  # no -0.0 in the table
                     )
+                exact_of[attack] = (exact, exact_rate)
                 det_rows.append({
                     **run,
                     "burn_in": DETECTION_BURN_IN,
@@ -359,6 +547,18 @@ def run_reproduction(
                     "alarm_probability_exact": exact_rate,
                     "mean_delivery": float(sim.delivered.mean()),
                 })
+            kept: dict[str, Any] = {}
+            memory_rows += _memory_rows(
+                design, protocol, region, monitor,
+                {"channel": channel, "protocol": protocol.value, "seed": run_seed, "steps": T,
+                 "realizations": R},
+                {a: sims[(channel, protocol.value, a)] for a in ATTACKS},
+                iid_catch=exact_of["iid"][1], iid_exact=exact_of["iid"][0],
+                paper_key=paper.get(channel) if paper else None, bar=bar, keep=kept,
+            )
+            budgeted[(channel, protocol.value)] = kept.pop("budgeted")
+            for reading, kept_sim in kept.items():
+                sims[(channel, protocol.value, reading)] = kept_sim
     bar.close()
     costs = pd.DataFrame(cost_rows)
     horizon = pd.DataFrame(horizon_rows)
@@ -368,12 +568,14 @@ def run_reproduction(
         horizon_costs=horizon,
         detection=pd.DataFrame(det_rows),
         claims=claims_table(costs, horizon, paper=paper),
+        memory=pd.DataFrame(memory_rows),
         simulations=sims,
         seconds=time.perf_counter() - t0,
         steps=T,
         realizations=R,
         seed=base_seed,
         paper=paper,
+        budgeted=budgeted,
     )
 
 
@@ -650,9 +852,15 @@ def reproduce(
             "detection": f"Detection: probability of an alarm by the last step (burn-in "
             f"{DETECTION_BURN_IN})",
             "claims": "The paper's claims on this system",
+            "memory": "Does memory pay? The non-stationary attack under each reading of the "
+            "detection constraint and under an exact alarm budget (P(alarm by the last step) "
+            "<= the IID attack's), terminal cost and probability that the monitor catches it "
+            f"by step {T} (burn-in {DETECTION_BURN_IN}; exact for fixed schedules, Monte Carlo "
+            "with its 99% interval for state feedback)",
         }
         for key, df in rep.tables.items():
-            echo(f"{titles[key]}:\n{format_table(df)}\n")
+            shown = df[[c for c in MEMORY_PRINTED if c in df]] if key == "memory" else df
+            echo(f"{titles[key]}:\n{format_table(shown)}\n")
             written.append(write_text_atomic(outdir / f"{key}.csv", df.to_csv(index=False)))
         written += _figures(rep, outdir)
     except BaseException as exc:

@@ -29,17 +29,24 @@ last step)
 * ``nominal``: the plant's nominal means;
 * ``iid``: the optimal IID attack at ``X_0`` (:func:`dosctl.attacks.named.iid_delivery`), held
   over the run;
-* ``nonstationary``: the receding attacker of the reading **on the mean path**: at step ``k``
-  the schedule of the reading is solved from the mean state :math:`\bar x_k` (for the
-  history-keeping readings with the expected deliveries so far as history) and its first
-  step applied, :math:`\bar x_{k+1} = (A - B P_k K)\bar x_k`. This is a schedule fixed in
-  advance, so its cost is exact; the Monte Carlo receding attacker (which reacts to the noise)
-  stays out of the search loop and :func:`receding_check` compares the two at a chosen point.
+* ``nonstationary``, per-step reading: the receding attacker **on the mean path**
+  (:func:`mean_path_schedule`): at step ``k`` the Section VI schedule is solved from the mean
+  state :math:`\bar x_k` and its first step applied, :math:`\bar x_{k+1} = (A - B P_k K)\bar
+  x_k`. A schedule fixed in advance, so its cost is exact; the Monte Carlo receding attacker
+  (which reacts to the noise) stays out of the search loop and :func:`receding_check`
+  compares the two at a chosen point (on the paper system they agree within the Monte Carlo
+  interval).
+* ``nonstationary``, running-mean and horizon-mean readings: the reading's certified open-loop
+  optimum at ``X_0`` over the horizon, then the IID mean (:func:`open_loop_schedule`), and
+  ``meets_reading`` says whether that schedule meets the reading over the whole run (the
+  running mean fails when the horizon ends inside the burn-in). The receding attacker that
+  keeps the monitor's history is not used here: each of its decisions is a certified
+  polytope QP (0.2-9 s for the running mean on the paper system), minutes to hours per point.
 
 Readings (:data:`FIT_READINGS`): ``"per-step"`` (Section VI as printed), ``"running-mean"``
 (the expected running mean in C at every monitored step after ``burn_in``), ``"horizon-mean"``.
 
-Cost: one point is ``4 (T + 2)`` cheap solves and moment runs (about 0.1-0.5 s);
+Cost: a per-step point is ``4 (T + 2)`` cheap solves and moment runs (about 0.1-0.5 s);
 :data:`fit_study` runs :func:`fit_grid` through :func:`dosctl.sweep.sweep`.
 """
 
@@ -82,6 +89,8 @@ __all__ = [
     "fit_study",
     "fitted_costs",
     "mean_path_schedule",
+    "open_loop_schedule",
+    "receding_check",
     "summarise_fit",
 ]
 
@@ -123,17 +132,13 @@ def mean_path_schedule(
     region: DetectionRegion,
     x0: Any,
     steps: int,
-    *,
-    reading: str = "per-step",
-    burn_in: int = DETECTION_BURN_IN,
 ) -> FloatArray:
-    r"""The receding attacker's schedule on the mean path (fixed in advance from ``x0``).
+    r"""The per-step receding attacker's schedule on the mean path (fixed in advance from ``x0``).
 
-    At step ``k`` the reading's optimal schedule is solved from the mean state
+    At step ``k`` the Section VI schedule (per-step reading) is solved from the mean state
     :math:`\bar x_k` and its first step :math:`p_k` applied; the mean then follows
     :math:`\bar x_{k+1} = (A - B\,\mathrm{diag}(p_k) K)\bar x_k` (the mean recursion of
-    :func:`dosctl.expected_closed_loop_cost`). For the history-keeping readings the history is
-    the expected deliveries :math:`p_1..p_{k-1}` so far.
+    :func:`dosctl.expected_closed_loop_cost`).
 
     Parameters
     ----------
@@ -147,10 +152,6 @@ def mean_path_schedule(
         The initial state (only its direction matters: the objective is homogeneous).
     steps : int
         Run length ``T``.
-    reading : str, optional
-        One of :data:`FIT_READINGS`.
-    burn_in : int, optional
-        Burn-in of the running-mean reading (the monitor's, default 10).
 
     Returns
     -------
@@ -159,54 +160,93 @@ def mean_path_schedule(
     """
     p = as_protocol(protocol)
     steps = as_int("steps", steps, minimum=1)
-    if reading not in FIT_READINGS:
-        raise InputError(f"reading must be one of {FIT_READINGS}; found {reading!r}")
-    burn_in = as_int("burn_in", burn_in, minimum=0)
     plant = design.plant
     A, B = plant.A, plant.B
     K = design.feedback_gain(p)
     x = np.asarray(x0, dtype=float).copy()
     out = np.empty((steps, plant.m))
     for k in range(steps):
-        out[k] = _first_step(design, p, region, x, reading, burn_in, out[:k], steps)
+        if not np.any(x):
+            out[k] = plant.delivery
+        else:
+            out[k] = nonstationary_attack(design, p, x, region).delivery[0]
         x = A @ x - B @ (out[k][:, None] * K) @ x
     return out
 
 
-def _first_step(
+def open_loop_schedule(
     design: MPCDesign,
-    p: Protocol,
+    protocol: Protocol | str,
     region: DetectionRegion,
-    x: FloatArray,
-    reading: str,
-    burn_in: int,
-    history: FloatArray,
+    x0: Any,
     steps: int,
-) -> FloatArray:
-    """First step of the reading's schedule at ``x`` with the expected deliveries ``history``."""
-    if not np.any(x):
-        return np.asarray(design.plant.delivery, dtype=float).copy()
+    *,
+    reading: str,
+    burn_in: int = DETECTION_BURN_IN,
+) -> tuple[FloatArray, bool]:
+    """The reading's open-loop optimum at ``x0`` over the horizon, then the IID mean.
+
+    The certified optimum of :func:`dosctl.nonstationary_attack` under ``reading`` for the
+    first ``min(N, steps)`` steps, the best constant schedule inside ``C`` after them. Whether
+    the whole schedule satisfies the reading **over the run** is returned beside it: under the
+    horizon-mean reading always (the run's mean is a convex combination of two means in
+    ``C``), under the running-mean reading when the horizon reaches past the burn-in.
+
+    Returns
+    -------
+    (numpy.ndarray of shape (steps, m), bool)
+        The schedule and whether it meets the reading over the run (``steps`` samples).
+    """
+    p = as_protocol(protocol)
+    if reading not in FIT_READINGS:
+        raise InputError(f"reading must be one of {FIT_READINGS}; found {reading!r}")
+    b = as_int("burn_in", burn_in, minimum=0) if reading == "running-mean" else 0
+    ns = nonstationary_attack(design, p, x0, region, constraint=reading, burn_in=b)
+    N = min(design.horizon, steps)
+    out = np.tile(ns.iid_delivery, (steps, 1))
+    out[:N] = ns.delivery[:N]
+    return out, _meets_reading(out, region, reading, b)
+
+
+def _meets_reading(sched: FloatArray, region: DetectionRegion, reading: str, burn_in: int) -> bool:
+    """Whether the expected running means of ``sched`` meet ``reading`` over the whole run."""
+    lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (sched.shape[1],)) for v in
+              region.bounds)
+    if region.shared:
+        lo, hi, sched = lo[:1], hi[:1], sched[:, :1]
+    j = np.arange(1, sched.shape[0] + 1)[:, None]
+    run = np.cumsum(sched, axis=0) / j
+    tol = 1e-9
     if reading == "per-step":
-        return np.asarray(nonstationary_attack(design, p, x, region).delivery[0], dtype=float)
-    raise InputError(f"reading {reading!r} needs the history-keeping attacker of issue 14")
+        rows = sched
+    elif reading == "horizon-mean":
+        rows = run[-1:]
+    else:
+        rows = run[burn_in:]
+    return bool(np.all(rows >= lo - tol) and np.all(rows <= hi + tol))
 
 
 def _coefficients(
     reading: str, horizon: int, steps: int, psi: float, omega: float, angle: float, burn_in: int
-) -> dict[str, tuple[float, float]]:
-    """``entry -> (a_e, b_e)``: cost of a unit ``X_0`` without noise and of unit noise."""
+) -> tuple[dict[str, tuple[float, float]], bool]:
+    """``entry -> (a_e, b_e)`` and whether every non-stationary schedule meets the reading."""
     u = np.array([math.cos(angle), math.sin(angle)])
     out: dict[str, tuple[float, float]] = {}
+    feasible = True
     for c in FIT_CHANNELS:
         d0, d1, region = _designs(horizon, psi, omega, c)
         for pname in FIT_PROTOCOLS:
             p = as_protocol(pname)
+            if reading == "per-step":
+                ns = mean_path_schedule(d0, p, region, u, steps)
+            else:
+                ns, ok = open_loop_schedule(d0, p, region, u, steps, reading=reading,
+                                            burn_in=burn_in)
+                feasible = feasible and ok
             scheds: dict[str, Any] = {
                 "nominal": None,
                 "iid": iid_delivery(d0, p, region, u),
-                "nonstationary": mean_path_schedule(
-                    d0, p, region, u, steps, reading=reading, burn_in=burn_in
-                ),
+                "nonstationary": ns,
             }
             for a, sched in scheds.items():
                 ca = expected_closed_loop_cost(d0, p, sched, x0=u, steps=steps).terminal_cost
@@ -214,7 +254,7 @@ def _coefficients(
                     d1, p, sched, x0=np.zeros(2), steps=steps
                 ).terminal_cost
                 out[_entry(c, pname, a)] = (float(ca), float(cb))
-    return out
+    return out, feasible
 
 
 def _nnls_scale(
@@ -281,8 +321,8 @@ def fit_point(
     psi_v, omega_v = positive("psi", psi), positive("omega", omega)
     ang = as_float("angle", angle)
     b = as_int("burn_in", burn_in, minimum=0)
-    coef = _coefficients(reading, N, T, psi_v, omega_v, ang, b)
-    row: dict[str, Any] = {}
+    coef, feasible = _coefficients(reading, N, T, psi_v, omega_v, ang, b)
+    row: dict[str, Any] = {"meets_reading": feasible}
     for e, (ca, cb) in coef.items():
         row[f"unit_x0_{e}"] = ca
         row[f"unit_noise_{e}"] = cb
@@ -427,23 +467,86 @@ def summarise_fit(fitted: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        One row per reading: ``points``, the best point's ``horizon, steps, psi, omega,
-        angle, x0_radius, noise``, its ``rms_rel_residual``, ``max_rel_residual`` and
-        ``max_abs_residual``, and ``min_max_rel_residual`` (over all points: no setting
-        of the grid has every entry within this relative distance of the paper's).
+        One row per reading: ``points``, ``points_meeting_reading`` (whose schedules meet the
+        reading over the run; the others are left out), the best such point's ``horizon,
+        steps, psi, omega, angle, x0_radius, noise``, its ``rms_rel_residual``,
+        ``max_rel_residual`` and ``max_abs_residual``, and ``min_max_rel_residual`` (no such
+        setting of the grid has every entry within this relative distance of the paper's);
+        NaN where no point meets the reading.
     """
     rows = []
-    for reading, g in fitted.groupby("reading", sort=False):
+    for reading, g_all in fitted.groupby("reading", sort=False):
+        g = g_all[g_all["meets_reading"].astype(bool)]
+        if g.empty:
+            rows.append({"reading": reading, "points": len(g_all), "points_meeting_reading": 0})
+            continue
         b = best_fit(g)
         rows.append({
             "reading": reading,
-            "points": len(g),
+            "points": len(g_all),
+            "points_meeting_reading": len(g),
             **{k: b[k] for k in ("horizon", "steps", "psi", "omega", "angle", "x0_radius",
                                  "noise", "rms_rel_residual", "max_rel_residual",
                                  "max_abs_residual")},
             "min_max_rel_residual": float(g["max_rel_residual"].min()),
         })
     return pd.DataFrame(rows)
+
+
+def receding_check(
+    row: pd.Series | dict[str, Any],
+    *,
+    realizations: int = 200,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """The fit's per-step non-stationary entries against the Monte Carlo receding attacker.
+
+    The search uses the per-step receding attacker on the mean path (exact, fixed in
+    advance); this runs the state-feedback receding attacker at the fitted setting
+    (``X_0 = r (cos angle, sin angle)``, ``Sigma_W = s I``) and puts its Monte Carlo terminal
+    cost beside the fitted one.
+
+    Parameters
+    ----------
+    row : pandas.Series or dict
+        One row of :func:`fit_residuals` (e.g. :func:`best_fit`).
+    realizations : int, optional
+        Monte Carlo realisations per configuration (default 200: a check, not the search).
+    seed : int, optional
+        Seed of the runs (configuration ``i`` uses ``seed + i``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``channel, protocol, reading, mean_path_exact, receding_mc, receding_ci99_low,
+        receding_ci99_high``.
+    """
+    from ..attacks.named import nonstationary_closed_loop_policy
+    from ..closedloop import simulate
+
+    r = dict(row)
+    reading = str(r["reading"])
+    if reading != "per-step":
+        raise InputError(f"row must be of the per-step reading; found reading {reading!r}")
+    R = as_int("realizations", realizations, minimum=2)
+    seed0 = as_int("seed", seed, minimum=0)
+    radius, s = float(r["x0_radius"]), float(r["noise"])
+    ang = float(r["angle"])
+    x0 = radius * np.array([math.cos(ang), math.sin(ang)])
+    out = []
+    for i, (c, pn) in enumerate((c, pn) for c in FIT_CHANNELS for pn in FIT_PROTOCOLS):
+        d0, _, region = _designs(int(r["horizon"]), float(r["psi"]), float(r["omega"]), c)
+        plant = type(d0.plant)(d0.plant.sys, d0.plant.channel, s * np.eye(d0.plant.n))
+        d = MPCDesign(plant, d0.horizon, d0.Q, d0.Omega, d0.Psi)
+        policy = nonstationary_closed_loop_policy(d, pn, region)
+        sim = simulate(d, pn, policy, x0=x0, steps=int(r["steps"]), realizations=R,
+                       seed=seed0 + i, progress=False)
+        lo, hi = sim.terminal_cost_ci(0.99)
+        out.append({"channel": c, "protocol": pn, "reading": reading,
+                    "mean_path_exact": float(r[f"cost_{_entry(c, pn, 'nonstationary')}"]),
+                    "receding_mc": sim.terminal_cost, "receding_ci99_low": lo,
+                    "receding_ci99_high": hi})
+    return pd.DataFrame(out)
 
 
 #: Study (e): :func:`fit_point` over :func:`fit_grid`; :func:`fit_residuals` then fits the
