@@ -43,6 +43,8 @@ from .fit import (
     fit_study,
     fitted_costs,
     mean_path_schedule,
+    open_loop_schedule,
+    receding_check,
     summarise_fit,
 )
 from .memory import (
@@ -95,11 +97,13 @@ __all__ = [
     "memory_gain_point",
     "memory_gain_study",
     "memory_study",
+    "open_loop_schedule",
     "random_plant",
     "random_plant_grid",
     "random_plant_point",
     "random_plant_study",
     "random_plant_sweep_point",
+    "receding_check",
     "regime_grid",
     "regime_map",
     "regime_point",
