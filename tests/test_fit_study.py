@@ -131,3 +131,17 @@ def test_looser_readings_open_loop_then_iid_and_whether_they_hold_over_the_run()
     assert ok == inside
     rows = fit.fit_study(executor="serial", grid=[{**POINT, "reading": "horizon-mean"}])
     assert bool(rows["meets_reading"].iloc[0])
+
+
+def test_receding_check_agrees_with_the_mean_path(fitted) -> None:
+    row = fitted.iloc[0]
+    check = fit.receding_check(row, realizations=200, seed=1)
+    assert len(check) == 4
+    for r in check.itertuples():
+        assert r.mean_path_exact == pytest.approx(row[f"cost_{r.channel}_{r.protocol}_nonstationary"])
+        # the state-feedback attacker's first step is the IID mean almost everywhere here, so
+        # the two agree within the Monte Carlo error (4 standard errors)
+        se = (r.receding_ci99_high - r.receding_ci99_low) / (2 * 2.576)
+        assert abs(r.receding_mc - r.mean_path_exact) <= 4 * se
+    with pytest.raises(InputError, match="per-step"):
+        fit.receding_check({**dict(row), "reading": "horizon-mean"})
