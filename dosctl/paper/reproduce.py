@@ -22,9 +22,10 @@ Every reading but the budget also gets its certified open-loop optimum at ``X_0`
 horizon (expected horizon cost, the paper's model, and its gain over the best constant
 schedule). **Cut:** the receding attacker that keeps the monitor's history under
 ``running-mean`` and ``horizon-mean`` is not run in closed loop here: each of its ``R x T``
-decisions is a certified polytope QP (measured on the paper system: 0.2-9 s per solve for
-running-mean, 10-25 ms for horizon-mean, and no reuse across realisations since the history
-differs), hours at 1000 x 50; its rows say ``closed loop not run``.
+decisions is a certified polytope QP (measured in closed loop on the paper system, independent
+channels, UDP-like: about 0.25 s per decision for running-mean and 0.075 s for horizon-mean,
+with no reuse across realisations since the history differs), so 1000 x 50 is about 3.5 h and
+1 h per configuration; its rows say ``closed loop not run``.
 
 The paper's "terminal cost" is read as the mean over realisations of the cumulative stage cost
 at the last step (:attr:`dosctl.Simulation.terminal_cost`). The paper's reported numbers

@@ -28,8 +28,8 @@
 # in advance over the run (exact cost and exact catch probability, plus its Monte Carlo run).
 # The receding attacker that keeps the monitor's history under the two looser readings is
 # **not run in closed loop**: every one of its $R \times T$ decisions is a certified polytope
-# QP (0.2-9 s each for the running mean on this system, no reuse across realisations), hours
-# for 1000 runs of 50 steps. Remember: $V = 1$ means **delivered**; a smaller mean is a
+# QP (measured: about 0.25 s each for the running mean and 0.075 s for the horizon mean, no
+# reuse across realisations), 3.5 h and 1 h per configuration for 1000 runs of 50 steps. Remember: $V = 1$ means **delivered**; a smaller mean is a
 # stronger packet-drop attack.
 
 # %%
