@@ -1,4 +1,4 @@
-"""Command-line interface: ``dosctl reproduce | analyse | simulate | sweep | template``.
+"""Command-line interface: ``dosctl reproduce | analyse | simulate | sweep | defend | template``.
 
 Every flag is checked when the command line is parsed, before any computation; a value the user
 typed is never replaced by a default.  An error in the user's input prints one line
@@ -219,6 +219,119 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rates(text: str) -> list[float]:
+    """An argparse type for ``--false-alarm``: comma-separated probabilities in (0, 1)."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--false-alarm must be probabilities in (0, 1), comma-separated like 0.01,0.05; "
+            f"found {text!r}"
+        ) from None
+    if not all(0.0 < v < 1.0 for v in values):  # also rejects nan
+        raise argparse.ArgumentTypeError(
+            f"--false-alarm must be probabilities in (0, 1); found {text!r}"
+        )
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(
+            f"--false-alarm must not repeat a rate; found {text!r}"
+        )
+    return values
+
+
+def _budget(text: str) -> float:
+    """An argparse type for ``--budget``: a probability in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--budget must be a probability in [0, 1]; found {text!r}"
+        ) from None
+    if not 0.0 <= value <= 1.0:  # also rejects nan
+        raise argparse.ArgumentTypeError(
+            f"--budget must be a probability in [0, 1]; found {text!r}"
+        )
+    return value
+
+
+def _attack_families(text: str) -> tuple[str, ...]:
+    """An argparse type for ``--families``: comma-separated names of the budgeted engine."""
+    from .studies.defender import ATTACK_FAMILIES
+
+    names = tuple(v.strip() for v in text.split(","))
+    bad = [n for n in names if n not in ATTACK_FAMILIES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"--families must be comma-separated names among {', '.join(ATTACK_FAMILIES)}; "
+            f"found {text!r}"
+        )
+    return tuple(dict.fromkeys(names))
+
+
+def _cmd_defend(args: argparse.Namespace) -> int:
+    import time
+
+    from ._io import prepare_output_folder, save_figure_atomic, write_text_atomic
+    from .config import load_system
+    from .studies.defender import (
+        CLI_MONITORS,
+        defender_grid,
+        defender_study,
+        frontier_table,
+        plot_frontier,
+        recommend_monitor,
+    )
+    from .sweep import process_pool
+
+    cfg = load_system(args.system)
+    channels = cfg.channels if args.channel is None else [args.channel]
+    if args.channel is not None and args.channel not in cfg.designs:
+        raise InputError(
+            f"--channel must be one of {', '.join(cfg.designs)}; found {args.channel!r}"
+        )
+    outdir = None if args.out is None else prepare_output_folder(args.out, "--out")
+    steps = cfg.steps if args.steps is None else args.steps
+    grid = defender_grid(
+        channels=channels,
+        protocols=[args.protocol] if args.protocol else ("udp", "tcp"),
+        monitors=CLI_MONITORS,
+        false_alarms=args.false_alarm,
+        steps=steps,
+        budget=args.budget,
+        families=args.families,
+        system=None if args.system is None else str(Path(args.system).resolve()),
+    )
+    start = time.perf_counter()
+    if args.workers == 1:
+        df = defender_study(executor="serial", grid=grid, progress=True, seed=args.seed)
+    else:
+        workers = args.workers or min(os.cpu_count() or 1, len(grid))
+        with process_pool(workers) as pool:
+            df = defender_study(executor=pool, grid=grid, progress=True, seed=args.seed)
+    elapsed = time.perf_counter() - start
+    failed = df[df["error"].notna()]
+    for _, row in failed.iterrows():
+        print(f"dosctl defend: warning: {row['channel']} {row['protocol']} {row['label']}: "
+              f"{row['error']}", file=sys.stderr)
+    if len(failed) == len(df):
+        raise InputError(f"every point of the frontier failed; first: {failed['error'].iloc[0]}")
+    rec = recommend_monitor(df)
+    front = frontier_table(df)
+    print(f"recommended monitor per channel and protocol (false alarm by step {steps}; attack "
+          f"families searched: {', '.join(args.families)}; margin = worst case under the "
+          "paper's running mean with burn-in 10 minus the recommended one's):")
+    print(format_table(rec))
+    print("\nfrontier (best member of each monitor family):")
+    print(format_table(front))
+    print(f"\n{len(df)} points in {elapsed:.1f} s, seed {args.seed}")
+    if outdir is not None:
+        csv = write_text_atomic(outdir / "frontier.csv", df.to_csv(index=False))
+        fig = plot_frontier(df)
+        png = save_figure_atomic(fig, outdir / "frontier.png", dpi=120)
+        print(f"wrote {csv} and {png}")
+    return 0
+
+
 def _cmd_template(args: argparse.Namespace) -> int:
     from .config import template
 
@@ -313,6 +426,39 @@ def build_parser() -> argparse.ArgumentParser:
                      help="number of worker processes, an integer >= 1; 1 runs in this "
                      "process (default: one per available core)")
     swp.set_defaults(func=_cmd_sweep)
+
+    dfd = sub.add_parser(
+        "defend", help="choose the delivery monitor that minimises the worst attack",
+        description="Calibrate every monitor of a grid (running mean, window, EWMA, CUSUM) to "
+        "a common false-alarm rate, find the worst attack against each under an alarm budget, "
+        "and print the monitor minimising the worst case, per channel and protocol.",
+    )
+    dfd.add_argument("system", nargs="?", default=None, help=_SYSTEM_HELP)
+    dfd.add_argument("--false-alarm", type=_rates, default=[0.01],
+                     help="false-alarm probability by the last step, in (0, 1); several "
+                     "comma-separated rates draw a frontier (default: 0.01)")
+    dfd.add_argument("--steps", type=_integer("--steps", 1), default=None,
+                     help="run length T in steps, an integer >= 1 (default: the system file's "
+                     "[simulation] steps)")
+    dfd.add_argument("--budget", type=_budget, default=None,
+                     help="the attacker's alarm budget P(alarm by T) <= BETA, a probability in "
+                     "[0, 1] (default: the attack engine's)")
+    dfd.add_argument("--families", type=_attack_families, default=("iid", "schedule"),
+                     help="attack families searched, comma-separated among iid, front-loaded, "
+                     "schedule (default: iid,schedule)")
+    dfd.add_argument("--channel", default=None,
+                     help="one channel configuration of the system file (default: all)")
+    dfd.add_argument("--protocol", default=None, choices=["udp", "tcp"],
+                     help="one protocol (default: both)")
+    dfd.add_argument("--seed", type=_integer("--seed", 0), default=0,
+                     help="base seed of the Monte Carlo parts, an integer >= 0 (default: 0)")
+    dfd.add_argument("--out", default=None,
+                     help="folder for frontier.csv and frontier.png (created; checked before "
+                     "computing)")
+    dfd.add_argument("--workers", type=_integer("--workers", 1), default=None,
+                     help="number of worker processes, an integer >= 1; 1 runs in this "
+                     "process (default: one per available core)")
+    dfd.set_defaults(func=_cmd_defend)
 
     tpl = sub.add_parser(
         "template", help="print a commented system file to start from",

@@ -12,6 +12,9 @@ function, its default grid and its summary):
   :data:`random_plant_study`;
 * :mod:`~dosctl.studies.detection` — (d) detection-aware attacks under an alarm budget,
   :data:`detection_study`;
+* :mod:`~dosctl.studies.defender` — (e) the defender's frontier: monitors calibrated to a common
+  false-alarm rate, the worst attack against each under an alarm budget, the recommended
+  monitor, :data:`defender_study`;
 * the one seeded random-plant generator is :mod:`dosctl.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
@@ -30,6 +33,20 @@ from __future__ import annotations
 
 from ..attacks.exact import exact_attack_quadratic
 from ._common import paper_system as _paper
+from .defender import (
+    CLI_MONITORS,
+    DEFAULT_MONITORS,
+    MONITOR_FAMILIES,
+    PAPER_MONITOR,
+    defender_grid,
+    defender_point,
+    defender_study,
+    frontier_table,
+    make_monitor,
+    monitor_label,
+    plot_frontier,
+    recommend_monitor,
+)
 from .detection import detection_grid, detection_point, detection_study
 from .memory import (
     MEMORY_PAYS_RTOL,
@@ -60,24 +77,36 @@ from .regimes import (
 from .study import Grid, Study, run_study
 
 __all__ = [
+    "CLI_MONITORS",
+    "DEFAULT_MONITORS",
     "MEMORY_PAYS_RTOL",
+    "MONITOR_FAMILIES",
+    "PAPER_MONITOR",
     "REGIMES",
     "Grid",
     "Study",
     "classify_regime",
+    "defender_grid",
+    "defender_point",
+    "defender_study",
     "detection_grid",
     "detection_point",
     "detection_study",
     "exact_attack_quadratic",
+    "frontier_table",
+    "make_monitor",
     "memory_gain_grid",
     "memory_gain_point",
     "memory_gain_study",
     "memory_study",
+    "monitor_label",
+    "plot_frontier",
     "random_plant",
     "random_plant_grid",
     "random_plant_point",
     "random_plant_study",
     "random_plant_sweep_point",
+    "recommend_monitor",
     "regime_grid",
     "regime_map",
     "regime_point",

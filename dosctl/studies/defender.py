@@ -1,0 +1,571 @@
+r"""Study (e): the defender's frontier — which delivery monitor minimises the worst attack.
+
+Issue 15, items 3-4.  The operator watches the deliveries ``V_k`` with a monitor of
+:mod:`dosctl.monitors` (the paper's running mean of label ``eq:region``, a fixed window, an
+EWMA, a two-sided CUSUM).  Every monitor of the grid is **calibrated to a common false-alarm
+rate** ``P(alarm by step T) <= false_alarm`` at the nominal means
+(:func:`dosctl.monitors.calibrate`: exact where the monitor's state is finite, Monte Carlo
+with its interval otherwise, e.g. the EWMA over 50 steps).  The attacker then plays **the
+worst attack against that monitor** under an alarm budget ``P(alarm by T) <= budget``
+(:func:`dosctl.attacks.budgeted.budgeted_attack`: IID means and time-varying schedules, each
+family certified or local).  The defender's frontier is that worst attack's cost increase
+against the false-alarm probability, one curve per monitor family; the recommended monitor
+minimises the worst case at each rate, per channel model and protocol.
+
+One sweep point per (channel, protocol, monitor, false-alarm rate), :func:`defender_point`; the
+grid of :func:`defender_grid` runs through :func:`dosctl.sweep.sweep` (:data:`defender_study`),
+so a large grid runs on a process pool or dask.  Every Monte Carlo part (calibration of a
+monitor without an exact probability, the engine's Monte Carlo alarm probabilities, the
+probability that the paper's boundary IID attack is caught) is seeded by the point's seed: the
+frontier is a function of the base seed.
+
+Monitor members (:func:`make_monitor`): ``running_mean`` (parameter: the burn-in; the paper's
+test is burn-in 10 at ``eps = 0.1``, here its half-width is recalibrated), ``window`` (window
+length ``w``), ``ewma`` (weight ``lambda``), ``cusum`` (allowance ``kappa``).  With independent
+channels a ``scaled`` member uses per-channel thresholds proportional to the standard deviation
+``sqrt(mu_i (1 - mu_i))`` of a delivery (on one shared channel it is the unscaled member).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from .._validate import as_int
+from ..attacks.iid import iid_attack
+from ..config import SystemConfig, load_system
+from ..detection import DetectionRegion
+from ..errors import InputError
+from ..monitors import (
+    CusumMonitor,
+    DeliveryMonitor,
+    EWMAMonitor,
+    RunningMeanMonitor,
+    WindowMonitor,
+    calibrate,
+)
+from ..protocols import as_protocol
+from ._common import ok_rows, probability, relative_gain
+from .study import Study
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "ATTACK_FAMILIES",
+    "CLI_MONITORS",
+    "DEFAULT_MONITORS",
+    "MONITOR_FAMILIES",
+    "PAPER_MONITOR",
+    "defender_grid",
+    "defender_point",
+    "defender_study",
+    "frontier_table",
+    "make_monitor",
+    "monitor_label",
+    "plot_frontier",
+    "recommend_monitor",
+]
+
+#: Monitor families, as :attr:`dosctl.monitors.DeliveryMonitor.family`, and the meaning of
+#: their ``parameter``.
+MONITOR_FAMILIES: dict[str, str] = {
+    "running_mean": "burn_in",
+    "window": "window",
+    "ewma": "lam",
+    "cusum": "drift",
+}
+
+#: Attack families the budgeted engine searches (the default of ``families``).
+ATTACK_FAMILIES = ("iid", "front-loaded", "schedule")
+
+#: The reference: the paper's running mean with a burn-in of 10 steps (``family``,
+#: ``parameter``, ``scaled``), recalibrated to the common false-alarm rate.
+PAPER_MONITOR = ("running_mean", 10.0, False)
+
+#: Default members: ``(family, parameter)``.
+DEFAULT_MONITORS: tuple[tuple[str, float], ...] = (
+    ("running_mean", 0.0),
+    ("running_mean", 10.0),
+    ("running_mean", 20.0),
+    ("window", 5.0),
+    ("window", 10.0),
+    ("window", 16.0),
+    ("ewma", 0.1),
+    ("ewma", 0.2),
+    ("ewma", 0.3),
+    ("cusum", 0.05),
+    ("cusum", 0.1),
+    ("cusum", 0.2),
+)
+
+#: Members of ``dosctl defend`` (a smaller grid, so that its default runs in tens of seconds):
+#: the paper's reference, and two members of each other family.
+CLI_MONITORS: tuple[tuple[str, float], ...] = (
+    ("running_mean", 10.0),
+    ("running_mean", 20.0),
+    ("window", 10.0),
+    ("window", 16.0),
+    ("ewma", 0.1),
+    ("ewma", 0.3),
+    ("cusum", 0.05),
+    ("cusum", 0.2),
+)
+
+
+@functools.lru_cache(maxsize=8)
+def _system(path: str | None) -> SystemConfig:
+    """The system file at ``path`` (``None``: the embedded paper system), loaded once."""
+    return load_system(path)
+
+
+def _family(family: Any) -> str:
+    if family not in MONITOR_FAMILIES:
+        raise InputError(f"monitor must be one of {list(MONITOR_FAMILIES)}; found {family!r}")
+    return str(family)
+
+
+def monitor_label(family: str, parameter: float, scaled: bool = False) -> str:
+    """Short name of a monitor member, e.g. ``"window(w=10)"`` or ``"cusum(kappa=0.1)"``.
+
+    Parameters
+    ----------
+    family : str
+        One of :data:`MONITOR_FAMILIES`.
+    parameter : float
+        Its parameter (burn-in, window, lambda or kappa).
+    scaled : bool, optional
+        Per-channel thresholds proportional to the delivery's standard deviation.
+    """
+    fam = _family(family)
+    if fam == "running_mean":
+        text = f"running_mean(burn_in={int(parameter)})"
+    elif fam == "window":
+        text = f"window(w={int(parameter)})"
+    elif fam == "ewma":
+        text = f"ewma(lambda={parameter:g})"
+    else:
+        text = f"cusum(kappa={parameter:g})"
+    return text + (" scaled" if scaled else "")
+
+
+def _scale(region: DetectionRegion, scaled: bool) -> list[float] | None:
+    """Per-channel factors ``sd_i / max_j sd_j`` (``sd = sqrt(mu (1 - mu))``), or ``None``."""
+    if not scaled or region.shared:
+        return None
+    mu = np.asarray(region.delivery, dtype=float)
+    sd = np.sqrt(mu * (1.0 - mu))
+    if not np.all(sd > 0.0):
+        raise InputError(
+            f"scaled monitors need nominal deliveries strictly inside (0, 1); found {mu.tolist()}"
+        )
+    return (sd / sd.max()).tolist()
+
+
+def make_monitor(
+    region: DetectionRegion,
+    family: str,
+    parameter: float,
+    threshold: float,
+    scaled: bool = False,
+) -> DeliveryMonitor:
+    """One monitor member on the nominal means and channel model of ``region``.
+
+    Parameters
+    ----------
+    region : DetectionRegion
+        Gives the nominal delivery means and the channel model (shared or independent); its
+        ``epsilon`` is not used (the threshold is).
+    family : str
+        ``"running_mean"`` (label ``eq:region``; ``parameter`` = burn-in), ``"window"``
+        (window length), ``"ewma"`` (weight ``lambda``) or ``"cusum"`` (allowance ``kappa``).
+    parameter : float
+        The family's parameter.
+    threshold : float
+        The threshold (half-width, or the CUSUM decision threshold).
+    scaled : bool, optional
+        Per-channel thresholds ``threshold * sd_i / max sd`` (independent channels only).
+
+    Returns
+    -------
+    DeliveryMonitor
+        The monitor.
+
+    Raises
+    ------
+    InputError
+        For an unknown family or a bad parameter.
+    """
+    fam = _family(family)
+    scale = _scale(region, scaled)
+    if fam == "running_mean":
+        return RunningMeanMonitor(
+            region, threshold, burn_in=_integral("parameter", parameter, 0), scale=scale
+        )
+    if fam == "window":
+        return WindowMonitor(
+            region, threshold, window=_integral("parameter", parameter, 1), scale=scale
+        )
+    if fam == "ewma":
+        return EWMAMonitor(region, threshold, lam=float(parameter), scale=scale)
+    return CusumMonitor(region, threshold, drift=float(parameter), scale=scale)
+
+
+def _integral(name: str, value: Any, minimum: int) -> int:
+    """An integer parameter given as an integral float (grids are floats)."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    return as_int(name, value, minimum=minimum)
+
+
+def _families(families: Any) -> tuple[str, ...]:
+    """``families`` as a tuple of names (a comma-separated string is accepted: CSV/JSON rows)."""
+    if isinstance(families, str):
+        names = tuple(f.strip() for f in families.split(",") if f.strip())
+    else:
+        names = tuple(str(f) for f in families)
+    if not names:
+        raise InputError(f"families must name at least one attack family; found {families!r}")
+    return names
+
+
+def defender_point(
+    channel: str,
+    protocol: str,
+    monitor: str,
+    parameter: float,
+    false_alarm: float,
+    steps: int = 50,
+    budget: float | None = None,
+    families: str = "iid,front-loaded,schedule",
+    scaled: bool = False,
+    system: str | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """One point of the frontier: calibrate a monitor, then the worst attack against it.
+
+    Parameters
+    ----------
+    channel : str
+        A channel configuration of the system (``"shared"`` or ``"independent"`` for the
+        paper's).
+    protocol : str
+        ``"udp"`` or ``"tcp"``.
+    monitor : str
+        Monitor family (:data:`MONITOR_FAMILIES`).
+    parameter : float
+        Its parameter (burn-in, window, lambda, kappa).
+    false_alarm : float
+        Target ``P(alarm by step steps) <= false_alarm`` at the nominal means.
+    steps : int, optional
+        Run length ``T`` (default 50).
+    budget : float, optional
+        The attacker's alarm budget ``P(alarm by T) <= budget``; ``None``: the engine's
+        default (:func:`dosctl.attacks.budgeted.budgeted_attack`).
+    families : str, optional
+        Attack families searched, comma-separated (default all of :data:`ATTACK_FAMILIES`).
+    scaled : bool, optional
+        Per-channel thresholds proportional to the delivery's standard deviation.
+    system : str, optional
+        Path of a system file (default: the embedded paper system).
+    seed : int, optional
+        Seed of every Monte Carlo part (given by :func:`dosctl.sweep.sweep`).
+
+    Returns
+    -------
+    dict
+        ``label``, ``threshold``, ``false_alarm_achieved`` (its Monte Carlo interval
+        ``false_alarm_ci_low``/``_high``), ``calibration`` (``"exact"`` or
+        ``"monte_carlo"``); the worst attack: ``nominal_cost``, ``expected_cost``,
+        ``cost_increase``, ``relative_increase``, ``attack_alarm_probability``,
+        ``alarm_method``, ``attack_budget``, ``worst_family``, ``status`` (``"certified"``
+        or ``"local"``), ``searched`` (the families), ``increase_<family>`` and
+        ``status_<family>`` per family; the paper's boundary IID attack (the optimal IID
+        attack in the region ``C(M, L)``, Theorems 1-2): ``boundary_alpha`` and
+        ``boundary_caught`` (its alarm probability by ``T`` under this monitor) with
+        ``boundary_caught_method``.
+    """
+    from ..attacks.budgeted import budgeted_attack
+
+    cfg = _system(None if system is None else str(system))
+    if channel not in cfg.designs:
+        raise InputError(f"channel must be one of {cfg.channels}; found {channel!r}")
+    proto = as_protocol(protocol)
+    beta = probability("false_alarm", false_alarm)
+    T = as_int("steps", steps, minimum=1)
+    if budget is not None and not (isinstance(budget, float) and math.isnan(budget)):
+        budget = probability("budget", budget)
+    else:
+        budget = None
+    names = _families(families)
+    if not isinstance(scaled, (bool, np.bool_)):
+        raise InputError(f"scaled must be True or False; found {scaled!r}")
+    design, region = cfg.designs[channel], cfg.region(channel)
+    rng = np.random.default_rng(seed)
+    cal_seed, attack_seed, catch_seed = (int(s) for s in rng.integers(0, 2**63 - 1, size=3))
+
+    def member(h: float) -> DeliveryMonitor:
+        return make_monitor(region, monitor, parameter, h, bool(scaled))
+
+    cal = calibrate(member, beta, T, seed=cal_seed)
+    res = budgeted_attack(
+        design, proto, cal.monitor, steps=T, budget=budget, families=names, seed=attack_seed
+    )
+    boundary = iid_attack(design, proto, design.plant.x_mean, region)
+    alpha = np.atleast_1d(np.asarray(boundary.alpha, dtype=float))
+    caught = cal.monitor.alarm_probability(
+        alpha if not region.shared else float(alpha[0]), T, seed=catch_seed
+    )
+    row: dict[str, Any] = {
+        "label": monitor_label(monitor, parameter, bool(scaled)),
+        "threshold": cal.threshold,
+        "false_alarm_achieved": cal.achieved,
+        "false_alarm_ci_low": cal.ci_low,
+        "false_alarm_ci_high": cal.ci_high,
+        "calibration": cal.method,
+        "nominal_cost": float(res.nominal_cost),
+        "expected_cost": float(res.expected_cost),
+        "cost_increase": float(res.cost_increase),
+        "relative_increase": relative_gain(float(res.cost_increase), float(res.nominal_cost)),
+        "attack_alarm_probability": float(res.alarm_probability),
+        "alarm_method": str(res.alarm_method),
+        "attack_budget": float(res.budget),
+        "worst_family": str(res.family),
+        "status": str(res.status),
+        "searched": ",".join(names),
+    }
+    fams = res.families
+    for _, r in fams.iterrows():
+        name = str(r["family"])
+        row[f"increase_{name}"] = float(r["cost_increase"])
+        if "status" in fams:
+            row[f"status_{name}"] = str(r["status"])
+    row["boundary_alpha"] = ",".join(f"{a:.6g}" for a in alpha)
+    row["boundary_caught"] = float(caught.values[-1])
+    row["boundary_caught_method"] = caught.method
+    return row
+
+
+def defender_grid(
+    channels: Sequence[str] | None = None,
+    protocols: Sequence[str] = ("udp", "tcp"),
+    monitors: Sequence[tuple[str, float]] = DEFAULT_MONITORS,
+    false_alarms: Sequence[float] = (0.01,),
+    steps: int = 50,
+    budget: float | None = None,
+    families: Sequence[str] = ATTACK_FAMILIES,
+    system: str | Path | None = None,
+    scaled: bool = True,
+) -> list[dict[str, Any]]:
+    """Points of :func:`defender_point`: channels x protocols x monitors x false-alarm rates.
+
+    Parameters
+    ----------
+    channels : sequence of str, optional
+        Channel configurations (default: every channel of the system).
+    protocols : sequence of str, optional
+        Protocols (default both).
+    monitors : sequence of (family, parameter), optional
+        Monitor members (default :data:`DEFAULT_MONITORS`).
+    false_alarms : sequence of float, optional
+        Common false-alarm rates (default ``(0.01,)``).
+    steps : int, optional
+        Run length ``T`` (default 50).
+    budget : float, optional
+        Attacker's alarm budget (default: the engine's).
+    families : sequence of str, optional
+        Attack families searched (default :data:`ATTACK_FAMILIES`).
+    system : path, optional
+        System file (default: the embedded paper system).
+    scaled : bool, optional
+        Add the scaled member of the running mean with burn-in 10 on channel configurations
+        with more than one channel (default ``True``).
+
+    Returns
+    -------
+    list of dict
+        The points, monitors varying fastest.
+
+    Raises
+    ------
+    InputError
+        For an unknown channel, protocol, monitor family or an empty axis.
+    """
+    sys_arg = None if system is None else str(system)
+    cfg = _system(sys_arg)
+    chans = list(cfg.channels if channels is None else channels)
+    for ch in chans:
+        if ch not in cfg.designs:
+            raise InputError(f"channels must be among {cfg.channels}; found {ch!r}")
+    protos = [as_protocol(p).value for p in protocols]
+    mons = [(_family(f), float(p)) for f, p in monitors]
+    rates = [probability("false_alarm", b) for b in false_alarms]
+    fams = ",".join(_families(tuple(families)))
+    T = as_int("steps", steps, minimum=1)
+    if not (chans and protos and mons and rates):
+        raise InputError("defender_grid needs at least one channel, protocol, monitor and rate")
+    points = []
+    for ch in chans:
+        members = [(f, p, False) for f, p in mons]
+        if scaled and not cfg.region(ch).shared and ("running_mean", 10.0) in mons:
+            members.append(("running_mean", 10.0, True))
+        for proto in protos:
+            for rate in rates:
+                for fam, par, sc in members:
+                    points.append({
+                        "channel": ch, "protocol": proto, "monitor": fam, "parameter": par,
+                        "scaled": sc, "false_alarm": rate, "steps": T, "budget": budget,
+                        "families": fams, "system": sys_arg,
+                    })
+    return points
+
+
+_KEYS = ["channel", "protocol", "false_alarm"]
+
+
+def frontier_table(df: pd.DataFrame) -> pd.DataFrame:
+    """The frontier: per channel, protocol, rate and monitor family, its best member.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table of :data:`defender_study`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per ``(channel, protocol, false_alarm, monitor)``: ``label`` of the member with
+        the smallest worst-case ``cost_increase``, its ``false_alarm_achieved``,
+        ``cost_increase``, ``relative_increase``, ``worst_family``, ``status`` and
+        ``boundary_caught``; sorted by ``cost_increase`` within each group.
+    """
+    d = ok_rows(df)
+    if d.empty:
+        raise InputError("frontier_table needs at least one row without an error")
+    cols = ["label", "false_alarm_achieved", "calibration", "cost_increase",
+            "relative_increase", "worst_family", "status", "boundary_caught"]
+    best = (
+        d.sort_values(["cost_increase", "boundary_caught"], ascending=[True, False],
+                      kind="stable")
+        .groupby([*_KEYS, "monitor"], sort=False, as_index=False)
+        .first()
+    )
+    out = best[[*_KEYS, "monitor", *cols]]
+    return out.sort_values([*_KEYS, "cost_increase"], kind="stable").reset_index(drop=True)
+
+
+def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
+    """The monitor minimising the worst attack, per channel, protocol and false-alarm rate.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table of :data:`defender_study`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per ``(channel, protocol, false_alarm)``: ``recommended`` (its label),
+        ``cost_increase`` (its worst case), ``status``, ``paper_increase`` (worst case under
+        the paper's running mean with burn-in 10 recalibrated to the same rate, NaN if not in
+        the grid), ``margin`` (``paper_increase - cost_increase``), ``margin_relative``
+        (``margin / paper_increase``), ``nominal_cost``.
+    """
+    d = ok_rows(df)
+    if d.empty:
+        raise InputError("recommend_monitor needs at least one row without an error")
+    rows = []
+    fam, par, _ = PAPER_MONITOR
+    for key, g in d.groupby(_KEYS, sort=True):
+        # ties (equal worst cases) go to the monitor that catches the paper's attack more often
+        best = g.sort_values(
+            ["cost_increase", "boundary_caught"], ascending=[True, False], kind="stable"
+        ).iloc[0]
+        ref = g[(g["monitor"] == fam) & (g["parameter"] == par) & (~g["scaled"].astype(bool))]
+        paper = float(ref["cost_increase"].iloc[0]) if len(ref) else math.nan
+        margin = paper - float(best["cost_increase"])
+        rows.append({
+            **dict(zip(_KEYS, key, strict=True)),
+            "recommended": best["label"],
+            "cost_increase": float(best["cost_increase"]),
+            "status": best["status"],
+            "paper_increase": paper,
+            "margin": margin,
+            "margin_relative": margin / paper if paper and not math.isnan(paper) else math.nan,
+            "nominal_cost": float(best["nominal_cost"]),
+        })
+    return pd.DataFrame(rows)
+
+
+_STYLES = (  # greyscale-distinguishable: line style and marker per family
+    ("-", "o", "#1b4f9c"),
+    ("--", "s", "#c8102e"),
+    (":", "^", "#2a9d3f"),
+    ("-.", "D", "#7b3294"),
+    ((0, (5, 1, 1, 1)), "v", "#e08214"),
+)
+
+
+def plot_frontier(df: pd.DataFrame, *, title: str | None = None) -> Figure:
+    """The frontier figure: worst-attack cost increase against the false-alarm probability.
+
+    One panel per (channel, protocol), one curve per monitor family (its best member at each
+    rate, :func:`frontier_table`); the x axis is the achieved false-alarm probability.
+    matplotlib is imported here, not with the module.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table of :data:`defender_study`.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
+    import matplotlib.pyplot as plt
+
+    front = frontier_table(df)
+    panels = list(front.groupby(["channel", "protocol"], sort=True))
+    ncol = min(2, len(panels))
+    nrow = math.ceil(len(panels) / ncol)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(5.2 * ncol, 3.6 * nrow), layout="constrained", squeeze=False
+    )
+    families = list(MONITOR_FAMILIES)
+    for ax, ((ch, proto), g) in zip(axes.ravel(), panels, strict=False):
+        for i, fam in enumerate(families):
+            s = g[g["monitor"] == fam].sort_values("false_alarm_achieved")
+            if s.empty:
+                continue
+            ls, mk, col = _STYLES[i % len(_STYLES)]
+            ax.plot(s["false_alarm_achieved"], s["cost_increase"], linestyle=ls, marker=mk,
+                    color=col, markerfacecolor="white", markersize=6, linewidth=1.8, label=fam)
+        ax.set_title(f"{ch} channel, {as_protocol(str(proto))}", fontsize=10)
+        ax.set_xlabel("false-alarm probability by step T")
+        ax.set_ylabel("worst attack's cost increase")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _summary(df: pd.DataFrame) -> pd.DataFrame:
+    return recommend_monitor(df)
+
+
+#: Study (e): :func:`defender_point` over :func:`defender_grid` (default: the paper system,
+#: both channels and protocols, 12-13 monitors at false alarm 0.01 by step 50), summarised by
+#: :func:`recommend_monitor`.
+defender_study = Study("defender", defender_point, defender_grid, _summary)
