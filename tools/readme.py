@@ -23,6 +23,7 @@ from dosctl.tables import format_markdown
 __all__ = [
     "BLOCKS",
     "README_COLUMNS",
+    "defender_block",
     "errata_block",
     "findings_block",
     "render",
@@ -96,10 +97,35 @@ def findings_block() -> str:
     return format_markdown(pd.DataFrame(rows)) + "\n\n" + format_markdown(pd.DataFrame(crit))
 
 
+def defender_block(df: pd.DataFrame | None = None) -> str:
+    """The defender's frontier on the paper system (``dosctl defend``'s grid, false alarm 0.01).
+
+    Both channels and protocols, the members of ``dosctl defend`` (``CLI_MONITORS``) calibrated
+    to ``P(alarm by step 50) <= 0.01``, IID and schedule attacks, seed 0.
+    """
+    from dosctl.studies.defender import (
+        CLI_MONITORS,
+        defender_grid,
+        defender_study,
+        frontier_summary,
+    )
+
+    if df is None:
+        grid = defender_grid(monitors=CLI_MONITORS, false_alarms=(0.01,), steps=50,
+                             families=("iid", "schedule"))
+        df = defender_study(executor="serial", grid=grid, seed=0)
+    view = frontier_summary(df).drop(columns=["false_alarm"])
+    view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
+    view = view.rename(columns={"running_mean": "running mean (best burn-in)",
+                                "margin_relative": "margin (relative)"})
+    return format_markdown(view)
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "findings": findings_block,
     "terminal-costs": terminal_cost_block,
     "errata": errata_block,
+    "defender": defender_block,
 }
 
 

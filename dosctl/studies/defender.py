@@ -66,6 +66,7 @@ __all__ = [
     "defender_grid",
     "defender_point",
     "defender_study",
+    "frontier_summary",
     "frontier_table",
     "make_monitor",
     "monitor_label",
@@ -501,6 +502,38 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
             "nominal_cost": float(best["nominal_cost"]),
         })
     return pd.DataFrame(rows)
+
+
+def frontier_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """One wide row per channel, protocol and rate: each family's best worst case, the winner.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table of :data:`defender_study`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``channel``, ``protocol``, ``false_alarm``, one column per monitor family
+        present (the smallest worst-case cost increase among its members), ``paper
+        (burn-in 10)`` (the paper's running mean recalibrated), ``recommended``, ``margin``
+        and ``margin_relative`` (of :func:`recommend_monitor`) and ``status`` (``"certified"``
+        only if every row of the group is).
+    """
+    front = frontier_table(df)
+    wide = front.pivot_table(index=_KEYS, columns="monitor", values="cost_increase",
+                             aggfunc="min", sort=True)
+    wide = wide[[f for f in MONITOR_FAMILIES if f in wide.columns]]
+    wide.columns = [str(c) for c in wide.columns]
+    rec = recommend_monitor(df).set_index(_KEYS)
+    d = ok_rows(df)
+    certified = d.groupby(_KEYS)["status"].agg(lambda s: "certified" if (s == "certified").all()
+                                              else "local")
+    out = wide.join(rec[["paper_increase", "recommended", "margin", "margin_relative"]])
+    out = out.rename(columns={"paper_increase": "paper (burn-in 10)"})
+    out["status"] = certified
+    return out.reset_index()
 
 
 _STYLES = (  # greyscale-distinguishable: line style and marker per family

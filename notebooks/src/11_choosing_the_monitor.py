@@ -1,0 +1,135 @@
+# %% [markdown]
+# # 11 — Choosing the monitor: the defender's frontier
+#
+# Beyond the paper (issue 15). The paper's detector is the running mean of the deliveries
+# (label `eq:region`, $V = 1$ means **delivered**); the attacks of Sections IV–VI only ask that
+# the attack **mean** stays in the region $C(M, L)$. An operator has to choose a monitor and its
+# threshold, and pays for every false alarm. This notebook puts the pieces of dosctl together for
+# the defender:
+#
+# 1. the false-alarm problem of the paper's test as printed (burn-in 0) and with a burn-in of 10;
+# 2. every monitor family of `dosctl.monitors` (running mean, fixed window, EWMA, two-sided
+#    CUSUM) calibrated to one false-alarm rate over the run (`dosctl.monitors.calibrate`: exact
+#    where the monitor's state is finite, Monte Carlo with its interval otherwise);
+# 3. for each calibrated monitor, the worst attack against it under an alarm budget
+#    (`dosctl.attacks.budgeted.budgeted_attack`: IID means and time-varying schedules), and the
+#    frontier: worst-case cost increase against the false-alarm probability, one curve per family
+#    (`dosctl.studies.defender_study`, run through `dosctl.sweep`);
+# 4. the recommended monitor per channel model and protocol, and its margin over the paper's
+#    running mean (burn-in 10, recalibrated to the same rate).
+
+# %%
+import time
+
+import matplotlib.pyplot as plt
+import pandas as pd
+
+import dosctl
+from dosctl import studies
+from dosctl.monitors import RunningMeanMonitor, calibrate
+from dosctl.paper.notebook import num, show
+
+cfg = dosctl.load_system()
+T = cfg.steps  # run length of the paper system (50 steps)
+RATE = 0.01  # the common false-alarm rate: P(alarm by step T) at the nominal channel
+
+# %% [markdown]
+# ## 1. The false-alarm problem of the paper's test
+# Shared channel, $\mu = 0.7$, $\epsilon = 0.1$. As printed (no burn-in) the running mean is 0 or
+# 1 at $k = 1$ and the test alarms at once, with probability one. A burn-in of 10 steps helps but
+# still alarms on the nominal channel most of the time by step 50 — about as often as it catches
+# the paper's boundary IID attack (the optimal attack of Theorems 1–2, on the region's lower
+# bound). The test cannot tell an attack from the nominal channel.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+shared, region = cfg.designs["shared"], cfg.region("shared")
+boundary = float(dosctl.iid_attack(shared, "udp", shared.plant.x_mean, region).alpha)
+rows = []
+for burn in (0, 10):
+    mon = RunningMeanMonitor(region, 0.1, burn_in=burn)
+    rows.append({
+        "monitor": f"running mean, eps 0.1, burn-in {burn}",
+        f"false alarm by step {T}": mon.false_alarm_probability(T).values[-1],
+        f"boundary attack (alpha {boundary:.2f}) caught": mon.alarm_probability(
+            boundary, T).values[-1],
+        "method": mon.false_alarm_probability(T).method,
+    })
+show(pd.DataFrame(rows))
+
+# %% [markdown]
+# ## 2. Calibration of each family to one false-alarm rate
+# Every member is calibrated to $P(\text{alarm by step } T) \le 0.01$ at the nominal means:
+# `calibrate` returns the **smallest** threshold that meets the target. For count- and
+# lattice-based monitors (running mean, window, CUSUM) the rate is exact and a step function of
+# the threshold, so the achieved rate is usually below the target; the EWMA's state is
+# continuous and takes up to $2^k$ values, so over 50 steps it is calibrated by Monte Carlo
+# (seeded, common random numbers, target met by the upper end of the 99 % Clopper–Pearson
+# interval). The running mean with burn-in 0 calibrates to a half-width so wide that it only
+# fires on extreme runs: the price of its start-up alarms.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+cal_rows = []
+for fam, par in studies.DEFAULT_MONITORS:
+    c = calibrate(lambda h, f=fam, p=par: studies.make_monitor(region, f, p, h), RATE, T, seed=0)
+    cal_rows.append({
+        "monitor": studies.monitor_label(fam, par),
+        "threshold": c.threshold,
+        "false alarm": c.achieved,
+        "interval high": c.ci_high,
+        "method": c.method,
+        "boundary caught": c.monitor.alarm_probability(boundary, T, seed=0).values[-1],
+    })
+show(pd.DataFrame(cal_rows))
+
+# %% [markdown]
+# ## 3. The worst attack against each monitor: the frontier
+# For each calibrated monitor the attacker maximises the expected closed-loop cost over $T$
+# steps subject to $P(\text{alarm by } T) \le \beta$ (the budgeted engine's default budget
+# unless `budget=` is given), searching the IID means and time-varying schedules. One sweep
+# point per (channel, protocol, monitor, false-alarm rate); both channel models, both protocols,
+# the members `studies.CLI_MONITORS` (those of `dosctl defend`) at two false-alarm rates, so that
+# the frontier has a slope. Every Monte Carlo part is seeded by the point's seed.
+
+# %%
+grid = studies.defender_grid(
+    monitors=studies.CLI_MONITORS, false_alarms=(0.01, 0.05), steps=T,
+    families=("iid", "schedule"),
+)
+start = time.perf_counter()
+df = studies.defender_study(executor="serial", grid=grid, seed=0)
+elapsed = time.perf_counter() - start
+print(f"{len(df)} points in {elapsed:.1f} s; errors: {int(df['error'].notna().sum())}")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+front = studies.frontier_table(df)
+cols = ["channel", "protocol", "false_alarm", "label", "false_alarm_achieved", "calibration",
+        "cost_increase", "relative_increase", "worst_family", "status", "boundary_caught"]
+show(front[cols])
+
+# %%
+fig = studies.plot_frontier(df, title=f"Worst attack against each monitor family (T = {T})")
+plt.show()
+
+# %% [markdown]
+# ## 4. The recommendation
+# Per channel model, protocol and false-alarm rate, the monitor minimising the worst attack's
+# cost increase, and its margin over the paper's running mean with burn-in 10 recalibrated to
+# the same rate (`paper_increase`: that monitor's worst case; `margin`: the difference;
+# `margin_relative`: the difference over `paper_increase`). `status` says whether the worst case
+# is certified (global over the family searched) or local.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+rec = studies.recommend_monitor(df)
+show(rec)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+at = rec[rec["false_alarm"] == RATE]
+for _, r in at.iterrows():
+    print(f"{r['channel']:>11} {r['protocol']}: {r['recommended']:<26} worst case "
+          f"{num(r['cost_increase'])} vs {num(r['paper_increase'])} under the paper's running "
+          f"mean ({num(100 * r['margin_relative'], 1)} % lower)")
