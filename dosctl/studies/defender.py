@@ -444,21 +444,22 @@ def frontier_table(df: pd.DataFrame) -> pd.DataFrame:
         One row per ``(channel, protocol, false_alarm, monitor)``: ``label`` of the member with
         the smallest worst-case ``cost_increase``, its ``false_alarm_achieved``,
         ``cost_increase``, ``relative_increase``, ``worst_family``, ``status`` and
-        ``boundary_caught``; sorted by ``cost_increase`` within each group.
+        ``boundary_caught``; groups in grid order, by ``cost_increase`` within each group.
     """
     d = ok_rows(df)
     if d.empty:
         raise InputError("frontier_table needs at least one row without an error")
     cols = ["label", "false_alarm_achieved", "calibration", "cost_increase",
             "relative_increase", "worst_family", "status", "boundary_caught"]
+    d = d.assign(_group=d.groupby(_KEYS, sort=False).ngroup())  # groups in grid order
     best = (
         d.sort_values(["cost_increase", "boundary_caught"], ascending=[True, False],
                       kind="stable")
         .groupby([*_KEYS, "monitor"], sort=False, as_index=False)
         .first()
     )
-    out = best[[*_KEYS, "monitor", *cols]]
-    return out.sort_values([*_KEYS, "cost_increase"], kind="stable").reset_index(drop=True)
+    out = best.sort_values(["_group", "cost_increase"], kind="stable")
+    return out[[*_KEYS, "monitor", *cols]].reset_index(drop=True)
 
 
 def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
@@ -483,7 +484,7 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
         raise InputError("recommend_monitor needs at least one row without an error")
     rows = []
     fam, par, _ = PAPER_MONITOR
-    for key, g in d.groupby(_KEYS, sort=True):
+    for key, g in d.groupby(_KEYS, sort=False):  # grid order
         # ties (equal worst cases) go to the monitor that catches the paper's attack more often
         best = g.sort_values(
             ["cost_increase", "boundary_caught"], ascending=[True, False], kind="stable"
@@ -523,7 +524,7 @@ def frontier_summary(df: pd.DataFrame) -> pd.DataFrame:
     """
     front = frontier_table(df)
     wide = front.pivot_table(index=_KEYS, columns="monitor", values="cost_increase",
-                             aggfunc="min", sort=True)
+                             aggfunc="min", sort=False)
     wide = wide[[f for f in MONITOR_FAMILIES if f in wide.columns]]
     wide.columns = [str(c) for c in wide.columns]
     rec = recommend_monitor(df).set_index(_KEYS)
@@ -567,7 +568,7 @@ def plot_frontier(df: pd.DataFrame, *, title: str | None = None) -> Figure:
     import matplotlib.pyplot as plt
 
     front = frontier_table(df)
-    panels = list(front.groupby(["channel", "protocol"], sort=True))
+    panels = list(front.groupby(["channel", "protocol"], sort=False))
     ncol = min(2, len(panels))
     nrow = math.ceil(len(panels) / ncol)
     fig, axes = plt.subplots(
