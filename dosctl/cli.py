@@ -275,6 +275,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     from .config import load_system
     from .studies.defender import (
         CLI_MONITORS,
+        DEFAULT_MONITORS,
         defender_grid,
         defender_study,
         frontier_table,
@@ -294,7 +295,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     grid = defender_grid(
         channels=channels,
         protocols=[args.protocol] if args.protocol else ("udp", "tcp"),
-        monitors=CLI_MONITORS,
+        monitors=DEFAULT_MONITORS if args.monitors == "all" else CLI_MONITORS,
         false_alarms=args.false_alarm,
         steps=steps,
         budget=args.budget,
@@ -440,12 +441,18 @@ def build_parser() -> argparse.ArgumentParser:
     dfd.add_argument("--steps", type=_integer("--steps", 1), default=None,
                      help="run length T in steps, an integer >= 1 (default: the system file's "
                      "[simulation] steps)")
-    dfd.add_argument("--budget", type=_budget, default=None,
-                     help="the attacker's alarm budget P(alarm by T) <= BETA, a probability in "
-                     "[0, 1] (default: the attack engine's)")
-    dfd.add_argument("--families", type=_attack_families, default=("iid", "schedule"),
+    dfd.add_argument("--budget", type=_budget, default=0.1,
+                     help="the attacker's alarm budget P(alarm by T) <= BETA, the same for "
+                     "every monitor, a probability in [0, 1] (default: %(default)s)")
+    dfd.add_argument("--families", type=_attack_families, default=("iid",),
                      help="attack families searched, comma-separated among iid, front-loaded, "
-                     "schedule (default: iid,schedule)")
+                     "schedule (default: iid, which runs in seconds; the time-varying "
+                     "families take tens of seconds per monitor)")
+    dfd.add_argument("--monitors", choices=["quick", "all"], default="quick",
+                     help="monitor grid: quick (the paper's running mean and the members with "
+                     "cheap exact alarm probabilities) or all (every family: burn-ins 0/10/20, "
+                     "windows 5/10/16, EWMA 0.1/0.2/0.3, CUSUM 0.05/0.1/0.2) "
+                     "(default: %(default)s)")
     dfd.add_argument("--channel", default=None,
                      help="one channel configuration of the system file (default: all)")
     dfd.add_argument("--protocol", default=None, choices=["udp", "tcp"],

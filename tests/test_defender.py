@@ -151,14 +151,18 @@ def test_boundary_attack_catch_probability(small: pd.DataFrame) -> None:
 
 
 def test_frontier_is_reproducible_from_a_seed(small: pd.DataFrame) -> None:
-    again = defender_study(executor="serial", grid=_small_grid(), seed=5)
-    pd.testing.assert_frame_equal(small, again)
-    other = defender_study(executor="serial", grid=_small_grid(), seed=6)
-    assert not other["seed"].equals(small["seed"])
-    exact = small["calibration"] == "exact"
+    # the EWMA point (Monte Carlo calibration, attack and catch) and one exact point, again
+    grid = [p for p in _small_grid() if p["monitor"] in ("ewma", "cusum")]
+    keep = small["monitor"].isin(["ewma", "cusum"]).to_numpy()
+    again = defender_study(executor="serial", grid=grid, seed=5)
+    pd.testing.assert_frame_equal(small[keep].reset_index(drop=True), again)
+    other = defender_study(executor="serial", grid=grid, seed=6)
+    assert not other["seed"].equals(again["seed"])
+    exact = (again["calibration"] == "exact").to_numpy()
+    assert exact.any() and not exact.all()
     # exact calibrations do not depend on the seed; Monte Carlo ones do (and are seeded)
-    np.testing.assert_array_equal(other["threshold"][exact], small["threshold"][exact])
-    assert (other["threshold"][~exact] != small["threshold"][~exact]).any()
+    np.testing.assert_array_equal(other["threshold"][exact], again["threshold"][exact])
+    assert (other["threshold"][~exact] != again["threshold"][~exact]).all()
 
 
 def test_point_rejects_bad_input() -> None:

@@ -97,11 +97,12 @@ def findings_block() -> str:
     return format_markdown(pd.DataFrame(rows)) + "\n\n" + format_markdown(pd.DataFrame(crit))
 
 
-def defender_block(df: pd.DataFrame | None = None) -> str:
-    """The defender's frontier on the paper system (``dosctl defend``'s grid, false alarm 0.01).
+def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = None) -> str:
+    """The defender's frontier on the paper system at false alarm 0.01 by step 50 (seed 0).
 
-    Both channels and protocols, the members of ``dosctl defend`` (``CLI_MONITORS``) calibrated
-    to ``P(alarm by step 50) <= 0.01``, IID and schedule attacks, seed 0.
+    First table: ``dosctl defend``'s default grid (both channels and protocols, the members
+    ``CLI_MONITORS``, IID attacks, budget 0.1). Second table: the shared channel, UDP-like,
+    the paper's running mean and the recommended CUSUM against front-loaded schedules too.
     """
     from dosctl.studies.defender import (
         CLI_MONITORS,
@@ -112,13 +113,24 @@ def defender_block(df: pd.DataFrame | None = None) -> str:
 
     if df is None:
         grid = defender_grid(monitors=CLI_MONITORS, false_alarms=(0.01,), steps=50,
-                             families=("iid", "schedule"))
+                             families=("iid",))
         df = defender_study(executor="serial", grid=grid, seed=0)
+    if tv is None:
+        grid = defender_grid(channels=["shared"], protocols=["udp"],
+                             monitors=[("running_mean", 10.0), ("cusum", 0.2)],
+                             false_alarms=(0.01,), steps=50, families=("iid", "front-loaded"))
+        tv = defender_study(executor="serial", grid=grid, seed=0)
     view = frontier_summary(df).drop(columns=["false_alarm"])
     view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
     view = view.rename(columns={"running_mean": "running mean (best burn-in)",
                                 "margin_relative": "margin (relative)"})
-    return format_markdown(view)
+    tv_view = tv[["label", "false_alarm_achieved", "increase_iid", "increase_front-loaded",
+                  "status"]].rename(columns={
+                      "label": "monitor (shared, UDP-like)",
+                      "false_alarm_achieved": "false alarm",
+                      "increase_iid": "worst IID",
+                      "increase_front-loaded": "worst front-loaded"})
+    return format_markdown(view) + "\n\n" + format_markdown(tv_view)
 
 
 BLOCKS: dict[str, Callable[[], str]] = {

@@ -35,6 +35,7 @@ from ..attacks.exact import exact_attack_quadratic
 from ._common import paper_system as _paper
 from .defender import (
     CLI_MONITORS,
+    DEFAULT_BUDGET,
     DEFAULT_MONITORS,
     MONITOR_FAMILIES,
     PAPER_MONITOR,
@@ -79,6 +80,7 @@ from .study import Grid, Study, run_study
 
 __all__ = [
     "CLI_MONITORS",
+    "DEFAULT_BUDGET",
     "DEFAULT_MONITORS",
     "MEMORY_PAYS_RTOL",
     "MONITOR_FAMILIES",

@@ -60,6 +60,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "ATTACK_FAMILIES",
     "CLI_MONITORS",
+    "DEFAULT_BUDGET",
     "DEFAULT_MONITORS",
     "MONITOR_FAMILIES",
     "PAPER_MONITOR",
@@ -107,17 +108,21 @@ DEFAULT_MONITORS: tuple[tuple[str, float], ...] = (
 )
 
 #: Members of ``dosctl defend`` (a smaller grid, so that its default runs in tens of seconds):
-#: the paper's reference, and two members of each other family.
+#: the paper's reference and the members whose exact alarm probabilities are cheap (the window
+#: of 16 steps has 2^16 patterns, the EWMA is Monte Carlo, the CUSUM with kappa 0.05 a large
+#: lattice: slow inside the attack search).
 CLI_MONITORS: tuple[tuple[str, float], ...] = (
     ("running_mean", 10.0),
     ("running_mean", 20.0),
     ("window", 10.0),
-    ("window", 16.0),
-    ("ewma", 0.1),
-    ("ewma", 0.3),
-    ("cusum", 0.05),
+    ("cusum", 0.1),
     ("cusum", 0.2),
 )
+
+#: The attacker's alarm budget of the defender's grid: the same risk for every monitor (the
+#: engine's own default, ``budget=None``, is the monitor's detection probability of the paper's
+#: boundary IID attack, which differs per monitor and makes that attack the worst IID one).
+DEFAULT_BUDGET = 0.1
 
 
 @functools.lru_cache(maxsize=8)
@@ -268,7 +273,8 @@ def defender_point(
         Run length ``T`` (default 50).
     budget : float, optional
         The attacker's alarm budget ``P(alarm by T) <= budget``; ``None``: the engine's
-        default (:func:`dosctl.attacks.budgeted.budgeted_attack`).
+        default (:func:`dosctl.attacks.budgeted.budgeted_attack`), this monitor's detection
+        probability of the paper's boundary IID attack (attacks compared at equal risk).
     families : str, optional
         Attack families searched, comma-separated (default all of :data:`ATTACK_FAMILIES`).
     scaled : bool, optional
@@ -316,7 +322,8 @@ def defender_point(
 
     cal = calibrate(member, beta, T, seed=cal_seed)
     res = budgeted_attack(
-        design, proto, cal.monitor, steps=T, budget=budget, families=names, seed=attack_seed
+        design, proto, cal.monitor, steps=T, budget=budget, region=region, families=names,
+        seed=attack_seed,
     )
     boundary = iid_attack(design, proto, design.plant.x_mean, region)
     alpha = np.atleast_1d(np.asarray(boundary.alpha, dtype=float))
@@ -337,6 +344,7 @@ def defender_point(
         "attack_alarm_probability": float(res.alarm_probability),
         "alarm_method": str(res.alarm_method),
         "attack_budget": float(res.budget),
+        "budget_source": str(res.budget_source),
         "worst_family": str(res.family),
         "status": str(res.status),
         "searched": ",".join(names),
@@ -359,7 +367,7 @@ def defender_grid(
     monitors: Sequence[tuple[str, float]] = DEFAULT_MONITORS,
     false_alarms: Sequence[float] = (0.01,),
     steps: int = 50,
-    budget: float | None = None,
+    budget: float | None = DEFAULT_BUDGET,
     families: Sequence[str] = ATTACK_FAMILIES,
     system: str | Path | None = None,
     scaled: bool = True,
@@ -378,8 +386,9 @@ def defender_grid(
         Common false-alarm rates (default ``(0.01,)``).
     steps : int, optional
         Run length ``T`` (default 50).
-    budget : float, optional
-        Attacker's alarm budget (default: the engine's).
+    budget : float or None, optional
+        Attacker's alarm budget (default :data:`DEFAULT_BUDGET`; ``None``: the engine's
+        default, which depends on the monitor).
     families : sequence of str, optional
         Attack families searched (default :data:`ATTACK_FAMILIES`).
     system : path, optional

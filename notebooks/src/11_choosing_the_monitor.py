@@ -85,17 +85,19 @@ show(pd.DataFrame(cal_rows))
 
 # %% [markdown]
 # ## 3. The worst attack against each monitor: the frontier
-# For each calibrated monitor the attacker maximises the expected closed-loop cost over $T$
-# steps subject to $P(\text{alarm by } T) \le \beta$ (the budgeted engine's default budget
-# unless `budget=` is given), searching the IID means and time-varying schedules. One sweep
-# point per (channel, protocol, monitor, false-alarm rate); both channel models, both protocols,
-# the members `studies.CLI_MONITORS` (those of `dosctl defend`) at two false-alarm rates, so that
-# the frontier has a slope. Every Monte Carlo part is seeded by the point's seed.
+# For each calibrated monitor the attacker maximises the exact expected closed-loop cost over
+# $T$ steps subject to $P(\text{alarm by } T) \le \beta$, with the same budget
+# $\beta = 0.1$ against every monitor (`studies.DEFAULT_BUDGET`: the attacker accepts one
+# chance in ten of being caught over the run). One sweep point per (channel, protocol, monitor,
+# false-alarm rate): both channel models, both protocols, the members of `dosctl defend`
+# (`studies.CLI_MONITORS`, plus the scaled running mean on independent channels) at two
+# false-alarm rates, so that the frontier has a slope. Here the attacker searches **IID means**
+# (certified); the time-varying families follow in section 5. Every Monte Carlo part is seeded
+# by the point's seed.
 
 # %%
 grid = studies.defender_grid(
-    monitors=studies.CLI_MONITORS, false_alarms=(0.01, 0.05), steps=T,
-    families=("iid", "schedule"),
+    monitors=studies.CLI_MONITORS, false_alarms=(0.01, 0.05), steps=T, families=("iid",),
 )
 start = time.perf_counter()
 df = studies.defender_study(executor="serial", grid=grid, seed=0)
@@ -105,31 +107,43 @@ print(f"{len(df)} points in {elapsed:.1f} s; errors: {int(df['error'].notna().su
 # %%
 # NBVAL_CHECK_OUTPUT
 front = studies.frontier_table(df)
-cols = ["channel", "protocol", "false_alarm", "label", "false_alarm_achieved", "calibration",
-        "cost_increase", "relative_increase", "worst_family", "status", "boundary_caught"]
+cols = ["channel", "protocol", "false_alarm", "label", "false_alarm_achieved", "cost_increase",
+        "relative_increase", "status", "boundary_caught"]
 show(front[cols])
 
 # %%
-fig = studies.plot_frontier(df, title=f"Worst attack against each monitor family (T = {T})")
+fig = studies.plot_frontier(df, title=f"Worst IID attack against each monitor family (T = {T})")
 plt.show()
 
 # %% [markdown]
-# ## 4. The recommendation
+# ## 4. The recommendation against IID attacks
 # Per channel model, protocol and false-alarm rate, the monitor minimising the worst attack's
 # cost increase, and its margin over the paper's running mean with burn-in 10 recalibrated to
 # the same rate (`paper_increase`: that monitor's worst case; `margin`: the difference;
-# `margin_relative`: the difference over `paper_increase`). `status` says whether the worst case
-# is certified (global over the family searched) or local.
+# `margin_relative`: the difference over `paper_increase`). `status` says whether the worst
+# case is certified (global over the family searched) or local.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-rec = studies.recommend_monitor(df)
-show(rec)
+show(studies.frontier_summary(df))
+
+# %% [markdown]
+# ## 5. Time-varying attacks
+# The same question with the attacker's **front-loaded** schedules (deliver nothing for $d$
+# steps, then a constant mean; certified per $d$) on the shared channel, UDP-like, at false
+# alarm 0.01. A monitor that ignores the first steps (the running mean's burn-in) or forgets
+# them (the window) is blind to an attack timed against it; the worst case grows by an order
+# of magnitude over the IID one. `dosctl defend --families iid,front-loaded,schedule` runs the
+# full search (the free schedule is local and slower).
+
+# %%
+tv_grid = studies.defender_grid(
+    channels=["shared"], protocols=["udp"], monitors=[("running_mean", 10.0), ("cusum", 0.2)],
+    false_alarms=(0.01,), steps=T, families=("iid", "front-loaded"),
+)
+tv = studies.defender_study(executor="serial", grid=tv_grid, seed=0)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-at = rec[rec["false_alarm"] == RATE]
-for _, r in at.iterrows():
-    print(f"{r['channel']:>11} {r['protocol']}: {r['recommended']:<26} worst case "
-          f"{num(r['cost_increase'])} vs {num(r['paper_increase'])} under the paper's running "
-          f"mean ({num(100 * r['margin_relative'], 1)} % lower)")
+show(tv[["label", "false_alarm_achieved", "increase_iid", "increase_front-loaded",
+         "worst_family", "status", "attack_alarm_probability"]])
