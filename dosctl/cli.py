@@ -279,6 +279,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         defender_grid,
         defender_study,
         frontier_table,
+        monitor_label,
         plot_frontier,
         recommend_monitor,
     )
@@ -312,8 +313,9 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     failed = df[df["error"].notna()]
     for _, row in failed.iterrows():
-        print(f"dosctl defend: warning: {row['channel']} {row['protocol']} {row['label']}: "
-              f"{row['error']}", file=sys.stderr)
+        name = monitor_label(row["monitor"], row["parameter"], bool(row["scaled"]))
+        print(f"dosctl defend: warning: {row['channel']} {row['protocol']} {name} at false "
+              f"alarm {row['false_alarm']}: {row['error']}", file=sys.stderr)
     if len(failed) == len(df):
         raise InputError(f"every point of the frontier failed; first: {failed['error'].iloc[0]}")
     rec = recommend_monitor(df)

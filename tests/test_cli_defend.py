@@ -50,6 +50,7 @@ def test_flags_reach_the_grid(monkeypatch: pytest.MonkeyPatch,
                      cost_increase=float(i), relative_increase=0.0, worst_family="iid",
                      status="local", boundary_caught=0.5, nominal_cost=1.0, error=None)
                 for i, p in enumerate(grid)]  # type: ignore[arg-type]
+        rows[1].update(label=None, error="InputError: boom")  # a failed point is reported
         return pd.DataFrame(rows)
 
     monkeypatch.setattr(defender, "defender_study", fake)
@@ -62,4 +63,7 @@ def test_flags_reach_the_grid(monkeypatch: pytest.MonkeyPatch,
     assert {p["families"] for p in grid} == {"schedule,iid"}
     assert {p["channel"] for p in grid} == {"shared", "independent"}
     assert seen["executor"] == "serial" and seen["seed"] == 7
-    assert "running_mean(burn_in=10)" in capsys.readouterr().out
+    cap = capsys.readouterr()
+    assert "running_mean(burn_in=10)" in cap.out
+    assert "warning: shared udp running_mean(burn_in=20) at false alarm 0.01: InputError: boom" \
+        in cap.err
