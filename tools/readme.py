@@ -24,6 +24,7 @@ from dosctl.tables import format_markdown
 __all__ = [
     "BLOCKS",
     "README_COLUMNS",
+    "defender_block",
     "errata_block",
     "findings_block",
     "memory_block",
@@ -156,12 +157,48 @@ def memory_block(memory: pd.DataFrame | None = None) -> str:
     view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
     return text + "\n\n" + format_markdown(view)
 
+def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = None) -> str:
+    """The defender's frontier on the paper system at false alarm 0.01 by step 50 (seed 0).
+
+    First table: ``dosctl defend``'s default grid (both channels and protocols, the members
+    ``CLI_MONITORS``, IID attacks, budget 0.1). Second table: the shared channel, UDP-like,
+    the paper's running mean and the recommended CUSUM against front-loaded schedules too.
+    """
+    from dosctl.studies.defender import (
+        CLI_MONITORS,
+        defender_grid,
+        defender_study,
+        frontier_summary,
+    )
+
+    if df is None:
+        grid = defender_grid(monitors=CLI_MONITORS, false_alarms=(0.01,), steps=50,
+                             families=("iid",))
+        df = defender_study(executor="serial", grid=grid, seed=0)
+    if tv is None:
+        grid = defender_grid(channels=["shared"], protocols=["udp"],
+                             monitors=[("running_mean", 10.0), ("cusum", 0.2)],
+                             false_alarms=(0.01,), steps=50, families=("iid", "front-loaded"))
+        tv = defender_study(executor="serial", grid=grid, seed=0)
+    view = frontier_summary(df).drop(columns=["false_alarm"])
+    view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
+    view = view.rename(columns={"running_mean": "running mean (best burn-in)",
+                                "margin_relative": "margin (relative)"})
+    tv_view = tv[["label", "false_alarm_achieved", "increase_iid", "increase_front-loaded",
+                  "status"]].rename(columns={
+                      "label": "monitor (shared, UDP-like)",
+                      "false_alarm_achieved": "false alarm",
+                      "increase_iid": "worst IID",
+                      "increase_front-loaded": "worst front-loaded"})
+    return format_markdown(view) + "\n\n" + format_markdown(tv_view)
+
 
 BLOCKS: dict[str, Callable[[], str]] = {
     "memory": memory_block,
     "findings": findings_block,
     "terminal-costs": terminal_cost_block,
     "errata": errata_block,
+    "defender": defender_block,
 }
 
 

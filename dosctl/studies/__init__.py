@@ -15,6 +15,9 @@ function, its default grid and its summary):
 * :mod:`~dosctl.studies.fit` — (e) the paper's unknown parameters: which setting of a
   documented family comes closest to its twelve terminal costs, under each reading of the
   detection constraint, :data:`fit_study` (then :func:`fit_residuals`);
+* :mod:`~dosctl.studies.defender` — (e) the defender's frontier: monitors calibrated to a common
+  false-alarm rate, the worst attack against each under an alarm budget, the recommended
+  monitor, :data:`defender_study`;
 * the one seeded random-plant generator is :mod:`dosctl.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
@@ -33,6 +36,22 @@ from __future__ import annotations
 
 from ..attacks.exact import exact_attack_quadratic
 from ._common import paper_system as _paper
+from .defender import (
+    CLI_MONITORS,
+    DEFAULT_BUDGET,
+    DEFAULT_MONITORS,
+    MONITOR_FAMILIES,
+    PAPER_MONITOR,
+    defender_grid,
+    defender_point,
+    defender_study,
+    frontier_summary,
+    frontier_table,
+    make_monitor,
+    monitor_label,
+    plot_frontier,
+    recommend_monitor,
+)
 from .detection import detection_grid, detection_point, detection_study
 from .fit import (
     FIT_READINGS,
@@ -76,13 +95,21 @@ from .regimes import (
 from .study import Grid, Study, run_study
 
 __all__ = [
+    "CLI_MONITORS",
+    "DEFAULT_BUDGET",
+    "DEFAULT_MONITORS",
     "FIT_READINGS",
     "MEMORY_PAYS_RTOL",
+    "MONITOR_FAMILIES",
+    "PAPER_MONITOR",
     "REGIMES",
     "Grid",
     "Study",
     "best_fit",
     "classify_regime",
+    "defender_grid",
+    "defender_point",
+    "defender_study",
     "detection_grid",
     "detection_point",
     "detection_study",
@@ -92,18 +119,24 @@ __all__ = [
     "fit_residuals",
     "fit_study",
     "fitted_costs",
+    "frontier_summary",
+    "frontier_table",
+    "make_monitor",
     "mean_path_schedule",
     "memory_gain_grid",
     "memory_gain_point",
     "memory_gain_study",
     "memory_study",
+    "monitor_label",
     "open_loop_schedule",
+    "plot_frontier",
     "random_plant",
     "random_plant_grid",
     "random_plant_point",
     "random_plant_study",
     "random_plant_sweep_point",
     "receding_check",
+    "recommend_monitor",
     "regime_grid",
     "regime_map",
     "regime_point",
