@@ -298,6 +298,29 @@ def test_monte_carlo_monitor_uses_the_upper_end(cfg):
     assert other.ci_low[-1] <= r.alarm_interval[1]
 
 
+def test_monte_carlo_monitor_finds_the_feasible_band(cfg):
+    """Independent channels, a two-sided Monte Carlo monitor and a small budget.
+
+    The costliest points of a fine grid all alarm, and so do the cheapest ones (delivering
+    more than nominal): the feasible schedules are a band of the cost order.  The search must
+    still find one (the nominal means meet the budget) and return something costlier than
+    nominal that meets it, and the answer must move with the budget.
+    """
+    design = cfg.designs["independent"]
+    got = []
+    for lam, budget in ((0.3, 0.03), (0.3, 0.12)):
+        mon = EWMAMonitor([0.7, 0.01], 0.55, lam=lam, max_states=4)
+        assert not mon.exact_available(STEPS)
+        nominal = mon.alarm_probability(mon.nominal, STEPS, realizations=2000, seed=0)
+        assert nominal.ci_high[-1] <= budget
+        r = budgeted_attack(design, "udp", mon, steps=STEPS, budget=budget,
+                            families=("iid",), realizations=2000)
+        assert r.alarm_interval[1] <= budget
+        assert r.expected_cost >= r.nominal_cost
+        got.append(r.expected_cost)
+    assert got[0] != got[1]
+
+
 # --------------------------------------------------------------------------- optimality
 def test_iid_against_brute_force(cfg):
     design = cfg.designs["independent"]

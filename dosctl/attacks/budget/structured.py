@@ -34,10 +34,14 @@ rounding margin, :data:`ROUNDING`).  The value itself is the best grid node that
 re-checked exactly; the family is ``"certified"`` when bound minus value is within the
 tolerance.
 
-Monitors without an exact computation: the grid only (every drop length together); the
-constraint is the upper end of the seeded Monte Carlo interval, and grid schedules are checked
-in decreasing order of cost (at most :data:`MAX_MC_CHECKS`) until one is accepted, which is
-then the grid's optimum under that constraint; the result is ``"local"`` (no bound).
+Monitors without an exact computation: a grid only (every drop length together), coarse
+enough that all of its at most :data:`MAX_MC_CHECKS` schedules (the nominal means among them)
+can be checked; the constraint is the upper end of the seeded Monte Carlo interval, and grid
+schedules are checked in decreasing order of cost until one is accepted, which is then the
+grid's optimum under that constraint, refined on a grid ten times finer around it; the result
+is ``"local"`` (no bound).  (Checking only the costliest points of a fine grid can miss every
+feasible one: delivering more than nominal alarms a two-sided monitor too, so the feasible set
+is a band in the cost order, not its cheap end.)
 """
 
 from __future__ import annotations
@@ -356,6 +360,38 @@ def _accept(
     return accept_segment(cost, alarm, budget, _schedule(d, c_node, T), _schedule(d, c_ref, T))
 
 
+def _mc_grid(grid: int, dim: int, n_drops: int) -> FloatArray:
+    """Per-channel grid of the Monte Carlo search: at most :data:`MAX_MC_CHECKS` points in all."""
+    k = int((MAX_MC_CHECKS / max(n_drops, 1)) ** (1.0 / dim))
+    return np.linspace(0.0, 1.0, max(2, min(grid, k)))
+
+
+def _mc_pool(
+    cost: CostModel, d: int, pts: FloatArray, start: FloatArray, pre: float
+) -> list[tuple[float, int, FloatArray]]:
+    """``(cost, d, c)`` of the schedules ``0`` for ``d`` steps then ``c``, for each row ``c``."""
+    vals = cost.constant_costs(cost.table(pts), cost.steps - d, start) + pre
+    return [(float(v), d, c) for v, c in zip(vals, pts, strict=True)]
+
+
+def _first_accepted(
+    cost: CostModel,
+    alarm: AlarmModel,
+    budget: float,
+    pool: list[tuple[float, int, FloatArray]],
+    T: int,
+) -> tuple[FloatArray, float, AlarmProbability, int] | None:
+    """The costliest schedule of ``pool`` whose Monte Carlo bound meets ``budget``."""
+    for _, d, c in sorted(pool, key=lambda t: -t[0])[:MAX_MC_CHECKS]:
+        z = _schedule(d, c, T)
+        if alarm.screen_out(z, budget):
+            continue
+        ap = alarm.evaluate(z)
+        if alarm.bound(ap) <= budget:
+            return z, cost.reference_cost(cost.table(z)), ap, d
+    return None
+
+
 def search_structured(
     cost: CostModel,
     alarm: AlarmModel,
@@ -401,6 +437,7 @@ def search_structured(
             cands.append((z, cost.reference_cost(cost.table(z)), ap, 0))
     exact = alarm.exact and all(alarm.channel(i, np.zeros(T)) is not None for i in range(dim))
     g = np.linspace(0.0, 1.0, grid)
+    g_mc = _mc_grid(grid, dim, len(drops))
     zeros = np.zeros((1, max(drops), cost.m))
     polys: dict[int, _Polys] = {}
     allzero_value = -np.inf
@@ -431,20 +468,31 @@ def search_structured(
             order = np.argsort(Jf)[::-1][:5]
             per_d.append((float(Jf[order[0]]), d, pts[order]))
         else:
-            pts = _grid_tensor([g] * dim)
-            vals = cost.constant_costs(cost.table(pts), T - d, start) + pre
-            mc_pool.extend((float(v), d, c) for v, c in zip(vals, pts, strict=True))
+            mc_pool.extend(_mc_pool(cost, d, _grid_tensor([g_mc] * dim), start, pre))
     if not exact:
-        # the grid's best point accepted by the Monte Carlo bound: check in decreasing cost
-        mc_pool.sort(key=lambda t: -t[0])
-        for _, d, c in mc_pool[:MAX_MC_CHECKS]:
-            z = _schedule(d, c, T)
-            if alarm.screen_out(z, budget):
-                continue
-            ap = alarm.evaluate(z)
-            if alarm.bound(ap) <= budget:
-                cands.append((z, cost.reference_cost(cost.table(z)), ap, d))
-                break
+        # the grid's best point accepted by the Monte Carlo bound, checked in decreasing cost
+        # on a grid coarse enough that every point can be checked (the feasible set is not an
+        # upper set of the cost: delivering more than nominal alarms too), with the nominal
+        # means among them; then a grid ten times finer around the accepted point
+        if 0 in drops:
+            c_nom = np.asarray(alarm.monitor.nominal, dtype=float).reshape(1, dim)
+            mc_pool.extend(_mc_pool(cost, 0, c_nom, cost.S0, 0.0))
+        found = _first_accepted(cost, alarm, budget, mc_pool, T)
+        if found is not None:
+            cands.append(found)
+            z0, v0, _, d0 = found
+            h = float(g_mc[1] - g_mc[0])
+            fine = _grid_tensor([np.unique(np.clip(z0[-1, i] + h * np.linspace(-1.0, 1.0, 21),
+                                                   0.0, 1.0)) for i in range(dim)])
+            if d0 > 0:
+                S_d, pre_arr = cost.prefix(zeros[:, :d0])
+                start0, pre0 = S_d[0], float(pre_arr[0])
+            else:
+                start0, pre0 = cost.S0, 0.0
+            finer = [t for t in _mc_pool(cost, d0, fine, start0, pre0) if t[0] > v0]
+            refined = _first_accepted(cost, alarm, budget, finer, T)
+            if refined is not None:
+                cands.append(refined)
     per_d.sort(key=lambda t: -t[0])
 
     def polish(d: int, nodes: FloatArray) -> None:
