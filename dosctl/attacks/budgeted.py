@@ -148,7 +148,7 @@ class BudgetedAttack:
         return self.delivery[:, :1].copy() if self.monitor.shared else self.delivery.copy()
 
     def to_pandas(self) -> pd.DataFrame:
-        """One-row summary (the schedule itself is :attr:`delivery`).
+        """One-row summary (the schedule itself is ``delivery``).
 
         Returns
         -------
@@ -181,7 +181,7 @@ class BudgetedAttack:
         seed: int = 0,
         confidence: float = DEFAULT_CONFIDENCE,
     ) -> AlarmProbability:
-        """Monte Carlo of the same monitor under :attr:`delivery` (an independent check).
+        """Monte Carlo of the same monitor under ``delivery`` (an independent check).
 
         Parameters
         ----------

@@ -125,10 +125,10 @@ MEMORY_PRINTED = (
     "paper_terminal_cost", "paper_gain_over_iid_pct",
 )
 #: Families of the alarm-budgeted attack in the reproduction: the IID and front-loaded
-#: families, each certified (Chebyshev bounds and subdivision), a few seconds per
-#: configuration. The free-schedule family (SLSQP, local) takes 40-80 s per configuration on
-#: the paper system and is left to notebook 10 and :func:`dosctl.attacks.budgeted.budgeted_attack`.
-MEMORY_BUDGET_FAMILIES = ("iid", "front-loaded")
+#: families, each certified (Chebyshev bounds and subdivision), and the free schedule (SLSQP
+#: from their optima with exact gradients of cost and alarm probability: a local optimum,
+#: labelled ``local``); about a second per configuration on the paper system.
+MEMORY_BUDGET_FAMILIES = ("iid", "front-loaded", "schedule")
 #: Confidence level of the Monte Carlo intervals of the "memory" table.
 MEMORY_LEVEL = 0.99
 #: The ``format`` field of ``manifest.json``.

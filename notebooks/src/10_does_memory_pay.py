@@ -149,9 +149,10 @@ plt.show()
 # `budgeted_attack` maximises the exact expected cost of a schedule over the whole run subject
 # to $P(\text{alarm by } T) \le \beta$, the budget being the IID boundary attack's detection
 # probability. The reproduction searches the IID family and the front-loaded one (drop first,
-# then a constant mean), each certified by Chebyshev bounds and subdivision; the free schedule
-# family (SLSQP, a local optimum, never called optimal) costs 40-80 s per configuration and is
-# not part of the reproduction. The winners' schedules, and each family per configuration:
+# then a constant mean), each certified by Chebyshev bounds and subdivision, and a free
+# schedule (SLSQP from their optima with exact gradients of the cost and of the monitor's
+# alarm probability; a local optimum, labelled `local`, never called optimal). The winners'
+# schedules, and each family per configuration:
 
 # %%
 # NBVAL_CHECK_OUTPUT
