@@ -23,6 +23,7 @@ from dosctl.tables import format_markdown
 
 __all__ = [
     "BLOCKS",
+    "DEFENDER_TV_MONITORS",
     "README_COLUMNS",
     "defender_block",
     "errata_block",
@@ -157,40 +158,72 @@ def memory_block(memory: pd.DataFrame | None = None) -> str:
     view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
     return text + "\n\n" + format_markdown(view)
 
+#: Monitors of the README's second defender table: the paper's running mean and the CUSUMs.
+DEFENDER_TV_MONITORS = (("running_mean", 10.0), ("cusum", 0.1), ("cusum", 0.2))
+
+
+def _span(values: pd.Series, fmt: str = ".0f") -> str:
+    lo, hi = float(values.min()), float(values.max())
+    return f"{lo:{fmt}}" if f"{lo:{fmt}}" == f"{hi:{fmt}}" else f"{lo:{fmt}}-{hi:{fmt}}"
+
+
 def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = None) -> str:
     """The defender's frontier on the paper system at false alarm 0.01 by step 50 (seed 0).
 
     First table: ``dosctl defend``'s default grid (both channels and protocols, the members
-    ``CLI_MONITORS``, IID attacks, budget 0.1). Second table: the shared channel, UDP-like,
-    the paper's running mean and the recommended CUSUM against front-loaded schedules too.
+    ``CLI_MONITORS``, IID attacks, budget 0.1). Second table: the paper's running mean and
+    two CUSUMs against every attack family (IID, front-loaded and the free schedule). The
+    sentences are written from the two tables.
     """
     from dosctl.studies.defender import (
         CLI_MONITORS,
+        DEFAULT_BUDGET,
+        PAPER_MONITOR,
         defender_grid,
         defender_study,
         frontier_summary,
+        recommend_monitor,
     )
 
+    fa, T = 0.01, 50
     if df is None:
-        grid = defender_grid(monitors=CLI_MONITORS, false_alarms=(0.01,), steps=50,
+        grid = defender_grid(monitors=CLI_MONITORS, false_alarms=(fa,), steps=T,
                              families=("iid",))
         df = defender_study(executor="serial", grid=grid, seed=0)
     if tv is None:
-        grid = defender_grid(channels=["shared"], protocols=["udp"],
-                             monitors=[("running_mean", 10.0), ("cusum", 0.2)],
-                             false_alarms=(0.01,), steps=50, families=("iid", "front-loaded"))
+        grid = defender_grid(monitors=DEFENDER_TV_MONITORS, false_alarms=(fa,), steps=T,
+                             families=("iid", "front-loaded", "schedule"), scaled=False)
         tv = defender_study(executor="serial", grid=grid, seed=0)
+    rec, rec_tv = recommend_monitor(df), recommend_monitor(tv)
+    paper = tv[(tv["monitor"] == PAPER_MONITOR[0]) & (tv["parameter"] == PAPER_MONITOR[1])]
+    ratio = paper["cost_increase"] / paper["increase_iid"]
+    text = (
+        f"Every monitor of `dosctl.monitors` is calibrated to the same false-alarm probability, "
+        f"{fa:g} by step {T} (exactly; the EWMA by seeded Monte Carlo), and the worst attack "
+        f"against each is searched at the same alarm budget, {DEFAULT_BUDGET:g} by step {T}. "
+        f"Against IID attacks (first table: `dosctl defend`'s default grid, certified) the "
+        f"best monitor is {', '.join(sorted(set(rec['recommended'])))} in every case, which "
+        f"cuts the worst cost increase of the paper's running mean with burn-in 10 by "
+        f"{_span(100 * rec['margin_relative'])} %. Time-varying schedules (second table: "
+        f"front-loaded drops, certified within their family, and a free schedule, a local "
+        f"optimum) raise the paper's monitor's worst case {_span(ratio)} times over its IID "
+        f"worst case; {', '.join(sorted(set(rec_tv['recommended'])))} still wins, by "
+        f"{_span(100 * rec_tv['margin_relative'])} %. A monitor that forgets (or, with a "
+        f"burn-in, ignores) the start of the run is attacked there."
+    )
     view = frontier_summary(df).drop(columns=["false_alarm"])
     view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
     view = view.rename(columns={"running_mean": "running mean (best burn-in)",
                                 "margin_relative": "margin (relative)"})
-    tv_view = tv[["label", "false_alarm_achieved", "increase_iid", "increase_front-loaded",
-                  "status"]].rename(columns={
-                      "label": "monitor (shared, UDP-like)",
+    tv_view = tv[["channel", "protocol", "label", "false_alarm_achieved", "increase_iid",
+                  "increase_front-loaded", "increase_schedule", "status"]].rename(columns={
+                      "label": "monitor",
                       "false_alarm_achieved": "false alarm",
                       "increase_iid": "worst IID",
-                      "increase_front-loaded": "worst front-loaded"})
-    return format_markdown(view) + "\n\n" + format_markdown(tv_view)
+                      "increase_front-loaded": "worst front-loaded",
+                      "increase_schedule": "worst schedule"})
+    tv_view["protocol"] = [str(as_protocol(p)) for p in tv_view["protocol"]]
+    return text + "\n\n" + format_markdown(view) + "\n\n" + format_markdown(tv_view)
 
 
 BLOCKS: dict[str, Callable[[], str]] = {
