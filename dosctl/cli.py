@@ -274,6 +274,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     from ._io import prepare_output_folder, save_figure_atomic, write_text_atomic
     from .config import load_system
     from .studies.defender import (
+        ATTACK_FAMILIES,
         CLI_MONITORS,
         DEFAULT_MONITORS,
         defender_grid,
@@ -293,6 +294,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         )
     outdir = None if args.out is None else prepare_output_folder(args.out, "--out")
     steps = cfg.steps if args.steps is None else args.steps
+    families = ATTACK_FAMILIES if args.families is None else args.families  # None: flag absent
     grid = defender_grid(
         channels=channels,
         protocols=[args.protocol] if args.protocol else ("udp", "tcp"),
@@ -300,7 +302,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         false_alarms=args.false_alarm,
         steps=steps,
         budget=args.budget,
-        families=args.families,
+        families=families,
         system=None if args.system is None else str(Path(args.system).resolve()),
     )
     start = time.perf_counter()
@@ -321,7 +323,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     rec = recommend_monitor(df)
     front = frontier_table(df)
     print(f"recommended monitor per channel and protocol (false alarm by step {steps}; attack "
-          f"families searched: {', '.join(args.families)}; margin = worst case under the "
+          f"families searched: {', '.join(families)}; margin = worst case under the "
           "paper's running mean with burn-in 10 minus the recommended one's):")
     print(format_table(rec))
     print("\nfrontier (best member of each monitor family):")
@@ -446,10 +448,11 @@ def build_parser() -> argparse.ArgumentParser:
     dfd.add_argument("--budget", type=_budget, default=0.1,
                      help="the attacker's alarm budget P(alarm by T) <= BETA, the same for "
                      "every monitor, a probability in [0, 1] (default: %(default)s)")
-    dfd.add_argument("--families", type=_attack_families, default=("iid",),
+    dfd.add_argument("--families", type=_attack_families, default=None,
                      help="attack families searched, comma-separated among iid, front-loaded, "
-                     "schedule (default: iid, which runs in seconds; the time-varying "
-                     "families take tens of seconds per monitor)")
+                     "schedule (default: all three, about a minute on 2 cores for the quick "
+                     "grid; iid alone runs in seconds but misses the time-varying attacks, "
+                     "which are the worst against every monitor)")
     dfd.add_argument("--monitors", choices=["quick", "all"], default="quick",
                      help="monitor grid: quick (the paper's running mean and the members with "
                      "cheap exact alarm probabilities) or all (every family: burn-ins 0/10/20, "

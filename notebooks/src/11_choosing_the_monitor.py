@@ -129,21 +129,35 @@ show(studies.frontier_summary(df))
 
 # %% [markdown]
 # ## 5. Time-varying attacks
-# The same question with the attacker's **front-loaded** schedules (deliver nothing for $d$
-# steps, then a constant mean; certified per $d$) on the shared channel, UDP-like, at false
-# alarm 0.01. A monitor that ignores the first steps (the running mean's burn-in) or forgets
-# them (the window) is blind to an attack timed against it; the worst case grows by an order
-# of magnitude over the IID one. `dosctl defend --families iid,front-loaded,schedule` runs the
-# full search (the free schedule is local and slower).
+# The same question with the attacker's time-varying schedules on the shared channel,
+# UDP-like, at false alarm 0.01: **front-loaded** ones (deliver nothing for $d$ steps, then a
+# constant mean; certified per $d$) and a **free schedule** (SLSQP from the structured optima
+# with exact gradients of the cost and of the monitor's alarm probability; a local optimum,
+# labelled `local`). A monitor that ignores the first steps (the running mean's burn-in) or
+# forgets them is blind to an attack timed against it. `dosctl defend` runs this full search
+# by default on every channel model and protocol.
 
 # %%
 tv_grid = studies.defender_grid(
-    channels=["shared"], protocols=["udp"], monitors=[("running_mean", 10.0), ("cusum", 0.2)],
-    false_alarms=(0.01,), steps=T, families=("iid", "front-loaded"),
+    channels=["shared"], protocols=["udp"],
+    monitors=[("running_mean", 10.0), ("cusum", 0.1), ("cusum", 0.2)],
+    false_alarms=(0.01,), steps=T, families=("iid", "front-loaded", "schedule"),
 )
 tv = studies.defender_study(executor="serial", grid=tv_grid, seed=0)
 
 # %%
 # NBVAL_CHECK_OUTPUT
 show(tv[["label", "false_alarm_achieved", "increase_iid", "increase_front-loaded",
-         "worst_family", "status", "attack_alarm_probability"]])
+         "increase_schedule", "worst_family", "status", "attack_alarm_probability"]])
+
+# %%
+# NBVAL_CHECK_OUTPUT
+rec_tv = studies.recommend_monitor(tv).iloc[0]
+paper_row = tv[tv["label"] == "running_mean(burn_in=10)"].iloc[0]
+print(
+    f"Against every family the paper's running mean (burn-in 10) allows a cost increase of "
+    f"{num(paper_row['cost_increase'])}, "
+    f"{num(paper_row['cost_increase'] / paper_row['increase_iid'], 1)} "
+    f"times its IID worst case; {rec_tv['recommended']} allows {num(rec_tv['cost_increase'])} "
+    f"({num(100 * rec_tv['margin_relative'], 1)} % less), status {rec_tv['status']}."
+)
