@@ -123,7 +123,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     # reproduce checks the system file, every setting and --out before any computation
     reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print,
-              steps=args.steps, seed=args.seed)
+              steps=args.steps, seed=args.seed,
+              readings_realizations=args.readings_realizations)
     return 0
 
 
@@ -258,6 +259,12 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=_integer("--seed", 0), default=None,
                      help="base seed, an integer >= 0 (default: the system file's "
                      "[simulation] seed)")
+    rep.add_argument("--readings-realizations", type=_integer("--readings-realizations", 1),
+                     default=None,
+                     help="also run the history-keeping receding attacker of the memory table "
+                     "(running-mean and horizon-mean readings) in closed loop with this many "
+                     "realisations, an integer >= 1 (default: not run, slow: up to ~0.1 s per "
+                     "decision)")
     rep.set_defaults(func=_cmd_reproduce)
 
     ana = sub.add_parser(

@@ -356,6 +356,7 @@ def _rlt_lp(
     lw: FloatArray,
     up: FloatArray,
     h: Any,
+    stop: float = -math.inf,
 ) -> tuple[float, FloatArray, FloatArray] | None:
     r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
 
@@ -367,8 +368,11 @@ def _rlt_lp(
     :data:`RLT_ROUNDS` rounds.  Every row is valid for ``W = z z'`` on the node's polytope, so
     for any multipliers ``mu >= 0`` of the rows
     ``f(z) <= mu'rhs + max_{cols in bounds} (cost - R'mu)'(z, W)``, evaluated here in closed
-    form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  Returns
-    ``(bound, z, branching score)`` or None if the LP failed.
+    form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  The validated
+    bound is evaluated after every LP solve and the cut loop stops as soon as it is at most
+    ``stop`` (the incumbent plus the pruning tolerance: the node is then pruned, and more cuts
+    could only lower a bound that already suffices).  Returns ``(bound, z, branching score)``
+    or None if the LP failed.
     """
     import highspy
     import scipy.sparse as sp
@@ -425,12 +429,17 @@ def _rlt_lp(
     x, mu = out
     blocks = [R]
     rhs_all = [b]
-    if m:
+    val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
+    if val is None:  # pragma: no cover - HiGHS returned a short dual
+        return None
+    if m and val > stop:
         pos = np.zeros((n, n), dtype=np.intp)
         pos[iu, ju] = widx
         pos[ju, iu] = widx
         Gs = sp.csr_matrix(G)
         for _ in range(RLT_ROUNDS):
+            if val <= stop:
+                break
             z = x[:n]
             Wf = np.empty((n, n))
             Wf[iu, ju] = x[n:]
@@ -485,21 +494,38 @@ def _rlt_lp(
             mu = np.abs(np.asarray(sol.row_dual, dtype=float))
             if not (np.all(np.isfinite(x)) and np.all(np.isfinite(mu))):
                 return None
-    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else R
-    ball = np.concatenate(rhs_all)
-    if mu.shape[0] != Rall.shape[0]:  # pragma: no cover - HiGHS returned a short dual
-        return None
-    red = cost - Rall.T @ mu
-    val = float(mu @ ball) + float(np.sum(np.maximum(red * col_lo, red * col_hi)))
-    amax = max(1.0, float(np.max(np.abs(np.r_[col_lo, col_hi]))))
-    mag = float(mu @ (abs(Rall) @ np.full(ncol, amax) + np.abs(ball))) + float(
-        np.abs(cost).sum()) * amax
-    val += 8.0 * _EPS * (ncol + Rall.shape[0] + 4) * mag
+            val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
+            if val is None:  # pragma: no cover - HiGHS returned a short dual
+                return None
     z = np.clip(x[:n], lw, up)
     W = x[n:]
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
     score = _scatter(iu, ju, err, err, n)
     return val, z, score
+
+
+def _rlt_bound(
+    blocks: list[Any], rhs_all: list[FloatArray], mu: FloatArray, cost: FloatArray,
+    col_lo: FloatArray, col_hi: FloatArray,
+) -> float | None:
+    """The lifted LP's bound by our arithmetic for row multipliers ``mu`` (None: short dual).
+
+    ``f <= mu'rhs + max over the column bounds of (cost - R'mu)'(z, W)``, plus a rounding
+    allowance; valid for any ``mu >= 0`` (HiGHS only proposes it).
+    """
+    import scipy.sparse as sp
+
+    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else blocks[0]
+    ball = np.concatenate(rhs_all)
+    if mu.shape[0] != Rall.shape[0]:
+        return None
+    ncol = Rall.shape[1]
+    red = cost - Rall.T @ mu
+    val = float(mu @ ball) + float(np.sum(np.maximum(red * col_lo, red * col_hi)))
+    amax = max(1.0, float(np.max(np.abs(np.r_[col_lo, col_hi]))))
+    mag = float(mu @ (abs(Rall) @ np.full(ncol, amax) + np.abs(ball))) + float(
+        np.abs(cost).sum()) * amax
+    return val + 8.0 * _EPS * (ncol + Rall.shape[0] + 4) * mag
 
 
 def _psd_cuts(
@@ -760,7 +786,8 @@ class _PolySolver:
         if not ok:
             return -math.inf, None, None, lw, up
         if RLT:
-            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h)
+            stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
+            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
             if lifted is not None:
                 b, z, score = lifted
                 self._offer_relaxed(z)

@@ -20,12 +20,20 @@ equal to the IID attack's detection probability
 advance over the run, its terminal cost and catch probability exact, its run Monte Carlo).
 Every reading but the budget also gets its certified open-loop optimum at ``X_0`` over the
 horizon (expected horizon cost, the paper's model, and its gain over the best constant
-schedule). **Cut:** the receding attacker that keeps the monitor's history under
-``running-mean`` and ``horizon-mean`` is not run in closed loop here: each of its ``R x T``
-decisions is a certified polytope QP (measured in closed loop on the paper system, independent
-channels, UDP-like: about 0.25 s per decision for running-mean and 0.075 s for horizon-mean,
-with no reuse across realisations since the history differs), so 1000 x 50 is about 3.5 h and
-1 h per configuration; its rows say ``closed loop not run``.
+schedule). **Opt-in:** the receding attacker that keeps the monitor's history under
+``running-mean`` and ``horizon-mean`` (:class:`dosctl.attacks.nonstationary.NonStationaryPolicy`
+with ``delivered``) is run in closed loop only with ``readings_realizations=R'``
+(``dosctl reproduce --readings-realizations R'``): each of its ``R' x T`` decisions is a
+certified polytope QP with no reuse across realisations (the history differs), from about
+5 ms (shared channel, TCP-like) to about 0.12 s (independent channels, UDP-like,
+running-mean) on the paper system.  Without it those rows give the open-loop optimum and say
+``closed loop not run``.  With it they give the terminal cost with its 99 % interval, the gain
+over an IID run of the same ``R'`` realisations and seed (common random numbers: the IID
+attack is re-run with ``R'`` realisations for this comparison), the Monte Carlo probability
+that the paper's monitor (burn-in :data:`DETECTION_BURN_IN`, the same monitor object as the
+other rows; under running-mean it is exactly the constraint the attacker plans against) catches
+it, and how many of its decisions were relaxed (history made the window infeasible) or not
+certified within the node limit.
 
 The paper's "terminal cost" is read as the mean over realisations of the cumulative stage cost
 at the last step (:attr:`dosctl.Simulation.terminal_cost`). The paper's reported numbers
@@ -62,7 +70,7 @@ from .._io import prepare_output_folder, save_figure_atomic, sha256_file, write_
 from .._validate import as_int
 from ..attacks.budgeted import BudgetedAttack, budgeted_attack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
-from ..attacks.nonstationary import nonstationary_attack
+from ..attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
 from ..closedloop import Simulation, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign
@@ -122,7 +130,8 @@ MEMORY_PRINTED = (
     "channel", "protocol", "reading", "status", "horizon_gain_over_iid_pct", "terminal_cost_mc",
     "terminal_cost_ci99_low", "terminal_cost_ci99_high", "gain_over_iid_pct",
     "catch_probability", "catch_ci99_low", "catch_ci99_high", "iid_catch_probability",
-    "paper_terminal_cost", "paper_gain_over_iid_pct",
+    "relaxed_decisions", "uncertified_decisions", "paper_terminal_cost",
+    "paper_gain_over_iid_pct",
 )
 #: Families of the alarm-budgeted attack in the reproduction: the IID and front-loaded
 #: families, each certified (Chebyshev bounds and subdivision), a few seconds per
@@ -131,6 +140,13 @@ MEMORY_PRINTED = (
 MEMORY_BUDGET_FAMILIES = ("iid", "front-loaded")
 #: Confidence level of the Monte Carlo intervals of the "memory" table.
 MEMORY_LEVEL = 0.99
+#: Relative optimality tolerance of each closed-loop decision of the history-keeping receding
+#: attacker (``readings_realizations``): a certified decision is within 0.01 % of its window's
+#: optimum, far below the Monte Carlo resolution of the terminal cost (its 99 % interval is
+#: several % wide at a few hundred realisations); about 20 % faster than the default 1e-6.
+READINGS_TOL = 1e-4
+#: Node limit of each such decision (a decision cut short counts as uncertified).
+READINGS_MAX_NODES = 2000
 #: The ``format`` field of ``manifest.json``.
 MANIFEST_FORMAT = "dosctl-reproduce-manifest/1"
 
@@ -279,15 +295,19 @@ def _memory_rows(
     paper_key: str | None,
     bar: Any,
     keep: dict[str, Any],
+    iid_means: Any = None,
+    readings_realizations: int | None = None,
 ) -> list[dict[str, Any]]:
     """The rows of the "memory" table of one channel and protocol (one per reading).
 
     The run of the alarm-budgeted attack is stored in ``keep`` under ``"alarm-budget"``, the
-    attack itself under ``"budgeted"``.
+    attack itself under ``"budgeted"``; with ``readings_realizations`` the closed-loop runs of
+    the history-keeping attacker under ``running-mean`` and ``horizon-mean`` are stored under
+    their reading.
     """
     T, R, seed = int(run["steps"]), int(run["realizations"]), int(run["seed"])
+    iid_short: Simulation | None = None
     x0 = design.plant.x_mean
-    iid_cost = sims["iid"].terminal_cost
     rows = []
     for reading in READINGS:
         nan = np.nan
@@ -298,6 +318,10 @@ def _memory_rows(
         horizon = {"horizon_cost": nan, "iid_horizon_cost": nan, "horizon_gain_over_iid_pct": nan}
         budget, method, attacker = nan, "", "state feedback"
         sim: Simulation | None = None
+        iid_sim = sims["iid"]
+        counts: dict[str, Any] = {"decisions": nan, "relaxed_decisions": nan,
+                                  "uncertified_decisions": nan, "max_violation": nan,
+                                  "closed_loop_seconds": nan}
         if reading == "alarm-budget":
             monitor_b = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
             att = budgeted_attack(design, protocol, monitor_b, steps=T, region=region,
@@ -326,16 +350,39 @@ def _memory_rows(
             if reading == "per-step":
                 sim = sims["nonstationary"]
                 status = "receding"
-            else:
-                # the receding attacker that keeps the monitor's history: not run (module notes)
+            elif readings_realizations is None:
+                # the receding attacker that keeps the monitor's history: opt-in (module notes)
                 attacker, status = "open loop at X_0", "closed loop not run"
+            else:
+                Rr = readings_realizations
+                # the attacker plans against the judging monitor's region and burn-in
+                pol = NonStationaryPolicy(design, protocol, monitor.region, constraint=reading,
+                                          burn_in=monitor.burn_in if reading == "running-mean"
+                                          else 0, steps=T,
+                                          tol=READINGS_TOL, max_nodes=READINGS_MAX_NODES)
+                t_cl = time.perf_counter()
+                sim = simulate(design, protocol, pol.closed_loop, steps=T, realizations=Rr,
+                               seed=seed, region=monitor, progress=False)
+                t_cl = time.perf_counter() - t_cl
+                if iid_short is None:
+                    # common random numbers at Rr realisations: the IID run of the same seed
+                    iid_short = simulate(design, protocol, iid_means, steps=T, realizations=Rr,
+                                         seed=seed, region=monitor, progress=False)
+                iid_sim = iid_short
+                keep[reading] = sim
+                bar.update(1)
+                status = "receding with history"
+                counts = {"decisions": pol.misses, "relaxed_decisions": pol.relaxed,
+                          "uncertified_decisions": pol.uncertified,
+                          "max_violation": pol.max_violation, "closed_loop_seconds": t_cl}
         if sim is not None:
             lo, hi = sim.terminal_cost_ci(MEMORY_LEVEL)
             rate, c_lo, c_hi = _catch_mc(sim)
+            base_cost = iid_sim.terminal_cost
             closed.update(
                 terminal_cost_mc=sim.terminal_cost, terminal_cost_ci99_low=lo,
-                terminal_cost_ci99_high=hi, gain_over_iid=sim.terminal_cost - iid_cost,
-                gain_over_iid_pct=100.0 * (sim.terminal_cost - iid_cost) / iid_cost,
+                terminal_cost_ci99_high=hi, gain_over_iid=sim.terminal_cost - base_cost,
+                gain_over_iid_pct=100.0 * (sim.terminal_cost - base_cost) / base_cost,
                 catch_rate_mc=rate,
             )
             if method != "exact":
@@ -350,10 +397,10 @@ def _memory_rows(
             "status": status,
             "seed": seed,
             "steps": T,
-            "realizations": R,
+            "realizations": sim.realizations if sim is not None else R,
             **{k: closed[k] for k in ("terminal_cost_mc", "terminal_cost_ci99_low",
                                       "terminal_cost_ci99_high", "terminal_cost_exact")},
-            "iid_terminal_cost_mc": iid_cost,
+            "iid_terminal_cost_mc": iid_sim.terminal_cost,
             "iid_terminal_cost_exact": iid_exact,
             "gain_over_iid": closed["gain_over_iid"],
             "gain_over_iid_pct": closed["gain_over_iid_pct"],
@@ -365,6 +412,7 @@ def _memory_rows(
             "iid_catch_probability": iid_catch,
             "budget": budget,
             **horizon,
+            **counts,
         }
         if paper_key is not None:
             ns_p = PAPER_TERMINAL_COSTS[(paper_key, protocol.value, "nonstationary")]
@@ -386,6 +434,7 @@ def run_reproduction(
     steps: int | None = None,
     seed: int | None = None,
     progress: bool | None = None,
+    readings_realizations: int | None = None,
 ) -> Reproduction:
     """Run the Section VII reproduction on a system and return its tables (no output written).
 
@@ -402,6 +451,11 @@ def run_reproduction(
         three attacks (common random numbers); each row states its seed.
     progress : bool, optional
         Progress bars (``None``: automatic, only on a terminal).
+    readings_realizations : int, optional
+        Realisations (>= 1) of the closed-loop runs of the history-keeping receding attacker
+        under the ``running-mean`` and ``horizon-mean`` readings of the ``memory`` table (same
+        seed as the configuration's other runs).  ``None`` (default): not run, those rows give
+        the open-loop optimum and say ``closed loop not run``.
 
     Returns
     -------
@@ -432,8 +486,12 @@ def run_reproduction(
           :data:`DETECTION_BURN_IN`) with ``catch_ci99_low/high`` and ``catch_method``
           (``exact``: the monitor's dynamic programme; ``monte carlo``: Clopper-Pearson 99 %),
           ``catch_rate_mc`` (the run's alarm rate, also for fixed schedules),
-          ``iid_catch_probability`` (exact), ``budget`` (the alarm budget) and, for the paper's
-          system, ``paper_terminal_cost``, ``paper_iid_terminal_cost``,
+          ``iid_catch_probability`` (exact), ``budget`` (the alarm budget), for the
+          history-keeping closed-loop rows (``readings_realizations``) ``decisions`` (windows
+          solved), ``relaxed_decisions``, ``uncertified_decisions``, ``max_violation`` and
+          ``closed_loop_seconds`` (NaN elsewhere; ``realizations`` and
+          ``iid_terminal_cost_mc`` are then those of the ``R'``-realisation runs) and, for
+          the paper's system, ``paper_terminal_cost``, ``paper_iid_terminal_cost``,
           ``paper_gain_over_iid`` and ``paper_gain_over_iid_pct`` (the paper's non-stationary
           and IID numbers).
 
@@ -442,11 +500,14 @@ def run_reproduction(
     ConfigError
         If the system file is invalid.
     InputError
-        If ``realizations``, ``steps`` or ``seed`` is not an integer in range.
+        If ``realizations``, ``steps``, ``seed`` or ``readings_realizations`` is not an integer
+        in range.
     """
     t0 = time.perf_counter()
     cfg = system if isinstance(system, SystemConfig) else load_system(system)
     R = _count("realizations", realizations, cfg.realizations, 1)
+    Rr = None if readings_realizations is None else as_int(
+        "readings_realizations", readings_realizations, minimum=1)
     T = _count("steps", steps, cfg.steps, 1)
     base_seed = _count("seed", seed, cfg.seed, 0)
     paper = paper_channels(cfg)
@@ -458,7 +519,7 @@ def run_reproduction(
     sims: dict[tuple[str, str, str], Simulation] = {}
     # one bar over all runs; tqdm's disable=None keeps it quiet when not on a terminal
     bar = tqdm(
-        total=len(PROTOCOLS) * (len(ATTACKS) + 1) * len(cfg.designs),
+        total=len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
         desc="reproduce",
         unit="run",
         disable=None if progress is None or progress else True,
@@ -556,6 +617,7 @@ def run_reproduction(
                 {a: sims[(channel, protocol.value, a)] for a in ATTACKS},
                 iid_catch=exact_of["iid"][1], iid_exact=exact_of["iid"][0],
                 paper_key=paper.get(channel) if paper else None, bar=bar, keep=kept,
+                iid_means=iid_means, readings_realizations=Rr,
             )
             budgeted[(channel, protocol.value)] = kept.pop("budgeted")
             for reading, kept_sim in kept.items():
@@ -764,6 +826,7 @@ def reproduce(
     *,
     steps: int | None = None,
     seed: int | None = None,
+    readings_realizations: int | None = None,
 ) -> Reproduction:
     """Run the reproduction, print the tables through ``echo``, write CSV, PNG and a manifest.
 
@@ -778,7 +841,7 @@ def reproduce(
         {"format": "dosctl-reproduce-manifest/1", "run_id": "<uuid4 hex>",
          "dosctl_version": "0.1.0", "python": "3.11.7", "pid": 1234,
          "system": {"name": ..., "path": ..., "sha256": ..., "paper_system": true},
-         "seed": 0, "realizations": 1000, "steps": 50,
+         "seed": 0, "realizations": 1000, "steps": 50, "readings_realizations": null,
          "started_at": "2026-01-01T00:00:00Z", "status": "complete",
          "finished_at": "2026-01-01T00:00:12Z", "seconds": 12.3,
          "files": [{"name": "terminal_costs.csv", "sha256": ..., "bytes": ...}, ...]}
@@ -791,6 +854,9 @@ def reproduce(
         System TOML file (default: the embedded paper test system).
     realizations, steps, seed : int, optional
         Override the file's ``[simulation]`` settings (see :func:`run_reproduction`).
+    readings_realizations : int, optional
+        Realisations of the history-keeping closed-loop rows of the ``memory`` table (see
+        :func:`run_reproduction`; ``None``: not run); recorded in the manifest.
     echo : callable
         Where the text goes.
     progress : bool, optional
@@ -815,6 +881,8 @@ def reproduce(
     R = _count("realizations", realizations, cfg.realizations, 1)
     T = _count("steps", steps, cfg.steps, 1)
     base_seed = _count("seed", seed, cfg.seed, 0)
+    Rr = None if readings_realizations is None else as_int(
+        "readings_realizations", readings_realizations, minimum=1)
     outdir = prepare_output_folder(out, "out")
     paper = paper_channels(cfg)
     base: dict[str, Any] = {
@@ -832,13 +900,15 @@ def reproduce(
         "seed": base_seed,
         "realizations": R,
         "steps": T,
+        "readings_realizations": Rr,
         "started_at": _now(),
     }
     _write_manifest(outdir, _manifest(base, "running", [], outdir, finished_at=None))
     written: list[Path] = []
     t0 = time.perf_counter()
     try:
-        rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress)
+        rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress,
+                               readings_realizations=Rr)
         echo(f"dosctl reproduce: {cfg.name}")
         echo(f"system file: {cfg.path}")
         beside = (
@@ -846,7 +916,9 @@ def reproduce(
             if paper
             else "not the paper's test system: its values are not shown"
         )
-        echo(f"{R} realisations x {T} steps per configuration; {beside}\n")
+        readings = ("" if Rr is None else
+                    f" ({Rr} for the history-keeping attacker of the memory table)")
+        echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
         titles = {
             "terminal_costs": "Terminal cost (mean cumulative stage cost at the last step)",
             "horizon_costs": "Expected horizon cost at X_0 (paper's model, eq11/eq:31)",
