@@ -407,6 +407,7 @@ def _solve_cumulative(
     tol: float,
     max_nodes: int,
     time_limit: float | None,
+    warm_start: dict[Any, Any] | None = None,
 ) -> BoxQPResult:
     r"""Maximise ``a'Hv a + cv'a`` over a reading's polytope, in cumulative variables.
 
@@ -431,7 +432,8 @@ def _solve_cumulative(
     slo[:c] = np.maximum(slo[:c], 0.0)
     shi[:c] = np.minimum(shi[:c], 1.0)
     res = maximize_polytope_qp(Hs, cs, slo, np.maximum(shi, slo), A, b, tol=tol,
-                               max_nodes=max_nodes, time_limit=time_limit)
+                               max_nodes=max_nodes, time_limit=time_limit,
+                               warm_start=warm_start)
     a = np.clip(D @ res.x, 0.0, 1.0)
     val = float(a @ Hv @ a + cv @ a)
     upper = max(res.upper_bound + 1e-12 * max(1.0, abs(res.upper_bound)), val)
@@ -515,6 +517,7 @@ def _nonstationary_attack(
     constraint: str = "per-step",
     burn_in: int = 0,
     bounds: tuple[FloatArray, FloatArray] | None = None,
+    warm_start: dict[Any, Any] | None = None,
 ) -> NonStationaryAttack:
     """:func:`nonstationary_attack` on parsed arguments (region checked against the plant).
 
@@ -550,7 +553,7 @@ def _nonstationary_attack(
         else:
             L, U = bounds
         res = _solve_cumulative(Hv, cv, L, U, tol=tol, max_nodes=max_nodes,
-                                time_limit=time_limit)
+                                time_limit=time_limit, warm_start=warm_start)
     if shared:
         a = np.repeat(res.x, m)
         t_iid = _best_constant_1d(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
@@ -703,6 +706,8 @@ class NonStationaryPolicy:
                 f"snap={self.snap}, bracket={self.bracket}"
             )
         self._cache = DirectionCache(self.cache_size, self.decimals)
+        # HiGHS bases of the windowed solves, reused from one decision to the next (speed only)
+        self._warm: dict[Any, Any] = {}
         self._grid: FloatArray | None = None
         self._grid_means: FloatArray | None = None
         #: Calls whose window was infeasible and was widened (least violation).
@@ -871,7 +876,7 @@ class NonStationaryPolicy:
             return _nonstationary_attack(self.design, self.protocol, xv, self.region,
                                          tol=self.tol, max_nodes=self.max_nodes,
                                          constraint=self.constraint, burn_in=self.burn_in,
-                                         bounds=(Lw, Uw))
+                                         bounds=(Lw, Uw), warm_start=self._warm)
 
         try:
             att = solve(L, U)

@@ -357,6 +357,7 @@ def _rlt_lp(
     up: FloatArray,
     h: Any,
     stop: float = -math.inf,
+    warm: dict[Any, Any] | None = None,
 ) -> tuple[float, FloatArray, FloatArray] | None:
     r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
 
@@ -371,8 +372,11 @@ def _rlt_lp(
     form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  The validated
     bound is evaluated after every LP solve and the cut loop stops as soon as it is at most
     ``stop`` (the incumbent plus the pruning tolerance: the node is then pruned, and more cuts
-    could only lower a bound that already suffices).  Returns ``(bound, z, branching score)``
-    or None if the LP failed.
+    could only lower a bound that already suffices).  ``warm`` (a dict kept by the caller)
+    holds the basis of the last first solve of each LP shape; it warm-starts HiGHS (a node's
+    LP differs from its parent's, or from the previous decision's root, only in bounds and
+    coefficients).  It changes the work, not the bound: the bound is evaluated from whatever
+    duals HiGHS returns.  Returns ``(bound, z, branching score)`` or None if the LP failed.
     """
     import highspy
     import scipy.sparse as sp
@@ -423,7 +427,7 @@ def _rlt_lp(
     cost = np.r_[q, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
     col_lo = np.r_[lw, wl]
     col_hi = np.r_[up, wu]
-    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h)
+    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h, warm)
     if out is None:
         return None
     x, mu = out
@@ -568,8 +572,9 @@ def _lp_sparse(
     R: Any,
     row_hi: FloatArray,
     h: Any,
+    warm: dict[Any, Any] | None = None,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a scipy CSC matrix."""
+    """:func:`_lp` for a scipy CSC matrix; ``warm``: bases by shape (see :func:`_rlt_lp`)."""
     import highspy
 
     nrow, ncol = R.shape
@@ -588,9 +593,16 @@ def _lp_sparse(
     lp.a_matrix_.index_ = R.indices.astype(np.int32)
     lp.a_matrix_.value_ = R.data.astype(float)
     h.passModel(lp)
+    key = (nrow, ncol)
+    if warm is not None and key in warm:
+        h.setBasis(warm[key])
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        if warm is not None:
+            warm.pop(key, None)
         return None
+    if warm is not None:
+        warm[key] = h.getBasis()
     sol = h.getSolution()
     x = np.asarray(sol.col_value, dtype=float)
     y = np.abs(np.asarray(sol.row_dual, dtype=float))
@@ -746,8 +758,10 @@ class _Node:
 
 class _PolySolver:
     def __init__(
-        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None
+        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None,
+        warm: dict[Any, Any] | None = None,
     ) -> None:
+        self.warm: dict[Any, Any] = {} if warm is None else warm
         self.pb = pb
         self.Q, self.q, self.G, self.g = pb.Q, pb.q, pb.G, pb.g
         self.n = pb.q.shape[0]
@@ -787,7 +801,7 @@ class _PolySolver:
             return -math.inf, None, None, lw, up
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
-            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
+            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop, self.warm)
             if lifted is not None:
                 b, z, score = lifted
                 self._offer_relaxed(z)
@@ -895,6 +909,7 @@ def maximize_polytope_qp(
     tol: float = 1e-6,
     max_nodes: int = 100_000,
     time_limit: float | None = None,
+    warm_start: dict[Any, Any] | None = None,
 ) -> BoxQPResult:
     r"""Globally maximise ``a'Ha + c'a`` over a polytope with a certificate.
 
@@ -921,6 +936,12 @@ def maximize_polytope_qp(
         Node limit of the branch-and-bound.
     time_limit : float, optional
         Wall-time limit in seconds (None: no limit).
+    warm_start : dict, optional
+        A dict the caller keeps across calls on problems of the same shape (for instance the
+        successive decisions of a receding-horizon attacker): the solver stores the last
+        HiGHS basis of each lifted-LP shape in it and warm-starts from it.  Only the work
+        changes; every bound is still evaluated by our arithmetic.  Default: a fresh dict per
+        call (warm starts between the nodes of this call only).
 
     Returns
     -------
@@ -943,6 +964,10 @@ def maximize_polytope_qp(
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
     if time_limit is not None:
         time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    if warm_start is not None and not isinstance(warm_start, dict):
+        raise InputError(
+            f"warm_start must be a dict or None; found {type(warm_start).__name__}"
+        )
     A = np.vstack([Au, Ae, -Ae])
     b = np.r_[bu, be, -be]
     if A.shape[0] == 0:
@@ -951,7 +976,7 @@ def maximize_polytope_qp(
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
-        solver = _PolySolver(pb, tol_f, max_nodes, deadline)
+        solver = _PolySolver(pb, tol_f, max_nodes, deadline, warm_start)
         z0 = _check_feasible(pb, solver.h)
         solver.offer(z0, ascend=True)
         upper_norm, _ = solver.run()
