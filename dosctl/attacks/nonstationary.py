@@ -662,6 +662,14 @@ class NonStationaryPolicy:
     :attr:`relaxed` counts such windows (solved ones: cache hits are not counted again) and
     :attr:`max_violation` records the largest ``delta``.
 
+    **Speed.**  Each windowed solve is a certified polytope QP
+    (:func:`dosctl.boxqp.maximize_polytope_qp`); the policy keeps the HiGHS bases of its lifted
+    LPs from one decision to the next (``warm_start``: the windows of successive decisions
+    have the same shape), and the solver stops a node's cut loop as soon as its validated
+    bound prunes it.  Neither changes what is certified.  A looser ``tol`` (the reproduction
+    uses ``1e-4``, ``READINGS_TOL`` of ``dosctl.paper.reproduce``) is faster still; a decision
+    within ``tol`` relative of its window's optimum counts as certified.
+
     Answers are cached by ``(unit direction, t, S_t)`` (the constraint depends on the history
     only through ``t`` and ``S_t``); the angle grid (``snap``, ``bracket``,
     :meth:`precompute`) applies to per-step only.  ``"per-step"`` ignores ``delivered`` and
