@@ -358,7 +358,8 @@ def _rlt_lp(
     h: Any,
     stop: float = -math.inf,
     warm: dict[Any, Any] | None = None,
-) -> tuple[float, FloatArray, FloatArray] | None:
+    inherit: tuple[Any, FloatArray, Any] | None = None,
+) -> tuple[float, FloatArray, FloatArray, tuple[Any, FloatArray, Any] | None] | None:
     r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
 
     Variables ``z`` and ``W_ij ~ z_i z_j`` (``i <= j``).  Rows: the four McCormick inequalities
@@ -376,7 +377,12 @@ def _rlt_lp(
     holds the basis of the last first solve of each LP shape; it warm-starts HiGHS (a node's
     LP differs from its parent's, or from the previous decision's root, only in bounds and
     coefficients).  It changes the work, not the bound: the bound is evaluated from whatever
-    duals HiGHS returns.  Returns ``(bound, z, branching score)`` or None if the LP failed.
+    duals HiGHS returns.  ``inherit`` = ``(cuts, rhs, basis)`` are the parent node's binding
+    cuts and its final basis: every cut stays valid on a child (a product with the bound slack
+    of the parent's box, ``z_i - l_i >= 0`` holds on the smaller box; the semidefinite
+    tangents hold everywhere), so the child starts from them, warm-started.  Returns
+    ``(bound, z, branching score, carry)`` (``carry``: the binding cuts and final basis for
+    the children) or None if the LP failed.
     """
     import highspy
     import scipy.sparse as sp
@@ -424,10 +430,16 @@ def _rlt_lp(
         shape=(nrow, ncol),
     )
     b = np.concatenate(rhs)
+    base_rows = nrow
+    basis = None
+    if inherit is not None:
+        R = sp.vstack([R, inherit[0]]).tocsr()
+        b = np.r_[b, inherit[1]]
+        basis = inherit[2]
     cost = np.r_[q, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
     col_lo = np.r_[lw, wl]
     col_hi = np.r_[up, wu]
-    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h, warm)
+    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h, warm, basis)
     if out is None:
         return None
     x, mu = out
@@ -505,7 +517,36 @@ def _rlt_lp(
     W = x[n:]
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
     score = _scatter(iu, ju, err, err, n)
-    return val, z, score
+    return val, z, score, _carry(h, blocks, rhs_all, base_rows)
+
+
+def _carry(
+    h: Any, blocks: list[Any], rhs_all: list[FloatArray], base_rows: int
+) -> tuple[Any, FloatArray, Any] | None:
+    """The binding cuts of the final LP (rows after ``base_rows``) and its reduced basis.
+
+    Dropping the rows whose slack is basic leaves a valid basis of the smaller LP.
+    """
+    import highspy
+    import scipy.sparse as sp
+
+    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else blocks[0]
+    if Rall.shape[0] <= base_rows:
+        return None
+    basis = h.getBasis()
+    rs = list(basis.row_status)
+    if len(rs) != Rall.shape[0]:  # pragma: no cover - HiGHS returned a short basis
+        return None
+    keep = [i for i in range(base_rows, Rall.shape[0])
+            if rs[i] != highspy.HighsBasisStatus.kBasic]
+    if not keep:
+        return None
+    out = highspy.HighsBasis()
+    out.col_status = list(basis.col_status)
+    out.row_status = rs[:base_rows] + [rs[i] for i in keep]
+    out.valid = True
+    ball = np.concatenate(rhs_all)
+    return Rall[keep], ball[keep], out
 
 
 def _rlt_bound(
@@ -573,8 +614,10 @@ def _lp_sparse(
     row_hi: FloatArray,
     h: Any,
     warm: dict[Any, Any] | None = None,
+    basis: Any = None,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a scipy CSC matrix; ``warm``: bases by shape (see :func:`_rlt_lp`)."""
+    """:func:`_lp` for a scipy CSC matrix; ``warm``: bases by shape, ``basis``: a basis to
+    start from instead (see :func:`_rlt_lp`)."""
     import highspy
 
     nrow, ncol = R.shape
@@ -594,7 +637,9 @@ def _lp_sparse(
     lp.a_matrix_.value_ = R.data.astype(float)
     h.passModel(lp)
     key = (nrow, ncol)
-    if warm is not None and key in warm:
+    if basis is not None:
+        h.setBasis(basis)
+    elif warm is not None and key in warm:
         h.setBasis(warm[key])
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
@@ -754,6 +799,7 @@ class _Node:
     lw: FloatArray = field(compare=False)
     up: FloatArray = field(compare=False)
     bound: float = field(compare=False)
+    carry: Any = field(default=None, compare=False)
 
 
 class _PolySolver:
@@ -762,6 +808,9 @@ class _PolySolver:
         warm: dict[Any, Any] | None = None,
     ) -> None:
         self.warm: dict[Any, Any] = {} if warm is None else warm
+        # binding cuts and basis handed from a node to its children (see _rlt_lp)
+        self.inherit: tuple[Any, FloatArray, Any] | None = None
+        self.carry: tuple[Any, FloatArray, Any] | None = None
         self.pb = pb
         self.Q, self.q, self.G, self.g = pb.Q, pb.q, pb.G, pb.g
         self.n = pb.q.shape[0]
@@ -801,9 +850,13 @@ class _PolySolver:
             return -math.inf, None, None, lw, up
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
-            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop, self.warm)
+            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop, self.warm,
+                             self.inherit)
+            if lifted is None and self.inherit is not None:
+                lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
+                                 self.warm)
             if lifted is not None:
-                b, z, score = lifted
+                b, z, score, self.carry = lifted
                 self._offer_relaxed(z)
                 return b, z, score, lw, up
         # the McCormick-Lagrangian LP: the fallback when the lifted LP fails
@@ -827,7 +880,7 @@ class _PolySolver:
 
     def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
         self.seq += 1
-        heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
+        heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound, self.carry))
 
     def run(self) -> tuple[float, bool]:
         self.heap: list[_Node] = []
@@ -851,6 +904,7 @@ class _PolySolver:
                 break
             heapq.heappop(self.heap)
             self.nodes += 1
+            self.inherit, self.carry = node.carry, None
             bound, z, score, lw, up = self.evaluate(node.lw, node.up)
             bound = min(bound, node.bound)
             if z is None or score is None:
