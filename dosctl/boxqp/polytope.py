@@ -616,8 +616,10 @@ def _lp_sparse(
     warm: dict[Any, Any] | None = None,
     basis: Any = None,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a scipy CSC matrix; ``warm``: bases by shape, ``basis``: a basis to
-    start from instead (see :func:`_rlt_lp`)."""
+    """:func:`_lp` for a scipy CSC matrix, warm-started.
+
+    ``warm``: bases by shape; ``basis``: a basis to start from instead (see :func:`_rlt_lp`).
+    """
     import highspy
 
     nrow, ncol = R.shape
