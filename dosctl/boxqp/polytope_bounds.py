@@ -1,0 +1,551 @@
+r"""Node bounds of the polytope QP solver (:func:`dosctl.boxqp.maximize_polytope_qp`).
+
+Split from :mod:`dosctl.boxqp.polytope`: the HiGHS helpers, the lifted (RLT) LP bound with
+its semidefinite tangent cuts, the separable McCormick-Lagrangian fallback bound, the
+emptiness certificate and interval propagation.  Every bound is evaluated by our own
+arithmetic from multipliers HiGHS only proposes (the method and why it is valid are in the
+docstring of :mod:`dosctl.boxqp.polytope`).
+
+Over 500 lines for one reason: the two bounds share their LP builders, warm starts and the
+validated-bound arithmetic; splitting them further would scatter one argument of validity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import FloatArray
+from .lagrangian import _Pairs, _pairs, _phi, _quiet_highs, _scatter
+
+__all__: list[str] = []
+
+_EPS = float(np.finfo(float).eps)
+#: Largest violation of a (row-scaled) linear row accepted for a returned point.
+FEAS_TOL = 1e-9
+#: Largest number of cutting-plane rounds of RLT products per node LP.
+RLT_ROUNDS = 3
+
+
+# ============================================================================ HiGHS helpers
+def _lp(
+    cost: FloatArray,
+    col_lo: FloatArray,
+    col_hi: FloatArray,
+    rows: FloatArray,
+    row_hi: FloatArray,
+    h: Any,
+) -> tuple[FloatArray, FloatArray] | None:
+    """``max cost'x`` s.t. ``rows x <= row_hi``, column bounds; (x, |row duals|) or None."""
+    import highspy
+
+    nrow, ncol = rows.shape
+    lp = highspy.HighsLp()
+    lp.num_col_ = ncol
+    lp.num_row_ = nrow
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(cost, dtype=float)
+    inf = highspy.kHighsInf
+    lp.col_lower_ = np.where(np.isfinite(col_lo), col_lo, -inf)
+    lp.col_upper_ = np.where(np.isfinite(col_hi), col_hi, inf)
+    lp.row_lower_ = np.full(nrow, -inf)
+    lp.row_upper_ = np.asarray(row_hi, dtype=float)
+    nz_r, nz_c = np.nonzero(rows.T)  # column-major order: (column, row) pairs
+    counts = np.bincount(nz_r, minlength=ncol)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.r_[0, np.cumsum(counts)].astype(np.int32)
+    lp.a_matrix_.index_ = nz_c.astype(np.int32)
+    lp.a_matrix_.value_ = rows.T[nz_r, nz_c].astype(float)
+    h.passModel(lp)
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    sol = h.getSolution()
+    x = np.asarray(sol.col_value, dtype=float)
+    y = np.abs(np.asarray(sol.row_dual, dtype=float))
+    if x.shape[0] != ncol or not np.all(np.isfinite(x)) or not np.all(np.isfinite(y)):
+        return None
+    return x, y
+
+
+def _new_highs() -> Any:
+    h = _quiet_highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 1)
+    h.setOptionValue("presolve", "off")
+    # LP points become incumbents: keep HiGHS's row violations below FEAS_TOL
+    h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    return h
+
+
+# ============================================================================ the bound
+@dataclass
+class _Relax:
+    """Separable over-estimator data of one node (McCormick pairs, secants, exact squares)."""
+
+    pr: _Pairs
+    sec_const: float
+    pos: NDArray[np.bool_]
+
+
+def _relax(Q: FloatArray, q: FloatArray, lw: FloatArray, up: FloatArray) -> _Relax:
+    d = np.diag(Q)
+    pos = d > 0.0
+    Qm = Q.copy()
+    Qm[np.diag_indices_from(Qm)] = np.where(pos, 0.0, d)
+    qs = q + np.where(pos, d * (lw + up), 0.0)
+    pr = _pairs(Qm, qs, lw, up, np.zeros(q.shape[0], dtype=bool))
+    sec = -float(np.sum(np.where(pos, d * lw * up, 0.0)))
+    pr.mag += float(np.sum(np.abs(np.where(pos, d, 0.0))))
+    return _Relax(pr=pr, sec_const=sec, pos=pos)
+
+
+def _bound(
+    rx: _Relax,
+    lam: FloatArray,
+    y: FloatArray,
+    G: FloatArray,
+    g: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+) -> tuple[float, FloatArray]:
+    """``U(lam, y)``: a valid bound over ``{lw <= z <= up, G z <= g}`` for any lam, y >= 0."""
+    pr = rx.pr
+    lam = np.clip(lam, 0.0, 1.0)
+    y = np.maximum(y, 0.0)
+    n = pr.rho.shape[0]
+    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, n) - G.T @ y
+    vals, z = _phi(r, pr.d, lw, up)
+    total = float(vals.sum()) + pr.const + float(np.sum(lam * pr.db)) + float(y @ g)
+    total += rx.sec_const
+    ymag = float(np.abs(y) @ (np.abs(G).sum(axis=1) + np.abs(g))) if y.size else 0.0
+    return total + 8.0 * _EPS * (n + G.shape[0] + 4) * (pr.mag + ymag), z
+
+
+def _mccormick_lp(
+    rx: _Relax,
+    Q: FloatArray,
+    G: FloatArray,
+    g: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+    h: Any,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """The McCormick LP over the node; returns (z, lam, y, per-coordinate gap) or None."""
+    pr = rx.pr
+    n = lw.shape[0]
+    P = pr.iu.shape[0]
+    S = np.flatnonzero(pr.d < 0.0)
+    fr = (0.0, 0.25, 0.5, 0.75, 1.0)
+    ns = S.shape[0]
+    ncol = n + P + ns
+    # rows: pair faces (2P), tangents (len(fr) ns), polytope rows
+    nrow = 2 * P + len(fr) * ns + G.shape[0]
+    R = np.zeros((nrow, ncol))
+    rhs = np.zeros(nrow)
+    pidx = np.arange(P)
+    a1i, a1j, b1 = pr.a2i + pr.dai, pr.a2j + pr.daj, pr.b2 + pr.db
+    # face 1: t_p - a1i z_i - a1j z_j <= b1 ; face 2 likewise
+    R[pidx, n + pidx] = 1.0
+    R[pidx, pr.iu] -= a1i
+    R[pidx, pr.ju] -= a1j
+    rhs[:P] = b1
+    R[P + pidx, n + pidx] = 1.0
+    R[P + pidx, pr.iu] -= pr.a2i
+    R[P + pidx, pr.ju] -= pr.a2j
+    rhs[P:2 * P] = pr.b2
+    row = 2 * P
+    for k, i in enumerate(S):
+        for f in fr:
+            tau = lw[i] + f * (up[i] - lw[i])
+            # s_i <= d_i (2 tau z_i - tau^2)
+            R[row, n + P + k] = 1.0
+            R[row, i] = -2.0 * pr.d[i] * tau
+            rhs[row] = -pr.d[i] * tau * tau
+            row += 1
+    R[row:, :n] = G
+    rhs[row:] = g
+    cost = np.r_[pr.rho - _scatter(pr.iu, pr.ju, pr.a2i, pr.a2j, n), np.ones(P + ns)]
+    col_lo = np.r_[lw, np.full(P + ns, -np.inf)]
+    col_hi = np.r_[up, np.full(P + ns, np.inf)]
+    out = _lp(cost, col_lo, col_hi, R, rhs, h)
+    if out is None:
+        return None
+    x, dual = out
+    z = np.clip(x[:n], lw, up)
+    mu1, mu2 = dual[:P], dual[P:2 * P]
+    tot = mu1 + mu2
+    lam = np.asarray(np.where(tot > 0.0, mu1 / np.where(tot > 0.0, tot, 1.0), 0.5), dtype=float)
+    y = dual[row:]
+    # over-estimation gap at the LP point, per coordinate (for branching)
+    t = x[n:n + P]
+    gp = np.maximum(t - 2.0 * Q[pr.iu, pr.ju] * z[pr.iu] * z[pr.ju], 0.0)
+    gap = _scatter(pr.iu, pr.ju, gp, gp, n)
+    dq = np.diag(Q)
+    gap += np.where(rx.pos, dq * ((lw + up) * z - lw * up - z * z), 0.0)
+    return z, lam, y, gap
+
+
+def _rlt_lp(
+    Q: FloatArray,
+    q: FloatArray,
+    G: FloatArray,
+    g: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+    h: Any,
+    stop: float = -math.inf,
+    warm: dict[Any, Any] | None = None,
+    inherit: tuple[Any, FloatArray, Any] | None = None,
+) -> tuple[float, FloatArray, FloatArray, tuple[Any, FloatArray, Any] | None] | None:
+    r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
+
+    Variables ``z`` and ``W_ij ~ z_i z_j`` (``i <= j``).  Rows: the four McCormick inequalities
+    of every ``W_ij``, the rows ``G z <= g``, and the products of each row's slack with each
+    bound slack, :math:`(g_r - G_r z)(z_i - l_i) \ge 0` and :math:`(g_r - G_r z)(u_i - z_i)
+    \ge 0`, linearised; the products are added as cutting planes (those violated at the LP
+    point, HiGHS warm-started) until none is violated by more than ``1e-9``, at most
+    :data:`RLT_ROUNDS` rounds.  Every row is valid for ``W = z z'`` on the node's polytope, so
+    for any multipliers ``mu >= 0`` of the rows
+    ``f(z) <= mu'rhs + max_{cols in bounds} (cost - R'mu)'(z, W)``, evaluated here in closed
+    form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  The validated
+    bound is evaluated after every LP solve and the cut loop stops as soon as it is at most
+    ``stop`` (the incumbent plus the pruning tolerance: the node is then pruned, and more cuts
+    could only lower a bound that already suffices).  ``warm`` (a dict kept by the caller)
+    holds the basis of the last first solve of each LP shape; it warm-starts HiGHS (a node's
+    LP differs from its parent's, or from the previous decision's root, only in bounds and
+    coefficients).  It changes the work, not the bound: the bound is evaluated from whatever
+    duals HiGHS returns.  ``inherit`` = ``(cuts, rhs, basis)`` are the parent node's binding
+    cuts and its final basis: every cut stays valid on a child (a product with the bound slack
+    of the parent's box, ``z_i - l_i >= 0`` holds on the smaller box; the semidefinite
+    tangents hold everywhere), so the child starts from them, warm-started.  Returns
+    ``(bound, z, branching score, carry)`` (``carry``: the binding cuts and final basis for
+    the children) or None if the LP failed.
+    """
+    import highspy
+    import scipy.sparse as sp
+
+    n = lw.shape[0]
+    iu, ju = np.triu_indices(n)
+    P = iu.shape[0]
+    widx = n + np.arange(P)
+    li, ui, lj, uj = lw[iu], up[iu], lw[ju], up[ju]
+    prods = np.stack([li * lj, li * uj, ui * lj, ui * uj])
+    wl, wu = prods.min(axis=0), prods.max(axis=0)
+    same = iu == ju
+    wl = np.where(same, np.where((li <= 0.0) & (ui >= 0.0), 0.0, wl), wl)
+    rows_i: list[NDArray[np.intp]] = []
+    rows_j: list[NDArray[np.intp]] = []
+    vals: list[FloatArray] = []
+    rhs: list[FloatArray] = []
+    nrow = 0
+    pr = np.arange(P)
+    # McCormick: -W + lj zi + li zj <= li lj ; -W + uj zi + ui zj <= ui uj
+    #            W - uj zi - li zj <= -li uj ; W - lj zi - ui zj <= -ui lj
+    for sgn, ci, cj, rr in (
+        (-1.0, lj, li, li * lj),
+        (-1.0, uj, ui, ui * uj),
+        (1.0, -uj, -li, -li * uj),
+        (1.0, -lj, -ui, -ui * lj),
+    ):
+        r = nrow + pr
+        rows_i += [r, r, r]
+        rows_j += [widx, iu, ju]
+        vals += [np.full(P, sgn), ci, cj]
+        rhs.append(rr)
+        nrow += P
+    m = G.shape[0]
+    if m:
+        gr, gc = np.nonzero(G)
+        rows_i.append(nrow + gr)
+        rows_j.append(gc)
+        vals.append(G[gr, gc])
+        rhs.append(g.copy())
+        nrow += m
+    ncol = n + P
+    R = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows_i), np.concatenate(rows_j))),
+        shape=(nrow, ncol),
+    )
+    b = np.concatenate(rhs)
+    base_rows = nrow
+    basis = None
+    if inherit is not None:
+        R = sp.vstack([R, inherit[0]]).tocsr()
+        b = np.r_[b, inherit[1]]
+        basis = inherit[2]
+    cost = np.r_[q, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
+    col_lo = np.r_[lw, wl]
+    col_hi = np.r_[up, wu]
+    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h, warm, basis)
+    if out is None:
+        return None
+    x, mu = out
+    blocks = [R]
+    rhs_all = [b]
+    val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
+    if val is None:  # pragma: no cover - HiGHS returned a short dual
+        return None
+    if m and val > stop:
+        pos = np.zeros((n, n), dtype=np.intp)
+        pos[iu, ju] = widx
+        pos[ju, iu] = widx
+        Gs = sp.csr_matrix(G)
+        for _ in range(RLT_ROUNDS):
+            if val <= stop:
+                break
+            z = x[:n]
+            Wf = np.empty((n, n))
+            Wf[iu, ju] = x[n:]
+            Wf[ju, iu] = x[n:]
+            psd = _psd_cuts(Wf, z, iu, ju, ncol, n)
+            GW = G @ Wf
+            Gz = G @ z
+            # violation of the linearised products at (z, W), rows (r, i)
+            v_lo = -g[:, None] * z[None, :] + GW - lw[None, :] * Gz[:, None] + g[:, None] * lw
+            v_up = g[:, None] * z[None, :] - GW + up[None, :] * Gz[:, None] - g[:, None] * up
+            thr = 1e-9 * (1.0 + np.abs(g))[:, None]
+            sel_lo = np.argwhere(v_lo > thr)
+            sel_up = np.argwhere(v_up > thr)
+            if sel_lo.shape[0] + sel_up.shape[0] == 0 and psd is None:
+                break
+            new_rows = []
+            new_rhs = []
+            if psd is not None:
+                new_rows.append(psd[0])
+                new_rhs.append(psd[1])
+            for sel, lower in ((sel_lo, True), (sel_up, False)):
+                if sel.shape[0] == 0:
+                    continue
+                rsel, ii = sel[:, 0], sel[:, 1]
+                k = rsel.shape[0]
+                bnd = (lw if lower else up)[ii]
+                sg = 1.0 if lower else -1.0
+                # lower: -g_r z_i + sum_j G_rj W_ij - l_i sum_j G_rj z_j <= -g_r l_i
+                # upper:  g_r z_i - sum_j G_rj W_ij + u_i sum_j G_rj z_j <= g_r u_i
+                Gsel = Gs[rsel]
+                coo = Gsel.tocoo()
+                ri_, cj_ = coo.row, coo.col
+                ii_ = ii[ri_]
+                data = np.r_[-sg * g[rsel], sg * coo.data, -sg * bnd[ri_] * coo.data]
+                rows_ = np.r_[np.arange(k), ri_, ri_]
+                cols_ = np.r_[ii, pos[ii_, cj_], cj_]
+                new_rows.append(sp.csr_matrix((data, (rows_, cols_)), shape=(k, ncol)))
+                new_rhs.append(-sg * g[rsel] * bnd)
+            Rn = sp.vstack(new_rows).tocsr()
+            Rn.sum_duplicates()
+            bn = np.concatenate(new_rhs)
+            h.addRows(Rn.shape[0], np.full(Rn.shape[0], -highspy.kHighsInf), bn,
+                      Rn.nnz, Rn.indptr[:-1].astype(np.int32), Rn.indices.astype(np.int32),
+                      Rn.data)
+            blocks.append(Rn)
+            rhs_all.append(bn)
+            h.run()
+            if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+                return None
+            sol = h.getSolution()
+            x = np.asarray(sol.col_value, dtype=float)
+            mu = np.abs(np.asarray(sol.row_dual, dtype=float))
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(mu))):
+                return None
+            val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
+            if val is None:  # pragma: no cover - HiGHS returned a short dual
+                return None
+    z = np.clip(x[:n], lw, up)
+    W = x[n:]
+    err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
+    score = _scatter(iu, ju, err, err, n)
+    return val, z, score, _carry(h, blocks, rhs_all, base_rows)
+
+
+def _carry(
+    h: Any, blocks: list[Any], rhs_all: list[FloatArray], base_rows: int
+) -> tuple[Any, FloatArray, Any] | None:
+    """The binding cuts of the final LP (rows after ``base_rows``) and its reduced basis.
+
+    Dropping the rows whose slack is basic leaves a valid basis of the smaller LP.
+    """
+    import highspy
+    import scipy.sparse as sp
+
+    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else blocks[0]
+    if Rall.shape[0] <= base_rows:
+        return None
+    basis = h.getBasis()
+    rs = list(basis.row_status)
+    if len(rs) != Rall.shape[0]:  # pragma: no cover - HiGHS returned a short basis
+        return None
+    keep = [i for i in range(base_rows, Rall.shape[0])
+            if rs[i] != highspy.HighsBasisStatus.kBasic]
+    if not keep:
+        return None
+    out = highspy.HighsBasis()
+    out.col_status = list(basis.col_status)
+    out.row_status = rs[:base_rows] + [rs[i] for i in keep]
+    out.valid = True
+    ball = np.concatenate(rhs_all)
+    return Rall[keep], ball[keep], out
+
+
+def _rlt_bound(
+    blocks: list[Any], rhs_all: list[FloatArray], mu: FloatArray, cost: FloatArray,
+    col_lo: FloatArray, col_hi: FloatArray,
+) -> float | None:
+    """The lifted LP's bound by our arithmetic for row multipliers ``mu`` (None: short dual).
+
+    ``f <= mu'rhs + max over the column bounds of (cost - R'mu)'(z, W)``, plus a rounding
+    allowance; valid for any ``mu >= 0`` (HiGHS only proposes it).
+    """
+    import scipy.sparse as sp
+
+    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else blocks[0]
+    ball = np.concatenate(rhs_all)
+    if mu.shape[0] != Rall.shape[0]:
+        return None
+    ncol = Rall.shape[1]
+    red = cost - Rall.T @ mu
+    val = float(mu @ ball) + float(np.sum(np.maximum(red * col_lo, red * col_hi)))
+    amax = max(1.0, float(np.max(np.abs(np.r_[col_lo, col_hi]))))
+    mag = float(mu @ (abs(Rall) @ np.full(ncol, amax) + np.abs(ball))) + float(
+        np.abs(cost).sum()) * amax
+    return val + 8.0 * _EPS * (ncol + Rall.shape[0] + 4) * mag
+
+
+def _psd_cuts(
+    Wf: FloatArray, z: FloatArray, iu: NDArray[np.intp], ju: NDArray[np.intp], ncol: int,
+    n: int,
+) -> tuple[Any, FloatArray] | None:
+    """Tangent cuts of ``W - z z' >= 0`` at the LP point, for its negative eigenvectors.
+
+    For any ``v``, ``(v'z)^2 <= v'Wv`` holds at ``W = z z'`` and the square is above its tangent
+    at ``zh``: ``v'Wv >= 2 (v'zh)(v'z) - (v'zh)^2``, a valid linear row; it cuts off the LP
+    point when ``v'(W - zh zh')v < 0``.  Also the tangents of ``z_i^2`` at ``zh_i``.
+    """
+    import scipy.sparse as sp
+
+    w, V = np.linalg.eigh(Wf - np.outer(z, z))
+    vecs = [V[:, k] for k in np.flatnonzero(w < -1e-9)]
+    diag_gap = np.diag(Wf) - z * z
+    for i in np.flatnonzero(diag_gap < -1e-9):
+        e = np.zeros(n)
+        e[i] = 1.0
+        vecs.append(e)
+    if not vecs:
+        return None
+    Vm = np.array(vecs)  # (k, n)
+    k = Vm.shape[0]
+    vz = Vm @ z
+    coefW = Vm[:, iu] * Vm[:, ju] * np.where(iu == ju, 1.0, 2.0)[None, :]
+    # -v'Wv + 2 (v'zh) v'z <= (v'zh)^2
+    rows = np.hstack([2.0 * vz[:, None] * Vm, -coefW])
+    R = sp.csr_matrix(rows)
+    R.eliminate_zeros()
+    assert R.shape == (k, ncol)
+    return R, vz * vz
+
+
+def _lp_sparse(
+    cost: FloatArray,
+    col_lo: FloatArray,
+    col_hi: FloatArray,
+    R: Any,
+    row_hi: FloatArray,
+    h: Any,
+    warm: dict[Any, Any] | None = None,
+    basis: Any = None,
+) -> tuple[FloatArray, FloatArray] | None:
+    """:func:`_lp` for a scipy CSC matrix, warm-started.
+
+    ``warm``: bases by shape; ``basis``: a basis to start from instead (see :func:`_rlt_lp`).
+    """
+    import highspy
+
+    nrow, ncol = R.shape
+    lp = highspy.HighsLp()
+    lp.num_col_ = ncol
+    lp.num_row_ = nrow
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(cost, dtype=float)
+    inf = highspy.kHighsInf
+    lp.col_lower_ = np.asarray(col_lo, dtype=float)
+    lp.col_upper_ = np.asarray(col_hi, dtype=float)
+    lp.row_lower_ = np.full(nrow, -inf)
+    lp.row_upper_ = np.asarray(row_hi, dtype=float)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = R.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = R.indices.astype(np.int32)
+    lp.a_matrix_.value_ = R.data.astype(float)
+    h.passModel(lp)
+    key = (nrow, ncol)
+    if basis is not None:
+        h.setBasis(basis)
+    elif warm is not None and key in warm:
+        h.setBasis(warm[key])
+    h.run()
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        if warm is not None:
+            warm.pop(key, None)
+        return None
+    if warm is not None:
+        warm[key] = h.getBasis()
+    sol = h.getSolution()
+    x = np.asarray(sol.col_value, dtype=float)
+    y = np.abs(np.asarray(sol.row_dual, dtype=float))
+    if x.shape[0] != ncol or not np.all(np.isfinite(x)) or not np.all(np.isfinite(y)):
+        return None
+    return x, y
+
+
+def _empty_certificate(
+    G: FloatArray, g: FloatArray, lw: FloatArray, up: FloatArray, h: Any
+) -> bool:
+    """True only if the phase-one LP's duals prove ``{lw <= z <= up, G z <= g}`` empty."""
+    m, n = G.shape
+    # max -sum s  s.t. G z - s <= g, s >= 0
+    R = np.hstack([G, -np.eye(m)])
+    out = _lp(np.r_[np.zeros(n), -np.ones(m)], np.r_[lw, np.zeros(m)],
+              np.r_[up, np.full(m, np.inf)], R, g, h)
+    if out is None:
+        return False
+    y = out[1]
+    a = G.T @ y
+    min_act = float(np.sum(np.minimum(a * lw, a * up))) - float(y @ g)
+    allowance = 8.0 * _EPS * (n + m + 4) * float(np.abs(y) @ (np.abs(G).sum(axis=1) + np.abs(g)))
+    return min_act > allowance + 1e-12 * float(np.sum(y))
+
+
+def _tighten(
+    G: FloatArray, g: FloatArray, lw: FloatArray, up: FloatArray, rounds: int = 4
+) -> tuple[FloatArray, FloatArray, bool]:
+    """Interval propagation on ``G z <= g``; returns (lw, up, possibly_nonempty)."""
+    lw, up = lw.copy(), up.copy()
+    if G.shape[0] == 0:
+        return lw, up, True
+    pos = G > 0.0
+    neg = G < 0.0
+    for _ in range(rounds):
+        mins = np.where(pos, G * lw[None, :], np.where(neg, G * up[None, :], 0.0))
+        total = mins.sum(axis=1)
+        slack = g - total
+        tolr = 1e-12 * (1.0 + np.abs(g) + np.abs(mins).sum(axis=1))
+        if np.any(slack < -(FEAS_TOL * (1.0 + np.abs(g)) + tolr)):
+            return lw, up, False
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cand = (slack[:, None] + mins) / np.where(G != 0.0, G, 1.0)
+        allow = (1e-12 + FEAS_TOL) * (1.0 + np.abs(cand))
+        new_up = np.min(np.where(pos, cand + allow, np.inf), axis=0)
+        new_lw = np.max(np.where(neg, cand - allow, -np.inf), axis=0)
+        up2 = np.minimum(up, new_up)
+        lw2 = np.maximum(lw, new_lw)
+        if np.any(lw2 > up2):
+            # crossing by more than the allowance: the node is empty
+            return lw, up, False
+        changed = np.any(up2 < up - 1e-9) or np.any(lw2 > lw + 1e-9)
+        lw, up = lw2, up2
+        if not changed:
+            break
+    return lw, up, True
