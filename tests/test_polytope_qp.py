@@ -153,19 +153,3 @@ def test_bad_inputs() -> None:
         enumerate_polytope_qp(np.eye(30), np.ones(30), np.zeros(30), np.ones(30),
                               np.ones((1, 30)), [5.0])
 
-
-def test_warm_start_across_calls_keeps_certificates() -> None:
-    """A basis dict reused across problems of one shape changes the work, never the answer."""
-    rng = np.random.default_rng(11)
-    warm: dict[Any, Any] = {}
-    for _ in range(6):
-        H, c, lo, hi, A, b = _instance(rng, 4, 3, "indefinite")
-        res = maximize_polytope_qp(H, c, lo, hi, A, b, warm_start=warm)
-        ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
-        assert res.certified
-        assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-8)
-        assert res.upper_bound >= ref.value - 1e-9
-        assert _feasible(A, b, lo, hi, res.x)
-    assert warm  # bases were kept
-    with pytest.raises(InputError, match="warm_start"):
-        maximize_polytope_qp(H, c, lo, hi, A, b, warm_start=[])  # type: ignore[arg-type]

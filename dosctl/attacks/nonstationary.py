@@ -407,7 +407,6 @@ def _solve_cumulative(
     tol: float,
     max_nodes: int,
     time_limit: float | None,
-    warm_start: dict[Any, Any] | None = None,
 ) -> BoxQPResult:
     r"""Maximise ``a'Hv a + cv'a`` over a reading's polytope, in cumulative variables.
 
@@ -432,8 +431,7 @@ def _solve_cumulative(
     slo[:c] = np.maximum(slo[:c], 0.0)
     shi[:c] = np.minimum(shi[:c], 1.0)
     res = maximize_polytope_qp(Hs, cs, slo, np.maximum(shi, slo), A, b, tol=tol,
-                               max_nodes=max_nodes, time_limit=time_limit,
-                               warm_start=warm_start)
+                               max_nodes=max_nodes, time_limit=time_limit)
     a = np.clip(D @ res.x, 0.0, 1.0)
     val = float(a @ Hv @ a + cv @ a)
     upper = max(res.upper_bound + 1e-12 * max(1.0, abs(res.upper_bound)), val)
@@ -517,7 +515,6 @@ def _nonstationary_attack(
     constraint: str = "per-step",
     burn_in: int = 0,
     bounds: tuple[FloatArray, FloatArray] | None = None,
-    warm_start: dict[Any, Any] | None = None,
 ) -> NonStationaryAttack:
     """:func:`nonstationary_attack` on parsed arguments (region checked against the plant).
 
@@ -553,7 +550,7 @@ def _nonstationary_attack(
         else:
             L, U = bounds
         res = _solve_cumulative(Hv, cv, L, U, tol=tol, max_nodes=max_nodes,
-                                time_limit=time_limit, warm_start=warm_start)
+                                time_limit=time_limit)
     if shared:
         a = np.repeat(res.x, m)
         t_iid = _best_constant_1d(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
@@ -663,10 +660,12 @@ class NonStationaryPolicy:
     :attr:`max_violation` records the largest ``delta``.
 
     **Speed.**  Each windowed solve is a certified polytope QP
-    (:func:`dosctl.boxqp.maximize_polytope_qp`); the policy keeps the HiGHS bases of its lifted
-    LPs from one decision to the next (``warm_start``: the windows of successive decisions
-    have the same shape), and the solver stops a node's cut loop as soon as its validated
-    bound prunes it.  Neither changes what is certified.  A looser ``tol`` (the reproduction
+    (:func:`dosctl.boxqp.maximize_polytope_qp`), 5-130 ms on the paper system (module
+    ``dosctl.paper.reproduce``); the solver stops a node's cut loop as soon as its validated
+    bound prunes the node (this changes the work, not what is certified).  Warm-starting
+    HiGHS across decisions and handing a node's cuts to its children were tried and dropped:
+    no clear gain, and on independent channels under TCP-like horizon-mean a warm start
+    sent one decision to the node limit.  A looser ``tol`` (the reproduction
     uses ``1e-4``, ``READINGS_TOL`` of ``dosctl.paper.reproduce``) is faster still; a decision
     within ``tol`` relative of its window's optimum counts as certified.
 
@@ -714,8 +713,6 @@ class NonStationaryPolicy:
                 f"snap={self.snap}, bracket={self.bracket}"
             )
         self._cache = DirectionCache(self.cache_size, self.decimals)
-        # HiGHS bases of the windowed solves, reused from one decision to the next (speed only)
-        self._warm: dict[Any, Any] = {}
         self._grid: FloatArray | None = None
         self._grid_means: FloatArray | None = None
         #: Calls whose window was infeasible and was widened (least violation).
@@ -884,7 +881,7 @@ class NonStationaryPolicy:
             return _nonstationary_attack(self.design, self.protocol, xv, self.region,
                                          tol=self.tol, max_nodes=self.max_nodes,
                                          constraint=self.constraint, burn_in=self.burn_in,
-                                         bounds=(Lw, Uw), warm_start=self._warm)
+                                         bounds=(Lw, Uw))
 
         try:
             att = solve(L, U)

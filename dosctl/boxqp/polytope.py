@@ -285,18 +285,12 @@ class _Node:
     lw: FloatArray = field(compare=False)
     up: FloatArray = field(compare=False)
     bound: float = field(compare=False)
-    carry: Any = field(default=None, compare=False)
 
 
 class _PolySolver:
     def __init__(
-        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None,
-        warm: dict[Any, Any] | None = None,
+        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None
     ) -> None:
-        self.warm: dict[Any, Any] = {} if warm is None else warm
-        # binding cuts and basis handed from a node to its children (see _rlt_lp)
-        self.inherit: tuple[Any, FloatArray, Any] | None = None
-        self.carry: tuple[Any, FloatArray, Any] | None = None
         self.pb = pb
         self.Q, self.q, self.G, self.g = pb.Q, pb.q, pb.G, pb.g
         self.n = pb.q.shape[0]
@@ -336,13 +330,9 @@ class _PolySolver:
             return -math.inf, None, None, lw, up
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
-            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop, self.warm,
-                             self.inherit)
-            if lifted is None and self.inherit is not None:
-                lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
-                                 self.warm)
+            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
             if lifted is not None:
-                b, z, score, self.carry = lifted
+                b, z, score = lifted
                 self._offer_relaxed(z)
                 return b, z, score, lw, up
         # the McCormick-Lagrangian LP: the fallback when the lifted LP fails
@@ -366,7 +356,7 @@ class _PolySolver:
 
     def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
         self.seq += 1
-        heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound, self.carry))
+        heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
 
     def run(self) -> tuple[float, bool]:
         self.heap: list[_Node] = []
@@ -390,7 +380,6 @@ class _PolySolver:
                 break
             heapq.heappop(self.heap)
             self.nodes += 1
-            self.inherit, self.carry = node.carry, None
             bound, z, score, lw, up = self.evaluate(node.lw, node.up)
             bound = min(bound, node.bound)
             if z is None or score is None:
@@ -449,7 +438,6 @@ def maximize_polytope_qp(
     tol: float = 1e-6,
     max_nodes: int = 100_000,
     time_limit: float | None = None,
-    warm_start: dict[Any, Any] | None = None,
 ) -> BoxQPResult:
     r"""Globally maximise ``a'Ha + c'a`` over a polytope with a certificate.
 
@@ -476,12 +464,6 @@ def maximize_polytope_qp(
         Node limit of the branch-and-bound.
     time_limit : float, optional
         Wall-time limit in seconds (None: no limit).
-    warm_start : dict, optional
-        A dict the caller keeps across calls on problems of the same shape (for instance the
-        successive decisions of a receding-horizon attacker): the solver stores the last
-        HiGHS basis of each lifted-LP shape in it and warm-starts from it.  Only the work
-        changes; every bound is still evaluated by our arithmetic.  Default: a fresh dict per
-        call (warm starts between the nodes of this call only).
 
     Returns
     -------
@@ -504,10 +486,6 @@ def maximize_polytope_qp(
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
     if time_limit is not None:
         time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
-    if warm_start is not None and not isinstance(warm_start, dict):
-        raise InputError(
-            f"warm_start must be a dict or None; found {type(warm_start).__name__}"
-        )
     A = np.vstack([Au, Ae, -Ae])
     b = np.r_[bu, be, -be]
     if A.shape[0] == 0:
@@ -516,7 +494,7 @@ def maximize_polytope_qp(
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
-        solver = _PolySolver(pb, tol_f, max_nodes, deadline, warm_start)
+        solver = _PolySolver(pb, tol_f, max_nodes, deadline)
         z0 = _check_feasible(pb, solver.h)
         solver.offer(z0, ascend=True)
         upper_norm, _ = solver.run()

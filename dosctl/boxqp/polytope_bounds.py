@@ -6,7 +6,7 @@ emptiness certificate and interval propagation.  Every bound is evaluated by our
 arithmetic from multipliers HiGHS only proposes (the method and why it is valid are in the
 docstring of :mod:`dosctl.boxqp.polytope`).
 
-Over 500 lines for one reason: the two bounds share their LP builders, warm starts and the
+Over 500 lines for one reason: the two bounds share their LP builders and the
 validated-bound arithmetic; splitting them further would scatter one argument of validity.
 """
 
@@ -199,9 +199,7 @@ def _rlt_lp(
     up: FloatArray,
     h: Any,
     stop: float = -math.inf,
-    warm: dict[Any, Any] | None = None,
-    inherit: tuple[Any, FloatArray, Any] | None = None,
-) -> tuple[float, FloatArray, FloatArray, tuple[Any, FloatArray, Any] | None] | None:
+) -> tuple[float, FloatArray, FloatArray] | None:
     r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
 
     Variables ``z`` and ``W_ij ~ z_i z_j`` (``i <= j``).  Rows: the four McCormick inequalities
@@ -215,16 +213,8 @@ def _rlt_lp(
     form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  The validated
     bound is evaluated after every LP solve and the cut loop stops as soon as it is at most
     ``stop`` (the incumbent plus the pruning tolerance: the node is then pruned, and more cuts
-    could only lower a bound that already suffices).  ``warm`` (a dict kept by the caller)
-    holds the basis of the last first solve of each LP shape; it warm-starts HiGHS (a node's
-    LP differs from its parent's, or from the previous decision's root, only in bounds and
-    coefficients).  It changes the work, not the bound: the bound is evaluated from whatever
-    duals HiGHS returns.  ``inherit`` = ``(cuts, rhs, basis)`` are the parent node's binding
-    cuts and its final basis: every cut stays valid on a child (a product with the bound slack
-    of the parent's box, ``z_i - l_i >= 0`` holds on the smaller box; the semidefinite
-    tangents hold everywhere), so the child starts from them, warm-started.  Returns
-    ``(bound, z, branching score, carry)`` (``carry``: the binding cuts and final basis for
-    the children) or None if the LP failed.
+    could only lower a bound that already suffices).  Returns ``(bound, z, branching score)``
+    or None if the LP failed.
     """
     import highspy
     import scipy.sparse as sp
@@ -272,16 +262,10 @@ def _rlt_lp(
         shape=(nrow, ncol),
     )
     b = np.concatenate(rhs)
-    base_rows = nrow
-    basis = None
-    if inherit is not None:
-        R = sp.vstack([R, inherit[0]]).tocsr()
-        b = np.r_[b, inherit[1]]
-        basis = inherit[2]
     cost = np.r_[q, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
     col_lo = np.r_[lw, wl]
     col_hi = np.r_[up, wu]
-    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h, warm, basis)
+    out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h)
     if out is None:
         return None
     x, mu = out
@@ -359,36 +343,7 @@ def _rlt_lp(
     W = x[n:]
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
     score = _scatter(iu, ju, err, err, n)
-    return val, z, score, _carry(h, blocks, rhs_all, base_rows)
-
-
-def _carry(
-    h: Any, blocks: list[Any], rhs_all: list[FloatArray], base_rows: int
-) -> tuple[Any, FloatArray, Any] | None:
-    """The binding cuts of the final LP (rows after ``base_rows``) and its reduced basis.
-
-    Dropping the rows whose slack is basic leaves a valid basis of the smaller LP.
-    """
-    import highspy
-    import scipy.sparse as sp
-
-    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else blocks[0]
-    if Rall.shape[0] <= base_rows:
-        return None
-    basis = h.getBasis()
-    rs = list(basis.row_status)
-    if len(rs) != Rall.shape[0]:  # pragma: no cover - HiGHS returned a short basis
-        return None
-    keep = [i for i in range(base_rows, Rall.shape[0])
-            if rs[i] != highspy.HighsBasisStatus.kBasic]
-    if not keep:
-        return None
-    out = highspy.HighsBasis()
-    out.col_status = list(basis.col_status)
-    out.row_status = rs[:base_rows] + [rs[i] for i in keep]
-    out.valid = True
-    ball = np.concatenate(rhs_all)
-    return Rall[keep], ball[keep], out
+    return val, z, score
 
 
 def _rlt_bound(
@@ -455,13 +410,8 @@ def _lp_sparse(
     R: Any,
     row_hi: FloatArray,
     h: Any,
-    warm: dict[Any, Any] | None = None,
-    basis: Any = None,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a scipy CSC matrix, warm-started.
-
-    ``warm``: bases by shape; ``basis``: a basis to start from instead (see :func:`_rlt_lp`).
-    """
+    """:func:`_lp` for a scipy CSC matrix."""
     import highspy
 
     nrow, ncol = R.shape
@@ -480,18 +430,9 @@ def _lp_sparse(
     lp.a_matrix_.index_ = R.indices.astype(np.int32)
     lp.a_matrix_.value_ = R.data.astype(float)
     h.passModel(lp)
-    key = (nrow, ncol)
-    if basis is not None:
-        h.setBasis(basis)
-    elif warm is not None and key in warm:
-        h.setBasis(warm[key])
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        if warm is not None:
-            warm.pop(key, None)
         return None
-    if warm is not None:
-        warm[key] = h.getBasis()
     sol = h.getSolution()
     x = np.asarray(sol.col_value, dtype=float)
     y = np.abs(np.asarray(sol.row_dual, dtype=float))
