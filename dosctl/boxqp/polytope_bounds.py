@@ -5,9 +5,6 @@ its semidefinite tangent cuts, the separable McCormick-Lagrangian fallback bound
 emptiness certificate and interval propagation.  Every bound is evaluated by our own
 arithmetic from multipliers HiGHS only proposes (the method and why it is valid are in the
 docstring of :mod:`dosctl.boxqp.polytope`).
-
-Over 500 lines for one reason: the two bounds share their LP builders and the
-validated-bound arithmetic; splitting them further would scatter one argument of validity.
 """
 
 from __future__ import annotations

@@ -24,9 +24,11 @@ schedule). **Opt-in:** the receding attacker that keeps the monitor's history un
 ``running-mean`` and ``horizon-mean`` (:class:`dosctl.attacks.nonstationary.NonStationaryPolicy`
 with ``delivered``) is run in closed loop only with ``readings_realizations=R'``
 (``dosctl reproduce --readings-realizations R'``): each of its ``R' x T`` decisions is a
-certified polytope QP with no reuse across realisations (the history differs), from about
-5 ms (shared channel, TCP-like) to about 0.12 s (independent channels, UDP-like,
-running-mean) on the paper system.  Without it those rows give the open-loop optimum and say
+certified polytope QP (tolerance :data:`READINGS_TOL`) with no reuse across realisations
+(the history differs).  Measured on the paper system (50 steps, a shared 2-core machine):
+about 7-20 ms per decision on the shared channel and under TCP-like on independent
+channels, 45 ms (horizon-mean) and 110 ms (running-mean) under UDP-like on independent
+channels; ``--readings-realizations 60`` adds about 12 minutes.  Without it those rows give the open-loop optimum and say
 ``closed loop not run``.  With it they give the terminal cost with its 99 % interval, the gain
 over an IID run of the same ``R'`` realisations and seed (common random numbers: the IID
 attack is re-run with ``R'`` realisations for this comparison), the Monte Carlo probability
