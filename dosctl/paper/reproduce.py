@@ -28,8 +28,8 @@ certified polytope QP (tolerance :data:`READINGS_TOL`) with no reuse across real
 (the history differs).  Measured on the paper system (50 steps, a shared 2-core machine):
 about 7-20 ms per decision on the shared channel and under TCP-like on independent
 channels, 45 ms (horizon-mean) and 110 ms (running-mean) under UDP-like on independent
-channels; ``--readings-realizations 60`` adds about 12 minutes.  Without it those rows give the open-loop optimum and say
-``closed loop not run``.  With it they give the terminal cost with its 99 % interval, the gain
+channels; ``--readings-realizations 60`` adds about 12 minutes.  Without it those rows give
+the open-loop optimum and say ``closed loop not run``.  With it they give the terminal cost with its 99 % interval, the gain
 over an IID run of the same ``R'`` realisations and seed (common random numbers: the IID
 attack is re-run with ``R'`` realisations for this comparison), the Monte Carlo probability
 that the paper's monitor (burn-in :data:`DETECTION_BURN_IN`, the same monitor object as the
