@@ -28,14 +28,16 @@ certified polytope QP (tolerance :data:`READINGS_TOL`) with no reuse across real
 (the history differs).  Measured on the paper system (50 steps, a shared 2-core machine):
 about 7-20 ms per decision on the shared channel and under TCP-like on independent
 channels, 45 ms (horizon-mean) and 110 ms (running-mean) under UDP-like on independent
-channels; ``--readings-realizations 60`` adds about 12 minutes.  Without it those rows give
-the open-loop optimum and say ``closed loop not run``.  With it they give the terminal cost with its 99 % interval, the gain
-over an IID run of the same ``R'`` realisations and seed (common random numbers: the IID
-attack is re-run with ``R'`` realisations for this comparison), the Monte Carlo probability
-that the paper's monitor (burn-in :data:`DETECTION_BURN_IN`, the same monitor object as the
-other rows; under running-mean it is exactly the constraint the attacker plans against) catches
-it, and how many of its decisions were relaxed (history made the window infeasible) or not
-certified within the node limit.
+channels; ``--readings-realizations 60`` adds about 12 minutes.  Without it those rows
+give the open-loop optimum and say ``closed loop not run``.  With it they give the terminal
+cost with its 99 % interval, the gain over an IID run of the same ``R'`` realisations and
+seed (common random numbers: the IID attack is re-run with ``R'`` realisations for this
+comparison), the Monte Carlo probability that the paper's monitor catches it (burn-in
+:data:`DETECTION_BURN_IN`, the monitor object of the other rows; under running-mean the
+attacker plans against that monitor's region and burn-in, keeping the *expected* running
+mean inside it, while the monitor tests the realised one), and how many of its decisions
+were relaxed (the history made the window infeasible) or not certified within the node
+limit.
 
 The paper's "terminal cost" is read as the mean over realisations of the cumulative stage cost
 at the last step (:attr:`dosctl.Simulation.terminal_cost`). The paper's reported numbers
