@@ -152,4 +152,3 @@ def test_bad_inputs() -> None:
     with pytest.raises(InputError, match="too large"):
         enumerate_polytope_qp(np.eye(30), np.ones(30), np.zeros(30), np.ones(30),
                               np.ones((1, 30)), [5.0])
-
