@@ -659,6 +659,16 @@ class NonStationaryPolicy:
     :attr:`relaxed` counts such windows (solved ones: cache hits are not counted again) and
     :attr:`max_violation` records the largest ``delta``.
 
+    **Speed.**  Each windowed solve is a certified polytope QP
+    (:func:`dosctl.boxqp.maximize_polytope_qp`), 5-130 ms on the paper system (module
+    ``dosctl.paper.reproduce``); the solver stops a node's cut loop as soon as its validated
+    bound prunes the node (this changes the work, not what is certified).  Warm-starting
+    HiGHS across decisions and handing a node's cuts to its children were tried and dropped:
+    no clear gain, and on independent channels under TCP-like horizon-mean a warm start
+    sent one decision to the node limit.  A looser ``tol`` (the reproduction
+    uses ``1e-4``, ``READINGS_TOL`` of ``dosctl.paper.reproduce``) is faster still; a decision
+    within ``tol`` relative of its window's optimum counts as certified.
+
     Answers are cached by ``(unit direction, t, S_t)`` (the constraint depends on the history
     only through ``t`` and ``S_t``); the angle grid (``snap``, ``bracket``,
     :meth:`precompute`) applies to per-step only.  ``"per-step"`` ignores ``delivered`` and
