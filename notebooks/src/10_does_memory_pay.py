@@ -27,10 +27,12 @@
 # reading is the receding attacker of notebook 08, and the budgeted attack is a schedule fixed
 # in advance over the run (exact cost and exact catch probability, plus its Monte Carlo run).
 # The receding attacker that keeps the monitor's history under the two looser readings is
-# **not run in closed loop**: every one of its $R \times T$ decisions is a certified polytope
-# QP (measured: about 0.25 s each for the running mean and 0.075 s for the horizon mean, no
-# reuse across realisations), 3.5 h and 1 h per configuration for 1000 runs of 50 steps. Remember: $V = 1$ means **delivered**; a smaller mean is a
-# stronger packet-drop attack.
+# **not run in closed loop here**: every one of its $R \times T$ decisions is a certified
+# polytope QP (6-100 ms each on the paper system, no reuse across realisations since the state
+# directions differ), so 200 runs of 50 steps take one to several minutes per configuration;
+# `dosctl reproduce --readings-realizations R` runs them and fills these rows.
+#
+# Remember: $V = 1$ means **delivered**; a smaller mean is a stronger packet-drop attack.
 
 # %%
 import matplotlib.pyplot as plt
