@@ -28,8 +28,8 @@
 # in advance over the run (exact cost and exact catch probability, plus its Monte Carlo run).
 # The receding attacker that keeps the monitor's history under the two looser readings is
 # **not run in closed loop here**: every one of its $R \times T$ decisions is a certified
-# polytope QP (6-100 ms each on the paper system, no reuse across realisations since the state
-# directions differ), so 200 runs of 50 steps take one to several minutes per configuration;
+# polytope QP (milliseconds to a tenth of a second each, no reuse across realisations: the state
+# directions differ), so a few hundred runs of the whole run take minutes per configuration;
 # `dosctl reproduce --readings-realizations R` runs them and fills these rows.
 #
 # Remember: $V = 1$ means **delivered**; a smaller mean is a stronger packet-drop attack.
