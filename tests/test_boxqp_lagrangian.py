@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import multiprocessing
+
 import numpy as np
 import pytest
 
@@ -63,16 +65,21 @@ def test_peer_reference_agrees(peer: str) -> None:
     solve = solve_box_qp_gurobi if peer == "gurobi" else solve_box_qp_xpress
     rng = np.random.default_rng(9)
     n = 8
-    for spatial in (False, True):
-        H, c = _problem(rng, n, spatial)
-        lo, hi = -np.ones(n), np.ones(n)
-        try:
-            x, val, _ = solve(H, c, lo, hi)
-        except PeerRefused as exc:  # pragma: no cover - licence of the environment
-            pytest.skip(str(exc))
-        ours = maximize_box_qp(H, c, lo, hi)
-        assert np.all(x >= lo) and np.all(x <= hi)
-        assert val == pytest.approx(ours.value, rel=1e-6, abs=1e-6)
+    # the peer runs in a child process: after an Xpress solve in this process, SLSQP's local
+    # optimum of the budgeted attack's free schedule (notebook 10, the README's memory block)
+    # moved in the 3rd decimal, so a peer must not share the process with later tests
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        for spatial in (False, True):
+            H, c = _problem(rng, n, spatial)
+            lo, hi = -np.ones(n), np.ones(n)
+            try:
+                x, val, _ = pool.apply(solve, (H, c, lo, hi))
+            except PeerRefused as exc:  # pragma: no cover - licence of the environment
+                pytest.skip(str(exc))
+            ours = maximize_box_qp(H, c, lo, hi)
+            assert np.all(x >= lo) and np.all(x <= hi)
+            assert val == pytest.approx(ours.value, rel=1e-6, abs=1e-6)
 
 
 def test_highs_banner_never_reaches_stdout() -> None:
