@@ -251,3 +251,19 @@ def test_killed_reproduce_then_rerun(tmp_path: Path) -> None:
     assert done["realizations"] == 20 and done["system"]["paper_system"]
     assert not [p.name for p in out.iterdir() if TEMP_PATTERN.match(p.name)]
     assert {f["name"] for f in done["files"]} | {"manifest.json"} == {p.name for p in out.iterdir()}
+
+
+def test_exact_terminal_cost_follows_the_initial_distribution(tmp_path: Path) -> None:
+    """With a random initial state (x_cov > 0) the exact terminal cost is that of the Monte
+    Carlo's X0 ~ N(x_mean, x_cov), not of a known X0 = x_mean: it lies in the Monte Carlo
+    interval (the known-state value lies far below it)."""
+    system = tmp_path / "random_start.toml"
+    system.write_text(THREE_STATE.replace(
+        "x_cov = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]",
+        "x_cov = [[4.0, 0.0, 0.0], [0.0, 4.0, 0.0], [0.0, 0.0, 4.0]]"))
+    rep = rp.run_reproduction(system=system, realizations=300, progress=False)
+    rows = rep.terminal_costs[rep.terminal_costs["attack"] != "nonstationary"]
+    assert len(rows) > 0
+    for _, r in rows.iterrows():
+        assert r["terminal_cost_ci99_low"] <= r["terminal_cost_exact"] <= r[
+            "terminal_cost_ci99_high"], (r["channel"], r["protocol"], r["attack"])

@@ -334,7 +334,8 @@ def _memory_rows(
                            region=monitor, progress=False)
             keep[reading], keep["budgeted"] = sim, att
             bar.update(1)
-            exact = expected_closed_loop_cost(design, protocol, att.delivery, x0=x0,
+            # the initial distribution of the Monte Carlo (plant.x_mean, plant.x_cov)
+            exact = expected_closed_loop_cost(design, protocol, att.delivery,
                                               steps=T).terminal_cost
             catch = float(alarm_probability(att.schedule, region, T,
                                             burn_in=DETECTION_BURN_IN)[-1]) + 0.0
@@ -574,8 +575,9 @@ def run_reproduction(
                 exact = np.nan
                 if attack != "nonstationary":
                     delivery = None if attack == "nominal" else iid_means
+                    # the Monte Carlo's initial distribution: X0 ~ N(x_mean, x_cov)
                     exact = expected_closed_loop_cost(
-                        design, protocol, delivery, x0=x0, steps=T
+                        design, protocol, delivery, steps=T
                     ).terminal_cost
                 row: dict[str, Any] = dict(run)
                 if paper:
