@@ -29,15 +29,16 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any
-
-import numpy as np
-import pandas as pd
-from tqdm import tqdm
+from typing import TYPE_CHECKING, Any
 
 from ._io import remove_stale_temporaries, write_text_atomic
-from ._validate import as_int
 from .errors import InputError, JournalMismatchError, OutputError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+# numpy, pandas and tqdm are imported where they are used: ``import dosctl`` imports this
+# module (``dosctl.sweep`` is the function) and should not pay for them.
 
 __all__ = ["RESERVED", "point_seed", "process_pool", "sweep", "sweep_points"]
 
@@ -55,6 +56,8 @@ def sweep_points(grid: Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]
     A mapping of name -> values is a Cartesian product (in the mapping's order); an iterable of
     mappings (or a DataFrame) is taken as the explicit list of points.
     """
+    import pandas as pd
+
     if isinstance(grid, pd.DataFrame):
         points = [{str(k): _plain(v) for k, v in row.items()} for _, row in grid.iterrows()]
     elif isinstance(grid, Mapping):
@@ -90,6 +93,8 @@ def _check_names(points: list[Point]) -> list[Point]:
 
 def _plain(v: Any) -> Any:
     """Convert numpy scalars to Python scalars so points serialise to JSON."""
+    import numpy as np
+
     if isinstance(v, np.generic):
         return v.item()
     if isinstance(v, np.ndarray):
@@ -181,6 +186,8 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     workers : int
         Number of worker processes (>= 1).
     """
+    from ._validate import as_int
+
     return ProcessPoolExecutor(
         max_workers=as_int("workers", workers, minimum=1),
         initializer=_die_with_parent,
@@ -323,6 +330,9 @@ def sweep(
     JournalMismatchError
         If the journal at ``out`` comes from another sweep and ``resume`` is true.
     """
+    import pandas as pd
+    from tqdm import tqdm
+
     points = sweep_points(grid)
     keys = [_key(p) for p in points]
     if len(set(keys)) != len(keys):
