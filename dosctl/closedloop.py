@@ -47,6 +47,8 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
+from ._registry import ATTACK_RESOLVERS as _RESOLVERS
+from ._registry import load_attacks
 from ._validate import (
     FloatArray,
     as_float_array,
@@ -99,8 +101,10 @@ AttackSpec: TypeAlias = str | float | ArrayLike | AttackPolicy
 AttackResolver: TypeAlias = Callable[..., AttackSpec]
 
 #: Registry of named attacks for :func:`simulate` (``"iid"``, ``"nonstationary"``, ...), filled
-#: by the modules that construct the attacks.  ``"nominal"`` is built in.
-ATTACK_RESOLVERS: dict[str, AttackResolver] = {}
+#: by the modules that construct the attacks (``import dosctl`` has :func:`simulate` import
+#: :mod:`dosctl.attacks.named` when it meets a name not registered yet).  ``"nominal"`` is
+#: built in.
+ATTACK_RESOLVERS: dict[str, AttackResolver] = _RESOLVERS
 
 #: ``progress=None`` shows a bar only on a TTY and when ``realizations * steps`` reaches this.
 PROGRESS_MIN_WORK = 5_000_000
@@ -321,6 +325,8 @@ def _resolve_attack(
         spec = None
     elif isinstance(spec, str):
         key = spec.strip().lower()
+        if key not in ATTACK_RESOLVERS:
+            load_attacks()
         if key not in ATTACK_RESOLVERS:
             known = ", ".join(sorted(["nominal", *ATTACK_RESOLVERS]))
             raise InputError(
