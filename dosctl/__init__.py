@@ -5,28 +5,11 @@ Implements and checks "Denial of Service Attacks on Control Systems with Packet 
 delivered (V = 1 means delivered).
 """
 
-from . import plot as plot
+import importlib as _importlib
+import typing as _typing
+
+from ._registry import ATTACK_LOADERS as _ATTACK_LOADERS
 from ._version import __version__ as __version__
-from .attacks.budgeted import BudgetedAttack, budgeted_attack
-from .attacks.cost_increase import cost_increase_table
-from .attacks.detection_aware import (
-    DetectionAwareAttack,
-    detection_aware_attack,
-    detection_tradeoff,
-)
-from .attacks.iid import IIDAttack, IIDPolicy, iid_attack
-from .attacks.nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
-from .channel import Channel
-from .closedloop import Simulation, simulate
-from .config import SystemConfig, load_system, schema_rows, template
-from .design import AttackQuadratic, MPCDesign
-from .detection import (
-    DetectionRegion,
-    Monitor,
-    alarm_probability,
-    check_region,
-    false_alarm_probability,
-)
 from .errors import (
     ConfigError,
     ContinuousTimeError,
@@ -46,27 +29,113 @@ from .errors import (
     SolverError,
     StructureError,
 )
-from .moments import (
-    ClosedLoopMoments,
-    critical_delivery,
-    expected_closed_loop_cost,
-    mean_square_stable,
-    spectral_radius,
-)
-from .monitors import (
-    AlarmProbability,
-    Calibration,
-    CusumMonitor,
-    DeliveryMonitor,
-    EWMAMonitor,
-    RunningMeanMonitor,
-    WindowMonitor,
-    calibrate,
-)
-from .paper.errata import errata
-from .plant import NetworkedPlant, reachable_subsystem, unreachable_modes
-from .protocols import Protocol
 from .sweep import sweep
+
+if _typing.TYPE_CHECKING:
+    from . import plot as plot
+    from .attacks.budgeted import BudgetedAttack, budgeted_attack
+    from .attacks.cost_increase import cost_increase_table
+    from .attacks.detection_aware import (
+        DetectionAwareAttack,
+        detection_aware_attack,
+        detection_tradeoff,
+    )
+    from .attacks.iid import IIDAttack, IIDPolicy, iid_attack
+    from .attacks.nonstationary import (
+        NonStationaryAttack,
+        NonStationaryPolicy,
+        nonstationary_attack,
+    )
+    from .channel import Channel
+    from .closedloop import Simulation, simulate
+    from .config import SystemConfig, load_system, schema_rows, template
+    from .design import AttackQuadratic, MPCDesign
+    from .detection import (
+        DetectionRegion,
+        Monitor,
+        alarm_probability,
+        check_region,
+        false_alarm_probability,
+    )
+    from .moments import (
+        ClosedLoopMoments,
+        critical_delivery,
+        expected_closed_loop_cost,
+        mean_square_stable,
+        spectral_radius,
+    )
+    from .monitors import (
+        AlarmProbability,
+        Calibration,
+        CusumMonitor,
+        DeliveryMonitor,
+        EWMAMonitor,
+        RunningMeanMonitor,
+        WindowMonitor,
+        calibrate,
+    )
+    from .paper.errata import errata
+    from .plant import NetworkedPlant, reachable_subsystem, unreachable_modes
+    from .protocols import Protocol
+
+# ``import dosctl`` imports only the light modules above (standard library only): the error
+# classes, and ``sweep``, eager because dosctl.sweep is also the name of its submodule (importing
+# the submodule would otherwise rebind the attribute to the module); numpy, pandas and tqdm are
+# imported inside its functions.  Every other public name is imported on first access (PEP 562).
+
+#: Public name -> the submodule (relative to dosctl) that defines it, imported on first access;
+#: ``plot`` is the submodule :mod:`dosctl.plot` itself.
+_LAZY: dict[str, str] = {
+    "plot": "plot",
+    "BudgetedAttack": "attacks.budgeted",
+    "budgeted_attack": "attacks.budgeted",
+    "cost_increase_table": "attacks.cost_increase",
+    "DetectionAwareAttack": "attacks.detection_aware",
+    "detection_aware_attack": "attacks.detection_aware",
+    "detection_tradeoff": "attacks.detection_aware",
+    "IIDAttack": "attacks.iid",
+    "IIDPolicy": "attacks.iid",
+    "iid_attack": "attacks.iid",
+    "NonStationaryAttack": "attacks.nonstationary",
+    "NonStationaryPolicy": "attacks.nonstationary",
+    "nonstationary_attack": "attacks.nonstationary",
+    "Channel": "channel",
+    "Simulation": "closedloop",
+    "simulate": "closedloop",
+    "SystemConfig": "config",
+    "load_system": "config",
+    "schema_rows": "config",
+    "template": "config",
+    "AttackQuadratic": "design",
+    "MPCDesign": "design",
+    "DetectionRegion": "detection",
+    "Monitor": "detection",
+    "alarm_probability": "detection",
+    "check_region": "detection",
+    "false_alarm_probability": "detection",
+    "ClosedLoopMoments": "moments",
+    "critical_delivery": "moments",
+    "expected_closed_loop_cost": "moments",
+    "mean_square_stable": "moments",
+    "spectral_radius": "moments",
+    "AlarmProbability": "monitors",
+    "Calibration": "monitors",
+    "CusumMonitor": "monitors",
+    "DeliveryMonitor": "monitors",
+    "EWMAMonitor": "monitors",
+    "RunningMeanMonitor": "monitors",
+    "WindowMonitor": "monitors",
+    "calibrate": "monitors",
+    "errata": "paper.errata",
+    "NetworkedPlant": "plant",
+    "reachable_subsystem": "plant",
+    "unreachable_modes": "plant",
+    "Protocol": "protocols",
+}
+
+# the named attacks "iid" and "nonstationary" of simulate: registered by dosctl.attacks.named,
+# imported by simulate the first time it meets a name it does not know (dosctl._registry)
+_ATTACK_LOADERS.append(lambda: _importlib.import_module(".attacks.named", __name__))
 
 __all__ = [
     "AlarmProbability",
@@ -132,3 +201,21 @@ __all__ = [
     "template",
     "unreachable_modes",
 ]
+
+
+if not _typing.TYPE_CHECKING:  # type checkers see the imports above, and no catch-all
+
+    def __getattr__(name: str) -> object:
+        """Import the submodule that defines ``name`` (PEP 562), cache the name, return it."""
+        module = _LAZY.get(name)
+        if module is None:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        mod = _importlib.import_module(f".{module}", __name__)
+        value = mod if name == module else getattr(mod, name)
+        globals()[name] = value
+        return value
+
+
+def __dir__() -> list[str]:
+    """The module's names, the lazy ones included (every name of ``__all__``)."""
+    return sorted({*globals(), *_LAZY})

@@ -1,6 +1,8 @@
 """The named closed-loop attacks ``"iid"`` and ``"nonstationary"`` of :func:`dosctl.simulate`.
 
-Importing :mod:`dosctl` registers both in :data:`dosctl.closedloop.ATTACK_RESOLVERS`.
+Importing this module registers both in :data:`dosctl.closedloop.ATTACK_RESOLVERS`; ``import
+dosctl`` has :func:`dosctl.simulate` import it the first time it meets a name it
+does not know, so every caller of simulate knows them.
 """
 
 from __future__ import annotations
