@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from .._validate import FloatArray
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["BoxQPResult"]
 
@@ -49,6 +51,8 @@ class BoxQPResult:
 
     def to_pandas(self) -> pd.DataFrame:
         """Return the result as a one-row :class:`pandas.DataFrame` (``x`` as a tuple)."""
+        import pandas as pd
+
         return pd.DataFrame(
             [
                 {
