@@ -30,16 +30,17 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, Literal, Self
+from typing import TYPE_CHECKING, Any, Literal, Self
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 from .._validate import FloatArray, as_float_array, as_int, check_probabilities
 from ..detection import DetectionRegion
 from ..errors import DimensionError, InputError, ProbabilityError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "DEFAULT_CONFIDENCE",
@@ -286,6 +287,8 @@ def clopper_pearson(
     x = np.asarray(successes, dtype=float)
     n = float(trials)
     a = 1.0 - confidence
+    from scipy import stats  # here: importing scipy.stats costs more than the rest of monitors
+
     with np.errstate(invalid="ignore"):
         low = np.where(x > 0, stats.beta.ppf(a / 2, x, n - x + 1), 0.0)
         high = np.where(x < n, stats.beta.ppf(1 - a / 2, x + 1, n - x), 1.0)
@@ -357,6 +360,8 @@ class AlarmProbability:
         pandas.DataFrame
             The table.
         """
+        import pandas as pd
+
         steps = np.arange(1, self.values.size + 1)
         return pd.DataFrame(
             {

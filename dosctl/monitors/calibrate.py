@@ -27,10 +27,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import pandas as pd
 
 from .._validate import as_int
 from ..errors import InputError, ProbabilityError
@@ -44,6 +43,9 @@ from .base import (
     real_scalar,
     schedule_table,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["Calibration", "calibrate"]
 
@@ -107,6 +109,8 @@ class Calibration:
             Columns ``family``, ``monitor``, ``threshold``, ``achieved``, ``ci_low``,
             ``ci_high``, ``target``, ``steps``, ``per_step``, ``method``.
         """
+        import pandas as pd
+
         return pd.DataFrame(
             [
                 {
