@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .errors import DosctlError, InputError
-from .tables import format_table
 
 __all__ = ["build_parser", "main"]
 
@@ -131,6 +130,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_analyse(args: argparse.Namespace) -> int:
     from .analyse import analyse_system
     from .config import load_system
+    from .tables import format_table
 
     cfg = load_system(args.system)
     if args.state is not None:
@@ -200,6 +200,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import studies
     from .sweep import process_pool
+    from .tables import format_table
 
     runners = {
         "regime": studies.regime_study,
@@ -286,6 +287,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         recommend_monitor,
     )
     from .sweep import process_pool
+    from .tables import format_table
 
     cfg = load_system(args.system)
     channels = cfg.channels if args.channel is None else [args.channel]
