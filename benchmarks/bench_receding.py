@@ -7,7 +7,8 @@
   every step of every realisation.  Reported: per-solve median and maximum time, the number of
   solves, and the total simulation time against the same run under the IID attacker.
 * :func:`bench_import`: wall time of ``import dosctl`` in a fresh interpreter (median of
-  ``repeats``), and the share of it spent importing ``scipy.stats``.
+  ``repeats``), of ``import dosctl`` with a first use of a public name (the lazy import's
+  deferred cost), and of ``import scipy.stats`` alone.
 """
 
 from __future__ import annotations
@@ -110,7 +111,12 @@ def bench_receding(
 
 
 def bench_import(repeats: int = 5) -> pd.DataFrame:
-    """Median wall time of ``import dosctl`` (and of ``import scipy.stats``) in fresh processes.
+    """Median wall time of ``import dosctl``, of its first use and of ``import scipy.stats``.
+
+    Each measurement runs in fresh processes.  ``import dosctl`` is lazy (PEP 562): it imports
+    the error classes and :func:`dosctl.sweep` only, and a public name imports its module on
+    first access; the row ``dosctl + first use`` (``import dosctl; dosctl.NetworkedPlant``,
+    which imports python-control) shows the cost paid then.
 
     Parameters
     ----------
@@ -120,21 +126,27 @@ def bench_import(repeats: int = 5) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Rows ``import dosctl`` and ``import scipy.stats`` with ``median_s``, ``min_s`` and,
-        for dosctl, whether ``scipy.stats`` was loaded by the import (``loads_scipy_stats``).
+        Rows ``dosctl``, ``dosctl + first use`` and ``scipy.stats`` (column ``import``) with
+        ``median_s``, ``min_s`` and whether ``scipy.stats`` was loaded by the statement
+        (``loads_scipy_stats``).
     """
     code = (
-        "import time, sys; t = time.perf_counter(); import {mod}; "
+        "import time, sys; t = time.perf_counter(); {stmt}; "
         "print(time.perf_counter() - t, 'scipy.stats' in sys.modules)"
     )
+    cases = (
+        ("dosctl", "import dosctl"),
+        ("dosctl + first use", "import dosctl; dosctl.NetworkedPlant"),
+        ("scipy.stats", "import scipy.stats"),
+    )
     rows = []
-    for mod in ("dosctl", "scipy.stats"):
+    for label, stmt in cases:
         ts, loads = [], False
         for _ in range(repeats):
-            out = subprocess.run([sys.executable, "-c", code.format(mod=mod)], check=True,
+            out = subprocess.run([sys.executable, "-c", code.format(stmt=stmt)], check=True,
                                  capture_output=True, text=True).stdout.split()
             ts.append(float(out[0]))
             loads = out[1] == "True"
-        rows.append({"import": mod, "median_s": float(np.median(ts)), "min_s": float(min(ts)),
+        rows.append({"import": label, "median_s": float(np.median(ts)), "min_s": float(min(ts)),
                      "loads_scipy_stats": loads})
     return pd.DataFrame(rows)
