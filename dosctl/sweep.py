@@ -27,7 +27,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, as_completed
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,10 +35,13 @@ from ._io import remove_stale_temporaries, write_text_atomic
 from .errors import InputError, JournalMismatchError, OutputError
 
 if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
+
     import pandas as pd
 
-# numpy, pandas and tqdm are imported where they are used: ``import dosctl`` imports this
-# module (``dosctl.sweep`` is the function) and should not pay for them.
+# numpy, pandas, tqdm and ProcessPoolExecutor (multiprocessing) are imported where they are
+# used: ``import dosctl`` imports this module (``dosctl.sweep`` is the function) and should not
+# pay for them.
 
 __all__ = ["RESERVED", "point_seed", "process_pool", "sweep", "sweep_points"]
 
@@ -186,6 +189,8 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     workers : int
         Number of worker processes (>= 1).
     """
+    from concurrent.futures import ProcessPoolExecutor
+
     from ._validate import as_int
 
     return ProcessPoolExecutor(
