@@ -12,12 +12,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import FloatArray
-from ._problem import _fval, _Normalised
+from ._problem import BoolArray, _fval, _Normalised
 from .bounds import _optimise_shift, _propagate, _qp_bound, _reduce, _shift_for
 from .enumeration import _enumerate_vertices
 from .lagrangian import _mccormick_dual_bound
 from .local_search import _local_search
-from .shor import _optimise_rlt, _RLTObjective
+from .shor import _fold_quadratic, _node_linear, _optimise_rlt, _products, _RLTObjective
 
 #: Free binary coordinates at which a branch-and-bound node is finished by enumeration.
 ENUM_LEAF_MAX = 12
@@ -29,6 +29,12 @@ RLT_AFTER_NODES = 10
 LP_TRIAL = 10
 LP_WIN_RATE = 0.25
 LP_RESAMPLE = 8
+#: Nodes during which every node runs the incumbent's local search; afterwards it runs on the
+#: nodes 1, 2, 4, 8, ... after the last improvement of the incumbent.
+LOCAL_SEARCH_NODES = 64
+#: A product whose value at the relaxation point is below this fraction of its largest value
+#: on the node counts as complementary (its multiplier is kept by the complementary bound).
+COMPLEMENTARY_TOL = 1e-6
 
 
 @dataclass(order=True)
@@ -74,12 +80,27 @@ class _Solver:
         self.lp_tries = 0
         self.d_plain = self.d_root
         self.lp_wins = 0
+        self._last_improve = 0
+        #: where the winning bound of the node just evaluated exceeds f, per coordinate
+        self._gap = np.zeros(self.n)
 
     # -- helpers -----------------------------------------------------------------------------
     def _atol(self) -> float:
         return 0.5 * self.tol * max(1.0, abs(self.best_val + self.k0))
 
+    def _search_due(self) -> bool:
+        """Whether this node runs the local search (all early nodes, then ever more rarely).
+
+        On the paper's instances and on dense ones the optimum is found within the first few
+        dozen nodes; later searches only cost time (a third of it on dense n = 40).  Searching
+        at the 1st, 2nd, 4th, ... node after each improvement keeps finding late improvements.
+        """
+        k = self.nodes - self._last_improve
+        return self.nodes <= LOCAL_SEARCH_NODES or (k & (k - 1)) == 0
+
     def _offer(self, z: FloatArray) -> None:
+        if not self._search_due():
+            return
         zz, val = _local_search(self.Q, self.q, self.vertex, z)
         if val > self.best_val:
             self.best_val = val
@@ -125,6 +146,8 @@ class _Solver:
             # nothing fixed and the incumbent is the local search's output: already optimal
             # for 1- and 2-flips on this box
             zloc, vloc = self.best_z, self.best_val
+        elif not self._search_due():
+            zloc, vloc = self.best_z[F], -math.inf
         else:
             zloc, vloc = _local_search(QFF, qF, vF, np.clip(self.best_z[F], lF, uF))
         if vloc + const > self.best_val:
@@ -148,20 +171,22 @@ class _Solver:
         if self.rlt is None:
             d = _shift_for(QFF, self.d_root[F], vF)
             bq, zq = _qp_bound(QFF, qF, lF, uF, d)
-        else:  # the root's Shor-RLT multipliers folded in (valid on every sub-box)
-            _, QrFF, qrF, constr = _reduce(self.rlt.Q, self.rlt.q, lw, up)
+            mu: FloatArray | None = None
+        else:
+            # the root's Shor-RLT multipliers with the products of the node's box
+            qn, kn = _node_linear(self.q, self.rlt.iu, self.rlt.ju, self.rlt.mu, lw, up)
+            _, QrFF, qrF, constr = _reduce(self.rlt.Q, qn, lw, up)
             d = _shift_for(QrFF, self.d_root[F], vF)
             bq, zq = _qp_bound(QrFF, qrF, lF, uF, d)
-            bq += constr + self.rlt.k - const
+            bq += constr + kn - const
+            mu = self.rlt.mu
             if bq + const > self.best_val + self._atol():
-                # the root's bound-factor products do not shrink with the node box; the plain
-                # shift on the node box does (its error is of the order of the width squared)
-                d0 = _shift_for(QFF, self.d_plain[F], vF)
-                b0, z0 = _qp_bound(QFF, qF, lF, uF, d0)
-                if b0 < bq:
-                    bq, zq = b0, z0
+                bc, zc, dc, mc = self._complementary_bound(lw, up, F, vF, zq, const)
+                if bc < bq:
+                    bq, zq, d, mu = bc, zc, dc, mc
         zq_full = lw.copy()
         zq_full[F] = zq
+        self._gap_shares(zq_full, lw, up, F, d, mu)
         self._offer(zq_full)
         if bq + const < bound:
             bound, zrel = bq + const, zq_full
@@ -190,6 +215,64 @@ class _Solver:
                 self._root_data = (F, QFF, qF, vF, const)
         return bound, zrel, lw, up
 
+    def _complementary_bound(
+        self,
+        lw: FloatArray,
+        up: FloatArray,
+        F: NDArray[np.intp],
+        vF: BoolArray,
+        z: FloatArray,
+        const: float,
+    ) -> tuple[float, FloatArray, FloatArray, FloatArray]:
+        """The node bound with only the root multipliers complementary at ``z`` (free block).
+
+        The root's multipliers are optimal at the root's relaxation point, not near a node's
+        maximiser, where products such as ``(z_i - l_i)(u_j - z_j)`` of a coordinate at its
+        upper bound and one at its lower bound stay positive however the box is split (for
+        spatial coordinates, which bisection never fixes): the bound then stalls above the
+        optimum (dense n = 40, seed 1: 0.014 for a thousand nodes).  Dropping every multiplier
+        whose product is positive at the node's relaxation point ``z`` makes the Lagrangian
+        term vanish there; the quadratic part changes, so the shift is computed afresh.  Any
+        ``mu >= 0`` gives a valid bound, so the choice only affects tightness.  Returns
+        ``(bound without const, maximiser on F, shift on F, multipliers)``.
+        """
+        assert self.rlt is not None
+        iu, ju, mu = self.rlt.iu, self.rlt.ju, self.rlt.mu
+        zf = lw.copy()
+        zf[F] = z
+        g = _products(zf, iu, ju, lw, up)
+        width = (up[iu] - lw[iu]) * (up[ju] - lw[ju])
+        mc = np.where(g <= COMPLEMENTARY_TOL * width, mu, 0.0)
+        qn, kn = _node_linear(self.q, iu, ju, mc, lw, up)
+        _, QcFF, qcF, constc = _reduce(_fold_quadratic(self.Q, iu, ju, mc), qn, lw, up)
+        d = _shift_for(QcFF, self.d_plain[F], vF)
+        b, zc = _qp_bound(QcFF, qcF, lw[F], up[F], d)
+        return b + constc + kn - const, zc, d, mc
+
+    def _gap_shares(
+        self,
+        z: FloatArray,
+        lw: FloatArray,
+        up: FloatArray,
+        F: NDArray[np.intp],
+        d: FloatArray,
+        mu: FloatArray | None,
+    ) -> None:
+        """Split the bound's excess over ``f`` at its maximiser ``z`` among the coordinates.
+
+        The shift term ``d_i (z_i - l_i)(u_i - z_i)`` goes to its coordinate and each product
+        ``mu_p g_p(z)`` half to each of its pair; the branching takes the largest share
+        (the "largest relaxation error" rule of spatial branch and bound), a small multiple of
+        the coordinate's widest possible error breaking ties when every share is zero.
+        """
+        gap = np.zeros(self.n)
+        gap[F] = d * (z[F] - lw[F]) * (up[F] - z[F])
+        if mu is not None and self.rlt is not None:
+            iu, ju = self.rlt.iu, self.rlt.ju
+            share = 0.5 * np.sum(mu * _products(z, iu, ju, lw, up), axis=0)
+            gap += np.bincount(iu, share, self.n) + np.bincount(ju, share, self.n)
+        self._gap = gap
+
     def _lp_pays(self) -> bool:
         """Whether the McCormick LP has pruned often enough after the Shor-RLT bound."""
         return (
@@ -214,20 +297,19 @@ class _Solver:
         Qr, qr = self.Q.copy(), self.q.copy()
         Qr[np.ix_(F, F)] = obj.Q
         qr[F] += obj.q - qF
-        self.rlt = _RLTObjective(Qr, qr, obj.k)
+        # the pairs in the coordinates of the whole problem; the nodes rebuild the linear term
+        # and the constant from the original q with their own box (_node_linear)
+        self.rlt = _RLTObjective(Qr, qr, obj.k, obj.mu, F[obj.iu], F[obj.ju])
         self.d_plain = self.d_root.copy()
         self.d_root[F] = d
 
-    def _branch_index(self, lw: FloatArray, up: FloatArray, z: FloatArray) -> int:
+    def _branch_index(self, lw: FloatArray, up: FloatArray) -> int:
+        """The free coordinate with the largest share of the node's relaxation error."""
         free = up > lw
-        rowmass = np.abs(self.q) + 2.0 * np.abs(self.Q).sum(axis=1)
-        frac = np.minimum(z - lw, up - z)
-        score_v = np.where(free & self.vertex, (frac + 1e-9) * rowmass, -1.0)
         width = up - lw
         curv = -np.diag(self.Q) + np.abs(self.Q).sum(axis=1)
-        score_s = np.where(free & ~self.vertex, 0.25 * width * width * curv + 1e-12, -1.0)
-        score = np.maximum(score_v, score_s)
-        return int(np.argmax(score))
+        score = self._gap + 1e-9 * width * width * curv
+        return int(np.argmax(np.where(free, score + 1e-300, -1.0)))
 
     def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
         self.seq += 1
@@ -259,12 +341,15 @@ class _Solver:
             if self.nodes == RLT_AFTER_NODES:
                 self._root_rlt()
             self.nodes += 1
+            before = self.best_val
             bound, zrel, lw, up = self._evaluate(node.lw, node.up, root=self.nodes == 1)
+            if self.best_val > before:
+                self._last_improve = self.nodes
             bound = min(bound, node.bound)
             if zrel is None or bound <= self.best_val + self._atol():
                 self.pruned_max = max(self.pruned_max, bound)
                 continue
-            i = self._branch_index(lw, up, zrel)
+            i = self._branch_index(lw, up)
             if self.vertex[i]:
                 for val in (0.0, 1.0):
                     lc, uc = lw.copy(), up.copy()

@@ -39,11 +39,70 @@ STALL = 8
 
 @dataclass
 class _RLTObjective:
-    """``L_mu(z) - sum d_i z_i (1 - z_i) = z' Q z + q' z + k`` (the root multipliers folded in)."""
+    """``L_mu(z) - sum d_i z_i (1 - z_i) = z' Q z + q' z + k`` (the root multipliers folded in).
+
+    ``mu`` (shape ``(4, pairs)``, clipped at 0) and its pairs ``iu < ju`` are kept so that the
+    nodes can re-anchor the products on their own box (:func:`_node_linear`).
+    """
 
     Q: FloatArray
     q: FloatArray
     k: float
+    mu: FloatArray
+    iu: NDArray[np.intp]
+    ju: NDArray[np.intp]
+
+
+def _fold_quadratic(
+    Q: FloatArray, iu: NDArray[np.intp], ju: NDArray[np.intp], mu: FloatArray
+) -> FloatArray:
+    """``Q`` plus the quadratic part of ``sum_p mu_p g_p`` (the same on every box)."""
+    nu = 0.5 * (mu[0] + mu[1] - mu[2] - mu[3])  # symmetric entry added at (i, j) and (j, i)
+    Qm = Q.copy()
+    Qm[iu, ju] += nu
+    Qm[ju, iu] += nu
+    return Qm
+
+
+def _node_linear(
+    q: FloatArray,
+    iu: NDArray[np.intp],
+    ju: NDArray[np.intp],
+    mu: FloatArray,
+    lw: FloatArray,
+    up: FloatArray,
+) -> tuple[FloatArray, float]:
+    """Linear term and constant of ``f + sum_p mu_p g_p`` with the bound factors of a box.
+
+    On ``[lw, up]`` the four products of a pair are ``(z_i - l_i)(z_j - l_j)``,
+    ``(u_i - z_i)(u_j - z_j)``, ``(z_i - l_i)(u_j - z_j)`` and ``(u_i - z_i)(z_j - l_j)``
+    (on the root box ``[0, 1]^n``: the module's four).  They have the root's quadratic parts,
+    so a node keeps the root's folded matrix and its shift, and they are non-negative on the
+    node box and pointwise no larger there than the root's products (each difference is a sum
+    of products of the node's non-negative bound distances): the node bound is never weaker
+    than with the root's products and shrinks with the box.
+    """
+    n = q.shape[0]
+    li, lj, ui, uj = lw[iu], lw[ju], up[iu], up[ju]
+    wi = -mu[0] * lj - mu[1] * uj + mu[2] * uj + mu[3] * lj
+    wj = -mu[0] * li - mu[1] * ui + mu[2] * li + mu[3] * ui
+    qn = q + np.bincount(iu, weights=wi, minlength=n) + np.bincount(ju, weights=wj, minlength=n)
+    k = float(np.sum(mu[0] * li * lj + mu[1] * ui * uj - mu[2] * li * uj - mu[3] * ui * lj))
+    return qn, k
+
+
+def _products(
+    z: FloatArray,
+    iu: NDArray[np.intp],
+    ju: NDArray[np.intp],
+    lw: FloatArray,
+    up: FloatArray,
+) -> FloatArray:
+    """The four bound-factor products of every pair at ``z`` on ``[lw, up]``: ``(4, pairs)``."""
+    zi, zj = z[iu], z[ju]
+    li, lj, ui, uj = lw[iu], lw[ju], up[iu], up[ju]
+    return np.stack([(zi - li) * (zj - lj), (ui - zi) * (uj - zj), (zi - li) * (uj - zj),
+                     (ui - zi) * (zj - lj)])
 
 
 def _rlt_objective(
@@ -54,19 +113,10 @@ def _rlt_objective(
     mu: FloatArray,
 ) -> _RLTObjective:
     """Fold the multipliers ``mu`` (shape ``(4, pairs)``, clipped at 0) into the objective."""
-    n = q.shape[0]
     m = np.maximum(mu, 0.0)
-    nu = 0.5 * (m[0] + m[1] - m[2] - m[3])  # symmetric entry added at (i, j) and (j, i)
-    Qm = Q.copy()
-    Qm[iu, ju] += nu
-    Qm[ju, iu] += nu
-    # linear parts: g2 = 1 - z_i - z_j + z_i z_j, g3 = z_i - z_i z_j, g4 = z_j - z_i z_j
-    qm = (
-        q
-        + np.bincount(iu, weights=m[2] - m[1], minlength=n)
-        + np.bincount(ju, weights=m[3] - m[1], minlength=n)
-    )
-    return _RLTObjective(Qm, qm, float(m[1].sum()))
+    n = q.shape[0]
+    qm, k = _node_linear(q, iu, ju, m, np.zeros(n), np.ones(n))
+    return _RLTObjective(_fold_quadratic(Q, iu, ju, m), qm, k, m, iu, ju)
 
 
 def _rlt_bound(
