@@ -9,7 +9,13 @@ from dosctl.boxqp import branch_and_bound as bb
 from dosctl.boxqp import enumerate_box_qp, maximize_box_qp
 from dosctl.boxqp._problem import _fval, _normalise, _validate
 from dosctl.boxqp.bounds import _qp_bound
-from dosctl.boxqp.shor import _optimise_rlt, _rlt_bound, _rlt_objective
+from dosctl.boxqp.shor import (
+    _node_linear,
+    _optimise_rlt,
+    _products,
+    _rlt_bound,
+    _rlt_objective,
+)
 
 
 def _dense(rng: np.random.Generator, n: int):
@@ -86,3 +92,91 @@ def test_searches_past_the_rlt_trigger_match_enumeration_and_cut_short_runs_stay
             assert cut.upper_bound >= ref.value - 1e-9 * max(1.0, abs(ref.value))
             assert cut.value <= ref.value + 1e-9 * max(1.0, abs(ref.value))
     assert used > 0  # the RLT path ran
+
+
+def _sub_box(rng: np.random.Generator, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A node box: vertex coordinates free or fixed at 0 / 1, spatial ones a sub-interval."""
+    n = vertex.shape[0]
+    fixed = vertex & (rng.random(n) < 0.4)
+    val = rng.integers(0, 2, n).astype(float)
+    a, b = np.sort(rng.uniform(0.0, 1.0, (2, n)), axis=0)
+    lw = np.where(vertex, np.where(fixed, val, 0.0), a)
+    up = np.where(vertex, np.where(fixed, val, 1.0), b)
+    return lw, up
+
+
+def test_node_products_dominate_f_and_are_never_above_the_root_products() -> None:
+    # f(z) <= f(z) + sum mu_p g_p^node(z) <= f(z) + sum mu_p g_p^root(z) on the node box, by
+    # direct evaluation of the products; on the root box the node form is the root's
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        n = int(rng.integers(2, 7))
+        Q, q = _dense(rng, n)
+        iu, ju = np.triu_indices(n, 1)
+        root = _rlt_objective(Q, q, iu, ju, rng.uniform(-0.5, 2.0, (4, iu.shape[0])))
+        qn, kn = _node_linear(q, iu, ju, root.mu, np.zeros(n), np.ones(n))
+        np.testing.assert_allclose(qn, root.q, rtol=0, atol=1e-12)
+        assert kn == pytest.approx(root.k, abs=1e-12)
+        lw, up = _sub_box(rng, np.zeros(n, dtype=bool))
+        qn, kn = _node_linear(q, iu, ju, root.mu, lw, up)
+        for z in rng.uniform(lw, up, (40, n)):
+            direct = _fval(Q, q, z) + float(np.sum(root.mu * _products(z, iu, ju, lw, up)))
+            node = _fval(root.Q, qn, z) + kn
+            assert node == pytest.approx(direct, abs=1e-9)
+            assert _fval(Q, q, z) - 1e-9 <= node <= _fval(root.Q, root.q, z) + root.k + 1e-9
+
+
+def _solver_with_rlt(rng: np.random.Generator, n: int) -> bb._Solver:
+    H, c = _dense(rng, n)
+    P = _normalise(*_validate(H, c, np.zeros(n), np.ones(n)))
+    s = bb._Solver(P, 1e-6, 1, None, 0.0)
+    s.run()  # one node: the root's shift
+    if not s._shift_ready:
+        s._root_shift()
+    # the root's free problem (set by the search only when the root is not closed)
+    s._root_data = (np.arange(n), s.Q, s.q, s.vertex, 0.0)
+    s._root_rlt()
+    assert s.rlt is not None
+    return s
+
+
+@pytest.mark.parametrize("n", [6, 9])
+def test_node_and_complementary_bounds_are_above_the_enumerated_node_maximum(n: int) -> None:
+    rng = np.random.default_rng(20 + n)
+    checked = 0
+    for _ in range(6):
+        s = _solver_with_rlt(rng, n)
+        for _ in range(8):
+            lw, up = _sub_box(rng, s.vertex)
+            ref = enumerate_box_qp(s.Q, s.q, lw, up).value
+            tol = 1e-9 * max(1.0, abs(ref))
+            F, QFF, qF, const = bb._reduce(s.Q, s.q, lw, up)
+            if F.shape[0] == 0:
+                continue
+            z = rng.uniform(lw[F], up[F])
+            b, zc, d, mc = s._complementary_bound(lw, up, F, s.vertex[F], z, const)
+            assert b + const >= ref - tol
+            assert np.all(mc >= 0.0) and np.all(mc <= s.rlt.mu)
+            s.best_val = -np.inf  # no pruning: every bound of the node is computed
+            bound, _, _, _ = s._evaluate(lw, up, root=False)
+            assert bound >= ref - tol
+            checked += 1
+    assert checked > 40
+
+
+def test_gap_shares_add_up_to_the_relaxation_excess_at_its_point() -> None:
+    # sum_i share_i = L(z) - f(z) with L the folded objective plus the shift term
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        n = 7
+        s = _solver_with_rlt(rng, n)
+        lw, up = _sub_box(rng, s.vertex)
+        F = np.flatnonzero(up > lw)
+        z = rng.uniform(lw, up)
+        d = rng.uniform(0.0, 3.0, F.shape[0])
+        s._gap_shares(z, lw, up, F, d, s.rlt.mu)
+        qn, kn = _node_linear(s.q, s.rlt.iu, s.rlt.ju, s.rlt.mu, lw, up)
+        excess = (_fval(s.rlt.Q, qn, z) + kn - _fval(s.Q, s.q, z)
+                  + float(np.sum(d * (z[F] - lw[F]) * (up[F] - z[F]))))
+        assert s._gap.sum() == pytest.approx(excess, rel=1e-9, abs=1e-9)
+        assert np.all(s._gap >= -1e-12)
