@@ -63,7 +63,8 @@ def run_benchmarks(
         tables["solver_paper"] = paper
         tables["solver_summary"] = summarise(paper)
         tables["solver_dense"] = bench_dense(n=30 if quick else 40,
-                                             seeds=(0,) if quick else (0, 1, 2), time_limit=30.0)
+                                             seeds=(0,) if quick else tuple(range(8)),
+                                             time_limit=30.0)
     if "receding" in groups or "import" in groups:
         from .bench_receding import bench_import, bench_receding
 

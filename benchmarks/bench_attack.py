@@ -268,7 +268,7 @@ def bench_paper(
 
 def bench_dense(
     n: int = 40,
-    seeds: Sequence[int] = (0, 1, 2),
+    seeds: Sequence[int] = tuple(range(8)),
     *,
     peers: Sequence[str] | None = None,
     repeats: int = 1,

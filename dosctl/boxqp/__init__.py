@@ -40,11 +40,19 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   the free multipliers at the incumbent vertex so that it maximises the separable bound; on
   the paper's attack problems it certifies the root without any LP.
 * **Shor-RLT bound** (:mod:`~dosctl.boxqp.shor`).  When the search passes 10 nodes,
-  non-negative products of the root box's bound factors and a diagonal shift are folded into
-  the objective, with multipliers from Polyak subgradient steps on the root bound (the
-  Lagrangian dual of the Shor relaxation with RLT constraints).  Every later node bounds that
-  objective by the concave QP (with its own shift on the node box) beside the plain shift,
-  and runs the McCormick LP only while the LP keeps pruning nodes the other bounds left open.
+  non-negative products of bound factors and a diagonal shift are folded into the objective,
+  with multipliers from Polyak subgradient steps on the root bound (the Lagrangian dual of the
+  Shor relaxation with RLT constraints).  Every later node re-anchors the products on its own
+  box (``(z_i - l_i)(u_j - z_j)`` and so on: the same quadratic part, never a weaker bound, and
+  one that shrinks with the box) and bounds that objective by the concave QP with its own
+  shift.  Where that does not prune, the multipliers whose products are positive at the
+  node's relaxation point are dropped and the bound taken again (the root's multipliers stall
+  a few hundredths above the optimum next to it otherwise).  The McCormick LP then runs only
+  while it keeps pruning nodes the other bounds left open.
+
+Branching takes the free coordinate with the largest share of the winning bound's excess over
+``f`` at its maximiser (its shift term, and half of each product term it is in): a vertex
+coordinate is fixed at 0 and at 1, a spatial one is bisected.
 
 **Validity of the bounds under inexact solves.**  Neither solver's objective is trusted.
 
@@ -60,10 +68,17 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   few ulps per term; the LP's objective and status are never used as a bound.
 
 Incumbents come from rounding relaxation solutions followed by 1-flip / 2-flip local search on
-vertex coordinates and exact coordinate ascent on spatial ones.  Gradient-sign propagation
-fixes coordinates whose partial derivative has one sign over a node's box.  Problems with a
-negative semidefinite ``H`` are solved by one convex QP (method ``"concave-qp"``); small ones
-by vectorised enumeration (method ``"enumeration"``).  Everything is deterministic.
+vertex coordinates and exact coordinate ascent on spatial ones (at every one of the first 64
+nodes, then at the 1st, 2nd, 4th, ... node after the last improvement).  Gradient-sign
+propagation fixes coordinates whose partial derivative has one sign over a node's box.
+Problems with a negative semidefinite ``H`` are solved by one convex QP (method
+``"concave-qp"``); small ones by vectorised enumeration (method ``"enumeration"``).  The search
+uses no randomness and no clock (except ``time_limit``), but it is not bitwise reproducible:
+proxqp 0.8 can return a point differing in the last bits for the same inputs depending on what
+ran before it in the process (a captured node QP, re-solved after a longer search, gave another
+point), and a different last bit can change a branching choice.  The value and the certificate
+are reproducible to ``tol``; the node count and time of a hard instance are not (dense n = 40,
+seed 10: from 583 to 1049 nodes over repeated runs in one process).
 
 Layout
 ------
