@@ -6,6 +6,8 @@ monte_carlo, sweep), prints them and writes each table to ``DIR/<name>.csv`` (de
 ``command`` and ``tables`` (the tables that command wrote; with ``--only`` the other CSVs are
 from the run recorded in ``other_tables``), so the docs can render the last committed run.
 ``--family independent-tcp`` (repeatable) limits the solver benchmark's paper instances.
+``meta.json`` also records the 1-minute load average at the start and the end of the run (the
+other work on the machine, which the interleaved timings share but which still moves them).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import platform
 import sys
 from pathlib import Path
 
+from dosctl._io import write_text_atomic
 from dosctl.tables import format_table
 
 from .bench import GROUPS, run_benchmarks
@@ -39,6 +42,13 @@ def _machine() -> str:
     return f"{platform.system()} {platform.machine()}, {cpu}, {os.cpu_count()} cores"
 
 
+def _load() -> str:
+    try:
+        return f"{os.getloadavg()[0]:.2f}"
+    except OSError:  # pragma: no cover - not available
+        return "unknown"
+
+
 def main() -> None:
     """Parse the flags, run the benchmarks, print one table each and save them."""
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
@@ -57,12 +67,13 @@ def main() -> None:
     for msg in peer_status().values():
         if msg is not None:
             print(msg, flush=True)
+    load_start = _load()
     tables = run_benchmarks(quick=args.quick, only=args.only, families=families)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     for name, df in tables.items():
         print(f"{name}:\n{format_table(df)}\n", flush=True)
-        df.to_csv(out / f"{name}.csv", index=False)
+        write_text_atomic(out / f"{name}.csv", df.to_csv(index=False))
     command = "uv run python -m benchmarks" + (" --quick" if args.quick else "")
     if args.only:
         command += " --only " + " ".join(args.only)
@@ -74,6 +85,7 @@ def main() -> None:
         "python": sys.version.split()[0],
         "command": command,
         "tables": ", ".join(tables),
+        "load_average": f"{load_start} at the start, {_load()} at the end (1 minute)",
     }
     old_meta = out / "meta.json"
     if args.only and old_meta.is_file():
@@ -81,7 +93,7 @@ def main() -> None:
         meta["other_tables"] = prev.get("other_tables") or (
             f"{prev.get('date', '?')}: {prev.get('command', '?')}"
         )
-    (out / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    write_text_atomic(out / "meta.json", json.dumps(meta, indent=2) + "\n")
 
 
 if __name__ == "__main__":
