@@ -215,7 +215,15 @@ def _run_interleaved(
     out["certified"] = bool(ours.get("certified", False))
     out["nodes"] = int(ours.get("nodes", 0))
     ref = values.get("dosctl", math.nan)
-    out["agree"] = all(_agree(ref, v) for k, v in values.items() if k != "dosctl")
+    # a peer that ran into the time limit reports its best point, not an optimum: it must not
+    # beat ours, and it is not held to agree with it
+    stopped = {k for k in values if k != "dosctl" and max(times[k]) >= 0.99 * time_limit}
+    for k in stopped:
+        out[f"{k}_stopped_at_limit"] = True
+    out["agree"] = all(
+        _agree(ref, v) if k not in stopped else v <= ref + AGREE_RTOL * max(1.0, abs(ref))
+        for k, v in values.items() if k != "dosctl"
+    )
     for name in peers:
         if f"{name}_s" in out and "dosctl_s" in out:
             out[f"ratio_{name}"] = out[f"{name}_s"] / out["dosctl_s"]
@@ -253,7 +261,9 @@ def bench_paper(
     pandas.DataFrame
         One row per instance: ``channel``, ``protocol``, ``Nm``, ``theta``, ``variables``,
         ``<solver>_s`` (median seconds), ``ratio_<peer>`` (peer time / dosctl time),
-        ``certified``, ``agree``, ``nodes`` and any ``<solver>_note`` (refusals).
+        ``certified``, ``agree`` (certified peers agree to ``1e-6``; a peer stopped by the time
+        limit, flagged in ``<peer>_stopped_at_limit``, only must not beat dosctl), ``nodes`` and
+        any ``<solver>_note`` (refusals).
     """
     status = peer_status(tuple(PEERS) if peers is None else peers)
     use = [p for p, msg in status.items() if msg is None]
