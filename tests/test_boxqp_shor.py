@@ -150,11 +150,11 @@ def test_node_and_complementary_bounds_are_above_the_enumerated_node_maximum(n: 
             lw, up = _sub_box(rng, s.vertex)
             ref = enumerate_box_qp(s.Q, s.q, lw, up).value
             tol = 1e-9 * max(1.0, abs(ref))
-            F, QFF, qF, const = bb._reduce(s.Q, s.q, lw, up)
+            F, _, _, const = bb._reduce(s.Q, s.q, lw, up)
             if F.shape[0] == 0:
                 continue
             z = rng.uniform(lw[F], up[F])
-            b, zc, d, mc = s._complementary_bound(lw, up, F, s.vertex[F], z, const)
+            b, _, _, mc = s._complementary_bound(lw, up, F, s.vertex[F], z, const)
             assert b + const >= ref - tol
             assert np.all(mc >= 0.0) and np.all(mc <= s.rlt.mu)
             s.best_val = -np.inf  # no pruning: every bound of the node is computed

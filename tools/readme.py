@@ -25,6 +25,7 @@ __all__ = [
     "BLOCKS",
     "DEFENDER_TV_MONITORS",
     "README_COLUMNS",
+    "benchmark_block",
     "defender_block",
     "errata_block",
     "findings_block",
@@ -228,12 +229,97 @@ def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = Non
     return text + "\n\n" + format_markdown(view) + "\n\n" + format_markdown(tv_view)
 
 
+#: Where the committed benchmark run lives (``uv run python -m benchmarks`` writes it).
+BENCH_RESULTS = Path(__file__).resolve().parent.parent / "benchmarks" / "results"
+#: The peers of the solver benchmark, in the order shown.
+BENCH_PEERS = ("gurobi", "xpress", "scip")
+
+
+def _ratio(v: float) -> str:
+    return f"{v:.2f}"
+
+
+def benchmark_block(results: Path | None = None) -> str:
+    """The committed benchmark run (``benchmarks/results/``) in words and two tables.
+
+    Reads the CSV files and ``meta.json`` written by ``uv run python -m benchmarks``; nothing is
+    timed here, so the block changes only when a new run is committed.
+    """
+    import json
+    import math
+
+    res = BENCH_RESULTS if results is None else results
+    meta = json.loads((res / "meta.json").read_text(encoding="utf-8"))
+    paper = pd.read_csv(res / "solver_paper.csv")
+    summary = pd.read_csv(res / "solver_summary.csv")
+    dense = pd.read_csv(res / "solver_dense.csv")
+    lines = [
+        f"From the committed run of {meta['date'][:10]} (`{meta['command']}`; "
+        f"{meta['machine']}; load average {meta.get('load_average', 'not recorded')}). "
+        "Ratios are the peer's time over dosctl's, single-threaded and interleaved on "
+        "identical data.",
+        "",
+    ]
+    peers = [p for p in BENCH_PEERS if f"ratio_{p}" in paper.columns]
+    rows = []
+    for _, r in summary.iterrows():
+        fam = paper if r["channel"] == "all" else paper[
+            (paper["channel"] == r["channel"]) & (paper["protocol"] == r["protocol"])]
+        row: dict[str, Any] = {
+            "channel": r["channel"],
+            "protocol": r["protocol"] if r["channel"] == "all" else str(as_protocol(r["protocol"])),
+            "instances": int(r["instances"]),
+            "certified": int(fam["certified"].sum()),
+            "agree": int(fam["agree"].sum()),
+        }
+        for peer in peers:
+            if f"ratio_{peer}_geomean" not in r or math.isnan(r[f"ratio_{peer}_geomean"]):
+                continue
+            row[f"{peer} median"] = _ratio(r[f"ratio_{peer}_median"])
+            row[f"{peer} min"] = _ratio(r[f"ratio_{peer}_min"])
+            row[f"{peer} geomean"] = _ratio(r[f"ratio_{peer}_geomean"])
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    lines += ["Paper attack QPs (Nm = 20 to 200, three state directions; median of 3 runs):", "",
+              format_markdown(table), ""]
+    if "ratio_gurobi" in paper.columns:
+        g = paper["ratio_gurobi"].dropna()
+        gm = float(math.exp(sum(math.log(v) for v in g) / len(g)))
+        lines += [
+            f"Against Gurobi: slowest ratio {g.min():.2f} (goal: at least 1 on every "
+            f"instance: {'met' if g.min() >= 1.0 else 'not met'}), geometric mean {gm:.2f} "
+            f"(goal: at least 3: {'met' if gm >= 3.0 else 'not met'}).",
+            "",
+        ]
+    drows = []
+    for _, r in dense.iterrows():
+        row = {"n": int(r["n"]), "seed": int(r["seed"]),
+               "dosctl s": f"{r['dosctl_s']:.2f}", "certified": bool(r["certified"]),
+               "nodes": int(r["nodes"])}
+        for peer in ("gurobi", "xpress"):
+            if f"{peer}_s" in dense.columns and not math.isnan(r[f"{peer}_s"]):
+                stopped = str(r.get(f"{peer}_stopped_at_limit", "")) == "True"
+                row[f"{peer} s"] = f"{r[f'{peer}_s']:.2f}" + (" (limit)" if stopped else "")
+        drows.append(row)
+    met = int(dense["target_met"].sum())
+    lines += [
+        "Dense random box QPs (`H = (M + M')/sqrt 2` with standard normal `M`, box [0, 1]; one "
+        "run per seed; \"(limit)\": stopped by the 30 s limit without a certificate):",
+        "",
+        format_markdown(pd.DataFrame(drows)),
+        "",
+        f"Certified within 5 s: {met} of {len(dense)} seeds.",
+    ]
+    return "\n".join(lines)
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "memory": memory_block,
     "findings": findings_block,
     "terminal-costs": terminal_cost_block,
     "errata": errata_block,
     "defender": defender_block,
+    "benchmark": benchmark_block,
 }
 
 
