@@ -78,18 +78,21 @@ def bench_receding(
         times: list[float] = []
         uncertified: list[int] = [0]
         from dosctl.attacks import iid as iid_mod
+        from dosctl.attacks import nonstationary as ns_mod
 
-        orig = iid_mod.iid_attack
-        if name == "iid":
-            iid_mod.iid_attack = _timed(orig, times, uncertified)
-        else:
-            policy.attack = _timed(policy.attack, times, uncertified)
+        # every solve goes through the module function (behind the policies' direction caches)
+        mod, fname = (iid_mod, "iid_attack") if name == "iid" else (ns_mod, "_nonstationary_attack")
+        orig = getattr(mod, fname)
+        setattr(mod, fname, _timed(orig, times, uncertified))
         t0 = time.perf_counter()
         try:
             sim = simulate(design, "udp", policy.closed_loop, x0=x0, steps=steps,
                            realizations=realizations, seed=0)
         finally:
-            iid_mod.iid_attack = orig
+            setattr(mod, fname, orig)
+        if not times:
+            raise RuntimeError(f"the {name} attacker made no timed solve: the benchmark's hook "
+                               "no longer sits on the policy's solve path")
         totals[name] = time.perf_counter() - t0
         cost = sim.cumulative_cost[:, -1]
         rows.append(
