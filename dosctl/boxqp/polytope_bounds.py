@@ -38,35 +38,10 @@ def _lp(
     h: Any,
 ) -> tuple[FloatArray, FloatArray] | None:
     """``max cost'x`` s.t. ``rows x <= row_hi``, column bounds; (x, |row duals|) or None."""
-    import highspy
+    import scipy.sparse as sp
 
-    nrow, ncol = rows.shape
-    lp = highspy.HighsLp()
-    lp.num_col_ = ncol
-    lp.num_row_ = nrow
-    lp.sense_ = highspy.ObjSense.kMaximize
-    lp.col_cost_ = np.asarray(cost, dtype=float)
-    inf = highspy.kHighsInf
-    lp.col_lower_ = np.where(np.isfinite(col_lo), col_lo, -inf)
-    lp.col_upper_ = np.where(np.isfinite(col_hi), col_hi, inf)
-    lp.row_lower_ = np.full(nrow, -inf)
-    lp.row_upper_ = np.asarray(row_hi, dtype=float)
-    nz_r, nz_c = np.nonzero(rows.T)  # column-major order: (column, row) pairs
-    counts = np.bincount(nz_r, minlength=ncol)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.r_[0, np.cumsum(counts)].astype(np.int32)
-    lp.a_matrix_.index_ = nz_c.astype(np.int32)
-    lp.a_matrix_.value_ = rows.T[nz_r, nz_c].astype(float)
-    h.passModel(lp)
-    h.run()
-    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        return None
-    sol = h.getSolution()
-    x = np.asarray(sol.col_value, dtype=float)
-    y = np.abs(np.asarray(sol.row_dual, dtype=float))
-    if x.shape[0] != ncol or not np.all(np.isfinite(x)) or not np.all(np.isfinite(y)):
-        return None
-    return x, y
+    return _lp_sparse(cost, col_lo, col_hi, sp.csc_matrix(np.asarray(rows, dtype=float)),
+                      row_hi, h)
 
 
 def _new_highs() -> Any:
@@ -408,7 +383,7 @@ def _lp_sparse(
     row_hi: FloatArray,
     h: Any,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a scipy CSC matrix."""
+    """:func:`_lp` for a scipy CSC matrix (infinite column bounds allowed)."""
     import highspy
 
     nrow, ncol = R.shape
@@ -418,8 +393,8 @@ def _lp_sparse(
     lp.sense_ = highspy.ObjSense.kMaximize
     lp.col_cost_ = np.asarray(cost, dtype=float)
     inf = highspy.kHighsInf
-    lp.col_lower_ = np.asarray(col_lo, dtype=float)
-    lp.col_upper_ = np.asarray(col_hi, dtype=float)
+    lp.col_lower_ = np.where(np.isfinite(col_lo), col_lo, -inf).astype(float)
+    lp.col_upper_ = np.where(np.isfinite(col_hi), col_hi, inf).astype(float)
     lp.row_lower_ = np.full(nrow, -inf)
     lp.row_upper_ = np.asarray(row_hi, dtype=float)
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
