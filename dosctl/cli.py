@@ -329,6 +329,11 @@ def _cmd_defend(args: argparse.Namespace) -> int:
           f"families searched: {', '.join(families)}; margin = worst case under the "
           "paper's running mean with burn-in 10 minus the recommended one's):")
     print(format_table(rec))
+    left_out = sorted({lab for v in rec["not_compared"] for lab in str(v).split(",") if lab})
+    if left_out:
+        print(f"not compared: {', '.join(left_out)} (a searched attack family could not run on "
+              "them, e.g. the free schedule against a Monte Carlo monitor, so their worst case "
+              "found is a weaker lower bound)")
     print("\nfrontier (best member of each monitor family):")
     print(format_table(front))
     print(f"\n{len(df)} points in {elapsed:.1f} s, seed {args.seed}")

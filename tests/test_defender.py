@@ -204,6 +204,33 @@ def test_recommendation_and_margin_over_the_paper_monitor() -> None:
     assert math.isnan(no_ref["paper_increase"].iloc[0])
 
 
+def test_a_monitor_whose_schedule_search_could_not_run_is_not_compared() -> None:
+    # the EWMA's smaller worst case (0.5) comes from a weaker search (no free schedule): the
+    # recommendation compares only fully searched monitors and names the one left out
+    t = _table().assign(not_optimised="")
+    t.loc[t["monitor"] == "ewma", ["cost_increase", "not_optimised"]] = [0.5, "schedule"]
+    r = recommend_monitor(t).iloc[0]
+    assert r["recommended"] == "cusum(kappa=0.1)" and r["cost_increase"] == 1.0
+    assert r["not_compared"] == "ewma(lambda=0.3)"
+    assert frontier_table(t)["not_optimised"].tolist().count("schedule") == 1
+    # with no fully searched monitor in the group, the best found is still recommended
+    only = recommend_monitor(t[t["monitor"] == "ewma"]).iloc[0]
+    assert only["recommended"] == "ewma(lambda=0.3)" and only["not_compared"] == ""
+    # tables written before the column existed: every monitor compared
+    assert recommend_monitor(_table())["not_compared"].iloc[0] == ""
+
+
+def test_schedule_search_is_reported_as_not_optimised_on_a_monte_carlo_monitor() -> None:
+    # 20 steps: more EWMA states than the exact propagation keeps, so Monte Carlo
+    base = {"channel": "shared", "protocol": "udp", "parameter": 0.3, "false_alarm": 0.05,
+            "steps": 20, "families": "iid,schedule", "seed": 1}
+    ewma = defender_point(monitor="ewma", **base)  # type: ignore[arg-type]
+    assert ewma["calibration"] == "monte_carlo"
+    assert ewma["not_optimised"] == "schedule"
+    cusum = defender_point(monitor="cusum", **{**base, "parameter": 0.1})  # type: ignore[arg-type]
+    assert cusum["not_optimised"] == ""
+
+
 def test_frontier_table_keeps_the_best_member_per_family() -> None:
     t = pd.concat([_table(), _table().assign(parameter=20.0, cost_increase=0.5,
                                              label="x")]).reset_index(drop=True)

@@ -116,7 +116,9 @@ class BudgetedAttack:
         Certified bound on the optimum over the requested families (``None`` unless certified).
     families : pandas.DataFrame
         One row per requested family: ``family, expected_cost, cost_increase,
-        alarm_probability, alarm_method, status, upper_bound, drop_steps, seconds, note``.
+        alarm_probability, alarm_method, status, upper_bound, drop_steps, seconds, note,
+        optimised`` (False: the family's search could not run on this monitor, e.g. the free
+        schedule against a Monte Carlo monitor, and the row is its best start).
     steps : int
         Run length.
     protocol : Protocol
@@ -272,6 +274,7 @@ def _row(name: str, r: FamilyResult, nominal: float) -> dict[str, Any]:
         "drop_steps": r.drop_steps,
         "seconds": r.seconds,
         "note": r.note,
+        "optimised": r.optimised,
     }
 
 
@@ -326,7 +329,8 @@ def _run_families(
             best = starts[0]
             r = FamilyResult(best.z, best.cost, best.alarm, "local", np.nan, best.drop_steps,
                              "not optimised: the monitor has no exact alarm probability "
-                             "(Monte Carlo gives no gradient); best structured start")
+                             "(Monte Carlo gives no gradient); best structured start",
+                             optimised=False)
         else:
             r = FamilyResult(None, np.nan, None, "local", np.nan, 0,
                              "no structured start meets the budget")

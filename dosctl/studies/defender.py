@@ -12,6 +12,13 @@ family certified or local).  The defender's frontier is that worst attack's cost
 against the false-alarm probability, one curve per monitor family; the recommended monitor
 minimises the worst case at each rate, per channel model and protocol.
 
+**Monitors compared on equal searches.**  The free-schedule family needs exact alarm
+probabilities (its gradient); against a Monte Carlo monitor its row is only the best structured
+start (``not_optimised``).  With every family searched on the full grid of the paper system
+(``dosctl defend --monitors all``) the EWMA then shows the smallest worst case found, only
+because no free schedule was searched against it.  :func:`recommend_monitor` therefore compares
+only the monitors whose every searched family ran and names the others in ``not_compared``.
+
 One sweep point per (channel, protocol, monitor, false-alarm rate), :func:`defender_point`; the
 grid of :func:`defender_grid` runs through :func:`dosctl.sweep.sweep` (:data:`defender_study`),
 so a large grid runs on a process pool or dask.  Every Monte Carlo part (calibration of a
@@ -292,7 +299,9 @@ def defender_point(
         ``"monte_carlo"``); the worst attack: ``nominal_cost``, ``expected_cost``,
         ``cost_increase``, ``relative_increase``, ``attack_alarm_probability``,
         ``alarm_method``, ``attack_budget``, ``worst_family``, ``status`` (``"certified"``
-        or ``"local"``), ``searched`` (the families), ``increase_<family>`` and
+        or ``"local"``), ``searched`` (the families), ``not_optimised`` (the searched
+        families whose search could not run on this monitor: ``"schedule"`` for a Monte
+        Carlo monitor, whose worst case is then a weaker lower bound), ``increase_<family>`` and
         ``status_<family>`` per family; the paper's boundary IID attack (the optimal IID
         attack in the region ``C(M, L)``, Theorems 1-2): ``boundary_alpha`` and
         ``boundary_caught`` (its alarm probability by ``T`` under this monitor) with
@@ -350,6 +359,9 @@ def defender_point(
         "searched": ",".join(names),
     }
     fams = res.families
+    row["not_optimised"] = ",".join(
+        str(f) for f, ok in zip(fams["family"], fams["optimised"], strict=True) if not ok
+    )
     for _, r in fams.iterrows():
         name = str(r["family"])
         row[f"increase_{name}"] = float(r["cost_increase"])
@@ -452,14 +464,17 @@ def frontier_table(df: pd.DataFrame) -> pd.DataFrame:
     pandas.DataFrame
         One row per ``(channel, protocol, false_alarm, monitor)``: ``label`` of the member with
         the smallest worst-case ``cost_increase``, its ``false_alarm_achieved``,
-        ``cost_increase``, ``relative_increase``, ``worst_family``, ``status`` and
-        ``boundary_caught``; groups in grid order, by ``cost_increase`` within each group.
+        ``cost_increase``, ``relative_increase``, ``worst_family``, ``status``,
+        ``boundary_caught`` and (when the table has it) ``not_optimised``; groups in grid order,
+        by ``cost_increase`` within each group.
     """
     d = ok_rows(df)
     if d.empty:
         raise InputError("frontier_table needs at least one row without an error")
     cols = ["label", "false_alarm_achieved", "calibration", "cost_increase",
             "relative_increase", "worst_family", "status", "boundary_caught"]
+    if "not_optimised" in d.columns:
+        cols.append("not_optimised")
     d = d.assign(_group=d.groupby(_KEYS, sort=False).ngroup())  # groups in grid order
     best = (
         d.sort_values(["cost_increase", "boundary_caught"], ascending=[True, False],
@@ -486,7 +501,11 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
         ``cost_increase`` (its worst case), ``status``, ``paper_increase`` (worst case under
         the paper's running mean with burn-in 10 recalibrated to the same rate, NaN if not in
         the grid), ``margin`` (``paper_increase - cost_increase``), ``margin_relative``
-        (``margin / paper_increase``), ``nominal_cost``.
+        (``margin / paper_increase``), ``nominal_cost`` and ``not_compared``: the monitors left
+        out because some searched attack family could not run on them (``not_optimised``,
+        e.g. the free schedule against the Monte Carlo EWMA), whose smaller worst case found
+        would compare a weaker attack search; they are only recommended when no monitor of the
+        group had every family searched.
     """
     d = ok_rows(df)
     if d.empty:
@@ -494,10 +513,13 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     fam, par, _ = PAPER_MONITOR
     for key, g in d.groupby(_KEYS, sort=False):  # grid order
+        full = _fully_searched(g)
+        pool = g[full] if full.any() else g
         # ties (equal worst cases) go to the monitor that catches the paper's attack more often
-        best = g.sort_values(
+        best = pool.sort_values(
             ["cost_increase", "boundary_caught"], ascending=[True, False], kind="stable"
         ).iloc[0]
+        left_out = g[~full] if full.any() else g.iloc[0:0]
         ref = g[(g["monitor"] == fam) & (g["parameter"] == par) & (~g["scaled"].astype(bool))]
         paper = float(ref["cost_increase"].iloc[0]) if len(ref) else math.nan
         margin = paper - float(best["cost_increase"])
@@ -510,8 +532,17 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
             "margin": margin,
             "margin_relative": margin / paper if paper and not math.isnan(paper) else math.nan,
             "nominal_cost": float(best["nominal_cost"]),
+            "not_compared": ",".join(str(lab) for lab in left_out["label"]),
         })
     return pd.DataFrame(rows)
+
+
+def _fully_searched(g: pd.DataFrame) -> pd.Series:
+    """Rows whose every searched attack family ran (tables without the column: all)."""
+    if "not_optimised" not in g.columns:
+        return pd.Series(True, index=g.index)
+    # a CSV round trip reads a column of empty strings as NaN
+    return ~g["not_optimised"].map(lambda v: isinstance(v, str) and v != "").astype(bool)
 
 
 def frontier_summary(df: pd.DataFrame) -> pd.DataFrame:

@@ -92,6 +92,9 @@ class FamilyResult:
         How the value was obtained.
     seconds : float
         Wall time.
+    optimised : bool
+        False when the family's search could not run on this monitor and the row holds the
+        best start it would have used (the free schedule against a Monte Carlo monitor).
     """
 
     z: FloatArray | None
@@ -102,6 +105,7 @@ class FamilyResult:
     drop_steps: int
     note: str
     seconds: float = 0.0
+    optimised: bool = True
 
 
 def _nodes(n: int) -> FloatArray:
