@@ -73,7 +73,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -82,6 +82,7 @@ from numpy.typing import NDArray
 from .._validate import FloatArray, as_float, as_int, as_matrix, as_vector
 from ..errors import DimensionError, InputError, SolverError
 from ._problem import _objective, _validate
+from .branch_and_bound import _Node
 from .polytope_bounds import (
     FEAS_TOL,
     _bound,
@@ -278,15 +279,6 @@ class _Ascent:
 
 
 # ============================================================================ branch and bound
-@dataclass(order=True)
-class _Node:
-    key: float
-    seq: int
-    lw: FloatArray = field(compare=False)
-    up: FloatArray = field(compare=False)
-    bound: float = field(compare=False)
-
-
 class _PolySolver:
     def __init__(
         self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None

@@ -297,25 +297,12 @@ class CusumMonitor(DeliveryMonitor):
         # off bad_t), w_t = 1 - p_k (lost) or p_k (delivered).  Backward: g_T = 1,
         # dS/dp_k = f_{k-1} . (keep_1 g_k[idx_1] - keep_0 g_k[idx_0]),
         # g_{k-1} = sum_t w_t keep_t g_k[idx_t].
-        if self.denominators[channel] is None:
-            return None
-        up1, up0, dn1, dn0 = self._inc[channel]
-        H = self._H[channel]
         steps = p.size
-        np_, nm = self._chain_size(channel, steps, True)
-        if np_ * nm > self.max_states:
+        chain = self._transitions(channel, steps, True)
+        if chain is None:
             return None
-        grid_p, grid_m = np.meshgrid(np.arange(np_), np.arange(nm), indexing="ij")
-        sp, sm = grid_p.ravel(), grid_m.ravel()
-        targets = []
-        for du, dd in ((up0, dn0), (up1, dn1)):  # lost, delivered
-            tp = np.maximum(0, sp + du)
-            tm = np.maximum(0, sm + dd)
-            keep = ~((tp > H) | (tm > H))
-            idx = np.minimum(tp, np_ - 1) * nm + np.minimum(tm, nm - 1)
-            targets.append((idx, keep))
-        (i0, k0), (i1, k1) = targets
-        size = np_ * nm
+        size, ((i0, bad0), (i1, bad1)) = chain
+        k0, k1 = ~bad0, ~bad1
         fs: list[FloatArray] = []
         f = np.zeros(size)
         f[0] = 1.0
@@ -338,12 +325,19 @@ class CusumMonitor(DeliveryMonitor):
             g = (1.0 - pk) * a0 + pk * a1
         return surv, grad
 
-    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+    def _transitions(
+        self, channel: int, steps: int, cumulative: bool
+    ) -> tuple[int, list[tuple[IntArray, BoolArray]]] | None:
+        """The channel's chain over ``(q S^+, q S^-)``, or ``None`` if there is none.
+
+        Returns its size and, for a lost and for a delivered packet, each state's target index
+        and whether that step alarms; ``None`` when the channel has no lattice or the chain
+        exceeds ``max_states``.
+        """
         if self.denominators[channel] is None:
             return None
         up1, up0, dn1, dn0 = self._inc[channel]
         H = self._H[channel]
-        steps = p.size
         # reachable range of q S^+ and q S^- within `steps` steps; absorbing runs also stop at H
         np_, nm = self._chain_size(channel, steps, cumulative)
         if np_ * nm > self.max_states:
@@ -357,7 +351,15 @@ class CusumMonitor(DeliveryMonitor):
             bad = (tp > H) | (tm > H)
             idx = np.minimum(tp, np_ - 1) * nm + np.minimum(tm, nm - 1)
             targets.append((idx, bad))
-        f = np.zeros(np_ * nm)
+        return np_ * nm, targets
+
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        steps = p.size
+        chain = self._transitions(channel, steps, cumulative)
+        if chain is None:
+            return None
+        size, targets = chain
+        f = np.zeros(size)
         f[0] = 1.0
         out = np.zeros(steps)
         alarmed = 0.0
