@@ -300,14 +300,10 @@ def _rlt_lp(
                       Rn.data)
             blocks.append(Rn)
             rhs_all.append(bn)
-            h.run()
-            if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            out = _run(h, ncol)
+            if out is None:
                 return None
-            sol = h.getSolution()
-            x = np.asarray(sol.col_value, dtype=float)
-            mu = np.abs(np.asarray(sol.row_dual, dtype=float))
-            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(mu))):
-                return None
+            x, mu = out
             val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
             if val is None:  # pragma: no cover - HiGHS returned a short dual
                 return None
@@ -402,6 +398,13 @@ def _lp_sparse(
     lp.a_matrix_.index_ = R.indices.astype(np.int32)
     lp.a_matrix_.value_ = R.data.astype(float)
     h.passModel(lp)
+    return _run(h, ncol)
+
+
+def _run(h: Any, ncol: int) -> tuple[FloatArray, FloatArray] | None:
+    """Solve the model held by ``h``: (x, |row duals|), or None unless optimal and finite."""
+    import highspy
+
     h.run()
     if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         return None

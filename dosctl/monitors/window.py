@@ -162,7 +162,14 @@ class WindowMonitor(DeliveryMonitor):
             alarm[:, w - 1 :] = (s < self.count_lo) | (s > self.count_hi)
         return alarm
 
-    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+    def _chain(
+        self, channel: int
+    ) -> tuple[IntArray, IntArray, BoolArray, BoolArray] | None:
+        """The chain over the last ``w`` deliveries (bit 0 the newest), or ``None`` if too big.
+
+        Returns each pattern's two predecessors, whether its newest delivery is 1, and whether
+        its count alarms.
+        """
         w = self.window
         if w > self.max_exact_window:
             return None
@@ -175,7 +182,15 @@ class WindowMonitor(DeliveryMonitor):
         for t in range(w):
             pop += (j >> t) & 1
         bad = (pop < self.count_lo[channel]) | (pop > self.count_hi[channel])
-        f = np.zeros(n)
+        return pred0, pred1, last, bad
+
+    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        chain = self._chain(channel)
+        if chain is None:
+            return None
+        pred0, pred1, last, bad = chain
+        w = self.window
+        f = np.zeros(1 << w)
         f[0] = 1.0  # before the first step: the (virtual, untested) all-zero window
         out = np.zeros(p.size)
         alarmed = 0.0
@@ -201,19 +216,14 @@ class WindowMonitor(DeliveryMonitor):
         # q_k = f_{k-1}[pred0] + f_{k-1}[pred1], w_k = p_k or 1 - p_k by the newest bit,
         # f_k = u_k outside the alarm set (k >= w).  Backward: h_k = g_k off the alarm set,
         # dS/dp_k = sum h_k q_k (+-1), g_{k-1} = scatter of h_k w_k to both predecessors.
-        w = self.window
-        if w > self.max_exact_window:
+        chain = self._chain(channel)
+        if chain is None:
             return None
+        pred0, pred1, last, bad = chain
+        w = self.window
         n = 1 << w
-        j = np.arange(n, dtype=np.int64)
-        pred0 = j >> 1
-        pred1 = pred0 | (1 << (w - 1))
-        last = (j & 1).astype(bool)
         sign = np.where(last, 1.0, -1.0)
-        pop = np.zeros(n, dtype=np.int64)
-        for t in range(w):
-            pop += (j >> t) & 1
-        keep = ~((pop < self.count_lo[channel]) | (pop > self.count_hi[channel]))
+        keep = ~bad
         steps = p.size
         qs: list[FloatArray] = []
         f = np.zeros(n)
