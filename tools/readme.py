@@ -282,12 +282,12 @@ def benchmark_block(results: Path | None = None) -> str:
     table = pd.DataFrame(rows)
     lines += ["Paper attack QPs (Nm = 20 to 200, three state directions; median of 3 runs):", "",
               format_markdown(table), ""]
-    if "ratio_gurobi" in paper.columns:
-        g = paper["ratio_gurobi"].dropna()
-        gm = float(math.exp(sum(math.log(v) for v in g) / len(g)))
+    if "ratio_gurobi_geomean" in summary.columns:
+        total = summary[summary["channel"] == "all"].iloc[0]  # summarise's row over all
+        lo, gm = float(total["ratio_gurobi_min"]), float(total["ratio_gurobi_geomean"])
         lines += [
-            f"Against Gurobi: slowest ratio {g.min():.2f} (goal: at least 1 on every "
-            f"instance: {'met' if g.min() >= 1.0 else 'not met'}), geometric mean {gm:.2f} "
+            f"Against Gurobi: slowest ratio {lo:.2f} (goal: at least 1 on every "
+            f"instance: {'met' if lo >= 1.0 else 'not met'}), geometric mean {gm:.2f} "
             f"(goal: at least 3: {'met' if gm >= 3.0 else 'not met'}).",
             "",
         ]

@@ -83,6 +83,8 @@ class _Solver:
         self._last_improve = 0
         #: where the winning bound of the node just evaluated exceeds f, per coordinate
         self._gap = np.zeros(self.n)
+        #: a coordinate's widest possible curvature error per squared width (branching ties)
+        self._curv = -np.diag(self.Q) + np.abs(self.Q).sum(axis=1)
 
     # -- helpers -----------------------------------------------------------------------------
     def _atol(self) -> float:
@@ -307,8 +309,7 @@ class _Solver:
         """The free coordinate with the largest share of the node's relaxation error."""
         free = up > lw
         width = up - lw
-        curv = -np.diag(self.Q) + np.abs(self.Q).sum(axis=1)
-        score = self._gap + 1e-9 * width * width * curv
+        score = self._gap + 1e-9 * width * width * self._curv
         return int(np.argmax(np.where(free, score + 1e-300, -1.0)))
 
     def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
