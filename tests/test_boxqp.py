@@ -184,6 +184,10 @@ def test_bad_options() -> None:
         maximize_box_qp(np.eye(1), [0.0], [0.0], [1.0], time_limit=0.0)
     with pytest.raises(InputError, match="method"):
         maximize_box_qp(np.eye(1), [0.0], [0.0], [1.0], method="magic")
+    # a string or a NaN is a dosctl error naming the argument, not a ValueError from float()
+    for kw in ({"tol": "x"}, {"tol": float("nan")}, {"time_limit": "soon"}):
+        with pytest.raises(InputError, match=next(iter(kw))):
+            maximize_box_qp(np.eye(1), [0.0], [0.0], [1.0], **kw)  # type: ignore[arg-type]
 
 
 def test_deterministic() -> None:

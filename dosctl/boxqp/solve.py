@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_int
+from .._validate import FloatArray, as_float, as_int
 from ..errors import InputError
 from ._problem import _normalise, _Normalised, _objective, _to_original, _validate
 from .branch_and_bound import _Solver
@@ -146,12 +146,11 @@ def _maximize(
     """:func:`maximize_box_qp` without the thread limit."""
     t0 = time.perf_counter()
     Hs, cv, lov, hiv = _validate(H, c, lo, hi)
-    tol_f = float(tol)
-    if not (math.isfinite(tol_f) and tol_f >= 0.0):
-        raise InputError(f"tol must be a finite number >= 0; found {tol!r}")
+    # the same checks as maximize_polytope_qp's
+    tol_f = as_float("tol", tol, minimum=0.0)
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
-    if time_limit is not None and not (float(time_limit) > 0.0):
-        raise InputError(f"time_limit must be > 0 seconds or None; found {time_limit!r}")
+    if time_limit is not None:
+        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
     if method not in ("auto", "branch-and-bound"):
         raise InputError(f"method must be 'auto' or 'branch-and-bound'; found {method!r}")
     auto = method == "auto"
@@ -182,8 +181,7 @@ def _maximize(
                       method="concave-qp")
         if res.certified:
             return res
-    solver = _Solver(prob, tol_f, max_nodes, None if time_limit is None else float(time_limit),
-                     t0)
+    solver = _Solver(prob, tol_f, max_nodes, time_limit, t0)
     upper, _finished = solver.run()
     return _finish(Hs, cv, lov, hiv, prob, solver.best_z, upper, tol=tol_f,
                    nodes=solver.nodes, t0=t0, method="branch-and-bound")
