@@ -29,7 +29,7 @@ from ._validate import (
 )
 from .channel import DeliverySpec
 from .errors import DefinitenessError, DimensionError
-from .plant import NetworkedPlant, reachability_error
+from .plant import NetworkedPlant, numerical_rank, reachability_error
 from .protocols import Protocol, as_protocol
 
 __all__ = ["AttackQuadratic", "MPCDesign", "parse_design_protocol", "prediction_matrices"]
@@ -172,13 +172,19 @@ class MPCDesign:
         self.Delta_Gamma: FloatArray = self.Gamma.T @ self.Omega @ self.Gamma
         self.Delta_Lambda: FloatArray = self.Lambda.T @ self.Omega @ self.Lambda
         self.F: FloatArray = self.Gamma.T @ self.Omega @ self.Phi
-        eig_min = float(np.linalg.eigvalsh(self.Delta_Gamma).min())
-        scale = max(1.0, float(np.abs(self.Delta_Gamma).max()))
-        if eig_min <= 1e-12 * scale:
+        # Delta_Gamma > 0 iff Gamma has full column rank iff rank B = m (Omega > 0; Gamma is
+        # block lower triangular with B on its diagonal): decided on B with unit columns, so
+        # the verdict does not depend on units; the eigenvalue reported is that of Delta_Gamma
+        # scaled to unit diagonal (invariant under a change of input units)
+        rank_B = numerical_rank(plant.B)
+        if rank_B < m:
+            dg = np.sqrt(np.diag(self.Delta_Gamma))
+            unit = self.Delta_Gamma / np.outer(np.where(dg > 0, dg, 1.0), np.where(dg > 0, dg, 1.0))
+            eig_min = max(0.0, float(np.linalg.eigvalsh(unit).min()))
             raise DefinitenessError(
                 f"Delta_Gamma = Gamma' Omega Gamma must be positive definite (needs rank B = m = "
-                f"{m}, found rank {np.linalg.matrix_rank(plant.B)}); smallest eigenvalue "
-                f"{eig_min:.6g}"
+                f"{m}, found rank {rank_B}); smallest eigenvalue of Delta_Gamma scaled to unit "
+                f"diagonal {eig_min:.6g}"
             )
         self.Vbar: FloatArray = np.kron(np.eye(N), plant.channel.M)
         self.Sigma_Xi: FloatArray = np.kron(np.eye(N), plant.noise_cov)

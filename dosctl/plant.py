@@ -19,21 +19,77 @@ __all__ = [
     "unreachable_modes",
 ]
 
-#: Relative tolerance of the rank decisions on the reachability matrix.
+#: Relative tolerance of the rank decisions (singular values against the largest, after the
+#: matrix is brought to unit scale: see :func:`numerical_rank`).
 _RANK_RTOL = 1e-10
 
 
+def _unit_columns(M: FloatArray) -> FloatArray:
+    """``M`` with every nonzero column scaled to unit Euclidean norm (zero columns kept)."""
+    norms = np.linalg.norm(M, axis=0)
+    return M / np.where(norms > 0.0, norms, 1.0)
+
+
+def numerical_rank(M: FloatArray) -> int:
+    """Rank of ``M`` decided independently of the units of its columns.
+
+    The columns are scaled to unit norm (a diagonal change of units does not change the rank)
+    and a singular value counts when it exceeds ``_RANK_RTOL * max(M.shape)`` times the
+    largest, so ``M`` and ``M @ diag(d)`` (``d > 0``) get the same verdict.
+
+    Parameters
+    ----------
+    M : ndarray (r, c)
+        The matrix.
+
+    Returns
+    -------
+    int
+        The numerical rank.
+    """
+    s = np.linalg.svd(_unit_columns(np.asarray(M, dtype=float)), compute_uv=False)
+    if s.size == 0 or s[0] == 0.0:
+        return 0
+    return int(np.sum(s > _RANK_RTOL * max(M.shape) * s[0]))
+
+
+def _balanced(A: FloatArray, B: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(T^-1 A T, T^-1 B, T)`` with ``T`` the diagonal scaling of ``A``'s balancing.
+
+    A diagonal change of state units is undone by the balancing (LAPACK ``gebal``, no
+    permutation), so the reachability decisions below do not depend on the state's units.
+    """
+    from scipy.linalg import matrix_balance
+
+    _, T = matrix_balance(A, permute=False, separate=False)
+    d = np.diag(T)
+    return A * (d[None, :] / d[:, None]), B / d[:, None], T
+
+
 def _reachable_basis(A: FloatArray, B: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Orthonormal bases ``(R, U)`` of the reachable subspace and its complement (SVD of ctrb)."""
-    C = np.asarray(control.ctrb(A, B), dtype=float)
+    """Orthonormal bases ``(R, U)`` of the reachable subspace and its complement.
+
+    The rank is decided on the balanced pair with unit columns (:func:`numerical_rank`), so
+    it does not depend on the units of the states or the inputs; the bases are of the
+    original coordinates.
+    """
+    n = A.shape[0]
+    Ab, Bb, T = _balanced(A, B)
+    C = _unit_columns(np.asarray(control.ctrb(Ab, _unit_columns(Bb)), dtype=float))
     Uf, s, _ = np.linalg.svd(C)
-    tol = _RANK_RTOL * max(1.0, float(s[0]) if s.size else 1.0) * max(C.shape)
-    r = int(np.sum(s > tol))
-    return Uf[:, :r], Uf[:, r:]
+    r = 0 if s.size == 0 or s[0] == 0.0 else int(np.sum(s > _RANK_RTOL * max(C.shape) * s[0]))
+    if r == n:
+        return np.eye(n), np.zeros((n, 0))
+    # the reachable subspace in original coordinates is T (range of C): orthonormalise it
+    Q, _ = np.linalg.qr(np.hstack([T @ Uf[:, :r], np.eye(n)]))
+    return Q[:, :r], Q[:, r:]
 
 
 def reachability_rank(A: FloatArray, B: FloatArray) -> int:
     """Rank of the reachability matrix ``[B, AB, ..., A^{n-1} B]`` (``control.ctrb``).
+
+    Decided on the balanced pair with unit input columns (:func:`numerical_rank`): the same
+    physical plant in other units of its states or inputs gets the same rank.
 
     Parameters
     ----------
@@ -42,7 +98,8 @@ def reachability_rank(A: FloatArray, B: FloatArray) -> int:
     B : ndarray (n, m)
         Input matrix.
     """
-    return int(np.linalg.matrix_rank(np.asarray(control.ctrb(A, B))))
+    R, _ = _reachable_basis(np.asarray(A, dtype=float), np.asarray(B, dtype=float))
+    return int(R.shape[1])
 
 
 def unreachable_modes(A: FloatArray, B: FloatArray) -> NDArray[np.complexfloating[Any, Any]]:

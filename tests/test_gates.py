@@ -178,3 +178,46 @@ def test_default_system_loads() -> None:
     assert cfg.plants["shared"].shared_channel and not cfg.plants["independent"].shared_channel
     np.testing.assert_allclose(cfg.plants["independent"].M, np.diag([0.7, 0.01]))
     assert all(k in cfg.reasons for k in ("horizon", "Q", "Omega", "Psi", "noise_cov", "x_mean"))
+
+
+def _in_units(a: np.ndarray, b: np.ndarray, tx: np.ndarray, su: np.ndarray) -> NetworkedPlant:
+    """The plant x+ = a x + b u in state units x' = tx x and input units u' = su u."""
+    Ti, Si = np.linalg.inv(tx), np.linalg.inv(su)
+    return NetworkedPlant(dsys(tx @ a @ Ti, tx @ b @ Si), 0.7, 0.01 * np.eye(a.shape[0]))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_gates_do_not_depend_on_units(seed: int) -> None:
+    # the same physical plant in micro-units, kilo-units and mixed units gets the same verdicts
+    rng = np.random.default_rng(seed)
+    n, m = 3, 2
+    a = rng.normal(size=(n, n)) * rng.uniform(0.5, 40.0)
+    b = rng.normal(size=(n, m))
+    unreachable_a = np.diag([0.9, 0.5, 1.2])
+    unreachable_b = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])  # third state never driven
+    for tx, su in [
+        (np.eye(n), np.eye(m)),
+        (1e-6 * np.eye(n), 1e6 * np.eye(m)),
+        (np.diag([1e-6, 1.0, 1e4]), np.diag([1e5, 1e-3])),
+    ]:
+        p = _in_units(a, b, tx, su)
+        assert p.reachability_rank == n
+        d = MPCDesign(p, 8, np.eye(n), np.eye(n), np.eye(m))  # no gate fails
+        assert d.horizon == 8
+        q = _in_units(unreachable_a, unreachable_b, tx, su)
+        assert q.reachability_rank == 2
+        np.testing.assert_allclose(np.sort(np.abs(dosctl.unreachable_modes(q.A, q.B))), [1.2])
+        # rank B = 1 < m: refused whatever the units, and the message never contradicts itself
+        b1 = np.outer(b[:, 0], [1.0, 2.0])
+        r = _in_units(a, b1, tx, su)
+        with pytest.raises(DefinitenessError, match="needs rank B = m = 2, found rank 1") as e:
+            MPCDesign(r, 8, np.eye(n), np.eye(n), np.eye(m))
+        eig = float(str(e.value).rsplit(" ", 1)[-1])
+        assert 0.0 <= eig < 1e-8
+
+
+def test_micro_units_b_passes_the_definiteness_gate() -> None:
+    # issue 21: B in micro-units failed with "needs rank B = m = 2, found rank 2"
+    p = NetworkedPlant(dsys(A, 1e-6 * I2), 0.7, 0.01 * I2)
+    d = MPCDesign(p, 10, I2, I2, 1e-12 * I2)
+    assert np.all(np.linalg.eigvalsh(d.Delta_Gamma) > 0)
