@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ._memory import check_memory
 from ._validate import (
     FloatArray,
     as_int,
@@ -145,6 +146,12 @@ class MPCDesign:
         Om = as_matrix("Omega", Omega)
         Ps = as_matrix("Psi", Psi)
         N = as_int("horizon", horizon, minimum=1)
+        # the design holds about six (Nn x Nn), six (Nm x Nm) and four (Nn x Nm) float arrays
+        Nn, Nm = N * n, N * m
+        check_memory(
+            "horizon", horizon, 8.0 * (6 * Nn * Nn + 6 * Nm * Nm + 4 * Nn * Nm),
+            f"the design's horizon matrices (N n = {Nn}, N m = {Nm})",
+        )
         Qa = as_matrix("Q", Qa, (n, n))
         if Om.shape == (n, n):
             Om = np.kron(np.eye(N), Om)

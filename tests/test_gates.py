@@ -221,3 +221,9 @@ def test_micro_units_b_passes_the_definiteness_gate() -> None:
     p = NetworkedPlant(dsys(A, 1e-6 * I2), 0.7, 0.01 * I2)
     d = MPCDesign(p, 10, I2, I2, 1e-12 * I2)
     assert np.all(np.linalg.eigvalsh(d.Delta_Gamma) > 0)
+
+
+def test_horizon_beyond_memory_is_refused_before_allocating() -> None:
+    # issue 21: horizon = 100000 gave a raw numpy._ArrayMemoryError
+    with pytest.raises(InputError, match=r"horizon = 100000 needs about .* GiB .* available"):
+        MPCDesign(plant(), 100000, I2, I2, I2)
