@@ -12,12 +12,16 @@ import hashlib
 import os
 import re
 import secrets
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
 __all__ = [
+    "LOCK_SUFFIX",
     "TEMP_PATTERN",
+    "output_lock",
     "prepare_output_folder",
     "remove_stale_temporaries",
     "save_figure_atomic",
@@ -185,3 +189,88 @@ def prepare_output_folder(out: Any, name: str = "out") -> Path:
         ) from None
     remove_stale_temporaries(folder)
     return folder
+
+
+#: Suffix of the lock file that marks an output as in use by a running dosctl process.
+LOCK_SUFFIX = ".dosctl.lock"
+
+
+def _lock_path(target: Path) -> Path:
+    """The lock of ``target``: ``DIR/.dosctl.lock`` (a folder) or ``.<name>.dosctl.lock``."""
+    if target.is_dir():
+        return target / LOCK_SUFFIX
+    return target.with_name(f".{target.name}{LOCK_SUFFIX}")
+
+
+def _holder(lock: Path) -> tuple[int, str] | None:
+    """``(pid, started)`` recorded in ``lock``, or ``None`` if it cannot be read."""
+    try:
+        pid_text, _, started = lock.read_text(encoding="utf-8").partition("\n")
+        return int(pid_text), started.strip()
+    except (OSError, ValueError):
+        return None
+
+
+@contextmanager
+def output_lock(target: str | Path, name: str = "out") -> Iterator[Path]:
+    """Hold ``target`` (an output folder or file) for this process while the block runs.
+
+    A lock file holding this process's id is created exclusively beside (or, for a folder,
+    inside) ``target``; a second dosctl run into the same output is refused while the first
+    is alive, instead of both reporting success with the last writer winning. The lock of a
+    process that no longer runs (killed) is taken over. The lock is removed on exit,
+    whatever the outcome.
+
+    Parameters
+    ----------
+    target : str or Path
+        The output folder or file (its folder must exist).
+    name : str
+        The argument's name in error messages.
+
+    Yields
+    ------
+    Path
+        The lock file.
+
+    Raises
+    ------
+    OutputError
+        If a live process holds the output.
+    """
+    from .errors import OutputError
+
+    lock = _lock_path(Path(target))
+    stamp = f"{os.getpid()}\n{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
+    for _ in range(3):
+        try:
+            fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            held = _holder(lock)
+            if held is not None and held[0] != os.getpid() and _alive(held[0]):
+                raise OutputError(
+                    f"{name}: {target} is in use by another dosctl run (pid {held[0]}, started "
+                    f"{held[1] or 'at an unknown time'}); wait for it to finish or choose "
+                    f"another {name}"
+                ) from None
+            if held is not None and held[0] == os.getpid():
+                raise OutputError(
+                    f"{name}: {target} is already in use by this process; choose another {name}"
+                ) from None
+            lock.unlink(missing_ok=True)  # left by a process that no longer runs
+            continue
+        except OSError as exc:
+            raise OutputError(
+                f"{name} must be writable; cannot create the lock {lock} ({exc.strerror or exc})"
+            ) from None
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(stamp)
+        break
+    else:  # pragma: no cover - three races lost in a row
+        raise OutputError(f"{name}: could not lock {target}; another run keeps taking it")
+    try:
+        yield lock
+    finally:
+        held = _holder(lock)
+        if held is not None and held[0] == os.getpid():
+            lock.unlink(missing_ok=True)

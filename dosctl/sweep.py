@@ -28,10 +28,11 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Executor, Future, as_completed
+from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ._io import remove_stale_temporaries, write_text_atomic
+from ._io import output_lock, remove_stale_temporaries, write_text_atomic
 from .errors import InputError, JournalMismatchError, OutputError
 
 if TYPE_CHECKING:
@@ -335,9 +336,6 @@ def sweep(
     JournalMismatchError
         If the journal at ``out`` comes from another sweep and ``resume`` is true.
     """
-    import pandas as pd
-    from tqdm import tqdm
-
     points = sweep_points(grid)
     keys = [_key(p) for p in points]
     if len(set(keys)) != len(keys):
@@ -347,8 +345,32 @@ def sweep(
     if not isinstance(resume, bool):
         raise InputError(f"resume must be True or False; found {resume!r}")
     origin = _origin(analysis, keys, seed)
-    if out_path is not None and journal is not None:
+    if out_path is not None:
         _check_out(out_path)
+    # a second sweep into the same out is refused while this one runs (last writer would win)
+    with output_lock(out_path) if out_path is not None else nullcontext():
+        return _run(analysis, points, keys, out_path, journal, origin, resume, seed, executor,
+                    chunksize, progress)
+
+
+def _run(
+    analysis: Callable[..., Any],
+    points: list[Point],
+    keys: list[str],
+    out_path: Path | None,
+    journal: Path | None,
+    origin: dict[str, Any],
+    resume: bool,
+    seed: int,
+    executor: Executor | str | None,
+    chunksize: int | None,
+    progress: bool | None,
+) -> pd.DataFrame:
+    """The sweep itself, once the arguments are checked and ``out`` is held."""
+    import pandas as pd
+    from tqdm import tqdm
+
+    if out_path is not None and journal is not None:
         remove_stale_temporaries(out_path.parent)
         if not resume:
             journal.unlink(missing_ok=True)
