@@ -509,7 +509,7 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
         what = "is a directory" if p.is_dir() else "does not exist"
         raise ConfigError(f"system file not found: {p} {what} (write one with `dosctl template`)")
     try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+        doc = tomllib.loads(p.read_text(encoding="utf-8-sig"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p}: not a valid TOML file ({exc})") from None
     except OSError as exc:

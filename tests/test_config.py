@@ -246,3 +246,11 @@ def test_file_errors(tmp_path: Path) -> None:
         load_system(tmp_path)
     with pytest.raises(ConfigError, match="not a valid TOML file"):
         load_system(_write(tmp_path, "a = [1"))
+
+
+def test_utf8_bom_is_accepted(tmp_path: Path) -> None:
+    # issue 21: a file saved with a byte-order mark (Windows editors) got "Invalid statement"
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + template().encode("utf-8"))
+    cfg = load_system(path)
+    assert cfg.channels == load_system().channels
