@@ -21,7 +21,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "surface": ("user-facing entry points: namespace, CLI, analyse", SURFACE),
     "core": ("plant, channel, design, protocols, detection, closed loop, config, sweeps, "
              "tables, validation, errors", ("dosctl/*.py",)),
-    "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp.py", "dosctl/boxqp/")),
+    "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp/",)),
     "monitors": ("delivery monitors beside the paper's running mean, exact alarm "
                  "probabilities, calibration", ("dosctl/monitors/",)),
     "attacks": ("IID, non-stationary and detection-aware attacks, cost increase",

@@ -27,7 +27,7 @@ def test_every_module_has_a_group():
 def test_groups_of_known_modules():
     assert ir.group_of("dosctl/design.py") == "core"
     assert ir.group_of("dosctl/__init__.py") == "surface"
-    assert ir.group_of("dosctl/boxqp.py") == "boxqp"
+    assert ir.group_of("dosctl/boxqp/solve.py") == "boxqp"
     assert ir.group_of("dosctl/attacks/iid.py") == "attacks"
     assert ir.group_of("dosctl/studies/__init__.py") == "studies"
     assert ir.group_of("dosctl/paper/errata.py") == "paper"

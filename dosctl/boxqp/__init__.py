@@ -29,16 +29,16 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   \mathrm{diag}(v))}` when the cheaper bounds do not certify.
 * **McCormick bound in Lagrangian form** (:mod:`~dosctl.boxqp.lagrangian`).  Each product
   ``z_i z_j`` is over-estimated on the node box by a convex combination, with multiplier
-  :math:`\lambda_{ij} \in [0, 1]`, of the two faces of its McCormick envelope; the result is
-  separable, so its maximum over the box (squares kept exact) is a closed-form upper bound for
-  *every* choice of multipliers.  The multipliers are first made complementary to the
-  incumbent (pure arithmetic, often exact on the attack problems), then the degenerate ones
-  next to the coordinates where that is not tight are chosen by a small HiGHS LP (highspy,
-  one instance kept alive), and only then by the full dual LP.  On vertex-only nodes this
-  bound comes first; with spatial coordinates the concave one does.  Between the
-  complementary multipliers and the LPs, a greedy repair (:mod:`~dosctl.boxqp.repair`) moves
-  the free multipliers at the incumbent vertex so that it maximises the separable bound; on
-  the paper's attack problems it certifies the root without any LP.
+  :math:`\lambda_{ij} \in [0, 1]`, of the two faces of its McCormick envelope
+  (:mod:`~dosctl.boxqp.envelope`); the result is separable, so its maximum over the box (squares
+  kept exact) is a closed-form upper bound for *every* choice of multipliers.  The multipliers are
+  first made complementary to the incumbent (pure arithmetic, often exact on the attack problems),
+  then the degenerate ones next to the coordinates where that is not tight are chosen by a small
+  HiGHS LP (highspy, one instance kept alive), and only then by the full dual LP.  On vertex-only
+  nodes this bound comes first; with spatial coordinates the concave one does.  Between the
+  complementary multipliers and the LPs, a greedy repair (:mod:`~dosctl.boxqp.repair`) moves the
+  free multipliers at the incumbent vertex so that it maximises the separable bound; on the
+  paper's attack problems it certifies the root without any LP.
 * **Shor-RLT bound** (:mod:`~dosctl.boxqp.shor`).  When the search passes 10 nodes,
   non-negative products of bound factors and a diagonal shift are folded into the objective,
   with multipliers from Polyak subgradient steps on the root bound (the Lagrangian dual of the

@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import FloatArray
-from .lagrangian import _Pairs, _pairs, _phi, _quiet_highs, _scatter
+from .envelope import _Pairs, _pairs, _scatter
+from .lagrangian import _phi, _quiet_highs
 
 __all__: list[str] = []
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from .._validate import FloatArray
 from ._problem import BoolArray
-from .lagrangian import _Pairs, _scatter
+from .envelope import _Pairs, _scatter
 
 
 def _repair_multipliers(
