@@ -1,0 +1,335 @@
+"""The runs of the Section VII reproduction on any system, and the tables they give.
+
+For every channel of the system and each protocol (:data:`~dosctl.paper.settings.PROTOCOLS`),
+the three attacks (:data:`~dosctl.paper.settings.ATTACKS`) are simulated with common random
+numbers, their exact terminal cost and alarm probability computed where they exist, and the
+"memory" table's rows added (:mod:`~dosctl.paper.memory_table`).  :func:`run_reproduction`
+returns everything as a :class:`Reproduction`; writing it out is
+:func:`dosctl.paper.reproduce.reproduce`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from .._validate import as_int
+from ..attacks.budgeted import BudgetedAttack
+from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
+from ..attacks.nonstationary import nonstationary_attack
+from ..closedloop import Simulation, simulate
+from ..config import SystemConfig, load_system
+from ..design import MPCDesign
+from ..detection import DetectionRegion, Monitor, alarm_probability
+from ..moments import expected_closed_loop_cost
+from ..protocols import Protocol
+from .claims import claims_table
+from .memory_table import _memory_rows
+from .section7 import PAPER_TERMINAL_COSTS, paper_channels
+from .settings import ATTACKS, DETECTION_BURN_IN, PROTOCOLS
+
+__all__ = ["Reproduction", "run_reproduction"]
+
+
+@dataclass
+class Reproduction:
+    """Everything ``dosctl reproduce`` computes: tables, simulations and timing.
+
+    Attributes
+    ----------
+    config : SystemConfig
+        The system.
+    terminal_costs, horizon_costs, detection, claims, memory : pandas.DataFrame
+        The tables (columns documented in :func:`run_reproduction`).
+    simulations : dict
+        ``(channel, protocol value, attack) -> Simulation`` for the attacks of
+        ``terminal_costs``, and ``(channel, protocol value, "alarm-budget")`` for the run of
+        the ``memory`` table's alarm-budgeted attack.
+    seconds : float
+        Wall time of the computation.
+    steps, realizations, seed : int
+        Run length, realisations per run and base seed (a run's own seed is in its row).
+    paper : dict
+        :func:`~dosctl.paper.section7.paper_channels` of the system (empty unless it is the
+        paper's).
+    budgeted : dict
+        ``(channel, protocol value) -> BudgetedAttack``: the alarm-budgeted attacks of the
+        ``memory`` table (with their families' table).
+    """
+
+    config: SystemConfig
+    terminal_costs: pd.DataFrame
+    horizon_costs: pd.DataFrame
+    detection: pd.DataFrame
+    claims: pd.DataFrame
+    memory: pd.DataFrame
+    simulations: dict[tuple[str, str, str], Simulation] = field(repr=False)
+    seconds: float = 0.0
+    steps: int = 0
+    realizations: int = 0
+    seed: int = 0
+    paper: dict[str, str] = field(default_factory=dict)
+    budgeted: dict[tuple[str, str], BudgetedAttack] = field(default_factory=dict, repr=False)
+
+    @property
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """The tables by file stem."""
+        return {
+            "terminal_costs": self.terminal_costs,
+            "horizon_costs": self.horizon_costs,
+            "detection": self.detection,
+            "claims": self.claims,
+            "memory": self.memory,
+        }
+
+    @property
+    def is_paper_system(self) -> bool:
+        """Whether any channel is the paper's test system (its numbers are then shown)."""
+        return bool(self.paper)
+
+
+def _count(name: str, value: Any, default: int, low: int) -> int:
+    """``value`` checked as an integer >= ``low``; ``None`` takes the system file's ``default``."""
+    return default if value is None else as_int(name, value, minimum=low)
+
+
+def _run_seed(base_seed: int, channel_index: int, protocol_index: int) -> int:
+    """Seed of one configuration's runs (common to its three attacks)."""
+    return base_seed + 10 * channel_index + protocol_index
+
+
+def _horizon_row(
+    design: MPCDesign, protocol: Protocol, x0: Any, region: DetectionRegion, iid_means: Any
+) -> dict[str, Any]:
+    ns = nonstationary_attack(design, protocol, x0, region)
+    row: dict[str, Any] = {f"x0_{i}": float(v) for i, v in enumerate(np.ravel(x0))}
+    row.update({
+        "horizon_cost_nominal": design.expected_cost(protocol, x0),
+        "horizon_cost_iid": design.expected_cost(protocol, x0, iid_means),
+        "horizon_cost_nonstationary": ns.expected_cost,
+    })
+    row.update({f"iid_alpha_{i}": float(a) for i, a in enumerate(np.ravel(iid_means))})
+    row.update({"ns_certified": bool(ns.certified), "ns_gap": float(ns.gap)})
+    return row
+
+
+def run_reproduction(
+    system: str | Path | SystemConfig | None = None,
+    *,
+    realizations: int | None = None,
+    steps: int | None = None,
+    seed: int | None = None,
+    progress: bool | None = None,
+    readings_realizations: int | None = None,
+) -> Reproduction:
+    """Run the Section VII reproduction on a system and return its tables (no output written).
+
+    Parameters
+    ----------
+    system : path or SystemConfig, optional
+        System TOML file, or a loaded one (default: the embedded paper test system). Any
+        channel names and any numbers of states and inputs.
+    realizations, steps : int, optional
+        Override the file's ``[simulation]`` settings (each >= 1).
+    seed : int, optional
+        Override the file's base seed (>= 0). The runs of channel ``c`` (0-based, file order)
+        and protocol ``p`` (0: UDP-like, 1: TCP-like) use ``seed + 10 c + p``, shared by the
+        three attacks (common random numbers); each row states its seed.
+    progress : bool, optional
+        Progress bars (``None``: automatic, only on a terminal).
+    readings_realizations : int, optional
+        Realisations (>= 1) of the closed-loop runs of the history-keeping receding attacker
+        under the ``running-mean`` and ``horizon-mean`` readings of the ``memory`` table (same
+        seed as the configuration's other runs).  ``None`` (default): not run, those rows give
+        the open-loop optimum and say ``closed loop not run``.
+
+    Returns
+    -------
+    Reproduction
+        Tables, all tidy (snake_case columns, one number per cell):
+
+        * ``terminal_costs``: ``channel, protocol`` (``udp``/``tcp``), ``attack, seed, steps,
+          realizations``, ``paper_terminal_cost`` (only for the paper's system),
+          ``terminal_cost_mc``, ``terminal_cost_ci99_low``, ``terminal_cost_ci99_high``
+          (Monte Carlo mean and its 99% interval), ``terminal_cost_exact`` (moment recursion,
+          NaN for the state-feedback non-stationary attacker);
+        * ``horizon_costs``: ``channel, protocol, shared_channel, x0_0..x0_{n-1}``,
+          ``horizon_cost_nominal``, ``horizon_cost_iid``, ``horizon_cost_nonstationary``
+          (expected horizon cost at X_0, eq11/eq:31), ``iid_alpha_0..iid_alpha_{m-1}``,
+          ``ns_certified``, ``ns_gap``;
+        * ``detection``: ``channel, protocol, attack, seed, steps, realizations, burn_in``,
+          ``alarm_rate_mc``, ``alarm_probability_exact`` (by the last step), ``mean_delivery``;
+        * ``claims``: ``claim, where, holds, evidence``
+          (:func:`~dosctl.paper.claims.claims_table`);
+        * ``memory`` (does memory pay?): per channel, protocol and reading of
+          :data:`~dosctl.paper.settings.READINGS`, ``channel, protocol, reading, burn_in`` (of the
+          reading's constraint), ``attacker`` (``state feedback`` or ``fixed schedule``),
+          ``status`` (``receding``, or the budgeted attack's certificate status), ``seed, steps,
+          realizations``, ``terminal_cost_mc`` with ``terminal_cost_ci99_low/high`` (the
+          terminal-cost measure), ``terminal_cost_exact`` (moment recursion, fixed schedules only),
+          ``iid_terminal_cost_mc``, ``iid_terminal_cost_exact``, ``gain_over_iid``
+          (``terminal_cost_mc - iid_terminal_cost_mc``, common random numbers),
+          ``gain_over_iid_pct``, ``catch_probability`` (P(alarm by the last step), burn-in
+          :data:`~dosctl.paper.settings.DETECTION_BURN_IN`) with ``catch_ci99_low/high`` and
+          ``catch_method`` (``exact``: the monitor's dynamic programme; ``monte carlo``:
+          Clopper-Pearson 99 %), ``catch_rate_mc`` (the run's alarm rate, also for fixed
+          schedules), ``iid_catch_probability`` (exact), ``budget`` (the alarm budget), for the
+          history-keeping closed-loop rows (``readings_realizations``) ``decisions`` (windows
+          solved), ``relaxed_decisions``, ``uncertified_decisions``, ``max_violation`` and
+          ``closed_loop_seconds`` (NaN elsewhere; ``realizations`` and ``iid_terminal_cost_mc`` are
+          then those of the ``R'``-realisation runs) and, for the paper's system,
+          ``paper_terminal_cost``, ``paper_iid_terminal_cost``, ``paper_gain_over_iid`` and
+          ``paper_gain_over_iid_pct`` (the paper's non-stationary and IID numbers).
+
+    Raises
+    ------
+    ConfigError
+        If the system file is invalid.
+    InputError
+        If ``realizations``, ``steps``, ``seed`` or ``readings_realizations`` is not an integer
+        in range.
+    """
+    t0 = time.perf_counter()
+    cfg = system if isinstance(system, SystemConfig) else load_system(system)
+    R = _count("realizations", realizations, cfg.realizations, 1)
+    Rr = None if readings_realizations is None else as_int(
+        "readings_realizations", readings_realizations, minimum=1)
+    T = _count("steps", steps, cfg.steps, 1)
+    base_seed = _count("seed", seed, cfg.seed, 0)
+    paper = paper_channels(cfg)
+    cost_rows: list[dict[str, Any]] = []
+    horizon_rows: list[dict[str, Any]] = []
+    det_rows: list[dict[str, Any]] = []
+    memory_rows: list[dict[str, Any]] = []
+    budgeted: dict[tuple[str, str], BudgetedAttack] = {}
+    sims: dict[tuple[str, str, str], Simulation] = {}
+    # one bar over all runs; tqdm's disable=None keeps it quiet when not on a terminal
+    bar = tqdm(
+        total=len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
+        desc="reproduce",
+        unit="run",
+        disable=None if progress is None or progress else True,
+        leave=False,
+    )
+    for ci, (channel, design) in enumerate(cfg.designs.items()):
+        region = cfg.region(channel)
+        monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
+        x0 = design.plant.x_mean
+        shared = bool(design.plant.shared_channel)
+        for pi, protocol in enumerate(PROTOCOLS):
+            run_seed = _run_seed(base_seed, ci, pi)
+            iid_means = iid_delivery(design, protocol, region, x0)
+            hrow = _horizon_row(design, protocol, x0, region, iid_means)
+            horizon_rows.append(
+                {"channel": channel, "protocol": protocol.value, "shared_channel": shared, **hrow}
+            )
+            specs: dict[str, Any] = {
+                "nominal": "nominal",
+                "iid": iid_means,
+                "nonstationary": nonstationary_closed_loop_policy(design, protocol, region),
+            }
+            exact_of: dict[str, tuple[float, float]] = {}
+            for attack in ATTACKS:
+                # common random numbers: the three attacks of a configuration share the seed,
+                # so their differences are the attack's, not the sampling's
+                sim = simulate(
+                    design,
+                    protocol,
+                    specs[attack],
+                    steps=T,
+                    realizations=R,
+                    seed=run_seed,
+                    region=monitor,
+                    progress=False,
+                )
+                bar.update(1)
+                sims[(channel, protocol.value, attack)] = sim
+                run = {
+                    "channel": channel,
+                    "protocol": protocol.value,
+                    "attack": attack,
+                    "seed": run_seed,
+                    "steps": T,
+                    "realizations": R,
+                }
+                lo, hi = sim.terminal_cost_ci(0.99)
+                exact = np.nan
+                if attack != "nonstationary":
+                    delivery = None if attack == "nominal" else iid_means
+                    # the Monte Carlo's initial distribution: X0 ~ N(x_mean, x_cov)
+                    exact = expected_closed_loop_cost(
+                        design, protocol, delivery, steps=T
+                    ).terminal_cost
+                row: dict[str, Any] = dict(run)
+                if paper:
+                    key = paper.get(channel)
+                    row["paper_terminal_cost"] = (
+                        PAPER_TERMINAL_COSTS[(key, protocol.value, attack)]
+                        if key is not None
+                        else np.nan
+                    )
+                row.update({
+                    "terminal_cost_mc": sim.terminal_cost,
+                    "terminal_cost_ci99_low": lo,
+                    "terminal_cost_ci99_high": hi,
+                    "terminal_cost_exact": exact,
+                })
+                cost_rows.append(row)
+                alarms = sim.alarms
+                mc_rate = float(np.mean(alarms.first_alarm >= 0)) if alarms is not None else np.nan
+                exact_rate = np.nan
+                if attack != "nonstationary":
+                    p = (
+                        design.plant.channel_delivery
+                        if attack == "nominal"
+                        else (float(iid_means[0]) if region.shared else iid_means)
+                    )
+                    exact_rate = (
+                        float(alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1])
+                        + 0.0  # no -0.0 in the table
+                    )
+                exact_of[attack] = (exact, exact_rate)
+                det_rows.append({
+                    **run,
+                    "burn_in": DETECTION_BURN_IN,
+                    "alarm_rate_mc": mc_rate,
+                    "alarm_probability_exact": exact_rate,
+                    "mean_delivery": float(sim.delivered.mean()),
+                })
+            kept: dict[str, Any] = {}
+            memory_rows += _memory_rows(
+                design, protocol, region, monitor,
+                {"channel": channel, "protocol": protocol.value, "seed": run_seed, "steps": T,
+                 "realizations": R},
+                {a: sims[(channel, protocol.value, a)] for a in ATTACKS},
+                iid_catch=exact_of["iid"][1], iid_exact=exact_of["iid"][0],
+                paper_key=paper.get(channel) if paper else None, bar=bar, keep=kept,
+                iid_means=iid_means, readings_realizations=Rr,
+            )
+            budgeted[(channel, protocol.value)] = kept.pop("budgeted")
+            for reading, kept_sim in kept.items():
+                sims[(channel, protocol.value, reading)] = kept_sim
+    bar.close()
+    costs = pd.DataFrame(cost_rows)
+    horizon = pd.DataFrame(horizon_rows)
+    return Reproduction(
+        config=cfg,
+        terminal_costs=costs,
+        horizon_costs=horizon,
+        detection=pd.DataFrame(det_rows),
+        claims=claims_table(costs, horizon, paper=paper),
+        memory=pd.DataFrame(memory_rows),
+        simulations=sims,
+        seconds=time.perf_counter() - t0,
+        steps=T,
+        realizations=R,
+        seed=base_seed,
+        paper=paper,
+        budgeted=budgeted,
+    )
