@@ -8,7 +8,7 @@ Two comparisons, measured in the same run on the same problem:
 * the exact moment recursion :func:`~dosctl.moments.expected_closed_loop_cost` against
   Monte Carlo for the same expected cumulative ("terminal") cost.
 
-Run ``python -m dosctl.bench_closedloop`` to print the table.
+Run ``uv run python -m benchmarks.bench_closedloop`` to print the table.
 """
 
 from __future__ import annotations

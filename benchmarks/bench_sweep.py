@@ -9,7 +9,7 @@ One run measures the same ``points``-point sweep (default: the 1,000 points of
 * on the same pool once warm (workers started and ``dosctl`` imported), the sweep alone.
 
 The tables of the three runs are checked to be equal. Target: the 1,000-point study in under
-two minutes on two cores. Run ``python -m dosctl.bench_sweep`` to print the table.
+two minutes on two cores. Run ``uv run python -m benchmarks.bench_sweep`` to print the table.
 
 The point function caches, per process, the loaded paper system and one
 :class:`~dosctl.MPCDesign` per ``(ratio, horizon, delivery)`` (the grid varies ``epsilon`` and

@@ -268,7 +268,7 @@ def test_off_centre_and_wrong_model_regions_raise_everywhere() -> None:
     assert nonstationary_attack(di, "udp", x, DetectionRegion.around(di, 0.1)).certified
 
 
-# ------------------------------------------------------------------------- issue 11 item 1
+# ----------------------------------------------------- simulate solves the IID attack at X_0
 def test_simulate_solves_the_iid_attack_where_the_run_starts() -> None:
     rng = np.random.default_rng(0)
     found = False
@@ -302,7 +302,7 @@ def test_simulate_solves_the_iid_attack_where_the_run_starts() -> None:
     assert simulate(d, "udp", steps=2, realizations=2).to_pandas().attrs["attack_state"] is None
 
 
-# ------------------------------------------------------------------------- issue 11 item 6
+# ------------------------------------------------------------------------------- bad seeds
 @pytest.mark.parametrize("seed", [-1, 1.5, "abc", True, [1, 2], np.float64(2.0)])
 def test_simulate_rejects_bad_seeds(seed: object) -> None:
     with pytest.raises(InputError, match="seed must be None, an integer >= 0 or a numpy"):
@@ -374,7 +374,7 @@ def test_entrance_types_in_my_modules() -> None:
         plant(True)
 
 
-# ------------------------------------------------------------------------- issue 11 item 10
+# ---------------------------------------------------------------------- unreachable modes
 def _unreachable_sys(a3: float) -> control.StateSpace:
     A = np.array([[0.9, 0.2, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, a3]])
     B = np.array([[1.0], [1.0], [0.0]])

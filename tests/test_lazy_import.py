@@ -1,4 +1,4 @@
-"""``import dosctl`` is cheap: public names are imported on first access (PEP 562, issue 12).
+"""``import dosctl`` is cheap: public names are imported on first access (PEP 562).
 
 Every check of what an import loads runs in a fresh interpreter: the test process has long
 imported everything.

@@ -1,6 +1,6 @@
 r"""Study (e): the defender's frontier — which delivery monitor minimises the worst attack.
 
-Issue 15, items 3-4.  The operator watches the deliveries ``V_k`` with a monitor of
+The operator watches the deliveries ``V_k`` with a monitor of
 :mod:`dosctl.monitors` (the paper's running mean of label ``eq:region``, a fixed window, an
 EWMA, a two-sided CUSUM).  Every monitor of the grid is **calibrated to a common false-alarm
 rate** ``P(alarm by step T) <= false_alarm`` at the nominal means

@@ -95,7 +95,7 @@ __all__ = [
     "summarise_fit",
 ]
 
-#: Readings of the detection constraint searched (issue 14, item 1).
+#: Readings of the detection constraint searched.
 FIT_READINGS = ("per-step", "running-mean", "horizon-mean")
 #: The paper's channel names, protocols and attacks, in the order of the twelve entries.
 FIT_CHANNELS = ("shared", "independent")

@@ -8,7 +8,7 @@
 # means to $\bar\nu^\alpha$; the expected cost is `eq11` with `eq:basic` (UDP-like) or `eq:31`
 # (TCP-like).
 #
-# Two facts checked in dosctl's tests (NOTES §2):
+# Two facts checked in dosctl's tests:
 # * the UDP-like expression is the exact expectation over independent Bernoulli deliveries;
 # * the TCP-like expression is the paper's **model**: it drops the variance term
 #   $(I\odot\Delta^\Gamma)\bar\nu^\alpha(I-\bar\nu^\alpha)$. dosctl offers the exact

@@ -440,7 +440,7 @@ print(f"paper system, x = [{num(xz[0])}, {num(xz[1])}]: f'(1) = {num(t1.derivati
 # $H_r = E^\top H E$, $E = 1_N \otimes I_m$ (`channel_quadratic`). `iid_attack` hands it to
 # proxqp **only when $H_r \preceq 0$** (a concave maximum is a convex QP; KKT verified) and
 # otherwise enumerates the $3^m$ faces exactly — proxqp reports "solved" at a stationary point
-# of a nonconvex problem, which can be the worst point of the box (NOTES, proxsuite trap).
+# of a nonconvex problem, which can be the worst point of the box.
 #
 # Instances: the paper system with $M = \mathrm{diag}(0.7, 0.01)$, $L = 0.1 I$ (convex:
 # enumeration), and a concave plant (seed 1101 of the search, $M = \mathrm{diag}(0.9, 0.8)$,

@@ -10,7 +10,7 @@
 # equal risk of being caught?**
 #
 # The non-stationary attacker must keep "the mean in the detection region $\mathcal C$". That
-# sentence has several readings (issue 14):
+# sentence has several readings:
 #
 # * **per-step** (Section VI as printed): every step's mean lies in $\mathcal C$;
 # * **running-mean**: the *expected running mean* of deliveries lies in $\mathcal C$ at every

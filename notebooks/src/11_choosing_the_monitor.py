@@ -1,7 +1,7 @@
 # %% [markdown]
 # # 11 — Choosing the monitor: the defender's frontier
 #
-# Beyond the paper (issue 15). The paper's detector is the running mean of the deliveries
+# Beyond the paper. The paper's detector is the running mean of the deliveries
 # (label `eq:region`, $V = 1$ means **delivered**); the attacks of Sections IV–VI only ask that
 # the attack **mean** stays in the region $C(M, L)$. An operator has to choose a monitor and its
 # threshold, and pays for every false alarm. This notebook puts the pieces of dosctl together for
