@@ -228,8 +228,8 @@ plt.show()
 # **Findings.** Memory pays far more often on random plants than on the paper system, and much
 # more under the TCP-like model: there the non-stationary attack can multiply the IID attack's
 # cost increase (up to about 11x). Much of that is the model: the TCP-like expression drops the
-# variance term (its `eq:31` is a model); under the exact expectation the model's non-stationary schedule is
-# sometimes *worse* than its IID schedule (`sched_exact_hurts`), and with both attacks
+# variance term (`eq:31` is a model); under the exact expectation the model's non-stationary
+# schedule is sometimes *worse* than its IID schedule (`sched_exact_hurts`), and with both attacks
 # re-optimised for the exact expectation the median shared-channel gain (where memory pays)
 # falls from 32 % to 1 % in this sample (17 % to 3 % in the full 800-point study). With
 # independent channels memory still pays on most TCP-like plants (median gain 13 % here, 6 % in
