@@ -388,8 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
                      default=None,
                      help="also run the history-keeping receding attacker of the memory table "
                      "(running-mean and horizon-mean readings) in closed loop with this many "
-                     "realisations, an integer >= 1 (default: not run, slow: up to ~0.1 s per "
-                     "decision)")
+                     "realisations, an integer >= 1 (default: not run; slow: a certified QP per "
+                     "realisation and step)")
     rep.set_defaults(func=_cmd_reproduce)
 
     ana = sub.add_parser(
@@ -464,9 +464,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "every monitor, a probability in [0, 1] (default: %(default)s)")
     dfd.add_argument("--families", type=_attack_families, default=None,
                      help="attack families searched, comma-separated among iid, front-loaded, "
-                     "schedule (default: all three, about a minute on 2 cores for the quick "
-                     "grid; iid alone runs in seconds but misses the time-varying attacks, "
-                     "which are the worst against every monitor)")
+                     "schedule (default: all three, the slowest; iid alone is far quicker but "
+                     "misses the time-varying attacks, which are the worst against every "
+                     "monitor)")
     dfd.add_argument("--monitors", choices=["quick", "all"], default="quick",
                      help="monitor grid: quick (the paper's running mean and the members with "
                      "cheap exact alarm probabilities) or all (every family: burn-ins 0/10/20, "

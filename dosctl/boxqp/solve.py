@@ -118,7 +118,7 @@ def _single_thread_blas() -> Any:
     """Context limiting BLAS to one thread (restored on exit).
 
     The solver's linear algebra is on small matrices, where BLAS threads only contend for the
-    cores (on a loaded 2-core machine a 1-D dot product took 20 ms with them); the peers are
+    cores (on a loaded machine even a 1-D dot product slows down with them); the peers are
     compared single-threaded too.
     """
     global _CONTROLLER

@@ -41,13 +41,13 @@ last step)
   ``meets_reading`` says whether that schedule meets the reading over the whole run (the
   running mean fails when the horizon ends inside the burn-in). The receding attacker that
   keeps the monitor's history is not used here: each of its decisions is a certified
-  polytope QP (about 0.25 s for the running mean, 0.075 s for the horizon mean on the paper
-  system), minutes per point on the mean path.
+  polytope QP (slower for the running mean than for the horizon mean), far too slow per point
+  on the mean path.
 
 Readings (:data:`FIT_READINGS`): ``"per-step"`` (Section VI as printed), ``"running-mean"``
 (the expected running mean in C at every monitored step after ``burn_in``), ``"horizon-mean"``.
 
-Cost: a per-step point is ``4 (T + 2)`` cheap solves and moment runs (about 0.1-0.5 s);
+Cost: a per-step point is ``4 (T + 2)`` cheap solves and moment runs;
 :data:`fit_study` runs :func:`fit_grid` through :func:`dosctl.sweep.sweep`.
 """
 
