@@ -38,7 +38,7 @@ from dosctl.paper.notebook import show
 from dosctl.paper.reproduce import PAPER_TERMINAL_COSTS, claims_table, run_reproduction
 
 fmt4 = lambda v: f"{v:.4f}"  # noqa: E731
-rep = run_reproduction()  # the embedded system, 1000 realisations x 50 steps (about 10-15 s)
+rep = run_reproduction()  # the embedded system, its [simulation] settings
 cfg = rep.config
 
 # %% [markdown]

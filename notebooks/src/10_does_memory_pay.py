@@ -51,7 +51,7 @@ from dosctl.paper.reproduce import (
 )
 from dosctl.studies import fit
 
-rep = run_reproduction()  # the embedded paper system, 1000 realisations x 50 steps (~30 s)
+rep = run_reproduction()  # the embedded paper system, its [simulation] settings
 cfg, T = rep.config, rep.steps
 mem = rep.memory
 
