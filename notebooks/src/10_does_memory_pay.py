@@ -10,7 +10,7 @@
 # equal risk of being caught?**
 #
 # The non-stationary attacker must keep "the mean in the detection region $\mathcal C$". That
-# sentence has several readings (issue 14):
+# sentence has several readings:
 #
 # * **per-step** (Section VI as printed): every step's mean lies in $\mathcal C$;
 # * **running-mean**: the *expected running mean* of deliveries lies in $\mathcal C$ at every
@@ -51,7 +51,7 @@ from dosctl.paper.reproduce import (
 )
 from dosctl.studies import fit
 
-rep = run_reproduction()  # the embedded paper system, 1000 realisations x 50 steps (~30 s)
+rep = run_reproduction()  # the embedded paper system, its [simulation] settings
 cfg, T = rep.config, rep.steps
 mem = rep.memory
 
