@@ -121,7 +121,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.reproduce import reproduce
 
     # reproduce checks the system file, every setting and --out before any computation
-    reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print,
+    reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=_say,
               steps=args.steps, seed=args.seed,
               readings_realizations=args.readings_realizations)
     return 0
@@ -356,6 +356,11 @@ _SYSTEM_HELP = "system TOML file (default: the embedded paper test system; `dosc
     "prints a commented one to start from)"
 
 
+def _say(text: str) -> None:
+    """Print a line at once, also into a pipe or a log file (no block buffering)."""
+    print(text, flush=True)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``dosctl`` command."""
     parser = _Parser(
@@ -538,9 +543,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"dosctl {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("dosctl: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        from ._signals import interrupt_reason
+
+        print(f"dosctl: interrupted ({interrupt_reason(exc)})", file=sys.stderr)
+        return 128 + int(getattr(exc, "signum", 2))
     return status
 
 

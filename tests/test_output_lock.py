@@ -70,3 +70,47 @@ def test_sweep_into_a_busy_out_is_refused_before_work(tmp_path: Path, other_proc
     df = dosctl.sweep(_point, {"x": [1, 2]}, executor="serial", out=out, progress=False)
     assert list(df["y"]) == [2, 4] and out.is_file()
     assert not (tmp_path / f".s.csv{LOCK_SUFFIX}").exists()
+
+
+def _reproduce(out: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "dosctl.cli", "reproduce", "--out", str(out),
+         "--realizations", "20", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def test_reproduce_says_what_it_runs_at_once_and_a_sigterm_reads_interrupted(
+    tmp_path: Path,
+) -> None:
+    # issue 21: into a pipe, reproduce printed nothing (not even its header) for minutes, and
+    # an interrupted run's manifest said "failed" with "KeyboardInterrupt: "
+    import json
+    import signal
+
+    out = tmp_path / "run"
+    proc = _reproduce(out)
+    assert proc.stdout is not None
+    first = proc.stdout.readline()  # printed before the first run, through a pipe
+    assert first.startswith("dosctl reproduce: ")
+    assert json.loads((out / "manifest.json").read_text())["status"] == "running"
+    assert (out / LOCK_SUFFIX).is_file()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted (SIGTERM)" in err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted"
+    assert manifest["error"] == "interrupted by SIGTERM"
+    assert not (out / LOCK_SUFFIX).exists()
+
+
+def test_reproduce_into_a_busy_out_is_refused_at_once(tmp_path: Path, other_process: int) -> None:
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / LOCK_SUFFIX).write_text(f"{other_process}\n2026-01-01T00:00:00Z\n")
+    proc = _reproduce(out)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2
+    assert f"in use by another dosctl run (pid {other_process}" in err
+    assert not (out / "manifest.json").exists()

@@ -71,9 +71,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._io import prepare_output_folder, sha256_file, write_text_atomic
+from .._io import output_lock, prepare_output_folder, sha256_file, write_text_atomic
+from .._signals import interrupt_reason, terminate_as_interrupt
 from .._validate import as_int
-from ..config import load_system
+from ..config import SystemConfig, load_system
 from ..tables import format_table
 from .claims import claims_table
 from .figures import _figures
@@ -189,22 +190,40 @@ def reproduce(
         "readings_realizations": Rr,
         "started_at": _now(),
     }
+    with output_lock(outdir, "out"), terminate_as_interrupt():
+        return _run_and_write(cfg, outdir, base, paper, R, T, base_seed, Rr, echo, progress)
+
+
+def _run_and_write(
+    cfg: SystemConfig,
+    outdir: Path,
+    base: dict[str, Any],
+    paper: dict[str, str],
+    R: int,
+    T: int,
+    base_seed: int,
+    Rr: int | None,
+    echo: Callable[[str], None],
+    progress: bool | None,
+) -> Reproduction:
+    """Run the reproduction into the held ``outdir``; the manifest says how it ended."""
     _write_manifest(outdir, _manifest(base, "running", [], outdir, finished_at=None))
     written: list[Path] = []
     t0 = time.perf_counter()
+    # what the run is, said first: the runs take a while and a log shows nothing else until then
+    echo(f"dosctl reproduce: {cfg.name}")
+    echo(f"system file: {cfg.path}")
+    beside = (
+        "the paper's values beside ours"
+        if paper
+        else "not the paper's test system: its values are not shown"
+    )
+    readings = ("" if Rr is None else
+                f" ({Rr} for the history-keeping attacker of the memory table)")
+    echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
     try:
         rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress,
                                readings_realizations=Rr)
-        echo(f"dosctl reproduce: {cfg.name}")
-        echo(f"system file: {cfg.path}")
-        beside = (
-            "the paper's values beside ours"
-            if paper
-            else "not the paper's test system: its values are not shown"
-        )
-        readings = ("" if Rr is None else
-                    f" ({Rr} for the history-keeping attacker of the memory table)")
-        echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
         titles = {
             "terminal_costs": "Terminal cost (mean cumulative stage cost at the last step)",
             "horizon_costs": "Expected horizon cost at X_0 (paper's model, eq11/eq:31)",
@@ -223,9 +242,12 @@ def reproduce(
             written.append(write_text_atomic(outdir / f"{key}.csv", df.to_csv(index=False)))
         written += _figures(rep, outdir)
     except BaseException as exc:
+        stopped = isinstance(exc, KeyboardInterrupt)
         _write_manifest(outdir, _manifest(
-            base, "failed", [p for p in written if p.is_file()], outdir, finished_at=_now(),
-            seconds=round(time.perf_counter() - t0, 3), error=f"{type(exc).__name__}: {exc}",
+            base, "interrupted" if stopped else "failed", [p for p in written if p.is_file()],
+            outdir, finished_at=_now(), seconds=round(time.perf_counter() - t0, 3),
+            error=(f"interrupted by {interrupt_reason(exc)}" if stopped
+                   else f"{type(exc).__name__}: {exc}"),
         ))
         raise
     manifest = _write_manifest(outdir, _manifest(
