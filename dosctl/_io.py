@@ -27,6 +27,7 @@ __all__ = [
     "save_figure_atomic",
     "sha256_file",
     "write_atomic",
+    "write_probe",
     "write_text_atomic",
 ]
 
@@ -145,6 +146,21 @@ def sha256_file(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def write_probe(folder: str | Path) -> str | None:
+    """Create and remove a temporary file in ``folder``: ``None`` if that works, else why not.
+
+    The only reliable test that the files of a run can be written there (``os.access`` says
+    yes for root in ``/proc``, where nothing can be created).
+    """
+    probe = _temp_path(Path(folder) / "write-check")
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        probe.unlink()
+    except OSError as exc:
+        return str(exc.strerror or exc)
+    return None
+
+
 def prepare_output_folder(out: Any, name: str = "out") -> Path:
     """Check (and create) an output folder before any work; remove stale temporaries in it.
 
@@ -179,14 +195,11 @@ def prepare_output_folder(out: Any, name: str = "out") -> Path:
             f"{name} must be a folder dosctl can create; cannot create {folder} "
             f"({exc.strerror or exc})"
         ) from None
-    probe = _temp_path(folder / "write-check")
-    try:
-        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        probe.unlink()
-    except OSError as exc:
+    problem = write_probe(folder)
+    if problem is not None:
         raise OutputError(
-            f"{name} must be a writable folder; cannot write in {folder} ({exc.strerror or exc})"
-        ) from None
+            f"{name} must be a writable folder; cannot write in {folder} ({problem})"
+        )
     remove_stale_temporaries(folder)
     return folder
 

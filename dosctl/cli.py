@@ -109,10 +109,13 @@ def _out_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(
             f"--out must be a writable file; found {text!r}, an existing read-only file"
         )
-    if not os.access(parent, os.W_OK | os.X_OK):
+    from ._io import write_probe
+
+    problem = write_probe(parent)
+    if problem is not None:
         raise argparse.ArgumentTypeError(
             f"--out must be in a writable directory; found {text!r}, whose folder "
-            f"{str(parent)!r} is not writable"
+            f"{str(parent)!r} is not writable ({problem})"
         )
     return path
 

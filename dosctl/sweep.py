@@ -32,7 +32,7 @@ from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ._io import output_lock, remove_stale_temporaries, write_text_atomic
+from ._io import output_lock, remove_stale_temporaries, write_probe, write_text_atomic
 from .errors import InputError, JournalMismatchError, OutputError
 
 if TYPE_CHECKING:
@@ -274,8 +274,11 @@ def _check_out(out_path: Path) -> None:
         raise OutputError(
             f"out must be in a writable folder; cannot create {parent} ({exc.strerror})"
         ) from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"out must be in a writable folder; found {parent} is not writable")
+    problem = write_probe(parent)
+    if problem is not None:
+        raise OutputError(
+            f"out must be in a writable folder; found {parent} is not writable ({problem})"
+        )
 
 
 def sweep(

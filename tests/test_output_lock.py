@@ -114,3 +114,23 @@ def test_reproduce_into_a_busy_out_is_refused_at_once(tmp_path: Path, other_proc
     assert proc.returncode == 2
     assert f"in use by another dosctl run (pid {other_process}" in err
     assert not (out / "manifest.json").exists()
+
+
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs Linux /proc")
+def test_out_where_nothing_can_be_created_is_refused_before_work() -> None:
+    # issue 21: `simulate --out /proc/x.csv` and `sweep --out /proc/x.csv` computed, then
+    # failed naming a temporary file (os.access says /proc is writable for root)
+    from dosctl.cli import main
+
+    for argv in (
+        ["simulate", "--channel", "shared", "--protocol", "udp", "--steps", "5",
+         "--realizations", "2", "--out", "/proc/x.csv"],
+        ["sweep", "regime", "--out", "/proc/x.csv"],
+    ):
+        assert main(argv) == 2
+    with pytest.raises(OutputError, match="out must be in a writable folder; found /proc"):
+        dosctl.sweep(_point, {"x": [1]}, executor="serial", out="/proc/x.csv", progress=False)
+    with pytest.raises(OutputError, match="out must be a writable folder; cannot write in /proc"):
+        from dosctl._io import prepare_output_folder
+
+        prepare_output_folder("/proc")
