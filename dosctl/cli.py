@@ -200,6 +200,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cores() -> int:
+    """Cores this process may run on (its CPU affinity where the system tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _capped_workers(command: str, workers: int | None) -> int | None:
+    """``--workers`` capped at the available cores, with a warning on stderr when capped."""
+    cores = _cores()
+    if workers is not None and workers > cores:
+        print(f"dosctl {command}: warning: --workers {workers} capped at the {cores} available "
+              f"core{'s' if cores != 1 else ''}", file=sys.stderr)
+        return cores
+    return workers
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import studies
     from .sweep import process_pool
@@ -212,12 +230,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "detection": studies.detection_study,
     }
     run = runners[args.study]
-    if args.workers is None:
+    workers = _capped_workers("sweep", args.workers)
+    if workers is None:
         df = run(executor=None, out=args.out, progress=True)
-    elif args.workers == 1:
+    elif workers == 1:
         df = run(executor="serial", out=args.out, progress=True)
     else:
-        with process_pool(args.workers) as pool:
+        with process_pool(workers) as pool:
             df = run(executor=pool, out=args.out, progress=True)
     print(format_table(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
@@ -312,10 +331,10 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         system=None if args.system is None else str(Path(args.system).resolve()),
     )
     start = time.perf_counter()
-    if args.workers == 1:
+    workers = _capped_workers("defend", args.workers) or min(_cores(), len(grid))
+    if workers == 1:
         df = defender_study(executor="serial", grid=grid, progress=True, seed=args.seed)
     else:
-        workers = args.workers or min(os.cpu_count() or 1, len(grid))
         with process_pool(workers) as pool:
             df = defender_study(executor=pool, grid=grid, progress=True, seed=args.seed)
     elapsed = time.perf_counter() - start

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+import dosctl.cli
 from dosctl.cli import main
 
 
@@ -152,9 +153,31 @@ def test_sweep_workers(workers: str | None, kind: object, monkeypatch: pytest.Mo
         return pd.DataFrame({"x": [1]})
 
     monkeypatch.setattr(dosctl.studies, "regime_study", fake)
+    monkeypatch.setattr(dosctl.cli, "_cores", lambda: 8)  # --workers 3 is not capped
     argv = ["sweep", "regime"] + ([] if workers is None else ["--workers", workers])
     assert main(argv) == 0
     assert seen == [kind]
+
+
+def test_workers_capped_at_the_cores_with_a_warning(monkeypatch: pytest.MonkeyPatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    # issue 21: --workers 1000 started 1000 processes on 2 cores
+    import pandas as pd
+
+    import dosctl.studies
+
+    seen: list[object] = []
+
+    def fake(executor: object = None, out: object = None, progress: object = None) -> object:
+        seen.append(getattr(executor, "_max_workers", executor))
+        return pd.DataFrame({"x": [1]})
+
+    monkeypatch.setattr(dosctl.studies, "regime_study", fake)
+    monkeypatch.setattr(dosctl.cli, "_cores", lambda: 2)
+    assert main(["sweep", "regime", "--workers", "1000"]) == 0
+    assert seen == [2]
+    assert "dosctl sweep: warning: --workers 1000 capped at the 2 available cores" in (
+        capsys.readouterr().err)
 
 
 def test_analyse_without_a_file_uses_the_embedded_system(
