@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-import dosctl.cli
 from dosctl.cli import main
 
 
@@ -153,7 +152,7 @@ def test_sweep_workers(workers: str | None, kind: object, monkeypatch: pytest.Mo
         return pd.DataFrame({"x": [1]})
 
     monkeypatch.setattr(dosctl.studies, "regime_study", fake)
-    monkeypatch.setattr(dosctl.cli, "_cores", lambda: 8)  # --workers 3 is not capped
+    monkeypatch.setattr("dosctl.cli._cores", lambda: 8)  # --workers 3 is not capped
     argv = ["sweep", "regime"] + ([] if workers is None else ["--workers", workers])
     assert main(argv) == 0
     assert seen == [kind]
@@ -173,7 +172,7 @@ def test_workers_capped_at_the_cores_with_a_warning(monkeypatch: pytest.MonkeyPa
         return pd.DataFrame({"x": [1]})
 
     monkeypatch.setattr(dosctl.studies, "regime_study", fake)
-    monkeypatch.setattr(dosctl.cli, "_cores", lambda: 2)
+    monkeypatch.setattr("dosctl.cli._cores", lambda: 2)
     assert main(["sweep", "regime", "--workers", "1000"]) == 0
     assert seen == [2]
     assert "dosctl sweep: warning: --workers 1000 capped at the 2 available cores" in (
