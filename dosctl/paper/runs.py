@@ -165,7 +165,7 @@ def run_reproduction(
           ``ns_certified``, ``ns_gap``;
         * ``detection``: ``channel, protocol, attack, seed, steps, realizations, burn_in``,
           ``alarm_rate_mc``, ``alarm_probability_exact`` (by the last step), ``mean_delivery``;
-        * ``claims``: ``claim, where, holds, evidence``
+        * ``claims``: ``claim, where, verdict, holds, evidence``
           (:func:`~dosctl.paper.claims.claims_table`);
         * ``memory`` (does memory pay?): per channel, protocol and reading of
           :data:`~dosctl.paper.settings.READINGS`, ``channel, protocol, reading, burn_in`` (of the
@@ -323,7 +323,7 @@ def run_reproduction(
         terminal_costs=costs,
         horizon_costs=horizon,
         detection=pd.DataFrame(det_rows),
-        claims=claims_table(costs, horizon, paper=paper),
+        claims=claims_table(costs, horizon, paper=paper, simulations=sims),
         memory=pd.DataFrame(memory_rows),
         simulations=sims,
         seconds=time.perf_counter() - t0,
