@@ -1,7 +1,36 @@
-"""Shared validators for array arguments; every message names the argument."""
+"""The one validation module of dosctl: every argument check goes through these functions.
+
+Policy (one rule per kind of value; the same bad value gets the same error class and the
+same wording at every public entrance):
+
+* Every message reads ``"<name> must be <expected>; found <found>"`` (``must lie in`` for a
+  range), ``<name>`` the argument as the caller wrote it and ``<found>`` from
+  :func:`describe`: ``'1.5' (a string)``, ``True (a boolean)``, ``nan``, ``-1``.
+* **Numbers** are real numbers: ``int``, ``float``, numpy integer or floating scalars (and
+  0-d numeric arrays).  Strings and booleans are never numbers, also inside lists or arrays:
+  ``'1.5'`` and ``True`` raise :class:`InputError` (``x must be a real number; found '1.5'
+  (a string)``).  Arrays use :func:`as_float_array` (``must be numeric``).
+* **NaN and infinity** raise :class:`NonFiniteError` (``must be finite`` for a scalar,
+  ``must have finite entries`` for an array), before any range check.
+* **Ranges** of a real number raise :class:`InputError` (``must be >= 0``, ``must lie in
+  (0, 1]``); **probabilities** (:func:`as_probability`, :func:`check_probabilities`) outside
+  ``[0, 1]`` raise :class:`ProbabilityError` (``must lie in [0, 1]``).
+* **Integers** (:func:`as_int`) are ``int`` or numpy integers, never ``2.0``, ``True`` or
+  ``'2'``; a NaN is a :class:`NonFiniteError`.
+* **Seeds** that draw random numbers (:func:`as_seed`, :func:`as_rng`) are ``None`` (fresh
+  entropy), an integer ``>= 0`` or a :class:`numpy.random.Generator`, like scikit-learn's
+  ``check_random_state``.  A *base* seed that is recorded (a sweep journal, a reproduction
+  manifest, derived seeds ``seed + i``) must be an integer ``>= 0`` (``as_int(name, seed,
+  minimum=0)``), since neither ``None`` nor a Generator can be written down.
+* **Flags** (:func:`as_bool`) are ``True`` or ``False`` only: ``bool("no")`` is ``True``.
+* **Objects** of a dosctl class (:func:`ensure_instance`) are checked by type, never coerced.
+
+Entrances parse once and pass the parsed values inward; internal code trusts them.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import Any, TypeVar
 
 import numpy as np
@@ -21,16 +50,46 @@ FloatArray = NDArray[np.floating[Any]]
 #: Relative tolerance used for symmetry and semidefiniteness checks.
 SYM_RTOL = 1e-9
 
+_REAL_TYPES = (int, float, np.integer, np.floating)
+_MAX_REPR = 60
+
+
+def describe(value: Any) -> str:
+    """The ``found ...`` part of a message: the value, and its kind when it is not a number.
+
+    Parameters
+    ----------
+    value : Any
+        The offending value.
+
+    Returns
+    -------
+    str
+        ``'1.5' (a string)``, ``True (a boolean)``, ``nan``, ``-1``, ``[1, 2] (a list)``.
+    """
+    if isinstance(value, (str, bytes)):
+        return f"{value!r} (a string)"
+    if isinstance(value, (bool, np.bool_)):
+        return f"{bool(value)!r} (a boolean)"
+    if value is None:
+        return "None"
+    if isinstance(value, (int, np.integer)):
+        return repr(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    text = repr(value)
+    if len(text) > _MAX_REPR:
+        text = text[: _MAX_REPR - 3] + "..."
+    return f"{text} (a {type(value).__name__})"
+
 
 def _non_numeric(value: Any) -> str | None:
     """Describe the first string or boolean inside ``value`` (nested lists/tuples), else None."""
     stack = [value]
     while stack:
         v = stack.pop()
-        if isinstance(v, (str, bytes)):
-            return f"a string ({v!r})"
-        if isinstance(v, (bool, np.bool_)):
-            return f"a boolean ({v!r})"
+        if isinstance(v, (str, bytes, bool, np.bool_)):
+            return describe(v)
         if isinstance(v, (list, tuple)):
             stack.extend(v)
         elif isinstance(v, np.ndarray):
@@ -44,17 +103,34 @@ def _non_numeric(value: Any) -> str | None:
 def as_float_array(name: str, value: Any) -> FloatArray:
     """Convert ``value`` to a finite float array, raising :class:`InputError` naming ``name``.
 
-    Strings and booleans are rejected (``"1.5"`` and ``True`` are not numbers here), also
-    inside lists and object arrays.
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    value : Any
+        A real number or an array-like of real numbers.  Strings and booleans are rejected
+        (``"1.5"`` and ``True`` are not numbers here), also inside lists and object arrays.
+
+    Returns
+    -------
+    ndarray
+        The values as floats (a new array).
+
+    Raises
+    ------
+    InputError
+        For strings, booleans or anything numpy cannot read as floats.
+    NonFiniteError
+        For NaN or infinite entries.
     """
     bad = _non_numeric(value)
     if bad is not None:
-        raise InputError(f"{name} must be numeric (array-like of floats); found {bad}")
+        raise InputError(f"{name} must be numeric (real numbers); found {bad}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InputError(
-            f"{name} must be numeric (array-like of floats); found {type(value).__name__}: {exc}"
+            f"{name} must be numeric (real numbers); found {type(value).__name__}: {exc}"
         ) from None
     if not np.all(np.isfinite(arr)):
         bad_count = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
@@ -64,6 +140,31 @@ def as_float_array(name: str, value: Any) -> FloatArray:
     return arr
 
 
+def _range_text(
+    minimum: float | None, maximum: float | None, strict_minimum: bool, strict_maximum: bool
+) -> str:
+    """``lie in [a, b)``, ``be >= a`` or ``be <= b``."""
+    if minimum is not None and maximum is not None:
+        left = "(" if strict_minimum else "["
+        right = ")" if strict_maximum else "]"
+        return f"lie in {left}{minimum:g}, {maximum:g}{right}"
+    if minimum is not None:
+        return f"be {'>' if strict_minimum else '>='} {minimum:g}"
+    return f"be {'<' if strict_maximum else '<='} {maximum:g}"
+
+
+def _real(name: str, value: Any) -> float:
+    """``value`` as a finite float: a real number, never a string or a boolean."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, _REAL_TYPES):
+        raise InputError(f"{name} must be a real number; found {describe(value)}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise NonFiniteError(f"{name} must be finite; found {v!r}")
+    return v
+
+
 def as_float(
     name: str,
     value: Any,
@@ -71,6 +172,7 @@ def as_float(
     minimum: float | None = None,
     maximum: float | None = None,
     strict_minimum: bool = False,
+    strict_maximum: bool = False,
 ) -> float:
     """Return ``value`` as a finite Python float, optionally bounded.
 
@@ -79,24 +181,64 @@ def as_float(
     name : str
         Argument name used in messages.
     value : Any
-        A real number (int, float or numpy scalar); strings and booleans are rejected.
+        A real number (int, float, numpy scalar or 0-d array); strings and booleans are
+        rejected.
     minimum, maximum : float, optional
-        Inclusive bounds (``minimum`` exclusive with ``strict_minimum=True``).
-    strict_minimum : bool, optional
-        Require ``value > minimum``.
+        Inclusive bounds (exclusive with ``strict_minimum`` / ``strict_maximum``).
+    strict_minimum, strict_maximum : bool, optional
+        Require ``value > minimum`` / ``value < maximum``.
+
+    Returns
+    -------
+    float
+        The value.
+
+    Raises
+    ------
+    InputError
+        If ``value`` is not a real number or lies out of range.
+    NonFiniteError
+        If ``value`` is NaN or infinite.
     """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
-        raise InputError(f"{name} must be a real number; found {value!r}")
-    v = float(value)
-    if not np.isfinite(v):
-        raise NonFiniteError(f"{name} must be finite; found {v}")
-    if minimum is not None and (v <= minimum if strict_minimum else v < minimum):
-        op = ">" if strict_minimum else ">="
-        raise InputError(f"{name} must be {op} {minimum:g}; found {v:g}")
-    if maximum is not None and v > maximum:
-        raise InputError(f"{name} must be <= {maximum:g}; found {v:g}")
+    v = _real(name, value)
+    low = minimum is not None and (v <= minimum if strict_minimum else v < minimum)
+    high = maximum is not None and (v >= maximum if strict_maximum else v > maximum)
+    if low or high:
+        what = _range_text(minimum, maximum, strict_minimum, strict_maximum)
+        raise InputError(f"{name} must {what}; found {v!r}")
+    return v
+
+
+def as_probability(name: str, value: Any, *, strict: bool = False) -> float:
+    """Return ``value`` as a probability: a finite float in ``[0, 1]`` (``(0, 1)`` if strict).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    value : Any
+        A real number; strings and booleans are rejected.
+    strict : bool, optional
+        Exclude 0 and 1 (a confidence level).
+
+    Returns
+    -------
+    float
+        The probability.
+
+    Raises
+    ------
+    InputError
+        If ``value`` is not a real number.
+    NonFiniteError
+        If ``value`` is NaN or infinite.
+    ProbabilityError
+        If ``value`` lies outside the interval.
+    """
+    v = _real(name, value)
+    if (v <= 0.0 or v >= 1.0) if strict else not 0.0 <= v <= 1.0:
+        interval = "(0, 1)" if strict else "[0, 1]"
+        raise ProbabilityError(f"{name} must lie in {interval}; found {v!r}")
     return v
 
 
@@ -110,18 +252,48 @@ def as_seed(name: str, value: Any) -> int | np.random.Generator | None:
     value : Any
         ``None`` (fresh entropy), an integer ``>= 0`` (not a boolean) or a
         :class:`numpy.random.Generator`.
+
+    Returns
+    -------
+    int, numpy.random.Generator or None
+        The seed (a numpy integer becomes an int).
+
+    Raises
+    ------
+    InputError
+        For anything else, a negative integer included.
     """
     if value is None or isinstance(value, np.random.Generator):
         return value
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, np.integer))
+        or value < 0
+    ):
         raise InputError(
-            f"{name} must be None, an integer >= 0 or a numpy.random.Generator; found {value!r}"
-        )
-    if value < 0:
-        raise InputError(
-            f"{name} must be None, an integer >= 0 or a numpy.random.Generator; found {value}"
+            f"{name} must be None, an integer >= 0 or a numpy.random.Generator; "
+            f"found {describe(value)}"
         )
     return int(value)
+
+
+def as_rng(name: str, value: Any) -> np.random.Generator:
+    """A :class:`numpy.random.Generator` from a seed accepted by :func:`as_seed`.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    value : Any
+        ``None``, an integer ``>= 0`` or a Generator (returned as is, not copied).
+
+    Returns
+    -------
+    numpy.random.Generator
+        ``numpy.random.default_rng(value)``; the same int gives the same numbers.
+    """
+    seed = as_seed(name, value)
+    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
 def as_matrix(name: str, value: Any, shape: tuple[int, int] | None = None) -> FloatArray:
@@ -199,21 +371,53 @@ def check_positive_diagonal(name: str, mat: FloatArray) -> FloatArray:
 
 
 def check_probabilities(name: str, values: FloatArray) -> FloatArray:
-    """Check every entry lies in [0, 1]."""
+    """Check every entry of a float array (from :func:`as_float_array`) lies in [0, 1].
+
+    Raises
+    ------
+    ProbabilityError
+        Naming the first entry outside ``[0, 1]``.
+    """
     if np.any(values < 0.0) or np.any(values > 1.0):
-        bad = values[(values < 0.0) | (values > 1.0)].ravel()[0]
-        raise ProbabilityError(
-            f"{name} must lie in [0, 1] (delivery probabilities); found {bad:.6g}"
-        )
+        bad = float(values[(values < 0.0) | (values > 1.0)].ravel()[0])
+        raise ProbabilityError(f"{name} must lie in [0, 1] (probabilities); found {bad!r}")
     return values
 
 
 def as_int(name: str, value: Any, *, minimum: int) -> int:
-    """Return ``value`` as an int >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InputError(f"{name} must be an integer >= {minimum}; found {value!r}")
-    if value < minimum:
-        raise InputError(f"{name} must be an integer >= {minimum}; found {value}")
+    """Return ``value`` as an int >= ``minimum``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    value : Any
+        An ``int`` or numpy integer (not a boolean, not ``2.0``, not ``'2'``).
+    minimum : int
+        Smallest accepted value.
+
+    Returns
+    -------
+    int
+        The value.
+
+    Raises
+    ------
+    NonFiniteError
+        If ``value`` is a NaN or infinite float.
+    InputError
+        For any other non-integer or a value below ``minimum``.
+    """
+    if isinstance(value, (float, np.floating)) and not math.isfinite(value):
+        raise NonFiniteError(
+            f"{name} must be an integer >= {minimum}; found {describe(value)}"
+        )
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, np.integer))
+        or value < minimum
+    ):
+        raise InputError(f"{name} must be an integer >= {minimum}; found {describe(value)}")
     return int(value)
 
 
@@ -223,7 +427,7 @@ def as_bool(name: str, value: Any) -> bool:
     ``bool("no")`` is ``True``: flags are never coerced from other types.
     """
     if not isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{name} must be True or False; found {value!r}")
+        raise InputError(f"{name} must be True or False; found {describe(value)}")
     return bool(value)
 
 

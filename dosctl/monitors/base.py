@@ -27,7 +27,6 @@ are one concept; the monitors themselves live in their own modules.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Self
@@ -35,9 +34,19 @@ from typing import TYPE_CHECKING, Any, Literal, Self
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import FloatArray, as_float_array, as_int, check_probabilities
+from .._validate import (
+    FloatArray,
+    as_bool,
+    as_float,
+    as_float_array,
+    as_int,
+    as_probability,
+    as_rng,
+    as_seed,
+    check_probabilities,
+)
 from ..detection import DetectionRegion
-from ..errors import DimensionError, InputError, ProbabilityError
+from ..errors import DimensionError, InputError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -65,85 +74,7 @@ DEFAULT_CONFIDENCE = 0.99
 _BATCH = 4096
 
 
-# ---------------------------------------------------------------------- validation helpers
-def real_scalar(
-    name: str,
-    value: Any,
-    *,
-    minimum: float | None = None,
-    maximum: float | None = None,
-    open_minimum: bool = False,
-) -> float:
-    """Return ``value`` as a finite float, rejecting bool, str and non-numbers.
-
-    Parameters
-    ----------
-    name : str
-        Argument name used in the error message.
-    value : Any
-        The value to check.
-    minimum, maximum : float, optional
-        Inclusive bounds (``minimum`` exclusive when ``open_minimum``).
-    open_minimum : bool, optional
-        Make ``minimum`` a strict bound.
-
-    Returns
-    -------
-    float
-        The value.
-
-    Raises
-    ------
-    InputError
-        If ``value`` is not a real number, not finite, or out of range.
-    """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
-        raise InputError(f"{name} must be a real number; found {type(value).__name__} {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise InputError(f"{name} must be finite; found {x!r}")
-    rng = f"in [{minimum}, {maximum}]" if minimum is not None and maximum is not None else ""
-    if minimum is not None and (x <= minimum if open_minimum else x < minimum):
-        op = ">" if open_minimum else ">="
-        raise InputError(f"{name} must be {rng or op + ' ' + str(minimum)}; found {x!r}")
-    if maximum is not None and x > maximum:
-        raise InputError(f"{name} must be {rng or '<= ' + str(maximum)}; found {x!r}")
-    return x
-
-
-def real_array(name: str, value: Any) -> FloatArray:
-    """Return ``value`` as a finite float array, rejecting bool and string entries.
-
-    Parameters
-    ----------
-    name : str
-        Argument name used in the error message.
-    value : Any
-        A real number or array-like of real numbers.
-
-    Returns
-    -------
-    ndarray
-        The values as floats.
-
-    Raises
-    ------
-    InputError
-        For bool, str or other non-numeric input, or non-finite entries.
-    """
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError) as exc:  # ragged lists
-        raise InputError(f"{name} must be numeric; found {type(value).__name__}: {exc}") from None
-    if raw.dtype.kind not in "iuf":
-        raise InputError(
-            f"{name} must be real numbers; found dtype {raw.dtype} ({type(value).__name__})"
-        )
-    return as_float_array(name, raw)
-
-
+# ---------------------------------------------------------------------- channel parsing
 def resolve_nominal(nominal: Any) -> tuple[FloatArray, bool]:
     """Nominal delivery means and channel model from a float, a sequence or a region.
 
@@ -171,7 +102,7 @@ def resolve_nominal(nominal: Any) -> tuple[FloatArray, bool]:
         mu = np.array(nominal.delivery, dtype=float)
         shared = nominal.shared
     else:
-        arr = real_array("nominal", nominal)
+        arr = as_float_array("nominal", nominal)
         if arr.ndim > 1:
             raise DimensionError(
                 "nominal must be a float (shared channel) or a 1-D sequence (independent "
@@ -214,7 +145,7 @@ def schedule_table(schedule: Any, dim: int, shared: bool, steps: int) -> FloatAr
     ProbabilityError
         If a mean lies outside ``[0, 1]``.
     """
-    arr = real_array("schedule", schedule)
+    arr = as_float_array("schedule", schedule)
     if arr.ndim == 0:
         table = np.broadcast_to(arr, (steps, dim))
     elif arr.ndim == 1:
@@ -238,29 +169,6 @@ def schedule_table(schedule: Any, dim: int, shared: bool, steps: int) -> FloatAr
         raise DimensionError(f"schedule must have at most 2 axes; found shape {arr.shape}")
     check_probabilities("schedule", np.asarray(table))
     return np.array(table, dtype=float)
-
-
-def make_rng(seed: Any) -> np.random.Generator:
-    """A :class:`numpy.random.Generator` from an int seed (or a Generator, used as is).
-
-    Parameters
-    ----------
-    seed : int or numpy.random.Generator
-        Seed ``>= 0``; the same seed gives the same numbers.
-
-    Returns
-    -------
-    numpy.random.Generator
-        The generator.
-
-    Raises
-    ------
-    InputError
-        If ``seed`` is neither.
-    """
-    if isinstance(seed, np.random.Generator):
-        return seed
-    return np.random.default_rng(as_int("seed", seed, minimum=0))
 
 
 def clopper_pearson(
@@ -403,11 +311,11 @@ class DeliveryMonitor(ABC):
 
     def __init__(self, nominal: Any, threshold: Any, scale: Any = None) -> None:
         self._mu, self._shared = resolve_nominal(nominal)
-        self._threshold = real_scalar("threshold", threshold, minimum=0.0)
+        self._threshold = as_float("threshold", threshold, minimum=0.0)
         if scale is None:
             sc: FloatArray = np.ones(self._mu.size)
         else:
-            sc = real_array("scale", scale)
+            sc = as_float_array("scale", scale)
             if sc.ndim > 1 or (sc.ndim == 1 and sc.size != self._mu.size):
                 raise DimensionError(
                     f"scale must be a float or have one entry per channel (length "
@@ -711,7 +619,7 @@ class DeliveryMonitor(ABC):
         cumulative: bool = True,
         method: Literal["auto", "exact", "monte_carlo"] = "auto",
         realizations: int = DEFAULT_REALIZATIONS,
-        seed: int | np.random.Generator = 0,
+        seed: int | np.random.Generator | None = 0,
         confidence: float = DEFAULT_CONFIDENCE,
     ) -> AlarmProbability:
         """Probability that the monitor has alarmed by step ``k`` (or alarms at step ``k``).
@@ -735,7 +643,7 @@ class DeliveryMonitor(ABC):
             otherwise; ``"exact"`` raises if not available.
         realizations : int, optional
             Monte Carlo runs (default 20000).
-        seed : int or numpy.random.Generator, optional
+        seed : int, numpy.random.Generator or None, optional
             Monte Carlo seed (default 0); the same seed gives the same numbers.
         confidence : float, optional
             Level of the Monte Carlo interval (default 0.99).
@@ -754,8 +662,7 @@ class DeliveryMonitor(ABC):
             For a bad ``schedule``.
         """
         steps = as_int("steps", steps, minimum=1)
-        if not isinstance(cumulative, bool):
-            raise InputError(f"cumulative must be a bool; found {cumulative!r}")
+        cumulative = as_bool("cumulative", cumulative)
         if method not in ("auto", "exact", "monte_carlo"):
             raise InputError(f"method must be 'auto', 'exact' or 'monte_carlo'; found {method!r}")
         table = schedule_table(schedule, self.dim, self._shared, steps)
@@ -775,11 +682,10 @@ class DeliveryMonitor(ABC):
                     "space too large or not finite); use method='auto' or 'monte_carlo'"
                 )
         realizations = as_int("realizations", realizations, minimum=1)
-        confidence = real_scalar("confidence", confidence, minimum=0.0, open_minimum=True)
-        if confidence >= 1.0:
-            raise ProbabilityError(f"confidence must lie in (0, 1); found {confidence!r}")
+        confidence = as_probability("confidence", confidence, strict=True)
+        seed = as_seed("seed", seed)
         seed_val = None if isinstance(seed, np.random.Generator) else seed
-        rng = make_rng(seed)
+        rng = as_rng("seed", seed)
         delivered = self.simulate_deliveries(table, realizations, rng)
         alarms = self.run(delivered)
         return monte_carlo_result(alarms, cumulative, confidence, seed_val)

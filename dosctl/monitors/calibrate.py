@@ -31,16 +31,14 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from .._validate import as_int
-from ..errors import InputError, ProbabilityError
+from .._validate import as_bool, as_float, as_int, as_probability, as_rng
+from ..errors import InputError
 from .base import (
     DEFAULT_CONFIDENCE,
     DEFAULT_REALIZATIONS,
     DeliveryMonitor,
     Method,
-    make_rng,
     monte_carlo_result,
-    real_scalar,
     schedule_table,
 )
 
@@ -141,7 +139,7 @@ def calibrate(
     *,
     method: Literal["auto", "exact", "monte_carlo"] = "auto",
     realizations: int = DEFAULT_REALIZATIONS,
-    seed: int | np.random.Generator = 0,
+    seed: int | np.random.Generator | None = 0,
     confidence: float = DEFAULT_CONFIDENCE,
     tol: float = 1e-6,
 ) -> Calibration:
@@ -164,7 +162,7 @@ def calibrate(
         Carlo otherwise.
     realizations : int, optional
         Monte Carlo runs (default 20000).
-    seed : int or numpy.random.Generator, optional
+    seed : int, numpy.random.Generator or None, optional
         Monte Carlo seed (default 0).
     confidence : float, optional
         Level of the Monte Carlo interval (default 0.99).
@@ -198,15 +196,12 @@ def calibrate(
             "monitor_family must be a DeliveryMonitor or a callable threshold -> "
             f"DeliveryMonitor; found {type(monitor_family).__name__}"
         )
-    beta = real_scalar("false_alarm", false_alarm)
-    if not 0.0 <= beta <= 1.0:
-        raise ProbabilityError(f"false_alarm must lie in [0, 1]; found {beta!r}")
+    beta = as_probability("false_alarm", false_alarm)
     steps = as_int("steps", steps, minimum=1)
-    if not isinstance(per_step, bool):
-        raise InputError(f"per_step must be a bool; found {per_step!r}")
+    per_step = as_bool("per_step", per_step)
     if method not in ("auto", "exact", "monte_carlo"):
         raise InputError(f"method must be 'auto', 'exact' or 'monte_carlo'; found {method!r}")
-    tol = real_scalar("tol", tol, minimum=0.0, open_minimum=True)
+    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
     template = _member(make, 0.0)
 
     if method != "monte_carlo":
@@ -230,11 +225,9 @@ def calibrate(
                     "use method='auto' or 'monte_carlo'"
                 ) from None
     realizations = as_int("realizations", realizations, minimum=1)
-    confidence = real_scalar("confidence", confidence, minimum=0.0, open_minimum=True)
-    if confidence >= 1.0:
-        raise ProbabilityError(f"confidence must lie in (0, 1); found {confidence!r}")
+    confidence = as_probability("confidence", confidence, strict=True)
     table = schedule_table(template.nominal, template.dim, template.shared, steps)
-    delivered = template.simulate_deliveries(table, realizations, make_rng(seed))
+    delivered = template.simulate_deliveries(table, realizations, as_rng("seed", seed))
 
     def mc_rate(mon: DeliveryMonitor) -> tuple[float, float, float]:
         res = monte_carlo_result(mon.run(delivered), not per_step, confidence, None)

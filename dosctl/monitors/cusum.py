@@ -37,9 +37,9 @@ from typing import Any, Self
 
 import numpy as np
 
-from .._validate import FloatArray, as_int
+from .._validate import FloatArray, as_float, as_int
 from ..detection import COUNT_TOL
-from .base import BoolArray, DeliveryMonitor, IntArray, real_scalar
+from .base import BoolArray, DeliveryMonitor, IntArray
 
 __all__ = ["CusumMonitor", "lattice_denominator"]
 
@@ -108,7 +108,7 @@ class CusumMonitor(DeliveryMonitor):
         max_states: int = MAX_CUSUM_STATES,
         scale: Any = None,
     ) -> None:
-        self.drift = real_scalar("drift", drift, minimum=0.0)
+        self.drift = as_float("drift", drift, minimum=0.0)
         self.max_denominator = as_int("max_denominator", max_denominator, minimum=1)
         self.max_states = as_int("max_states", max_states, minimum=1)
         super().__init__(nominal, threshold, scale)

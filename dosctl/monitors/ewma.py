@@ -22,8 +22,8 @@ from typing import Any, Self
 
 import numpy as np
 
-from .._validate import FloatArray, as_int
-from .base import BoolArray, DeliveryMonitor, IntArray, real_scalar
+from .._validate import FloatArray, as_float, as_int
+from .base import BoolArray, DeliveryMonitor, IntArray
 
 __all__ = ["EWMAMonitor"]
 
@@ -63,7 +63,7 @@ class EWMAMonitor(DeliveryMonitor):
         max_states: int = MAX_EWMA_STATES,
         scale: Any = None,
     ) -> None:
-        self.lam = real_scalar("lam", lam, minimum=0.0, maximum=1.0, open_minimum=True)
+        self.lam = as_float("lam", lam, minimum=0.0, maximum=1.0, strict_minimum=True)
         self.max_states = as_int("max_states", max_states, minimum=1)
         super().__init__(nominal, threshold, scale)
 

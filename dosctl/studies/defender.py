@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from .._validate import as_int
+from .._validate import as_bool, as_float, as_int, as_probability, as_rng
 from ..attacks.iid import iid_attack
 from ..config import SystemConfig, load_system
 from ..detection import DetectionRegion
@@ -58,7 +58,7 @@ from ..monitors import (
     calibrate,
 )
 from ..protocols import as_protocol
-from ._common import ok_rows, probability, relative_gain
+from ._common import ok_rows, relative_gain
 from .study import Study
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -226,8 +226,8 @@ def make_monitor(
             region, threshold, window=_integral("parameter", parameter, 1), scale=scale
         )
     if fam == "ewma":
-        return EWMAMonitor(region, threshold, lam=float(parameter), scale=scale)
-    return CusumMonitor(region, threshold, drift=float(parameter), scale=scale)
+        return EWMAMonitor(region, threshold, lam=as_float("parameter", parameter), scale=scale)
+    return CusumMonitor(region, threshold, drift=as_float("parameter", parameter), scale=scale)
 
 
 def _integral(name: str, value: Any, minimum: int) -> int:
@@ -313,17 +313,16 @@ def defender_point(
     if channel not in cfg.designs:
         raise InputError(f"channel must be one of {cfg.channels}; found {channel!r}")
     proto = as_protocol(protocol)
-    beta = probability("false_alarm", false_alarm)
+    beta = as_probability("false_alarm", false_alarm)
     T = as_int("steps", steps, minimum=1)
     if budget is not None and not (isinstance(budget, float) and math.isnan(budget)):
-        budget = probability("budget", budget)
+        budget = as_probability("budget", budget)
     else:
         budget = None
     names = _families(families)
-    if not isinstance(scaled, (bool, np.bool_)):
-        raise InputError(f"scaled must be True or False; found {scaled!r}")
+    scaled = as_bool("scaled", scaled)
     design, region = cfg.designs[channel], cfg.region(channel)
-    rng = np.random.default_rng(seed)
+    rng = as_rng("seed", seed)
     cal_seed, attack_seed, catch_seed = (int(s) for s in rng.integers(0, 2**63 - 1, size=3))
 
     def member(h: float) -> DeliveryMonitor:
@@ -426,8 +425,8 @@ def defender_grid(
         if ch not in cfg.designs:
             raise InputError(f"channels must be among {cfg.channels}; found {ch!r}")
     protos = [as_protocol(p).value for p in protocols]
-    mons = [(_family(f), float(p)) for f, p in monitors]
-    rates = [probability("false_alarm", b) for b in false_alarms]
+    mons = [(_family(f), as_float("monitor parameter", p)) for f, p in monitors]
+    rates = [as_probability("false_alarm", b) for b in false_alarms]
     fams = ",".join(_families(tuple(families)))
     T = as_int("steps", steps, minimum=1)
     if not (chans and protos and mons and rates):

@@ -70,7 +70,7 @@ from ..detection import DetectionRegion
 from ..errors import InputError
 from ..moments import expected_closed_loop_cost
 from ..protocols import Protocol, as_protocol
-from ._common import ok_rows, paper_system, positive
+from ._common import ok_rows, paper_system
 from .study import Study
 
 #: Burn-in of the running-mean reading: the monitor's of ``dosctl reproduce`` (its
@@ -319,7 +319,8 @@ def fit_point(
         raise InputError(f"reading must be one of {FIT_READINGS}; found {reading!r}")
     N = as_int("horizon", horizon, minimum=1)
     T = as_int("steps", steps, minimum=1)
-    psi_v, omega_v = positive("psi", psi), positive("omega", omega)
+    psi_v = as_float("psi", psi, minimum=0.0, strict_minimum=True)
+    omega_v = as_float("omega", omega, minimum=0.0, strict_minimum=True)
     ang = as_float("angle", angle)
     b = as_int("burn_in", burn_in, minimum=0)
     coef, feasible = _coefficients(reading, N, T, psi_v, omega_v, ang, b)

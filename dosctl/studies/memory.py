@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import as_int
+from .._validate import as_float, as_int, as_probability
 from ..attacks.exact import best_attacks, exact_attack_quadratic
 from ..attacks.nonstationary import nonstationary_attack
 from ..channel import Channel
@@ -29,7 +29,7 @@ from ..detection import DetectionRegion
 from ..errors import InputError
 from ..moments import expected_closed_loop_cost
 from ..protocols import Protocol, as_protocol
-from ._common import ok_rows, paper_system, positive, probability, relative_gain
+from ._common import ok_rows, paper_system, relative_gain
 from .study import Study
 
 __all__ = [
@@ -167,9 +167,9 @@ def memory_gain_point(
     p = as_protocol(protocol)
     if channel not in _CHANNELS:
         raise InputError(f"channel must be one of {_CHANNELS}; found {channel!r}")
-    mu = probability("delivery", delivery)
-    mu2 = None if delivery2 is None else probability("delivery2", delivery2)
-    eps = positive("epsilon", epsilon)
+    mu = as_probability("delivery", delivery)
+    mu2 = None if delivery2 is None else as_probability("delivery2", delivery2)
+    eps = as_float("epsilon", epsilon, minimum=0.0, strict_minimum=True)
     N = as_int("horizon", horizon, minimum=1)
     design, chan = _memory_design(channel, mu, mu2, N)
     x = design.plant.x_mean
