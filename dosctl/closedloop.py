@@ -53,14 +53,15 @@ from ._validate import (
     FloatArray,
     as_float_array,
     as_int,
-    as_seed,
+    as_probability,
+    as_rng,
     check_probabilities,
     ensure_instance,
 )
 from .channel import Channel
 from .design import MPCDesign, parse_design_protocol
 from .detection import DetectionRegion, Monitor, MonitorResult, check_region
-from .errors import DimensionError, InputError, ProbabilityError
+from .errors import DimensionError, InputError
 from .protocols import Protocol
 
 __all__ = [
@@ -195,12 +196,7 @@ class Simulation:
         (float, float)
             ``mean -/+ z s / sqrt(R)``, ``s`` the sample standard deviation (``ddof = 1``).
         """
-        if (
-            isinstance(level, bool)
-            or not isinstance(level, (int, float, np.integer, np.floating))
-            or not 0.0 < level < 1.0
-        ):
-            raise ProbabilityError(f"level must lie in (0, 1); found {level!r}")
+        level = as_probability("level", level, strict=True)
         c = self.cumulative_cost[:, -1]
         R = c.shape[0]
         mean = float(np.mean(c))
@@ -458,7 +454,7 @@ def _entrance(
     """Parse every argument of :func:`simulate` once."""
     steps = as_int("steps", steps, minimum=1)
     R = as_int("realizations", realizations, minimum=1)
-    rng = np.random.default_rng(as_seed("seed", seed))
+    rng = as_rng("seed", seed)
     design = ensure_instance("design", design, MPCDesign)
     X0 = _as_x0(design, x0, R)
     st = _setup(design, protocol, attack, steps, region, X0)

@@ -338,14 +338,16 @@ def sweep(
     import pandas as pd
     from tqdm import tqdm
 
+    from ._validate import as_bool, as_int
+
     points = sweep_points(grid)
     keys = [_key(p) for p in points]
     if len(set(keys)) != len(keys):
         raise InputError("grid has repeated points; every point must be distinct")
     out_path = Path(out) if out is not None else None
     journal = out_path.with_name(out_path.name + ".journal.jsonl") if out_path else None
-    if not isinstance(resume, bool):
-        raise InputError(f"resume must be True or False; found {resume!r}")
+    resume = as_bool("resume", resume)
+    seed = as_int("seed", seed, minimum=0)  # a base seed: recorded in the journal
     origin = _origin(analysis, keys, seed)
     if out_path is not None and journal is not None:
         _check_out(out_path)

@@ -59,11 +59,11 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from .._validate import FloatArray, as_int
+from .._validate import FloatArray, as_int, as_probability
 from ..boxqp.solve import _single_thread_blas
 from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
-from ..errors import DimensionError, InputError, ProbabilityError
+from ..errors import DimensionError, InputError
 from ..monitors import AlarmProbability, DeliveryMonitor
 from ..monitors.base import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS
 from ..protocols import Protocol
@@ -212,16 +212,7 @@ class BudgetedAttack:
 
 # =========================================================================== checks
 def _check_budget(budget: Any) -> float | None:
-    if budget is None:
-        return None
-    if isinstance(budget, (bool, np.bool_)) or not isinstance(
-        budget, (int, float, np.integer, np.floating)
-    ):
-        raise InputError(f"budget must be None or a number in [0, 1]; found {budget!r}")
-    b = float(budget)
-    if not 0.0 <= b <= 1.0:  # also rejects nan
-        raise ProbabilityError(f"budget must lie in [0, 1] (an alarm probability); found {b!r}")
-    return b
+    return None if budget is None else as_probability("budget", budget)
 
 
 def _check_families(families: Any) -> tuple[str, ...]:

@@ -98,10 +98,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import FloatArray, as_float_array
+from .._validate import FloatArray, as_probability
 from ..design import MPCDesign
 from ..detection import DetectionRegion, EpsilonSchedule
-from ..errors import DimensionError, InputError, ProbabilityError
+from ..errors import InputError
 from ..protocols import Protocol
 from .alarm.grid import grid_search
 from .alarm.polynomial import combine, log_survival
@@ -231,17 +231,7 @@ class DetectionAwareAttack:
 
 # =========================================================================== helpers
 def _check_budget(budget: Any) -> float:
-    if isinstance(budget, bool):
-        raise InputError(f"budget must be a number in [0, 1]; found {budget!r}")
-    b = as_float_array("budget", budget)
-    if b.ndim != 0:
-        raise DimensionError(f"budget must be a scalar in [0, 1]; found shape {b.shape}")
-    value = float(b)
-    if not 0.0 <= value <= 1.0:
-        raise ProbabilityError(
-            f"budget must lie in [0, 1] (a probability of alarm); found {value:.6g}"
-        )
-    return value
+    return as_probability("budget", budget)
 
 
 def _solve(

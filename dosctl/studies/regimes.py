@@ -46,13 +46,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import as_int
+from .._validate import as_float, as_int, as_probability
 from ..attacks.iid import iid_attack, scalar_attack_term
 from ..design import MPCDesign
 from ..detection import DetectionRegion
 from ..errors import InputError
 from ..protocols import as_protocol
-from ._common import ok_rows, paper_system, positive, probability, relative_gain
+from ._common import ok_rows, paper_system, relative_gain
 from .study import Study
 
 __all__ = [
@@ -158,10 +158,10 @@ def regime_point(
         unknown protocol).
     """
     del seed  # deterministic point
-    r = positive("ratio", ratio)
+    r = as_float("ratio", ratio, minimum=0.0, strict_minimum=True)
     N = as_int("horizon", horizon, minimum=1)
-    mu = probability("delivery", delivery)
-    eps = positive("epsilon", epsilon)
+    mu = as_probability("delivery", delivery)
+    eps = as_float("epsilon", epsilon, minimum=0.0, strict_minimum=True)
     p = as_protocol(protocol)
     design = _regime_design(r, N, mu)
     region = DetectionRegion(mu, eps)
