@@ -12,6 +12,7 @@ same wording at every public entrance):
   (a string)``).  Arrays use :func:`as_float_array` (``must be numeric``).
 * **NaN and infinity** raise :class:`NonFiniteError` (``must be finite`` for a scalar,
   ``must have finite entries`` for an array), before any range check.
+* **A sequence where one number goes** (``[0.1, 0.2]``) raises :class:`DimensionError`.
 * **Ranges** of a real number raise :class:`InputError` (``must be >= 0``, ``must lie in
   (0, 1]``); **probabilities** (:func:`as_probability`, :func:`check_probabilities`) outside
   ``[0, 1]`` raise :class:`ProbabilityError` (``must lie in [0, 1]``).
@@ -157,6 +158,12 @@ def _real(name: str, value: Any) -> float:
     """``value`` as a finite float: a real number, never a string or a boolean."""
     if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
         value = value[()]
+    if isinstance(value, (list, tuple, np.ndarray)):
+        try:
+            found = f"a sequence of shape {np.shape(value)}"
+        except ValueError:  # ragged
+            found = f"a {type(value).__name__} of {len(value)} items"
+        raise DimensionError(f"{name} must be a real number (one value); found {found}")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, _REAL_TYPES):
         raise InputError(f"{name} must be a real number; found {describe(value)}")
     v = float(value)
@@ -197,6 +204,8 @@ def as_float(
     ------
     InputError
         If ``value`` is not a real number or lies out of range.
+    DimensionError
+        If ``value`` is a sequence or an array with an axis.
     NonFiniteError
         If ``value`` is NaN or infinite.
     """

@@ -19,22 +19,24 @@ inputs, :math:`V_k = \nu_k I`), a diagonal ``M = diag(mu_1, ..., mu_m)`` is ``m`
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._validate import FloatArray, as_float_array, as_int, check_probabilities
 from .errors import DimensionError, InputError
 
 __all__ = ["Channel", "ChannelLike", "DeliverySpec"]
 
-#: A delivery specification: None or "nominal", a float, an (m,) array, an (N, m) schedule,
-#: a flat (N m,) time-major vector, or (shared channel) a (steps,) per-step sequence.
-DeliverySpec = Any
+#: A delivery specification (:meth:`Channel.table`): None or "nominal", a float, an (m,)
+#: array, an (N, m) schedule, a flat (N m,) time-major vector, or (shared channel) a (steps,)
+#: per-step sequence.  Its shape is checked at run time, its kind by mypy.
+DeliverySpec: TypeAlias = Literal["nominal"] | float | ArrayLike | None
 
-#: What a plant accepts as its channel: a :class:`Channel`, a float (one shared channel) or a
-#: length-m sequence (independent channels).
-ChannelLike = Any
+#: What a plant accepts as its channel (:meth:`Channel.coerce`): a :class:`Channel`, a float
+#: (one shared channel) or a length-m sequence (independent channels).
+ChannelLike: TypeAlias = "Channel | float | Sequence[float] | FloatArray"
 
 
 def _readonly(arr: FloatArray) -> FloatArray:

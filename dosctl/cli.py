@@ -276,9 +276,9 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     from ._io import prepare_output_folder, save_figure_atomic, write_text_atomic
     from .config import load_system
     from .studies.defender import (
+        ALL_MONITORS,
         ATTACK_FAMILIES,
         CLI_MONITORS,
-        DEFAULT_MONITORS,
         defender_grid,
         defender_study,
         frontier_table,
@@ -301,7 +301,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     grid = defender_grid(
         channels=channels,
         protocols=[args.protocol] if args.protocol else ("udp", "tcp"),
-        monitors=DEFAULT_MONITORS if args.monitors == "all" else CLI_MONITORS,
+        monitors=ALL_MONITORS if args.monitors == "all" else CLI_MONITORS,
         false_alarms=args.false_alarm,
         steps=steps,
         budget=args.budget,

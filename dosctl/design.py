@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 
@@ -36,7 +36,7 @@ __all__ = ["AttackQuadratic", "MPCDesign", "parse_design_protocol", "prediction_
 
 #: An attack argument: None (nominal), a float, an (m,) array or an (N, m) schedule
 #: (see :meth:`dosctl.Channel.table`).
-AttackLike = DeliverySpec
+AttackLike: TypeAlias = DeliverySpec
 
 
 def prediction_matrices(

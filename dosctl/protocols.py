@@ -12,15 +12,14 @@ __all__ = ["Protocol", "as_protocol"]
 class Protocol(StrEnum):
     """Acknowledgement model of the actuation channel.
 
-    ``TCP``: deliveries are acknowledged (information set F_k, law G_F).
-    ``UDP``: deliveries are not acknowledged (information set G_k, law G_G).
+    ``TCP``: deliveries are acknowledged (information set F_k, law G_F); the paper's
+    "TCP-like".  ``UDP``: deliveries are not acknowledged (information set G_k, law G_G); the
+    paper's "UDP-like".  ``str()`` is the value, ``"tcp"`` or ``"udp"``: the one string of every
+    table, CSV and repr (docs/glossary.md).
     """
 
     TCP = "tcp"
     UDP = "udp"
-
-    def __str__(self) -> str:
-        return f"{self.value.upper()}-like"
 
 
 def as_protocol(protocol: Protocol | str) -> Protocol:
@@ -29,7 +28,8 @@ def as_protocol(protocol: Protocol | str) -> Protocol:
     Parameters
     ----------
     protocol : Protocol or str
-        ``"tcp"``, ``"udp"``, ``"TCP-like"``, ... or a :class:`Protocol`.
+        ``"tcp"``, ``"udp"``, the paper's ``"TCP-like"``/``"UDP-like"`` (any case) or a
+        :class:`Protocol`.
 
     Raises
     ------

@@ -51,8 +51,8 @@ def test_exact_cost_beside_the_model(tmp_path: Path) -> None:
     attacks = tables["attacks"].set_index("protocol")
     design = load_system(p).designs["lossy"]
     x = np.array([1.0])
-    for protocol, name in (("udp", "UDP-like"), ("tcp", "TCP-like")):
-        row = attacks.loc[name]
+    for protocol in ("udp", "tcp"):
+        row = attacks.loc[protocol]
         nominal = np.full(3, 0.3)
         assert row["nominal exact cost"] == pytest.approx(
             _brute_force(design, protocol, x, nominal), rel=1e-12)
@@ -60,7 +60,7 @@ def test_exact_cost_beside_the_model(tmp_path: Path) -> None:
         assert row["iid exact cost"] == pytest.approx(
             _brute_force(design, protocol, x, alpha), rel=1e-12)
     # UDP-like on one channel: the model is the expectation; TCP-like: the model is far below
-    udp, tcp = attacks.loc["UDP-like"], attacks.loc["TCP-like"]
+    udp, tcp = attacks.loc["udp"], attacks.loc["tcp"]
     assert udp["nominal cost"] == pytest.approx(udp["nominal exact cost"], rel=1e-12)
     assert tcp["nominal exact cost"] > 2.0 * tcp["nominal cost"]
 
@@ -69,9 +69,9 @@ def test_paper_system_exact_columns() -> None:
     attacks = analyse_system()["attacks"]
     indep = attacks[attacks["channel"] == "independent"].set_index("protocol")
     for col in ("nominal", "iid", "nonstationary"):
-        assert indep.loc["UDP-like", f"{col} exact cost"] == pytest.approx(
-            indep.loc["UDP-like", f"{col} cost"], rel=1e-10)
-        assert indep.loc["TCP-like", f"{col} exact cost"] > indep.loc["TCP-like", f"{col} cost"]
+        assert indep.loc["udp", f"{col} exact cost"] == pytest.approx(
+            indep.loc["udp", f"{col} cost"], rel=1e-10)
+        assert indep.loc["tcp", f"{col} exact cost"] > indep.loc["tcp", f"{col} cost"]
 
 
 UNSTABLE = SCALAR.replace("A = [[2.0]]", "A = [[1.5]]").replace("Psi = [[0.1]]",

@@ -150,7 +150,7 @@ def test_table_agrees_on_the_paper_system(channel, use_x):
     d = load_system().designs[channel]
     table = cost_increase_table(d, d.plant.x_mean if use_x else None)
     assert table["agree"].all()
-    assert set(table["protocol"]) == {"UDP-like", "TCP-like"}
+    assert set(table["protocol"]) == {"udp", "tcp"}
     n_cond = table["quantity"].str.startswith("condition").sum()
     assert n_cond == (4 if channel == "shared" else 2)
 

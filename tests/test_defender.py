@@ -23,7 +23,7 @@ from dosctl.errors import InputError
 from dosctl.monitors import CusumMonitor, EWMAMonitor, RunningMeanMonitor, WindowMonitor
 from dosctl.studies import defender
 from dosctl.studies.defender import (
-    DEFAULT_MONITORS,
+    ALL_MONITORS,
     defender_grid,
     defender_point,
     defender_study,
@@ -84,7 +84,7 @@ def test_scaled_thresholds_follow_the_delivery_standard_deviation() -> None:
 def test_default_grid_covers_both_channels_protocols_and_every_monitor() -> None:
     pts = defender_grid()
     # 12 members per channel and protocol, plus the scaled running mean on independent channels
-    assert len(pts) == 2 * len(DEFAULT_MONITORS) + 2 * (len(DEFAULT_MONITORS) + 1)
+    assert len(pts) == 2 * len(ALL_MONITORS) + 2 * (len(ALL_MONITORS) + 1)
     assert {p["channel"] for p in pts} == {"shared", "independent"}
     assert {p["protocol"] for p in pts} == {"udp", "tcp"}
     assert {p["monitor"] for p in pts} == set(defender.MONITOR_FAMILIES)

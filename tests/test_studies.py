@@ -137,9 +137,9 @@ def test_classify_regime_and_bad_points() -> None:
         st.classify_regime(0.7, 0.4, 0.6)
     with pytest.raises(InputError, match="lower < upper"):
         st.classify_regime(0.5, 0.5, 0.5)
-    with pytest.raises(InputError, match="epsilon must be a positive finite number; found 0.0"):
+    with pytest.raises(InputError, match="epsilon must be > 0; found 0.0"):
         st.regime_point(1.0, 5, 0.7, 0.0, "udp")
-    with pytest.raises(InputError, match=r"delivery must be a probability in \[0, 1\]"):
+    with pytest.raises(InputError, match=r"delivery must lie in \[0, 1\]; found 1.5"):
         st.regime_point(1.0, 5, 1.5, 0.1, "udp")
     with pytest.raises(ProtocolError):
         st.regime_point(1.0, 5, 0.7, 0.1, "quic")

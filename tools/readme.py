@@ -93,7 +93,7 @@ def findings_block() -> str:
         })
     crit = [{
         "channel": ch,
-        "protocol": f"{p.upper()}-like",
+        "protocol": p,
         "model cost at X0": d.expected_cost(p),
         "exact cost at X0": d.exact_expected_cost(p),
         "critical delivery (mean-square)": critical_delivery(d, p),

@@ -722,7 +722,7 @@ def claims_table(
             h_ns, h_iid = hz[(ch, p, "nonstationary")], hz[(ch, p, "iid")]
             add(
                 "non-stationary is never worse than the best IID attack (horizon cost)",
-                f"{ch}, {p.upper()}",
+                f"{ch}, {p}",
                 h_ns >= h_iid - 1e-9 * max(1.0, abs(h_iid)),
                 f"expected horizon cost {h_ns:.4f} vs {h_iid:.4f}",
             )
@@ -792,7 +792,7 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
         plant = rep.config.plants[channel]
         R = sims[ATTACKS[0]].realizations
         title = (
-            f"{fig_name}: {proto.upper()}-like, M = {plant.channel_delivery}, "
+            f"{fig_name}: {proto}, M = {plant.channel_delivery}, "
             f"eps = {rep.config.epsilon[channel]} (mean of {R} runs, 5-95 % band)"
         )
         fig = trajectories(sims, cost_panel=True, title=title)

@@ -37,9 +37,9 @@ from __future__ import annotations
 from ..attacks.exact import exact_attack_quadratic
 from ._common import paper_system as _paper
 from .defender import (
+    ALL_MONITORS,
     CLI_MONITORS,
     DEFAULT_BUDGET,
-    DEFAULT_MONITORS,
     MONITOR_FAMILIES,
     PAPER_MONITOR,
     defender_grid,
@@ -95,9 +95,9 @@ from .regimes import (
 from .study import Grid, Study, run_study
 
 __all__ = [
+    "ALL_MONITORS",
     "CLI_MONITORS",
     "DEFAULT_BUDGET",
-    "DEFAULT_MONITORS",
     "FIT_READINGS",
     "MEMORY_PAYS_RTOL",
     "MONITOR_FAMILIES",

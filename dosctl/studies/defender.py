@@ -65,10 +65,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
+    "ALL_MONITORS",
     "ATTACK_FAMILIES",
     "CLI_MONITORS",
     "DEFAULT_BUDGET",
-    "DEFAULT_MONITORS",
     "MONITOR_FAMILIES",
     "PAPER_MONITOR",
     "defender_grid",
@@ -98,8 +98,9 @@ ATTACK_FAMILIES = ("iid", "front-loaded", "schedule")
 #: ``parameter``, ``scaled``), recalibrated to the common false-alarm rate.
 PAPER_MONITOR = ("running_mean", 10.0, False)
 
-#: Default members: ``(family, parameter)``.
-DEFAULT_MONITORS: tuple[tuple[str, float], ...] = (
+#: Every member of the grid, ``(family, parameter)``: what ``dosctl defend --monitors all``
+#: uses, and :func:`defender_grid`'s default (the CLI's default is :data:`CLI_MONITORS`).
+ALL_MONITORS: tuple[tuple[str, float], ...] = (
     ("running_mean", 0.0),
     ("running_mean", 10.0),
     ("running_mean", 20.0),
@@ -375,7 +376,7 @@ def defender_point(
 def defender_grid(
     channels: Sequence[str] | None = None,
     protocols: Sequence[str] = ("udp", "tcp"),
-    monitors: Sequence[tuple[str, float]] = DEFAULT_MONITORS,
+    monitors: Sequence[tuple[str, float]] = ALL_MONITORS,
     false_alarms: Sequence[float] = (0.01,),
     steps: int = 50,
     budget: float | None = DEFAULT_BUDGET,
@@ -392,7 +393,7 @@ def defender_grid(
     protocols : sequence of str, optional
         Protocols (default both).
     monitors : sequence of (family, parameter), optional
-        Monitor members (default :data:`DEFAULT_MONITORS`).
+        Monitor members (default :data:`ALL_MONITORS`).
     false_alarms : sequence of float, optional
         Common false-alarm rates (default ``(0.01,)``).
     steps : int, optional

@@ -71,7 +71,7 @@ show(pd.DataFrame(rows))
 # %%
 # NBVAL_CHECK_OUTPUT
 cal_rows = []
-for fam, par in studies.DEFAULT_MONITORS:
+for fam, par in studies.ALL_MONITORS:
     c = calibrate(lambda h, f=fam, p=par: studies.make_monitor(region, f, p, h), RATE, T, seed=0)
     cal_rows.append({
         "monitor": studies.monitor_label(fam, par),
