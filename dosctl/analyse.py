@@ -23,7 +23,7 @@ __all__ = ["analyse_system"]
 def analyse_system(
     path: str | Path | SystemConfig | None = None, x: Any = None
 ) -> dict[str, pd.DataFrame]:
-    """Analyse every channel of a system file, both protocols.
+    """Analyse every channel of a config file, both protocols.
 
     Parameters
     ----------
@@ -62,7 +62,7 @@ def analyse_system(
         region = cfg.region(channel)
         xs = plant.x_mean if x is None else as_vector("x", x, plant.n)
         if not np.any(xs):
-            source = "plant.x_mean of the system file" if x is None else "the given state x"
+            source = "plant.x_mean of the config file" if x is None else "the given state x"
             warnings.warn(
                 f"channel {channel!r}: the attacks are computed at x = 0 ({source}), where the "
                 "operator's input is zero and no attack changes the cost; give a nonzero "

@@ -120,7 +120,7 @@ def _out_file(text: str) -> Path:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.reproduce import reproduce
 
-    # reproduce checks the system file, every setting and --out before any computation
+    # reproduce checks the config file, every setting and --out before any computation
     reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=print,
               steps=args.steps, seed=args.seed,
               readings_realizations=args.readings_realizations)
@@ -173,7 +173,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             args.channel = "independent"
         else:
             raise InputError(
-                f"--channel is required: the system file has the channels "
+                f"--channel is required: the config file has the channels "
                 f"{', '.join(cfg.designs)}; found no --channel"
             )
     if args.channel not in cfg.designs:
@@ -379,10 +379,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="Monte Carlo realisations, an integer >= 1 (default: the system "
                      "file's [simulation] realizations)")
     rep.add_argument("--steps", type=_integer("--steps", 1), default=None,
-                     help="run length in steps, an integer >= 1 (default: the system file's "
+                     help="run length in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")
     rep.add_argument("--seed", type=_integer("--seed", 0), default=None,
-                     help="base seed, an integer >= 0 (default: the system file's "
+                     help="base seed, an integer >= 0 (default: the config file's "
                      "[simulation] seed)")
     rep.add_argument("--readings-realizations", type=_integer("--readings-realizations", 1),
                      default=None,
@@ -396,13 +396,13 @@ def build_parser() -> argparse.ArgumentParser:
         "analyse", help="gates and attack tables for your own system (TOML)",
         description="Gates (reachability, definiteness, mean-square stability), IID and "
         "non-stationary attacks, both protocols, every channel of SYSTEM; costs as the "
-        "paper's model and as the exact expectation. Write a system file with `dosctl "
+        "paper's model and as the exact expectation. Write a config file with `dosctl "
         "template`.",
     )
     ana.add_argument("system", nargs="?", default=None, help=_SYSTEM_HELP)
     ana.add_argument("--state", type=_state, default=None,
                      help="state x at which the attacks are computed, as 'x1,x2,...' "
-                     "(default: the system file's x_mean)")
+                     "(default: the config file's x_mean)")
     ana.add_argument("--json", action="store_true", help="print JSON for scripts")
     ana.set_defaults(func=_cmd_analyse)
 
@@ -412,8 +412,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--system", default=None, help=_SYSTEM_HELP)
     sim.add_argument("--channel", default=None,
-                     help="channel configuration: a [channels.NAME] of the system file "
-                     "(default: the file's only channel, or 'independent')")
+                     help="channel entry: a [channels.NAME] of the config file "
+                     "(default: the file's only entry, or 'independent')")
     sim.add_argument("--protocol", default="udp", choices=["udp", "tcp"],
                      help="operator's protocol: udp (UDP-like) or tcp (TCP-like) "
                      "(default: %(default)s)")
@@ -421,13 +421,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="nominal, iid, nonstationary or a fixed delivery probability in "
                      "[0, 1] (default: %(default)s)")
     sim.add_argument("--steps", type=_integer("--steps", 1), default=None,
-                     help="run length in steps, an integer >= 1 (default: the system file's "
+                     help="run length in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")
     sim.add_argument("--realizations", type=_integer("--realizations", 1), default=None,
                      help="Monte Carlo realisations, an integer >= 1 (default: the system "
                      "file's [simulation] realizations)")
     sim.add_argument("--seed", type=_integer("--seed", 0), default=None,
-                     help="random seed, an integer >= 0 (default: the system file's "
+                     help="random seed, an integer >= 0 (default: the config file's "
                      "[simulation] seed)")
     sim.add_argument("--out", type=_out_file, default=None,
                      help="write the tidy run to this CSV file (checked before computing)")
@@ -457,7 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="false-alarm probability by the last step, in (0, 1); several "
                      "comma-separated rates draw a frontier (default: 0.01)")
     dfd.add_argument("--steps", type=_integer("--steps", 1), default=None,
-                     help="run length T in steps, an integer >= 1 (default: the system file's "
+                     help="run length T in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")
     dfd.add_argument("--budget", type=_budget, default=0.1,
                      help="the attacker's alarm budget P(alarm by T) <= BETA, the same for "
@@ -473,7 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "windows 5/10/16, EWMA 0.1/0.2/0.3, CUSUM 0.05/0.1/0.2) "
                      "(default: %(default)s)")
     dfd.add_argument("--channel", default=None,
-                     help="one channel configuration of the system file (default: all)")
+                     help="one channel entry of the config file (default: all)")
     dfd.add_argument("--protocol", default=None, choices=["udp", "tcp"],
                      help="one protocol (default: both)")
     dfd.add_argument("--seed", type=_integer("--seed", 0), default=0,
@@ -487,7 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
     dfd.set_defaults(func=_cmd_defend)
 
     tpl = sub.add_parser(
-        "template", help="print a commented system file to start from",
+        "template", help="print a commented config file to start from",
         description="Print a commented system TOML file listing every table and key with its "
         "type, default and meaning (the paper's test system as values). Save it with "
         "`dosctl template > my_system.toml`.",

@@ -1,7 +1,7 @@
-"""System description files (TOML): the schema, a strict loader and a commented template.
+"""Config files (TOML): the schema, a strict loader and a commented template.
 
-A system file holds one plant (``[plant]``), one MPC design (``[design]``), one or more
-channel configurations (``[channels.NAME]``), simulation settings (``[simulation]``) and free
+A config file holds one plant (``[plant]``), one MPC design (``[design]``), one or more
+channel entries (``[channels.NAME]``), simulation settings (``[simulation]``) and free
 text (``[reasons]``).  :func:`schema_rows` lists every table and key with its type, whether it
 is required, its default and a description; :func:`template` (``dosctl template``) prints a
 commented file that loads as it is.  :func:`load_system` is strict: an unknown or misspelt key
@@ -101,7 +101,8 @@ _SCHEMA: tuple[_Key, ...] = (
          "positive entries.",
          example=[[1.0, 0.0], [0.0, 1.0]]),
     _Key("", "channels", "table-of-channels", True, None,
-         "One [channels.NAME] table per channel configuration (any names; at least one).",
+         "One [channels.NAME] table per channel entry, the channel model and its region; "
+         "the CLI's --channel NAME selects one (any names; at least one).",
          example=None),
     _Key("channels.NAME", "delivery", "float-or-vector", True, None,
          "Nominal delivery probability in [0, 1]: a number is one shared channel (one draw "
@@ -137,7 +138,7 @@ def _keys_of(table: str) -> dict[str, _Key]:
 
 
 def schema_rows() -> list[dict[str, Any]]:
-    """The schema of a system file, one row per key, for documentation.
+    """The schema of a config file, one row per key, for documentation.
 
     Returns
     -------
@@ -181,10 +182,10 @@ def _comment(k: _Key) -> str:
 
 
 def template() -> str:
-    """A commented system file listing every table and key; it loads as it is.
+    """A commented config file listing every table and key; it loads as it is.
 
     The values are those of the paper's test system (Section VII of the paper), with two
-    channel configurations, ``shared`` and ``independent``.  Save it with
+    channel entries, ``shared`` and ``independent``.  Save it with
     ``dosctl template > my_system.toml`` and edit it.
 
     Returns
@@ -193,7 +194,7 @@ def template() -> str:
         TOML text; ``load_system`` of a file holding it succeeds.
     """
     lines = [
-        "# dosctl system file: one plant, one MPC design, one or more channel configurations.",
+        "# dosctl config file: one plant, one MPC design, one or more channel entries.",
         "# Every key is listed with its type, whether it is required and its default.",
         "# matrix: a list of rows of numbers, e.g. [[1.0, 0.0], [0.0, 1.0]];",
         "# vector: a list of numbers; int: a whole number without a decimal point.",
@@ -241,13 +242,13 @@ def default_system_path() -> Path:
         return repo
     raise ConfigError(
         "the embedded paper test system is missing from this install of dosctl; reinstall "
-        "dosctl, or pass your own system file (`dosctl template` prints one)"
+        "dosctl, or pass your own config file (`dosctl template` prints one)"
     )
 
 
 @dataclass(frozen=True)
 class SystemConfig:
-    """A loaded system description: one plant and one design per channel.
+    """A loaded config: one plant and one design per channel.
 
     Attributes
     ----------
@@ -277,7 +278,7 @@ class SystemConfig:
 
     @property
     def channels(self) -> list[str]:
-        """Names of the channel configurations, in file order."""
+        """Names of the channel entries, in file order."""
         return list(self.designs)
 
     def region(self, channel: str) -> Any:
@@ -480,7 +481,7 @@ def _origin(message: str, channel: str) -> str | None:
 
 
 def load_system(path: str | Path | None = None) -> SystemConfig:
-    """Read a system description file; without ``path``, the embedded paper system.
+    """Read a config file; without ``path``, the embedded paper system.
 
     The format is listed by :func:`schema_rows` and printed, commented, by :func:`template`
     (``dosctl template``).
@@ -507,13 +508,13 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
     p = default_system_path() if path is None else Path(path)
     if not p.is_file():
         what = "is a directory" if p.is_dir() else "does not exist"
-        raise ConfigError(f"system file not found: {p} {what} (write one with `dosctl template`)")
+        raise ConfigError(f"config file not found: {p} {what} (write one with `dosctl template`)")
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p}: not a valid TOML file ({exc})") from None
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read the system file ({exc.strerror})") from None
+        raise ConfigError(f"{p}: cannot read the config file ({exc.strerror})") from None
     r = _Reader(p)
     top = {k: v for k, v in doc.items() if k not in _TABLES}
     r.check_keys("", top, _keys_of(""))

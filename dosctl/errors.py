@@ -82,7 +82,7 @@ class ProtocolError(InputError):
 
 
 class ConfigError(InputError):
-    """A system description file is missing, malformed or inconsistent."""
+    """A config file is missing, malformed or inconsistent."""
 
 
 class SolverError(DosctlError, RuntimeError):

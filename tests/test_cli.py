@@ -39,7 +39,7 @@ def test_bad_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert len(err) == 1 and err[0].startswith("dosctl analyse: error: ")
     assert "Traceback" not in err[0] and "A must be a square" in err[0]
     assert main(["analyse", str(tmp_path / "missing.toml")]) == 2
-    assert "system file not found" in capsys.readouterr().err
+    assert "config file not found" in capsys.readouterr().err
 
 
 def test_bad_values(capsys: pytest.CaptureFixture[str]) -> None:

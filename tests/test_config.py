@@ -240,9 +240,9 @@ def test_zero_values_are_kept(tmp_path: Path) -> None:
 
 
 def test_file_errors(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="system file not found.*does not exist"):
+    with pytest.raises(ConfigError, match="config file not found.*does not exist"):
         load_system(tmp_path / "nope.toml")
-    with pytest.raises(ConfigError, match="system file not found.*is a directory"):
+    with pytest.raises(ConfigError, match="config file not found.*is a directory"):
         load_system(tmp_path)
     with pytest.raises(ConfigError, match="not a valid TOML file"):
         load_system(_write(tmp_path, "a = [1"))

@@ -220,3 +220,21 @@ def test_every_kind_is_covered() -> None:
     """Each wrong value is tried at several entrances."""
     for kind in KINDS:
         assert sum(kind in kinds for *_, kinds in ENTRANCES) >= 3, kind
+
+
+# ----------------------------------------------------------------------------- the vocabulary
+def test_protocol_string_is_its_value() -> None:
+    """``str()`` of a protocol is its value; input parsing keeps the paper's spelling."""
+    for p in dosctl.Protocol:
+        assert str(p) == p.value == f"{p}"
+    assert str(dosctl.Protocol.UDP) == "udp"
+    assert dosctl.protocols.as_protocol("UDP-like") is dosctl.Protocol.UDP
+    assert dosctl.protocols.as_protocol("tcp-LIKE") is dosctl.Protocol.TCP
+
+
+def test_tables_write_the_protocol_value() -> None:
+    """A table's protocol column holds the values (``udp``/``tcp``), never ``UDP-like``."""
+    from dosctl.analyse import analyse_system
+
+    attacks = analyse_system()["attacks"]
+    assert set(attacks["protocol"]) == {"udp", "tcp"}

@@ -165,7 +165,7 @@ def test_load_system_errors(tmp_path: object) -> None:
     p.write_text("[plant]\nA = [[1.0]]\n")
     with pytest.raises(dosctl.ConfigError, match="missing key 'B'|missing key 'design'"):
         dosctl.load_system(p)
-    with pytest.raises(dosctl.ConfigError, match="system file not found"):
+    with pytest.raises(dosctl.ConfigError, match="config file not found"):
         dosctl.load_system(Path(str(tmp_path)) / "nope.toml")
     p.write_text("not = [toml")
     with pytest.raises(dosctl.ConfigError, match="not a valid TOML file"):

@@ -135,7 +135,7 @@ DEFAULT_BUDGET = 0.1
 
 @functools.lru_cache(maxsize=8)
 def _system(path: str | None) -> SystemConfig:
-    """The system file at ``path`` (``None``: the embedded paper system), loaded once."""
+    """The config file at ``path`` (``None``: the embedded paper system), loaded once."""
     return load_system(path)
 
 
@@ -267,7 +267,7 @@ def defender_point(
     Parameters
     ----------
     channel : str
-        A channel configuration of the system (``"shared"`` or ``"independent"`` for the
+        A channel entry of the config (``"shared"`` or ``"independent"`` for the
         paper's).
     protocol : str
         ``"udp"`` or ``"tcp"``.
@@ -288,7 +288,7 @@ def defender_point(
     scaled : bool, optional
         Per-channel thresholds proportional to the delivery's standard deviation.
     system : str, optional
-        Path of a system file (default: the embedded paper system).
+        Path of a config file (default: the embedded paper system).
     seed : int, optional
         Seed of every Monte Carlo part (given by :func:`dosctl.sweep.sweep`).
 
@@ -406,7 +406,7 @@ def defender_grid(
     system : path, optional
         System file (default: the embedded paper system).
     scaled : bool, optional
-        Add the scaled member of the running mean with burn-in 10 on channel configurations
+        Add the scaled member of the running mean with burn-in 10 on channel entries
         with more than one channel (default ``True``).
 
     Returns
