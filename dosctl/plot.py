@@ -29,7 +29,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._validate import FloatArray, ensure_instance
+from ._validate import (
+    FloatArray,
+    as_float_array,
+    as_int,
+    as_probability,
+    ensure_instance,
+)
 from .attacks.iid import f_udp, g_tcp, iid_attack
 from .attacks.nonstationary import NonStationaryAttack
 from .closedloop import Simulation
@@ -175,11 +181,11 @@ def _simulations(simulations: Mapping[str, Simulation]) -> dict[str, Simulation]
 
 
 def _quantiles(q: Sequence[float]) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in q)
-    except (TypeError, ValueError):
-        raise InputError(f"quantiles must be two floats (lo, hi); found {q!r}") from None
-    if not 0.0 <= lo < hi <= 1.0:
+    arr = as_float_array("quantiles", q)
+    if arr.shape != (2,):
+        raise DimensionError(f"quantiles must be two floats (lo, hi); found shape {arr.shape}")
+    lo, hi = (as_probability("quantiles", float(v)) for v in arr)
+    if not lo < hi:
         raise InputError(f"quantiles must satisfy 0 <= lo < hi <= 1; found ({lo}, {hi})")
     return lo, hi
 
@@ -347,8 +353,7 @@ def attack_terms(
             "region must be a shared-channel region (f and g are functions of one alpha); "
             f"found an independent-channel region of dimension {reg.dim}"
         )
-    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
-        raise InputError(f"points must be an integer >= 2; found {points!r}")
+    points = as_int("points", points, minimum=2)
     lo, hi = (float(v[0]) for v in reg.bounds)
     alphas = np.linspace(lo, hi, points)
     width = 9.0
@@ -471,13 +476,11 @@ def schedule_heatmap(
     if isinstance(schedule, NonStationaryAttack):
         a = np.asarray(schedule.delivery, dtype=float)
     else:
-        a = np.asarray(schedule, dtype=float)
+        a = as_float_array("schedule", schedule)
     if a.ndim == 1:
         a = a[:, None]
     if a.ndim != 2 or a.size == 0:
         raise DimensionError(f"schedule must have shape (N, m); found {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise InputError("schedule must be finite")
     N, m = a.shape
     if region is not None:
         reg = ensure_instance("region", region, DetectionRegion)

@@ -31,7 +31,7 @@ from dosctl.attacks.budget.schedule import (
     coordinate_restore,
 )
 from dosctl.attacks.budget.structured import _nodes, _Polys
-from dosctl.errors import DimensionError, InputError, ProbabilityError
+from dosctl.errors import DimensionError, InputError, NonFiniteError, ProbabilityError
 from dosctl.moments import second_moment_operator
 from dosctl.protocols import as_protocol
 
@@ -383,9 +383,11 @@ def test_bad_input(cfg):
     with pytest.raises(DimensionError, match="monitor"):
         budgeted_attack(design, "udp", RunningMeanMonitor([0.7, 0.1, 0.2], 0.1), steps=5,
                         budget=0.5)
-    for b in (-0.1, 1.5, float("nan")):
+    for b in (-0.1, 1.5):
         with pytest.raises(ProbabilityError, match="budget"):
             budgeted_attack(design, "udp", mon, steps=5, budget=b)
+    with pytest.raises(NonFiniteError, match="budget"):  # NaN: NonFiniteError everywhere
+        budgeted_attack(design, "udp", mon, steps=5, budget=float("nan"))
     with pytest.raises(InputError, match="budget"):
         budgeted_attack(design, "udp", mon, steps=5, budget=True)
     with pytest.raises(InputError, match="steps"):
