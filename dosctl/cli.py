@@ -82,11 +82,17 @@ def _attack(text: str) -> str | float:
             "--attack must be nominal, iid, nonstationary or a delivery probability in "
             f"[0, 1]; found {text!r}"
         ) from None
-    if not 0.0 <= value <= 1.0:  # also rejects nan
-        raise argparse.ArgumentTypeError(
-            f"--attack must lie in [0, 1] (a delivery probability); found {text!r}"
-        )
-    return value
+    return _probability("--attack", value)
+
+
+def _probability(flag: str, value: float) -> float:
+    """``value`` checked by :func:`dosctl._validate.as_probability`, as an argparse error."""
+    from ._validate import as_probability
+
+    try:
+        return as_probability(flag, value)
+    except InputError as exc:  # NaN, inf or outside [0, 1]: the one wording
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _out_file(text: str) -> Path:
@@ -249,11 +255,7 @@ def _budget(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"--budget must be a probability in [0, 1]; found {text!r}"
         ) from None
-    if not 0.0 <= value <= 1.0:  # also rejects nan
-        raise argparse.ArgumentTypeError(
-            f"--budget must be a probability in [0, 1]; found {text!r}"
-        )
-    return value
+    return _probability("--budget", value)
 
 
 def _attack_families(text: str) -> tuple[str, ...]:
