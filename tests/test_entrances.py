@@ -238,3 +238,38 @@ def test_tables_write_the_protocol_value() -> None:
 
     attacks = analyse_system()["attacks"]
     assert set(attacks["protocol"]) == {"udp", "tcp"}
+
+
+# ----------------------------------------------------------------------------- seeds
+@pytest.mark.parametrize("seed", [None, 3, np.int64(3), np.random.default_rng(3)])
+def test_random_entrances_take_every_seed_kind(seed: Any) -> None:
+    """None, an int >= 0 and a Generator are seeds wherever random numbers are drawn."""
+    mon = _monitor()
+    assert simulate(_design(), "udp", steps=2, realizations=2, seed=seed).states.shape[0] == 2
+    res = mon.alarm_probability(0.6, 5, method="monte_carlo", realizations=50, seed=seed)
+    recorded = None if seed is None or isinstance(seed, np.random.Generator) else int(seed)
+    assert res.seed == recorded
+    cal = calibrate(mon, 0.1, 5, method="monte_carlo", realizations=200, seed=seed)
+    assert 0.0 <= cal.threshold
+
+
+# ----------------------------------------------------------------------------- the CLI
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "--attack", "1.5"], r"--attack must lie in \[0, 1\]; found 1\.5"),
+        (["simulate", "--attack", "nan"], r"--attack must be finite; found nan"),
+        (["defend", "--budget", "1.5"], r"--budget must lie in \[0, 1\]; found 1\.5"),
+        (["defend", "--budget", "nan"], r"--budget must be finite; found nan"),
+    ],
+)
+def test_cli_flags_use_the_same_wording(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import re
+
+    from dosctl.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and re.search(rf"error: {message}$", err), err
