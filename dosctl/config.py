@@ -248,18 +248,19 @@ def default_system_path() -> Path:
 
 @dataclass(frozen=True)
 class SystemConfig:
-    """A loaded config: one plant and one design per channel.
+    """A loaded config: one plant and one design per channel entry.
 
     Attributes
     ----------
     name : str
-        Free-text name of the system.
+        Free-text name of the config.
     path : Path
         File it was read from.
     plants, designs : dict
-        Per channel name (e.g. ``"shared"``, ``"independent"``).
+        Per channel entry name (e.g. ``"shared"``, ``"independent"``).
     epsilon : dict
-        Detection half-width per channel name (float or per-channel array), label ``eq:region``.
+        Detection half-width per channel entry name (float or per-channel array), label
+        ``eq:region``.
     steps, realizations, seed : int
         Simulation settings.
     reasons : dict
@@ -282,7 +283,7 @@ class SystemConfig:
         return list(self.designs)
 
     def region(self, channel: str) -> Any:
-        """The detection region C(M, L) of a channel (a :class:`dosctl.DetectionRegion`)."""
+        """The detection region C(M, L) of a channel entry (a :class:`dosctl.DetectionRegion`)."""
         from .detection import DetectionRegion
 
         plant = self.plants[channel]
