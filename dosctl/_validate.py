@@ -85,11 +85,11 @@ def describe(value: Any) -> str:
 
 
 def _non_numeric(value: Any) -> str | None:
-    """Describe the first string or boolean inside ``value`` (nested lists/tuples), else None."""
+    """Describe the first string, boolean or None inside ``value`` (nested lists), else None."""
     stack = [value]
     while stack:
         v = stack.pop()
-        if isinstance(v, (str, bytes, bool, np.bool_)):
+        if v is None or isinstance(v, (str, bytes, bool, np.bool_)):
             return describe(v)
         if isinstance(v, (list, tuple)):
             stack.extend(v)
@@ -109,8 +109,9 @@ def as_float_array(name: str, value: Any) -> FloatArray:
     name : str
         Argument name used in messages.
     value : Any
-        A real number or an array-like of real numbers.  Strings and booleans are rejected
-        (``"1.5"`` and ``True`` are not numbers here), also inside lists and object arrays.
+        A real number or an array-like of real numbers.  Strings, booleans and None are
+        rejected (``"1.5"`` and ``True`` are not numbers here, None is not a NaN), also inside
+        lists and object arrays.
 
     Returns
     -------

@@ -24,7 +24,7 @@ from typing import Any, Literal, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_float_array, as_int, check_probabilities
+from ._validate import FloatArray, as_float_array, as_int, check_probabilities, describe
 from .errors import DimensionError, InputError
 
 __all__ = ["Channel", "ChannelLike", "DeliverySpec"]
@@ -280,7 +280,9 @@ class Channel:
         if spec is None or (isinstance(spec, str) and spec.strip().lower() == "nominal"):
             return np.tile(self.nominal, (steps, 1))
         if isinstance(spec, str):
-            raise InputError(f"{name} must be None, 'nominal' or numeric; found {spec!r}")
+            raise InputError(
+                f"{name} must be None, 'nominal' or numeric; found {describe(spec)}"
+            )
         a = as_float_array(name, spec)
         if a.ndim == 0:
             table = np.full((steps, m), float(a))

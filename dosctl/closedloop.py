@@ -56,6 +56,7 @@ from ._validate import (
     as_probability,
     as_rng,
     check_probabilities,
+    describe,
     ensure_instance,
 )
 from .channel import Channel
@@ -327,7 +328,7 @@ def _resolve_attack(
             known = ", ".join(sorted(["nominal", *ATTACK_RESOLVERS]))
             raise InputError(
                 f"attack names an unknown attack; expected one of: {known} (or a delivery, "
-                f"a policy(k, X)); found {spec!r}"
+                f"a policy(k, X)); found {describe(spec)}"
             )
         resolver = ATTACK_RESOLVERS[key]
         if _takes_state(resolver):
