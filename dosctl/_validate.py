@@ -27,6 +27,10 @@ same wording at every public entrance):
 * **Objects** of a dosctl class (:func:`ensure_instance`) are checked by type, never coerced.
 
 Entrances parse once and pass the parsed values inward; internal code trusts them.
+
+Two checkers stay outside on purpose: the config loader (:mod:`dosctl.config`) checks TOML
+values itself, because its :class:`ConfigError` names the file and ``table.key`` and spells
+values as TOML does; the CLI's argparse types parse text and hand ranges to this module.
 """
 
 from __future__ import annotations
