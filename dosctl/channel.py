@@ -19,22 +19,24 @@ inputs, :math:`V_k = \nu_k I`), a diagonal ``M = diag(mu_1, ..., mu_m)`` is ``m`
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_float_array, as_int, check_probabilities
+from ._validate import FloatArray, as_float_array, as_int, check_probabilities, describe
 from .errors import DimensionError, InputError
 
 __all__ = ["Channel", "ChannelLike", "DeliverySpec"]
 
-#: A delivery specification: None or "nominal", a float, an (m,) array, an (N, m) schedule,
-#: a flat (N m,) time-major vector, or (shared channel) a (steps,) per-step sequence.
-DeliverySpec = Any
+#: A delivery specification (:meth:`Channel.table`): None or "nominal", a float, an (m,)
+#: array, an (N, m) schedule, a flat (N m,) time-major vector, or (shared channel) a (steps,)
+#: per-step sequence.  Its shape is checked at run time, its kind by mypy.
+DeliverySpec: TypeAlias = Literal["nominal"] | float | ArrayLike | None
 
-#: What a plant accepts as its channel: a :class:`Channel`, a float (one shared channel) or a
-#: length-m sequence (independent channels).
-ChannelLike = Any
+#: What a plant accepts as its channel (:meth:`Channel.coerce`): a :class:`Channel`, a float
+#: (one shared channel) or a length-m sequence (independent channels).
+ChannelLike: TypeAlias = "Channel | float | Sequence[float] | FloatArray"
 
 
 def _readonly(arr: FloatArray) -> FloatArray:
@@ -278,7 +280,9 @@ class Channel:
         if spec is None or (isinstance(spec, str) and spec.strip().lower() == "nominal"):
             return np.tile(self.nominal, (steps, 1))
         if isinstance(spec, str):
-            raise InputError(f"{name} must be None, 'nominal' or numeric; found {spec!r}")
+            raise InputError(
+                f"{name} must be None, 'nominal' or numeric; found {describe(spec)}"
+            )
         a = as_float_array(name, spec)
         if a.ndim == 0:
             table = np.full((steps, m), float(a))

@@ -104,7 +104,7 @@ def test_columns_are_tidy_and_numbers_are_numbers(three_state: tuple[Path, Path,
         bad = [c for c in df.columns if not TIDY.match(c)]
         assert not bad, f"{name}.csv has untidy columns {bad}"
         for col in df.columns:
-            if col not in ("channel", "protocol", "attack", "claim", "where", "evidence",
+            if col not in ("channel", "protocol", "attack", "claim", "where", "verdict", "evidence",
                            "reading", "attacker", "status", "catch_method"):
                 assert df[col].dtype.kind in "biuf", f"{name}.{col} is {df[col].dtype}"
 

@@ -41,7 +41,7 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
         plant = rep.config.plants[channel]
         R = sims[ATTACKS[0]].realizations
         title = (
-            f"{fig_name}: {proto.upper()}-like, M = {plant.channel_delivery}, "
+            f"{fig_name}: {proto}, M = {plant.channel_delivery}, "
             f"eps = {rep.config.epsilon[channel]} (mean of {R} runs, 5-95 % band)"
         )
         fig = trajectories(sims, cost_panel=True, title=title)

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from .._validate import as_int
+from .._validate import as_bool, as_float, as_int, as_probability, as_rng
 from ..attacks.iid import iid_attack
 from ..config import SystemConfig, load_system
 from ..detection import DetectionRegion
@@ -58,17 +58,17 @@ from ..monitors import (
     calibrate,
 )
 from ..protocols import as_protocol
-from ._common import ok_rows, probability, relative_gain
+from ._common import ok_rows, relative_gain
 from .study import Study
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
+    "ALL_MONITORS",
     "ATTACK_FAMILIES",
     "CLI_MONITORS",
     "DEFAULT_BUDGET",
-    "DEFAULT_MONITORS",
     "MONITOR_FAMILIES",
     "PAPER_MONITOR",
     "defender_grid",
@@ -98,8 +98,9 @@ ATTACK_FAMILIES = ("iid", "front-loaded", "schedule")
 #: ``parameter``, ``scaled``), recalibrated to the common false-alarm rate.
 PAPER_MONITOR = ("running_mean", 10.0, False)
 
-#: Default members: ``(family, parameter)``.
-DEFAULT_MONITORS: tuple[tuple[str, float], ...] = (
+#: Every member of the grid, ``(family, parameter)``: what ``dosctl defend --monitors all``
+#: uses, and :func:`defender_grid`'s default (the CLI's default is :data:`CLI_MONITORS`).
+ALL_MONITORS: tuple[tuple[str, float], ...] = (
     ("running_mean", 0.0),
     ("running_mean", 10.0),
     ("running_mean", 20.0),
@@ -134,7 +135,7 @@ DEFAULT_BUDGET = 0.1
 
 @functools.lru_cache(maxsize=8)
 def _system(path: str | None) -> SystemConfig:
-    """The system file at ``path`` (``None``: the embedded paper system), loaded once."""
+    """The config file at ``path`` (``None``: the embedded paper system), loaded once."""
     return load_system(path)
 
 
@@ -226,8 +227,8 @@ def make_monitor(
             region, threshold, window=_integral("parameter", parameter, 1), scale=scale
         )
     if fam == "ewma":
-        return EWMAMonitor(region, threshold, lam=float(parameter), scale=scale)
-    return CusumMonitor(region, threshold, drift=float(parameter), scale=scale)
+        return EWMAMonitor(region, threshold, lam=as_float("parameter", parameter), scale=scale)
+    return CusumMonitor(region, threshold, drift=as_float("parameter", parameter), scale=scale)
 
 
 def _integral(name: str, value: Any, minimum: int) -> int:
@@ -266,7 +267,7 @@ def defender_point(
     Parameters
     ----------
     channel : str
-        A channel configuration of the system (``"shared"`` or ``"independent"`` for the
+        A channel entry of the config (``"shared"`` or ``"independent"`` for the
         paper's).
     protocol : str
         ``"udp"`` or ``"tcp"``.
@@ -287,7 +288,7 @@ def defender_point(
     scaled : bool, optional
         Per-channel thresholds proportional to the delivery's standard deviation.
     system : str, optional
-        Path of a system file (default: the embedded paper system).
+        Path of a config file (default: the embedded paper system).
     seed : int, optional
         Seed of every Monte Carlo part (given by :func:`dosctl.sweep.sweep`).
 
@@ -313,17 +314,16 @@ def defender_point(
     if channel not in cfg.designs:
         raise InputError(f"channel must be one of {cfg.channels}; found {channel!r}")
     proto = as_protocol(protocol)
-    beta = probability("false_alarm", false_alarm)
+    beta = as_probability("false_alarm", false_alarm)
     T = as_int("steps", steps, minimum=1)
     if budget is not None and not (isinstance(budget, float) and math.isnan(budget)):
-        budget = probability("budget", budget)
+        budget = as_probability("budget", budget)
     else:
         budget = None
     names = _families(families)
-    if not isinstance(scaled, (bool, np.bool_)):
-        raise InputError(f"scaled must be True or False; found {scaled!r}")
+    scaled = as_bool("scaled", scaled)
     design, region = cfg.designs[channel], cfg.region(channel)
-    rng = np.random.default_rng(seed)
+    rng = as_rng("seed", seed)
     cal_seed, attack_seed, catch_seed = (int(s) for s in rng.integers(0, 2**63 - 1, size=3))
 
     def member(h: float) -> DeliveryMonitor:
@@ -376,7 +376,7 @@ def defender_point(
 def defender_grid(
     channels: Sequence[str] | None = None,
     protocols: Sequence[str] = ("udp", "tcp"),
-    monitors: Sequence[tuple[str, float]] = DEFAULT_MONITORS,
+    monitors: Sequence[tuple[str, float]] = ALL_MONITORS,
     false_alarms: Sequence[float] = (0.01,),
     steps: int = 50,
     budget: float | None = DEFAULT_BUDGET,
@@ -393,7 +393,7 @@ def defender_grid(
     protocols : sequence of str, optional
         Protocols (default both).
     monitors : sequence of (family, parameter), optional
-        Monitor members (default :data:`DEFAULT_MONITORS`).
+        Monitor members (default :data:`ALL_MONITORS`).
     false_alarms : sequence of float, optional
         Common false-alarm rates (default ``(0.01,)``).
     steps : int, optional
@@ -406,7 +406,7 @@ def defender_grid(
     system : path, optional
         System file (default: the embedded paper system).
     scaled : bool, optional
-        Add the scaled member of the running mean with burn-in 10 on channel configurations
+        Add the scaled member of the running mean with burn-in 10 on channel entries
         with more than one channel (default ``True``).
 
     Returns
@@ -426,8 +426,8 @@ def defender_grid(
         if ch not in cfg.designs:
             raise InputError(f"channels must be among {cfg.channels}; found {ch!r}")
     protos = [as_protocol(p).value for p in protocols]
-    mons = [(_family(f), float(p)) for f, p in monitors]
-    rates = [probability("false_alarm", b) for b in false_alarms]
+    mons = [(_family(f), as_float("monitor parameter", p)) for f, p in monitors]
+    rates = [as_probability("false_alarm", b) for b in false_alarms]
     fams = ",".join(_families(tuple(families)))
     T = as_int("steps", steps, minimum=1)
     if not (chans and protos and mons and rates):
