@@ -8,13 +8,14 @@ typed is never replaced by a default.  An error in the user's input prints one l
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
 import json
 import math
 import os
 import sys
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -224,9 +225,53 @@ def _capped_workers(command: str, workers: int | None) -> int | None:
     return workers
 
 
+@contextlib.contextmanager
+def _executor(command: str, args: argparse.Namespace, points: int | None) -> Iterator[Any]:
+    """The executor of ``--dask ADDRESS`` or ``--workers N`` for a sweep-based command.
+
+    ``--dask``: a client of the dask scheduler at ``ADDRESS`` (its executor; closed after);
+    ``--workers 1``: ``"serial"`` (this process); ``--workers N``: a local process pool of N
+    (capped at the cores); neither: a local pool of one worker per core (at most ``points``).
+    """
+    from .sweep import process_pool
+
+    if args.dask is not None:
+        if args.workers is not None:
+            raise InputError("--dask and --workers exclude each other: the cluster's workers "
+                             f"run the points; found --workers {args.workers}")
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError(
+                "--dask needs dask.distributed, which is not installed: uv sync --extra "
+                "distributed (or pip install 'dosctl[distributed]')"
+            ) from None
+        try:
+            client = Client(args.dask, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(
+                f"--dask must be the address of a running dask scheduler; cannot reach "
+                f"{args.dask!r} ({exc})"
+            ) from None
+        try:
+            yield client.get_executor()
+        finally:
+            client.close()
+        return
+    workers = _capped_workers(command, args.workers)
+    if workers is None and points is not None:
+        workers = min(_cores(), points)
+    if workers == 1:
+        yield "serial"
+    elif workers is None:
+        yield None
+    else:
+        with process_pool(workers) as pool:
+            yield pool
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import studies
-    from .sweep import process_pool
     from .tables import format_table
 
     runners = {
@@ -236,14 +281,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "detection": studies.detection_study,
     }
     run = runners[args.study]
-    workers = _capped_workers("sweep", args.workers)
-    if workers is None:
-        df = run(executor=None, out=args.out, progress=True)
-    elif workers == 1:
-        df = run(executor="serial", out=args.out, progress=True)
-    else:
-        with process_pool(workers) as pool:
-            df = run(executor=pool, out=args.out, progress=True)
+    with _executor("sweep", args, None) as executor:
+        df = run(executor=executor, out=args.out, progress=True)
     print(format_table(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
     return 0
@@ -310,7 +349,6 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         plot_frontier,
         recommend_monitor,
     )
-    from .sweep import process_pool
     from .tables import format_table
 
     cfg = load_system(args.system)
@@ -333,12 +371,8 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         system=None if args.system is None else str(Path(args.system).resolve()),
     )
     start = time.perf_counter()
-    workers = _capped_workers("defend", args.workers) or min(_cores(), len(grid))
-    if workers == 1:
-        df = defender_study(executor="serial", grid=grid, progress=True, seed=args.seed)
-    else:
-        with process_pool(workers) as pool:
-            df = defender_study(executor=pool, grid=grid, progress=True, seed=args.seed)
+    with _executor("defend", args, len(grid)) as executor:
+        df = defender_study(executor=executor, grid=grid, progress=True, seed=args.seed)
     elapsed = time.perf_counter() - start
     failed = df[df["error"].notna()]
     for _, row in failed.iterrows():
@@ -473,6 +507,10 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--workers", type=_integer("--workers", 1), default=None,
                      help="number of worker processes, an integer >= 1; 1 runs in this "
                      "process (default: one per available core)")
+    swp.add_argument("--dask", default=None, metavar="ADDRESS",
+                     help="run the points on the dask cluster whose scheduler is at ADDRESS "
+                     "(e.g. tcp://10.0.0.5:8786; needs the 'distributed' extra) instead of a "
+                     "local pool; the results are the same")
     swp.set_defaults(func=_cmd_sweep)
 
     dfd = sub.add_parser(
@@ -513,6 +551,10 @@ def build_parser() -> argparse.ArgumentParser:
     dfd.add_argument("--workers", type=_integer("--workers", 1), default=None,
                      help="number of worker processes, an integer >= 1; 1 runs in this "
                      "process (default: one per available core)")
+    dfd.add_argument("--dask", default=None, metavar="ADDRESS",
+                     help="run the points on the dask cluster whose scheduler is at ADDRESS "
+                     "(e.g. tcp://10.0.0.5:8786; needs the 'distributed' extra) instead of a "
+                     "local pool; the results are the same")
     dfd.set_defaults(func=_cmd_defend)
 
     tpl = sub.add_parser(

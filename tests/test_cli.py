@@ -270,3 +270,33 @@ def test_channel_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     one = tmp_path / "one.toml"
     one.write_text(text[:start] + text[text.index("\n[simulation]"):])
     assert main(["simulate", "--system", str(one), "--realizations", "5", "--steps", "2"]) == 0
+
+
+@pytest.mark.slow
+def test_sweep_and_defend_on_a_dask_cluster_match_the_local_run(tmp_path: Path) -> None:
+    # issue 21: a cluster from the CLI, with the same results as the local pool
+    import pandas as pd
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert main(["sweep", "detection", "--dask", address,
+                     "--out", str(tmp_path / "dask.csv")]) == 0
+        defend = ["defend", "--channel", "shared", "--protocol", "udp", "--families", "iid"]
+        assert main([*defend, "--dask", address, "--out", str(tmp_path / "dd")]) == 0
+    assert main(["sweep", "detection", "--workers", "1", "--out", str(tmp_path / "local.csv")]) == 0
+    assert main([*defend, "--workers", "1", "--out", str(tmp_path / "dl")]) == 0
+    a, b = pd.read_csv(tmp_path / "dask.csv"), pd.read_csv(tmp_path / "local.csv")
+    pd.testing.assert_frame_equal(a, b)
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "dd" / "frontier.csv"),
+                                  pd.read_csv(tmp_path / "dl" / "frontier.csv"))
+
+
+def test_dask_flag_errors(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sweep", "regime", "--dask", "tcp://127.0.0.1:9", "--workers", "2"]) == 2
+    assert "--dask and --workers exclude each other" in capsys.readouterr().err
+    assert main(["sweep", "regime", "--dask", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert "--dask must be the address of a running dask scheduler" in err
+    assert "tcp://127.0.0.1:9" in err
