@@ -19,11 +19,12 @@ SURFACE = ("dosctl/__init__.py", "dosctl/cli.py", "dosctl/analyse.py")
 #: single file).
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "surface": ("user-facing entry points: namespace, CLI, analyse", SURFACE),
-    "core": ("plant, channel, design, protocols, detection, closed loop, config, sweeps, "
-             "tables, validation, errors", ("dosctl/*.py",)),
+    "core": ("plant, channel, design, protocols, region, detection, closed loop, config, "
+             "sweeps, tables, validation, errors", ("dosctl/*.py",)),
     "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp.py", "dosctl/boxqp/")),
-    "monitors": ("delivery monitors beside the paper's running mean, exact alarm "
-                 "probabilities, calibration", ("dosctl/monitors/",)),
+    "monitors": ("delivery monitors: the paper's running mean and the monitors beside it, "
+                 "exact alarm probabilities, Monte Carlo intervals, calibration",
+                 ("dosctl/monitors/",)),
     "attacks": ("IID, non-stationary and detection-aware attacks, cost increase",
                 ("dosctl/attacks/",)),
     "studies": ("studies beyond the paper (sweeps over plants, regimes, memory)",
@@ -41,7 +42,9 @@ _DOSCTL = ("surface", "core", "boxqp", "monitors", "attacks", "studies", "plot",
 #: group -> the groups its modules may import (besides third-party packages).
 ALLOWED: dict[str, frozenset[str]] = {
     "surface": frozenset(_DOSCTL),
-    "core": frozenset({"core", "boxqp"}),
+    # the closed loop runs the operator's monitor and detection's entrances are the running
+    # mean's; the monitors import only the region, the channel, validation and errors of core
+    "core": frozenset({"core", "boxqp", "monitors"}),
     "boxqp": frozenset({"core", "boxqp"}),
     "monitors": frozenset({"core", "monitors"}),
     "attacks": frozenset({"core", "boxqp", "monitors", "attacks"}),

@@ -50,13 +50,7 @@ if _typing.TYPE_CHECKING:
     from .closedloop import Simulation, simulate
     from .config import SystemConfig, load_system, schema_rows, template
     from .design import AttackQuadratic, MPCDesign
-    from .detection import (
-        DetectionRegion,
-        Monitor,
-        alarm_probability,
-        check_region,
-        false_alarm_probability,
-    )
+    from .detection import alarm_probability, false_alarm_probability
     from .moments import (
         ClosedLoopMoments,
         critical_delivery,
@@ -70,6 +64,7 @@ if _typing.TYPE_CHECKING:
         CusumMonitor,
         DeliveryMonitor,
         EWMAMonitor,
+        MonitorAlarms,
         RunningMeanMonitor,
         WindowMonitor,
         calibrate,
@@ -77,6 +72,7 @@ if _typing.TYPE_CHECKING:
     from .paper.errata import errata
     from .plant import NetworkedPlant, reachable_subsystem, unreachable_modes
     from .protocols import Protocol
+    from .region import DetectionRegion, check_region
 
 # ``import dosctl`` imports only the light modules above (standard library only): the error
 # classes, and ``sweep``, eager because dosctl.sweep is also the name of its submodule (importing
@@ -108,10 +104,9 @@ _LAZY: dict[str, str] = {
     "template": "config",
     "AttackQuadratic": "design",
     "MPCDesign": "design",
-    "DetectionRegion": "detection",
-    "Monitor": "detection",
+    "DetectionRegion": "region",
     "alarm_probability": "detection",
-    "check_region": "detection",
+    "check_region": "region",
     "false_alarm_probability": "detection",
     "ClosedLoopMoments": "moments",
     "critical_delivery": "moments",
@@ -123,6 +118,7 @@ _LAZY: dict[str, str] = {
     "CusumMonitor": "monitors",
     "DeliveryMonitor": "monitors",
     "EWMAMonitor": "monitors",
+    "MonitorAlarms": "monitors",
     "RunningMeanMonitor": "monitors",
     "WindowMonitor": "monitors",
     "calibrate": "monitors",
@@ -160,7 +156,7 @@ __all__ = [
     "InputError",
     "JournalMismatchError",
     "MPCDesign",
-    "Monitor",
+    "MonitorAlarms",
     "NetworkedPlant",
     "NonFiniteError",
     "NonStationaryAttack",

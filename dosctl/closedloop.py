@@ -24,7 +24,8 @@ Exact moments and mean-square stability are in :mod:`dosctl.moments`.
 Contents
 --------
 * :func:`simulate` -- Monte Carlo, vectorised over realisations, with fixed, per-step or
-  state-feedback attacks and the packet-loss monitor of label ``eq:region``;
+  state-feedback attacks and any delivery monitor (the paper's running mean of label
+  ``eq:region``, a window, an EWMA, a CUSUM: :mod:`dosctl.monitors`);
 * :func:`_simulate_loop` -- the straightforward per-realisation reference implementation
   (same random numbers), used by the tests and the benchmarks.
 
@@ -59,9 +60,12 @@ from ._validate import (
 )
 from .channel import Channel
 from .design import MPCDesign, parse_design_protocol
-from .detection import DetectionRegion, Monitor, MonitorResult, check_region
 from .errors import DimensionError, InputError, ProbabilityError
+from .monitors.alarms import MonitorAlarms, watch
+from .monitors.base import DeliveryMonitor
+from .monitors.running_mean import RunningMeanMonitor
 from .protocols import Protocol
+from .region import DetectionRegion, check_region
 
 __all__ = [
     "ATTACK_RESOLVERS",
@@ -141,8 +145,11 @@ class Simulation:
         ``l_k`` per realisation.
     cumulative_cost : ndarray, shape (R, steps)
         ``sum_{j <= k} l_j``.
-    alarms : MonitorResult or None
-        Output of the monitor when :func:`simulate` got a ``region``, else ``None``.
+    alarms : MonitorAlarms or None
+        The alarms of the operator's monitor (:func:`simulate`'s ``monitor``, or the paper's
+        running mean on its ``region``): per-realisation flags per step, the alarm rate by the
+        last step with its Clopper-Pearson interval, the exact alarm probability where the
+        monitor has one and the attack's means are fixed; ``None`` without a monitor.
     protocol : Protocol
         Protocol of the operator's gain.
     attack_state : ndarray, shape (n,), or None
@@ -158,7 +165,7 @@ class Simulation:
     running_delivery: FloatArray
     stage_cost: FloatArray
     cumulative_cost: FloatArray
-    alarms: MonitorResult | None
+    alarms: MonitorAlarms | None
     protocol: Protocol
     attack_state: FloatArray | None = None
 
@@ -270,7 +277,7 @@ class _Setup:
     table: FloatArray | None  # fixed (steps, m) means, or None for a policy
     policy: AttackPolicy | None
     history: bool  # the policy takes the realised deliveries (keyword ``delivered``)
-    monitor: Monitor | None
+    monitor: DeliveryMonitor | None
     protocol: Protocol
     attack_state: FloatArray | None
 
@@ -359,29 +366,47 @@ def _as_x0(design: MPCDesign, x0: Any, R: int) -> FloatArray | None:
     raise DimensionError(f"x0 must have shape ({n},) or ({R}, {n}); found {X0.shape}")
 
 
+def _operator(
+    plant: Any, region: Any, monitor: Any, steps: int
+) -> tuple[DetectionRegion | None, DeliveryMonitor | None]:
+    """The attacker's region and the operator's monitor of :func:`simulate`, both checked."""
+    if region is not None and not isinstance(region, DetectionRegion):
+        hint = (
+            " (a monitor goes in monitor=, e.g. simulate(..., monitor=RunningMeanMonitor(...)))"
+            if isinstance(region, DeliveryMonitor)
+            else ""
+        )
+        raise InputError(
+            f"region must be a DetectionRegion or None; found {type(region).__name__}{hint}"
+        )
+    if monitor is not None and not isinstance(monitor, DeliveryMonitor):
+        raise InputError(
+            "monitor must be a dosctl.monitors.DeliveryMonitor (RunningMeanMonitor, "
+            f"WindowMonitor, EWMAMonitor, CusumMonitor) or None; found {type(monitor).__name__}"
+        )
+    if region is not None:
+        check_region(region, plant.channel)
+    if monitor is not None:
+        monitor.fits(plant.channel, name="monitor")
+    if region is None and isinstance(monitor, RunningMeanMonitor):
+        region = monitor.effective_region(steps)
+    if monitor is None and region is not None:
+        monitor = RunningMeanMonitor(region)
+    return region, monitor
+
+
 def _setup(
     design: Any,
     protocol: Protocol | str,
     attack: Any,
     steps: int,
-    region: DetectionRegion | Monitor | None,
+    region: DetectionRegion | None,
+    monitor: DeliveryMonitor | None,
     X0: FloatArray | None,
 ) -> _Setup:
     design, proto = parse_design_protocol(design, protocol)
     plant = design.plant
-    monitor: Monitor | None
-    if region is None:
-        monitor, reg = None, None
-    elif isinstance(region, Monitor):
-        check_region(region.region, plant.channel)
-        monitor, reg = region, region.effective_region(steps)
-    elif isinstance(region, DetectionRegion):
-        check_region(region, plant.channel)
-        monitor, reg = Monitor(region), region
-    else:
-        raise InputError(
-            f"region must be a DetectionRegion, a Monitor or None; found {type(region).__name__}"
-        )
+    reg, monitor = _operator(plant, region, monitor, steps)
     table, policy, state = _resolve_attack(design, proto, attack, reg, steps, X0)
     m = plant.m
     return _Setup(
@@ -454,6 +479,7 @@ def _entrance(
     realizations: Any,
     seed: Any,
     region: Any,
+    monitor: Any,
 ) -> tuple[_Setup, int, int, FloatArray | None, np.random.Generator]:
     """Parse every argument of :func:`simulate` once."""
     steps = as_int("steps", steps, minimum=1)
@@ -461,7 +487,7 @@ def _entrance(
     rng = np.random.default_rng(as_seed("seed", seed))
     design = ensure_instance("design", design, MPCDesign)
     X0 = _as_x0(design, x0, R)
-    st = _setup(design, protocol, attack, steps, region, X0)
+    st = _setup(design, protocol, attack, steps, region, monitor, X0)
     return st, steps, R, X0, rng
 
 
@@ -486,7 +512,10 @@ def _finish(
     steps = stage.shape[1]
     k = np.arange(1, steps + 1, dtype=float)[None, :, None]
     running = np.cumsum(delivered, axis=1, dtype=np.int64) / k
-    alarms = st.monitor.run(delivered) if st.monitor is not None else None
+    alarms = None
+    if st.monitor is not None:
+        fixed = None if st.table is None else st.channel.draws(st.table)
+        alarms = watch(st.monitor, delivered, fixed)
     return Simulation(
         states=states,
         inputs=inputs,
@@ -510,7 +539,8 @@ def simulate(
     steps: int,
     realizations: int = 1000,
     seed: int | np.random.Generator | None = 0,
-    region: DetectionRegion | Monitor | None = None,
+    region: DetectionRegion | None = None,
+    monitor: DeliveryMonitor | None = None,
     progress: bool | None = None,
 ) -> Simulation:
     """Monte Carlo simulation of the attacked closed loop, vectorised over realisations.
@@ -543,13 +573,24 @@ def simulate(
     seed : int, numpy.random.Generator or None, optional
         Seed of ``numpy.random.default_rng`` (default 0): an integer ``>= 0`` (not a boolean),
         a Generator, or ``None`` for fresh entropy; the same seed gives the same numbers.
-    region : DetectionRegion or Monitor, optional
-        Packet-loss monitor of label ``eq:region``: a region (tested from ``k = 1``) or a
-        configured :class:`~dosctl.detection.Monitor` (burn-in, time-varying ``L_k``).  Named
-        attacks are resolved against the region (for a Monitor, the intersection of the regions
-        it tests, :meth:`~dosctl.detection.Monitor.effective_region`).  The region must fit the
-        plant's channel (:func:`dosctl.detection.check_region`: centred at the nominal
-        delivery, shaped for the channel model), else :class:`~dosctl.RegionError`.
+    region : DetectionRegion, optional
+        The detection region ``C(M, L)`` of label ``eq:region`` the attacker respects: named
+        attacks (``"iid"``, ``"nonstationary"``) are resolved against it.  It must fit the
+        plant's channel (:func:`dosctl.region.check_region`: centred at the nominal delivery,
+        shaped for the channel model), else :class:`~dosctl.RegionError`.  Without
+        ``monitor``, the operator runs the paper's test on it,
+        ``RunningMeanMonitor(region)`` (tested from ``k = 1``).
+    monitor : DeliveryMonitor, optional
+        The operator's monitor, any of :mod:`dosctl.monitors` (running mean with burn-in and
+        ``L_k``, window, EWMA, CUSUM; e.g. the member ``dosctl defend`` recommends, calibrated
+        with :func:`dosctl.monitors.calibrate`).  It runs on every realisation's deliveries;
+        :attr:`Simulation.alarms` reports its alarms.  It must watch the plant's channel
+        (:meth:`DeliveryMonitor.fits`: shared or independent, the nominal means), else
+        :class:`~dosctl.RegionError` naming ``monitor``.  Without ``region``, a
+        :class:`~dosctl.monitors.RunningMeanMonitor` lends named attacks its
+        :meth:`~dosctl.monitors.RunningMeanMonitor.effective_region` (the intersection of the
+        regions it tests, the paper's reading of a time-varying ``L_k``); another monitor
+        lends none (the named attack is then unconstrained: give ``region`` to constrain it).
     progress : bool or None, optional
         ``True``/``False`` force a tqdm bar on or off; ``None`` shows it only on a TTY and when
         ``realizations * steps >= PROGRESS_MIN_WORK``.
@@ -564,7 +605,7 @@ def simulate(
         A bad argument (each message names it): ``steps``/``realizations`` not integers >= 1,
         ``seed`` not None / an integer >= 0 / a Generator, an unknown attack name, ...
     RegionError
-        ``region`` does not fit the plant's channel.
+        ``region`` or ``monitor`` does not fit the plant's channel.
 
     Notes
     -----
@@ -577,7 +618,7 @@ def simulate(
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
         raise InputError(f"progress must be True, False or None; found {progress!r}")
     st, steps, R, X0, rng = _entrance(design, protocol, attack, x0, steps, realizations, seed,
-                                      region)
+                                      region, monitor)
     n, m = st.n, st.m
     c = 1 if st.shared else m
     # time-major buffers: every per-step write is contiguous; transposed once at the end
@@ -642,7 +683,8 @@ def _simulate_loop(
     steps: int,
     realizations: int = 1000,
     seed: int | np.random.Generator | None = 0,
-    region: DetectionRegion | Monitor | None = None,
+    region: DetectionRegion | None = None,
+    monitor: DeliveryMonitor | None = None,
 ) -> Simulation:
     """Reference implementation of :func:`simulate`: a plain loop over realisations and time.
 
@@ -653,7 +695,7 @@ def _simulate_loop(
 
     Parameters
     ----------
-    design, protocol, attack, x0, steps, realizations, seed, region
+    design, protocol, attack, x0, steps, realizations, seed, region, monitor
         As for :func:`simulate`.
 
     Returns
@@ -661,7 +703,7 @@ def _simulate_loop(
     Simulation
     """
     st, steps, R, X0_, rng = _entrance(design, protocol, attack, x0, steps, realizations, seed,
-                                       region)
+                                       region, monitor)
     n, m = st.n, st.m
     c = 1 if st.shared else m
     X0 = _initial_states(design, X0_, R, rng)

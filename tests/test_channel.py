@@ -250,7 +250,6 @@ def test_off_centre_and_wrong_model_regions_raise_everywhere() -> None:
         lambda: dosctl.NonStationaryPolicy(di, "udp", wrong),
         lambda: simulate(d, "udp", "iid", steps=2, realizations=2, region=off),
         lambda: simulate(di, "udp", "iid", steps=2, realizations=2, region=wrong),
-        lambda: simulate(di, "udp", steps=2, realizations=2, region=dosctl.Monitor(wrong)),
         lambda: dosctl.detection_aware_attack(d, "udp", x, off, budget=0.5, steps=5),
         lambda: dosctl.detection_aware_attack(di, "udp", x, wrong, budget=0.5, steps=5),
     ]
@@ -263,6 +262,9 @@ def test_off_centre_and_wrong_model_regions_raise_everywhere() -> None:
     for call in calls:
         with pytest.raises(RegionError, match="region"):
             call()
+    # the operator's monitor is checked the same way, under its own name
+    with pytest.raises(RegionError, match="monitor does not fit the plant"):
+        simulate(di, "udp", steps=2, realizations=2, monitor=dosctl.RunningMeanMonitor(wrong))
     # valid uses keep working
     assert iid_attack(d, "udp", x, DetectionRegion.around(d, 0.1)).alpha is not None
     assert nonstationary_attack(di, "udp", x, DetectionRegion.around(di, 0.1)).certified
@@ -353,7 +355,7 @@ def test_entrance_types_in_my_modules() -> None:
     with pytest.raises(InputError, match="epsilon must be numeric.*string"):
         DetectionRegion(0.7, "0.1")
     with pytest.raises(InputError, match="burn_in must be an integer >= 0; found 1.0"):
-        dosctl.Monitor(DetectionRegion(0.7, 0.1), burn_in=1.0)  # type: ignore[arg-type]
+        dosctl.RunningMeanMonitor(DetectionRegion(0.7, 0.1), burn_in=1.0)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="progress must be True, False or None"):
         simulate(d, "udp", steps=2, realizations=2, progress=1)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="tol must be a real number"):

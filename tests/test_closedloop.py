@@ -11,7 +11,7 @@ import pytest
 
 from dosctl import MPCDesign, NetworkedPlant, load_system
 from dosctl.closedloop import ATTACK_RESOLVERS, _simulate_loop, simulate
-from dosctl.detection import DetectionRegion, Monitor
+from dosctl.detection import DetectionRegion
 from dosctl.errors import DimensionError, InputError, ProbabilityError, ProtocolError
 from dosctl.moments import (
     critical_delivery,
@@ -20,6 +20,7 @@ from dosctl.moments import (
     second_moment_operator,
     spectral_radius,
 )
+from dosctl.monitors import RunningMeanMonitor
 
 from .helpers import random_design
 
@@ -356,7 +357,7 @@ def test_vectorised_equals_loop(channel: str, attack: object) -> None:
     elif attack == "policy":
         attack = policy_attack if channel == "independent" else shared_policy
     region = DetectionRegion(d.plant.channel_delivery, 0.1)
-    kw = {"steps": steps, "realizations": R, "seed": 17, "region": Monitor(region, burn_in=5)}
+    kw = {"steps": steps, "realizations": R, "seed": 17, "monitor": RunningMeanMonitor(region, burn_in=5)}
     a = simulate(d, "udp", attack, **kw)  # type: ignore[arg-type]
     b = _simulate_loop(d, "udp", attack, **kw)  # type: ignore[arg-type]
     np.testing.assert_array_equal(a.delivered, b.delivered)
@@ -378,7 +379,7 @@ def test_simulation_fields_and_monitor() -> None:
         steps=40,
         realizations=30,
         seed=1,
-        region=Monitor(region, burn_in=10),
+        monitor=RunningMeanMonitor(region, burn_in=10),
     )
     R, T = 30, 40
     assert sim.states.shape == (R, T + 1, 2)
@@ -448,8 +449,8 @@ def test_attack_registry(monkeypatch: pytest.MonkeyPatch) -> None:
     sim = simulate(d, "udp", "iid", steps=5, realizations=3, region=region)
     assert np.all(sim.means == [0.6, 0.0])
     assert seen[0][2] == region
-    mon = Monitor(region, epsilon_schedule=lambda k: max(0.1, 1 / k))
-    simulate(d, "udp", "iid", steps=5, realizations=3, region=mon)
+    mon = RunningMeanMonitor(region, epsilon_schedule=lambda k: max(0.1, 1 / k))
+    simulate(d, "udp", "iid", steps=5, realizations=3, monitor=mon)
     assert seen[1][2] == mon.effective_region(5)
     sim2 = simulate(d, "udp", "nonstationary", steps=5, realizations=3)
     assert np.all(sim2.means == [0.65, 0.02])
@@ -515,7 +516,7 @@ def test_bad_inputs() -> None:
     ):
         spectral_radius(d, "tcp", np.full((3, 2), 0.5))
     with pytest.raises(
-        InputError, match="region must be a DetectionRegion, a Monitor or None; found float"
+        InputError, match="region must be a DetectionRegion or None; found float"
     ):
         simulate(d, "tcp", steps=3, region=0.1)  # type: ignore[arg-type]
     with pytest.raises(ProbabilityError, match=r"level must lie in \(0, 1\); found 1.5"):

@@ -1,4 +1,10 @@
-"""Tests of dosctl.detection: region, monitor, exact alarm probabilities (label eq:region)."""
+"""Tests of the paper's detector: region, running-mean monitor, exact alarm probabilities.
+
+Label eq:region; the monitor is dosctl.monitors.RunningMeanMonitor (it was
+dosctl.detection.Monitor, whose run returned (running_mean, alarm, first_alarm): the alarms
+are now run(), the first alarm MonitorAlarms.first_alarm, the running mean
+Simulation.running_delivery).
+"""
 
 from __future__ import annotations
 
@@ -12,11 +18,12 @@ from hypothesis import strategies as st
 
 from dosctl.detection import (
     DetectionRegion,
-    Monitor,
     alarm_probability,
     false_alarm_probability,
 )
 from dosctl.errors import DimensionError, InputError, ProbabilityError
+from dosctl.monitors import RunningMeanMonitor
+from dosctl.monitors.alarms import watch
 
 # --------------------------------------------------------------------------- helpers
 
@@ -27,12 +34,19 @@ def all_sequences(steps: int, dim: int) -> np.ndarray:
     return seqs.reshape(-1, steps, dim)
 
 
-def brute_force_alarm(p_table: np.ndarray, monitor: Monitor, steps: int) -> np.ndarray:
+def first_alarm(monitor: RunningMeanMonitor, seqs: np.ndarray) -> np.ndarray:
+    """0-based index of the first alarm of each sequence (-1: none)."""
+    return watch(monitor, np.asarray(seqs)).first_alarm
+
+
+def brute_force_alarm(
+    p_table: np.ndarray, monitor: RunningMeanMonitor, steps: int
+) -> np.ndarray:
     """P(alarm by k) by enumerating every sequence; p_table has shape (steps, dim)."""
     dim = monitor.region.dim
     seqs = all_sequences(steps, dim)
     prob = np.prod(np.where(seqs == 1, p_table, 1.0 - p_table), axis=(1, 2))
-    _, _, first = monitor.run(seqs)
+    first = first_alarm(monitor, seqs)
     k = np.arange(1, steps + 1)
     alarmed_by = (first[:, None] >= 0) & (first[:, None] < k[None, :])
     return (prob[:, None] * alarmed_by).sum(axis=0)
@@ -132,15 +146,18 @@ def test_region_errors() -> None:
 def test_monitor_hand_computed_sequence() -> None:
     s = DetectionRegion(0.5, 0.25)  # [0.25, 0.75]
     seq = np.array([1, 0, 1, 1, 0, 0, 0, 0])[:, None]
-    mean, alarm, first = Monitor(s).run(seq)
-    np.testing.assert_allclose(mean[:, 0], [1, 1 / 2, 2 / 3, 3 / 4, 3 / 5, 3 / 6, 3 / 7, 3 / 8])
+    alarm = RunningMeanMonitor(s).run(seq)
+    first = first_alarm(RunningMeanMonitor(s), seq[None])[0]
+    # running means 1, 1/2, 2/3, 3/4, 3/5, 3/6, 3/7, 3/8
     # k=1: 1 > 0.75 alarms; k=4: 0.75 on the boundary does not; k=8: 0.375 ok; k=3: 0.667 ok
     np.testing.assert_array_equal(alarm, [True, False, False, False, False, False, False, False])
     assert int(first) == 0
-    _, alarm, first = Monitor(s, burn_in=1).run(seq)
+    alarm = RunningMeanMonitor(s, burn_in=1).run(seq)
+    first = first_alarm(RunningMeanMonitor(s, burn_in=1), seq[None])[0]
     assert not alarm.any() and int(first) == -1
     seq2 = np.array([1, 1, 1, 0, 0, 0, 0, 0])[:, None]  # means 1,1,1,.75,.6,.5,3/7,3/8
-    _, alarm, first = Monitor(s, burn_in=2).run(seq2)
+    alarm = RunningMeanMonitor(s, burn_in=2).run(seq2)
+    first = first_alarm(RunningMeanMonitor(s, burn_in=2), seq2[None])[0]
     np.testing.assert_array_equal(alarm, [False, False, True, False, False, False, False, False])
     assert int(first) == 2
 
@@ -148,8 +165,8 @@ def test_monitor_hand_computed_sequence() -> None:
 def test_monitor_independent_channels_union() -> None:
     r = DetectionRegion([0.5, 0.5], [0.5, 0.2])  # ch0 never alarms, ch1 in [0.3, 0.7]
     seq = np.array([[[1, 1], [0, 0], [1, 1], [0, 1], [1, 1]]])  # ch1 means 1, .5, .67, .75, .8
-    mean, alarm, first = Monitor(r).run(seq)
-    assert mean.shape == (1, 5, 2)
+    alarm = RunningMeanMonitor(r).run(seq)
+    first = first_alarm(RunningMeanMonitor(r), seq)
     np.testing.assert_array_equal(alarm[0], [True, False, False, True, True])
     np.testing.assert_array_equal(first, [0])
 
@@ -159,12 +176,12 @@ def test_monitor_boundary_float_tolerance() -> None:
     assert 10 * (0.7 + 0.1) < 8
     r = DetectionRegion(0.7, 0.1)
     seq = np.array([1, 1, 1, 1, 1, 1, 1, 1, 0, 0])[:, None]
-    _, alarm, _ = Monitor(r).run(seq)
+    alarm = RunningMeanMonitor(r).run(seq)
     assert not alarm[9]
-    lo, hi = Monitor(r).count_bounds(10)
+    lo, hi = RunningMeanMonitor(r).count_bounds(10)
     assert (lo[9, 0], hi[9, 0]) == (6, 8)
     seq6 = np.array([1, 1, 1, 1, 1, 1, 0, 0, 0, 0])[:, None]  # 6/10 = 0.6 = lower boundary
-    assert not Monitor(r).run(seq6).alarm[9]
+    assert not RunningMeanMonitor(r).run(seq6)[9]
 
 
 def test_k1_immediate_alarm_fact() -> None:
@@ -172,7 +189,7 @@ def test_k1_immediate_alarm_fact() -> None:
     for region in (DetectionRegion(0.7, 0.1), DetectionRegion([0.7, 0.01], 0.1)):
         np.testing.assert_allclose(false_alarm_probability(region, 1), [1.0])
         seqs = all_sequences(1, region.dim)
-        assert Monitor(region).run(seqs).alarm.all()
+        assert RunningMeanMonitor(region).run(seqs).all()
     # ... unless a bound is clipped: mu + eps >= 1 and mu - eps <= 0 never alarms at k = 1
     np.testing.assert_allclose(false_alarm_probability(DetectionRegion(0.5, 0.5), 1), [0.0])
     # ... and the burn-in removes it
@@ -183,15 +200,13 @@ def test_monitor_shared_region_with_m_equal_columns() -> None:
     r = DetectionRegion(0.5, 0.25)
     seq1 = np.array([[1, 0, 1, 1, 0]]).T  # (5, 1)
     seqm = np.repeat(seq1, 3, axis=1)  # one draw gates 3 inputs
-    a = Monitor(r).run(seq1)
-    b = Monitor(r).run(seqm)
-    assert b.running_mean.shape == (5, 3)
-    np.testing.assert_array_equal(a.alarm, b.alarm)
-    np.testing.assert_allclose(b.running_mean, np.repeat(a.running_mean, 3, axis=1))
+    a = RunningMeanMonitor(r).run(seq1)
+    b = RunningMeanMonitor(r).run(seqm)
+    np.testing.assert_array_equal(a, b)
     bad = seqm.copy()
     bad[2, 1] = 0
-    with pytest.raises(InputError, match="equal columns for a shared-channel region"):
-        Monitor(r).run(bad)
+    with pytest.raises(InputError, match="equal columns on a shared channel"):
+        RunningMeanMonitor(r).run(bad)
 
 
 def test_time_varying_epsilon_callable_equals_array() -> None:
@@ -204,47 +219,49 @@ def test_time_varying_epsilon_callable_equals_array() -> None:
     arr = np.array([sched(k) for k in range(1, steps + 1)])
     rng = np.random.default_rng(1)
     seqs = (rng.random((200, steps, 2)) < [0.6, 0.3]).astype(int)
-    a = Monitor(r, epsilon_schedule=sched).run(seqs)
-    b = Monitor(r, epsilon_schedule=arr).run(seqs)
-    c = Monitor(r, epsilon_schedule=np.column_stack([arr, arr])).run(seqs)
-    np.testing.assert_array_equal(a.alarm, b.alarm)
-    np.testing.assert_array_equal(a.alarm, c.alarm)
+    a = RunningMeanMonitor(r, epsilon_schedule=sched).run(seqs)
+    b = RunningMeanMonitor(r, epsilon_schedule=arr).run(seqs)
+    c = RunningMeanMonitor(r, epsilon_schedule=np.column_stack([arr, arr])).run(seqs)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
     pa = alarm_probability([0.6, 0.3], r, steps, epsilon_schedule=sched)
     pb = alarm_probability([0.6, 0.3], r, steps, epsilon_schedule=arr)
     np.testing.assert_allclose(pa, pb, atol=0, rtol=0)
     # a schedule that shrinks to eps cuts the false alarms of the constant test
     assert pa[-1] < false_alarm_probability(r, steps)[-1]
-    eff = Monitor(r, epsilon_schedule=sched).effective_region(steps)
+    eff = RunningMeanMonitor(r, epsilon_schedule=sched).effective_region(steps)
     np.testing.assert_allclose(eff.epsilon, [1.5 / np.sqrt(steps)] * 2)
     np.testing.assert_allclose(
-        Monitor(r, epsilon_schedule=sched).effective_region(500).epsilon, [0.1, 0.1]
+        RunningMeanMonitor(r, epsilon_schedule=sched).effective_region(500).epsilon, [0.1, 0.1]
     )
-    eff = Monitor(r, burn_in=5, epsilon_schedule=arr).effective_region(10)
+    eff = RunningMeanMonitor(r, burn_in=5, epsilon_schedule=arr).effective_region(10)
     np.testing.assert_allclose(eff.epsilon, [1.5 / np.sqrt(10)] * 2)
 
 
 def test_monitor_errors() -> None:
     r = DetectionRegion([0.7, 0.01], 0.1)
-    with pytest.raises(InputError, match="region must be a DetectionRegion; found float"):
-        Monitor(0.7)  # type: ignore[arg-type]
+    with pytest.raises(
+        InputError, match="threshold is required unless nominal is a DetectionRegion; found None"
+    ):
+        RunningMeanMonitor(0.7)
     with pytest.raises(InputError, match="burn_in must be an integer >= 0; found -1"):
-        Monitor(r, burn_in=-1)
+        RunningMeanMonitor(r, burn_in=-1)
     with pytest.raises(
         DimensionError, match=r"epsilon_schedule must have shape \(T,\) or \(T, 2\)"
     ):
-        Monitor(r, epsilon_schedule=np.ones((5, 3)))
+        RunningMeanMonitor(r, epsilon_schedule=np.ones((5, 3)))
     with pytest.raises(InputError, match="epsilon_schedule must be >= 0"):
-        Monitor(r, epsilon_schedule=[0.1, -0.1])
+        RunningMeanMonitor(r, epsilon_schedule=[0.1, -0.1])
     with pytest.raises(DimensionError, match="epsilon_schedule is too short; expected at least 5"):
-        Monitor(r, epsilon_schedule=[0.1, 0.1]).run(np.ones((1, 5, 2)))
+        RunningMeanMonitor(r, epsilon_schedule=[0.1, 0.1]).run(np.ones((1, 5, 2)))
     with pytest.raises(InputError, match=r"epsilon_schedule\(1\) must be >= 0"):
-        Monitor(r, epsilon_schedule=lambda k: -1.0).run(np.ones((1, 5, 2)))
+        RunningMeanMonitor(r, epsilon_schedule=lambda k: -1.0).run(np.ones((1, 5, 2)))
     with pytest.raises(InputError, match="only 0 .* and 1 .*found 2"):
-        Monitor(r).run(np.full((1, 5, 2), 2))
+        RunningMeanMonitor(r).run(np.full((1, 5, 2), 2))
     with pytest.raises(DimensionError, match="wrong number of channels; expected 2, found 3"):
-        Monitor(r).run(np.ones((1, 5, 3)))
+        RunningMeanMonitor(r).run(np.ones((1, 5, 3)))
     with pytest.raises(DimensionError, match=r"delivered must have shape \(realizations"):
-        Monitor(r).run(np.ones(5))
+        RunningMeanMonitor(r).run(np.ones(5))
 
 
 # --------------------------------------------------------------------------- exact probability
@@ -263,12 +280,12 @@ def test_monitor_errors() -> None:
 )
 def test_dp_equals_brute_force(region, p, burn_in, sched) -> None:  # type: ignore[no-untyped-def]
     steps = 7
-    mon = Monitor(region, burn_in=burn_in, epsilon_schedule=sched)
+    mon = RunningMeanMonitor(region, burn_in=burn_in, epsilon_schedule=sched)
     table = np.broadcast_to(np.asarray(p, dtype=float), (steps, region.dim))
     exact = brute_force_alarm(table, mon, steps)
     dp = alarm_probability(p, region, steps, burn_in=burn_in, epsilon_schedule=sched)
     np.testing.assert_allclose(dp, exact, atol=1e-12, rtol=0)
-    np.testing.assert_allclose(mon.alarm_probability(p, steps), dp, atol=0, rtol=0)
+    np.testing.assert_allclose(mon.alarm_probability(p, steps).values, dp, atol=0, rtol=0)
     assert np.all(np.diff(dp) >= -1e-15)
 
 
@@ -277,7 +294,7 @@ def test_dp_per_step_schedule_brute_force() -> None:
     rng = np.random.default_rng(3)
     ind = DetectionRegion([0.6, 0.3], [0.3, 0.25])
     table = rng.uniform(0.1, 0.9, size=(steps, 2))
-    mon = Monitor(ind, burn_in=1)
+    mon = RunningMeanMonitor(ind, burn_in=1)
     np.testing.assert_allclose(
         alarm_probability(table, ind, steps, burn_in=1),
         brute_force_alarm(table, mon, steps),
@@ -285,7 +302,7 @@ def test_dp_per_step_schedule_brute_force() -> None:
     )
     sh = DetectionRegion(0.6, 0.3)
     t1 = rng.uniform(0.1, 0.9, size=steps)
-    expect = brute_force_alarm(t1[:, None], Monitor(sh, burn_in=1), steps)
+    expect = brute_force_alarm(t1[:, None], RunningMeanMonitor(sh, burn_in=1), steps)
     np.testing.assert_allclose(alarm_probability(t1, sh, steps, burn_in=1), expect, atol=1e-12)
     np.testing.assert_allclose(
         alarm_probability(t1[:, None], sh, steps, burn_in=1), expect, atol=1e-12
@@ -304,7 +321,7 @@ def test_dp_equals_brute_force_property(
     mu: list[float], eps: float, p: float, burn_in: int, steps: int
 ) -> None:
     region = DetectionRegion(mu, eps)
-    mon = Monitor(region, burn_in=burn_in)
+    mon = RunningMeanMonitor(region, burn_in=burn_in)
     table = np.full((steps, region.dim), p)
     np.testing.assert_allclose(
         alarm_probability(p, region, steps, burn_in=burn_in),
@@ -339,7 +356,7 @@ def test_dp_vs_monte_carlo(region, p) -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(12345)
     pv = np.broadcast_to(np.asarray(p, dtype=float), (region.dim,))
     delivered = rng.random((R, steps, region.dim)) < pv
-    _, _, first = Monitor(region, burn_in=burn_in).run(delivered)
+    first = first_alarm(RunningMeanMonitor(region, burn_in=burn_in), delivered)
     dp = alarm_probability(p, region, steps, burn_in=burn_in)
     for k in (16, 20, 30, 45, 60):
         phat = np.mean((first >= 0) & (first < k))

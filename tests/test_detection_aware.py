@@ -7,7 +7,13 @@ import itertools
 import numpy as np
 import pytest
 
-from dosctl import DetectionRegion, Monitor, alarm_probability, load_system, simulate
+from dosctl import (
+    DetectionRegion,
+    RunningMeanMonitor,
+    alarm_probability,
+    load_system,
+    simulate,
+)
 from dosctl.attacks.alarm.polynomial import ChannelAlarm as _Channel
 from dosctl.attacks.detection_aware import (
     ALARM_TOL,
@@ -62,7 +68,9 @@ def grid_points(mu: float, grid: int) -> np.ndarray:
 )
 def test_channel_polynomial_matches_alarm_probability(mu, eps, steps, burn_in, sched):
     region = DetectionRegion(mu, eps)
-    table = Monitor(region, burn_in=burn_in, epsilon_schedule=sched).epsilon_table(steps)[:, 0]
+    table = RunningMeanMonitor(
+        region, burn_in=burn_in, epsilon_schedule=sched
+    ).epsilon_table(steps)[:, 0]
     ch = _Channel(mu, table, steps, burn_in, 11)
     ps = np.concatenate([np.random.default_rng(1).uniform(size=15), [0.0, 1.0, mu]])
     ref = [
@@ -368,7 +376,7 @@ def test_monte_carlo_alarm_probability(cfg):
         steps=STEPS,
         realizations=R,
         seed=7,
-        region=Monitor(region, burn_in=BURN),
+        monitor=RunningMeanMonitor(region, burn_in=BURN),
     )
     frac = float(np.mean(sim.alarms.first_alarm >= 0))
     p = res.alarm_probability

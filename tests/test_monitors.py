@@ -13,7 +13,7 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from dosctl.detection import DetectionRegion, Monitor, alarm_probability
+from dosctl.detection import DetectionRegion, alarm_probability
 from dosctl.errors import DimensionError, InputError, ProbabilityError
 from dosctl.monitors import (
     AlarmProbability,
@@ -235,7 +235,7 @@ def test_run_matches_reference_implementations() -> None:
 def test_running_mean_adapter_is_the_papers_monitor() -> None:
     region = DetectionRegion([0.7, 0.01], 0.1)
     mon = RunningMeanMonitor(region, burn_in=10)
-    assert mon.threshold == 0.1 and mon.monitor.burn_in == 10
+    assert mon.threshold == 0.1 and mon.burn_in == 10 and mon.region == region
     sched = np.full((50, 2), [0.62, 0.05])
     np.testing.assert_allclose(
         mon.alarm_probability(sched, 50).values,
@@ -244,7 +244,10 @@ def test_running_mean_adapter_is_the_papers_monitor() -> None:
     )
     rng = np.random.default_rng(2)
     d = rng.random((30, 50, 2)) < [0.7, 0.01]
-    np.testing.assert_array_equal(mon.run(d), Monitor(region, burn_in=10).run(d).alarm)
+    # the alarms are the counts outside the integer bounds after the burn-in
+    lo, hi = mon.count_bounds(50)
+    counts = np.cumsum(d, axis=1)
+    np.testing.assert_array_equal(mon.run(d), ((counts < lo) | (counts > hi)).any(axis=-1))
 
 
 def test_cusum_statistics_on_the_lattice() -> None:
@@ -265,7 +268,7 @@ def test_scale_gives_per_channel_thresholds() -> None:
     assert mon.with_threshold(4.0).thresholds.tolist() == pytest.approx([2.0, 1.4])
     assert "scale=[0.5, 0.35]" in repr(mon)
     rm = RunningMeanMonitor([0.7, 0.2], 1.0, scale=[0.2, 0.25])
-    assert rm.monitor.region == DetectionRegion([0.7, 0.2], [0.2, 0.25])
+    assert rm.region == DetectionRegion([0.7, 0.2], [0.2, 0.25])
     assert "scale" not in repr(RunningMeanMonitor(0.7, 0.1))
 
 
@@ -457,8 +460,19 @@ BAD = [
     (lambda: WindowMonitor([0.7, 0.2], 0.1, window=3, scale=[1.0]), DimensionError, "scale"),
     (lambda: WindowMonitor([0.7, 0.2], 0.1, window=3, scale=[1.0, 0.0]), InputError, "scale"),
     (lambda: CusumMonitor(0.7, 0.1, drift=0.1, scale=True), InputError, "scale"),
-    (lambda: RunningMeanMonitor(DetectionRegion([0.7, 0.2], [0.1, 0.2])), InputError, "threshold"),
+    (lambda: RunningMeanMonitor(DetectionRegion(0.7, 0.1), scale=2.0), InputError, "scale"),
 ]
+
+
+def test_running_mean_takes_a_region_with_per_channel_half_widths() -> None:
+    # the paper's L = diag(eps_1, ..., eps_m): the monitor tests the region as it is (it was
+    # refused with "threshold=None needs a region with one epsilon" before detection.Monitor
+    # became this class)
+    region = DetectionRegion([0.7, 0.2], [0.1, 0.2])
+    mon = RunningMeanMonitor(region)
+    assert mon.region == region and mon.threshold == 0.2
+    assert mon.thresholds.tolist() == [0.1, 0.2]
+    np.testing.assert_allclose(mon.with_threshold(0.4).thresholds, [0.2, 0.4])
 
 
 @pytest.mark.parametrize(("make", "error", "match"), BAD)

@@ -13,8 +13,8 @@ from dosctl.attacks.nonstationary import NonStationaryPolicy
 from dosctl.cli import main
 from dosctl.closedloop import simulate
 from dosctl.config import load_system
-from dosctl.detection import Monitor
 from dosctl.errors import InputError
+from dosctl.monitors import RunningMeanMonitor
 from dosctl.paper.reproduce import (
     DETECTION_BURN_IN,
     READINGS_MAX_NODES,
@@ -70,12 +70,12 @@ def test_history_row_rerun_independently(tiny: Path, channel: str) -> None:
     mem = pd.read_csv(tiny / "memory.csv").set_index(["channel", "protocol", "reading"])
     row = mem.loc[(channel, "tcp", "running-mean")]
     design, region = cfg.designs[channel], cfg.region(channel)
-    monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
+    monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
     pol = NonStationaryPolicy(design, "tcp", region, constraint="running-mean",
                               burn_in=DETECTION_BURN_IN, steps=STEPS, tol=READINGS_TOL,
                               max_nodes=READINGS_MAX_NODES)
     sim = simulate(design, "tcp", pol.closed_loop, steps=STEPS, realizations=RR,
-                   seed=int(row["seed"]), region=monitor, progress=False)
+                   seed=int(row["seed"]), monitor=monitor, progress=False)
     assert sim.terminal_cost == pytest.approx(row["terminal_cost_mc"], rel=1e-12)
     assert sim.alarms is not None
     assert np.mean(sim.alarms.first_alarm >= 0) == pytest.approx(row["catch_probability"])
@@ -83,7 +83,7 @@ def test_history_row_rerun_independently(tiny: Path, channel: str) -> None:
     assert pol.uncertified == row["uncertified_decisions"]
     # common random numbers: the gain is over the IID attack run with the same seed and RR
     iid = simulate(design, "tcp", cfg_iid(channel), steps=STEPS, realizations=RR,
-                   seed=int(row["seed"]), region=monitor, progress=False)
+                   seed=int(row["seed"]), monitor=monitor, progress=False)
     assert iid.terminal_cost == pytest.approx(row["iid_terminal_cost_mc"], rel=1e-12)
 
 

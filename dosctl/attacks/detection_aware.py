@@ -364,7 +364,7 @@ def detection_aware_attack(
         No test for ``k <= burn_in`` (default 0, the test as printed).
     epsilon_schedule : callable or array_like, optional
         Time-varying half-widths ``eps_k`` (the paper's ``L_k``), as for
-        :class:`dosctl.detection.Monitor`.
+        :class:`dosctl.monitors.RunningMeanMonitor`.
     grid : int, optional
         Grid points per channel on ``[0, 1]`` (default 201; the nominal mean is added).
     relative : bool, optional

@@ -1,11 +1,11 @@
-r"""The interface shared by every delivery monitor, and its alarm-probability result.
+r"""The interface shared by every delivery monitor.
 
 A *delivery monitor* watches the 0/1 delivery indicators ``V_k`` of the actuation channels
 (``1`` = delivered) and raises an alarm when a statistic of them
 departs from the nominal delivery means ``mu`` (the operator's side of the paper's Section
 "Monitoring of Packet Losses and Attack Detection", label ``eq:region``).
 
-Channel models follow :class:`dosctl.detection.DetectionRegion`: a float ``mu`` is **one shared
+Channel models follow :class:`dosctl.region.DetectionRegion`: a float ``mu`` is **one shared
 channel** (one draw per step gates every input, the monitor has one statistic), a sequence
 ``(mu_1, ..., mu_m)`` is ``m`` independent channels, each with its own statistic.  An alarm of a
 multi-channel monitor is the union of its per-channel alarms; under independent deliveries
@@ -17,30 +17,44 @@ Every monitor offers
 * :meth:`DeliveryMonitor.run` -- vectorised over realisations, equal to repeated ``update``;
 * :meth:`DeliveryMonitor.alarm_probability` -- ``P(alarm by step k)`` (or ``P(alarm at step
   k)``) under independent Bernoulli deliveries, exact where the monitor's state is finite and
-  small, Monte Carlo with a Clopper-Pearson interval otherwise; the returned
-  :class:`AlarmProbability` says which.
+  small, Monte Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`);
+  the returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
+* :meth:`DeliveryMonitor.fits` -- the check that the monitor watches a plant's channel.
 
 Over 500 lines for one reason: the interface and the machinery every monitor shares (channel
-parsing, schedules, the exact/Monte Carlo switch, Clopper-Pearson intervals, calibration hooks)
-are one concept; the monitors themselves live in their own modules.
+parsing, schedules, the exact/Monte Carlo switch, gradients, calibration hooks) are one
+concept; the argument validators at the top are on their way to :mod:`dosctl._validate`, the
+Monte Carlo estimation is in :mod:`dosctl.monitors.estimate` and the monitors themselves live
+in their own modules.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, Self
+from typing import Any, Literal, Self
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from .._validate import FloatArray, as_float_array, as_int, check_probabilities
-from ..detection import DetectionRegion
-from ..errors import DimensionError, InputError, ProbabilityError
-
-if TYPE_CHECKING:
-    import pandas as pd
+from ..errors import (
+    DimensionError,
+    InputError,
+    ProbabilityError,
+    RegionDimensionError,
+    RegionError,
+)
+from ..region import REGION_CENTRE_ATOL, DetectionRegion, channel_of
+from .estimate import (
+    DEFAULT_CONFIDENCE,
+    DEFAULT_REALIZATIONS,
+    AlarmProbability,
+    Method,
+    bernoulli_deliveries,
+    clopper_pearson,
+    monte_carlo_result,
+)
 
 __all__ = [
     "DEFAULT_CONFIDENCE",
@@ -49,20 +63,11 @@ __all__ = [
     "DeliveryMonitor",
     "Method",
     "clopper_pearson",
+    "monte_carlo_result",
 ]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
-
-#: ``"exact"`` or ``"monte_carlo"``.
-Method = Literal["exact", "monte_carlo"]
-
-#: Default number of Monte Carlo realisations.
-DEFAULT_REALIZATIONS = 20_000
-#: Default confidence level of Monte Carlo intervals.
-DEFAULT_CONFIDENCE = 0.99
-#: Realisations simulated per batch (memory bound; the numbers do not depend on it).
-_BATCH = 4096
 
 
 # ---------------------------------------------------------------------- validation helpers
@@ -263,118 +268,6 @@ def make_rng(seed: Any) -> np.random.Generator:
     return np.random.default_rng(as_int("seed", seed, minimum=0))
 
 
-def clopper_pearson(
-    successes: ArrayLike, trials: int, confidence: float
-) -> tuple[FloatArray, FloatArray]:
-    """Two-sided Clopper-Pearson interval of a binomial proportion.
-
-    Parameters
-    ----------
-    successes : array_like of int
-        Counts ``x`` (``0 <= x <= trials``).
-    trials : int
-        Number of trials ``n >= 1``.
-    confidence : float
-        Confidence level in ``(0, 1)``.
-
-    Returns
-    -------
-    low, high : ndarray
-        ``Beta(a/2; x, n - x + 1)`` and ``Beta(1 - a/2; x + 1, n - x)`` quantiles,
-        ``a = 1 - confidence`` (0 and 1 at the ends).  Conservative: covers with probability
-        at least ``confidence``.
-    """
-    x = np.asarray(successes, dtype=float)
-    n = float(trials)
-    a = 1.0 - confidence
-    from scipy import stats  # here: importing scipy.stats costs more than the rest of monitors
-
-    with np.errstate(invalid="ignore"):
-        low = np.where(x > 0, stats.beta.ppf(a / 2, x, n - x + 1), 0.0)
-        high = np.where(x < n, stats.beta.ppf(1 - a / 2, x + 1, n - x), 1.0)
-    return np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-
-
-# ---------------------------------------------------------------------- result
-@dataclass(frozen=True)
-class AlarmProbability:
-    """Alarm probabilities of a monitor and how they were obtained.
-
-    Attributes
-    ----------
-    values : ndarray, shape (steps,)
-        ``P(alarm by step k)`` (``cumulative=True``) or ``P(alarm at step k)``, ``k = 1..steps``.
-    method : {"exact", "monte_carlo"}
-        ``"exact"``: a finite-state propagation, no sampling error.  ``"monte_carlo"``:
-        sample frequencies over ``realizations`` runs of :meth:`DeliveryMonitor.run`.
-    ci_low, ci_high : ndarray, shape (steps,)
-        Pointwise Clopper-Pearson interval at level ``confidence`` (equal to ``values`` when
-        exact).
-    realizations : int
-        Number of Monte Carlo runs (0 when exact).
-    confidence : float
-        Level of the interval (``nan`` when exact).
-    cumulative : bool
-        Whether ``values`` are ``P(alarm by k)`` or ``P(alarm at k)``.
-    seed : int or None
-        Seed of the Monte Carlo (``None`` when exact or when a Generator was passed).
-    """
-
-    values: FloatArray
-    method: Method
-    ci_low: FloatArray
-    ci_high: FloatArray
-    realizations: int = 0
-    confidence: float = float("nan")
-    cumulative: bool = True
-    seed: int | None = None
-
-    @property
-    def exact(self) -> bool:
-        """``True`` when the values are exact."""
-        return self.method == "exact"
-
-    def contains(self, values: ArrayLike, atol: float = 0.0) -> bool:
-        """Whether ``values`` lie inside the interval at every step (with slack ``atol``).
-
-        Parameters
-        ----------
-        values : array_like, shape (steps,)
-            Probabilities to compare.
-        atol : float, optional
-            Absolute slack.
-
-        Returns
-        -------
-        bool
-            ``ci_low - atol <= values <= ci_high + atol`` everywhere.
-        """
-        v = np.asarray(values, dtype=float)
-        return bool(np.all((v >= self.ci_low - atol) & (v <= self.ci_high + atol)))
-
-    def to_pandas(self) -> pd.DataFrame:
-        """One row per step: ``step``, ``probability``, ``ci_low``, ``ci_high``, ``method``.
-
-        Returns
-        -------
-        pandas.DataFrame
-            The table.
-        """
-        import pandas as pd
-
-        steps = np.arange(1, self.values.size + 1)
-        return pd.DataFrame(
-            {
-                "step": steps,
-                "probability": self.values,
-                "ci_low": self.ci_low,
-                "ci_high": self.ci_high,
-                "method": self.method,
-            }
-        )
-
-
-# ---------------------------------------------------------------------- interface
 class DeliveryMonitor(ABC):
     """A test on the delivery indicators of the actuation channels.
 
@@ -461,6 +354,63 @@ class DeliveryMonitor(ABC):
     def _scale_repr(self) -> str:
         s = self._scale_arg()
         return "" if s is None else f", scale={s!r}"
+
+    def fits(self, channel: Any, *, name: str = "monitor") -> Self:
+        """Check that the monitor watches a plant's channel; return it.
+
+        A monitor tests the deliveries of one channel model: one statistic on a shared
+        channel, one per input on independent channels, around the nominal delivery ``M``
+        (label ``eq:region``).  A monitor built for another plant would silently watch other
+        means, so every entrance that runs a monitor on a plant (:func:`dosctl.simulate`)
+        calls this.
+
+        Parameters
+        ----------
+        channel : Channel, NetworkedPlant or MPCDesign
+            The plant's channel (or a plant or design holding it).
+        name : str, optional
+            Argument name used in messages (default ``"monitor"``).
+
+        Returns
+        -------
+        DeliveryMonitor
+            The monitor itself.
+
+        Raises
+        ------
+        RegionError
+            A shared-channel monitor on independent channels or vice versa, or nominal means
+            other than the plant's (beyond :data:`dosctl.region.REGION_CENTRE_ATOL`).
+        RegionDimensionError
+            An independent-channel monitor with a number of channels other than ``m``.
+        """
+        ch = channel_of(channel, "channel")
+        kind = type(self).__name__
+        want = f"a monitor on the nominal means {ch.spec!r} (e.g. {kind}(plant.channel.spec, ...))"
+        if self._shared != ch.is_shared:
+            found = (
+                "a shared-channel monitor (float nominal)"
+                if self._shared
+                else f"an independent-channel monitor with {self.dim} channels"
+            )
+            if ch.is_shared:
+                what = "the plant has one shared channel (one draw gates all inputs)"
+            else:
+                what = f"the plant has {ch.dim} independent channels (one draw per input)"
+            raise RegionError(
+                f"{name} does not fit the plant: {what}; expected {want}; found {found}"
+            )
+        if self.dim != ch.dim:
+            raise RegionDimensionError(
+                f"{name} has the wrong number of channels for the plant; expected {ch.dim} "
+                f"(one per input, {want}); found {self.dim}"
+            )
+        if np.any(np.abs(self._mu - ch.mean) > REGION_CENTRE_ATOL):
+            raise RegionError(
+                f"{name} must watch the plant's nominal delivery {ch.spec!r} ({want}); found "
+                f"a monitor with nominal {self._nominal_arg()!r}"
+            )
+        return self
 
     @property
     def step_count(self) -> int:
@@ -903,12 +853,7 @@ class DeliveryMonitor(ABC):
         ndarray of bool, shape (R, steps, dim)
             ``True`` = delivered.
         """
-        steps, dim = table.shape
-        out = np.empty((realizations, steps, dim), dtype=bool)
-        for start in range(0, realizations, _BATCH):
-            stop = min(start + _BATCH, realizations)
-            out[start:stop] = rng.random((stop - start, steps, dim)) < table
-        return out
+        return bernoulli_deliveries(table, realizations, rng)
 
     def _exact(self, table: FloatArray, cumulative: bool) -> FloatArray | None:
         per = []
@@ -937,40 +882,3 @@ def combine_channels(per_channel: FloatArray) -> FloatArray:
         return np.array(per_channel[0], dtype=float)
     with np.errstate(divide="ignore"):
         return np.asarray(0.0 - np.expm1(np.sum(np.log1p(-per_channel), axis=0)), dtype=float)
-
-
-def monte_carlo_result(
-    alarms: BoolArray, cumulative: bool, confidence: float, seed: int | None
-) -> AlarmProbability:
-    """Frequencies of (cumulative) alarms with their Clopper-Pearson interval.
-
-    Parameters
-    ----------
-    alarms : ndarray of bool, shape (R, steps)
-        Per-step alarms from :meth:`DeliveryMonitor.run`.
-    cumulative : bool
-        Count alarms by step ``k`` (``True``) or at step ``k``.
-    confidence : float
-        Level of the interval.
-    seed : int or None
-        Seed recorded in the result.
-
-    Returns
-    -------
-    AlarmProbability
-        Method ``"monte_carlo"``.
-    """
-    R = alarms.shape[0]
-    events = np.logical_or.accumulate(alarms, axis=1) if cumulative else alarms
-    counts = events.sum(axis=0)
-    low, high = clopper_pearson(counts, R, confidence)
-    return AlarmProbability(
-        values=counts / R,
-        method="monte_carlo",
-        ci_low=low,
-        ci_high=high,
-        realizations=R,
-        confidence=confidence,
-        cumulative=cumulative,
-        seed=seed,
-    )

@@ -33,16 +33,8 @@ import numpy as np
 
 from .._validate import as_int
 from ..errors import InputError, ProbabilityError
-from .base import (
-    DEFAULT_CONFIDENCE,
-    DEFAULT_REALIZATIONS,
-    DeliveryMonitor,
-    Method,
-    make_rng,
-    monte_carlo_result,
-    real_scalar,
-    schedule_table,
-)
+from .base import DeliveryMonitor, make_rng, real_scalar, schedule_table
+from .estimate import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS, Method, monte_carlo_result
 
 if TYPE_CHECKING:
     import pandas as pd

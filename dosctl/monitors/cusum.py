@@ -38,7 +38,7 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_int
-from ..detection import COUNT_TOL
+from ..region import COUNT_TOL
 from .base import BoolArray, DeliveryMonitor, IntArray, real_scalar
 
 __all__ = ["CusumMonitor", "lattice_denominator"]

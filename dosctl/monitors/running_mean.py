@@ -1,92 +1,346 @@
-r"""The paper's running-mean test behind the :class:`DeliveryMonitor` interface (``eq:region``).
+r"""The paper's detector: the running mean of deliveries against ``C(M, L)`` (``eq:region``).
 
-An adapter over :class:`dosctl.detection.Monitor`: the statistic is
-:math:`\hat\mu_{i,k} = \frac1k \sum_{j \le k} (V_j)_{i,i}`, the alarm
-:math:`|\hat\mu_{i,k} - \mu_i| > \varepsilon` at the tested steps ``k > burn_in``.  ``run`` and
-the cumulative alarm probability are :meth:`dosctl.detection.Monitor.run` and its exact dynamic
-programme over delivery counts; ``update`` and the per-step probability use the same integer
-count bounds (:meth:`dosctl.detection.Monitor.count_bounds`).
+Section "Monitoring of Packet Losses and Attack Detection" of the paper.  The operator
+estimates the delivery mean of every actuation channel by the running average
+
+.. math:: \hat\mu_{i,k} = \frac1k \sum_{j=1}^k (V_j)_{i,i}
+
+(``V = 1`` means *delivered*) and declares an attack at step ``k`` when
+:math:`\widehat M_k \notin C(M, L_k)`, the region of :class:`dosctl.region.DetectionRegion`
+with half-widths ``L_k`` (constant, or the time-varying schedule the paper allows), tested at
+the steps ``k > burn_in``.  :class:`RunningMeanMonitor` is that test behind the
+:class:`~dosctl.monitors.DeliveryMonitor` interface: ``update`` / ``run`` on deliveries, the
+exact alarm probabilities, their gradient, calibration.
+
+Notes
+-----
+**The test as printed alarms at once (a gap in the paper).** At ``k = 1`` the running mean is
+either 0 or 1, so unless ``mu - eps <= 0`` or ``mu + eps >= 1`` the first sample lies outside
+``[mu - eps, mu + eps]`` and the alarm is raised with probability one; for small ``k`` the
+false-alarm probability stays large (``k * hat mu_k`` is an integer, so the test can only pass
+when the interval ``[k (mu - eps), k (mu + eps)]`` contains an integer and the count hits it).
+The paper allows a time-varying ``L_k`` ("define ``C(M, L)`` as the intersection of all the
+time varying regions"); a burn-in (no test for ``k <= burn_in``) and/or a schedule ``eps_k``
+that shrinks to ``eps`` are the remedies implemented here.  For attack design the relevant
+stationary region is the intersection of the regions actually tested,
+:meth:`RunningMeanMonitor.effective_region`.
+
+**One alarm recursion.** Every exact probability of the monitor (cumulative, final, and the
+survival behind the gradient) is :func:`_count_chain`, the dynamic programme over delivery
+counts, on the integer bounds of :meth:`RunningMeanMonitor.count_bounds` (the comparison of
+:mod:`dosctl.region`); ``update`` and ``run`` use the same bounds, so the simulated monitor and
+the dynamic programme agree on every sequence.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Self
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .._validate import FloatArray, as_int
-from ..detection import DetectionRegion, Monitor
-from ..errors import InputError
+from .._validate import FloatArray, as_float_array, as_int
+from ..errors import DimensionError, InputError
+from ..region import COUNT_TOL, DetectionRegion, EpsilonSchedule
 from .base import BoolArray, DeliveryMonitor, IntArray
 
 __all__ = ["RunningMeanMonitor"]
 
 
+def _count_chain(
+    P: FloatArray, lo: IntArray, hi: IntArray, burn_in: int, keep: bool = False
+) -> tuple[FloatArray, list[FloatArray]]:
+    r"""The running mean's alarm recursion over delivery counts, for a batch of schedules.
+
+    ``f_k(c) = P(count c after k steps, no alarm yet)`` follows
+    ``f_k(c) = (1 - p_k) f_{k-1}(c) + p_k f_{k-1}(c - 1)`` (a Poisson-binomial recursion for
+    time-varying ``p_k``); at a tested step ``k > burn_in`` the mass outside the integer bounds
+    ``[lo_k, hi_k]`` is absorbed as "alarmed".  Cost ``O(steps^2)`` per schedule.
+
+    Parameters
+    ----------
+    P : ndarray, shape (b, steps)
+        Delivery means of one channel, one schedule per row.
+    lo, hi : ndarray of int, shape (>= steps,)
+        Count bounds of the channel (:meth:`RunningMeanMonitor.count_bounds`).
+    burn_in : int
+        No test for ``k <= burn_in``.
+    keep : bool, optional
+        Also return ``f_{k-1}`` of the first schedule for every ``k`` (the forward vectors of
+        the gradient's backward pass) and ``f_steps`` last.
+
+    Returns
+    -------
+    alarmed : ndarray, shape (b, steps)
+        ``P(alarm at some step j <= k)`` per schedule (not clipped).
+    forward : list of ndarray
+        ``[f_0, ..., f_steps]`` of the first schedule when ``keep``, else empty.
+    """
+    b, steps = P.shape
+    counts = np.arange(steps + 1)
+    f = np.zeros((b, steps + 1))
+    f[:, 0] = 1.0
+    alarmed = np.zeros(b)
+    out = np.empty((b, steps))
+    forward: list[FloatArray] = []
+    for k in range(1, steps + 1):
+        pk = P[:, k - 1][:, None]
+        prev = f[:, :k]  # counts 0..k-1
+        if keep:
+            forward.append(prev[0].copy())
+        new = np.zeros((b, k + 1))
+        new[:, :k] = prev * (1.0 - pk)
+        new[:, 1:] += prev * pk
+        if k > burn_in:
+            c = counts[: k + 1]
+            outside = (c < lo[k - 1]) | (c > hi[k - 1])
+            alarmed += np.where(outside, new, 0.0).sum(axis=1)
+            new[:, outside] = 0.0
+        f[:, : k + 1] = new
+        out[:, k - 1] = alarmed
+    if keep:
+        forward.append(f[0].copy())
+    return out, forward
+
+
 class RunningMeanMonitor(DeliveryMonitor):
-    r"""Running mean of deliveries against ``C(M, L)`` (paper, label ``eq:region``).
+    r"""Running mean of deliveries against ``C(M, L_k)`` (paper, label ``eq:region``).
 
     Parameters
     ----------
     nominal : float, sequence of float or DetectionRegion
-        Nominal delivery means ``mu`` (float: shared channel).
+        Nominal delivery means ``mu`` (float: shared channel), or the region ``C(M, L)``.
     threshold : float, optional
         Half-width ``eps >= 0`` (times ``scale``); ``None`` takes the region's ``epsilon``
-        (which must then be equal on all channels).
+        (``nominal`` must then be a :class:`~dosctl.region.DetectionRegion`; per-channel
+        half-widths are kept as they are, and :attr:`threshold` is their largest).
     burn_in : int, optional
         No test for ``k <= burn_in`` (default 0; the test as printed alarms at ``k = 1``, see
-        :mod:`dosctl.detection`).
+        the module notes).
     scale : float or sequence of float, optional
         Per-channel factors: channel ``i`` uses ``eps_i = threshold * scale[i]``.
+    epsilon_schedule : callable or array_like, optional
+        Time-varying half-widths ``eps_k`` (``L_k`` of the paper), tested in place of the
+        constant ones: a callable ``k -> eps_k`` for ``k = 1, 2, ...`` returning a scalar or
+        one value per channel, or an array whose row ``k - 1`` is ``eps_k`` (shape ``(T,)`` or
+        ``(T, dim)``, ``T >= steps``).  ``None`` (default) tests the constant half-widths.
+
+    Raises
+    ------
+    InputError
+        A bad threshold, burn-in, scale or schedule (negative half-widths, a non-number).
+    DimensionError
+        A schedule of the wrong shape.
 
     Notes
     -----
     Exact for every run length: ``O(steps^2)`` per channel (cumulative: the dynamic programme
-    of :func:`dosctl.detection.alarm_probability`; per step: the Poisson-binomial law of the
-    count).
+    over counts of the module notes; per step: the Poisson-binomial law of the count).  With a
+    schedule, :attr:`region` is the nominal region (centre and constant half-widths) and
+    :meth:`effective_region` the intersection of the regions tested; calibrating the threshold
+    (:meth:`with_threshold`) needs a constant half-width.
+
+    Examples
+    --------
+    The test as printed alarms at once (module notes):
+
+    >>> from dosctl import DetectionRegion
+    >>> mon = RunningMeanMonitor(DetectionRegion(0.7, 0.1))
+    >>> float(mon.false_alarm_probability(1).values[0])
+    1.0
     """
 
     family = "running_mean"
 
     def __init__(
-        self, nominal: Any, threshold: Any = None, *, burn_in: int = 0, scale: Any = None
+        self,
+        nominal: Any,
+        threshold: Any = None,
+        *,
+        burn_in: int = 0,
+        scale: Any = None,
+        epsilon_schedule: EpsilonSchedule | None = None,
     ) -> None:
-        if threshold is None:
+        from_region = threshold is None
+        if from_region:
             if not isinstance(nominal, DetectionRegion):
                 raise InputError(
                     "threshold is required unless nominal is a DetectionRegion; found None"
                 )
-            eps = nominal.epsilon
-            if np.any(eps != eps[0]):
+            if scale is not None:
                 raise InputError(
-                    "threshold=None needs a region with one epsilon for all channels; found "
-                    f"{eps.tolist()}"
+                    "scale needs a threshold (threshold=None takes the region's epsilon as "
+                    f"it is); found scale={scale!r}"
                 )
-            threshold = float(eps[0])
+            threshold = float(np.max(nominal.epsilon))
         self.burn_in = as_int("burn_in", burn_in, minimum=0)
         super().__init__(nominal, threshold, scale)
-        half_widths: float | list[float] = (
-            float(self.thresholds[0]) if self._shared else self.thresholds.tolist()
-        )
-        region = DetectionRegion(self._nominal_arg(), half_widths)
-        self.monitor = Monitor(region, burn_in=self.burn_in)
-        self._bounds_cache: tuple[IntArray, IntArray] = self.monitor.count_bounds(16)
-        # one single-channel Monitor per channel, built once (for _exact_channel)
-        self._channel_monitors = [
-            Monitor(
-                DetectionRegion([float(self._mu[i])], float(self.thresholds[i])),
-                burn_in=self.burn_in,
+        if from_region:
+            region = nominal
+            th = np.array(region.epsilon, dtype=float)
+            th.flags.writeable = False
+            self._thresholds = th
+            sc = th / self._threshold if self._threshold > 0.0 else np.ones(self.dim)
+            sc.flags.writeable = False
+            self._scale = sc
+        else:
+            half_widths: float | list[float] = (
+                float(self.thresholds[0]) if self._shared else self.thresholds.tolist()
             )
-            for i in range(self.dim)
-        ]
+            region = DetectionRegion(self._nominal_arg(), half_widths)
+        self._region = region
+        self._epsilon_schedule = epsilon_schedule
+        self._schedule_fn: Callable[[int], ArrayLike] | None = None
+        self._schedule_arr: FloatArray | None = None
+        if epsilon_schedule is None:
+            pass
+        elif callable(epsilon_schedule):
+            self._schedule_fn = epsilon_schedule
+        else:
+            arr = as_float_array("epsilon_schedule", epsilon_schedule)
+            if arr.ndim == 1:
+                arr = arr[:, None]
+            if arr.ndim != 2 or arr.shape[1] not in (1, self.dim):
+                raise DimensionError(
+                    "epsilon_schedule must have shape (T,) or (T, "
+                    f"{self.dim}); found {np.shape(epsilon_schedule)}"
+                )
+            if np.any(arr < 0.0):
+                raise InputError(
+                    f"epsilon_schedule must be >= 0; found {float(arr[arr < 0.0][0]):.6g}"
+                )
+            self._schedule_arr = np.broadcast_to(arr, (arr.shape[0], self.dim)).copy()
+        self._bounds_cache: tuple[IntArray, IntArray] | None = None
 
     def __repr__(self) -> str:
+        if self._schedule_fn is None and self._schedule_arr is None:
+            sched = ""
+        else:
+            sched = ", epsilon_schedule=" + (
+                "<callable>" if self._schedule_fn is not None else "<array>"
+            )
         return (
             f"RunningMeanMonitor({self._nominal_arg()!r}, threshold={self.threshold!r}, "
-            f"burn_in={self.burn_in}{self._scale_repr()})"
+            f"burn_in={self.burn_in}{self._scale_repr()}{sched})"
         )
 
+    # ------------------------------------------------------------------ the region
+    @property
+    def region(self) -> DetectionRegion:
+        """The nominal region ``C(M, L)``: centre ``mu``, half-widths :attr:`thresholds`."""
+        return self._region
+
+    @property
+    def epsilon_schedule(self) -> EpsilonSchedule | None:
+        """The time-varying half-widths as given (``None``: constant)."""
+        return self._epsilon_schedule
+
+    def epsilon_table(self, steps: int) -> FloatArray:
+        """Half-widths ``eps_k`` tested at ``k = 1..steps``.
+
+        Parameters
+        ----------
+        steps : int
+            Number of steps (``>= 1``).
+
+        Returns
+        -------
+        ndarray, shape (steps, dim)
+            Row ``k - 1`` holds ``eps_k`` (the constant :attr:`thresholds` without a schedule).
+
+        Raises
+        ------
+        DimensionError
+            An array schedule shorter than ``steps``, or a callable's value of the wrong shape.
+        InputError
+            A negative value of a callable schedule.
+        """
+        steps = as_int("steps", steps, minimum=1)
+        dim = self.dim
+        if self._schedule_arr is not None:
+            if self._schedule_arr.shape[0] < steps:
+                raise DimensionError(
+                    f"epsilon_schedule is too short; expected at least {steps} rows (one per "
+                    f"step), found {self._schedule_arr.shape[0]}"
+                )
+            return self._schedule_arr[:steps].copy()
+        if self._schedule_fn is not None:
+            out = np.empty((steps, dim))
+            for k in range(1, steps + 1):
+                e = as_float_array(f"epsilon_schedule({k})", self._schedule_fn(k))
+                if e.ndim > 1 or (e.ndim == 1 and e.size not in (1, dim)):
+                    raise DimensionError(
+                        f"epsilon_schedule({k}) must be a scalar or have length {dim}; "
+                        f"found shape {e.shape}"
+                    )
+                if np.any(e < 0.0):
+                    raise InputError(
+                        f"epsilon_schedule({k}) must be >= 0; found {float(np.min(e)):.6g}"
+                    )
+                out[k - 1] = e.reshape(-1) if e.ndim else e
+            return out
+        return np.broadcast_to(self._region.epsilon, (steps, dim)).copy()
+
+    def count_bounds(self, steps: int) -> tuple[IntArray, IntArray]:
+        """Integer count bounds of the test at steps ``k = 1..steps``.
+
+        Parameters
+        ----------
+        steps : int
+            Number of steps.
+
+        Returns
+        -------
+        lo, hi : ndarray of int, shape (steps, dim)
+            The test passes at step ``k`` iff ``lo[k-1] <= c_k <= hi[k-1]`` for the delivery
+            counts ``c_k = k hat mu_k`` of every channel:
+            ``lo = ceil(k lo_k - tol_k)``, ``hi = floor(k hi_k + tol_k)``,
+            ``tol_k = COUNT_TOL * k`` (:mod:`dosctl.region`).  Steps ``k <= burn_in`` get the
+            vacuous bounds ``[0, k]``.
+        """
+        eps = self.epsilon_table(steps)
+        lo_f, hi_f = self._region.bounds_for(eps)
+        k = np.arange(1, steps + 1, dtype=float)[:, None]
+        tol = COUNT_TOL * k
+        lo = np.ceil(k * lo_f - tol).astype(np.int64)
+        hi = np.floor(k * hi_f + tol).astype(np.int64)
+        kk = np.arange(1, steps + 1, dtype=np.int64)[:, None]
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, kk)
+        b = min(self.burn_in, steps)
+        lo[:b] = 0
+        hi[:b] = kk[:b]
+        return lo, hi
+
+    def effective_region(self, steps: int) -> DetectionRegion:
+        """Intersection of the regions tested at steps ``burn_in < k <= steps``.
+
+        The paper defines ``C(M, L)`` for a time-varying ``L_k`` as the intersection of all
+        the time-varying regions; an attack whose mean lies in it is inside every region
+        tested.  Returns the nominal :attr:`region` when no step is tested.
+
+        Parameters
+        ----------
+        steps : int
+            Run length.
+
+        Returns
+        -------
+        DetectionRegion
+            Same centre, half-widths ``min_{burn_in < k <= steps} eps_k``.
+        """
+        eps = self.epsilon_table(steps)[self.burn_in :]
+        if eps.shape[0] == 0:
+            return self._region
+        e = eps.min(axis=0)
+        if self._region.shared:
+            return DetectionRegion(float(self._region.delivery[0]), float(e[0]))
+        return DetectionRegion(self._region.delivery.tolist(), e.tolist())
+
+    # ------------------------------------------------------------------ calibration
     def with_threshold(self, threshold: float) -> Self:
-        """Same nominal means and burn-in, another half-width.
+        """Same nominal means, burn-in and scale, another half-width.
 
         Parameters
         ----------
@@ -97,7 +351,19 @@ class RunningMeanMonitor(DeliveryMonitor):
         -------
         RunningMeanMonitor
             A new monitor.
+
+        Raises
+        ------
+        InputError
+            The monitor has an ``epsilon_schedule`` (the schedule sets every tested
+            half-width: there is no threshold to replace), or a zero per-channel half-width
+            beside a positive one (no scale reproduces it).
         """
+        if self._epsilon_schedule is not None:
+            raise InputError(
+                "with_threshold needs a constant half-width; found a RunningMeanMonitor with "
+                "an epsilon_schedule (the schedule sets every tested half-width)"
+            )
         return type(self)(
             self._nominal_arg(), threshold, burn_in=self.burn_in, scale=self._scale_arg()
         )
@@ -139,12 +405,16 @@ class RunningMeanMonitor(DeliveryMonitor):
         return True
 
     # ------------------------------------------------------------------ hooks
-    def _bounds(self, k: int) -> tuple[IntArray, IntArray]:
-        lo, hi = self._bounds_cache
-        if lo.shape[0] < k:
-            self._bounds_cache = self.monitor.count_bounds(max(k, 2 * lo.shape[0]))
-            lo, hi = self._bounds_cache
-        return lo[k - 1], hi[k - 1]
+    def _bounds(self, steps: int) -> tuple[IntArray, IntArray]:
+        """Count bounds of steps ``1..steps`` (or more), cached and grown by doubling."""
+        cache = self._bounds_cache
+        if cache is None or cache[0].shape[0] < steps:
+            have = 0 if cache is None else cache[0].shape[0]
+            want = max(steps, 2 * have, 16)
+            if self._schedule_arr is not None:  # never past the end of an array schedule
+                want = max(steps, min(want, self._schedule_arr.shape[0]))
+            cache = self._bounds_cache = self.count_bounds(want)
+        return cache
 
     def _reset_state(self) -> None:
         self._count = np.zeros(self.dim, dtype=np.int64)
@@ -152,28 +422,24 @@ class RunningMeanMonitor(DeliveryMonitor):
     def _step(self, v: IntArray) -> BoolArray:
         self._count = self._count + v
         lo, hi = self._bounds(self._k)
-        return np.asarray((self._count < lo) | (self._count > hi), dtype=bool)
+        k = self._k - 1
+        return np.asarray((self._count < lo[k]) | (self._count > hi[k]), dtype=bool)
 
     def _run_channels(self, d: IntArray) -> BoolArray:
-        # detection.Monitor.run gives the union over channels, which is all run needs
-        return self.monitor.run(d).alarm[..., None]
+        counts = np.cumsum(d, axis=1, dtype=np.int64)
+        lo, hi = self._bounds(d.shape[1])
+        steps = d.shape[1]
+        return np.asarray((counts < lo[:steps]) | (counts > hi[:steps]), dtype=bool)
 
-    def _exact(self, table: FloatArray, cumulative: bool) -> FloatArray | None:
-        if cumulative:
-            # + 0.0 turns the -0.0 of 1 - prod(1 - 0) into 0.0
-            return (
-                np.asarray(self.monitor.alarm_probability(table, table.shape[0]), dtype=float) + 0.0
-            )
-        return super()._exact(table, cumulative)
+    def _channel_bounds(self, channel: int, steps: int) -> tuple[IntArray, IntArray]:
+        lo, hi = self._bounds(steps)
+        return lo[:steps, channel], hi[:steps, channel]
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         steps = p.size
-        if cumulative:  # the channel's own dynamic programme, through the public API
-            return np.asarray(
-                self._channel_monitors[channel].alarm_probability(p[:, None], steps),
-                dtype=float,
-            )
-        lo, hi = self.monitor.count_bounds(steps)
+        lo, hi = self._channel_bounds(channel, steps)
+        if cumulative:
+            return _count_chain(p[None, :], lo, hi, self.burn_in)[0][0]
         law = np.zeros(steps + 1)
         law[0] = 1.0
         out = np.zeros(steps)
@@ -182,72 +448,35 @@ class RunningMeanMonitor(DeliveryMonitor):
             law[1 : k + 1] = law[1 : k + 1] * (1.0 - p[k - 1]) + law[:k] * p[k - 1]
             law[0] *= 1.0 - p[k - 1]
             if k > self.burn_in:
-                outside = (c[: k + 1] < lo[k - 1, channel]) | (c[: k + 1] > hi[k - 1, channel])
+                outside = (c[: k + 1] < lo[k - 1]) | (c[: k + 1] > hi[k - 1])
                 out[k - 1] = law[: k + 1][outside].sum()
         return out
 
     def _exact_channel_final(self, channel: int, P: FloatArray) -> FloatArray | None:
-        # the dynamic programme of dosctl.detection.alarm_probability, over a batch of
-        # schedules at once (same operations per schedule)
-        b, steps = P.shape
-        self._bounds(steps)
-        lo = self._bounds_cache[0][:steps, channel]
-        hi = self._bounds_cache[1][:steps, channel]
-        counts = np.arange(steps + 1)
-        f = np.zeros((b, steps + 1))
-        f[:, 0] = 1.0
-        alarmed = np.zeros(b)
-        for k in range(1, steps + 1):
-            pk = P[:, k - 1][:, None]
-            prev = f[:, :k]
-            new = np.zeros((b, k + 1))
-            new[:, :k] = prev * (1.0 - pk)
-            new[:, 1:] += prev * pk
-            if k > self.burn_in:
-                c = counts[: k + 1]
-                outside = (c < lo[k - 1]) | (c > hi[k - 1])
-                alarmed += np.where(outside, new, 0.0).sum(axis=1)
-                new[:, outside] = 0.0
-            f[:, : k + 1] = new
-        return np.clip(alarmed, 0.0, 1.0)
+        lo, hi = self._channel_bounds(channel, P.shape[1])
+        return np.clip(_count_chain(P, lo, hi, self.burn_in)[0][:, -1], 0.0, 1.0)
 
     def _survival_gradient_channel(
         self, channel: int, p: FloatArray
     ) -> tuple[float, FloatArray] | None:
-        # The count chain: f_k[c] = P(count c after k steps, no alarm yet) (the dynamic
-        # programme of dosctl.detection.alarm_probability), u_k = mix of f_{k-1} by p_k,
-        # f_k = m_k * u_k (m_k the passing counts of step k).  Backward: g_T = 1,
+        # Forward: the count chain f_k of _count_chain (u_k the mix of f_{k-1} by p_k,
+        # f_k = m_k * u_k with m_k the passing counts of step k).  Backward: g_T = 1,
         # h_k = m_k * g_k, dS/dp_k = f_{k-1} . (h_k[1:] - h_k[:-1]),
         # g_{k-1} = (1 - p_k) h_k[:-1] + p_k h_k[1:].
         steps = p.size
-        self._bounds(steps)
-        lo = self._bounds_cache[0][:steps, channel]
-        hi = self._bounds_cache[1][:steps, channel]
+        lo, hi = self._channel_bounds(channel, steps)
+        _, fs = _count_chain(p[None, :], lo, hi, self.burn_in, keep=True)
+        surv = float(fs[-1].sum())
         counts = np.arange(steps + 1)
-        fs: list[FloatArray] = []
-        masks: list[FloatArray | None] = []
-        f = np.ones(1)
-        for k in range(1, steps + 1):
-            pk = p[k - 1]
-            fs.append(f)
-            u = np.zeros(k + 1)
-            u[:k] = f * (1.0 - pk)
-            u[1:] += f * pk
-            if k > self.burn_in:
-                c = counts[: k + 1]
-                m = ((c >= lo[k - 1]) & (c <= hi[k - 1])).astype(float)
-                u *= m
-                masks.append(m)
-            else:
-                masks.append(None)
-            f = u
-        surv = float(f.sum())
         grad = np.empty(steps)
         g = np.ones(steps + 1)
         for k in range(steps, 0, -1):
             pk = p[k - 1]
-            m = masks[k - 1]
-            h = g if m is None else g * m
+            if k > self.burn_in:
+                c = counts[: k + 1]
+                h = g * ((c >= lo[k - 1]) & (c <= hi[k - 1]))
+            else:
+                h = g
             grad[k - 1] = float(fs[k - 1] @ (h[1:] - h[:-1]))
             g = (1.0 - pk) * h[:-1] + pk * h[1:]
         return surv, grad

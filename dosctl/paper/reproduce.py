@@ -78,7 +78,7 @@ from ..attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
 from ..closedloop import Simulation, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign
-from ..detection import DetectionRegion, Monitor, alarm_probability
+from ..detection import DetectionRegion, alarm_probability
 from ..moments import expected_closed_loop_cost
 from ..monitors import RunningMeanMonitor, clopper_pearson
 from ..protocols import Protocol, as_protocol
@@ -291,7 +291,7 @@ def _memory_rows(
     design: MPCDesign,
     protocol: Protocol,
     region: DetectionRegion,
-    monitor: Monitor,
+    monitor: RunningMeanMonitor,
     run: dict[str, Any],
     sims: dict[str, Simulation],
     iid_catch: float,
@@ -327,11 +327,10 @@ def _memory_rows(
                                   "uncertified_decisions": nan, "max_violation": nan,
                                   "closed_loop_seconds": nan}
         if reading == "alarm-budget":
-            monitor_b = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
-            att = budgeted_attack(design, protocol, monitor_b, steps=T, region=region,
+            att = budgeted_attack(design, protocol, monitor, steps=T, region=region,
                                   families=MEMORY_BUDGET_FAMILIES, progress=False)
             sim = simulate(design, protocol, att.delivery, steps=T, realizations=R, seed=seed,
-                           region=monitor, progress=False)
+                           monitor=monitor, progress=False)
             keep[reading], keep["budgeted"] = sim, att
             bar.update(1)
             # the initial distribution of the Monte Carlo (plant.x_mean, plant.x_cov)
@@ -367,12 +366,12 @@ def _memory_rows(
                                           tol=READINGS_TOL, max_nodes=READINGS_MAX_NODES)
                 t_cl = time.perf_counter()
                 sim = simulate(design, protocol, pol.closed_loop, steps=T, realizations=Rr,
-                               seed=seed, region=monitor, progress=False)
+                               seed=seed, monitor=monitor, progress=False)
                 t_cl = time.perf_counter() - t_cl
                 if iid_short is None:
                     # common random numbers at Rr realisations: the IID run of the same seed
                     iid_short = simulate(design, protocol, iid_means, steps=T, realizations=Rr,
-                                         seed=seed, region=monitor, progress=False)
+                                         seed=seed, monitor=monitor, progress=False)
                 iid_sim = iid_short
                 keep[reading] = sim
                 bar.update(1)
@@ -532,7 +531,7 @@ def run_reproduction(
     )
     for ci, (channel, design) in enumerate(cfg.designs.items()):
         region = cfg.region(channel)
-        monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
+        monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
         x0 = design.plant.x_mean
         shared = bool(design.plant.shared_channel)
         for pi, protocol in enumerate(PROTOCOLS):
@@ -558,7 +557,7 @@ def run_reproduction(
                     steps=T,
                     realizations=R,
                     seed=run_seed,
-                    region=monitor,
+                    monitor=monitor,
                     progress=False,
                 )
                 bar.update(1)

@@ -1,8 +1,8 @@
 r"""The exact alarm probability of one monitored channel as a polynomial in its IID mean.
 
 The running-mean test of label ``eq:region`` alarms when the delivery count leaves integer
-bounds (:meth:`dosctl.detection.Monitor.count_bounds`). Under IID deliveries the probability
-of an alarm by step ``T`` is an explicit polynomial in the channel's mean
+bounds (:meth:`dosctl.monitors.RunningMeanMonitor.count_bounds`). Under IID deliveries the
+probability of an alarm by step ``T`` is an explicit polynomial in the channel's mean
 (:class:`AlarmPolynomial`); :class:`ChannelAlarm` tabulates it on a grid of means for one
 channel; independent channels combine through their log-survival probabilities
 (:func:`log_survival`, :func:`combine`), as :func:`dosctl.detection.alarm_probability` does.
@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from scipy.special import xlogy
 
 from ..._validate import FloatArray
-from ...detection import DetectionRegion, Monitor
+from ...detection import DetectionRegion
+from ...monitors.running_mean import RunningMeanMonitor
 
 __all__ = [
     "AlarmPolynomial",
@@ -49,7 +50,7 @@ class AlarmPolynomial:
     steps before ``k`` and leave them at step ``k`` with count ``c`` (at most a few pairs per
     step).  The path counts are computed once, in log space (no overflow for long runs), by
     the same recursion on the integer count bounds of
-    :meth:`dosctl.detection.Monitor.count_bounds`; a sum of positive terms then gives the
+    :meth:`dosctl.monitors.RunningMeanMonitor.count_bounds`; a sum of positive terms then gives the
     probability at any ``p`` (and its derivative) in microseconds.  Agreement with
     :func:`~dosctl.detection.alarm_probability` is checked in the tests.
     """
@@ -144,7 +145,7 @@ class ChannelAlarm:
         self.steps = steps
         self.burn_in = burn_in
         self.region = DetectionRegion(mu, float(self.eps[0]))
-        monitor = Monitor(self.region, burn_in=burn_in, epsilon_schedule=self.eps)
+        monitor = RunningMeanMonitor(self.region, burn_in=burn_in, epsilon_schedule=self.eps)
         lo, hi = monitor.count_bounds(steps)
         lo_b = np.ascontiguousarray(lo[:, 0], dtype=np.int64).tobytes()
         hi_b = np.ascontiguousarray(hi[:, 0], dtype=np.int64).tobytes()

@@ -8,8 +8,9 @@ import numpy as np
 
 from ..._validate import FloatArray, as_int, ensure_instance
 from ...design import MPCDesign
-from ...detection import DetectionRegion, EpsilonSchedule, Monitor, alarm_probability, check_region
+from ...detection import DetectionRegion, EpsilonSchedule, alarm_probability, check_region
 from ...errors import DimensionError, InputError
+from ...monitors.running_mean import RunningMeanMonitor
 from ...protocols import Protocol, as_protocol
 from .polynomial import ChannelAlarm, combine, log_survival
 
@@ -119,7 +120,9 @@ class AlarmBudgetProblem:
         dim = region.dim
         check_grid(dim, grid)
         self.dim = dim
-        monitor = Monitor(region, burn_in=self.burn_in, epsilon_schedule=epsilon_schedule)
+        monitor = RunningMeanMonitor(
+            region, burn_in=self.burn_in, epsilon_schedule=epsilon_schedule
+        )
         eps_table = monitor.epsilon_table(self.steps)
         self.channels = [
             ChannelAlarm(float(region.delivery[i]), eps_table[:, i], self.steps, self.burn_in, grid)
