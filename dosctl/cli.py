@@ -89,6 +89,26 @@ def _attack(text: str) -> str | float:
     return value
 
 
+def _monitor(text: str) -> Any:
+    """An argparse type for ``--monitor``: a monitor label like ``cusum(kappa=0.2)``."""
+    from .monitors.spec import parse_monitor_spec
+
+    try:
+        return parse_monitor_spec(text, name="--monitor")
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _false_alarm(text: str) -> float:
+    """An argparse type for ``dosctl simulate --false-alarm``: one probability in (0, 1)."""
+    values = _rates(text)
+    if len(values) != 1:
+        raise argparse.ArgumentTypeError(
+            f"--false-alarm must be one probability in (0, 1) here; found {text!r}"
+        )
+    return values[0]
+
+
 def _out_file(text: str) -> Path:
     """An argparse type for a file to be written: checked before anything is computed."""
     path = Path(text)
@@ -184,17 +204,73 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     steps = cfg.steps if args.steps is None else args.steps
     realizations = cfg.realizations if args.realizations is None else args.realizations
     seed = cfg.seed if args.seed is None else args.seed
+    monitor, note = _simulate_monitor(args, region, steps, seed)
     sim = simulate(
         design, args.protocol, args.attack, steps=steps, realizations=realizations, seed=seed,
-        region=region,
+        region=region, monitor=monitor,
     )
     lo, hi = sim.terminal_cost_ci(0.99)
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
+    if monitor is not None and sim.alarms is not None:
+        al = sim.alarms
+        a_lo, a_hi = al.rate_ci(0.99)
+        print(f"monitor {args.monitor.label}: {note}")
+        exact = al.exact_rate
+        tail = (
+            f"; exact P(alarm by step {steps}) {exact:.4f}"
+            if exact is not None
+            else "; no exact probability (the attack reacts to the state, or the monitor has "
+            "none over this run)"
+        )
+        print(f"alarm rate by step {steps} {al.rate:.4f} (99% CI {a_lo:.4f} .. {a_hi:.4f})"
+              f"{tail}")
     if args.out is not None:
         write_text_atomic(args.out, sim.to_pandas().to_csv(index=False))
         print(f"wrote {args.out}")
     return 0
+
+
+def _simulate_monitor(
+    args: argparse.Namespace, region: Any, steps: int, seed: int
+) -> tuple[Any, str]:
+    """The monitor of ``dosctl simulate --monitor``: calibrated as ``dosctl defend`` does."""
+    spec = args.monitor
+    if spec is None:
+        if args.false_alarm is not None:
+            raise InputError(
+                f"--false-alarm calibrates the threshold of --monitor; found --false-alarm "
+                f"{args.false_alarm:g} without --monitor"
+            )
+        return None, ""
+    from .monitors import calibrate
+    from .studies.defender import make_monitor
+
+    if spec.scaled and region.shared:
+        raise InputError(
+            f"--monitor {spec.label!r}: scaled needs independent channels; found the channel "
+            f"{args.channel!r}, one shared channel"
+        )
+
+    def member(h: float) -> Any:
+        return make_monitor(region, spec.family, spec.parameter, h, spec.scaled)
+
+    if spec.threshold is not None:
+        if args.false_alarm is not None:
+            raise InputError(
+                f"--false-alarm calibrates the threshold; found both --false-alarm "
+                f"{args.false_alarm:g} and threshold={spec.threshold:g} in --monitor"
+            )
+        return member(spec.threshold), f"threshold {spec.threshold:g} (given)"
+    beta = 0.01 if args.false_alarm is None else args.false_alarm
+    cal = calibrate(member, beta, steps, seed=seed)
+    how = "exact" if cal.method == "exact" else (
+        f"Monte Carlo, 99% CI {cal.ci_low:.4f} .. {cal.ci_high:.4f}"
+    )
+    return cal.monitor, (
+        f"threshold {cal.threshold:.6g} calibrated to P(false alarm by step {steps}) <= "
+        f"{beta:g} (achieved {cal.achieved:.4g}, {how})"
+    )
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -429,6 +505,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=_integer("--seed", 0), default=None,
                      help="random seed, an integer >= 0 (default: the system file's "
                      "[simulation] seed)")
+    sim.add_argument("--monitor", type=_monitor, default=None,
+                     help="the operator's delivery monitor, spelt as dosctl defend prints it: "
+                     "running_mean(burn_in=B), window(w=W), ewma(lambda=L) or "
+                     "cusum(kappa=K), optionally followed by ' scaled' (independent "
+                     "channels); its threshold is calibrated as dosctl defend does, to "
+                     "P(false alarm by the last step) <= --false-alarm at the nominal "
+                     "deliveries, unless the label gives it, e.g. cusum(kappa=0.2, "
+                     "threshold=3.5). Prints the alarm rate by the last step with its 99%% "
+                     "Clopper-Pearson interval and the exact alarm probability where the "
+                     "monitor has one (default: the paper's running mean on the channel's "
+                     "region, tested from step 1, as the CSV's alarm column)")
+    sim.add_argument("--false-alarm", type=_false_alarm, default=None,
+                     help="false-alarm target of --monitor's calibration, a probability in "
+                     "(0, 1) (default: 0.01, as dosctl defend)")
     sim.add_argument("--out", type=_out_file, default=None,
                      help="write the tidy run to this CSV file (checked before computing)")
     sim.set_defaults(func=_cmd_simulate)

@@ -57,6 +57,7 @@ from ..monitors import (
     WindowMonitor,
     calibrate,
 )
+from ..monitors.spec import monitor_label as _label
 from ..protocols import as_protocol
 from ._common import ok_rows, probability, relative_gain
 from .study import Study
@@ -147,6 +148,8 @@ def _family(family: Any) -> str:
 def monitor_label(family: str, parameter: float, scaled: bool = False) -> str:
     """Short name of a monitor member, e.g. ``"window(w=10)"`` or ``"cusum(kappa=0.1)"``.
 
+    The spelling of :mod:`dosctl.monitors.spec`, which ``dosctl simulate --monitor`` reads.
+
     Parameters
     ----------
     family : str
@@ -156,16 +159,7 @@ def monitor_label(family: str, parameter: float, scaled: bool = False) -> str:
     scaled : bool, optional
         Per-channel thresholds proportional to the delivery's standard deviation.
     """
-    fam = _family(family)
-    if fam == "running_mean":
-        text = f"running_mean(burn_in={int(parameter)})"
-    elif fam == "window":
-        text = f"window(w={int(parameter)})"
-    elif fam == "ewma":
-        text = f"ewma(lambda={parameter:g})"
-    else:
-        text = f"cusum(kappa={parameter:g})"
-    return text + (" scaled" if scaled else "")
+    return _label(_family(family), parameter, scaled)
 
 
 def _scale(region: DetectionRegion, scaled: bool) -> list[float] | None:
