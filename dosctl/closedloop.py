@@ -590,7 +590,7 @@ def simulate(
         :class:`~dosctl.monitors.RunningMeanMonitor` lends named attacks its
         :meth:`~dosctl.monitors.RunningMeanMonitor.effective_region` (the intersection of the
         regions it tests, the paper's reading of a time-varying ``L_k``); another monitor
-        lends none (the named attack is then unconstrained: give ``region`` to constrain it).
+        lends none (a named attack then needs ``region``).
     progress : bool or None, optional
         ``True``/``False`` force a tqdm bar on or off; ``None`` shows it only on a TTY and when
         ``realizations * steps >= PROGRESS_MIN_WORK``.
