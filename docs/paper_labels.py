@@ -144,7 +144,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq:region": {
         "what": "the detection region C(M, L) and the running-mean test",
-        "code": ["dosctl.DetectionRegion", "dosctl.Monitor", "dosctl.alarm_probability"],
+        "code": ["dosctl.DetectionRegion", "dosctl.RunningMeanMonitor", "dosctl.alarm_probability"],
         "tests": [
             "tests/test_detection.py::test_monitor_hand_computed_sequence",
             "tests/test_detection.py::test_dp_equals_brute_force",

@@ -11,8 +11,9 @@
 #
 # This notebook computes what the test actually does: exact alarm probabilities by dynamic
 # programming over delivery counts (`dosctl.alarm_probability`), checked against Monte Carlo
-# (`dosctl.simulate` with a `dosctl.Monitor`), and — beyond the paper — IID attacks that respect
-# a budget on the **probability** of being detected (`dosctl.attacks.detection_aware`).
+# (`dosctl.simulate` with a `dosctl.RunningMeanMonitor`), and — beyond the paper — IID attacks
+# that respect a budget on the **probability** of being detected
+# (`dosctl.attacks.detection_aware`).
 
 # %%
 import matplotlib.pyplot as plt
@@ -66,10 +67,10 @@ def schedule(k):
 
 
 monitors = {
-    "as printed": dosctl.Monitor(region),
-    "burn-in 10": dosctl.Monitor(region, burn_in=10),
-    "burn-in 20": dosctl.Monitor(region, burn_in=20),
-    "eps_k schedule": dosctl.Monitor(region, epsilon_schedule=schedule),
+    "as printed": dosctl.RunningMeanMonitor(region),
+    "burn-in 10": dosctl.RunningMeanMonitor(region, burn_in=10),
+    "burn-in 20": dosctl.RunningMeanMonitor(region, burn_in=20),
+    "eps_k schedule": dosctl.RunningMeanMonitor(region, epsilon_schedule=schedule),
 }
 run = dosctl.simulate(shared, "udp", "nominal", x0=x0, steps=200, realizations=1, seed=3)
 
@@ -79,7 +80,8 @@ delivered = run.delivered[0]
 print("first deliveries (1 = delivered):", delivered[:10, 0].astype(int))
 print("running mean at k = 1..5:", np.round(run.running_delivery[0, :5, 0], 4))
 for name, mon in monitors.items():
-    first = int(mon.run(delivered).first_alarm)
+    alarm = mon.run(delivered)  # per step: does the test fail at step k?
+    first = int(np.argmax(alarm)) if alarm.any() else -1
     print(f"{name:>15}: first alarm at step {first + 1 if first >= 0 else 'none'}")
 
 # %%
@@ -147,9 +149,10 @@ plt.show()
 # ## Attacks at the boundary and inside: exact against Monte Carlo
 # For a run of $T = 50$ steps. "Boundary" and "inside" refer to the region the monitor
 # effectively tests, the intersection of the regions of the tested steps
-# (`Monitor.effective_region`, the paper's rule for a time-varying $L_k$): $[0.6, 0.8]$ with the
-# burn-in; $\mu \pm \epsilon_{50} = [0.5056, 0.8944]$ with the schedule. Monte Carlo: 2000 runs of
-# the closed loop (`dosctl.simulate(..., region=Monitor(...))`), 99 % Wilson interval.
+# (`RunningMeanMonitor.effective_region`, the paper's rule for a time-varying $L_k$):
+# $[0.6, 0.8]$ with the burn-in; $\mu \pm \epsilon_{50} = [0.5056, 0.8944]$ with the schedule.
+# Monte Carlo: 2000 runs of the closed loop
+# (`dosctl.simulate(..., monitor=RunningMeanMonitor(...))`), 99 % Wilson interval.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -179,7 +182,7 @@ for name in ("burn-in 10", "eps_k schedule"):
     for seed, (where, alpha) in enumerate(cases):
         exact = dosctl.alarm_probability(alpha, region, T, **kw)[-1]
         sim = dosctl.simulate(shared, "udp", alpha, x0=x0, steps=T, realizations=R, seed=seed,
-                              region=mon)
+                              monitor=mon)
         hits = int(np.sum(sim.alarms.first_alarm >= 0))
         lo_ci, hi_ci = wilson(hits, R)
         rows.append({"monitor": name, "attack": where, "alpha": alpha, "exact": exact,
@@ -202,7 +205,7 @@ show(mc_table)
 # %%
 # NBVAL_CHECK_OUTPUT
 ks = [11, 20, 50, 100, 200, 500, 1000]
-bounds = dosctl.Monitor(region).count_bounds(max(ks))
+bounds = dosctl.RunningMeanMonitor(region).count_bounds(max(ks))
 rows = []
 for alpha in (0.6, 0.65, 0.7):
     inst = [stats.binom.cdf(bounds[0][j - 1, 0] - 1, j, alpha)
@@ -313,7 +316,7 @@ for ax, (mname, kw) in zip(axes, monitor_kw.items()):
             ax.plot(df["budget"], df["cost_increase"], style, color=color,
                     label=f"{channel}, {protocol.upper()}-like")
     # the paper's UDP-like attack on the shared channel: the mean on the effective boundary
-    lo_e = float(dosctl.Monitor(region, **kw).effective_region(T).bounds[0][0])
+    lo_e = float(dosctl.RunningMeanMonitor(region, **kw).effective_region(T).bounds[0][0])
     p_b = dosctl.alarm_probability(lo_e, region, T, **kw)[-1]
     fa = dosctl.false_alarm_probability(region, T, **kw)[-1]
     ax.plot(p_b - fa, shared.expected_cost("udp", x0, lo_e) - shared.expected_cost("udp", x0),
