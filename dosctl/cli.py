@@ -505,18 +505,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=_integer("--seed", 0), default=None,
                      help="random seed, an integer >= 0 (default: the system file's "
                      "[simulation] seed)")
-    sim.add_argument("--monitor", type=_monitor, default=None,
+    sim.add_argument("--monitor", type=_monitor, default=None, metavar="LABEL",
                      help="the operator's delivery monitor, spelt as dosctl defend prints it: "
                      "running_mean(burn_in=B), window(w=W), ewma(lambda=L) or "
                      "cusum(kappa=K), optionally followed by ' scaled' (independent "
                      "channels); its threshold is calibrated as dosctl defend does, to "
                      "P(false alarm by the last step) <= --false-alarm at the nominal "
-                     "deliveries, unless the label gives it, e.g. cusum(kappa=0.2, "
-                     "threshold=3.5). Prints the alarm rate by the last step with its 99%% "
-                     "Clopper-Pearson interval and the exact alarm probability where the "
-                     "monitor has one (default: the paper's running mean on the channel's "
-                     "region, tested from step 1, as the CSV's alarm column)")
-    sim.add_argument("--false-alarm", type=_false_alarm, default=None,
+                     "deliveries (exactly, or by Monte Carlo with --seed for the EWMA), "
+                     "unless the label gives it, e.g. cusum(kappa=0.2, threshold=3.5). "
+                     "Prints the alarm rate by the last step with its 99%% Clopper-Pearson "
+                     "interval and the exact alarm probability where the monitor has one; "
+                     "named attacks still respect the channel's detection region (default: "
+                     "the paper's running mean on that region, tested from step 1, as the "
+                     "CSV's alarm column)")
+    sim.add_argument("--false-alarm", type=_false_alarm, default=None, metavar="BETA",
                      help="false-alarm target of --monitor's calibration, a probability in "
                      "(0, 1) (default: 0.01, as dosctl defend)")
     sim.add_argument("--out", type=_out_file, default=None,

@@ -50,21 +50,12 @@ from .estimate import (
     DEFAULT_CONFIDENCE,
     DEFAULT_REALIZATIONS,
     AlarmProbability,
-    Method,
     bernoulli_deliveries,
-    clopper_pearson,
     monte_carlo_result,
 )
 
-__all__ = [
-    "DEFAULT_CONFIDENCE",
-    "DEFAULT_REALIZATIONS",
-    "AlarmProbability",
-    "DeliveryMonitor",
-    "Method",
-    "clopper_pearson",
-    "monte_carlo_result",
-]
+# the Monte Carlo defaults are those of dosctl.monitors.estimate (also imported from here)
+__all__ = ["DEFAULT_CONFIDENCE", "DEFAULT_REALIZATIONS", "DeliveryMonitor"]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
