@@ -332,6 +332,55 @@ def channel_of(obj: Any, name: str) -> Channel:
     )
 
 
+def check_channel_model(
+    name: str, kind: str, float_arg: str, shared: bool, dim: int, channel: Channel, want: str
+) -> None:
+    """Check that a region or monitor has the channel model and dimension of a plant.
+
+    One statistic per independent draw: 1 on a shared channel, ``m`` on independent channels
+    (label ``eq:region``).  Shared by :func:`check_region` and
+    :meth:`dosctl.monitors.DeliveryMonitor.fits`.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in messages.
+    kind : str
+        ``"region"`` or ``"monitor"``.
+    float_arg : str
+        The argument whose float means a shared channel (``"delivery"``, ``"nominal"``).
+    shared, dim : bool, int
+        The channel model and dimension of the checked object.
+    channel : Channel
+        The plant's channel.
+    want : str
+        What would fit, for the messages.
+
+    Raises
+    ------
+    RegionError
+        A shared-channel object on independent channels or vice versa.
+    RegionDimensionError
+        An independent-channel object with a number of channels other than ``m``.
+    """
+    if shared != channel.is_shared:
+        found = (
+            f"a shared-channel {kind} (float {float_arg})"
+            if shared
+            else f"an independent-channel {kind} with {dim} channels"
+        )
+        if channel.is_shared:
+            what = "the plant has one shared channel (one draw gates all inputs)"
+        else:
+            what = f"the plant has {channel.dim} independent channels (one draw per input)"
+        raise RegionError(f"{name} does not fit the plant: {what}; expected {want}; found {found}")
+    if dim != channel.dim:
+        raise RegionDimensionError(
+            f"{name} has the wrong number of channels for the plant; expected dim "
+            f"{channel.dim} (one per input, {want}); found dim {dim}"
+        )
+
+
 def check_region(region: Any, channel: Any, *, name: str = "region") -> DetectionRegion:
     """Check that a detection region fits a plant's channel; return it.
 
@@ -369,22 +418,7 @@ def check_region(region: Any, channel: Any, *, name: str = "region") -> Detectio
         raise InputError(f"{name} must be a DetectionRegion; found {type(region).__name__}")
     ch = channel_of(channel, "channel")
     want = f"a region around {ch!r} (DetectionRegion.around(plant, epsilon))"
-    if region.shared != ch.is_shared:
-        found = (
-            "a shared-channel region (float delivery)"
-            if region.shared
-            else f"an independent-channel region with {region.dim} channels"
-        )
-        if ch.is_shared:
-            what = "the plant has one shared channel (one draw gates all inputs)"
-        else:
-            what = f"the plant has {ch.dim} independent channels (one draw per input)"
-        raise RegionError(f"{name} does not fit the plant: {what}; expected {want}; found {found}")
-    if region.dim != ch.dim:
-        raise RegionDimensionError(
-            f"{name} has the wrong number of channels for the plant; expected dim {ch.dim} "
-            f"(one per input, {want}); found dim {region.dim}"
-        )
+    check_channel_model(name, "region", "delivery", region.shared, region.dim, ch, want)
     gap = np.abs(region.delivery - ch.mean)
     if np.any(gap > REGION_CENTRE_ATOL):
         found_c = region.channel.spec

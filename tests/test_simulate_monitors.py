@@ -196,7 +196,7 @@ def test_a_monitor_that_does_not_fit_the_plant_is_refused() -> None:
         simulate(ds, "udp", steps=3, realizations=2,
                  monitor=WindowMonitor([0.7, 0.7], 0.2, window=4))
     with pytest.raises(RegionDimensionError, match="monitor has the wrong number of channels "
-                       "for the plant; expected 2.*found 3"):
+                       "for the plant; expected dim 2.*found dim 3"):
         simulate(d, "udp", steps=3, realizations=2,
                  monitor=WindowMonitor([0.7, 0.01, 0.5], 0.2, window=4))
     with pytest.raises(RegionError, match=r"monitor must watch the plant's nominal delivery "

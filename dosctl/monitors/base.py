@@ -38,14 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import FloatArray, as_float_array, as_int, check_probabilities
-from ..errors import (
-    DimensionError,
-    InputError,
-    ProbabilityError,
-    RegionDimensionError,
-    RegionError,
-)
-from ..region import REGION_CENTRE_ATOL, DetectionRegion, channel_of
+from ..errors import DimensionError, InputError, ProbabilityError, RegionError
+from ..region import REGION_CENTRE_ATOL, DetectionRegion, channel_of, check_channel_model
 from .estimate import (
     DEFAULT_CONFIDENCE,
     DEFAULT_REALIZATIONS,
@@ -378,24 +372,7 @@ class DeliveryMonitor(ABC):
         ch = channel_of(channel, "channel")
         kind = type(self).__name__
         want = f"a monitor on the nominal means {ch.spec!r} (e.g. {kind}(plant.channel.spec, ...))"
-        if self._shared != ch.is_shared:
-            found = (
-                "a shared-channel monitor (float nominal)"
-                if self._shared
-                else f"an independent-channel monitor with {self.dim} channels"
-            )
-            if ch.is_shared:
-                what = "the plant has one shared channel (one draw gates all inputs)"
-            else:
-                what = f"the plant has {ch.dim} independent channels (one draw per input)"
-            raise RegionError(
-                f"{name} does not fit the plant: {what}; expected {want}; found {found}"
-            )
-        if self.dim != ch.dim:
-            raise RegionDimensionError(
-                f"{name} has the wrong number of channels for the plant; expected {ch.dim} "
-                f"(one per input, {want}); found {self.dim}"
-            )
+        check_channel_model(name, "monitor", "nominal", self._shared, self.dim, ch, want)
         if np.any(np.abs(self._mu - ch.mean) > REGION_CENTRE_ATOL):
             raise RegionError(
                 f"{name} must watch the plant's nominal delivery {ch.spec!r} ({want}); found "
