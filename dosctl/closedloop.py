@@ -584,7 +584,7 @@ def simulate(
         The operator's monitor, any of :mod:`dosctl.monitors` (running mean with burn-in and
         ``L_k``, window, EWMA, CUSUM; e.g. the member ``dosctl defend`` recommends, calibrated
         with :func:`dosctl.monitors.calibrate`).  It runs on every realisation's deliveries;
-        :attr:`Simulation.alarms` reports its alarms.  It must watch the plant's channel
+        ``Simulation.alarms`` reports its alarms.  It must watch the plant's channel
         (:meth:`DeliveryMonitor.fits`: shared or independent, the nominal means), else
         :class:`~dosctl.RegionError` naming ``monitor``.  Without ``region``, a
         :class:`~dosctl.monitors.RunningMeanMonitor` lends named attacks its
