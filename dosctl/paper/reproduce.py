@@ -80,7 +80,7 @@ from ..config import SystemConfig, load_system
 from ..design import MPCDesign
 from ..detection import DetectionRegion, alarm_probability
 from ..moments import expected_closed_loop_cost
-from ..monitors import RunningMeanMonitor, clopper_pearson
+from ..monitors import RunningMeanMonitor
 from ..protocols import Protocol, as_protocol
 from ..tables import format_table
 
@@ -277,9 +277,8 @@ def _horizon_row(
 def _catch_mc(sim: Simulation) -> tuple[float, float, float]:
     """Monte Carlo P(alarm by the last step) with its Clopper-Pearson interval."""
     assert sim.alarms is not None
-    caught = int(np.sum(sim.alarms.first_alarm >= 0))
-    lo, hi = clopper_pearson(caught, sim.realizations, MEMORY_LEVEL)
-    return caught / sim.realizations, float(lo), float(hi)
+    lo, hi = sim.alarms.rate_ci(MEMORY_LEVEL)
+    return sim.alarms.rate, lo, hi
 
 
 def _reading_burn_in(reading: str) -> int:
@@ -594,7 +593,7 @@ def run_reproduction(
                 })
                 cost_rows.append(row)
                 alarms = sim.alarms
-                mc_rate = float(np.mean(alarms.first_alarm >= 0)) if alarms is not None else np.nan
+                mc_rate = alarms.rate if alarms is not None else np.nan
                 exact_rate = np.nan
                 if attack != "nonstationary":
                     p = (
