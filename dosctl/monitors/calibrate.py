@@ -33,14 +33,8 @@ import numpy as np
 
 from .._validate import as_bool, as_float, as_int, as_probability, as_rng
 from ..errors import InputError
-from .base import (
-    DEFAULT_CONFIDENCE,
-    DEFAULT_REALIZATIONS,
-    DeliveryMonitor,
-    Method,
-    monte_carlo_result,
-    schedule_table,
-)
+from .base import DeliveryMonitor, schedule_table
+from .estimate import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS, Method, monte_carlo_result
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -23,9 +23,9 @@ from ..attacks.budgeted import budgeted_attack
 from ..attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
 from ..closedloop import Simulation, simulate
 from ..design import MPCDesign
-from ..detection import DetectionRegion, Monitor, alarm_probability
+from ..detection import DetectionRegion, alarm_probability
 from ..moments import expected_closed_loop_cost
-from ..monitors import RunningMeanMonitor, clopper_pearson
+from ..monitors import RunningMeanMonitor
 from ..protocols import Protocol
 from .section7 import PAPER_TERMINAL_COSTS
 from .settings import (
@@ -41,9 +41,8 @@ from .settings import (
 def _catch_mc(sim: Simulation) -> tuple[float, float, float]:
     """Monte Carlo P(alarm by the last step) with its Clopper-Pearson interval."""
     assert sim.alarms is not None
-    caught = int(np.sum(sim.alarms.first_alarm >= 0))
-    lo, hi = clopper_pearson(caught, sim.realizations, MEMORY_LEVEL)
-    return caught / sim.realizations, float(lo), float(hi)
+    lo, hi = sim.alarms.rate_ci(MEMORY_LEVEL)
+    return sim.alarms.rate, lo, hi
 
 
 def _reading_burn_in(reading: str) -> int:
@@ -55,7 +54,7 @@ def _memory_rows(
     design: MPCDesign,
     protocol: Protocol,
     region: DetectionRegion,
-    monitor: Monitor,
+    monitor: RunningMeanMonitor,
     run: dict[str, Any],
     sims: dict[str, Simulation],
     iid_catch: float,
@@ -91,11 +90,10 @@ def _memory_rows(
                                   "uncertified_decisions": nan, "max_violation": nan,
                                   "closed_loop_seconds": nan}
         if reading == "alarm-budget":
-            monitor_b = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
-            att = budgeted_attack(design, protocol, monitor_b, steps=T, region=region,
+            att = budgeted_attack(design, protocol, monitor, steps=T, region=region,
                                   families=MEMORY_BUDGET_FAMILIES, progress=False)
             sim = simulate(design, protocol, att.delivery, steps=T, realizations=R, seed=seed,
-                           region=monitor, progress=False)
+                           monitor=monitor, progress=False)
             keep[reading], keep["budgeted"] = sim, att
             bar.update(1)
             # the initial distribution of the Monte Carlo (plant.x_mean, plant.x_cov)
@@ -131,12 +129,12 @@ def _memory_rows(
                                           tol=READINGS_TOL, max_nodes=READINGS_MAX_NODES)
                 t_cl = time.perf_counter()
                 sim = simulate(design, protocol, pol.closed_loop, steps=T, realizations=Rr,
-                               seed=seed, region=monitor, progress=False)
+                               seed=seed, monitor=monitor, progress=False)
                 t_cl = time.perf_counter() - t_cl
                 if iid_short is None:
                     # common random numbers at Rr realisations: the IID run of the same seed
                     iid_short = simulate(design, protocol, iid_means, steps=T, realizations=Rr,
-                                         seed=seed, region=monitor, progress=False)
+                                         seed=seed, monitor=monitor, progress=False)
                 iid_sim = iid_short
                 keep[reading] = sim
                 bar.update(1)

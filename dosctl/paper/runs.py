@@ -26,8 +26,9 @@ from ..attacks.nonstationary import nonstationary_attack
 from ..closedloop import Simulation, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign
-from ..detection import DetectionRegion, Monitor, alarm_probability
+from ..detection import DetectionRegion, alarm_probability
 from ..moments import expected_closed_loop_cost
+from ..monitors import RunningMeanMonitor
 from ..protocols import Protocol
 from .claims import claims_table
 from .memory_table import _memory_rows
@@ -219,7 +220,7 @@ def run_reproduction(
     )
     for ci, (channel, design) in enumerate(cfg.designs.items()):
         region = cfg.region(channel)
-        monitor = Monitor(region, burn_in=DETECTION_BURN_IN)
+        monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
         x0 = design.plant.x_mean
         shared = bool(design.plant.shared_channel)
         for pi, protocol in enumerate(PROTOCOLS):
@@ -245,7 +246,7 @@ def run_reproduction(
                     steps=T,
                     realizations=R,
                     seed=run_seed,
-                    region=monitor,
+                    monitor=monitor,
                     progress=False,
                 )
                 bar.update(1)
@@ -282,7 +283,7 @@ def run_reproduction(
                 })
                 cost_rows.append(row)
                 alarms = sim.alarms
-                mc_rate = float(np.mean(alarms.first_alarm >= 0)) if alarms is not None else np.nan
+                mc_rate = alarms.rate if alarms is not None else np.nan
                 exact_rate = np.nan
                 if attack != "nonstationary":
                     p = (
