@@ -31,7 +31,7 @@ from dosctl.closedloop import _simulate_loop
 from dosctl.errors import InputError, RegionDimensionError, RegionError
 from dosctl.monitors.spec import monitor_label, parse_monitor_spec
 from dosctl.random_systems import draw_plant
-from dosctl.studies.defender import DEFAULT_MONITORS, make_monitor
+from dosctl.studies.defender import ALL_MONITORS, make_monitor
 
 CFG = load_system()
 PAPER = CFG.designs
@@ -213,7 +213,7 @@ def test_a_monitor_that_does_not_fit_the_plant_is_refused() -> None:
 
 
 def test_every_label_defend_prints_is_read_back() -> None:
-    for family, parameter in DEFAULT_MONITORS:
+    for family, parameter in ALL_MONITORS:
         for scaled in (False, True):
             label = monitor_label(family, parameter, scaled)
             spec = parse_monitor_spec(label)

@@ -210,18 +210,18 @@ def _run_and_write(
     _write_manifest(outdir, _manifest(base, "running", [], outdir, finished_at=None))
     written: list[Path] = []
     t0 = time.perf_counter()
-    # what the run is, said first: the runs take a while and a log shows nothing else until then
-    echo(f"dosctl reproduce: {cfg.name}")
-    echo(f"system file: {cfg.path}")
-    beside = (
-        "the paper's values beside ours"
-        if paper
-        else "not the paper's test system: its values are not shown"
-    )
-    readings = ("" if Rr is None else
-                f" ({Rr} for the history-keeping attacker of the memory table)")
-    echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
     try:
+        # what the run is, said first: the runs take a while and a log shows nothing else
+        echo(f"dosctl reproduce: {cfg.name}")
+        echo(f"system file: {cfg.path}")
+        beside = (
+            "the paper's values beside ours"
+            if paper
+            else "not the paper's test system: its values are not shown"
+        )
+        readings = ("" if Rr is None else
+                    f" ({Rr} for the history-keeping attacker of the memory table)")
+        echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
         rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress,
                                readings_realizations=Rr)
         titles = {
