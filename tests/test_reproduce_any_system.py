@@ -267,3 +267,18 @@ def test_exact_terminal_cost_follows_the_initial_distribution(tmp_path: Path) ->
     for _, r in rows.iterrows():
         assert r["terminal_cost_ci99_low"] <= r["terminal_cost_exact"] <= r[
             "terminal_cost_ci99_high"], (r["channel"], r["protocol"], r["attack"])
+
+
+def test_per_channel_epsilon_runs_through_every_table(tmp_path: Path) -> None:
+    # issue 21: `[channels.X] epsilon = [0.05, 0.1]` crashed after 11 minutes with nothing
+    # written ("threshold=None needs a region with one epsilon for all channels")
+    system = tmp_path / "per_channel_eps.toml"
+    system.write_text(THREE_STATE.replace("epsilon = [0.1, 0.1]", "epsilon = [0.05, 0.15]"))
+    rep = rp.run_reproduction(system=system, realizations=40, progress=False)
+    mem = rep.memory[rep.memory.channel == "radio_pair"]
+    budget = mem[mem.reading == "alarm-budget"]
+    assert len(budget) == 2 and budget["catch_probability"].notna().all()
+    # the alarm budget is the IID boundary attack's exact catch probability, met by the schedule
+    assert (budget["catch_probability"] <= budget["budget"] + 1e-9).all()
+    det = rep.detection[rep.detection.channel == "radio_pair"]
+    assert det["alarm_probability_exact"].notna().sum() == 4  # nominal and iid, both protocols
