@@ -35,7 +35,9 @@ def available_bytes() -> int:
         return 1 << 62
 
 
-def check_memory(name: str, value: object, needed: float, what: str) -> None:
+def check_memory(
+    name: str, value: object, needed: float, what: str, hint: str | None = None
+) -> None:
     """Raise if ``needed`` bytes exceed the memory available.
 
     Parameters
@@ -48,6 +50,8 @@ def check_memory(name: str, value: object, needed: float, what: str) -> None:
         Bytes the computation will hold at once (an estimate of its peak).
     what : str
         What the memory is for, e.g. ``"the design's (Nn x Nn) matrices (n = 2)"``.
+    hint : str, optional
+        What to do instead (default: ``"choose a smaller <name>"``).
 
     Raises
     ------
@@ -58,5 +62,5 @@ def check_memory(name: str, value: object, needed: float, what: str) -> None:
     if needed > have:
         raise InputError(
             f"{name} = {value!r} needs about {needed / _GIB:.3g} GiB for {what}; this machine "
-            f"has {have / _GIB:.3g} GiB available: choose a smaller {name}"
+            f"has {have / _GIB:.3g} GiB available: {hint or f'choose a smaller {name}'}"
         )

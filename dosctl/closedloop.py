@@ -48,6 +48,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
+from ._memory import check_memory
 from ._registry import ATTACK_RESOLVERS as _RESOLVERS
 from ._registry import load_attacks
 from ._validate import (
@@ -483,6 +484,13 @@ def _entrance(
     R = as_int("realizations", realizations, minimum=1)
     rng = as_rng("seed", seed)
     design = ensure_instance("design", design, MPCDesign)
+    n, m = design.plant.n, design.plant.m
+    # the run keeps states (n), inputs, means and running means (m each), deliveries and
+    # alarms, stage and cumulative costs per realisation and step
+    per_step = 8.0 * (n + 3 * m + 2) + 2.0 * m
+    check_memory("steps", steps, R * (steps + 1) * per_step,
+                 f"{R} realisations of the run (n = {n}, m = {m})",
+                 "choose fewer steps or realizations")
     X0 = _as_x0(design, x0, R)
     st = _setup(design, protocol, attack, steps, region, monitor, X0)
     return st, steps, R, X0, rng

@@ -549,3 +549,13 @@ def test_receding_law_without_terminal_cost_can_be_unstable_on_a_perfect_channel
     rho = spectral_radius(d, "udp", 1.0)
     assert rho == pytest.approx((2.0 - 0.5 * k) ** 2, rel=1e-12)  # closed form at p = 1
     assert rho > 1.0
+
+
+def test_a_run_beyond_memory_is_refused_before_allocating() -> None:
+    # issue 21: --steps 100000000 gave a raw numpy._ArrayMemoryError
+    from dosctl.cli import main
+
+    d = load_system().designs["shared"]
+    with pytest.raises(InputError, match=r"steps = 100000000 needs about .* GiB .* choose fewer"):
+        simulate(d, "udp", steps=100_000_000, realizations=1000)
+    assert main(["simulate", "--channel", "shared", "--steps", "100000000"]) == 2
