@@ -196,11 +196,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .config import load_system
 
     cfg = load_system(args.system)
+    chosen = ""
     if args.channel is None:
         if len(cfg.designs) == 1:
             args.channel = next(iter(cfg.designs))
         elif "independent" in cfg.designs:
             args.channel = "independent"
+            chosen = (f" (the default among the config's entries {', '.join(cfg.designs)}; "
+                      "choose one with --channel)")
         else:
             raise InputError(
                 f"--channel is required: the config file has the channels "
@@ -220,6 +223,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         region=region, monitor=monitor,
     )
     lo, hi = sim.terminal_cost_ci(0.99)
+    attack = args.attack if isinstance(args.attack, str) else f"delivery {args.attack:g}"
+    print(f"channel {args.channel}{chosen}, protocol {sim.protocol}, attack {attack}")
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
     if monitor is not None and sim.alarms is not None:

@@ -300,3 +300,18 @@ def test_dask_flag_errors(capsys: pytest.CaptureFixture[str]) -> None:
     err = capsys.readouterr().err
     assert "--dask must be the address of a running dask scheduler" in err
     assert "tcp://127.0.0.1:9" in err
+
+
+def test_simulate_names_what_it_ran_and_a_defaulted_channel(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # issue 21: with channels shared and independent, simulate picked independent silently and
+    # its output named no channel, protocol or attack
+    assert main(["simulate", "--realizations", "10", "--steps", "5", "--attack", "0.6"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("channel independent (the default among the config's entries "
+                            "shared, independent; choose one with --channel)")
+    assert first.endswith("protocol udp, attack delivery 0.6")
+    assert main(["simulate", "--channel", "shared", "--protocol", "tcp", "--realizations", "10",
+                 "--steps", "5", "--attack", "iid"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "channel shared, protocol tcp, attack iid"
