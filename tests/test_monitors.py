@@ -592,3 +592,19 @@ def test_calibrate_per_step_monte_carlo_checked_exactly() -> None:
     assert exact.values.max() <= beta
     exact_cal = calibrate(mon, beta, steps, per_step=True)
     assert exact_cal.method == "exact" and exact_cal.threshold <= cal.threshold
+
+
+def test_calibration_target_is_an_open_probability_and_a_small_target_is_met() -> None:
+    # issue 21: false_alarm = 0 returned a threshold whose rate was 8.8e-16 (within an absolute
+    # slack of 1e-15), and the API took false_alarm = 1 where dosctl defend refuses it
+    mon = WindowMonitor(0.7, 0.0, window=5)
+    for beta in (0.0, 1.0):
+        with pytest.raises(ProbabilityError, match=r"false_alarm must lie in \(0, 1\)"):
+            calibrate(mon, beta, 12)
+    for beta in (1e-12, 1e-6):
+        cal = calibrate(mon, beta, 12)
+        assert cal.achieved <= beta * (1 + 1e-12)
+        # no smaller threshold of the brute-force grid meets it
+        grid = np.linspace(0.0, 0.7, 141)
+        rates = np.array([_exact_rate(mon.with_threshold(float(h)), 12, False) for h in grid])
+        assert np.all(rates[grid < cal.threshold - 1e-12] > beta)

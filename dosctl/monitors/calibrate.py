@@ -41,8 +41,10 @@ if TYPE_CHECKING:
 
 __all__ = ["Calibration", "calibrate"]
 
-#: Slack of the exact check against floating-point rounding of the probabilities.
-EXACT_SLACK = 1e-15
+#: Relative slack of the exact check against floating-point rounding of the probabilities: a
+#: rate counts as ``<= beta`` when it is at most ``beta * (1 + EXACT_RTOL)`` (relative, so a
+#: small target is not met by a rate of the slack's size).
+EXACT_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -145,7 +147,8 @@ def calibrate(
         A monitor (its threshold is replaced through ``with_threshold``) or a callable
         ``threshold -> DeliveryMonitor`` (all members with the same nominal means).
     false_alarm : float
-        Target ``beta`` in ``[0, 1]``.
+        Target ``beta`` in ``(0, 1)`` (as ``dosctl defend --false-alarm``: a rate of 0 asks
+        for a monitor that never alarms, 1 for one that may always alarm).
     steps : int
         Run length ``T >= 1``.
     per_step : bool, optional
@@ -175,7 +178,7 @@ def calibrate(
         exact probability; or when even the largest threshold misses the Monte Carlo target
         (too few ``realizations``).
     ProbabilityError
-        If ``false_alarm`` lies outside ``[0, 1]``.
+        If ``false_alarm`` lies outside ``(0, 1)``.
 
     Notes
     -----
@@ -190,7 +193,7 @@ def calibrate(
             "monitor_family must be a DeliveryMonitor or a callable threshold -> "
             f"DeliveryMonitor; found {type(monitor_family).__name__}"
         )
-    beta = as_probability("false_alarm", false_alarm)
+    beta = as_probability("false_alarm", false_alarm, strict=True)
     steps = as_int("steps", steps, minimum=1)
     per_step = as_bool("per_step", per_step)
     if method not in ("auto", "exact", "monte_carlo"):
@@ -279,7 +282,7 @@ def _search(
 
     def ok(h: float) -> bool:
         v, _, hi = evaluate(h)
-        return v <= beta + EXACT_SLACK if exact else hi <= beta
+        return v <= beta * (1.0 + EXACT_RTOL) if exact else hi <= beta
 
     candidates = template.threshold_candidates(steps)
     search: Literal["candidates", "bisection"]
