@@ -46,6 +46,7 @@ if _typing.TYPE_CHECKING:
         NonStationaryPolicy,
         nonstationary_attack,
     )
+    from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
     from .channel import Channel
     from .closedloop import Simulation, simulate
     from .config import SystemConfig, load_system, schema_rows, template
@@ -99,6 +100,9 @@ _LAZY: dict[str, str] = {
     "NonStationaryAttack": "attacks.nonstationary",
     "NonStationaryPolicy": "attacks.nonstationary",
     "nonstationary_attack": "attacks.nonstationary",
+    "AlarmBudget": "attacks.problem",
+    "AttackProblem": "attacks.problem",
+    "RegionConstraint": "attacks.problem",
     "Channel": "channel",
     "Simulation": "closedloop",
     "simulate": "closedloop",
@@ -138,7 +142,9 @@ _LAZY: dict[str, str] = {
 _ATTACK_LOADERS.append(lambda: _importlib.import_module(".attacks.named", __name__))
 
 __all__ = [
+    "AlarmBudget",
     "AlarmProbability",
+    "AttackProblem",
     "AttackQuadratic",
     "BudgetedAttack",
     "Calibration",
@@ -170,6 +176,7 @@ __all__ = [
     "Protocol",
     "ProtocolError",
     "ReachabilityError",
+    "RegionConstraint",
     "RegionDimensionError",
     "RegionError",
     "RunningMeanMonitor",

@@ -111,9 +111,9 @@ def analyse_system(
                 "protocol": str(protocol),
                 "nominal cost": iid.nominal_cost,
                 "nominal exact cost": design.exact_expected_cost(protocol, xs),
-                "iid alpha": np.atleast_1d(iid.alpha).round(6).tolist(),
+                "iid alpha": np.atleast_1d(iid.delivery).round(6).tolist(),
                 "iid cost": iid.expected_cost,
-                "iid exact cost": design.exact_expected_cost(protocol, xs, iid.alpha),
+                "iid exact cost": design.exact_expected_cost(protocol, xs, iid.delivery),
                 "iid method": iid.method,
                 "nonstationary cost": ns.expected_cost,
                 "nonstationary exact cost": design.exact_expected_cost(

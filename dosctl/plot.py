@@ -367,7 +367,7 @@ def attack_terms(
             label=f"{name}(α), {proto}",
         )
         att = iid_attack(d, proto, x, reg)
-        a_opt = float(np.asarray(att.alpha).reshape(-1)[0])
+        a_opt = float(np.asarray(att.delivery).reshape(-1)[0])
         ax.plot(
             [a_opt],
             [float(np.asarray(fn(d, x, a_opt)))],

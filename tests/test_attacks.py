@@ -19,7 +19,7 @@ def test_iid_name_is_the_fixed_optimal_mean(cfg: dosctl.SystemConfig) -> None:
     d, r = cfg.designs["independent"], cfg.region("independent")
     by_name = dosctl.simulate(d, "udp", "iid", steps=8, realizations=50, seed=3, region=r)
     means = iid_delivery(d, "udp", r)
-    np.testing.assert_allclose(means, dosctl.iid_attack(d, "udp", d.plant.x_mean, r).alpha)
+    np.testing.assert_allclose(means, dosctl.iid_attack(d, "udp", d.plant.x_mean, r).delivery)
     fixed = dosctl.simulate(d, "udp", means, steps=8, realizations=50, seed=3, region=r)
     np.testing.assert_array_equal(by_name.states, fixed.states)
 
@@ -45,8 +45,8 @@ def test_detection_study_matches_points() -> None:
     df = detection_study(executor="serial", grid=grid)
     for row, point in zip(df.itertuples(), grid, strict=True):
         ref = detection_point(**point)
-        assert row.value == pytest.approx(ref["value"], rel=1e-12)
-    assert df["value"].is_monotonic_increasing
+        assert row.expected_cost == pytest.approx(ref["expected_cost"], rel=1e-12)
+    assert df["expected_cost"].is_monotonic_increasing
 
 
 def test_iid_policy_closed_loop_form(cfg: dosctl.SystemConfig) -> None:

@@ -254,7 +254,7 @@ def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
     # the schedule family starts from the structured optima: never below them
     assert rows.loc["schedule", "expected_cost"] >= rows.loc["front-loaded", "expected_cost"]
     assert rows.loc["front-loaded", "expected_cost"] >= rows.loc["iid", "expected_cost"] - 1e-12
-    assert r.status == "local" and r.upper_bound is None  # a free schedule is never certified
+    assert not r.certified and np.isnan(r.upper_bound)  # a free schedule is never certified
     mc = r.verify(realizations=4000, seed=1)
     assert mc.method == "monte_carlo"
     exact = mon.alarm_probability(r.schedule, steps, method="exact").values
@@ -290,7 +290,7 @@ def test_monte_carlo_monitor_uses_the_upper_end(cfg):
     )
     assert r.alarm_method == "monte_carlo"
     assert r.alarm_interval[1] <= 0.5
-    assert r.status == "local"
+    assert not r.certified
     # the same seed gives the same interval; an independent seed covers it
     again = mon.alarm_probability(r.schedule, STEPS, realizations=2000, seed=0).ci_high[-1]
     assert again == r.alarm_interval[1]
@@ -328,7 +328,7 @@ def test_iid_against_brute_force(cfg):
     mon = RunningMeanMonitor(DetectionRegion([0.7, 0.01], 0.1), burn_in=3)
     budget = float(mon.false_alarm_probability(steps).values[-1]) + 0.05
     r = budgeted_attack(design, "udp", mon, steps=steps, budget=budget, families=("iid",))
-    assert r.status == "certified"
+    assert r.certified
     g = np.linspace(0.0, 1.0, 41)
     best = -np.inf
     for a, b in itertools.product(g, g):

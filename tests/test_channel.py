@@ -264,7 +264,7 @@ def test_off_centre_and_wrong_model_regions_raise_everywhere() -> None:
         with pytest.raises(RegionError, match="region"):
             call()
     # valid uses keep working
-    assert iid_attack(d, "udp", x, DetectionRegion.around(d, 0.1)).alpha is not None
+    assert iid_attack(d, "udp", x, DetectionRegion.around(d, 0.1)).delivery is not None
     assert nonstationary_attack(di, "udp", x, DetectionRegion.around(di, 0.1)).certified
 
 
@@ -276,8 +276,8 @@ def test_simulate_solves_the_iid_attack_where_the_run_starts() -> None:
         d = random_design(rng, n=2, m=2, N=3)
         R_ = DetectionRegion.around(d, 0.4)
         X = rng.normal(size=2) * 3.0
-        a_X = np.asarray(iid_attack(d, "udp", X, R_).alpha)
-        a_mean = np.asarray(iid_attack(d, "udp", d.plant.x_mean, R_).alpha)
+        a_X = np.asarray(iid_attack(d, "udp", X, R_).delivery)
+        a_mean = np.asarray(iid_attack(d, "udp", d.plant.x_mean, R_).delivery)
         if np.max(np.abs(a_X - a_mean)) > 1e-3:
             found = True
             break

@@ -132,7 +132,7 @@ def test_worst_attack_never_breaks_its_budget(small: pd.DataFrame) -> None:
 def test_boundary_attack_catch_probability(small: pd.DataFrame) -> None:
     cfg = load_system()
     design, reg = cfg.designs["shared"], cfg.region("shared")
-    alpha = float(iid_attack(design, "udp", design.plant.x_mean, reg).alpha)
+    alpha = float(iid_attack(design, "udp", design.plant.x_mean, reg).delivery)
     for _, row in small.iterrows():
         assert float(row["boundary_alpha"]) == pytest.approx(alpha, rel=1e-5)
         if row["monitor"] == "running_mean":  # detection's own dynamic programme

@@ -119,7 +119,7 @@ def test_grid_search_equals_brute_force_shared(cfg, protocol):
     )
     v, a = brute_force_shared(design, protocol, x, region, 0.85, 101, burn_in=BURN)
     assert res.delivery == a
-    assert res.value == pytest.approx(v, abs=1e-12)
+    assert res.expected_cost == pytest.approx(v, abs=1e-12)
     assert res.grid_value == pytest.approx(v, abs=1e-12)
 
 
@@ -150,7 +150,7 @@ def test_grid_search_equals_brute_force_independent():
         **kw,
     )
     np.testing.assert_array_equal(res.delivery, best[1])
-    assert res.value == pytest.approx(best[0], abs=1e-12)
+    assert res.expected_cost == pytest.approx(best[0], abs=1e-12)
 
 
 @pytest.mark.parametrize("protocol", ["udp", "tcp"])
@@ -180,10 +180,10 @@ def test_refined_shared_matches_fine_brute_force(cfg, protocol):
     ok = p <= res.alarm_limit
     vbest = J[ok].max()
     abest = g[ok][np.argmax(J[ok])]
-    assert res.value >= vbest - 1e-12  # at least the fine grid's optimum
-    assert res.value - vbest < 0.05  # and within its resolution (slope * spacing)
+    assert res.expected_cost >= vbest - 1e-12  # at least the fine grid's optimum
+    assert res.expected_cost - vbest < 0.05  # and within its resolution (slope * spacing)
     assert abs(res.delivery - abest) <= 1.0 / (fine - 1)
-    assert res.grid_value <= res.value
+    assert res.grid_value <= res.expected_cost
 
 
 @pytest.mark.parametrize("seed", [3, 7])
@@ -193,9 +193,9 @@ def test_refined_independent_at_least_fine_grid(seed, protocol):
     kw = {"steps": 40, "burn_in": 10, "relative": True, "budget": 0.02}
     res = detection_aware_attack(design, protocol, x, region, grid=51, **kw)
     fine = detection_aware_attack(design, protocol, x, region, grid=401, refine=False, **kw)
-    assert res.value >= fine.value - 1e-9
-    assert res.value - fine.value < 0.02
-    assert res.grid_value <= res.value
+    assert res.expected_cost >= fine.expected_cost - 1e-9
+    assert res.expected_cost - fine.expected_cost < 0.02
+    assert res.grid_value <= res.expected_cost
 
 
 # --------------------------------------------------------------------------- constraint
@@ -222,11 +222,11 @@ def test_constraint_satisfied_exactly(cfg, channel, protocol):
         assert p <= limit + ALARM_TOL
         # the attack lowers deliveries to the budget: the constraint binds
         assert limit - p < 1e-9
-        assert res.value == pytest.approx(
+        assert res.expected_cost == pytest.approx(
             design.expected_cost(protocol, x, res.delivery), abs=1e-12
         )
         assert res.cost_increase == pytest.approx(
-            res.value - design.expected_cost(protocol, x), abs=1e-12
+            res.expected_cost - design.expected_cost(protocol, x), abs=1e-12
         )
         assert res.alarm_unimodal
 
@@ -290,7 +290,7 @@ def test_tradeoff_monotone(cfg, channel):
     )
     assert list(df["budget"]) == budgets  # input order kept
     s = df.sort_values("budget")
-    assert np.all(np.diff(s["value"].to_numpy()) >= -1e-12)
+    assert np.all(np.diff(s["expected_cost"].to_numpy()) >= -1e-12)
     assert np.all(s["cost_increase"] >= -1e-12)
     assert np.all(s["feasible"])
     assert np.all(s["alarm_probability"] <= s["alarm_limit"] + ALARM_TOL)
@@ -300,7 +300,7 @@ def test_tradeoff_random_independent_monotone():
     design, region, x = random_case(11)
     budgets = np.linspace(0.0, 0.1, 6)
     df = detection_tradeoff(design, "tcp", x, region, budgets, steps=30, burn_in=5, relative=True)
-    assert np.all(np.diff(df["value"].to_numpy()) >= -1e-12)
+    assert np.all(np.diff(df["expected_cost"].to_numpy()) >= -1e-12)
 
 
 def box_optimum(H, c):
@@ -335,7 +335,7 @@ def test_budget_one_is_box_optimum(seed, protocol):
     E = np.kron(np.ones((N, 1)), np.eye(m))
     opt = box_optimum(E.T @ q.H @ E, E.T @ q.c) + q.const
     assert res.feasible
-    assert res.value == pytest.approx(opt, abs=1e-9)
+    assert res.expected_cost == pytest.approx(opt, abs=1e-9)
 
 
 @pytest.mark.parametrize("channel", ["shared", "independent"])
@@ -347,7 +347,7 @@ def test_budget_one_paper_system(cfg, channel):
     if channel == "shared":
         vertices = [0.0, 1.0]
     best = max(design.expected_cost("udp", x, v) for v in vertices)
-    assert res.value == pytest.approx(best, abs=1e-9)
+    assert res.expected_cost == pytest.approx(best, abs=1e-9)
     assert res.feasible
 
 
@@ -388,9 +388,8 @@ def test_to_pandas(cfg):
     df = res.to_pandas()
     assert df.shape[0] == 1
     for col in (
-        "delivery_0",
-        "delivery_1",
-        "value",
+        "delivery",
+        "expected_cost",
         "cost_increase",
         "alarm_probability",
         "false_alarm_probability",
@@ -398,7 +397,7 @@ def test_to_pandas(cfg):
         "alarm_limit",
     ):
         assert col in df.columns
-    assert df["value"].iloc[0] == res.value
+    assert df["expected_cost"].iloc[0] == res.expected_cost
     sdesign, sregion, sx = setup(cfg, "shared")
     shared = detection_aware_attack(sdesign, "tcp", sx, sregion, budget=1.0, steps=5)
     assert "delivery" in shared.to_pandas().columns

@@ -124,7 +124,7 @@ def test_theorems_print_values_not_argmax():
         p = printed(d, proto, x)
         term = p.f if proto == "udp" else p.g
         printed_star = max(term(lo), term(hi))
-        assert lo <= att.alpha <= hi
+        assert lo <= att.delivery <= hi
         assert not lo <= printed_star <= hi  # a value of f, not a point of C
 
 

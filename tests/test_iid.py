@@ -221,19 +221,19 @@ def test_alpha_min_minimises_g(seed, shared):
 # ------------------------------------------------------------------ optimal attack, shared
 def _check_against_grid(d, protocol, x, region, att):
     lo, hi = (float(b[0]) for b in region.bounds)
-    assert lo <= att.alpha <= hi
+    assert lo <= att.delivery <= hi
     grid = np.linspace(lo, hi, 10001)
     q = d.attack_quadratic(protocol, x)
     vals = q.H.sum() * grid**2 + q.c.sum() * grid
     scale = 1.0 + float(np.abs(vals).max())
     assert att.value >= vals.max() - 1e-10 * scale
-    assert att.value == pytest.approx(direct(d, protocol, x, att.alpha), rel=1e-9, abs=1e-10)
+    assert att.value == pytest.approx(direct(d, protocol, x, att.delivery), rel=1e-9, abs=1e-10)
     # the returned alpha is the argmax (up to the grid spacing when the optimum is flat)
     best = grid[np.argmax(vals)]
     assert direct(d, protocol, x, best) <= att.value + 1e-10 * scale
     nominal = d.expected_cost(protocol, x)
     assert att.cost_increase == pytest.approx(
-        d.expected_cost(protocol, x, att.alpha) - nominal, rel=1e-9, abs=1e-10
+        d.expected_cost(protocol, x, att.delivery) - nominal, rel=1e-9, abs=1e-10
     )
     assert att.cost_increase == pytest.approx(att.value - att.nominal_value, abs=1e-9 * scale)
     assert att.expected_cost == pytest.approx(nominal + att.cost_increase)
@@ -259,7 +259,7 @@ def test_shared_attack_is_the_grid_argmax(seed, protocol, mu, eps, x_none):
     att = iid_attack(d, protocol, x, region)
     _check_against_grid(d, protocol, x, region, att)
     assert att.protocol is Protocol(protocol)
-    assert isinstance(att.alpha, float)
+    assert isinstance(att.delivery, float)
 
 
 def test_concave_interior_optimum_is_alpha_max():
@@ -268,7 +268,7 @@ def test_concave_interior_optimum_is_alpha_max():
         att = iid_attack(d, "udp", X0, region)
         am = alpha_max(d, X0)
         assert am is not None and 0.0 < am < 1.0
-        assert att.alpha == pytest.approx(am)
+        assert att.delivery == pytest.approx(am)
         assert att.curvature == "concave"
         row = att.candidates[att.candidates["argmax"]].iloc[0]
         assert "alpha_max" in row["candidate"]
@@ -280,7 +280,7 @@ def test_concave_alpha_max_outside_region_gives_nearest_bound():
     d = concave_designs()[0]
     region = DetectionRegion(0.9, 0.1)  # [0.8, 1.0]; alpha_max ~ 0.37 outside
     att = iid_attack(d, "udp", X0, region)
-    assert att.alpha == pytest.approx(0.8)
+    assert att.delivery == pytest.approx(0.8)
     infeasible = att.candidates[~att.candidates["feasible"]]
     assert len(infeasible) == 1 and "alpha_max" in infeasible["candidate"].iloc[0]
     _check_against_grid(d, "udp", X0, region, att)
@@ -305,7 +305,7 @@ def test_independent_attack_vs_brute_force_m2(seed, protocol, eps, x_none):
     region = DetectionRegion(d.plant.delivery, eps)
     att = iid_attack(d, protocol, x, region)
     lo, hi = region.bounds
-    a = np.asarray(att.alpha)
+    a = np.asarray(att.delivery)
     assert a.shape == (2,)
     assert np.all(a >= lo) and np.all(a <= hi)
     H, c, const = channel_quadratic(d, protocol, x)
@@ -336,10 +336,10 @@ def test_concave_independent_solved_by_proxqp(case):
     lo, hi = region.bounds
     pgrid, vmax = _grid_max_2d(H, c, lo, hi, n=801)
     assert att.value >= vmax - 1e-9
-    assert np.allclose(att.alpha, pgrid, atol=3e-3)
+    assert np.allclose(att.delivery, pgrid, atol=3e-3)
     # KKT of the concave maximum
-    grad = 2 * H @ att.alpha + c
-    free = (att.alpha > lo + 1e-9) & (att.alpha < hi - 1e-9)
+    grad = 2 * H @ att.delivery + c
+    free = (att.delivery > lo + 1e-9) & (att.delivery < hi - 1e-9)
     assert np.allclose(grad[free], 0.0, atol=1e-7)
 
 
@@ -348,7 +348,7 @@ def test_concave_independent_interior_point():
     d = build(A, B, delivery, N, psi)
     att = iid_attack(d, "udp", X0, DetectionRegion(delivery, 0.7))
     H, c, _ = channel_quadratic(d, "udp", X0)
-    assert np.allclose(att.alpha, np.linalg.solve(-2 * H, c), atol=1e-8)
+    assert np.allclose(att.delivery, np.linalg.solve(-2 * H, c), atol=1e-8)
 
 
 def test_independent_m3_enumeration_matches_vertices_and_boxqp():
@@ -377,11 +377,11 @@ def test_independent_m3_enumeration_matches_vertices_and_boxqp():
 def test_to_pandas_rows():
     d = concave_designs()[0]
     s = iid_attack(d, "udp", X0, DetectionRegion(0.9, 0.2)).to_pandas()
-    assert list(s.columns[:2]) == ["protocol", "alpha"] and len(s) == 1
+    assert list(s.columns[:2]) == ["protocol", "delivery"] and len(s) == 1
     _, A, B, delivery, N, psi = CONCAVE_INDEPENDENT[0]
     di = build(A, B, delivery, N, psi)
     t = iid_attack(di, "udp", X0, DetectionRegion(delivery, 0.7)).to_pandas()
-    assert {"alpha[0]", "alpha[1]", "cost_increase", "method"} <= set(t.columns)
+    assert {"delivery", "cost_increase", "method"} <= set(t.columns)
 
 
 # ------------------------------------------------------------------------------- lemmas
@@ -456,13 +456,13 @@ def test_policy_caches_by_direction():
     assert pol.hits == 2 and pol.misses == 1
     assert np.allclose(pol(np.zeros(2)), 0.9)  # no state, no incentive: the nominal means
     att = pol.attack(2 * X0)
-    assert np.allclose(att.alpha, m0[0])
+    assert np.allclose(att.delivery, m0[0])
     # independent region
     _, A, B, delivery, N, psi = CONCAVE_INDEPENDENT[0]
     di = build(A, B, delivery, N, psi)
     pi = IIDPolicy(di, "udp", DetectionRegion(delivery, 0.7), cache_size=1)
     v = pi(X0)
-    assert np.allclose(v, iid_attack(di, "udp", X0, DetectionRegion(delivery, 0.7)).alpha)
+    assert np.allclose(v, iid_attack(di, "udp", X0, DetectionRegion(delivery, 0.7)).delivery)
     pi(np.array([1.0, -1.0]))
     assert len(pi._cache) == 1
     assert "IIDPolicy" in repr(pi)

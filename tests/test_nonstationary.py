@@ -50,8 +50,8 @@ def test_independent_equals_enumeration(protocol: str) -> None:
         lo, hi = region.bounds
         assert np.all(att.delivery >= lo - 1e-15) and np.all(att.delivery <= hi + 1e-15)
         assert att.value >= att.iid_value - 1e-12
-        assert att.upper_bound >= att.value
-        assert att.gap == pytest.approx(att.upper_bound - att.value)
+        assert att.upper_bound >= att.expected_cost
+        assert att.gap == pytest.approx(att.upper_bound - att.expected_cost)
 
 
 @pytest.mark.parametrize("protocol", ["udp", "tcp"])

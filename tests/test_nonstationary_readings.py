@@ -71,7 +71,7 @@ def test_optimum_equals_enumeration(shared: bool, protocol: str, constraint: str
         ref = _reference(d, protocol, x, reg, constraint, burn_in)
         assert att.certified
         assert att.expected_cost == pytest.approx(ref, rel=1e-6, abs=1e-8)
-        assert att.upper_bound + att.const >= ref - 1e-8
+        assert att.upper_bound >= ref - 1e-8
         assert att.expected_cost == pytest.approx(
             d.expected_cost(protocol, x, attack=att.delivery), rel=1e-10, abs=1e-10)
         _check_feasible(att, reg, constraint, burn_in)

@@ -51,7 +51,7 @@ def test_regime_point_matches_direct(
     att = iid_attack(d, proto, x, reg)
     lo, hi = (float(b[0]) for b in reg.bounds)
     assert row["regime"] == regime
-    assert row["alpha"] == pytest.approx(float(att.alpha), abs=1e-14)
+    assert row["alpha"] == pytest.approx(float(att.delivery), abs=1e-14)
     assert row["cost_increase"] == pytest.approx(att.cost_increase, rel=1e-12)
     assert row["curvature"] == att.curvature
     assert (row["lower"], row["upper"]) == (lo, hi)
@@ -105,7 +105,7 @@ def test_lower_bound_theorem_on_random_designs() -> None:
         x = rng.normal(size=d.plant.n)
         for proto in ("udp", "tcp"):
             att = iid_attack(d, proto, x, reg)
-            assert att.alpha == float(reg.bounds[0][0])
+            assert att.delivery == float(reg.bounds[0][0])
 
 
 def test_interior_needs_concave_term_and_wide_region() -> None:
@@ -124,8 +124,8 @@ def test_interior_needs_concave_term_and_wide_region() -> None:
         assert term.alpha_max < mu - 0.5
         if 0.0 < term.alpha_max:
             att = iid_attack(d, "udp", x, DetectionRegion(mu, 1.0))  # the whole [0, 1]
-            assert st.classify_regime(float(att.alpha), 0.0, 1.0) == "interior"
-            assert float(att.alpha) == pytest.approx(term.alpha_max)
+            assert st.classify_regime(float(att.delivery), 0.0, 1.0) == "interior"
+            assert float(att.delivery) == pytest.approx(term.alpha_max)
             found += 1
     assert found >= 2
 

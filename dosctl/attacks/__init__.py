@@ -1,5 +1,9 @@
 """The attacker's side.
 
+One problem, one result: an :class:`~dosctl.attacks.problem.AttackProblem` (design, protocol,
+state, one :class:`~dosctl.attacks.problem.Constraint`) is solved by a family
+(:func:`~dosctl.attacks.problem.solve`) into an :class:`~dosctl.attacks.result.Attack`.
+
 IID attacks (Sections IV-V), non-stationary attacks (Section VI), detection-aware attacks under
 an alarm budget, the worst schedule against a delivery monitor under an exact alarm budget
 (:mod:`~dosctl.attacks.budgeted`), and the cost-increase closed forms.
@@ -14,18 +18,26 @@ from .cost_increase import cost_increase_table
 from .detection_aware import DetectionAwareAttack, detection_aware_attack, detection_tradeoff
 from .iid import IIDAttack, IIDPolicy, iid_attack
 from .nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
+from .problem import AlarmBudget, AttackProblem, Constraint, RegionConstraint, solve
+from .result import Attack
 
 __all__ = [
+    "AlarmBudget",
+    "Attack",
+    "AttackProblem",
     "BudgetedAttack",
+    "Constraint",
     "DetectionAwareAttack",
     "IIDAttack",
     "IIDPolicy",
     "NonStationaryAttack",
     "NonStationaryPolicy",
+    "RegionConstraint",
     "budgeted_attack",
     "cost_increase_table",
     "detection_aware_attack",
     "detection_tradeoff",
     "iid_attack",
     "nonstationary_attack",
+    "solve",
 ]

@@ -43,7 +43,7 @@ Every schedule returned is accepted by the monitor's own computation (``P <= bud
 exactly, or the Monte Carlo upper end ``<= budget``); a point that an optimiser returns beyond
 the budget is brought back by exact coordinate moves, else along the segment from an accepted
 start.  The problem is
-nonconvex: the overall ``status`` is ``"certified"`` only when every requested family is
+nonconvex: the overall ``certified`` is ``True`` only when every requested family is
 certified (so never when ``"schedule"`` is requested), and ``upper_bound`` then bounds the
 optimum over the union of the requested families.
 """
@@ -61,9 +61,9 @@ from tqdm import tqdm
 
 from .._validate import FloatArray, as_int
 from ..boxqp.solve import _single_thread_blas
-from ..design import MPCDesign, parse_design_protocol
+from ..design import MPCDesign
 from ..detection import DetectionRegion, check_region
-from ..errors import DimensionError, InputError, ProbabilityError
+from ..errors import DimensionError, InputError
 from ..monitors import AlarmProbability, DeliveryMonitor
 from ..monitors.base import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS
 from ..protocols import Protocol
@@ -72,6 +72,8 @@ from .budget.cost import CostModel
 from .budget.schedule import search_schedule
 from .budget.structured import FamilyResult, search_structured
 from .named import iid_delivery
+from .problem import AlarmBudget, AttackProblem, register
+from .result import Attack, uncertified
 
 __all__ = ["FAMILIES", "MAX_STRUCTURED_CHANNELS", "BudgetedAttack", "budgeted_attack"]
 
@@ -83,9 +85,11 @@ _GRID = {1: 101, 2: 101, 3: 21}
 _GRID_FRONT = {1: 41, 2: 21, 3: 9}
 
 
-@dataclass(frozen=True)
-class BudgetedAttack:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class BudgetedAttack(Attack):
     """The worst schedule of delivery means found against a monitor under an alarm budget.
+
+    The fields of :class:`~dosctl.attacks.result.Attack` and the family's own.
 
     Attributes
     ----------
@@ -98,6 +102,17 @@ class BudgetedAttack:
         The same at the nominal means.
     cost_increase : float
         ``expected_cost - nominal_cost``.
+    certified : bool
+        ``True`` when every requested family is certified and ``upper_bound`` bounds them all.
+    upper_bound : float
+        Certified bound on the optimum over the requested families (``nan`` unless
+        certified).
+    gap : float
+        ``upper_bound - expected_cost`` (``nan`` unless certified).
+    method : str
+        The winning family and how the families were searched.
+    protocol : Protocol
+        The operator's protocol.
     alarm_probability : float
         ``P(alarm by step steps)`` under ``delivery`` (Monte Carlo: the point estimate).
     alarm_method : {"exact", "monte_carlo"}
@@ -110,38 +125,26 @@ class BudgetedAttack:
         ``"given"`` or ``"iid boundary attack"`` (the default budget).
     family : str
         The family of the winner.
-    status : {"certified", "local"}
-        ``"certified"``: every requested family certified and ``upper_bound`` bounds them all.
-    upper_bound : float or None
-        Certified bound on the optimum over the requested families (``None`` unless certified).
     families : pandas.DataFrame
         One row per requested family: ``family, expected_cost, cost_increase,
-        alarm_probability, alarm_method, status, upper_bound, drop_steps, seconds, note,
+        alarm_probability, alarm_method, certified, upper_bound, drop_steps, seconds, note,
         optimised`` (False: the family's search could not run on this monitor, e.g. the free
         schedule against a Monte Carlo monitor, and the row is its best start).
     steps : int
         Run length.
-    protocol : Protocol
-        The operator's protocol.
     monitor : DeliveryMonitor
         The monitor.
     """
 
     delivery: FloatArray
-    expected_cost: float
-    nominal_cost: float
-    cost_increase: float
     alarm_probability: float
     alarm_method: str
     alarm_interval: tuple[float, float]
     budget: float
     budget_source: str
     family: str
-    status: str
-    upper_bound: float | None
     families: pd.DataFrame
     steps: int
-    protocol: Protocol
     monitor: DeliveryMonitor = field(repr=False)
 
     @property
@@ -149,33 +152,18 @@ class BudgetedAttack:
         """The means as the monitor sees them, shape (steps, monitor.dim)."""
         return self.delivery[:, :1].copy() if self.monitor.shared else self.delivery.copy()
 
-    def to_pandas(self) -> pd.DataFrame:
-        """One-row summary (the schedule itself is ``delivery``).
-
-        Returns
-        -------
-        pandas.DataFrame
-            Columns ``protocol, steps, monitor, budget, budget_source, family, status,
-            expected_cost, nominal_cost, cost_increase, alarm_probability, alarm_method,
-            alarm_ci_low, alarm_ci_high, upper_bound``.
-        """
-        return pd.DataFrame([{
-            "protocol": self.protocol.value,
+    def _extra(self) -> dict[str, Any]:
+        return {
             "steps": self.steps,
             "monitor": repr(self.monitor),
             "budget": self.budget,
             "budget_source": self.budget_source,
             "family": self.family,
-            "status": self.status,
-            "expected_cost": self.expected_cost,
-            "nominal_cost": self.nominal_cost,
-            "cost_increase": self.cost_increase,
             "alarm_probability": self.alarm_probability,
             "alarm_method": self.alarm_method,
             "alarm_ci_low": self.alarm_interval[0],
             "alarm_ci_high": self.alarm_interval[1],
-            "upper_bound": np.nan if self.upper_bound is None else self.upper_bound,
-        }])
+        }
 
     def verify(
         self,
@@ -211,19 +199,6 @@ class BudgetedAttack:
 
 
 # =========================================================================== checks
-def _check_budget(budget: Any) -> float | None:
-    if budget is None:
-        return None
-    if isinstance(budget, (bool, np.bool_)) or not isinstance(
-        budget, (int, float, np.integer, np.floating)
-    ):
-        raise InputError(f"budget must be None or a number in [0, 1]; found {budget!r}")
-    b = float(budget)
-    if not 0.0 <= b <= 1.0:  # also rejects nan
-        raise ProbabilityError(f"budget must lie in [0, 1] (an alarm probability); found {b!r}")
-    return b
-
-
 def _check_families(families: Any) -> tuple[str, ...]:
     if isinstance(families, str):
         families = (families,)
@@ -243,24 +218,6 @@ def _check_families(families: Any) -> tuple[str, ...]:
     return fams
 
 
-def _check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor:
-    if not isinstance(monitor, DeliveryMonitor):
-        raise InputError(
-            f"monitor must be a DeliveryMonitor; found {type(monitor).__name__} {monitor!r}"
-        )
-    mon = monitor
-    plant = design.plant
-    shared = bool(plant.shared_channel)
-    want = 1 if shared else plant.m
-    if mon.shared != shared or mon.dim != want:
-        kind = "a shared channel (dim 1)" if shared else f"{plant.m} independent channels"
-        found = "a shared channel" if mon.shared else f"{mon.dim} independent channel(s)"
-        raise DimensionError(
-            f"monitor must watch the plant's channel model, {kind}; found {found} ({mon!r})"
-        )
-    return mon
-
-
 def _row(name: str, r: FamilyResult, nominal: float) -> dict[str, Any]:
     ap = r.alarm
     return {
@@ -269,7 +226,7 @@ def _row(name: str, r: FamilyResult, nominal: float) -> dict[str, Any]:
         "cost_increase": r.cost - nominal,
         "alarm_probability": float(ap.values[-1]) if isinstance(ap, AlarmProbability) else np.nan,
         "alarm_method": ap.method if isinstance(ap, AlarmProbability) else "",
-        "status": r.status,
+        "certified": r.status == "certified",
         "upper_bound": r.upper_bound,
         "drop_steps": r.drop_steps,
         "seconds": r.seconds,
@@ -435,13 +392,50 @@ def budgeted_attack(
     >>> mon = dosctl.RunningMeanMonitor(cfg.region("shared"), burn_in=10)
     >>> r = budgeted_attack(cfg.designs["shared"], "udp", mon, steps=50,
     ...                     region=cfg.region("shared"), families=("iid",))
-    >>> (r.status, r.alarm_probability <= r.budget)
-    ('certified', True)
+    >>> (r.certified, r.alarm_probability <= r.budget)
+    (True, True)
     """
-    design, proto = parse_design_protocol(design, protocol)
-    steps = as_int("steps", steps, minimum=1)
-    mon = _check_monitor(monitor, design)
-    beta = _check_budget(budget)
+    problem = AttackProblem(design, protocol, x0, AlarmBudget(monitor, budget, steps),
+                            x_cov=x_cov, state_name="x0")
+    return _solve_closed_loop(
+        problem, region=region, families=families, seed=seed, grid=grid,
+        certify_rtol=certify_rtol, random_starts=random_starts,
+        schedule_iterations=schedule_iterations, realizations=realizations,
+        confidence=confidence, progress=progress,
+    )
+
+
+@register(AlarmBudget, "closed-loop")
+def _solve_closed_loop(
+    problem: AttackProblem,
+    *,
+    region: DetectionRegion | None = None,
+    families: Sequence[str] = FAMILIES,
+    seed: int = 0,
+    grid: int | None = None,
+    certify_rtol: float = 1e-4,
+    random_starts: int = 1,
+    schedule_iterations: int = 150,
+    realizations: int = DEFAULT_REALIZATIONS,
+    confidence: float = DEFAULT_CONFIDENCE,
+    progress: bool | None = None,
+) -> BudgetedAttack:
+    """The ``"closed-loop"`` family of an alarm-budget problem (options of the public function)."""
+    con = problem.constraint
+    assert isinstance(con, AlarmBudget)
+    if con.relative:
+        raise InputError(
+            "the 'closed-loop' family takes an absolute budget; expected relative=False, "
+            "found True"
+        )
+    if not isinstance(con.monitor, DeliveryMonitor):
+        raise InputError(
+            f"monitor must be a DeliveryMonitor; found {type(con.monitor).__name__} "
+            f"{con.monitor!r}"
+        )
+    design, proto, mon, beta, steps = (problem.design, problem.protocol, con.monitor,
+                                       con.probability, con.steps)
+    x0, x_cov = problem.x0, problem.x_cov
     fams = _check_families(families)
     seed = as_int("seed", seed, minimum=0)
     random_starts = as_int("random_starts", random_starts, minimum=0)
@@ -498,28 +492,36 @@ def budgeted_attack(
         )
     name, win = max(found, key=lambda t: t[1].cost)
     all_cert = all(r.status == "certified" for r in results.values())
-    upper = None
+    upper, gap = uncertified()
     if all_cert:
         upper = max(float(r.upper_bound) for r in results.values())
-        if upper - win.cost > tol:  # pragma: no cover - each family is within tol
-            all_cert, upper = False, None
+        gap = upper - win.cost
+        if gap > tol:  # pragma: no cover - each family is within tol
+            all_cert = False
+            upper, gap = uncertified()
     ap = win.alarm
     assert isinstance(ap, AlarmProbability) and win.z is not None
+    method = (
+        f"{name} family (families searched: {', '.join(fams)}; "
+        + ("every family certified by Chebyshev bounds)" if all_cert else "local search)")
+    )
     return BudgetedAttack(
         delivery=cost.table(win.z),
         expected_cost=win.cost,
         nominal_cost=nominal,
         cost_increase=win.cost - nominal,
+        certified=all_cert,
+        upper_bound=upper,
+        gap=gap,
+        method=method,
+        protocol=proto,
         alarm_probability=float(ap.values[-1]),
         alarm_method=ap.method,
         alarm_interval=(float(ap.ci_low[-1]), float(ap.ci_high[-1])),
         budget=beta,
         budget_source=source,
         family=name,
-        status="certified" if all_cert else "local",
-        upper_bound=upper,
         families=table,
         steps=steps,
-        protocol=proto,
         monitor=mon,
     )

@@ -98,15 +98,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import FloatArray, as_float_array
+from .._validate import FloatArray
 from ..design import MPCDesign
-from ..detection import DetectionRegion, EpsilonSchedule
-from ..errors import DimensionError, InputError, ProbabilityError
+from ..detection import DetectionRegion, EpsilonSchedule, Monitor, check_region
+from ..errors import InputError
+from ..monitors import RunningMeanMonitor
 from ..protocols import Protocol
 from .alarm.grid import grid_search
 from .alarm.polynomial import combine, log_survival
 from .alarm.problem import MAX_CHANNELS, MAX_GRID_POINTS, AlarmBudgetProblem
 from .alarm.refine import BISECTION_TOL, refine
+from .problem import AlarmBudget, AttackProblem, check_probability, register
+from .result import Attack, uncertified
 
 __all__ = [
     "ALARM_TOL",
@@ -123,22 +126,34 @@ ALARM_TOL = 1e-12
 
 
 # =========================================================================== result
-@dataclass(frozen=True)
-class DetectionAwareAttack:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class DetectionAwareAttack(Attack):
     """An IID attack maximising the expected cost under an alarm-probability budget.
+
+    The fields of :class:`~dosctl.attacks.result.Attack` and the family's own.  The search is
+    a grid search with a local refinement (module notes): ``certified`` is ``False`` and
+    ``upper_bound``, ``gap`` are ``nan``.
 
     Attributes
     ----------
     delivery : float or ndarray, shape (m,)
         True delivery means of the attack: a float on a shared channel, one per channel with
         independent channels (constant over the horizon).
-    value : float
+    expected_cost : float
         Expected horizon cost of the attack, :meth:`dosctl.MPCDesign.expected_cost` (labels
         ``eq11``/``eq:basic`` UDP-like, ``eq:31`` TCP-like).
     nominal_cost : float
         Expected horizon cost at the nominal means.
     cost_increase : float
-        ``value - nominal_cost``.
+        ``expected_cost - nominal_cost``.
+    certified : bool
+        Always ``False`` (a local search).
+    upper_bound, gap : float
+        ``nan`` (no certificate).
+    method : str
+        The grid and, with ``refine``, the refinement.
+    protocol : Protocol
+        Operator's protocol.
     alarm_probability : float
         Exact probability that the monitor of ``eq:region`` has alarmed by step ``steps``
         under the attack (:func:`dosctl.detection.alarm_probability`, full region).
@@ -156,21 +171,15 @@ class DetectionAwareAttack:
         grid point meets the budget the least-detectable grid point is returned with
         ``feasible=False``.
     grid_value : float
-        Best expected cost over the grid (before refinement; equals ``value`` with
+        Best expected cost over the grid (before refinement; equals ``expected_cost`` with
         ``refine=False``).
     alarm_unimodal : bool
         Whether every channel's tabulated alarm probability is non-increasing up to its
         minimiser and non-decreasing after it (module notes).
-    protocol : Protocol
-        Operator's protocol.
     steps, burn_in : int
         Monitor horizon and burn-in.
     """
 
-    delivery: float | FloatArray
-    value: float
-    nominal_cost: float
-    cost_increase: float
     alarm_probability: float
     false_alarm_probability: float
     budget: float
@@ -179,7 +188,6 @@ class DetectionAwareAttack:
     feasible: bool
     grid_value: float
     alarm_unimodal: bool
-    protocol: Protocol
     steps: int
     burn_in: int
 
@@ -193,57 +201,19 @@ class DetectionAwareAttack:
         """``alarm_limit - alarm_probability``: about 0 when the budget binds, < 0 if infeasible."""
         return self.alarm_limit - self.alarm_probability
 
-    def as_dict(self) -> dict[str, Any]:
-        """Flat dictionary of the result (``delivery`` split as ``delivery_i``)."""
-        d = np.atleast_1d(np.asarray(self.delivery, dtype=float))
-        out: dict[str, Any] = {"protocol": self.protocol.value, "budget": self.budget}
-        out["relative"] = self.relative
-        out["alarm_limit"] = self.alarm_limit
-        if isinstance(self.delivery, float):
-            out["delivery"] = self.delivery
-        else:
-            for i, v in enumerate(d):
-                out[f"delivery_{i}"] = float(v)
-        out.update(
-            value=self.value,
-            nominal_cost=self.nominal_cost,
-            cost_increase=self.cost_increase,
-            alarm_probability=self.alarm_probability,
-            false_alarm_probability=self.false_alarm_probability,
-            excess_alarm_probability=self.excess_alarm_probability,
-            feasible=self.feasible,
-        )
-        return out
-
-    def to_pandas(self) -> pd.DataFrame:
-        """One-row table of the result.
-
-        Returns
-        -------
-        pandas.DataFrame
-            Columns ``protocol``, ``budget``, ``relative``, ``alarm_limit``, ``delivery`` (shared
-            channel) or ``delivery_0 .. delivery_{m-1}``, ``value``, ``nominal_cost``,
-            ``cost_increase``, ``alarm_probability``, ``false_alarm_probability``,
-            ``excess_alarm_probability``, ``feasible``.
-        """
-        return pd.DataFrame([self.as_dict()])
+    def _extra(self) -> dict[str, Any]:
+        return {
+            "budget": self.budget,
+            "relative": self.relative,
+            "alarm_limit": self.alarm_limit,
+            "alarm_probability": self.alarm_probability,
+            "false_alarm_probability": self.false_alarm_probability,
+            "excess_alarm_probability": self.excess_alarm_probability,
+            "feasible": self.feasible,
+        }
 
 
 # =========================================================================== helpers
-def _check_budget(budget: Any) -> float:
-    if isinstance(budget, bool):
-        raise InputError(f"budget must be a number in [0, 1]; found {budget!r}")
-    b = as_float_array("budget", budget)
-    if b.ndim != 0:
-        raise DimensionError(f"budget must be a scalar in [0, 1]; found shape {b.shape}")
-    value = float(b)
-    if not 0.0 <= value <= 1.0:
-        raise ProbabilityError(
-            f"budget must lie in [0, 1] (a probability of alarm); found {value:.6g}"
-        )
-    return value
-
-
 def _solve(
     prob: AlarmBudgetProblem,
     budget: float,
@@ -276,12 +246,23 @@ def _solve(
     if feasible and p_alarm > limit + ALARM_TOL:  # pragma: no cover - defensive
         # the grid combination and the full-region call disagree beyond ALARM_TOL
         feasible = False
-    value = float(prob.design.expected_cost(prob.protocol, prob.x, prob.attack_arg(best)))
+    value = float(prob.design._expected_cost(prob.protocol, prob.x, prob.attack_arg(best)))
+    points = prob.channels[0].grid.size
+    method = (
+        f"grid search ({points} points per channel, exact over the grid)"
+        + (", refined locally (coordinate ascent with bisection, SLSQP)" if refined else "")
+    )
+    upper, gap = uncertified()
     return DetectionAwareAttack(
         delivery=prob.attack_arg(best),
-        value=value,
+        expected_cost=value,
         nominal_cost=prob.nominal_cost,
         cost_increase=value - prob.nominal_cost,
+        certified=False,
+        upper_bound=upper,
+        gap=gap,
+        method=method,
+        protocol=prob.protocol,
         alarm_probability=p_alarm,
         false_alarm_probability=prob.false_alarm,
         budget=budget,
@@ -290,33 +271,63 @@ def _solve(
         feasible=feasible,
         grid_value=grid_value if alpha is not None else value,
         alarm_unimodal=all(ch.unimodal() for ch in prob.channels),
-        protocol=prob.protocol,
         steps=prob.steps,
         burn_in=prob.burn_in,
     )
 
 
-def _problem(
+def _problem(problem: AttackProblem, grid: int) -> AlarmBudgetProblem:
+    """The budget-independent search problem of an alarm-budget problem (the ``"iid"`` family).
+
+    The monitor must be the paper's running-mean test: a :class:`dosctl.detection.Monitor`
+    or a :class:`~dosctl.RunningMeanMonitor` (its underlying test).
+    """
+    con = problem.constraint
+    assert isinstance(con, AlarmBudget)
+    mon = con.monitor
+    inner = getattr(mon, "monitor", None) if isinstance(mon, RunningMeanMonitor) else mon
+    if not isinstance(inner, Monitor):
+        raise InputError(
+            "the 'iid' family over the horizon cost needs the paper's running-mean test "
+            f"(dosctl.detection.Monitor or RunningMeanMonitor); found {mon!r}"
+        )
+    if inner is not mon:  # a RunningMeanMonitor: its test's region, centred at the nominal means
+        check_region(inner.region, problem.design.plant.channel, name="monitor region")
+    return AlarmBudgetProblem(problem.design, problem.protocol, problem.x0, inner,
+                              steps=con.steps, grid=grid)
+
+
+@register(AlarmBudget, "iid")
+def _solve_iid_budget(
+    problem: AttackProblem, *, grid: int = 201, refine: bool = True
+) -> DetectionAwareAttack:
+    """The ``"iid"`` family of an alarm-budget problem over the horizon cost (module notes)."""
+    con = problem.constraint
+    assert isinstance(con, AlarmBudget)
+    if con.probability is None:
+        raise InputError(
+            "budget must be a number in [0, 1] for the 'iid' family over the horizon cost; "
+            "found None"
+        )
+    return _solve(_problem(problem, grid), con.probability, con.relative, bool(refine))
+
+
+def _entrance(
     design: MPCDesign,
     protocol: Protocol | str,
     x: Any,
     region: DetectionRegion,
+    budget: Any,
     steps: int,
     burn_in: int,
     epsilon_schedule: EpsilonSchedule | None,
-    grid: int,
-) -> AlarmBudgetProblem:
-    """The budget-independent problem of both public functions (arguments checked there)."""
-    return AlarmBudgetProblem(
-        design,
-        protocol,
-        x,
-        region,
-        steps=steps,
-        burn_in=burn_in,
-        epsilon_schedule=epsilon_schedule,
-        grid=grid,
-    )
+    relative: bool,
+) -> AttackProblem:
+    """The problem of the public functions: the paper's running-mean test under a budget."""
+    monitor = Monitor(region, burn_in=burn_in, epsilon_schedule=epsilon_schedule)
+    return AttackProblem(design, protocol, x,
+                         AlarmBudget(monitor, budget, steps, relative=bool(relative)),
+                         state_name="x")
 
 
 # =========================================================================== public API
@@ -405,9 +416,9 @@ def detection_aware_attack(
     >>> bool(r.feasible and r.alarm_probability <= 0.9 + ALARM_TOL)
     True
     """
-    b = _check_budget(budget)
-    prob = _problem(design, protocol, x, region, steps, burn_in, epsilon_schedule, grid)
-    return _solve(prob, b, bool(relative), bool(refine))
+    problem = _entrance(design, protocol, x, region, check_probability("budget", budget), steps,
+                        burn_in, epsilon_schedule, relative)
+    return _solve_iid_budget(problem, grid=grid, refine=refine)
 
 
 def detection_tradeoff(
@@ -454,10 +465,12 @@ def detection_tradeoff(
     InputError
         If ``budgets`` is empty, and as for :func:`detection_aware_attack`.
     """
-    bs = [_check_budget(b) for b in budgets]
+    bs = [check_probability("budget", b) for b in budgets]
     if not bs:
         raise InputError("budgets must hold at least one budget in [0, 1]; found none")
-    prob = _problem(design, protocol, x, region, steps, burn_in, epsilon_schedule, grid)
+    problem = _entrance(design, protocol, x, region, bs[0], steps, burn_in, epsilon_schedule,
+                        relative)
+    prob = _problem(problem, grid)
     order = sorted(range(len(bs)), key=lambda i: bs[i])
     results: dict[int, DetectionAwareAttack] = {}
     warm: list[FloatArray] = []

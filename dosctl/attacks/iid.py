@@ -68,11 +68,13 @@ from .._validate import FloatArray, as_float_array, as_int, as_vector, ensure_in
 from ..boxqp import BoxQPResult, maximize_box_qp
 from ..boxqp.concave import kkt_violation
 from ..boxqp.enumeration import enumerate_faces
-from ..design import MPCDesign
+from ..design import AttackQuadratic, MPCDesign
 from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError, SolverError
 from ..protocols import Protocol, as_protocol
 from ._direction_cache import DirectionCache
+from .problem import AttackProblem, RegionConstraint, register
+from .result import Attack
 
 __all__ = [
     "CURVATURE_RTOL",
@@ -236,12 +238,12 @@ def _as_state(d: MPCDesign, x: Any) -> FloatArray | None:
 
 def _scalar_term(d: MPCDesign, p: Protocol, x: FloatArray | None) -> ScalarAttackTerm:
     """:func:`scalar_attack_term` on parsed arguments."""
-    U = d.law_moment(p, x)
+    U = d._law_moment(p, x)
 
     def qf(M: FloatArray) -> float:
         return float(np.sum(M * U))
 
-    DG, Dd, Psi, G = d.Delta_Gamma, d.Delta_Gamma_diag, d.Psi, d.gain(p)
+    DG, Dd, Psi, G = d.Delta_Gamma, d.Delta_Gamma_diag, d.Psi, d._gain(p)
     if p is Protocol.UDP:
         h = qf(DG - Dd)
         b = qf(Dd + Psi - 2.0 * G)
@@ -386,10 +388,10 @@ def channel_quadratic(
 
 
 def _channel_quadratic(
-    d: MPCDesign, p: Protocol, x: FloatArray | None
+    d: MPCDesign, p: Protocol, x: FloatArray | None, q: AttackQuadratic | None = None
 ) -> tuple[FloatArray, FloatArray, float]:
-    """:func:`channel_quadratic` on parsed arguments."""
-    q = d.attack_quadratic(p, x)
+    """:func:`channel_quadratic` on parsed arguments (``q``: the design's quadratic, if known)."""
+    q = d._attack_quadratic(p, x) if q is None else q
     E = np.kron(np.ones((d.horizon, 1)), np.eye(d.plant.m))
     Hr = E.T @ q.H @ E
     return 0.5 * (Hr + Hr.T), E.T @ q.c, q.const
@@ -400,81 +402,72 @@ def _box_value(H: FloatArray, c: FloatArray, p: FloatArray) -> float:
 
 
 # ------------------------------------------------------------------------------ the attack
-@dataclass(frozen=True, eq=False)
-class IIDAttack:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class IIDAttack(Attack):
     r"""An optimal IID attack (labels ``thm1``, ``thm2``; Section VI for independent channels).
+
+    The fields of :class:`~dosctl.attacks.result.Attack` (``delivery``, ``expected_cost``,
+    ``nominal_cost``, ``cost_increase``, ``certified``, ``upper_bound``, ``gap``, ``method``,
+    ``protocol``) and the IID family's own.  Every IID attack is solved to a certificate:
+    ``certified`` is always ``True``; ``gap`` is 0 for an exact answer (closed form, face
+    enumeration, linear objective) and the box-QP solver's certified gap otherwise.
 
     Attributes
     ----------
-    alpha : float or ndarray (m,)
+    delivery : float or ndarray (m,)
         The optimal true delivery mean: a float for a shared-channel region (the argmax of
         Theorems 1-2), an (m,) array of per-channel means, constant over time, for an
         independent-channel region. Always inside the region.
-    value : float
-        Attack term at ``alpha`` (expected cost minus the alpha-independent constant).
-    nominal_value : float
-        Attack term at the nominal means.
-    cost_increase : float
-        ``expected_cost(protocol, x, alpha) - expected_cost(protocol, x)``.
     expected_cost, nominal_cost : float
         The paper's expected horizon cost under the attack and nominally.
-    curvature : str
-        ``"concave"``, ``"convex"``, ``"linear"`` (or ``"indefinite"`` for independent
-        channels), of the objective in the attack variables.
-    candidates : pandas.DataFrame
-        Every candidate considered: ``candidate``, ``alpha``, ``value``, ``feasible``,
-        ``argmax``.
+    cost_increase : float
+        ``expected_cost - nominal_cost``.
+    certified : bool
+        Always ``True``.
+    upper_bound : float
+        Upper bound on the optimal expected cost (``expected_cost`` itself when exact).
+    gap : float
+        ``upper_bound - expected_cost`` on the attack term (0 when exact).
     method : str
         How the maximum was found.
     protocol : Protocol
         The operator's protocol.
+    value : float
+        Attack term at ``delivery`` (expected cost minus the delivery-independent constant).
+    nominal_value : float
+        Attack term at the nominal means.
+    curvature : str
+        ``"concave"``, ``"convex"``, ``"linear"`` (or ``"indefinite"`` for independent
+        channels), of the objective in the attack variables.
+    candidates : pandas.DataFrame
+        Every candidate considered: ``candidate``, ``delivery``, ``value``, ``feasible``,
+        ``argmax``.
     """
 
-    alpha: float | FloatArray
     value: float
     nominal_value: float
-    cost_increase: float
-    expected_cost: float
-    nominal_cost: float
     curvature: str
     candidates: pd.DataFrame
-    method: str
-    protocol: Protocol
 
     @property
     def shared(self) -> bool:
-        """True when ``alpha`` is one mean for all inputs (shared-channel region)."""
-        return isinstance(self.alpha, float)
+        """True when ``delivery`` is one mean for all inputs (shared-channel region)."""
+        return isinstance(self.delivery, float)
 
-    def to_pandas(self) -> pd.DataFrame:
-        """One-row summary; per-channel means as columns ``alpha[i]``."""
-        row: dict[str, Any] = {"protocol": str(self.protocol)}
-        if isinstance(self.alpha, float):
-            row["alpha"] = self.alpha
-        else:
-            for i, a in enumerate(np.asarray(self.alpha)):
-                row[f"alpha[{i}]"] = float(a)
-        row.update(
-            value=self.value,
-            nominal_value=self.nominal_value,
-            cost_increase=self.cost_increase,
-            expected_cost=self.expected_cost,
-            nominal_cost=self.nominal_cost,
-            curvature=self.curvature,
-            method=self.method,
-        )
-        return pd.DataFrame([row])
+    def _extra(self) -> dict[str, Any]:
+        return {"value": self.value, "nominal_value": self.nominal_value,
+                "curvature": self.curvature}
 
 
 def _shared_attack(
     design: MPCDesign, p: Protocol, x: FloatArray | None, region: DetectionRegion
-) -> tuple[float, float, str, pd.DataFrame, str]:
+) -> tuple[float, float, float, str, pd.DataFrame, str]:
     term = _scalar_term(design, p, x)
     lo, hi = (float(b[0]) for b in region.bounds)
     curv = term.curvature()
     rows: list[dict[str, Any]] = [
-        {"candidate": "lower bound", "alpha": lo},
-        {"candidate": "upper bound", "alpha": hi},
+        {"candidate": "lower bound", "delivery": lo},
+        {"candidate": "upper bound", "delivery": hi},
     ]
     s = term.stationary_point
     if s is not None:
@@ -484,10 +477,10 @@ def _shared_attack(
             name = "alpha_min (minimiser)"
         else:
             name = "stationary point (minimiser)"
-        rows.append({"candidate": name, "alpha": float(s)})
+        rows.append({"candidate": name, "delivery": float(s)})
     for r in rows:
-        r["value"] = float(term.value(r["alpha"]))
-        r["feasible"] = bool(lo <= r["alpha"] <= hi)
+        r["value"] = float(term.value(r["delivery"]))
+        r["feasible"] = bool(lo <= r["delivery"] <= hi)
     feas = [i for i, r in enumerate(rows) if r["feasible"]]
     best = max(feas, key=lambda i: rows[i]["value"])  # first maximum on ties
     for i, r in enumerate(rows):
@@ -497,7 +490,8 @@ def _shared_attack(
         f"closed form, {label}: argmax of the attack term over the region bounds and the "
         f"stationary point if inside ({curv})"
     )
-    return float(rows[best]["alpha"]), float(rows[best]["value"]), curv, pd.DataFrame(rows), method
+    value = float(rows[best]["value"])  # exact: the bound is the value
+    return float(rows[best]["delivery"]), value, value, curv, pd.DataFrame(rows), method
 
 
 def _certified(res: BoxQPResult, curv: str, m: int, lo: FloatArray, hi: FloatArray) -> FloatArray:
@@ -511,8 +505,17 @@ def _certified(res: BoxQPResult, curv: str, m: int, lo: FloatArray, hi: FloatArr
 
 
 def _independent_attack(
-    design: MPCDesign, p: Protocol, x: FloatArray | None, region: DetectionRegion
-) -> tuple[FloatArray, float, str, pd.DataFrame, str]:
+    design: MPCDesign,
+    p: Protocol,
+    x: FloatArray | None,
+    region: DetectionRegion,
+    q: AttackQuadratic,
+) -> tuple[FloatArray, float, float, str, pd.DataFrame, str]:
+    """The box QP of an independent-channel IID attack: ``(delivery, value, bound, ...)``.
+
+    ``bound`` is an upper bound on the attack term: the value itself for an exact answer,
+    the certified bound of :func:`~dosctl.boxqp.maximize_box_qp` otherwise.
+    """
     m = design.plant.m
     if region.dim != m:
         raise DimensionError(
@@ -525,12 +528,13 @@ def _independent_attack(
             "gates all inputs); expected a shared-channel DetectionRegion (float delivery), "
             f"found one with {region.dim} channels"
         )
-    H, c, _ = _channel_quadratic(design, p, x)
+    H, c, _ = _channel_quadratic(design, p, x, q)
     lo, hi = (np.asarray(b, dtype=float) for b in region.bounds)
     eig = np.linalg.eigvalsh(H)
     scale = max(float(np.abs(eig).max()), 1e-300)
     tol = CURVATURE_RTOL * max(scale, float(np.abs(c).max()), 1e-300)
     rows: list[dict[str, Any]] = []
+    bound: float | None = None  # None: exact (the bound is the value)
     if np.all(np.abs(eig) <= tol):
         curv = "linear"
         a = np.where(c > 0, hi, lo).astype(float)
@@ -546,11 +550,13 @@ def _independent_attack(
                 "proxqp via qpsolvers on the concave box QP (H_r negative semidefinite, "
                 f"largest eigenvalue {eig.max():.3g}): convex QP, KKT verified, global"
             )
+            bound = float(res.upper_bound)
         elif m <= ENUMERATION_MAX_CHANNELS:
             a, _, n = enumerate_faces(H, c, lo, hi)
             method = f"concave box QP; proxqp failed its KKT check, exact face enumeration ({n})"
         else:
             a = _certified(res, curv, m, lo, hi)
+            bound = float(res.upper_bound)
             method = f"{curv} box QP: certified global maximum by dosctl.boxqp ({res.method})"
     else:
         curv = "convex" if eig.min() >= -tol else "indefinite"
@@ -562,10 +568,12 @@ def _independent_attack(
                 "proxqp not used (nonconvex)"
             )
         else:
-            a = _certified(maximize_box_qp(H, c, lo, hi), curv, m, lo, hi)
+            res = maximize_box_qp(H, c, lo, hi)
+            a = _certified(res, curv, m, lo, hi)
+            bound = float(res.upper_bound)
             method = f"{curv} box QP: certified global maximum by dosctl.boxqp (branch-and-bound)"
     value = _box_value(H, c, a)
-    rows.append({"candidate": "optimum", "alpha": tuple(float(v) for v in a), "value": value})
+    rows.append({"candidate": "optimum", "delivery": tuple(float(v) for v in a), "value": value})
     # vertices as reference candidates (the UDP/TCP vertex structure of NOTES §2)
     if m <= ENUMERATION_MAX_CHANNELS:
         for bits in itertools.product((0, 1), repeat=m):
@@ -573,15 +581,16 @@ def _independent_attack(
             rows.append(
                 {
                     "candidate": "vertex " + "".join("h" if b else "l" for b in bits),
-                    "alpha": tuple(float(t) for t in v),
+                    "delivery": tuple(float(t) for t in v),
                     "value": _box_value(H, c, v),
                 }
             )
     for r in rows:
-        arr = np.array(r["alpha"])
+        arr = np.array(r["delivery"])
         r["feasible"] = bool(np.all(arr >= lo) and np.all(arr <= hi))
         r["argmax"] = r["candidate"] == "optimum"
-    return a, value, curv, pd.DataFrame(rows), method
+    upper = value if bound is None else max(bound, value)
+    return a, value, upper, curv, pd.DataFrame(rows), method
 
 
 def iid_attack(
@@ -616,30 +625,46 @@ def iid_attack(
     SolverError
         The box-QP solver did not certify the maximum (independent channels).
     """
-    d = ensure_instance("design", design, MPCDesign)
-    p = as_protocol(protocol)
-    reg = check_region(region, d.plant.channel)
-    if x is not None:
-        x = as_vector("x", x, d.plant.n)
-    alpha: float | FloatArray
+    problem = AttackProblem(design, protocol, x, RegionConstraint(region), state_name="x")
+    return _solve_iid(problem)
+
+
+@register(RegionConstraint, "iid")
+def _solve_iid(problem: AttackProblem) -> IIDAttack:
+    """The ``"iid"`` family of a region problem, for every reading.
+
+    A constant schedule is in the region at every step iff its running and horizon means are.
+    """
+    con = problem.constraint
+    assert isinstance(con, RegionConstraint)
+    return _iid(problem.design, problem.protocol, problem.x0, con.region)
+
+
+def _iid(d: MPCDesign, p: Protocol, x: FloatArray | None, reg: DetectionRegion) -> IIDAttack:
+    """:func:`iid_attack` on checked arguments (the region fits the plant)."""
+    q = d._attack_quadratic(p, x)
+    delivery: float | FloatArray
     if reg.shared:
-        alpha, value, curv, cand, method = _shared_attack(d, p, x, reg)
+        delivery, value, upper, curv, cand, method = _shared_attack(d, p, x, reg)
     else:
-        alpha, value, curv, cand, method = _independent_attack(d, p, x, reg)
-    q = d.attack_quadratic(p, x)
-    nominal_cost = d.expected_cost(p, x)
-    cost = d.expected_cost(p, x, alpha)
+        delivery, value, upper, curv, cand, method = _independent_attack(d, p, x, reg, q)
+    nominal_cost = q.value(d.attack_means(None).ravel())
+    cost = q.value(d.attack_means(delivery).ravel())
+    gap = float(upper) - float(value)
     return IIDAttack(
-        alpha=alpha,
-        value=float(value),
-        nominal_value=nominal_cost - q.const,
-        cost_increase=cost - nominal_cost,
+        delivery=delivery,
         expected_cost=cost,
         nominal_cost=nominal_cost,
-        curvature=curv,
-        candidates=cand,
+        cost_increase=cost - nominal_cost,
+        certified=True,
+        upper_bound=cost if gap == 0.0 else float(upper) + q.const,
+        gap=gap,
         method=method,
         protocol=p,
+        value=float(value),
+        nominal_value=nominal_cost - q.const,
+        curvature=curv,
+        candidates=cand,
     )
 
 
@@ -700,11 +725,11 @@ class IIDPolicy:
         c = np.asarray(self.region.delivery, dtype=float)
         return np.full(m, float(c[0])) if self.region.shared else c.copy()
 
-    def _means(self, alpha: float | FloatArray) -> FloatArray:
+    def _means(self, delivery: float | FloatArray) -> FloatArray:
         m = self.design.plant.m
-        if isinstance(alpha, float):
-            return np.full(m, alpha)
-        return np.asarray(alpha, dtype=float).copy()
+        if isinstance(delivery, float):
+            return np.full(m, delivery)
+        return np.asarray(delivery, dtype=float).copy()
 
     def attack(self, x: Any) -> IIDAttack:
         """The full :class:`IIDAttack` at state ``x`` (not cached)."""
@@ -716,7 +741,8 @@ class IIDPolicy:
         if u is None:
             return self._centre()
         return self._cache.lookup(
-            u, lambda v: self._means(iid_attack(self.design, self.protocol, v, self.region).alpha)
+            u,
+            lambda v: self._means(_iid(self.design, self.protocol, v, self.region).delivery),
         )
 
     def closed_loop(self, k: int, X: Any) -> FloatArray:

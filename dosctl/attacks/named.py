@@ -18,7 +18,7 @@ from ..design import MPCDesign, parse_design_protocol
 from ..detection import DetectionRegion, check_region
 from ..errors import InputError
 from ..protocols import Protocol
-from .iid import iid_attack
+from .iid import _iid
 from .nonstationary import NonStationaryPolicy
 
 __all__ = ["iid_delivery", "nonstationary_closed_loop_policy"]
@@ -65,7 +65,7 @@ def iid_delivery(
 def _iid_delivery(
     design: MPCDesign, p: Protocol, region: DetectionRegion, x: FloatArray
 ) -> FloatArray:
-    alpha = iid_attack(design, p, x, region).alpha
+    alpha = _iid(design, p, x, region).delivery
     return np.broadcast_to(np.asarray(alpha, dtype=float), (design.plant.m,)).copy()
 
 

@@ -47,7 +47,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from .._validate import (
     FloatArray,
@@ -64,6 +63,8 @@ from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError
 from ..protocols import Protocol
 from ._direction_cache import DirectionCache
+from .problem import READINGS, AttackProblem, RegionConstraint, check_reading, register
+from .result import Attack
 
 __all__ = [
     "CONSTRAINTS",
@@ -75,29 +76,42 @@ __all__ = [
     "reading_rows",
 ]
 
-#: The readings of the detection constraint accepted by :func:`nonstationary_attack`.
-CONSTRAINTS = ("per-step", "running-mean", "horizon-mean")
+#: The readings of the detection constraint accepted by :func:`nonstationary_attack`
+#: (:data:`dosctl.attacks.problem.READINGS`).
+CONSTRAINTS = READINGS
 
 
-@dataclass(frozen=True)
-class NonStationaryAttack:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class NonStationaryAttack(Attack):
     """An optimal non-stationary attack with its certificate and the best IID attack.
+
+    The fields of :class:`~dosctl.attacks.result.Attack` and the family's own.
 
     Attributes
     ----------
     delivery : numpy.ndarray, shape (N, m)
         True delivery means per step (rows) and input (columns), inside the region.  On a
         shared channel all entries of a row are equal.
-    value : float
-        Attack term ``a'Ha + c'a`` at the optimum.
     expected_cost : float
         ``value + const``: the paper's expected horizon cost under the attack.
+    nominal_cost : float
+        The paper's expected horizon cost at the nominal means (the quadratic at the nominal
+        schedule).
+    cost_increase : float
+        ``expected_cost - nominal_cost``.
     upper_bound : float
-        Valid upper bound on the attack term over all non-stationary attacks.
+        Valid upper bound on the expected cost over all non-stationary attacks (the attack
+        term's bound plus ``const``).
     gap : float
-        ``upper_bound - value``.
+        ``upper_bound - expected_cost``, computed on the attack term (bound minus ``value``).
     certified : bool
         Whether the gap is closed to the tolerance (see :class:`dosctl.boxqp.BoxQPResult`).
+    method : str
+        Method of the box-QP solver.
+    protocol : Protocol
+        The operator's protocol.
+    value : float
+        Attack term ``a'Ha + c'a`` at the optimum.
     nodes : int
         Branch-and-bound nodes.
     solve_time : float
@@ -108,10 +122,6 @@ class NonStationaryAttack:
         Means of the best IID attack.
     const : float
         The attack-independent part of the expected cost.
-    method : str
-        Method of the box-QP solver.
-    protocol : Protocol
-        The operator's protocol.
     shared : bool
         Whether the plant has one shared channel.
     constraint : str
@@ -122,17 +132,11 @@ class NonStationaryAttack:
 
     delivery: FloatArray
     value: float
-    expected_cost: float
-    upper_bound: float
-    gap: float
-    certified: bool
     nodes: int
     solve_time: float
     iid_value: float
     iid_delivery: FloatArray
     const: float
-    method: str
-    protocol: Protocol
     shared: bool
     constraint: str = "per-step"
     burn_in: int = 0
@@ -147,32 +151,20 @@ class NonStationaryAttack:
         """``value - iid_value`` (>= 0): what memory in the attack adds."""
         return self.value - self.iid_value
 
-    def to_pandas(self) -> pd.DataFrame:
-        """One-row summary; the schedule as a tuple of per-step tuples in ``delivery``."""
-        return pd.DataFrame(
-            [
-                {
-                    "protocol": str(self.protocol),
-                    "shared": self.shared,
-                    "constraint": self.constraint,
-                    "burn_in": self.burn_in,
-                    "horizon": int(self.delivery.shape[0]),
-                    "value": self.value,
-                    "expected_cost": self.expected_cost,
-                    "upper_bound": self.upper_bound,
-                    "gap": self.gap,
-                    "certified": self.certified,
-                    "nodes": self.nodes,
-                    "solve_time": self.solve_time,
-                    "iid_value": self.iid_value,
-                    "iid_expected_cost": self.iid_expected_cost,
-                    "gain_over_iid": self.gain_over_iid,
-                    "method": self.method,
-                    "delivery": tuple(tuple(float(v) for v in row) for row in self.delivery),
-                    "iid_delivery": tuple(float(v) for v in self.iid_delivery),
-                }
-            ]
-        )
+    def _extra(self) -> dict[str, Any]:
+        return {
+            "shared": self.shared,
+            "constraint": self.constraint,
+            "burn_in": self.burn_in,
+            "horizon": int(np.asarray(self.delivery).shape[0]),
+            "value": self.value,
+            "nodes": self.nodes,
+            "solve_time": self.solve_time,
+            "iid_value": self.iid_value,
+            "iid_expected_cost": self.iid_expected_cost,
+            "gain_over_iid": self.gain_over_iid,
+            "iid_delivery": tuple(float(v) for v in self.iid_delivery),
+        }
 
 
 def step_bounds(design: MPCDesign, region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
@@ -205,31 +197,6 @@ def _best_constant_1d(h: float, g: float, lo: float, hi: float) -> float:
             cands.append(t)
     vals = [h * t * t + g * t for t in cands]
     return float(cands[int(np.argmax(vals))])
-
-
-def check_reading(constraint: Any, burn_in: Any) -> tuple[str, int]:
-    """Parse ``constraint`` (one of :data:`CONSTRAINTS`) and ``burn_in`` (int >= 0).
-
-    ``burn_in`` only means something for ``"running-mean"``; a nonzero value with another
-    reading raises rather than being ignored.
-
-    Raises
-    ------
-    InputError
-        An unknown reading, a bad ``burn_in``, or a nonzero ``burn_in`` without running-mean.
-    """
-    if not isinstance(constraint, str) or constraint not in CONSTRAINTS:
-        raise InputError(
-            f"constraint must be one of {', '.join(repr(c) for c in CONSTRAINTS)}; "
-            f"found {constraint!r}"
-        )
-    b = as_int("burn_in", burn_in, minimum=0)
-    if b and constraint != "running-mean":
-        raise InputError(
-            f"burn_in applies only to constraint='running-mean' (the steps the monitor leaves "
-            f"unchecked); expected 0 with constraint={constraint!r}, found {b}"
-        )
-    return constraint, b
 
 
 def _window_bounds(
@@ -491,16 +458,29 @@ def nonstationary_attack(
     RegionError, RegionDimensionError
         A region that does not fit the plant's channel (:func:`dosctl.detection.check_region`).
     """
-    d, p = parse_design_protocol(design, protocol)
-    reg = check_region(region, d.plant.channel)
-    con, b = check_reading(constraint, burn_in)
-    xv = None if x is None else as_vector("x", x, d.plant.n)
+    problem = AttackProblem(design, protocol, x, RegionConstraint(region, constraint, burn_in),
+                            state_name="x")
+    return _solve_nonstationary(problem, tol=tol, max_nodes=max_nodes, time_limit=time_limit)
+
+
+@register(RegionConstraint, "nonstationary")
+def _solve_nonstationary(
+    problem: AttackProblem,
+    *,
+    tol: float = 1e-6,
+    max_nodes: int = 100_000,
+    time_limit: float | None = None,
+) -> NonStationaryAttack:
+    """The ``"nonstationary"`` family of a region problem (options of the public function)."""
+    con = problem.constraint
+    assert isinstance(con, RegionConstraint)
     tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
     if time_limit is not None:
         time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
-    return _nonstationary_attack(d, p, xv, reg, tol=tol, max_nodes=max_nodes,
-                                 time_limit=time_limit, constraint=con, burn_in=b)
+    return _nonstationary_attack(problem.design, problem.protocol, problem.x0, con.region,
+                                 tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+                                 constraint=con.reading, burn_in=con.burn_in)
 
 
 def _nonstationary_attack(
@@ -568,20 +548,23 @@ def _nonstationary_attack(
         a, value = a_iid, iid_value
     upper = max(float(res.upper_bound), value)
     gap = upper - value
+    nominal_cost = q.value(d.attack_means(None).ravel())
     return NonStationaryAttack(
         delivery=a.reshape(N, m).copy(),
-        value=value,
         expected_cost=value + const,
-        upper_bound=upper,
-        gap=gap,
+        nominal_cost=nominal_cost,
+        cost_increase=value + const - nominal_cost,
         certified=bool(gap <= tol * max(1.0, abs(value))),
+        upper_bound=upper + const,
+        gap=gap,
+        method=res.method,
+        protocol=p,
+        value=value,
         nodes=res.nodes,
         solve_time=res.solve_time,
         iid_value=iid_value,
         iid_delivery=np.asarray(iid_delivery, dtype=float).copy(),
         const=const,
-        method=res.method,
-        protocol=p,
         shared=shared,
         constraint=constraint,
         burn_in=burn_in,

@@ -342,7 +342,7 @@ def _memory_rows(
             closed.update(terminal_cost_exact=exact, catch_probability=catch,
                           catch_ci99_low=catch, catch_ci99_high=catch)
             budget, method, attacker = float(att.budget), "exact", "fixed schedule"
-            status = f"{att.status} ({att.family})"
+            status = f"{'certified' if att.certified else 'local'} ({att.family})"
         else:
             ns = nonstationary_attack(design, protocol, x0, region, constraint=reading,
                                       burn_in=_reading_burn_in(reading))

@@ -335,7 +335,7 @@ def defender_point(
         seed=attack_seed,
     )
     boundary = iid_attack(design, proto, design.plant.x_mean, region)
-    alpha = np.atleast_1d(np.asarray(boundary.alpha, dtype=float))
+    alpha = np.atleast_1d(np.asarray(boundary.delivery, dtype=float))
     caught = cal.monitor.alarm_probability(
         alpha if not region.shared else float(alpha[0]), T, seed=catch_seed
     )
@@ -355,7 +355,7 @@ def defender_point(
         "attack_budget": float(res.budget),
         "budget_source": str(res.budget_source),
         "worst_family": str(res.family),
-        "status": str(res.status),
+        "status": "certified" if res.certified else "local",
         "searched": ",".join(names),
     }
     fams = res.families
@@ -365,8 +365,8 @@ def defender_point(
     for _, r in fams.iterrows():
         name = str(r["family"])
         row[f"increase_{name}"] = float(r["cost_increase"])
-        if "status" in fams:
-            row[f"status_{name}"] = str(r["status"])
+        if "certified" in fams:
+            row[f"status_{name}"] = "certified" if bool(r["certified"]) else "local"
     row["boundary_alpha"] = ",".join(f"{a:.6g}" for a in alpha)
     row["boundary_caught"] = float(caught.values[-1])
     row["boundary_caught_method"] = caught.method

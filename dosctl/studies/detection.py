@@ -55,7 +55,8 @@ def detection_point(
     -------
     dict
         The attack's :meth:`~dosctl.attacks.detection_aware.DetectionAwareAttack.as_dict`
-        (already flat) without the point's own inputs.
+        without the point's own inputs, the per-channel means of independent channels as
+        columns ``delivery_0 .. delivery_{m-1}``.
     """
     del seed  # deterministic point
     cfg = paper_system()
@@ -75,6 +76,9 @@ def detection_point(
     row = dict(res.as_dict())
     for key in ("protocol", "budget", "relative"):  # inputs of the point: already in the row
         row.pop(key, None)
+    if isinstance(row["delivery"], tuple):  # one mean per channel: flat columns for the table
+        for i, v in enumerate(row.pop("delivery")):
+            row[f"delivery_{i}"] = v
     return row
 
 

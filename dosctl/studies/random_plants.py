@@ -176,7 +176,7 @@ def random_plant_point(
         "pays": bool(rel > MEMORY_PAYS_RTOL),
         "certified": ns.certified,
         "gap": ns.gap,
-        "upper_bound": ns.upper_bound + ns.const - nominal,
+        "upper_bound": ns.upper_bound - nominal,
         "nodes": ns.nodes,
         "iid_regime": iid_regime,
         "ns_interior": int(interior.sum()),

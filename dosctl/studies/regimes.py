@@ -169,7 +169,7 @@ def regime_point(
     att = iid_attack(design, p, x, region)
     term = scalar_attack_term(design, p, x)
     lo, hi = (float(b[0]) for b in region.bounds)
-    alpha = float(att.alpha)  # shared-channel region: one mean
+    alpha = float(att.delivery)  # shared-channel region: one mean
     s = term.stationary_point
     nominal_term = float(term.value(mu))
     v_lo, v_hi = float(term.value(lo)), float(term.value(hi))

@@ -295,10 +295,13 @@ for mname, kw in monitor_kw.items():
             df.insert(0, "monitor", mname)
             tables.append(df)
 trade = pd.concat(tables, ignore_index=True)
-trade["delivery"] = trade["delivery"].fillna(trade["delivery_0"])
-cols = ["monitor", "channel", "protocol", "budget", "delivery", "delivery_1", "cost_increase",
+# `delivery` is a float on the shared channel and one mean per channel otherwise
+means = trade["delivery"].map(lambda d: (d,) if isinstance(d, float) else tuple(d))
+trade["alpha_0"] = means.map(lambda t: t[0])
+trade["alpha_1"] = means.map(lambda t: t[1] if len(t) > 1 else float("nan"))
+cols = ["monitor", "channel", "protocol", "budget", "alpha_0", "alpha_1", "cost_increase",
         "alarm_probability", "false_alarm_probability"]
-show(trade[cols].rename(columns={"delivery": "alpha_0", "delivery_1": "alpha_1"}), na_rep="-")
+show(trade[cols], na_rep="-")
 
 # %%
 fine_budgets = {"burn-in 10": np.linspace(0.0, 0.25, 26),

@@ -117,7 +117,7 @@ for ax, (name, (des, x)) in zip(axes, [("paper system, shared mu = 0.7", (d, x0)
     ax.plot([s], [t.value(s)], "r*", ms=12,
             label="alpha_max (eq24)" if t.curvature() == "concave" else "stationary point (min)")
     att = dosctl.iid_attack(des, "udp", x, dosctl.DetectionRegion(mu, 0.1))
-    ax.plot([att.alpha], [att.value], "ks", label="alpha* in C(mu, 0.1)")
+    ax.plot([att.delivery], [att.value], "ks", label="alpha* in C(mu, 0.1)")
     ax.set_title(f"{name}: {t.curvature()} f")
     ax.set_xlabel(r"attacker's delivery mean $\alpha$")
 axes[0].set_ylabel(r"$f(\alpha)$")
@@ -267,7 +267,7 @@ print("0.65 in C(0.7, 0.1):", bool(region.contains(0.65)), "| 0.55 in C(0.7, 0.1
 # NBVAL_CHECK_OUTPUT
 att = dosctl.iid_attack(d, "udp", x0, region)
 show(att.candidates)
-print("alpha* =", num(att.alpha), "| f(alpha*) =", num(att.value),
+print("alpha* =", num(att.delivery), "| f(alpha*) =", num(att.value),
       "| cost increase =", num(att.cost_increase))
 print(att.method)
 
@@ -291,7 +291,7 @@ for eps in (0.1, 0.3, 0.5, 0.53, 0.6, 1.0):
     v = tc.value(g)
     amx = tc.alpha_max
     printed_value = max(P.f(lo), P.f(hi), P.f(amx if lo <= amx <= hi else 0.0))
-    rows.append({"eps": eps, "C": f"[{num(lo)}, {num(hi)}]", "alpha*": a.alpha,
+    rows.append({"eps": eps, "C": f"[{num(lo)}, {num(hi)}]", "alpha*": a.delivery,
                  "chosen": a.candidates.loc[a.candidates["argmax"], "candidate"].iloc[0],
                  "f(alpha*)": a.value, "grid argmax": g[np.argmax(v)], "grid max": v.max(),
                  "alpha* >= grid": bool(a.value >= v.max() - 1e-12),
@@ -323,7 +323,7 @@ for name, designs, x, epsilons in cases:
                 continue
             a = dosctl.iid_attack(des, "udp", x, dosctl.DetectionRegion(mu, eps))
             n_total += 1
-            n_lower += bool(abs(a.alpha - max(mu - eps, 0.0)) < 1e-12)
+            n_lower += bool(abs(a.delivery - max(mu - eps, 0.0)) < 1e-12)
             n_concave += a.curvature == "concave"
         rows.append({"designs": name, "eps": eps, "attacks": n_total, "concave f": n_concave,
                      "alpha* = lower bound": n_lower})
@@ -375,7 +375,7 @@ print(f"  printed eq:concave_sol: max(f({num(lo)}), f({num(hi)}), f(1_C(alpha_ma
       f" = max({num(P.f(lo))}, {num(P.f(hi))}, {num(P.f(0.0))}) = "
       f"{num(max(P.f(lo), P.f(hi), P.f(0.0)))}")
 a = dosctl.iid_attack(dc, "udp", xc, r)
-print(f"  true maximum over C: f({num(a.alpha)}) = {num(a.value)}")
+print(f"  true maximum over C: f({num(a.delivery)}) = {num(a.value)}")
 n = worse = printed_wrong = 0
 for base in designs09:
     for mu, eps in regs[::2]:
@@ -474,10 +474,10 @@ for name, des, x, mu, eps, prot in box_cases:
     H, c, const = channel_quadratic(des, prot, x)
     (g0, g1), vmax = grid_max(H, c, *r.bounds)
     rows.append({"case": name, "H_r eigenvalues": ", ".join(num(v) for v in np.linalg.eigvalsh(H)),
-                 "curvature": a.curvature, "alpha*[0]": a.alpha[0], "alpha*[1]": a.alpha[1],
+                 "curvature": a.curvature, "alpha*[0]": a.delivery[0], "alpha*[1]": a.delivery[1],
                  "value": a.value, "grid argmax": f"({num(g0)}, {num(g1)})", "grid max": vmax,
                  "value >= grid": bool(a.value >= vmax - 1e-9),
-                 "E[J](alpha*) = value + const": bool(abs(des.expected_cost(prot, x, a.alpha)
+                 "E[J](alpha*) = value + const": bool(abs(des.expected_cost(prot, x, a.delivery)
                                                           - a.value - const) < 1e-9)})
     methods.append(f"{name}: {a.method}")
 show(pd.DataFrame(rows))
@@ -493,8 +493,8 @@ print("\n".join(methods))
 H, c, _ = channel_quadratic(d_conc, "udp", [1.0, 1.0])
 a = dosctl.iid_attack(d_conc, "udp", [1.0, 1.0], dosctl.DetectionRegion([0.9, 0.8], 0.7))
 print("unconstrained maximiser:", [num(v) for v in np.linalg.solve(-2 * H, c)])
-print("iid_attack (proxqp):    ", [num(v) for v in a.alpha])
-show(a.candidates.assign(alpha=a.candidates["alpha"].map(lambda t: f"({num(t[0])}, {num(t[1])})")))
+print("iid_attack (proxqp):    ", [num(v) for v in a.delivery])
+show(a.candidates.assign(delivery=a.candidates["delivery"].map(lambda t: f"({num(t[0])}, {num(t[1])})")))
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -509,7 +509,7 @@ for ax, (name, des, x, mu, eps, prot) in zip(axes, [box_cases[0], box_cases[4]])
     lo, hi = r.bounds
     ax.add_patch(plt.Rectangle(lo, *(hi - lo), fill=False, ec="w", lw=2, label="C(M, L)"))
     a = dosctl.iid_attack(des, prot, x, r)
-    ax.plot(*a.alpha, "r*", ms=14, label="alpha*")
+    ax.plot(*a.delivery, "r*", ms=14, label="alpha*")
     ax.plot(*mu, "wo", label="nominal M")
     ax.set_title(f"{name} ({a.curvature})")
     ax.set_xlabel(r"$\alpha_1$")

@@ -165,7 +165,7 @@ att = dosctl.iid_attack(d, "tcp", x0, region)
 show(att.candidates)
 lo, hi = (float(b[0]) for b in region.bounds)
 P = printed(d, "tcp", x0)
-print("thm2 as printed:", num(max(P.g(lo), P.g(hi))), "| alpha* =", num(att.alpha),
+print("thm2 as printed:", num(max(P.g(lo), P.g(hi))), "| alpha* =", num(att.delivery),
       "| cost increase =", num(att.cost_increase))
 print(att.method)
 
@@ -192,7 +192,7 @@ for name, designs, x in [("paper plant", [paper_variant(float(m)) for m in (0.3,
             t = dosctl.attacks.iid.scalar_attack_term(des, "tcp", x)
             gmax = t.value(np.linspace(lo_, hi_, 10001)).max()
             n += 1
-            lower += bool(abs(a.alpha - lo_) < 1e-12)
+            lower += bool(abs(a.delivery - lo_) < 1e-12)
             below_grid += bool(a.value < gmax - 1e-9 * (1 + abs(gmax)))
         rows.append({"designs": name, "eps": eps, "attacks": n, "alpha* = mu - eps": lower,
                      "below grid max": below_grid})
@@ -250,9 +250,9 @@ for psi in (0.001, 0.01, 0.1, 1.0):
     mu_g1 = brentq(lambda m: dosctl.attacks.iid.g_tcp(paper_design(m, psi), x0, 1.0), 0.01, 0.99)
     mu_mat = 0.5 * (1 - psi / lam_min)           # (1 - 2 mu) lambda_min = psi
     a_below = dosctl.iid_attack(paper_design(mu_g1 - 0.01, psi), "tcp", x0,
-                                dosctl.DetectionRegion(float(mu_g1 - 0.01), 1.0)).alpha
+                                dosctl.DetectionRegion(float(mu_g1 - 0.01), 1.0)).delivery
     a_above = dosctl.iid_attack(paper_design(mu_g1 + 0.01, psi), "tcp", x0,
-                                dosctl.DetectionRegion(float(mu_g1 + 0.01), 1.0)).alpha
+                                dosctl.DetectionRegion(float(mu_g1 + 0.01), 1.0)).delivery
     rows.append({"psi": psi, "alpha*=1 iff mu <": mu_g1,
                  "alpha* at mu-0.01": a_below, "alpha* at mu+0.01": a_above,
                  "matrix condition iff mu <": mu_mat if mu_mat > 0 else np.nan,
@@ -268,7 +268,7 @@ MAT = np.zeros_like(A_star)
 for i, psi in enumerate(psis):
     for j, mu in enumerate(mus):
         des = paper_design(mu, psi)
-        A_star[i, j] = dosctl.iid_attack(des, "tcp", x0, dosctl.DetectionRegion(float(mu), 1.0)).alpha
+        A_star[i, j] = dosctl.iid_attack(des, "tcp", x0, dosctl.DetectionRegion(float(mu), 1.0)).delivery
         G1[i, j] = dosctl.attacks.iid.g_tcp(des, x0, 1.0)
         MAT[i, j] = matrix_margin(des)
 print("grid points with alpha* = 1:", int((A_star == 1).sum()), "| g(1) > 0:", int((G1 > 0).sum()),
@@ -299,13 +299,13 @@ plt.show()
 # %%
 # NBVAL_CHECK_OUTPUT
 print(f"paper system (scalar mu = 0.7): g(1) = {num(dosctl.attacks.iid.g_tcp(d, x0, 1.0))} < 0, "
-      f"alpha* on [0, 1] = {num(dosctl.iid_attack(d, 'tcp', x0, dosctl.DetectionRegion(0.7, 1.0)).alpha)}")
+      f"alpha* on [0, 1] = {num(dosctl.iid_attack(d, 'tcp', x0, dosctl.DetectionRegion(0.7, 1.0)).delivery)}")
 print(f"fixture, M = diag({num(dt.plant.delivery[0])}, {num(dt.plant.delivery[1])}): "
       f"g(1) = {num(dosctl.attacks.iid.g_tcp(dt, xt, 1.0))} > 0 = g(0)")
 for eps in (1.0, 0.1):
     r = dosctl.DetectionRegion(dt.plant.delivery, eps)
     a = dosctl.iid_attack(dt, "tcp", xt, r)
-    print(f"  per-channel attack on C(M, {eps}): alpha* = ({num(a.alpha[0])}, {num(a.alpha[1])}), "
+    print(f"  per-channel attack on C(M, {eps}): alpha* = ({num(a.delivery[0])}, {num(a.delivery[1])}), "
           f"attack term {num(a.value)} (0 at alpha = 0; 0 in C: {bool(r.contains([0.0, 0.0]))}), "
           f"curvature {a.curvature}")
 
@@ -352,7 +352,7 @@ for name, des in cfg.designs.items():
     best = pts[int(np.argmax(ex))]
     fmt = lambda p: num(p) if np.ndim(p) == 0 else "(" + ", ".join(num(v) for v in p) + ")"
     rows.append({"channel": name, "nominal: model": nom_model, "nominal: exact": nom_exact,
-                 "model alpha*": fmt(a.alpha), "its increase: model": a.cost_increase,
-                 "its increase: exact": des.exact_expected_cost("tcp", x0, a.alpha) - nom_exact,
+                 "model alpha*": fmt(a.delivery), "its increase: model": a.cost_increase,
+                 "its increase: exact": des.exact_expected_cost("tcp", x0, a.delivery) - nom_exact,
                  "exact alpha*": fmt(best), "exact best increase": ex.max() - nom_exact})
 show(pd.DataFrame(rows).T, index=True)

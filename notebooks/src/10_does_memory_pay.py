@@ -161,7 +161,7 @@ plt.show()
 fam = pd.concat([a.families.assign(channel=ch, protocol=p)
                  for (ch, p), a in rep.budgeted.items()], ignore_index=True)
 show(fam[["channel", "protocol", "family", "expected_cost", "cost_increase",
-          "alarm_probability", "alarm_method", "status", "upper_bound", "drop_steps"]])
+          "alarm_probability", "alarm_method", "certified", "upper_bound", "drop_steps"]])
 
 # %%
 fig, ax = plt.subplots(figsize=(6, 3))

@@ -44,7 +44,7 @@ RATE = 0.01  # the common false-alarm rate: P(alarm by step T) at the nominal ch
 # %%
 # NBVAL_CHECK_OUTPUT
 shared, region = cfg.designs["shared"], cfg.region("shared")
-boundary = float(dosctl.iid_attack(shared, "udp", shared.plant.x_mean, region).alpha)
+boundary = float(dosctl.iid_attack(shared, "udp", shared.plant.x_mean, region).delivery)
 rows = []
 for burn in (0, 10):
     mon = RunningMeanMonitor(region, 0.1, burn_in=burn)

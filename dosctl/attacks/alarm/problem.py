@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from ..._validate import FloatArray, as_int, ensure_instance
+from ..._validate import FloatArray, as_int
 from ...design import MPCDesign
-from ...detection import DetectionRegion, EpsilonSchedule, Monitor, alarm_probability, check_region
+from ...detection import Monitor
 from ...errors import DimensionError, InputError
-from ...protocols import Protocol, as_protocol
+from ...protocols import Protocol
 from .polynomial import ChannelAlarm, combine, log_survival
 
 __all__ = [
@@ -52,7 +50,7 @@ def check_grid(dim: int, grid: int) -> None:
 
 
 def iid_quadratic(
-    design: MPCDesign, protocol: Protocol, x: Any
+    design: MPCDesign, protocol: Protocol, x: FloatArray | None
 ) -> tuple[FloatArray, FloatArray, float]:
     """The expected cost as a quadratic ``alpha' H alpha + c' alpha + const`` in the IID means.
 
@@ -61,7 +59,7 @@ def iid_quadratic(
     per channel, constant over the horizon).
     """
     m, N = design.plant.m, design.horizon
-    q = design.attack_quadratic(protocol, x)
+    q = design._attack_quadratic(protocol, x)
     E = np.ones((N * m, 1)) if design.plant.shared_channel else np.kron(np.ones((N, 1)), np.eye(m))
     return E.T @ q.H @ E, E.T @ q.c, q.const
 
@@ -72,61 +70,54 @@ class AlarmBudgetProblem:
     The IID attack problem of labels ``eq:UDP-opt`` / ``eq:TCP-opt`` with the mean constraint
     of ``eq:region`` replaced by the exact alarm probability: the expected cost as a quadratic
     in the ``d`` attack means (``d = 1`` shared, ``d = m`` independent), the channels' alarm
-    tables and the nominal values. Arguments as for
-    :func:`dosctl.attacks.detection_aware.detection_aware_attack`, checked here once.
+    tables and the nominal values.  Built from checked arguments
+    (:class:`dosctl.attacks.problem.AttackProblem` with an
+    :class:`~dosctl.attacks.problem.AlarmBudget`); only ``grid`` is checked here.
 
     Parameters
     ----------
     design : MPCDesign
         Operator's design.
-    protocol : Protocol or str
-        ``"udp"`` or ``"tcp"``.
-    x : array_like or None
+    protocol : Protocol
+        The operator's protocol.
+    x : numpy.ndarray (n,) or None
         State of the horizon cost.
-    region : DetectionRegion
-        The monitor's region, centred at the nominal means, of the design's channel model.
-    steps, burn_in : int
-        Monitor horizon and burn-in.
-    epsilon_schedule : callable or array_like or None
-        Time-varying half-widths.
+    monitor : Monitor
+        The paper's running-mean test (region of the design's channel model, burn-in,
+        half-widths).
+    steps : int
+        Monitor horizon.
     grid : int
         Grid points per channel.
     """
 
     def __init__(
         self,
-        design: Any,
-        protocol: Protocol | str,
-        x: Any,
-        region: Any,
+        design: MPCDesign,
+        protocol: Protocol,
+        x: FloatArray | None,
+        monitor: Monitor,
         *,
         steps: int,
-        burn_in: int,
-        epsilon_schedule: EpsilonSchedule | None,
         grid: int,
     ) -> None:
-        self.design = ensure_instance("design", design, MPCDesign)
-        ensure_instance("region", region, DetectionRegion)
-        self.protocol = as_protocol(protocol)
-        self.x = x
-        self.region = region
-        self.steps = as_int("steps", steps, minimum=1)
-        self.burn_in = as_int("burn_in", burn_in, minimum=0)
-        self.epsilon_schedule = epsilon_schedule
+        self.design, self.protocol, self.x = design, protocol, x
+        self.monitor = monitor
+        self.region = region = monitor.region
+        self.steps = steps
+        self.burn_in = monitor.burn_in
         grid = as_int("grid", grid, minimum=2)
         self.shared = bool(design.plant.shared_channel)
-        check_region(region, self.design.plant.channel)
         dim = region.dim
         check_grid(dim, grid)
         self.dim = dim
-        monitor = Monitor(region, burn_in=self.burn_in, epsilon_schedule=epsilon_schedule)
         eps_table = monitor.epsilon_table(self.steps)
         self.channels = [
             ChannelAlarm(float(region.delivery[i]), eps_table[:, i], self.steps, self.burn_in, grid)
             for i in range(dim)
         ]
         self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x)
-        self.nominal_cost = float(design.expected_cost(self.protocol, x, None))
+        self.nominal_cost = float(design._expected_cost(self.protocol, x, None))
         self.false_alarm = self.full_alarm(region.delivery)
         # the same, combined from the per-channel tables as the search does (module notes)
         self.false_alarm_search = float(
@@ -140,13 +131,7 @@ class AlarmBudgetProblem:
     def full_alarm(self, alpha: FloatArray) -> float:
         """Alarm probability by ``steps`` on the full region (the authoritative check)."""
         p = float(alpha[0]) if self.shared else np.asarray(alpha, dtype=float)
-        out = alarm_probability(
-            p,
-            self.region,
-            self.steps,
-            burn_in=self.burn_in,
-            epsilon_schedule=self.epsilon_schedule,
-        )[-1]
+        out = self.monitor.alarm_probability(p, self.steps)[-1]
         return float(np.clip(out, 0.0, 1.0)) + 0.0
 
     def cost(self, alpha: FloatArray) -> float:

@@ -125,9 +125,9 @@ def theorem2(c: Context) -> dict[str, Any]:
         r"\alpha^*_{TCP}=\arg\max_{\alpha\in\{\min C,\max C\}}g(\alpha) (g convex, lem4; "
         r"the proof cites Lemma 1 where lem2 is meant)",
         f"printed gives the value {fmt(printed_star)}; correct alpha* = "
-        f"{fmt(float(att.alpha))} (g = {fmt(att.value)}) on C = [{fmt(lo)}, {fmt(hi)}] "
+        f"{fmt(float(att.delivery))} (g = {fmt(att.value)}) on C = [{fmt(lo)}, {fmt(hi)}] "
         f"at x={xs(x)}",
-        not close(printed_star, float(att.alpha)),
+        not close(printed_star, float(att.delivery)),
         inst,
     )
 

@@ -160,8 +160,8 @@ def theorem1(c: Context) -> dict[str, Any]:
         f"printed gives the value {fmt(printed_star)} (f(1_C(alpha_s) alpha_s) = f(0) = "
         f"{fmt(ind)} since the stationary point {fmt(s if s is not None else np.nan)} is "
         f"outside C = [{fmt(lo)}, {fmt(hi)}]; 0 is infeasible); correct alpha* = "
-        f"{fmt(float(att.alpha))} with f(alpha*) = {fmt(att.value)} at x={xs(x)}",
-        not close(printed_star, float(att.alpha)),
+        f"{fmt(float(att.delivery))} with f(alpha*) = {fmt(att.value)} at x={xs(x)}",
+        not close(printed_star, float(att.delivery)),
         inst,
     )
 
@@ -187,7 +187,7 @@ def concave_solution(c: Context) -> dict[str, Any]:
         r"otherwise; the indicator form evaluates f(0), and 0\notin C in general",
         f"alpha_max {fmt(am)} outside C = [{fmt(lo2)}, {fmt(hi2)}]: printed max "
         f"{fmt(printed_max)} (= f(0)) vs true max over C {fmt(att2.value)} at alpha = "
-        f"{fmt(float(att2.alpha))}, x={xs(xc)}",
+        f"{fmt(float(att2.delivery))}, x={xs(xc)}",
         not close(printed_max, att2.value),
         "fixture concave-udp, C(0.9, 0.1)",
     )

@@ -1,0 +1,338 @@
+r"""The attacker's problem: a design, a protocol, a state and one constraint, checked once.
+
+The shape of qpsolvers' ``Problem``/``Solution``: an :class:`AttackProblem` holds everything
+that defines an attack problem and is checked once at construction (the protocol parsed, the
+state checked, the constraint checked against the design's channel); :func:`solve` hands it
+to a solver (a *family*), which returns a :class:`~dosctl.attacks.result.Attack`.
+
+Constraints share one small base, :class:`Constraint`:
+
+* :class:`RegionConstraint` -- the detection region ``C(M, L)`` (label ``eq:region``) under a
+  reading: ``"per-step"`` (Section VI as printed), ``"running-mean"`` with a burn-in, or
+  ``"horizon-mean"`` (:mod:`dosctl.attacks.nonstationary`, "Readings");
+* :class:`AlarmBudget` -- a monitor and a probability: ``P(alarm by step T) <= probability``
+  (beyond the paper; :mod:`dosctl.attacks.detection_aware`, :mod:`dosctl.attacks.budgeted`).
+
+Families are registered by the solver modules (:func:`register`): ``"iid"`` (Theorems 1-2,
+labels ``thm1``, ``thm2``) and ``"nonstationary"`` (Section VI) for a region;
+``"iid"`` (the paper's horizon cost) and ``"closed-loop"`` (the exact closed-loop cost, IID,
+front-loaded and free schedules) for an alarm budget.  A new kind of constraint is one new
+subclass of :class:`Constraint` (its :meth:`~Constraint.check`) and a solver registered for it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar, Self, TypeVar
+
+import numpy as np
+
+from .._validate import FloatArray, as_int, as_vector, ensure_instance
+from ..design import MPCDesign
+from ..detection import DetectionRegion, Monitor, check_region
+from ..errors import DimensionError, InputError, ProbabilityError
+from ..monitors import DeliveryMonitor
+from ..protocols import Protocol, as_protocol
+from .result import Attack
+
+__all__ = [
+    "READINGS",
+    "AlarmBudget",
+    "AttackProblem",
+    "Constraint",
+    "RegionConstraint",
+    "check_monitor",
+    "check_probability",
+    "check_reading",
+    "families",
+    "register",
+    "solve",
+]
+
+#: The readings of the detection region accepted by :class:`RegionConstraint`.
+READINGS = ("per-step", "running-mean", "horizon-mean")
+
+
+# ============================================================================== checks
+def check_reading(reading: Any, burn_in: Any, *, name: str = "constraint") -> tuple[str, int]:
+    """Parse a reading (one of :data:`READINGS`) and its ``burn_in`` (int >= 0).
+
+    ``burn_in`` only means something for ``"running-mean"``; a nonzero value with another
+    reading raises rather than being ignored.
+
+    Raises
+    ------
+    InputError
+        An unknown reading, a bad ``burn_in``, or a nonzero ``burn_in`` without running-mean.
+    """
+    if not isinstance(reading, str) or reading not in READINGS:
+        raise InputError(
+            f"{name} must be one of {', '.join(repr(c) for c in READINGS)}; found {reading!r}"
+        )
+    b = as_int("burn_in", burn_in, minimum=0)
+    if b and reading != "running-mean":
+        raise InputError(
+            f"burn_in applies only to {name}='running-mean' (the steps the monitor leaves "
+            f"unchecked); expected 0 with {name}={reading!r}, found {b}"
+        )
+    return reading, b
+
+
+def check_probability(name: str, value: Any) -> float:
+    """A probability in ``[0, 1]`` given as a real number (the one check of alarm budgets).
+
+    Raises
+    ------
+    InputError
+        Not a real number (a bool, a string, ``None``, an object).
+    DimensionError
+        An array that is not a scalar.
+    ProbabilityError
+        Outside ``[0, 1]``, or NaN.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)) or value is None:
+        raise InputError(f"{name} must be a number in [0, 1]; found {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # pragma: no cover - ragged input
+        raise InputError(f"{name} must be a number in [0, 1]; found {value!r}") from None
+    if arr.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be a number in [0, 1]; found {value!r}")
+    if arr.ndim != 0:
+        raise DimensionError(f"{name} must be a scalar in [0, 1]; found shape {arr.shape}")
+    p = float(arr)
+    if not 0.0 <= p <= 1.0:  # also rejects nan
+        raise ProbabilityError(f"{name} must lie in [0, 1] (an alarm probability); found {p!r}")
+    return p
+
+
+def check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor | Monitor:
+    """A monitor of the design's channel model (a delivery monitor or the paper's test).
+
+    A :class:`~dosctl.DeliveryMonitor`, or the paper's running-mean
+    :class:`~dosctl.detection.Monitor` (its region checked against the channel).
+
+    Raises
+    ------
+    InputError
+        Not a monitor.
+    DimensionError
+        A delivery monitor of another channel model or dimension than the plant.
+    RegionError, RegionDimensionError
+        A running-mean monitor whose region does not fit the plant's channel.
+    """
+    if isinstance(monitor, Monitor):
+        check_region(monitor.region, design.plant.channel)
+        return monitor
+    if not isinstance(monitor, DeliveryMonitor):
+        raise InputError(
+            f"monitor must be a DeliveryMonitor; found {type(monitor).__name__} {monitor!r}"
+        )
+    plant = design.plant
+    shared = bool(plant.shared_channel)
+    want = 1 if shared else plant.m
+    if monitor.shared != shared or monitor.dim != want:
+        kind = "a shared channel (dim 1)" if shared else f"{plant.m} independent channels"
+        found = "a shared channel" if monitor.shared else f"{monitor.dim} independent channel(s)"
+        raise DimensionError(
+            f"monitor must watch the plant's channel model, {kind}; found {found} ({monitor!r})"
+        )
+    return monitor
+
+
+# ========================================================================= constraints
+class Constraint(ABC):
+    """The base of the attacker's constraints (one per :class:`AttackProblem`).
+
+    A subclass holds its own data and implements :meth:`check`; solvers for it are
+    registered with :func:`register`.
+    """
+
+    #: The family :func:`solve` uses when none is named.
+    default_family: ClassVar[str]
+
+    @abstractmethod
+    def check(self, design: MPCDesign) -> Self:
+        """The constraint with its arguments parsed and checked against the design's channel.
+
+        Called once, by :class:`AttackProblem`.
+        """
+
+
+@dataclass(frozen=True)
+class RegionConstraint(Constraint):
+    """The detection region ``C(M, L)`` (label ``eq:region``) under a reading.
+
+    Parameters
+    ----------
+    region : DetectionRegion
+        The safe region, centred at the plant's nominal delivery, of its channel model.
+    reading : {"per-step", "running-mean", "horizon-mean"}, optional
+        How the region constrains the delivery means (:mod:`dosctl.attacks.nonstationary`,
+        "Readings"); default ``"per-step"`` (Section VI as printed; for an IID attack every
+        reading is the same constraint).
+    burn_in : int, optional
+        Steps the running-mean reading leaves unmonitored (0 for the other readings).
+    """
+
+    default_family: ClassVar[str] = "iid"
+
+    region: DetectionRegion
+    reading: str = "per-step"
+    burn_in: int = 0
+
+    def check(self, design: MPCDesign) -> Self:
+        """Region fitted to the channel (:func:`dosctl.detection.check_region`), reading parsed."""
+        reg = check_region(self.region, design.plant.channel)
+        reading, burn_in = check_reading(self.reading, self.burn_in)
+        return replace(self, region=reg, reading=reading, burn_in=burn_in)
+
+
+@dataclass(frozen=True)
+class AlarmBudget(Constraint):
+    """An alarm budget: ``P(monitor alarms by step steps) <= probability``.
+
+    Parameters
+    ----------
+    monitor : DeliveryMonitor or dosctl.detection.Monitor
+        The operator's monitor, of the plant's channel model.
+    probability : float or None
+        The budget ``beta`` in ``[0, 1]``; ``None`` lets the solver choose its default (the
+        closed-loop family: the detection probability of the paper's IID attack).
+    steps : int
+        The monitor's horizon ``T >= 1``.
+    relative : bool, optional
+        ``probability`` is an excess over the nominal false-alarm probability (the ``"iid"``
+        family only).
+    """
+
+    default_family: ClassVar[str] = "closed-loop"
+
+    monitor: DeliveryMonitor | Monitor
+    probability: float | None
+    steps: int
+    relative: bool = False
+
+    def check(self, design: MPCDesign) -> Self:
+        """Monitor of the plant's channel model, budget a probability, ``steps >= 1``."""
+        steps = as_int("steps", self.steps, minimum=1)
+        mon = check_monitor(self.monitor, design)
+        prob = None if self.probability is None else check_probability("budget", self.probability)
+        return replace(self, monitor=mon, probability=prob, steps=steps,
+                       relative=bool(self.relative))
+
+
+# ============================================================================= problem
+class AttackProblem:
+    """The attacker's problem, checked once: ``(design, protocol, x0, constraint)``.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design; its plant fixes the channel model.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"`` (parsed once, :func:`dosctl.protocols.as_protocol`).
+    x0 : array_like (n,) or None
+        The state the cost starts from; ``None`` takes the plant's initial-state
+        distribution.
+    constraint : Constraint
+        The attacker's constraint, checked against the design's channel once.
+    x_cov : array_like (n, n), optional
+        Initial-state covariance of the closed-loop cost (alarm-budget ``"closed-loop"``
+        family only; as for :func:`dosctl.expected_closed_loop_cost`).
+    state_name : str, optional
+        Name of the state in error messages (the public functions call it ``"x"``).
+
+    Attributes
+    ----------
+    design : MPCDesign
+    protocol : Protocol
+    x0 : numpy.ndarray (n,) or None
+    constraint : Constraint
+    x_cov : object
+    """
+
+    def __init__(
+        self,
+        design: MPCDesign,
+        protocol: Protocol | str,
+        x0: Any,
+        constraint: Constraint,
+        *,
+        x_cov: Any = None,
+        state_name: str = "x0",
+    ) -> None:
+        self.design: MPCDesign = ensure_instance("design", design, MPCDesign)
+        self.protocol: Protocol = as_protocol(protocol)
+        self.constraint: Constraint = ensure_instance(
+            "constraint", constraint, Constraint  # type: ignore[type-abstract]
+        ).check(self.design)
+        self.x0: FloatArray | None = (
+            None if x0 is None else as_vector(state_name, x0, self.design.plant.n)
+        )
+        self.x_cov = x_cov
+
+    def __repr__(self) -> str:
+        return (
+            f"AttackProblem(protocol={self.protocol.value!r}, "
+            f"x0={None if self.x0 is None else self.x0.tolist()}, constraint={self.constraint!r})"
+        )
+
+
+# ============================================================================== solvers
+Solver = Callable[..., Attack]
+_S = TypeVar("_S", bound=Solver)
+_SOLVERS: dict[tuple[type[Constraint], str], Solver] = {}
+
+
+def register(kind: type[Constraint], family: str) -> Callable[[_S], _S]:
+    """Decorator: ``solver(problem, **options)`` solves ``kind`` problems as ``family``."""
+
+    def deco(fn: _S) -> _S:
+        _SOLVERS[(kind, family)] = fn
+        return fn
+
+    return deco
+
+
+def families(kind: type[Constraint]) -> tuple[str, ...]:
+    """The families registered for a kind of constraint."""
+    return tuple(f for (k, f) in _SOLVERS if k is kind)
+
+
+def solve(problem: AttackProblem, family: str | None = None, **options: Any) -> Attack:
+    """Solve an attack problem with one family of attacks.
+
+    Parameters
+    ----------
+    problem : AttackProblem
+        The checked problem.
+    family : str, optional
+        The family (:func:`families` of the constraint's kind); default the constraint's
+        ``default_family``.
+    **options
+        The family's solver options (those of the matching public function:
+        :func:`~dosctl.iid_attack`, :func:`~dosctl.nonstationary_attack`,
+        :func:`~dosctl.detection_aware_attack`, :func:`~dosctl.budgeted_attack`).
+
+    Returns
+    -------
+    Attack
+        The family's result.
+
+    Raises
+    ------
+    InputError
+        Not an :class:`AttackProblem`, or a family not registered for its constraint.
+    """
+    prob = ensure_instance("problem", problem, AttackProblem)
+    kind = type(prob.constraint)
+    fam = kind.default_family if family is None else family
+    fn = _SOLVERS.get((kind, fam))
+    if fn is None:
+        raise InputError(
+            f"family must be one of {families(kind)} for a {kind.__name__}; found {family!r}"
+        )
+    return fn(prob, **options)
