@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dosctl import DetectionRegion, Monitor, alarm_probability, load_system, simulate
-from dosctl.attacks.alarm.polynomial import ChannelAlarm as _Channel
+from dosctl.attacks.budget.polynomial import ChannelAlarm as _Channel
 from dosctl.attacks.detection_aware import (
     ALARM_TOL,
     DetectionAwareAttack,

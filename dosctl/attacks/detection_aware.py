@@ -82,11 +82,12 @@ point (per channel the grid minimiser of its alarm probability, by separability)
 
 Code
 ----
-The pieces live in :mod:`dosctl.attacks.alarm`: the alarm polynomial and tables
-(:mod:`~dosctl.attacks.alarm.polynomial`), the budget-independent problem
-(:mod:`~dosctl.attacks.alarm.problem`), the grid search (:mod:`~dosctl.attacks.alarm.grid`)
-and the refinement (:mod:`~dosctl.attacks.alarm.refine`); this module holds the result, the
-solve and the two public functions.
+The pieces live in :mod:`dosctl.attacks.budget` beside the closed-loop family: the alarm
+polynomial and tables (:mod:`~dosctl.attacks.budget.polynomial`), the budget-independent
+problem (:mod:`~dosctl.attacks.budget.horizon`), the grid search
+(:mod:`~dosctl.attacks.budget.grid`) and the refinement (:mod:`~dosctl.attacks.budget.refine`);
+this module holds the result, the solver of the ``"iid"`` family of an
+:class:`~dosctl.attacks.problem.AlarmBudget` and the two public functions.
 """
 
 from __future__ import annotations
@@ -104,10 +105,10 @@ from ..detection import DetectionRegion, EpsilonSchedule, Monitor, check_region
 from ..errors import InputError
 from ..monitors import RunningMeanMonitor
 from ..protocols import Protocol
-from .alarm.grid import grid_search
-from .alarm.polynomial import combine, log_survival
-from .alarm.problem import MAX_CHANNELS, MAX_GRID_POINTS, AlarmBudgetProblem
-from .alarm.refine import BISECTION_TOL, refine
+from .budget.grid import grid_search
+from .budget.horizon import MAX_CHANNELS, MAX_GRID_POINTS, AlarmBudgetProblem
+from .budget.polynomial import combine, log_survival
+from .budget.refine import BISECTION_TOL, refine
 from .problem import AlarmBudget, AttackProblem, check_probability, register
 from .result import Attack, uncertified
 

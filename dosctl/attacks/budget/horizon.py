@@ -1,4 +1,4 @@
-"""The alarm-budget attack problem: what the search needs that does not depend on the budget."""
+"""The horizon-cost IID alarm-budget problem: what the search needs besides the budget."""
 
 from __future__ import annotations
 

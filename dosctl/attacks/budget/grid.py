@@ -12,8 +12,8 @@ import numpy as np
 from scipy.ndimage import maximum_filter
 
 from ..._validate import FloatArray
+from .horizon import AlarmBudgetProblem
 from .polynomial import combine, log_survival
-from .problem import AlarmBudgetProblem
 
 __all__ = ["grid_search"]
 

@@ -13,8 +13,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..._validate import FloatArray
+from .horizon import AlarmBudgetProblem
 from .polynomial import ChannelAlarm, log_survival
-from .problem import AlarmBudgetProblem
 
 __all__ = [
     "BISECTION_TOL",
