@@ -60,8 +60,7 @@ def bench_receding(
         ``uncertified`` (solves without a certificate: never expected), ``total_s``,
         ``ratio_vs_iid`` (total time over the IID run's) and ``mean_cost``.
     """
-    from dosctl.attacks.iid import IIDPolicy
-    from dosctl.attacks.nonstationary import NonStationaryPolicy
+    from dosctl.attacks.policy import IIDPolicy, NonStationaryPolicy
     from dosctl.closedloop import simulate
     from dosctl.studies import random_plant
 

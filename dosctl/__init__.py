@@ -40,12 +40,9 @@ if _typing.TYPE_CHECKING:
         detection_aware_attack,
         detection_tradeoff,
     )
-    from .attacks.iid import IIDAttack, IIDPolicy, iid_attack
-    from .attacks.nonstationary import (
-        NonStationaryAttack,
-        NonStationaryPolicy,
-        nonstationary_attack,
-    )
+    from .attacks.iid import IIDAttack, iid_attack
+    from .attacks.nonstationary import NonStationaryAttack, nonstationary_attack
+    from .attacks.policy import IIDPolicy, NonStationaryPolicy
     from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
     from .channel import Channel
     from .closedloop import Simulation, simulate
@@ -95,10 +92,10 @@ _LAZY: dict[str, str] = {
     "detection_aware_attack": "attacks.detection_aware",
     "detection_tradeoff": "attacks.detection_aware",
     "IIDAttack": "attacks.iid",
-    "IIDPolicy": "attacks.iid",
+    "IIDPolicy": "attacks.policy",
     "iid_attack": "attacks.iid",
     "NonStationaryAttack": "attacks.nonstationary",
-    "NonStationaryPolicy": "attacks.nonstationary",
+    "NonStationaryPolicy": "attacks.policy",
     "nonstationary_attack": "attacks.nonstationary",
     "AlarmBudget": "attacks.problem",
     "AttackProblem": "attacks.problem",

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from dosctl import DetectionRegion, load_system
-from dosctl.attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
+from dosctl.attacks.nonstationary import nonstationary_attack
+from dosctl.attacks.policy import NonStationaryPolicy
 from dosctl.boxqp import enumerate_box_qp
 from dosctl.errors import DimensionError, InputError
 

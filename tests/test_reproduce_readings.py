@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dosctl.attacks.nonstationary import NonStationaryPolicy
+from dosctl.attacks.policy import NonStationaryPolicy
 from dosctl.cli import main
 from dosctl.closedloop import simulate
 from dosctl.config import load_system

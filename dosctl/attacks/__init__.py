@@ -16,8 +16,9 @@ from . import named as _named  # noqa: F401  (registers "iid"/"nonstationary" fo
 from .budgeted import BudgetedAttack, budgeted_attack
 from .cost_increase import cost_increase_table
 from .detection_aware import DetectionAwareAttack, detection_aware_attack, detection_tradeoff
-from .iid import IIDAttack, IIDPolicy, iid_attack
-from .nonstationary import NonStationaryAttack, NonStationaryPolicy, nonstationary_attack
+from .iid import IIDAttack, iid_attack
+from .nonstationary import NonStationaryAttack, nonstationary_attack
+from .policy import IIDPolicy, NonStationaryPolicy
 from .problem import AlarmBudget, AttackProblem, Constraint, RegionConstraint, solve
 from .result import Attack
 

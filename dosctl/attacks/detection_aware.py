@@ -247,7 +247,7 @@ def _solve(
     if feasible and p_alarm > limit + ALARM_TOL:  # pragma: no cover - defensive
         # the grid combination and the full-region call disagree beyond ALARM_TOL
         feasible = False
-    value = float(prob.design._expected_cost(prob.protocol, prob.x, prob.attack_arg(best)))
+    value = prob.horizon_cost(prob.attack_arg(best))
     points = prob.channels[0].grid.size
     method = (
         f"grid search ({points} points per channel, exact over the grid)"

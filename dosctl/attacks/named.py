@@ -19,7 +19,7 @@ from ..detection import DetectionRegion, check_region
 from ..errors import InputError
 from ..protocols import Protocol
 from .iid import _iid
-from .nonstationary import NonStationaryPolicy
+from .policy import NonStationaryPolicy
 
 __all__ = ["iid_delivery", "nonstationary_closed_loop_policy"]
 

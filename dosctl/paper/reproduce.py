@@ -21,7 +21,7 @@ advance over the run, its terminal cost and catch probability exact, its run Mon
 Every reading but the budget also gets its certified open-loop optimum at ``X_0`` over the
 horizon (expected horizon cost, the paper's model, and its gain over the best constant
 schedule). **Opt-in:** the receding attacker that keeps the monitor's history under
-``running-mean`` and ``horizon-mean`` (:class:`dosctl.attacks.nonstationary.NonStationaryPolicy`
+``running-mean`` and ``horizon-mean`` (:class:`dosctl.attacks.policy.NonStationaryPolicy`
 with ``delivered``) is run in closed loop only with ``readings_realizations=R'``
 (``dosctl reproduce --readings-realizations R'``): each of its ``R' x T`` decisions is a
 certified polytope QP (tolerance :data:`READINGS_TOL`) with no reuse across realisations
@@ -74,7 +74,8 @@ from .._io import prepare_output_folder, save_figure_atomic, sha256_file, write_
 from .._validate import as_int
 from ..attacks.budgeted import BudgetedAttack, budgeted_attack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
-from ..attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
+from ..attacks.nonstationary import nonstationary_attack
+from ..attacks.policy import NonStationaryPolicy
 from ..closedloop import Simulation, simulate
 from ..config import SystemConfig, load_system
 from ..design import MPCDesign

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..._validate import FloatArray, as_int
-from ...design import MPCDesign
+from ...design import AttackQuadratic, MPCDesign
 from ...detection import Monitor
 from ...errors import DimensionError, InputError
 from ...protocols import Protocol
@@ -50,16 +50,16 @@ def check_grid(dim: int, grid: int) -> None:
 
 
 def iid_quadratic(
-    design: MPCDesign, protocol: Protocol, x: FloatArray | None
+    design: MPCDesign, protocol: Protocol, x: FloatArray | None, q: AttackQuadratic | None = None
 ) -> tuple[FloatArray, FloatArray, float]:
     """The expected cost as a quadratic ``alpha' H alpha + c' alpha + const`` in the IID means.
 
     :meth:`dosctl.MPCDesign.attack_quadratic` (labels ``eq11``/``eq:basic``, ``eq:31``) with
     ``a = E alpha``, ``E = 1_{Nm}`` (shared channel: one mean) or ``1_N (x) I_m`` (one mean
-    per channel, constant over the horizon).
+    per channel, constant over the horizon).  ``q``: the design's quadratic, if known.
     """
     m, N = design.plant.m, design.horizon
-    q = design._attack_quadratic(protocol, x)
+    q = design._attack_quadratic(protocol, x) if q is None else q
     E = np.ones((N * m, 1)) if design.plant.shared_channel else np.kron(np.ones((N, 1)), np.eye(m))
     return E.T @ q.H @ E, E.T @ q.c, q.const
 
@@ -116,8 +116,9 @@ class AlarmBudgetProblem:
             ChannelAlarm(float(region.delivery[i]), eps_table[:, i], self.steps, self.burn_in, grid)
             for i in range(dim)
         ]
-        self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x)
-        self.nominal_cost = float(design._expected_cost(self.protocol, x, None))
+        self.quadratic = design._attack_quadratic(protocol, x)
+        self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x, self.quadratic)
+        self.nominal_cost = self.horizon_cost(None)
         self.false_alarm = self.full_alarm(region.delivery)
         # the same, combined from the per-channel tables as the search does (module notes)
         self.false_alarm_search = float(
@@ -133,6 +134,10 @@ class AlarmBudgetProblem:
         p = float(alpha[0]) if self.shared else np.asarray(alpha, dtype=float)
         out = self.monitor.alarm_probability(p, self.steps)[-1]
         return float(np.clip(out, 0.0, 1.0)) + 0.0
+
+    def horizon_cost(self, delivery: float | FloatArray | None) -> float:
+        """The paper's expected horizon cost at a delivery (:meth:`MPCDesign.expected_cost`)."""
+        return self.quadratic.value(self.design.attack_means(delivery).ravel())
 
     def cost(self, alpha: FloatArray) -> float:
         """Expected horizon cost at the means ``alpha`` (the quadratic)."""
