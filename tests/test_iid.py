@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 
 from dosctl import DimensionError, InputError, MPCDesign, NetworkedPlant, Protocol
 from dosctl.attacks.iid import (
-    IIDPolicy,
     alpha_max,
     alpha_min,
     attack_term,
@@ -25,6 +24,7 @@ from dosctl.attacks.iid import (
     iid_attack,
     scalar_attack_term,
 )
+from dosctl.attacks.policy import IIDPolicy
 from dosctl.detection import DetectionRegion
 
 from .helpers import random_design
