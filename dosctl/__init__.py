@@ -40,12 +40,10 @@ if _typing.TYPE_CHECKING:
         detection_aware_attack,
         detection_tradeoff,
     )
-    from .attacks.iid import IIDAttack, IIDPolicy, iid_attack
-    from .attacks.nonstationary import (
-        NonStationaryAttack,
-        NonStationaryPolicy,
-        nonstationary_attack,
-    )
+    from .attacks.iid import IIDAttack, iid_attack
+    from .attacks.nonstationary import NonStationaryAttack, nonstationary_attack
+    from .attacks.policy import IIDPolicy, NonStationaryPolicy
+    from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
     from .channel import Channel
     from .closedloop import Simulation, simulate
     from .config import SystemConfig, load_system, schema_rows, template
@@ -90,11 +88,14 @@ _LAZY: dict[str, str] = {
     "detection_aware_attack": "attacks.detection_aware",
     "detection_tradeoff": "attacks.detection_aware",
     "IIDAttack": "attacks.iid",
-    "IIDPolicy": "attacks.iid",
+    "IIDPolicy": "attacks.policy",
     "iid_attack": "attacks.iid",
     "NonStationaryAttack": "attacks.nonstationary",
-    "NonStationaryPolicy": "attacks.nonstationary",
+    "NonStationaryPolicy": "attacks.policy",
     "nonstationary_attack": "attacks.nonstationary",
+    "AlarmBudget": "attacks.problem",
+    "AttackProblem": "attacks.problem",
+    "RegionConstraint": "attacks.problem",
     "Channel": "channel",
     "Simulation": "closedloop",
     "simulate": "closedloop",
@@ -134,7 +135,9 @@ _LAZY: dict[str, str] = {
 _ATTACK_LOADERS.append(lambda: _importlib.import_module(".attacks.named", __name__))
 
 __all__ = [
+    "AlarmBudget",
     "AlarmProbability",
+    "AttackProblem",
     "AttackQuadratic",
     "BudgetedAttack",
     "Calibration",
@@ -166,6 +169,7 @@ __all__ = [
     "Protocol",
     "ProtocolError",
     "ReachabilityError",
+    "RegionConstraint",
     "RegionDimensionError",
     "RegionError",
     "RunningMeanMonitor",

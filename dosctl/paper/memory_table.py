@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from ..attacks.budgeted import budgeted_attack
-from ..attacks.nonstationary import NonStationaryPolicy, nonstationary_attack
+from ..attacks.nonstationary import nonstationary_attack
+from ..attacks.policy import NonStationaryPolicy
 from ..closedloop import Simulation, simulate
 from ..design import MPCDesign
 from ..detection import DetectionRegion, alarm_probability
@@ -104,7 +105,7 @@ def _memory_rows(
             closed.update(terminal_cost_exact=exact, catch_probability=catch,
                           catch_ci99_low=catch, catch_ci99_high=catch)
             budget, method, attacker = float(att.budget), "exact", "fixed schedule"
-            status = f"{att.status} ({att.family})"
+            status = f"{'certified' if att.certified else 'local'} ({att.family})"
         else:
             ns = nonstationary_attack(design, protocol, x0, region, constraint=reading,
                                       burn_in=_reading_burn_in(reading))

@@ -22,7 +22,7 @@ probability exact, its run Monte Carlo).  Every reading but the budget also gets
 open-loop optimum at ``X_0`` over the horizon (expected horizon cost, the paper's model, and its
 gain over the best constant schedule).  **Opt-in:** the receding attacker that keeps the
 monitor's history under ``running-mean`` and ``horizon-mean``
-(:class:`dosctl.attacks.nonstationary.NonStationaryPolicy` with ``delivered``) is run in closed
+(:class:`dosctl.attacks.policy.NonStationaryPolicy` with ``delivered``) is run in closed
 loop only with ``readings_realizations=R'`` (``dosctl reproduce --readings-realizations R'``):
 each of its ``R' x T`` decisions is a certified polytope QP (tolerance :data:`READINGS_TOL`)
 with no reuse across realisations (the history differs), by far the slowest part of the

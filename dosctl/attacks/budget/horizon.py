@@ -1,17 +1,14 @@
-"""The alarm-budget attack problem: what the search needs that does not depend on the budget."""
+"""The horizon-cost IID alarm-budget problem: what the search needs besides the budget."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from ..._validate import FloatArray, as_int, ensure_instance
-from ...design import MPCDesign
-from ...detection import DetectionRegion, EpsilonSchedule, alarm_probability, check_region
+from ..._validate import FloatArray, as_int
+from ...design import AttackQuadratic, MPCDesign
 from ...errors import DimensionError, InputError
 from ...monitors.running_mean import RunningMeanMonitor
-from ...protocols import Protocol, as_protocol
+from ...protocols import Protocol
 from .polynomial import ChannelAlarm, combine, log_survival
 
 __all__ = [
@@ -53,16 +50,16 @@ def check_grid(dim: int, grid: int) -> None:
 
 
 def iid_quadratic(
-    design: MPCDesign, protocol: Protocol, x: Any
+    design: MPCDesign, protocol: Protocol, x: FloatArray | None, q: AttackQuadratic | None = None
 ) -> tuple[FloatArray, FloatArray, float]:
     """The expected cost as a quadratic ``alpha' H alpha + c' alpha + const`` in the IID means.
 
     :meth:`dosctl.MPCDesign.attack_quadratic` (labels ``eq11``/``eq:basic``, ``eq:31``) with
     ``a = E alpha``, ``E = 1_{Nm}`` (shared channel: one mean) or ``1_N (x) I_m`` (one mean
-    per channel, constant over the horizon).
+    per channel, constant over the horizon).  ``q``: the design's quadratic, if known.
     """
     m, N = design.plant.m, design.horizon
-    q = design.attack_quadratic(protocol, x)
+    q = design._attack_quadratic(protocol, x) if q is None else q
     E = np.ones((N * m, 1)) if design.plant.shared_channel else np.kron(np.ones((N, 1)), np.eye(m))
     return E.T @ q.H @ E, E.T @ q.c, q.const
 
@@ -73,63 +70,55 @@ class AlarmBudgetProblem:
     The IID attack problem of labels ``eq:UDP-opt`` / ``eq:TCP-opt`` with the mean constraint
     of ``eq:region`` replaced by the exact alarm probability: the expected cost as a quadratic
     in the ``d`` attack means (``d = 1`` shared, ``d = m`` independent), the channels' alarm
-    tables and the nominal values. Arguments as for
-    :func:`dosctl.attacks.detection_aware.detection_aware_attack`, checked here once.
+    tables and the nominal values.  Built from checked arguments
+    (:class:`dosctl.attacks.problem.AttackProblem` with an
+    :class:`~dosctl.attacks.problem.AlarmBudget`); only ``grid`` is checked here.
 
     Parameters
     ----------
     design : MPCDesign
         Operator's design.
-    protocol : Protocol or str
-        ``"udp"`` or ``"tcp"``.
-    x : array_like or None
+    protocol : Protocol
+        The operator's protocol.
+    x : numpy.ndarray (n,) or None
         State of the horizon cost.
-    region : DetectionRegion
-        The monitor's region, centred at the nominal means, of the design's channel model.
-    steps, burn_in : int
-        Monitor horizon and burn-in.
-    epsilon_schedule : callable or array_like or None
-        Time-varying half-widths.
+    monitor : RunningMeanMonitor
+        The paper's running-mean test (region of the design's channel model, burn-in,
+        half-widths).
+    steps : int
+        Monitor horizon.
     grid : int
         Grid points per channel.
     """
 
     def __init__(
         self,
-        design: Any,
-        protocol: Protocol | str,
-        x: Any,
-        region: Any,
+        design: MPCDesign,
+        protocol: Protocol,
+        x: FloatArray | None,
+        monitor: RunningMeanMonitor,
         *,
         steps: int,
-        burn_in: int,
-        epsilon_schedule: EpsilonSchedule | None,
         grid: int,
     ) -> None:
-        self.design = ensure_instance("design", design, MPCDesign)
-        ensure_instance("region", region, DetectionRegion)
-        self.protocol = as_protocol(protocol)
-        self.x = x
-        self.region = region
-        self.steps = as_int("steps", steps, minimum=1)
-        self.burn_in = as_int("burn_in", burn_in, minimum=0)
-        self.epsilon_schedule = epsilon_schedule
+        self.design, self.protocol, self.x = design, protocol, x
+        self.monitor = monitor
+        self.region = region = monitor.region
+        self.steps = steps
+        self.burn_in = monitor.burn_in
         grid = as_int("grid", grid, minimum=2)
         self.shared = bool(design.plant.shared_channel)
-        check_region(region, self.design.plant.channel)
         dim = region.dim
         check_grid(dim, grid)
         self.dim = dim
-        monitor = RunningMeanMonitor(
-            region, burn_in=self.burn_in, epsilon_schedule=epsilon_schedule
-        )
         eps_table = monitor.epsilon_table(self.steps)
         self.channels = [
             ChannelAlarm(float(region.delivery[i]), eps_table[:, i], self.steps, self.burn_in, grid)
             for i in range(dim)
         ]
-        self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x)
-        self.nominal_cost = float(design.expected_cost(self.protocol, x, None))
+        self.quadratic = design._attack_quadratic(protocol, x)
+        self.H, self.c, self.const = iid_quadratic(self.design, self.protocol, x, self.quadratic)
+        self.nominal_cost = self.horizon_cost(None)
         self.false_alarm = self.full_alarm(region.delivery)
         # the same, combined from the per-channel tables as the search does (module notes)
         self.false_alarm_search = float(
@@ -143,14 +132,15 @@ class AlarmBudgetProblem:
     def full_alarm(self, alpha: FloatArray) -> float:
         """Alarm probability by ``steps`` on the full region (the authoritative check)."""
         p = float(alpha[0]) if self.shared else np.asarray(alpha, dtype=float)
-        out = alarm_probability(
-            p,
-            self.region,
-            self.steps,
-            burn_in=self.burn_in,
-            epsilon_schedule=self.epsilon_schedule,
-        )[-1]
+        ch = self.region.channel
+        # per-step, per-draw means, parsed as the region's channel reads them
+        table = np.ascontiguousarray(ch.draws(ch.table(p, self.steps, name="p")))
+        out = self.monitor.alarm_probability(table, self.steps, method="exact").values[-1]
         return float(np.clip(out, 0.0, 1.0)) + 0.0
+
+    def horizon_cost(self, delivery: float | FloatArray | None) -> float:
+        """The paper's expected horizon cost at a delivery (:meth:`MPCDesign.expected_cost`)."""
+        return self.quadratic.value(self.design.attack_means(delivery).ravel())
 
     def cost(self, alpha: FloatArray) -> float:
         """Expected horizon cost at the means ``alpha`` (the quadratic)."""
