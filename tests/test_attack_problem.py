@@ -27,8 +27,7 @@ from dosctl.attacks import (
 )
 from dosctl.attacks.problem import check_probability, families
 from dosctl.attacks.result import RESULT_COLUMNS
-from dosctl.detection import Monitor
-from dosctl.errors import DimensionError, InputError, ProbabilityError, RegionError
+from dosctl.errors import DimensionError, InputError, NonFiniteError, ProbabilityError, RegionError
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +99,7 @@ def test_solve_dispatches_to_the_public_functions(cfg: dosctl.SystemConfig) -> N
     a = solve(ns_problem, "nonstationary")
     b = dosctl.nonstationary_attack(d, "tcp", x, r, constraint="running-mean", burn_in=1)
     assert a.expected_cost == pytest.approx(b.expected_cost, rel=1e-9)
-    budget = AlarmBudget(Monitor(r, burn_in=5), 0.5, 20)
+    budget = AlarmBudget(dosctl.RunningMeanMonitor(r, burn_in=5), 0.5, 20)
     a = solve(AttackProblem(d, "udp", x, budget), "iid", grid=41)
     b = dosctl.detection_aware_attack(d, "udp", x, r, budget=0.5, steps=20, burn_in=5, grid=41)
     assert np.array_equal(a.delivery, b.delivery) and a.expected_cost == b.expected_cost
@@ -128,12 +127,12 @@ def test_problem_is_checked_once_at_construction(cfg: dosctl.SystemConfig) -> No
     with pytest.raises(DimensionError, match="x0"):
         AttackProblem(d, "udp", [1.0, 2.0, 3.0], RegionConstraint(r))
     with pytest.raises(ProbabilityError, match="budget"):
-        AttackProblem(d, "udp", None, AlarmBudget(Monitor(r, burn_in=2), 1.5, 10))
+        AttackProblem(d, "udp", None, AlarmBudget(dosctl.RunningMeanMonitor(r, burn_in=2), 1.5, 10))
     with pytest.raises(DimensionError, match="monitor"):
         AttackProblem(d, "udp", None,
                       AlarmBudget(dosctl.RunningMeanMonitor([0.7, 0.7], 0.1), 0.5, 10))
     with pytest.raises(InputError, match="steps"):
-        AttackProblem(d, "udp", None, AlarmBudget(Monitor(r), 0.5, 0))
+        AttackProblem(d, "udp", None, AlarmBudget(dosctl.RunningMeanMonitor(r), 0.5, 0))
     p = AttackProblem(d, "UDP", d.plant.x_mean, RegionConstraint(r))
     assert p.protocol is dosctl.Protocol.UDP and isinstance(p.constraint, Constraint)
     with pytest.raises(InputError, match="family"):
@@ -144,7 +143,10 @@ def test_problem_is_checked_once_at_construction(cfg: dosctl.SystemConfig) -> No
 
 @pytest.mark.parametrize("bad", ["0.5", True, None, [0.1, 0.2], float("nan"), -0.1, 2])
 def test_one_budget_check(bad: Any) -> None:
+    # the one validation policy (dosctl._validate): NaN is not finite, a number outside [0, 1]
+    # is not a probability, a list is not one number, a string or a boolean is not a number
     kind = (DimensionError if isinstance(bad, list)
+            else NonFiniteError if isinstance(bad, float) and np.isnan(bad)
             else ProbabilityError if isinstance(bad, (float, int)) and not isinstance(bad, bool)
             else InputError)
     with pytest.raises(kind, match="budget"):

@@ -99,7 +99,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import FloatArray
+from .._validate import FloatArray, ensure_instance
 from ..design import MPCDesign
 from ..detection import DetectionRegion, EpsilonSchedule, check_region
 from ..errors import InputError
@@ -323,6 +323,7 @@ def _entrance(
     relative: bool,
 ) -> AttackProblem:
     """The problem of the public functions: the paper's running-mean test under a budget."""
+    ensure_instance("region", region, DetectionRegion)
     monitor = RunningMeanMonitor(region, burn_in=burn_in, epsilon_schedule=epsilon_schedule)
     return AttackProblem(design, protocol, x,
                          AlarmBudget(monitor, budget, steps, relative=bool(relative)),

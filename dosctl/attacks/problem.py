@@ -30,8 +30,8 @@ from typing import Any, ClassVar, Self, TypeVar
 from .._validate import FloatArray, as_int, as_probability, as_vector, ensure_instance
 from ..design import MPCDesign
 from ..detection import DetectionRegion, check_region
-from ..errors import DimensionError, InputError
-from ..monitors import DeliveryMonitor
+from ..errors import InputError, RegionDimensionError
+from ..monitors import DeliveryMonitor, RunningMeanMonitor
 from ..protocols import Protocol, as_protocol
 from .result import Attack
 
@@ -102,10 +102,12 @@ def check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor:
     ------
     InputError
         Not a monitor.
-    DimensionError
-        A delivery monitor of another channel model or dimension than the plant.
-    RegionError, RegionDimensionError
-        A running-mean monitor whose region does not fit the plant's channel.
+    RegionDimensionError
+        A monitor of another channel model or dimension than the plant (also a
+        ``DimensionError``).
+    RegionError
+        A monitor centred elsewhere than the plant's nominal delivery (a running-mean
+        monitor: its region, :func:`dosctl.detection.check_region`).
     """
     if not isinstance(monitor, DeliveryMonitor):
         raise InputError(
@@ -117,10 +119,14 @@ def check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor:
     if monitor.shared != shared or monitor.dim != want:
         kind = "a shared channel (dim 1)" if shared else f"{plant.m} independent channels"
         found = "a shared channel" if monitor.shared else f"{monitor.dim} independent channel(s)"
-        raise DimensionError(
-            f"monitor must watch the plant's channel model, {kind}; found {found} ({monitor!r})"
+        raise RegionDimensionError(
+            f"monitor must watch the plant's channel model, {kind}; found {found} ({monitor!r}): "
+            "its detection region does not fit the plant's channel"
         )
-    return monitor
+    if isinstance(monitor, RunningMeanMonitor):  # the paper's test: its region, as the others'
+        check_region(monitor.region, plant.channel, name="monitor region")
+        return monitor
+    return monitor.fits(plant.channel, name="monitor")
 
 
 # ========================================================================= constraints
