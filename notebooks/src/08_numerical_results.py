@@ -188,7 +188,10 @@ show(rep.detection)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-claims = claims_table(rep.terminal_costs, rep.horizon_costs, paper=rep.paper)
+# each verdict from the difference the claim names with its 99% interval (the attacks of a
+# configuration share their random numbers, so their differences are paired)
+claims = claims_table(rep.terminal_costs, rep.horizon_costs, paper=rep.paper,
+                      simulations=rep.simulations)
 with pd.option_context("display.max_colwidth", 200, "display.width", 250):
     show(claims)
 
