@@ -20,8 +20,8 @@ import platform
 import sys
 from pathlib import Path
 
-from dosctl._io import write_text_atomic
-from dosctl.tables import format_table
+from dosctl.infra._io import write_text_atomic
+from dosctl.infra.tables import format_table
 
 from .bench import GROUPS, run_benchmarks
 

@@ -34,10 +34,10 @@ import pandas as pd
 from dosctl._validate import FloatArray
 from dosctl.attacks.nonstationary import step_bounds
 from dosctl.boxqp import maximize_box_qp
-from dosctl.design import MPCDesign
-from dosctl.detection import DetectionRegion
 from dosctl.errors import SolverError
-from dosctl.protocols import as_protocol
+from dosctl.model.design import MPCDesign
+from dosctl.model.protocols import as_protocol
+from dosctl.monitors.detection import DetectionRegion
 
 from ._peers import INSTALL, PeerMissing, PeerRefused, solve_box_qp_gurobi, solve_box_qp_xpress
 
@@ -66,7 +66,7 @@ Instance = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
 def paper_design(channel: str, horizon: int) -> tuple[MPCDesign, DetectionRegion]:
     """The paper system (``"shared"`` or ``"independent"`` channel) at ``horizon``."""
-    from dosctl.config import load_system
+    from dosctl.infra.config import load_system
 
     cfg = load_system()
     base = cfg.designs[channel]

@@ -1,11 +1,11 @@
-"""Benchmark of the closed-loop tools of :mod:`dosctl.closedloop`.
+"""Benchmark of the closed-loop tools of :mod:`dosctl.loop.closedloop`.
 
 Two comparisons, measured in the same run on the same problem:
 
-* the vectorised :func:`~dosctl.closedloop.simulate` against the per-realisation reference
-  loop :func:`~dosctl.closedloop._simulate_loop` (same random numbers, same result; target
+* the vectorised :func:`~dosctl.loop.closedloop.simulate` against the per-realisation reference
+  loop :func:`~dosctl.loop.closedloop._simulate_loop` (same random numbers, same result; target
   speed-up ``>= 50x``);
-* the exact moment recursion :func:`~dosctl.moments.expected_closed_loop_cost` against
+* the exact moment recursion :func:`~dosctl.loop.moments.expected_closed_loop_cost` against
   Monte Carlo for the same expected cumulative ("terminal") cost.
 
 Run ``uv run python -m benchmarks.bench_closedloop`` to print the table.
@@ -19,10 +19,10 @@ import numpy as np
 import pandas as pd
 
 from dosctl._validate import as_int
-from dosctl.closedloop import _simulate_loop, simulate
-from dosctl.design import MPCDesign
-from dosctl.moments import expected_closed_loop_cost
-from dosctl.protocols import Protocol
+from dosctl.loop.closedloop import _simulate_loop, simulate
+from dosctl.loop.moments import expected_closed_loop_cost
+from dosctl.model.design import MPCDesign
+from dosctl.model.protocols import Protocol
 
 from ._timing import best_time
 
@@ -53,7 +53,7 @@ def bench_simulation(
         ``"tcp"`` or ``"udp"`` (default ``"udp"``).
     delivery : optional
         True delivery means (``None``: nominal), as for
-        :func:`~dosctl.moments.expected_closed_loop_cost`.
+        :func:`~dosctl.loop.moments.expected_closed_loop_cost`.
     steps : int, optional
         Run length (default 50, the test system's).
     realizations : int, optional
@@ -76,7 +76,7 @@ def bench_simulation(
         Monte Carlo 99% interval).
     """
     if design is None:
-        from dosctl.config import load_system
+        from dosctl.infra.config import load_system
 
         design = load_system().designs["independent"]
     steps = as_int("steps", steps, minimum=1)

@@ -61,7 +61,7 @@ def bench_receding(
         ``ratio_vs_iid`` (total time over the IID run's) and ``mean_cost``.
     """
     from dosctl.attacks.policy import IIDPolicy, NonStationaryPolicy
-    from dosctl.closedloop import simulate
+    from dosctl.loop.closedloop import simulate
     from dosctl.studies import random_plant
 
     design, region, _, _ = random_plant(4, 2, seed, False, horizon=horizon)

@@ -1,4 +1,4 @@
-"""Benchmark of :func:`dosctl.sweep.sweep` on study (a), :func:`dosctl.studies.regime_point`.
+"""Benchmark of :func:`dosctl.sweep` on study (a), :func:`dosctl.studies.regime_point`.
 
 One run measures the same ``points``-point sweep (default: the 1,000 points of
 :func:`dosctl.studies.regime_grid`) three ways:
@@ -32,7 +32,7 @@ import pandas as pd
 from dosctl import studies
 from dosctl._validate import as_int
 from dosctl.errors import SolverError
-from dosctl.sweep import sweep, sweep_points
+from dosctl.infra.sweep import sweep, sweep_points
 
 __all__ = ["TARGET_SECONDS", "bench_grid", "bench_sweep"]
 

@@ -16,17 +16,22 @@ __all__ = ["ALLOWED", "GROUPS", "SURFACE", "group_of", "imports_of", "violations
 SURFACE = ("dosctl/__init__.py", "dosctl/cli.py", "dosctl/analyse.py")
 
 #: group -> (what it is, the path prefixes it covers: a folder with everything below it, or a
-#: single file).
+#: single file).  The folders are the layers: the model, then the monitors and the solver, the
+#: loop, the infrastructure, the attacker, and above them studies, paper and the surface.
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "surface": ("user-facing entry points: namespace, CLI, analyse", SURFACE),
-    "core": ("plant, channel, design, protocols, region, detection, closed loop, config, "
-             "sweeps, tables, validation, errors", ("dosctl/*.py",)),
+    "base": ("errors, argument validation, memory checks, signals, the attack registry, "
+             "version", ("dosctl/*.py",)),
+    "model": ("plant, channel, protocols, the operator's design, random plants",
+              ("dosctl/model/",)),
     "boxqp": ("the certified global box-QP solver", ("dosctl/boxqp/",)),
-    "monitors": ("delivery monitors: the paper's running mean and the monitors beside it, "
-                 "exact alarm probabilities, Monte Carlo intervals, calibration",
-                 ("dosctl/monitors/",)),
-    "attacks": ("IID, non-stationary and detection-aware attacks, cost increase",
-                ("dosctl/attacks/",)),
+    "monitors": ("the detection region, delivery monitors (the paper's running mean and the "
+                 "monitors beside it), exact alarm probabilities, Monte Carlo intervals, "
+                 "calibration", ("dosctl/monitors/",)),
+    "loop": ("the closed loop: Monte Carlo and exact moments", ("dosctl/loop/",)),
+    "infra": ("config files, sweeps, atomic output, tables", ("dosctl/infra/",)),
+    "attacks": ("the attacker: one problem, one result; IID, non-stationary, alarm-budget "
+                "families, cost increase", ("dosctl/attacks/",)),
     "studies": ("studies beyond the paper (sweeps over plants, regimes, memory)",
                 ("dosctl/studies/",)),
     "plot": ("figures of a design under attack (matplotlib imported on call)",
@@ -37,20 +42,27 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "tools": ("repository maintenance (README blocks; not in the wheel)", ("tools/",)),
 }
 
-_DOSCTL = ("surface", "core", "boxqp", "monitors", "attacks", "studies", "plot", "paper")
+_DOSCTL = ("surface", "base", "model", "boxqp", "monitors", "loop", "infra", "attacks",
+           "studies", "plot", "paper")
 
 #: group -> the groups its modules may import (besides third-party packages).
 ALLOWED: dict[str, frozenset[str]] = {
     "surface": frozenset(_DOSCTL),
-    # the closed loop runs the operator's monitor and detection's entrances are the running
-    # mean's; the monitors import only the region, the channel, validation and errors of core
-    "core": frozenset({"core", "boxqp", "monitors"}),
-    "boxqp": frozenset({"core", "boxqp"}),
-    "monitors": frozenset({"core", "monitors"}),
-    "attacks": frozenset({"core", "boxqp", "monitors", "attacks"}),
-    "studies": frozenset({"core", "boxqp", "monitors", "attacks", "studies"}),
-    "plot": frozenset({"core", "boxqp", "monitors", "attacks", "plot"}),
-    "paper": frozenset({"core", "boxqp", "monitors", "attacks", "plot", "paper"}),
+    "base": frozenset({"base"}),
+    "model": frozenset({"base", "model"}),
+    "boxqp": frozenset({"base", "boxqp"}),
+    "monitors": frozenset({"base", "model", "monitors"}),
+    # the closed loop runs the operator's monitor; named attacks come through base's registry
+    "loop": frozenset({"base", "model", "monitors", "loop"}),
+    # the config builds plants, designs and regions; sweeps and output are standard library
+    "infra": frozenset({"base", "model", "monitors", "infra"}),
+    "attacks": frozenset({"base", "model", "boxqp", "monitors", "loop", "infra", "attacks"}),
+    "studies": frozenset({"base", "model", "boxqp", "monitors", "loop", "infra", "attacks",
+                          "studies"}),
+    "plot": frozenset({"base", "model", "boxqp", "monitors", "loop", "infra", "attacks",
+                       "plot"}),
+    "paper": frozenset({"base", "model", "boxqp", "monitors", "loop", "infra", "attacks",
+                        "plot", "paper"}),
     "benchmarks": frozenset({*_DOSCTL, "benchmarks"}),
     "tools": frozenset({*_DOSCTL, "tools"}),
 }
@@ -60,13 +72,13 @@ def group_of(relpath: str) -> str | None:
     """The group of a repository path such as ``dosctl/attacks/iid.py`` (``None``: none)."""
     if relpath in SURFACE:
         return "surface"
-    for name in ("boxqp", "monitors", "plot", "attacks", "studies", "paper", "benchmarks",
-                 "tools"):
+    for name in ("model", "boxqp", "monitors", "loop", "infra", "plot", "attacks", "studies",
+                 "paper", "benchmarks", "tools"):
         for prefix in GROUPS[name][1]:
             if relpath == prefix or (prefix.endswith("/") and relpath.startswith(prefix)):
                 return name
     if relpath.startswith("dosctl/") and relpath.count("/") == 1:
-        return "core"
+        return "base"
     return None
 
 

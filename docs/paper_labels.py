@@ -61,7 +61,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "eq2": {
         "what": "prediction model chi_k = Phi X_k + Gamma V_k Upsilon_k + Lambda Xi_k",
-        "code": ["dosctl.design.prediction_matrices"],
+        "code": ["dosctl.model.design.prediction_matrices"],
         "tests": [_DESIGN + "test_prediction_matrices_match_rollout"],
     },
     "eq3": {
@@ -101,7 +101,7 @@ LABELS: dict[str, dict[str, Any]] = {
     },
     "big": {
         "what": "the stacked prediction matrices Phi, Gamma, Lambda",
-        "code": ["dosctl.design.prediction_matrices"],
+        "code": ["dosctl.model.design.prediction_matrices"],
         "tests": [_DESIGN + "test_prediction_matrices_match_rollout"],
     },
     "eq5": {

@@ -29,7 +29,7 @@ from .errors import (
     SolverError,
     StructureError,
 )
-from .sweep import sweep
+from .infra.sweep import sweep
 
 if _typing.TYPE_CHECKING:
     from . import plot as plot
@@ -44,18 +44,19 @@ if _typing.TYPE_CHECKING:
     from .attacks.nonstationary import NonStationaryAttack, nonstationary_attack
     from .attacks.policy import IIDPolicy, NonStationaryPolicy
     from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
-    from .channel import Channel
-    from .closedloop import Simulation, simulate
-    from .config import SystemConfig, load_system, schema_rows, template
-    from .design import AttackQuadratic, MPCDesign
-    from .detection import alarm_probability, false_alarm_probability
-    from .moments import (
+    from .infra.config import SystemConfig, load_system, schema_rows, template
+    from .loop.closedloop import Simulation, simulate
+    from .loop.moments import (
         ClosedLoopMoments,
         critical_delivery,
         expected_closed_loop_cost,
         mean_square_stable,
         spectral_radius,
     )
+    from .model.channel import Channel
+    from .model.design import AttackQuadratic, MPCDesign
+    from .model.plant import NetworkedPlant, reachable_subsystem, unreachable_modes
+    from .model.protocols import Protocol
     from .monitors import (
         AlarmProbability,
         Calibration,
@@ -67,15 +68,13 @@ if _typing.TYPE_CHECKING:
         WindowMonitor,
         calibrate,
     )
+    from .monitors.detection import alarm_probability, false_alarm_probability
+    from .monitors.region import DetectionRegion, check_region
     from .paper.errata import errata
-    from .plant import NetworkedPlant, reachable_subsystem, unreachable_modes
-    from .protocols import Protocol
-    from .region import DetectionRegion, check_region
 
 # ``import dosctl`` imports only the light modules above (standard library only): the error
-# classes, and ``sweep``, eager because dosctl.sweep is also the name of its submodule (importing
-# the submodule would otherwise rebind the attribute to the module); numpy, pandas and tqdm are
-# imported inside its functions.  Every other public name is imported on first access (PEP 562).
+# classes and ``sweep`` (:mod:`dosctl.infra.sweep`, whose numpy, pandas and tqdm are imported
+# inside its functions).  Every other public name is imported on first access (PEP 562).
 
 #: Public name -> the submodule (relative to dosctl) that defines it, imported on first access;
 #: ``plot`` is the submodule :mod:`dosctl.plot` itself.
@@ -96,24 +95,24 @@ _LAZY: dict[str, str] = {
     "AlarmBudget": "attacks.problem",
     "AttackProblem": "attacks.problem",
     "RegionConstraint": "attacks.problem",
-    "Channel": "channel",
-    "Simulation": "closedloop",
-    "simulate": "closedloop",
-    "SystemConfig": "config",
-    "load_system": "config",
-    "schema_rows": "config",
-    "template": "config",
-    "AttackQuadratic": "design",
-    "MPCDesign": "design",
-    "DetectionRegion": "region",
-    "alarm_probability": "detection",
-    "check_region": "region",
-    "false_alarm_probability": "detection",
-    "ClosedLoopMoments": "moments",
-    "critical_delivery": "moments",
-    "expected_closed_loop_cost": "moments",
-    "mean_square_stable": "moments",
-    "spectral_radius": "moments",
+    "Channel": "model.channel",
+    "Simulation": "loop.closedloop",
+    "simulate": "loop.closedloop",
+    "SystemConfig": "infra.config",
+    "load_system": "infra.config",
+    "schema_rows": "infra.config",
+    "template": "infra.config",
+    "AttackQuadratic": "model.design",
+    "MPCDesign": "model.design",
+    "DetectionRegion": "monitors.region",
+    "alarm_probability": "monitors.detection",
+    "check_region": "monitors.region",
+    "false_alarm_probability": "monitors.detection",
+    "ClosedLoopMoments": "loop.moments",
+    "critical_delivery": "loop.moments",
+    "expected_closed_loop_cost": "loop.moments",
+    "mean_square_stable": "loop.moments",
+    "spectral_radius": "loop.moments",
     "AlarmProbability": "monitors",
     "Calibration": "monitors",
     "CusumMonitor": "monitors",
@@ -124,10 +123,10 @@ _LAZY: dict[str, str] = {
     "WindowMonitor": "monitors",
     "calibrate": "monitors",
     "errata": "paper.errata",
-    "NetworkedPlant": "plant",
-    "reachable_subsystem": "plant",
-    "unreachable_modes": "plant",
-    "Protocol": "protocols",
+    "NetworkedPlant": "model.plant",
+    "reachable_subsystem": "model.plant",
+    "unreachable_modes": "model.plant",
+    "Protocol": "model.protocols",
 }
 
 # the named attacks "iid" and "nonstationary" of simulate: registered by dosctl.attacks.named,

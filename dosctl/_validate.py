@@ -28,7 +28,7 @@ same wording at every public entrance):
 
 Entrances parse once and pass the parsed values inward; internal code trusts them.
 
-Two checkers stay outside on purpose: the config loader (:mod:`dosctl.config`) checks TOML
+Two checkers stay outside on purpose: the config loader (:mod:`dosctl.infra.config`) checks TOML
 values itself, because its :class:`ConfigError` names the file and ``table.key`` and spells
 values as TOML does; the CLI's argparse types parse text and hand ranges to this module.
 """

@@ -12,10 +12,10 @@ import pandas as pd
 from ._validate import as_vector
 from .attacks.iid import iid_attack
 from .attacks.nonstationary import nonstationary_attack
-from .config import SystemConfig, load_system
 from .errors import DosctlWarning
-from .moments import critical_delivery, spectral_radius
-from .protocols import Protocol
+from .infra.config import SystemConfig, load_system
+from .loop.moments import critical_delivery, spectral_radius
+from .model.protocols import Protocol
 
 __all__ = ["analyse_system"]
 

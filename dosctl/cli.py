@@ -136,7 +136,7 @@ def _out_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(
             f"--out must be a writable file; found {text!r}, an existing read-only file"
         )
-    from ._io import write_probe
+    from .infra._io import write_probe
 
     problem = write_probe(parent)
     if problem is not None:
@@ -159,8 +159,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_analyse(args: argparse.Namespace) -> int:
     from .analyse import analyse_system
-    from .config import load_system
-    from .tables import format_table
+    from .infra.config import load_system
+    from .infra.tables import format_table
 
     cfg = load_system(args.system)
     if args.state is not None:
@@ -191,9 +191,9 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from ._io import write_text_atomic
-    from .closedloop import simulate
-    from .config import load_system
+    from .infra._io import write_text_atomic
+    from .infra.config import load_system
+    from .loop.closedloop import simulate
 
     cfg = load_system(args.system)
     chosen = ""
@@ -272,7 +272,7 @@ def _executor(command: str, args: argparse.Namespace, points: int | None) -> Ite
     ``--workers 1``: ``"serial"`` (this process); ``--workers N``: a local process pool of N
     (capped at the cores); neither: a local pool of one worker per core (at most ``points``).
     """
-    from .sweep import process_pool
+    from .infra.sweep import process_pool
 
     if args.dask is not None:
         if args.workers is not None:
@@ -351,7 +351,7 @@ def _simulate_monitor(
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import studies
-    from .tables import format_table
+    from .infra.tables import format_table
 
     runners = {
         "regime": studies.regime_study,
@@ -415,8 +415,9 @@ def _attack_families(text: str) -> tuple[str, ...]:
 def _cmd_defend(args: argparse.Namespace) -> int:
     import time
 
-    from ._io import prepare_output_folder, save_figure_atomic, write_text_atomic
-    from .config import load_system
+    from .infra._io import prepare_output_folder, save_figure_atomic, write_text_atomic
+    from .infra.config import load_system
+    from .infra.tables import format_table
     from .studies.defender import (
         ALL_MONITORS,
         ATTACK_FAMILIES,
@@ -428,7 +429,6 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         plot_frontier,
         recommend_monitor,
     )
-    from .tables import format_table
 
     cfg = load_system(args.system)
     channels = cfg.channels if args.channel is None else [args.channel]
@@ -483,7 +483,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
 
 
 def _cmd_template(args: argparse.Namespace) -> int:
-    from .config import template
+    from .infra.config import template
 
     sys.stdout.write(template())
     return 0

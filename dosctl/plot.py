@@ -38,12 +38,12 @@ from ._validate import (
 )
 from .attacks.iid import f_udp, g_tcp, iid_attack
 from .attacks.nonstationary import NonStationaryAttack
-from .closedloop import Simulation
-from .design import MPCDesign
-from .detection import DetectionRegion, alarm_probability
 from .errors import DimensionError, InputError
-from .moments import ClosedLoopMoments
-from .protocols import Protocol
+from .loop.closedloop import Simulation
+from .loop.moments import ClosedLoopMoments
+from .model.design import MPCDesign
+from .model.protocols import Protocol
+from .monitors.detection import DetectionRegion, alarm_probability
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes

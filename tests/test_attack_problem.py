@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import dosctl
-from dosctl import protocols
+from dosctl.model import protocols
 from dosctl.attacks import (
     AlarmBudget,
     Attack,

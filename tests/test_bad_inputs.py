@@ -35,7 +35,7 @@ from dosctl import (
     StructureError,
 )
 from dosctl.cli import main
-from dosctl.config import default_system_path
+from dosctl.infra.config import default_system_path
 
 I2 = np.eye(2)
 A = np.array([[1.03, 0.005], [0.35, 0.5]])
@@ -115,7 +115,7 @@ API: list[tuple[str, Callable[[], object], type[DosctlError], str]] = [
     ("region-delivery-above-1", lambda: DetectionRegion(1.5, 0.1), ProbabilityError,
      "delivery"),
     ("region-delivery-empty", lambda: DetectionRegion([], 0.1), DimensionError, "delivery"),
-    ("protocol-unknown", lambda: dosctl.protocols.as_protocol("http"), ProtocolError, "protocol"),
+    ("protocol-unknown", lambda: dosctl.model.protocols.as_protocol("http"), ProtocolError, "protocol"),
     ("cost-protocol-unknown", lambda: _design().expected_cost("quic"), ProtocolError,
      "protocol"),
     ("cost-state-wrong-length", lambda: _design().expected_cost("udp", [1.0, 1.0, 1.0]),

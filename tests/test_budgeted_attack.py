@@ -32,8 +32,8 @@ from dosctl.attacks.budget.schedule import (
 )
 from dosctl.attacks.budget.structured import _nodes, _Polys
 from dosctl.errors import DimensionError, InputError, NonFiniteError, ProbabilityError
-from dosctl.moments import second_moment_operator
-from dosctl.protocols import as_protocol
+from dosctl.loop.moments import second_moment_operator
+from dosctl.model.protocols import as_protocol
 
 STEPS = 10
 BURN = 3

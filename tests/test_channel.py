@@ -1,4 +1,4 @@
-"""The channel model (dosctl.channel), regions checked against it, and the parse-once entrances."""
+"""The channel model (dosctl.model.channel), regions checked against it, and the parse-once entrances."""
 
 from __future__ import annotations
 
@@ -414,7 +414,7 @@ def test_reachable_subsystem(a3: float) -> None:
     sys = _unreachable_sys(a3)
     red = reachable_subsystem(sys)
     assert red.nstates == 2 and red.dt == sys.dt
-    assert dosctl.plant.reachability_rank(np.asarray(red.A), np.asarray(red.B)) == 2
+    assert dosctl.model.plant.reachability_rank(np.asarray(red.A), np.asarray(red.B)) == 2
     np.testing.assert_allclose(
         np.sort_complex(np.linalg.eigvals(np.asarray(red.A))), [0.5, 0.9], atol=1e-10
     )
@@ -429,7 +429,7 @@ def test_reachable_subsystem(a3: float) -> None:
 
 
 def test_scipy_stats_is_not_imported_by_closedloop_at_module_level() -> None:
-    import dosctl.closedloop as cl
+    import dosctl.loop.closedloop as cl
 
     assert not hasattr(cl, "stats")
     sim = simulate(design(), "udp", steps=2, realizations=3)

@@ -108,7 +108,7 @@ def test_zero_and_negative_flags_are_errors(argv: list[str], flag: str,
 
 
 def test_simulate_uses_the_file_seed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from dosctl.config import default_system_path
+    from dosctl.infra.config import default_system_path
 
     mine = tmp_path / "seeded.toml"
     mine.write_text(default_system_path().read_text().replace("seed = 0 ", "seed = 7 "))
@@ -125,12 +125,12 @@ def test_simulate_uses_the_file_seed(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_simulate_out_is_checked_before_computing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import dosctl.closedloop
+    import dosctl.loop.closedloop
 
     def boom(*args: object, **kwargs: object) -> None:
         raise AssertionError("simulate ran before --out was checked")
 
-    monkeypatch.setattr(dosctl.closedloop, "simulate", boom)
+    monkeypatch.setattr(dosctl.loop.closedloop, "simulate", boom)
     for out, fact in [(tmp_path, "an existing directory"),
                       (tmp_path / "no" / "run.csv", "does not exist")]:
         assert main(["simulate", "--out", str(out)]) == 2
@@ -192,7 +192,7 @@ def test_analyse_without_a_file_uses_the_embedded_system(
 
     monkeypatch.setattr(dosctl.analyse, "analyse_system", fake)
     assert main(["analyse"]) == 0
-    from dosctl.config import SystemConfig, default_system_path
+    from dosctl.infra.config import SystemConfig, default_system_path
 
     assert isinstance(seen[0], SystemConfig) and seen[0].path == default_system_path()
 
@@ -258,7 +258,7 @@ def test_no_help_cites_repository_files() -> None:
 
 
 def test_channel_default(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from dosctl.config import default_system_path
+    from dosctl.infra.config import default_system_path
 
     text = default_system_path().read_text()
     two = tmp_path / "two.toml"

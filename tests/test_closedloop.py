@@ -1,4 +1,4 @@
-"""Tests of dosctl.closedloop: exact moments, mean-square stability, Monte Carlo simulation."""
+"""Tests of dosctl.loop.closedloop: exact moments, mean-square stability, Monte Carlo simulation."""
 
 from __future__ import annotations
 
@@ -10,10 +10,9 @@ import pandas as pd
 import pytest
 
 from dosctl import MPCDesign, NetworkedPlant, load_system
-from dosctl.closedloop import ATTACK_RESOLVERS, _simulate_loop, simulate
-from dosctl.detection import DetectionRegion
 from dosctl.errors import DimensionError, InputError, ProbabilityError, ProtocolError
-from dosctl.moments import (
+from dosctl.loop.closedloop import ATTACK_RESOLVERS, _simulate_loop, simulate
+from dosctl.loop.moments import (
     critical_delivery,
     expected_closed_loop_cost,
     mean_square_stable,
@@ -21,6 +20,7 @@ from dosctl.moments import (
     spectral_radius,
 )
 from dosctl.monitors import RunningMeanMonitor
+from dosctl.monitors.detection import DetectionRegion
 
 from .helpers import random_design
 

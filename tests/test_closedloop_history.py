@@ -12,8 +12,8 @@ from dosctl import Channel, DetectionRegion, MPCDesign
 from dosctl.attacks.nonstationary import least_violation, reading_rows
 from dosctl.attacks.policy import NonStationaryPolicy
 from dosctl.boxqp import enumerate_polytope_qp
-from dosctl.closedloop import _simulate_loop
 from dosctl.errors import DimensionError, InputError
+from dosctl.loop.closedloop import _simulate_loop
 
 from .helpers import random_design
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dosctl import ConfigError, load_system
-from dosctl.config import TYPES, default_system_path, schema_rows, template
+from dosctl.infra.config import TYPES, default_system_path, schema_rows, template
 
 PAPER = default_system_path().read_text(encoding="utf-8")
 

@@ -17,10 +17,10 @@ import pandas as pd
 import pytest
 
 from dosctl.attacks.iid import iid_attack
-from dosctl.config import load_system, template
-from dosctl.detection import DetectionRegion, alarm_probability
 from dosctl.errors import InputError
+from dosctl.infra.config import load_system, template
 from dosctl.monitors import CusumMonitor, EWMAMonitor, RunningMeanMonitor, WindowMonitor
+from dosctl.monitors.detection import DetectionRegion, alarm_probability
 from dosctl.studies import defender
 from dosctl.studies.defender import (
     ALL_MONITORS,

@@ -1,7 +1,7 @@
 """Tests of the paper's detector: region, running-mean monitor, exact alarm probabilities.
 
 Label eq:region; the monitor is dosctl.monitors.RunningMeanMonitor (it was
-dosctl.detection.Monitor, whose run returned (running_mean, alarm, first_alarm): the alarms
+dosctl.monitors.detection.Monitor, whose run returned (running_mean, alarm, first_alarm): the alarms
 are now run(), the first alarm MonitorAlarms.first_alarm, the running mean
 Simulation.running_delivery).
 """
@@ -16,14 +16,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dosctl.detection import (
+from dosctl.errors import DimensionError, InputError, ProbabilityError
+from dosctl.monitors import RunningMeanMonitor
+from dosctl.monitors.alarms import watch
+from dosctl.monitors.detection import (
     DetectionRegion,
     alarm_probability,
     false_alarm_probability,
 )
-from dosctl.errors import DimensionError, InputError, ProbabilityError
-from dosctl.monitors import RunningMeanMonitor
-from dosctl.monitors.alarms import watch
 
 # --------------------------------------------------------------------------- helpers
 

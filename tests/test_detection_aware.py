@@ -21,8 +21,8 @@ from dosctl.attacks.detection_aware import (
     detection_aware_attack,
     detection_tradeoff,
 )
-from dosctl.detection import false_alarm_probability
 from dosctl.errors import DimensionError, InputError, ProbabilityError
+from dosctl.monitors.detection import false_alarm_probability
 
 from .helpers import random_design
 

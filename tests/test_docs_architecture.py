@@ -25,7 +25,11 @@ def test_every_module_has_a_group():
 
 
 def test_groups_of_known_modules():
-    assert ir.group_of("dosctl/design.py") == "core"
+    assert ir.group_of("dosctl/model/design.py") == "model"
+    assert ir.group_of("dosctl/loop/closedloop.py") == "loop"
+    assert ir.group_of("dosctl/monitors/region.py") == "monitors"
+    assert ir.group_of("dosctl/infra/config.py") == "infra"
+    assert ir.group_of("dosctl/_validate.py") == "base"
     assert ir.group_of("dosctl/__init__.py") == "surface"
     assert ir.group_of("dosctl/boxqp/solve.py") == "boxqp"
     assert ir.group_of("dosctl/attacks/iid.py") == "attacks"
@@ -36,9 +40,13 @@ def test_groups_of_known_modules():
 
 
 def test_core_never_imports_attacks_studies_paper_and_dosctl_never_benchmarks_tools():
-    for src in ("core", "boxqp"):
+    # the layers below the attacker (the former "core" group: base, model, monitors, loop,
+    # infra, and the solver) never import the attacker or what sits above it
+    for src in ("base", "model", "boxqp", "monitors", "loop", "infra"):
         assert not ir.ALLOWED[src] & {"attacks", "studies", "paper", "plot", "surface"}
-    for src in ("surface", "core", "boxqp", "attacks", "studies", "plot", "paper"):
+    assert ir.ALLOWED["base"] == {"base"} and ir.ALLOWED["model"] == {"base", "model"}
+    for src in ("surface", "base", "model", "boxqp", "monitors", "loop", "infra", "attacks",
+                "studies", "plot", "paper"):
         assert not ir.ALLOWED[src] & {"benchmarks", "tools"}
     assert "paper" not in ir.ALLOWED["studies"] and "studies" not in ir.ALLOWED["paper"]
 
@@ -50,14 +58,16 @@ def test_a_bad_import_is_found(tmp_path):
     (tmp_path / "dosctl" / "__init__.py").write_text("")
     (tmp_path / "dosctl" / "attacks" / "__init__.py").write_text("")
     (tmp_path / "dosctl" / "attacks" / "iid.py").write_text("X = 1\n")
-    (tmp_path / "dosctl" / "design.py").write_text(
-        "def f():\n    from .attacks.iid import X\n    return X\n"
+    (tmp_path / "dosctl" / "model").mkdir()
+    (tmp_path / "dosctl" / "model" / "__init__.py").write_text("")
+    (tmp_path / "dosctl" / "model" / "design.py").write_text(
+        "def f():\n    from ..attacks.iid import X\n    return X\n"
     )
-    (tmp_path / "dosctl" / "plant.py").write_text("import benchmarks.bench\n")
+    (tmp_path / "dosctl" / "model" / "plant.py").write_text("import benchmarks.bench\n")
     (tmp_path / "benchmarks" / "__init__.py").write_text("")
-    (tmp_path / "benchmarks" / "bench.py").write_text("import dosctl.design\n")
+    (tmp_path / "benchmarks" / "bench.py").write_text("import dosctl.model.design\n")
     bad = ir.violations(tmp_path)
     assert bad == [
-        "dosctl/design.py:2: core -> attacks (dosctl/attacks/iid.py)",
-        "dosctl/plant.py:1: core -> benchmarks (benchmarks/bench.py)",
+        "dosctl/model/design.py:2: model -> attacks (dosctl/attacks/iid.py)",
+        "dosctl/model/plant.py:1: model -> benchmarks (benchmarks/bench.py)",
     ]

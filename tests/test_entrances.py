@@ -33,6 +33,7 @@ from dosctl import (
     nonstationary_attack,
     simulate,
 )
+from dosctl.infra.sweep import sweep
 from dosctl.monitors import (
     CusumMonitor,
     EWMAMonitor,
@@ -43,7 +44,6 @@ from dosctl.monitors import (
 from dosctl.studies import defender_point, memory_gain_point, regime_point
 from dosctl.studies.fit import fit_point
 from dosctl.studies.random_plants import random_plant_point
-from dosctl.sweep import sweep
 
 # ----------------------------------------------------------------------------- the wrong values
 #: kind -> (value, error class, the message's ``found`` part as a regular expression)
@@ -228,8 +228,8 @@ def test_protocol_string_is_its_value() -> None:
     for p in dosctl.Protocol:
         assert str(p) == p.value == f"{p}"
     assert str(dosctl.Protocol.UDP) == "udp"
-    assert dosctl.protocols.as_protocol("UDP-like") is dosctl.Protocol.UDP
-    assert dosctl.protocols.as_protocol("tcp-LIKE") is dosctl.Protocol.TCP
+    assert dosctl.model.protocols.as_protocol("UDP-like") is dosctl.Protocol.UDP
+    assert dosctl.model.protocols.as_protocol("tcp-LIKE") is dosctl.Protocol.TCP
 
 
 def test_tables_write_the_protocol_value() -> None:

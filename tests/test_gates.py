@@ -141,8 +141,8 @@ def test_unknown_protocol() -> None:
     d = MPCDesign(plant(), 3, I2, I2, I2)
     with pytest.raises(ProtocolError, match="protocol must be 'tcp' or 'udp'.*found 'quic'"):
         d.gain("quic")
-    assert dosctl.protocols.as_protocol("TCP-like") is dosctl.Protocol.TCP
-    assert dosctl.protocols.as_protocol(" Udp ") is dosctl.Protocol.UDP
+    assert dosctl.model.protocols.as_protocol("TCP-like") is dosctl.Protocol.TCP
+    assert dosctl.model.protocols.as_protocol(" Udp ") is dosctl.Protocol.UDP
 
 
 def test_attack_argument() -> None:

@@ -25,7 +25,7 @@ from dosctl.attacks.iid import (
     scalar_attack_term,
 )
 from dosctl.attacks.policy import IIDPolicy
-from dosctl.detection import DetectionRegion
+from dosctl.monitors.detection import DetectionRegion
 
 from .helpers import random_design
 

@@ -112,7 +112,8 @@ def test_the_graph_sees_function_level_imports():
     assert "dosctl.paper.reproduce" in graph["dosctl.cli"]
     # loading a submodule runs its package's __init__ (an edge), but not one's own package's
     assert "dosctl.paper" in graph["dosctl.cli"]
-    assert "dosctl" not in graph["dosctl.sweep"]
+    assert "dosctl" not in graph["dosctl._validate"]
+    assert "dosctl.infra" not in graph["dosctl.infra.sweep"]
     assert "dosctl.boxqp" not in graph["dosctl.boxqp.repair"]
 
 

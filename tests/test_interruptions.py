@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from dosctl._io import TEMP_PATTERN, remove_stale_temporaries, write_text_atomic
 from dosctl.errors import InputError, JournalMismatchError, OutputError
-from dosctl.sweep import sweep
+from dosctl.infra._io import TEMP_PATTERN, remove_stale_temporaries, write_text_atomic
+from dosctl.infra.sweep import sweep
 
 from . import sweep_analyses as an
 
@@ -46,7 +46,7 @@ def test_killed_sweep_leaves_no_worker(tmp_path: Path, sig: signal.Signals) -> N
     pids = tmp_path / "pids"
     pids.mkdir()
     code = (
-        "from dosctl.sweep import sweep\n"
+        "from dosctl.infra.sweep import sweep\n"
         "from tests.interrupt_analyses import slow_pid\n"
         f"sweep(slow_pid, {{'a': [1, 2], 'pids': [{str(pids)!r}]}}, progress=False,"
         f" out={str(tmp_path / 'res.csv')!r})\n"

@@ -156,7 +156,7 @@ def test_star_import_and_named_import():
         ns = {}
         exec("from dosctl import *", ns)
         from dosctl import NetworkedPlant
-        from dosctl.plant import NetworkedPlant as home
+        from dosctl.model.plant import NetworkedPlant as home
         import dosctl
         print(json.dumps([sorted(k for k in ns if not k.startswith("__")),
                           NetworkedPlant is home]))
@@ -173,8 +173,8 @@ def test_plot_is_the_submodule_and_sweep_stays_the_function():
         plot = dosctl.plot
         import dosctl.plot
         import dosctl.studies  # imports the submodule dosctl.sweep
-        import dosctl.sweep
-        from dosctl.sweep import sweep
+        import dosctl.infra.sweep
+        from dosctl.infra.sweep import sweep
         print(json.dumps([plot is dosctl.plot, plot.__name__, dosctl.sweep is sweep,
                           isinstance(dosctl.sweep, types.FunctionType)]))
         """
@@ -188,7 +188,7 @@ def test_named_attacks_known_to_simulate_without_importing_the_attacks():
         """
         import json, sys
         import dosctl
-        from dosctl.closedloop import ATTACK_RESOLVERS, simulate
+        from dosctl.loop.closedloop import ATTACK_RESOLVERS, simulate
         before = ["dosctl.attacks" in sys.modules, sorted(ATTACK_RESOLVERS)]
         design = dosctl.load_system().designs["shared"]
         try:

@@ -15,7 +15,6 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from dosctl.detection import DetectionRegion
 from dosctl.errors import DimensionError, InputError
 from dosctl.monitors import (
     CusumMonitor,
@@ -24,6 +23,7 @@ from dosctl.monitors import (
     RunningMeanMonitor,
     WindowMonitor,
 )
+from dosctl.monitors.detection import DetectionRegion
 
 GRADIENT_MONITORS: dict[str, Callable[[], DeliveryMonitor]] = {
     "rm-shared": lambda: RunningMeanMonitor(0.7, 0.1, burn_in=2),

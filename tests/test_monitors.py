@@ -13,7 +13,6 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from dosctl.detection import DetectionRegion, alarm_probability
 from dosctl.errors import DimensionError, InputError, ProbabilityError
 from dosctl.monitors import (
     AlarmProbability,
@@ -26,6 +25,7 @@ from dosctl.monitors import (
     clopper_pearson,
     lattice_denominator,
 )
+from dosctl.monitors.detection import DetectionRegion, alarm_probability
 
 # ---------------------------------------------------------------------- monitors under test
 EXACT_MONITORS: dict[str, Callable[[], DeliveryMonitor]] = {

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 import dosctl
-from dosctl._io import LOCK_SUFFIX, output_lock
 from dosctl.errors import OutputError
+from dosctl.infra._io import LOCK_SUFFIX, output_lock
 
 
 @pytest.fixture
@@ -131,6 +131,6 @@ def test_out_where_nothing_can_be_created_is_refused_before_work() -> None:
     with pytest.raises(OutputError, match="out must be in a writable folder; found /proc"):
         dosctl.sweep(_point, {"x": [1]}, executor="serial", out="/proc/x.csv", progress=False)
     with pytest.raises(OutputError, match="out must be a writable folder; cannot write in /proc"):
-        from dosctl._io import prepare_output_folder
+        from dosctl.infra._io import prepare_output_folder
 
         prepare_output_folder("/proc")

@@ -8,8 +8,8 @@ import pytest
 
 from dosctl import load_system
 from dosctl.attacks.iid import scalar_attack_term
+from dosctl.infra.tables import format_table
 from dosctl.paper.notebook import direct_term, num, show, table
-from dosctl.tables import format_table
 
 
 def test_num_fixed_decimals_without_negative_zero() -> None:

@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 
 import dosctl.paper.reproduce as rp
-from dosctl._io import TEMP_PATTERN, sha256_file
 from dosctl.cli import main
-from dosctl.config import load_system
 from dosctl.errors import InputError, OutputError
+from dosctl.infra._io import TEMP_PATTERN, sha256_file
+from dosctl.infra.config import load_system
 
 ROOT = Path(__file__).resolve().parents[1]
 

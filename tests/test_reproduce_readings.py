@@ -11,9 +11,9 @@ import pytest
 
 from dosctl.attacks.policy import NonStationaryPolicy
 from dosctl.cli import main
-from dosctl.closedloop import simulate
-from dosctl.config import load_system
 from dosctl.errors import InputError
+from dosctl.infra.config import load_system
+from dosctl.loop.closedloop import simulate
 from dosctl.monitors import RunningMeanMonitor
 from dosctl.paper.reproduce import (
     DETECTION_BURN_IN,

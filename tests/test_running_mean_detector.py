@@ -1,6 +1,6 @@
 """The paper's detector is one class: RunningMeanMonitor's numbers are the old Monitor's.
 
-``dosctl.detection.Monitor`` (with its own alarm recursion) was folded into
+``dosctl.monitors.detection.Monitor`` (with its own alarm recursion) was folded into
 :class:`dosctl.monitors.RunningMeanMonitor`.  These tests hold the new class to (1) every
 delivery sequence enumerated for small runs, with the alarm rule in exact rational arithmetic,
 and (2) the old dynamic programme, kept here verbatim as the reference, bit for bit.

@@ -27,10 +27,10 @@ from dosctl import (
     simulate,
 )
 from dosctl.cli import main
-from dosctl.closedloop import _simulate_loop
 from dosctl.errors import InputError, RegionDimensionError, RegionError
+from dosctl.loop.closedloop import _simulate_loop
+from dosctl.model.random_systems import draw_plant
 from dosctl.monitors.spec import monitor_label, parse_monitor_spec
-from dosctl.random_systems import draw_plant
 from dosctl.studies.defender import ALL_MONITORS, make_monitor
 
 CFG = load_system()

@@ -21,7 +21,7 @@ from dosctl import (
 )
 from dosctl import studies as st
 from dosctl.attacks.iid import scalar_attack_term
-from dosctl.sweep import sweep, sweep_points
+from dosctl.infra.sweep import sweep, sweep_points
 
 from .helpers import random_design
 

@@ -7,7 +7,7 @@ import pytest
 
 from dosctl import InputError
 from dosctl import studies as st
-from dosctl.random_systems import draw_design, draw_system, is_gated, reachable_system
+from dosctl.model.random_systems import draw_design, draw_system, is_gated, reachable_system
 
 
 def test_every_study_is_one_description_run_by_run_study() -> None:

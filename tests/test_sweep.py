@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from dosctl.errors import InputError
-from dosctl.sweep import point_seed, sweep, sweep_points
+from dosctl.infra.sweep import point_seed, sweep, sweep_points
 
 from . import sweep_analyses as an
 

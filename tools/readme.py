@@ -18,8 +18,8 @@ from typing import Any
 
 import pandas as pd
 
-from dosctl.protocols import as_protocol
-from dosctl.tables import format_markdown
+from dosctl.infra.tables import format_markdown
+from dosctl.model.protocols import as_protocol
 
 __all__ = [
     "BLOCKS",
@@ -74,9 +74,9 @@ def errata_block() -> str:
 
 def findings_block() -> str:
     """Numbers quoted in "What was found beyond the paper", computed on the paper system."""
-    from dosctl.config import load_system
-    from dosctl.detection import alarm_probability, false_alarm_probability
-    from dosctl.moments import critical_delivery
+    from dosctl.infra.config import load_system
+    from dosctl.loop.moments import critical_delivery
+    from dosctl.monitors.detection import alarm_probability, false_alarm_probability
 
     cfg = load_system()
     region = cfg.region("shared")
@@ -341,7 +341,7 @@ def render(text: str, blocks: dict[str, str]) -> str:
 
 def main() -> None:
     """Rewrite README.md in the current folder (atomically)."""
-    from dosctl._io import write_text_atomic
+    from dosctl.infra._io import write_text_atomic
 
     path = Path("README.md")
     text = render(path.read_text(encoding="utf-8"), {k: f() for k, f in BLOCKS.items()})

@@ -40,7 +40,7 @@ def _root(docs: Path) -> Path:
 
 
 def _md_table(df: pd.DataFrame) -> str:
-    from dosctl.tables import format_markdown
+    from dosctl.infra.tables import format_markdown
 
     return format_markdown(df)
 
@@ -326,15 +326,15 @@ def benchmarks_page(out: Path, root: Path) -> None:
 
 
 def own_system_page(out: Path) -> None:
-    """The system-file reference from ``dosctl.config.schema_rows()`` and ``template()``."""
-    from dosctl import config
+    """The system-file reference from ``dosctl.infra.config.schema_rows()`` and ``template()``."""
+    from dosctl.infra import config
 
     rows_fn: Callable[[], list[dict[str, Any]]] | None = getattr(config, "schema_rows", None)
     template_fn: Callable[[], str] | None = getattr(config, "template", None)
     if rows_fn is None or template_fn is None:
         _write(out / "own_system.md",
-               "The schema is not available in this version: `dosctl.config.schema_rows()` "
-               "and `dosctl.config.template()` are missing.\n")
+               "The schema is not available in this version: `dosctl.infra.config.schema_rows()` "
+               "and `dosctl.infra.config.template()` are missing.\n")
         return
     df = pd.DataFrame(rows_fn())
     cols = ["table", "key", "type", "required", "default", "description"]
@@ -346,7 +346,7 @@ def own_system_page(out: Path) -> None:
         "",
         "### A commented template",
         "",
-        "The text of `dosctl.config.template()`, ready to edit:",
+        "The text of `dosctl.infra.config.template()`, ready to edit:",
         "",
         "```toml",
         template_fn().rstrip("\n"),
@@ -513,7 +513,7 @@ def _public_name(dotted: str) -> str | None:
 def missing_reference(app: Any, env: Any, node: Any, contnode: Any) -> Any:
     """Resolve a Python reference written with the defining module's name.
 
-    Docstrings say :func:`dosctl.detection.alarm_probability` or :func:`second_moment_operator`
+    Docstrings say :func:`dosctl.alarm_probability` or :func:`second_moment_operator`
     (relative to their own module); the site documents each object once, under its public
     name.  A reference to an object that exists but is not public is shown as plain code;
     a reference to a name that does not exist keeps its warning (and fails the build).

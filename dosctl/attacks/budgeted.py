@@ -61,12 +61,12 @@ from tqdm import tqdm
 
 from .._validate import FloatArray, as_int
 from ..boxqp.solve import _single_thread_blas
-from ..design import MPCDesign
-from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
 from ..monitors import AlarmProbability, DeliveryMonitor
 from ..monitors.base import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS
-from ..protocols import Protocol
+from ..monitors.detection import DetectionRegion, check_region
 from .budget.alarm import AlarmModel
 from .budget.cost import CostModel
 from .budget.schedule import search_schedule

@@ -46,9 +46,9 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validate import FloatArray, as_float_array, as_vector, ensure_instance
-from ..design import AttackQuadratic, MPCDesign
 from ..errors import InputError
-from ..protocols import Protocol, as_protocol
+from ..model.design import AttackQuadratic, MPCDesign
+from ..model.protocols import Protocol, as_protocol
 
 __all__ = [
     "CURVATURE_RTOL",

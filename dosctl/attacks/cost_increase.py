@@ -46,9 +46,9 @@ import numpy as np
 import pandas as pd
 
 from .._validate import FloatArray, as_float, ensure_instance
-from ..design import MPCDesign, parse_design_protocol
 from ..errors import InputError
-from ..protocols import Protocol, as_protocol
+from ..model.design import MPCDesign, parse_design_protocol
+from ..model.protocols import Protocol, as_protocol
 from .iid import scalar_attack_term
 
 __all__ = [

@@ -10,7 +10,7 @@ undetected.
 
 This module replaces the mean constraint by the **exact probability of an alarm** by step
 ``steps`` under IID deliveries with means ``alpha``
-(:func:`dosctl.detection.alarm_probability`, dynamic programming over delivery counts), and
+(:func:`dosctl.alarm_probability`, dynamic programming over delivery counts), and
 maximises the paper's expected horizon cost (:meth:`dosctl.MPCDesign.expected_cost`: labels
 ``eq11``/``eq:basic`` for UDP-like, ``eq:31`` for TCP-like) over IID attacks:
 
@@ -31,13 +31,13 @@ probability depends on its own mean only.  Under IID deliveries it is an explici
 that mean, :math:`P_i(\alpha_i) = \sum_{(k, c)} N_{k,c}\,\alpha_i^c (1-\alpha_i)^{k-c}` with
 :math:`N_{k,c}` the number of count paths that first leave the integer bounds at step ``k``
 with count ``c`` (a few terms per step, computed once by the recursion of
-:func:`~dosctl.detection.alarm_probability` on the same bounds; agreement to ``1e-15`` is
+:func:`~dosctl.alarm_probability` on the same bounds; agreement to ``1e-15`` is
 tested).  It is tabulated on a grid of each ``alpha_i`` (``grid`` equispaced points on
 ``[0, 1]`` plus the nominal mean ``mu_i``).
 
 *Grid search.*  The product grid (``m <= 3``) is searched exhaustively: combined alarm
 probability ``-expm1(sum_i log1p(-P_i))`` (the formula of
-:func:`~dosctl.detection.alarm_probability`) and the expected cost, a quadratic in ``alpha``
+:func:`~dosctl.alarm_probability`) and the expected cost, a quadratic in ``alpha``
 (:meth:`dosctl.MPCDesign.attack_quadratic` reduced to ``alpha``), on every grid point.  The
 best feasible point is **exactly** the optimum over the grid (``refine=False`` returns it).
 
@@ -73,7 +73,7 @@ run is examined); only the interval guarantee is lost.
 ``alarm <= limit`` on the per-channel probabilities combined as
 ``-expm1(sum_i log1p(-P_i))``; with ``relative=True`` the false-alarm probability in the limit
 is combined the same way, so the nominal means are always feasible.  The attack returned is
-re-checked with :func:`~dosctl.detection.alarm_probability` on the full region, which combines
+re-checked with :func:`~dosctl.alarm_probability` on the full region, which combines
 the channels inside one call and can differ in the last bits: it is declared feasible when
 that probability is at most the limit plus :data:`ALARM_TOL` (``1e-12``).  The tolerance is
 never used to move the attack: the search itself is strict.  If no grid point meets the
@@ -100,11 +100,11 @@ import numpy as np
 import pandas as pd
 
 from .._validate import FloatArray, ensure_instance
-from ..design import MPCDesign
-from ..detection import DetectionRegion, EpsilonSchedule, check_region
 from ..errors import InputError
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
 from ..monitors import RunningMeanMonitor
-from ..protocols import Protocol
+from ..monitors.detection import DetectionRegion, EpsilonSchedule, check_region
 from .budget.grid import grid_search
 from .budget.horizon import MAX_CHANNELS, MAX_GRID_POINTS, AlarmBudgetProblem
 from .budget.polynomial import combine, log_survival
@@ -157,9 +157,9 @@ class DetectionAwareAttack(Attack):
         Operator's protocol.
     alarm_probability : float
         Exact probability that the monitor of ``eq:region`` has alarmed by step ``steps``
-        under the attack (:func:`dosctl.detection.alarm_probability`, full region).
+        under the attack (:func:`dosctl.alarm_probability`, full region).
     false_alarm_probability : float
-        The same at the nominal means (:func:`dosctl.detection.false_alarm_probability`).
+        The same at the nominal means (:func:`dosctl.false_alarm_probability`).
     budget : float
         The budget ``delta`` in ``[0, 1]``.
     relative : bool

@@ -17,9 +17,9 @@ import numpy as np
 
 from .._validate import FloatArray
 from ..boxqp import maximize_box_qp
-from ..design import AttackQuadratic, MPCDesign
-from ..detection import DetectionRegion
-from ..protocols import Protocol, as_protocol
+from ..model.design import AttackQuadratic, MPCDesign
+from ..model.protocols import Protocol, as_protocol
+from ..monitors.detection import DetectionRegion
 from .nonstationary import step_bounds
 
 __all__ = ["best_attacks", "exact_attack_quadratic"]

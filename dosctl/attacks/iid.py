@@ -37,10 +37,10 @@ from .._validate import FloatArray
 from ..boxqp import BoxQPResult, maximize_box_qp
 from ..boxqp.concave import kkt_violation
 from ..boxqp.enumeration import enumerate_faces
-from ..design import AttackQuadratic, MPCDesign
-from ..detection import DetectionRegion
 from ..errors import DimensionError, InputError, SolverError
-from ..protocols import Protocol
+from ..model.design import AttackQuadratic, MPCDesign
+from ..model.protocols import Protocol
+from ..monitors.detection import DetectionRegion
 from .closed_forms import (
     CURVATURE_RTOL,
     Curvature,

@@ -1,6 +1,6 @@
 """The named closed-loop attacks ``"iid"`` and ``"nonstationary"`` of :func:`dosctl.simulate`.
 
-Importing this module registers both in :data:`dosctl.closedloop.ATTACK_RESOLVERS`; ``import
+Importing this module registers both in :data:`dosctl.loop.closedloop.ATTACK_RESOLVERS`; ``import
 dosctl`` has :func:`dosctl.simulate` import it the first time it meets a name it
 does not know, so every caller of simulate knows them.
 """
@@ -13,11 +13,11 @@ from typing import Any
 import numpy as np
 
 from .._validate import FloatArray, as_vector
-from ..closedloop import ATTACK_RESOLVERS
-from ..design import MPCDesign, parse_design_protocol
-from ..detection import DetectionRegion, check_region
 from ..errors import InputError
-from ..protocols import Protocol
+from ..loop.closedloop import ATTACK_RESOLVERS
+from ..model.design import MPCDesign, parse_design_protocol
+from ..model.protocols import Protocol
+from ..monitors.detection import DetectionRegion, check_region
 from .iid import _iid
 from .policy import NonStationaryPolicy
 
@@ -52,7 +52,7 @@ def iid_delivery(
         ``"tcp"`` or ``"udp"``.
     region : DetectionRegion
         The safe region, centred at the plant's nominal delivery
-        (:func:`dosctl.detection.check_region`).
+        (:func:`dosctl.check_region`).
     x : array_like (n,), optional
         State the attack is solved at; ``None`` takes the plant's ``x_mean``.
     """

@@ -54,9 +54,9 @@ from .._validate import (
     as_int,
 )
 from ..boxqp import BoxQPResult, maximize_box_qp, maximize_polytope_qp
-from ..design import MPCDesign
-from ..detection import DetectionRegion
-from ..protocols import Protocol
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
+from ..monitors.detection import DetectionRegion
 from .problem import READINGS, AttackProblem, RegionConstraint, check_reading, register
 from .readings import _step_bounds, _window_bounds, least_violation, reading_rows, step_bounds
 from .result import Attack
@@ -264,7 +264,7 @@ def nonstationary_attack(
     InputError, DimensionError
         Bad arguments (an unknown ``constraint``, a bad or misplaced ``burn_in``, ...).
     RegionError, RegionDimensionError
-        A region that does not fit the plant's channel (:func:`dosctl.detection.check_region`).
+        A region that does not fit the plant's channel (:func:`dosctl.check_region`).
     """
     problem = AttackProblem(design, protocol, x, RegionConstraint(region, constraint, burn_in),
                             state_name="x")

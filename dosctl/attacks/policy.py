@@ -8,7 +8,7 @@ for the current state; :class:`NonStationaryPolicy` the first step of the optima
 non-stationary schedule (Section VI), under any reading of the detection region, with the
 realised deliveries as history.  Both cache answers by the state's direction
 (:mod:`~dosctl.attacks._direction_cache`) and take the
-:data:`dosctl.closedloop.AttackPolicy` form through ``closed_loop``.
+:data:`dosctl.loop.closedloop.AttackPolicy` form through ``closed_loop``.
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ from .._validate import (
     as_vector,
     ensure_instance,
 )
-from ..design import MPCDesign, parse_design_protocol
-from ..detection import DetectionRegion, check_region
 from ..errors import DimensionError, InputError
-from ..protocols import Protocol, as_protocol
+from ..model.design import MPCDesign, parse_design_protocol
+from ..model.protocols import Protocol, as_protocol
+from ..monitors.detection import DetectionRegion, check_region
 from ._direction_cache import DirectionCache
 from .iid import IIDAttack, _iid, iid_attack
 from .nonstationary import NonStationaryAttack, _nonstationary_attack
@@ -116,7 +116,7 @@ class IIDPolicy:
         )
 
     def closed_loop(self, k: int, X: Any) -> FloatArray:
-        """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``."""
+        """As an :data:`~dosctl.loop.closedloop.AttackPolicy`: ``(R, m)`` means for ``(R, n)``."""
         return np.vstack([self(row) for row in np.atleast_2d(as_float_array("X", X))])
 
     def __repr__(self) -> str:
@@ -443,7 +443,7 @@ class NonStationaryPolicy:
             )
 
     def closed_loop(self, k: int, X: Any, delivered: Any = None) -> FloatArray:
-        """:data:`dosctl.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``.
+        """:data:`dosctl.loop.closedloop.AttackPolicy` form: means ``(R, m)`` for states ``(R, n)``.
 
         ``delivered`` (``(R, k, m)`` booleans, the realised deliveries of steps ``0..k-1``)
         is what :func:`dosctl.simulate` passes to a policy that accepts it; ``"per-step"``

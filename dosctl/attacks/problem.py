@@ -28,11 +28,11 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Self, TypeVar
 
 from .._validate import FloatArray, as_int, as_probability, as_vector, ensure_instance
-from ..design import MPCDesign
-from ..detection import DetectionRegion, check_region
 from ..errors import InputError, RegionDimensionError
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol, as_protocol
 from ..monitors import DeliveryMonitor, RunningMeanMonitor
-from ..protocols import Protocol, as_protocol
+from ..monitors.detection import DetectionRegion, check_region
 from .result import Attack
 
 __all__ = [
@@ -107,7 +107,7 @@ def check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor:
         ``DimensionError``).
     RegionError
         A monitor centred elsewhere than the plant's nominal delivery (a running-mean
-        monitor: its region, :func:`dosctl.detection.check_region`).
+        monitor: its region, :func:`dosctl.check_region`).
     """
     if not isinstance(monitor, DeliveryMonitor):
         raise InputError(
@@ -171,7 +171,7 @@ class RegionConstraint(Constraint):
     burn_in: int = 0
 
     def check(self, design: MPCDesign) -> Self:
-        """Region fitted to the channel (:func:`dosctl.detection.check_region`), reading parsed."""
+        """Region fitted to the channel (:func:`dosctl.check_region`), reading parsed."""
         reg = check_region(self.region, design.plant.channel)
         reading, burn_in = check_reading(self.reading, self.burn_in)
         return replace(self, region=reg, reading=reading, burn_in=burn_in)
@@ -220,7 +220,7 @@ class AttackProblem:
     design : MPCDesign
         The operator's design; its plant fixes the channel model.
     protocol : Protocol or str
-        ``"udp"`` or ``"tcp"`` (parsed once, :func:`dosctl.protocols.as_protocol`).
+        ``"udp"`` or ``"tcp"`` (parsed once, :func:`dosctl.model.protocols.as_protocol`).
     x0 : array_like (n,) or None
         The state the cost starts from; ``None`` takes the plant's initial-state
         distribution.

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from .._validate import FloatArray, as_int, as_vector, ensure_instance
-from ..design import MPCDesign
-from ..detection import DetectionRegion, check_region
+from ..model.design import MPCDesign
+from ..monitors.detection import DetectionRegion, check_region
 from .problem import check_reading
 
 __all__ = ["VIOLATION_MARGIN", "least_violation", "reading_rows", "step_bounds"]
@@ -24,7 +24,7 @@ __all__ = ["VIOLATION_MARGIN", "least_violation", "reading_rows", "step_bounds"]
 def step_bounds(design: MPCDesign, region: DetectionRegion) -> tuple[FloatArray, FloatArray]:
     """Per-step bounds of the attack variables: ``(m,)`` (independent) or ``(1,)`` (shared).
 
-    The region must fit the plant (:func:`dosctl.detection.check_region`): a 1-D region on a
+    The region must fit the plant (:func:`dosctl.check_region`): a 1-D region on a
     shared channel, an ``m``-channel region on independent channels, centred at the nominal
     delivery.
 

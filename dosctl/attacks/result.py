@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from .._validate import FloatArray
-from ..protocols import Protocol
+from ..model.protocols import Protocol
 
 __all__ = ["RESULT_COLUMNS", "Attack", "delivery_cell", "uncertified"]
 

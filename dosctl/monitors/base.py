@@ -5,7 +5,7 @@ A *delivery monitor* watches the 0/1 delivery indicators ``V_k`` of the actuatio
 departs from the nominal delivery means ``mu`` (the operator's side of the paper's Section
 "Monitoring of Packet Losses and Attack Detection", label ``eq:region``).
 
-Channel models follow :class:`dosctl.region.DetectionRegion`: a float ``mu`` is **one shared
+Channel models follow :class:`dosctl.DetectionRegion`: a float ``mu`` is **one shared
 channel** (one draw per step gates every input, the monitor has one statistic), a sequence
 ``(mu_1, ..., mu_m)`` is ``m`` independent channels, each with its own statistic.  An alarm of a
 multi-channel monitor is the union of its per-channel alarms; under independent deliveries
@@ -48,7 +48,6 @@ from .._validate import (
     check_probabilities,
 )
 from ..errors import DimensionError, InputError, RegionError
-from ..region import REGION_CENTRE_ATOL, DetectionRegion, channel_of, check_channel_model
 from .estimate import (
     DEFAULT_CONFIDENCE,
     DEFAULT_REALIZATIONS,
@@ -56,6 +55,7 @@ from .estimate import (
     bernoulli_deliveries,
     monte_carlo_result,
 )
+from .region import REGION_CENTRE_ATOL, DetectionRegion, channel_of, check_channel_model
 
 # the Monte Carlo defaults are those of dosctl.monitors.estimate (also imported from here)
 __all__ = ["DEFAULT_CONFIDENCE", "DEFAULT_REALIZATIONS", "DeliveryMonitor"]
@@ -274,7 +274,7 @@ class DeliveryMonitor(ABC):
         ------
         RegionError
             A shared-channel monitor on independent channels or vice versa, or nominal means
-            other than the plant's (beyond :data:`dosctl.region.REGION_CENTRE_ATOL`).
+            other than the plant's (beyond :data:`dosctl.monitors.region.REGION_CENTRE_ATOL`).
         RegionDimensionError
             An independent-channel monitor with a number of channels other than ``m``.
         """

@@ -38,8 +38,8 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_float, as_int
-from ..region import COUNT_TOL
 from .base import BoolArray, DeliveryMonitor, IntArray
+from .region import COUNT_TOL
 
 __all__ = ["CusumMonitor", "lattice_denominator"]
 

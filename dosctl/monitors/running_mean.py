@@ -6,7 +6,7 @@ estimates the delivery mean of every actuation channel by the running average
 .. math:: \hat\mu_{i,k} = \frac1k \sum_{j=1}^k (V_j)_{i,i}
 
 (``V = 1`` means *delivered*) and declares an attack at step ``k`` when
-:math:`\widehat M_k \notin C(M, L_k)`, the region of :class:`dosctl.region.DetectionRegion`
+:math:`\widehat M_k \notin C(M, L_k)`, the region of :class:`dosctl.DetectionRegion`
 with half-widths ``L_k`` (constant, or the time-varying schedule the paper allows), tested at
 the steps ``k > burn_in``.  :class:`RunningMeanMonitor` is that test behind the
 :class:`~dosctl.monitors.DeliveryMonitor` interface: ``update`` / ``run`` on deliveries, the
@@ -28,8 +28,8 @@ stationary region is the intersection of the regions actually tested,
 **One alarm recursion.** Every exact probability of the monitor (cumulative, final, and the
 survival behind the gradient) is :func:`_count_chain`, the dynamic programme over delivery
 counts, on the integer bounds of :meth:`RunningMeanMonitor.count_bounds` (the comparison of
-:mod:`dosctl.region`); ``update`` and ``run`` use the same bounds, so the simulated monitor and
-the dynamic programme agree on every sequence.
+:mod:`dosctl.monitors.region`); ``update`` and ``run`` use the same bounds, so the simulated
+monitor and the dynamic programme agree on every sequence.
 """
 
 from __future__ import annotations
@@ -42,8 +42,8 @@ from numpy.typing import ArrayLike
 
 from .._validate import FloatArray, as_float_array, as_int
 from ..errors import DimensionError, InputError
-from ..region import COUNT_TOL, DetectionRegion, EpsilonSchedule
 from .base import BoolArray, DeliveryMonitor, IntArray
+from .region import COUNT_TOL, DetectionRegion, EpsilonSchedule
 
 __all__ = ["RunningMeanMonitor"]
 
@@ -113,7 +113,7 @@ class RunningMeanMonitor(DeliveryMonitor):
         Nominal delivery means ``mu`` (float: shared channel), or the region ``C(M, L)``.
     threshold : float, optional
         Half-width ``eps >= 0`` (times ``scale``); ``None`` takes the region's ``epsilon``
-        (``nominal`` must then be a :class:`~dosctl.region.DetectionRegion`; per-channel
+        (``nominal`` must then be a :class:`~dosctl.DetectionRegion`; per-channel
         half-widths are kept as they are, and :attr:`threshold` is their largest).
     burn_in : int, optional
         No test for ``k <= burn_in`` (default 0; the test as printed alarms at ``k = 1``, see
@@ -296,8 +296,8 @@ class RunningMeanMonitor(DeliveryMonitor):
             The test passes at step ``k`` iff ``lo[k-1] <= c_k <= hi[k-1]`` for the delivery
             counts ``c_k = k hat mu_k`` of every channel:
             ``lo = ceil(k lo_k - tol_k)``, ``hi = floor(k hi_k + tol_k)``,
-            ``tol_k = COUNT_TOL * k`` (:mod:`dosctl.region`).  Steps ``k <= burn_in`` get the
-            vacuous bounds ``[0, k]``.
+            ``tol_k = COUNT_TOL * k`` (:mod:`dosctl.monitors.region`).  Steps ``k <= burn_in``
+            get the vacuous bounds ``[0, k]``.
         """
         eps = self.epsilon_table(steps)
         lo_f, hi_f = self._region.bounds_for(eps)

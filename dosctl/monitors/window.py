@@ -5,7 +5,7 @@ The statistic of channel ``i`` at step ``k >= w`` is
 :math:`|\bar V_{i,k} - \mu_i| > h`.  **Rule for the first ``w - 1`` steps: no test** (the window
 is not full; a partial window would be the running mean, with its start-up false alarms).
 
-Like :mod:`dosctl.region` the comparison is on the integer window count
+Like :mod:`dosctl.monitors.region` the comparison is on the integer window count
 :math:`s_k = w \bar V_{i,k}`: the test passes iff ``lo <= s_k <= hi`` with
 ``lo = ceil(w (mu - h) - tol)``, ``hi = floor(w (mu + h) + tol)``, ``tol = COUNT_TOL * w``,
 so that a count sitting on the boundary is inside in the simulation and in the exact
@@ -26,8 +26,8 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_int
-from ..region import COUNT_TOL
 from .base import BoolArray, DeliveryMonitor, IntArray
+from .region import COUNT_TOL
 
 __all__ = ["WindowMonitor"]
 

@@ -8,12 +8,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from ..protocols import as_protocol
+from ..model.protocols import as_protocol
 from .section7 import PAPER_TERMINAL_COSTS
 from .settings import ATTACKS
 
 if TYPE_CHECKING:
-    from ..closedloop import Simulation
+    from ..loop.closedloop import Simulation
 
 __all__ = ["CLAIMS_LEVEL", "VERDICTS", "claims_table"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .._io import save_figure_atomic
+from ..infra._io import save_figure_atomic
 from .settings import ATTACKS
 
 if TYPE_CHECKING:

@@ -22,12 +22,12 @@ import control
 import numpy as np
 
 from .._validate import FloatArray, as_vector
-from ..channel import Channel
-from ..config import load_system
-from ..design import MPCDesign
 from ..errors import InputError
-from ..plant import NetworkedPlant
-from ..protocols import Protocol, as_protocol
+from ..infra.config import load_system
+from ..model.channel import Channel
+from ..model.design import MPCDesign
+from ..model.plant import NetworkedPlant
+from ..model.protocols import Protocol, as_protocol
 
 __all__ = ["FIXTURES", "Printed", "fixture_design", "paper_variant", "printed", "search_system"]
 
@@ -61,7 +61,7 @@ def search_system(seed: int) -> tuple[FloatArray, FloatArray]:
     """The ``(A, B)`` the fixture search draws from ``seed`` (2 states, 2 inputs).
 
     ``A = round(0.7 * normal, 1)``, ``B = round(normal, 1)`` from
-    ``numpy.random.default_rng(seed)`` (:func:`dosctl.random_systems.draw_system`); the pair
+    ``numpy.random.default_rng(seed)`` (:func:`dosctl.model.random_systems.draw_system`); the pair
     is not gated (a search skips the seeds whose plant fails a gate).
 
     Parameters
@@ -73,7 +73,7 @@ def search_system(seed: int) -> tuple[FloatArray, FloatArray]:
     -------
     A, B : ndarray
     """
-    from ..random_systems import draw_system
+    from ..model.random_systems import draw_system
 
     return draw_system(np.random.default_rng(seed), 2, 2, scale=0.7, decimals=1)
 

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .._io import sha256_file, write_text_atomic
+from ..infra._io import sha256_file, write_text_atomic
 
 __all__ = ["MANIFEST_FORMAT"]
 

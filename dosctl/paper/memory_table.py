@@ -22,12 +22,12 @@ import numpy as np
 from ..attacks.budgeted import budgeted_attack
 from ..attacks.nonstationary import nonstationary_attack
 from ..attacks.policy import NonStationaryPolicy
-from ..closedloop import Simulation, simulate
-from ..design import MPCDesign
-from ..detection import DetectionRegion, alarm_probability
-from ..moments import expected_closed_loop_cost
+from ..loop.closedloop import Simulation, simulate
+from ..loop.moments import expected_closed_loop_cost
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
 from ..monitors import RunningMeanMonitor
-from ..protocols import Protocol
+from ..monitors.detection import DetectionRegion, alarm_probability
 from .section7 import PAPER_TERMINAL_COSTS
 from .settings import (
     DETECTION_BURN_IN,

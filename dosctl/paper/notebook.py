@@ -1,7 +1,7 @@
 """Helpers of the notebooks: fixed-precision numbers and tables, and the direct attack term.
 
 Every table a notebook prints goes through :func:`show` (the one table formatter,
-:func:`dosctl.tables.format_table`), every number through :func:`num`, so that the outputs
+:func:`dosctl.infra.tables.format_table`), every number through :func:`num`, so that the outputs
 nbval compares are the same text on every machine: rounding noise near zero prints as
 ``0.0000``, never ``-0.0000``.
 """
@@ -15,9 +15,9 @@ import numpy as np
 import pandas as pd
 
 from .._validate import FloatArray
-from ..design import MPCDesign
-from ..protocols import Protocol
-from ..tables import DIGITS, format_html, format_table
+from ..infra.tables import DIGITS, format_html, format_table
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
 
 __all__ = ["direct_term", "num", "show", "table"]
 
@@ -30,7 +30,7 @@ def num(v: Any, digits: int = DIGITS) -> str:
     v : float
         The number.
     digits : int, optional
-        Decimals (default :data:`dosctl.tables.DIGITS`, 4).
+        Decimals (default :data:`dosctl.infra.tables.DIGITS`, 4).
     """
     s = f"{float(v):.{digits}f}"
     return s[1:] if s.startswith("-") and float(s) == 0.0 else s
@@ -45,7 +45,7 @@ def _unsigned_zero(v: Any, digits: int) -> Any:
 def table(
     df: pd.DataFrame, digits: int = DIGITS, na_rep: str | None = None, *, index: bool = False
 ) -> str:
-    """A table as the notebooks print it: :func:`dosctl.tables.format_table` at ``digits``.
+    """A table as the notebooks print it: :func:`dosctl.infra.tables.format_table` at ``digits``.
 
     No index unless ``index`` (then it becomes the first column, its header the index name);
     float cells that round to zero lose their sign.
@@ -57,7 +57,7 @@ def table(
     digits : int, optional
         Decimals of float cells (default 4).
     na_rep : str, optional
-        Text of missing cells (default: as :func:`~dosctl.tables.format_table` prints them).
+        Text of missing cells (default: as :func:`~dosctl.infra.tables.format_table` prints them).
     index : bool, optional
         Show the index (row labels) as the first column (default ``False``).
     """

@@ -71,11 +71,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._io import output_lock, prepare_output_folder, sha256_file, write_text_atomic
 from .._signals import interrupt_reason, terminate_as_interrupt
 from .._validate import as_int
-from ..config import SystemConfig, load_system
-from ..tables import format_table
+from ..infra._io import output_lock, prepare_output_folder, sha256_file, write_text_atomic
+from ..infra.config import SystemConfig, load_system
+from ..infra.tables import format_table
 from .claims import claims_table
 from .figures import _figures
 from .manifest import MANIFEST_FORMAT, _manifest, _now, _write_manifest

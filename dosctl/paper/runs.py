@@ -23,13 +23,13 @@ from .._validate import as_int
 from ..attacks.budgeted import BudgetedAttack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
-from ..closedloop import Simulation, simulate
-from ..config import SystemConfig, load_system
-from ..design import MPCDesign
-from ..detection import DetectionRegion, alarm_probability
-from ..moments import expected_closed_loop_cost
+from ..infra.config import SystemConfig, load_system
+from ..loop.closedloop import Simulation, simulate
+from ..loop.moments import expected_closed_loop_cost
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
 from ..monitors import RunningMeanMonitor
-from ..protocols import Protocol
+from ..monitors.detection import DetectionRegion, alarm_probability
 from .claims import claims_table
 from .memory_table import _memory_rows
 from .section7 import PAPER_TERMINAL_COSTS, paper_channels

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import SystemConfig
+from ..infra.config import SystemConfig
 
 __all__ = ["PAPER_A", "PAPER_B", "PAPER_CHANNELS", "PAPER_TERMINAL_COSTS", "paper_channels"]
 

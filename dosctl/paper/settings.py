@@ -8,7 +8,7 @@ claims, the figures and the printed output.
 
 from __future__ import annotations
 
-from ..protocols import Protocol
+from ..model.protocols import Protocol
 
 __all__ = [
     "ATTACKS",

@@ -1,4 +1,4 @@
-"""Parameter studies beyond the paper, each a :class:`Study` run by :func:`dosctl.sweep.sweep`.
+"""Parameter studies beyond the paper, each a :class:`Study` run by :func:`dosctl.sweep`.
 
 One module per study, over one description of a study (:mod:`dosctl.studies.study`: a point
 function, its default grid and its summary):
@@ -18,7 +18,7 @@ function, its default grid and its summary):
 * :mod:`~dosctl.studies.defender` — (e) the defender's frontier: monitors calibrated to a common
   false-alarm rate, the worst attack against each under an alarm budget, the recommended
   monitor, :data:`defender_study`;
-* the one seeded random-plant generator is :mod:`dosctl.random_systems` (core).
+* the one seeded random-plant generator is :mod:`dosctl.model.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
 values and returns a flat ``dict`` of plain values: one tidy row of a sweep. Every study is

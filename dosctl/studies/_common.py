@@ -10,7 +10,7 @@ import math
 
 import pandas as pd
 
-from ..config import SystemConfig, load_system
+from ..infra.config import SystemConfig, load_system
 
 
 @functools.lru_cache(maxsize=1)

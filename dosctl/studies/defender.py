@@ -20,7 +20,7 @@ because no free schedule was searched against it.  :func:`recommend_monitor` the
 only the monitors whose every searched family ran and names the others in ``not_compared``.
 
 One sweep point per (channel, protocol, monitor, false-alarm rate), :func:`defender_point`; the
-grid of :func:`defender_grid` runs through :func:`dosctl.sweep.sweep` (:data:`defender_study`),
+grid of :func:`defender_grid` runs through :func:`dosctl.sweep` (:data:`defender_study`),
 so a large grid runs on a process pool or dask.  Every Monte Carlo part (calibration of a
 monitor without an exact probability, the engine's Monte Carlo alarm probabilities, the
 probability that the paper's boundary IID attack is caught) is seeded by the point's seed: the
@@ -46,9 +46,9 @@ import pandas as pd
 
 from .._validate import as_bool, as_float, as_int, as_probability, as_rng
 from ..attacks.iid import iid_attack
-from ..config import SystemConfig, load_system
-from ..detection import DetectionRegion
 from ..errors import InputError
+from ..infra.config import SystemConfig, load_system
+from ..model.protocols import as_protocol
 from ..monitors import (
     CusumMonitor,
     DeliveryMonitor,
@@ -57,8 +57,8 @@ from ..monitors import (
     WindowMonitor,
     calibrate,
 )
+from ..monitors.detection import DetectionRegion
 from ..monitors.spec import monitor_label as _label
-from ..protocols import as_protocol
 from ._common import ok_rows, relative_gain
 from .study import Study
 
@@ -284,7 +284,7 @@ def defender_point(
     system : str, optional
         Path of a config file (default: the embedded paper system).
     seed : int, optional
-        Seed of every Monte Carlo part (given by :func:`dosctl.sweep.sweep`).
+        Seed of every Monte Carlo part (given by :func:`dosctl.sweep`).
 
     Returns
     -------

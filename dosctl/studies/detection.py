@@ -49,7 +49,7 @@ def detection_point(
     relative : bool, optional
         ``budget`` is relative to the nominal false-alarm probability.
     seed : int, optional
-        Accepted for :func:`dosctl.sweep.sweep` and unused: the point is deterministic.
+        Accepted for :func:`dosctl.sweep` and unused: the point is deterministic.
 
     Returns
     -------

@@ -48,7 +48,7 @@ Readings (:data:`FIT_READINGS`): ``"per-step"`` (Section VI as printed), ``"runn
 (the expected running mean in C at every monitored step after ``burn_in``), ``"horizon-mean"``.
 
 Cost: a per-step point is ``4 (T + 2)`` cheap solves and moment runs;
-:data:`fit_study` runs :func:`fit_grid` through :func:`dosctl.sweep.sweep`.
+:data:`fit_study` runs :func:`fit_grid` through :func:`dosctl.sweep`.
 """
 
 from __future__ import annotations
@@ -65,11 +65,11 @@ from scipy.optimize import nnls
 from .._validate import FloatArray, as_float, as_int
 from ..attacks.named import iid_delivery
 from ..attacks.nonstationary import nonstationary_attack
-from ..design import MPCDesign
-from ..detection import DetectionRegion
 from ..errors import InputError
-from ..moments import expected_closed_loop_cost
-from ..protocols import Protocol, as_protocol
+from ..loop.moments import expected_closed_loop_cost
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol, as_protocol
+from ..monitors.detection import DetectionRegion
 from ._common import ok_rows, paper_system
 from .study import Study
 
@@ -298,7 +298,7 @@ def fit_point(
     burn_in : int, optional
         Burn-in of the running-mean reading (default: the reproduction's monitor, 10).
     seed : int, optional
-        Accepted for :func:`dosctl.sweep.sweep` and unused: the point is exact.
+        Accepted for :func:`dosctl.sweep` and unused: the point is exact.
 
     Returns
     -------
@@ -524,7 +524,7 @@ def receding_check(
         receding_ci99_high``.
     """
     from ..attacks.named import nonstationary_closed_loop_policy
-    from ..closedloop import simulate
+    from ..loop.closedloop import simulate
 
     r = dict(row)
     reading = str(r["reading"])

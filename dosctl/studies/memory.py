@@ -23,12 +23,12 @@ import pandas as pd
 from .._validate import as_float, as_int, as_probability
 from ..attacks.exact import best_attacks, exact_attack_quadratic
 from ..attacks.nonstationary import nonstationary_attack
-from ..channel import Channel
-from ..design import MPCDesign
-from ..detection import DetectionRegion
 from ..errors import InputError
-from ..moments import expected_closed_loop_cost
-from ..protocols import Protocol, as_protocol
+from ..loop.moments import expected_closed_loop_cost
+from ..model.channel import Channel
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol, as_protocol
+from ..monitors.detection import DetectionRegion
 from ._common import ok_rows, paper_system, relative_gain
 from .study import Study
 
@@ -140,7 +140,7 @@ def memory_gain_point(
         Second channel of independent channels (default: equal to ``delivery``); ``0.01`` with
         ``delivery = 0.7`` is the paper's ``diag(0.7, 0.01)``.
     seed : int, optional
-        Accepted for :func:`dosctl.sweep.sweep` and unused: the point is deterministic.
+        Accepted for :func:`dosctl.sweep` and unused: the point is deterministic.
 
     Returns
     -------

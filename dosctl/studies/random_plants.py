@@ -18,12 +18,12 @@ import pandas as pd
 
 from .._validate import FloatArray, as_int
 from ..attacks.nonstationary import nonstationary_attack
-from ..design import MPCDesign
-from ..detection import DetectionRegion
 from ..errors import InputError
-from ..plant import NetworkedPlant
-from ..protocols import as_protocol
-from ..random_systems import reachable_system
+from ..model.design import MPCDesign
+from ..model.plant import NetworkedPlant
+from ..model.protocols import as_protocol
+from ..model.random_systems import reachable_system
+from ..monitors.detection import DetectionRegion
 from ._common import ok_rows, relative_gain
 from .memory import MEMORY_PAYS_RTOL, exact_gain
 from .regimes import classify_regime
@@ -53,7 +53,8 @@ def random_plant(
     Draws from ``numpy.random.default_rng(seed)``, in this order whatever ``shared`` is (so a
     seed gives the same plant, weights and means for both channel models): ``A`` (normal,
     rescaled to a spectral radius uniform in ``[0.5, 1.2]``) and ``B`` (normal), redrawn until
-    ``(A, B)`` is reachable and ``rank B = m`` (:func:`dosctl.random_systems.reachable_system`);
+    ``(A, B)`` is reachable and ``rank B = m``
+    (:func:`dosctl.model.random_systems.reachable_system`);
     per-step weights ``Omega = diag(10^U(-1, 1))`` (``n``), ``Psi = diag(10^U(-1, 1))``
     (``m``), ``Q = I``; channel deliveries ``U(0.3, 0.95)`` (``m``; a shared channel takes the
     first); ``eps ~ U(0.05, 0.25)``; the state, a uniform unit direction (the attack depends on
@@ -138,7 +139,7 @@ def random_plant_point(
 
     Notes
     -----
-    :func:`dosctl.sweep.sweep` replaces a grid column named ``seed`` by its own per-point seed;
+    :func:`dosctl.sweep` replaces a grid column named ``seed`` by its own per-point seed;
     sweep :func:`random_plant_sweep_point` (grid column ``plant_seed``) instead.
     """
     p = as_protocol(protocol)

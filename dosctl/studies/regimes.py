@@ -48,10 +48,10 @@ import pandas as pd
 
 from .._validate import as_float, as_int, as_probability
 from ..attacks.iid import iid_attack, scalar_attack_term
-from ..design import MPCDesign
-from ..detection import DetectionRegion
 from ..errors import InputError
-from ..protocols import as_protocol
+from ..model.design import MPCDesign
+from ..model.protocols import as_protocol
+from ..monitors.detection import DetectionRegion
 from ._common import ok_rows, paper_system, relative_gain
 from .study import Study
 
@@ -137,7 +137,7 @@ def regime_point(
     protocol : str
         ``"udp"`` or ``"tcp"``.
     seed : int, optional
-        Accepted for :func:`dosctl.sweep.sweep` and unused: the point is deterministic.
+        Accepted for :func:`dosctl.sweep` and unused: the point is deterministic.
 
     Returns
     -------

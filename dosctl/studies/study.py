@@ -3,7 +3,7 @@
 A :class:`Study` names a point function (module level, so picklable for process and dask
 executors; plain values in, one flat ``dict`` of plain values out: one tidy row), the factory
 of its default grid and, optionally, the reduction of its table to a small summary.
-:func:`run_study` evaluates it with :func:`dosctl.sweep.sweep`; a study is also callable with
+:func:`run_study` evaluates it with :func:`dosctl.sweep`; a study is also callable with
 the same arguments, which is how :data:`dosctl.studies.regime_study` and its siblings are used.
 """
 
@@ -18,11 +18,11 @@ from typing import Any
 import pandas as pd
 
 from ..errors import InputError
-from ..sweep import sweep
+from ..infra.sweep import sweep
 
 __all__ = ["Grid", "Study", "run_study"]
 
-#: A grid of :func:`dosctl.sweep.sweep`: axis name -> values (Cartesian product) or points.
+#: A grid of :func:`dosctl.sweep`: axis name -> values (Cartesian product) or points.
 Grid = Mapping[str, Sequence[Any]] | Iterable[Mapping[str, Any]]
 
 
@@ -61,13 +61,13 @@ class Study:
         Parameters
         ----------
         executor : Executor, "serial" or None
-            As for :func:`dosctl.sweep.sweep` (``None``: a local process pool).
+            As for :func:`dosctl.sweep` (``None``: a local process pool).
         grid : mapping or iterable of mappings, optional
             Points (default: the study's own grid).
         progress : bool or None, optional
             Progress bar (default off).
         out : path, optional
-            CSV output with a resumable journal (see :func:`dosctl.sweep.sweep`).
+            CSV output with a resumable journal (see :func:`dosctl.sweep`).
         seed : int, optional
             Base seed of the sweep.
 
@@ -112,13 +112,13 @@ def run_study(
     study : Study
         The study.
     executor : Executor, "serial" or None
-        As for :func:`dosctl.sweep.sweep` (``None``: a local process pool).
+        As for :func:`dosctl.sweep` (``None``: a local process pool).
     grid : mapping or iterable of mappings, optional
         Points (default: the study's own grid).
     progress : bool or None, optional
         Progress bar (default off).
     out : path, optional
-        CSV output with a resumable journal (see :func:`dosctl.sweep.sweep`).
+        CSV output with a resumable journal (see :func:`dosctl.sweep`).
     seed : int, optional
         Base seed of the sweep.
 

@@ -139,8 +139,8 @@ N = 3
 for label, A, B in [("reachable, rank B = 1 < m", [[0.0, 1.0], [1.0, 0.0]], [[1.0, 1.0], [0.0, 0.0]]),
                     ("unreachable, rank B = m = 1", np.eye(2), [[1.0], [0.0]])]:
     A, B = np.asarray(A), np.asarray(B)
-    _, Gam, _ = dosctl.design.prediction_matrices(A, B, N)
-    print(f"{label}: reachability rank {dosctl.plant.reachability_rank(A, B)} of 2, "
+    _, Gam, _ = dosctl.model.design.prediction_matrices(A, B, N)
+    print(f"{label}: reachability rank {dosctl.model.plant.reachability_rank(A, B)} of 2, "
           f"rank Gamma = {np.linalg.matrix_rank(Gam)} (Nm = {N * B.shape[1]}), "
           f"lambda_min(Delta_Gamma) = {num(np.linalg.eigvalsh(Gam.T @ Gam).min())}")
 # x != 0 with F x = 0: A = diag(0, 1), x = (1, 0) in the null space of A

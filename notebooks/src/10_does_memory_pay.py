@@ -41,7 +41,7 @@ import pandas as pd
 
 import dosctl
 from dosctl.attacks.nonstationary import nonstationary_attack
-from dosctl.detection import alarm_probability
+from dosctl.monitors.detection import alarm_probability
 from dosctl.paper.notebook import num, show
 from dosctl.paper.reproduce import (
     DETECTION_BURN_IN,

@@ -7,7 +7,7 @@ The ``"closed-loop"`` family (:mod:`dosctl.attacks.budgeted`: any delivery monit
 closed-loop cost):
 
 * :mod:`~dosctl.attacks.budget.cost` -- the exact expected closed-loop cost of many delivery
-  schedules at once and its adjoint gradient (the recursion of :mod:`dosctl.moments`,
+  schedules at once and its adjoint gradient (the recursion of :mod:`dosctl.loop.moments`,
   vectorised; tested equal to :func:`dosctl.expected_closed_loop_cost`);
 * :mod:`~dosctl.attacks.budget.alarm` -- the monitor's alarm probability as the constraint
   (exact dynamic programme, or the upper end of a seeded Monte Carlo interval);

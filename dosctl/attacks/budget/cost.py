@@ -1,7 +1,7 @@
 r"""Exact expected closed-loop cost of delivery schedules, batched, with its adjoint gradient.
 
 The recursion is the one of :func:`dosctl.expected_closed_loop_cost` (module notes of
-:mod:`dosctl.moments`): with ``S_k = E[X_k X_k']``, ``P_k = diag(p_k)``, ``E_k = E[v_k v_k']``
+:mod:`dosctl.loop.moments`): with ``S_k = E[X_k X_k']``, ``P_k = diag(p_k)``, ``E_k = E[v_k v_k']``
 (independent channels ``p p' + diag(p (1 - p))``, shared channel ``t 1 1'``),
 
 .. math::
@@ -34,9 +34,9 @@ from typing import Any
 import numpy as np
 
 from ..._validate import FloatArray
-from ...design import MPCDesign
-from ...moments import expected_closed_loop_cost
-from ...protocols import Protocol
+from ...loop.moments import expected_closed_loop_cost
+from ...model.design import MPCDesign
+from ...model.protocols import Protocol
 
 __all__ = ["CostModel"]
 
@@ -139,7 +139,7 @@ class CostModel:
         """The one-step linear maps of a batch of constant means ``p`` (b, m).
 
         Returns ``L`` (b, n^2, n^2), the exact second-moment operator of
-        :func:`dosctl.moments.second_moment_operator` (row-major ``vec``), and ``w``
+        :func:`dosctl.loop.moments.second_moment_operator` (row-major ``vec``), and ``w``
         (b, n^2) with ``E[l_k] = w . vec(S_k)``.
         """
         p = np.asarray(p, dtype=float)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..._validate import FloatArray, as_int
-from ...design import AttackQuadratic, MPCDesign
 from ...errors import DimensionError, InputError
+from ...model.design import AttackQuadratic, MPCDesign
+from ...model.protocols import Protocol
 from ...monitors.running_mean import RunningMeanMonitor
-from ...protocols import Protocol
 from .polynomial import ChannelAlarm, combine, log_survival
 
 __all__ = [

@@ -5,7 +5,7 @@ bounds (:meth:`dosctl.monitors.RunningMeanMonitor.count_bounds`). Under IID deli
 probability of an alarm by step ``T`` is an explicit polynomial in the channel's mean
 (:class:`AlarmPolynomial`); :class:`ChannelAlarm` tabulates it on a grid of means for one
 channel; independent channels combine through their log-survival probabilities
-(:func:`log_survival`, :func:`combine`), as :func:`dosctl.detection.alarm_probability` does.
+(:func:`log_survival`, :func:`combine`), as :func:`dosctl.alarm_probability` does.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from scipy.special import xlogy
 
 from ..._validate import FloatArray
-from ...detection import DetectionRegion
+from ...monitors.detection import DetectionRegion
 from ...monitors.running_mean import RunningMeanMonitor
 
 __all__ = [
@@ -42,7 +42,7 @@ class AlarmPolynomial:
 
     Under IID deliveries with mean ``p`` every delivery path reaching count ``c`` at step
     ``k`` has probability :math:`p^c (1-p)^{k-c}`, so the recursion of
-    :func:`dosctl.detection.alarm_probability` factorises:
+    :func:`dosctl.alarm_probability` factorises:
 
     .. math:: P(\text{alarm by } T) = \sum_{(k, c)} N_{k,c}\, p^c (1-p)^{k-c},
 
@@ -52,7 +52,7 @@ class AlarmPolynomial:
     the same recursion on the integer count bounds of
     :meth:`dosctl.monitors.RunningMeanMonitor.count_bounds`; a sum of positive terms then gives the
     probability at any ``p`` (and its derivative) in microseconds.  Agreement with
-    :func:`~dosctl.detection.alarm_probability` is checked in the tests.
+    :func:`~dosctl.alarm_probability` is checked in the tests.
     """
 
     def __init__(self, lo: NDArray[np.int64], hi: NDArray[np.int64], burn_in: int) -> None:

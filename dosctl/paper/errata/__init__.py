@@ -34,10 +34,10 @@ import numpy as np
 import pandas as pd
 
 from ..._validate import as_vector, ensure_instance
-from ...config import load_system
-from ...design import MPCDesign
-from ...detection import DetectionRegion
 from ...errors import InputError
+from ...infra.config import load_system
+from ...model.design import MPCDesign
+from ...monitors.detection import DetectionRegion
 from ..fixtures import FIXTURES, fixture_design, paper_variant, printed
 from . import section_iv_tcp, section_iv_udp, section_v
 from .check import COLUMNS, Check, Context

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..._validate import FloatArray
-from ...design import MPCDesign
-from ...detection import DetectionRegion
+from ...model.design import MPCDesign
+from ...monitors.detection import DetectionRegion
 from .witness import close, fmt, xs
 
 __all__ = ["COLUMNS", "Check", "Context", "holds_row", "row"]

@@ -9,9 +9,9 @@ import numpy as np
 
 from ...attacks.cost_increase import perfect_channel_increase
 from ...attacks.iid import iid_attack, scalar_attack_term
-from ...design import MPCDesign, prediction_matrices
-from ...plant import NetworkedPlant, reachability_rank
-from ...protocols import Protocol
+from ...model.design import MPCDesign, prediction_matrices
+from ...model.plant import NetworkedPlant, reachability_rank
+from ...model.protocols import Protocol
 from ..fixtures import fixture_design, paper_variant, printed
 from .check import Check, Context, holds_row, row
 from .witness import close, direct_term, fd1, fd2, fmt, grid_points, xs

@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 
 from ...attacks.iid import iid_attack, scalar_attack_term
-from ...detection import DetectionRegion
-from ...protocols import Protocol
+from ...model.protocols import Protocol
+from ...monitors.detection import DetectionRegion
 from ..fixtures import fixture_design, paper_variant, printed
 from .check import Check, Context, holds_row, row
 from .witness import close, direct_term, fd1, fd1_left, fd2, fmt, grid_points, xs

@@ -8,7 +8,7 @@ import numpy as np
 
 from ...attacks.cost_increase import open_loop_increase
 from ...attacks.iid import scalar_attack_term
-from ...protocols import Protocol
+from ...model.protocols import Protocol
 from ..fixtures import fixture_design, paper_variant, printed
 from .check import Check, Context, holds_row, row
 from .witness import close, direct_term, fmt, xs

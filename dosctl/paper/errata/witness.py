@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from ..._validate import FloatArray
-from ...design import MPCDesign
-from ...protocols import Protocol
+from ...model.design import MPCDesign
+from ...model.protocols import Protocol
 
 __all__ = ["RTOL", "close", "direct_term", "fd1", "fd1_left", "fd2", "fmt", "grid_points", "xs"]
 

@@ -181,7 +181,7 @@ def prepare_output_folder(out: Any, name: str = "out") -> Path:
     OutputError
         If ``out`` is an existing file, cannot be created, or is not writable.
     """
-    from .errors import OutputError
+    from ..errors import OutputError
 
     if isinstance(out, bool) or not isinstance(out, (str, os.PathLike)) or str(out) == "":
         raise OutputError(f"{name} must be a folder path; found {out!r}")
@@ -251,7 +251,7 @@ def output_lock(target: str | Path, name: str = "out") -> Iterator[Path]:
     OutputError
         If a live process holds the output.
     """
-    from .errors import OutputError
+    from ..errors import OutputError
 
     lock = _lock_path(Path(target))
     stamp = f"{os.getpid()}\n{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"

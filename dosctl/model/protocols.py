@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from .errors import ProtocolError
+from ..errors import ProtocolError
 
 __all__ = ["Protocol", "as_protocol"]
 

@@ -28,10 +28,10 @@ from typing import Any
 import control
 import numpy as np
 
-from ._validate import FloatArray
-from .design import MPCDesign
-from .errors import ConfigError, DosctlError
-from .plant import NetworkedPlant
+from .._validate import FloatArray
+from ..errors import ConfigError, DosctlError
+from ..model.design import MPCDesign
+from ..model.plant import NetworkedPlant
 
 __all__ = [
     "SystemConfig",
@@ -237,7 +237,7 @@ def default_system_path() -> Path:
     packaged = resources.files("dosctl").joinpath("data", _DEFAULT_NAME)
     if packaged.is_file():
         return Path(str(packaged))
-    repo = Path(__file__).resolve().parents[1] / "data" / _DEFAULT_NAME
+    repo = Path(__file__).resolve().parents[2] / "data" / _DEFAULT_NAME
     if repo.is_file():
         return repo
     raise ConfigError(
@@ -284,7 +284,7 @@ class SystemConfig:
 
     def region(self, channel: str) -> Any:
         """The detection region C(M, L) of a channel entry (a :class:`dosctl.DetectionRegion`)."""
-        from .detection import DetectionRegion
+        from ..monitors.detection import DetectionRegion
 
         plant = self.plants[channel]
         return DetectionRegion(plant.channel_delivery, self.epsilon[channel])
@@ -572,7 +572,7 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
                 f"m = {m} numbers (one per input); found {d.shape[0]} numbers"
             )
 
-    from .detection import DetectionRegion
+    from ..monitors.detection import DetectionRegion
 
     plants: dict[str, NetworkedPlant] = {}
     designs: dict[str, MPCDesign] = {}

@@ -3,7 +3,7 @@ r"""Attack detection by the paper's running-mean test: the entrances of label ``
 Section "Monitoring of Packet Losses and Attack Detection" of the paper.  The detector is
 :class:`dosctl.monitors.RunningMeanMonitor` (burn-in, time-varying ``L_k``, the exact alarm
 recursion over delivery counts); the region ``C(M, L)`` it tests is
-:class:`dosctl.region.DetectionRegion`.  This module keeps the two functions that answer the
+:class:`dosctl.DetectionRegion`.  This module keeps the two functions that answer the
 paper's question directly from a region:
 
 * :func:`alarm_probability` / :func:`false_alarm_probability` -- the *exact* probability that
@@ -11,9 +11,9 @@ paper's question directly from a region:
   deliveries with given (possibly time-varying) means, through
   :meth:`RunningMeanMonitor.alarm_probability <dosctl.monitors.DeliveryMonitor.alarm_probability>`.
 
-The region's names (:class:`~dosctl.region.DetectionRegion`, :func:`~dosctl.region.check_region`,
-:data:`~dosctl.region.COUNT_TOL`, :data:`~dosctl.region.REGION_CENTRE_ATOL`,
-:data:`~dosctl.region.EpsilonSchedule`) are importable from here as well.
+The region's names (:class:`~dosctl.DetectionRegion`, :func:`~dosctl.check_region`,
+:data:`~dosctl.monitors.region.COUNT_TOL`, :data:`~dosctl.monitors.region.REGION_CENTRE_ATOL`,
+:data:`~dosctl.monitors.region.EpsilonSchedule`) are importable from here as well.
 """
 
 from __future__ import annotations
@@ -21,9 +21,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_int
-from .errors import InputError
-from .monitors.running_mean import RunningMeanMonitor
+from .._validate import FloatArray, as_int
+from ..errors import InputError
 from .region import (
     COUNT_TOL,
     REGION_CENTRE_ATOL,
@@ -31,6 +30,7 @@ from .region import (
     EpsilonSchedule,
     check_region,
 )
+from .running_mean import RunningMeanMonitor
 
 __all__ = [
     "COUNT_TOL",

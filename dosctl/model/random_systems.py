@@ -15,9 +15,9 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from ._validate import FloatArray
+from .._validate import FloatArray
+from ..errors import InputError
 from .design import MPCDesign
-from .errors import InputError
 from .plant import NetworkedPlant
 
 __all__ = ["draw_design", "draw_plant", "draw_system", "is_gated", "reachable_system"]

@@ -24,8 +24,8 @@ from typing import Any, Literal, TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_float_array, as_int, check_probabilities, describe
-from .errors import DimensionError, InputError
+from .._validate import FloatArray, as_float_array, as_int, check_probabilities, describe
+from ..errors import DimensionError, InputError
 
 __all__ = ["Channel", "ChannelLike", "DeliverySpec"]
 

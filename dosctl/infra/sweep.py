@@ -32,8 +32,8 @@ from contextlib import nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..errors import InputError, JournalMismatchError, OutputError
 from ._io import output_lock, remove_stale_temporaries, write_probe, write_text_atomic
-from .errors import InputError, JournalMismatchError, OutputError
 
 if TYPE_CHECKING:
     from concurrent.futures import ProcessPoolExecutor
@@ -192,7 +192,7 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     """
     from concurrent.futures import ProcessPoolExecutor
 
-    from ._validate import as_int
+    from .._validate import as_int
 
     return ProcessPoolExecutor(
         max_workers=as_int("workers", workers, minimum=1),
@@ -214,7 +214,7 @@ def _analysis_identity(analysis: Callable[..., Any]) -> tuple[str, str]:
 
 def _origin(analysis: Callable[..., Any], keys: list[str], seed: int) -> dict[str, Any]:
     """Where a journal line comes from: stored in every line, checked on resume."""
-    from ._version import __version__
+    from .._version import __version__
 
     name, code = _analysis_identity(analysis)
     grid = hashlib.sha256("\n".join(keys).encode()).hexdigest()[:16]
@@ -339,7 +339,7 @@ def sweep(
     JournalMismatchError
         If the journal at ``out`` comes from another sweep and ``resume`` is true.
     """
-    from ._validate import as_bool, as_int
+    from .._validate import as_bool, as_int
 
     points = sweep_points(grid)
     keys = [_key(p) for p in points]

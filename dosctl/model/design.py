@@ -18,8 +18,8 @@ from typing import Any, TypeAlias
 
 import numpy as np
 
-from ._memory import check_memory
-from ._validate import (
+from .._memory import check_memory
+from .._validate import (
     FloatArray,
     as_int,
     as_matrix,
@@ -28,8 +28,8 @@ from ._validate import (
     check_psd,
     ensure_instance,
 )
+from ..errors import DefinitenessError, DimensionError
 from .channel import DeliverySpec
-from .errors import DefinitenessError, DimensionError
 from .plant import NetworkedPlant, numerical_rank, reachability_error
 from .protocols import Protocol, as_protocol
 
@@ -381,7 +381,7 @@ def parse_design_protocol(design: Any, protocol: Protocol | str) -> tuple[MPCDes
     design : MPCDesign
         Checked to be an :class:`MPCDesign` (:class:`~dosctl.InputError` naming ``design``).
     protocol : Protocol or str
-        Parsed by :func:`dosctl.protocols.as_protocol` (:class:`~dosctl.ProtocolError`).
+        Parsed by :func:`dosctl.model.protocols.as_protocol` (:class:`~dosctl.ProtocolError`).
 
     Returns
     -------

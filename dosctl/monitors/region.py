@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import FloatArray, as_float_array, check_probabilities
-from .channel import Channel
-from .errors import DimensionError, InputError, RegionDimensionError, RegionError
+from .._validate import FloatArray, as_float_array, check_probabilities
+from ..errors import DimensionError, InputError, RegionDimensionError, RegionError
+from ..model.channel import Channel
 
 __all__ = [
     "COUNT_TOL",

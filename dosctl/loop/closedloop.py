@@ -19,7 +19,7 @@ with :math:`\Psi_0` the first ``m x m`` block of the design's ``Psi`` (diagonal)
 **cumulative cost** is ``cumulative_cost[k] = l_0 + ... + l_k`` (steps ``0..k``, so entry
 ``steps - 1`` sums all ``steps`` stage costs; the final state ``X_steps`` is not costed).
 
-Exact moments and mean-square stability are in :mod:`dosctl.moments`.
+Exact moments and mean-square stability are in :mod:`dosctl.loop.moments`.
 
 Contents
 --------
@@ -48,10 +48,10 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from tqdm.auto import tqdm
 
-from ._memory import check_memory
-from ._registry import ATTACK_RESOLVERS as _RESOLVERS
-from ._registry import load_attacks
-from ._validate import (
+from .._memory import check_memory
+from .._registry import ATTACK_RESOLVERS as _RESOLVERS
+from .._registry import load_attacks
+from .._validate import (
     FloatArray,
     as_float_array,
     as_int,
@@ -61,14 +61,14 @@ from ._validate import (
     describe,
     ensure_instance,
 )
-from .channel import Channel
-from .design import MPCDesign, parse_design_protocol
-from .errors import DimensionError, InputError
-from .monitors.alarms import MonitorAlarms, watch
-from .monitors.base import DeliveryMonitor
-from .monitors.running_mean import RunningMeanMonitor
-from .protocols import Protocol
-from .region import DetectionRegion, check_region
+from ..errors import DimensionError, InputError
+from ..model.channel import Channel
+from ..model.design import MPCDesign, parse_design_protocol
+from ..model.protocols import Protocol
+from ..monitors.alarms import MonitorAlarms, watch
+from ..monitors.base import DeliveryMonitor
+from ..monitors.region import DetectionRegion, check_region
+from ..monitors.running_mean import RunningMeanMonitor
 
 __all__ = [
     "ATTACK_RESOLVERS",
@@ -581,7 +581,7 @@ def simulate(
     region : DetectionRegion, optional
         The detection region ``C(M, L)`` of label ``eq:region`` the attacker respects: named
         attacks (``"iid"``, ``"nonstationary"``) are resolved against it.  It must fit the
-        plant's channel (:func:`dosctl.region.check_region`: centred at the nominal delivery,
+        plant's channel (:func:`dosctl.check_region`: centred at the nominal delivery,
         shaped for the channel model), else :class:`~dosctl.RegionError`.  Without
         ``monitor``, the operator runs the paper's test on it,
         ``RunningMeanMonitor(region)`` (tested from ``k = 1``).

@@ -8,9 +8,9 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import FloatArray, as_matrix, as_vector, check_psd
+from .._validate import FloatArray, as_matrix, as_vector, check_psd
+from ..errors import ContinuousTimeError, DimensionError, InputError, ReachabilityError
 from .channel import Channel, ChannelLike
-from .errors import ContinuousTimeError, DimensionError, InputError, ReachabilityError
 
 __all__ = [
     "NetworkedPlant",

@@ -10,7 +10,7 @@ label ``eq1`` the loop is the jump linear system
 set by the attacker (one draw per step on a shared channel, one per input on independent
 channels: :class:`dosctl.Channel`).  Under IID (or per-step fixed) means the mean and second
 moment of :math:`X_k` follow exact linear recursions (the approach of the Jitterbug toolbox);
-the stage cost is the one of :mod:`dosctl.closedloop`.
+the stage cost is the one of :mod:`dosctl.loop.closedloop`.
 
 Contents
 --------
@@ -28,11 +28,11 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
 
-from ._validate import FloatArray, as_float, as_float_array, as_int, as_matrix, check_psd
-from .channel import Channel
-from .design import MPCDesign, parse_design_protocol
-from .errors import DimensionError, InputError
-from .protocols import Protocol
+from .._validate import FloatArray, as_float, as_float_array, as_int, as_matrix, check_psd
+from ..errors import DimensionError, InputError
+from ..model.channel import Channel
+from ..model.design import MPCDesign, parse_design_protocol
+from ..model.protocols import Protocol
 
 __all__ = [
     "ClosedLoopMoments",

@@ -1,0 +1,1 @@
+"""The infrastructure: config files, sweeps, atomic output and tables."""
