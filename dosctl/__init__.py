@@ -41,6 +41,7 @@ if _typing.TYPE_CHECKING:
         detection_tradeoff,
     )
     from .attacks.iid import IIDAttack, iid_attack
+    from .attacks.jamming import ExpectedJamming, JammingAttack, jamming_attack
     from .attacks.nonstationary import NonStationaryAttack, nonstationary_attack
     from .attacks.policy import IIDPolicy, NonStationaryPolicy
     from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
@@ -90,6 +91,9 @@ _LAZY: dict[str, str] = {
     "IIDAttack": "attacks.iid",
     "IIDPolicy": "attacks.policy",
     "iid_attack": "attacks.iid",
+    "ExpectedJamming": "attacks.jamming",
+    "JammingAttack": "attacks.jamming",
+    "jamming_attack": "attacks.jamming",
     "NonStationaryAttack": "attacks.nonstationary",
     "NonStationaryPolicy": "attacks.policy",
     "nonstationary_attack": "attacks.nonstationary",
@@ -154,9 +158,11 @@ __all__ = [
     "DosctlError",
     "DosctlWarning",
     "EWMAMonitor",
+    "ExpectedJamming",
     "IIDAttack",
     "IIDPolicy",
     "InputError",
+    "JammingAttack",
     "JournalMismatchError",
     "MPCDesign",
     "MonitorAlarms",
@@ -190,6 +196,7 @@ __all__ = [
     "expected_closed_loop_cost",
     "false_alarm_probability",
     "iid_attack",
+    "jamming_attack",
     "load_system",
     "mean_square_stable",
     "nonstationary_attack",

@@ -17,6 +17,7 @@ from .budgeted import BudgetedAttack, budgeted_attack
 from .cost_increase import cost_increase_table
 from .detection_aware import DetectionAwareAttack, detection_aware_attack, detection_tradeoff
 from .iid import IIDAttack, iid_attack
+from .jamming import ExpectedJamming, JammingAttack, jamming_attack
 from .nonstationary import NonStationaryAttack, nonstationary_attack
 from .policy import IIDPolicy, NonStationaryPolicy
 from .problem import AlarmBudget, AttackProblem, Constraint, RegionConstraint, solve
@@ -29,8 +30,10 @@ __all__ = [
     "BudgetedAttack",
     "Constraint",
     "DetectionAwareAttack",
+    "ExpectedJamming",
     "IIDAttack",
     "IIDPolicy",
+    "JammingAttack",
     "NonStationaryAttack",
     "NonStationaryPolicy",
     "RegionConstraint",
@@ -39,6 +42,7 @@ __all__ = [
     "detection_aware_attack",
     "detection_tradeoff",
     "iid_attack",
+    "jamming_attack",
     "nonstationary_attack",
     "solve",
 ]
