@@ -111,6 +111,8 @@ class JammingAttack(Attack):
         (:meth:`dosctl.MPCDesign.expected_cost`).
     nominal_cost : float
         The same cost without jamming.
+    cost_increase : float
+        ``expected_cost - nominal_cost``.
     upper_bound : float
         A valid upper bound on the expected cost over every jamming of the family within the
         budget (``nan`` when the solver found none).
@@ -118,6 +120,10 @@ class JammingAttack(Attack):
         ``upper_bound - expected_cost``.
     certified : bool
         ``gap <= tol * max(1, |expected_cost|)``.
+    method : str
+        Method of the polytope-QP solver (``"no-jamming"`` for a zero budget: no solve).
+    protocol : Protocol
+        The operator's protocol.
     jamming : float or numpy.ndarray
         The jamming probabilities ``j``, shaped as ``delivery``.
     expected_jammed : float
