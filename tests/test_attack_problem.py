@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import dosctl
-from dosctl.model import protocols
 from dosctl.attacks import (
     AlarmBudget,
     Attack,
@@ -28,6 +27,7 @@ from dosctl.attacks import (
 from dosctl.attacks.problem import check_probability, families
 from dosctl.attacks.result import RESULT_COLUMNS
 from dosctl.errors import DimensionError, InputError, NonFiniteError, ProbabilityError, RegionError
+from dosctl.model import protocols
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ from dosctl.attacks import (
 from dosctl.attacks.problem import families
 from dosctl.attacks.result import RESULT_COLUMNS
 from dosctl.boxqp import enumerate_box_qp, enumerate_polytope_qp
-from dosctl.random_systems import draw_design
+from dosctl.model.random_systems import draw_design
 
 TOL = 1e-6
 PROTOCOLS = ("udp", "tcp")

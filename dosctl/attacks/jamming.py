@@ -54,8 +54,8 @@ import numpy as np
 
 from .._validate import FloatArray, as_bool, as_float, as_int
 from ..boxqp import BoxQPResult, maximize_polytope_qp
-from ..design import MPCDesign
-from ..protocols import Protocol
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
 from .problem import AttackProblem, Constraint, register, solve
 from .result import Attack, delivery_cell, uncertified
 
