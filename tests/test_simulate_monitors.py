@@ -14,6 +14,7 @@ import re
 import numpy as np
 import pytest
 
+import dosctl
 from dosctl import (
     CusumMonitor,
     DetectionRegion,
@@ -312,3 +313,40 @@ def test_cli_threshold_given_and_flag_conflicts(capsys: pytest.CaptureFixture[st
         assert main(["simulate", "--steps", "3", "--realizations", "2", *argv]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
+
+
+# ------------------------------------------------- dosctl's own attack objects in simulate
+def test_simulate_takes_attack_results_and_policies_as_they_come_back() -> None:
+    # issue 21: simulate(design, "udp", iid_attack_result) said "attack must be numeric"
+    cfg = load_system()
+    for channel in ("shared", "independent"):
+        d, region = cfg.designs[channel], cfg.region(channel)
+        x = d.plant.x_mean
+        iid = dosctl.iid_attack(d, "udp", x, region)
+        a = simulate(d, "udp", iid, steps=6, realizations=50, seed=1)
+        b = simulate(d, "udp", iid.delivery, steps=6, realizations=50, seed=1)
+        np.testing.assert_array_equal(a.means, b.means)
+        np.testing.assert_array_equal(a.cumulative_cost, b.cumulative_cost)
+        mon = RunningMeanMonitor(region, burn_in=2)
+        bud = dosctl.budgeted_attack(d, "udp", mon, steps=6, budget=1.0, families=("iid",),
+                                     progress=False)
+        c = simulate(d, "udp", bud, steps=6, realizations=50, seed=1, monitor=mon)
+        np.testing.assert_allclose(c.means[0], bud.delivery)
+        assert c.alarms is not None and c.alarms.exact_rate is not None
+        pol = dosctl.NonStationaryPolicy(d, "udp", region)
+        p = simulate(d, "udp", pol, steps=3, realizations=4, seed=1)
+        q = simulate(d, "udp", pol.closed_loop, steps=3, realizations=4, seed=1)
+        np.testing.assert_array_equal(p.means, q.means)
+        ns = dosctl.nonstationary_attack(d, "udp", x, region)
+        r = simulate(d, "udp", ns, steps=d.horizon, realizations=10, seed=1)
+        np.testing.assert_allclose(r.means[0], ns.delivery)
+        # a result for another protocol, another design or a shorter run is refused, naming it
+        with pytest.raises(InputError, match=r"attack must be computed for the protocol "
+                           r"simulated \(tcp\); found a IIDAttack for udp"):
+            simulate(d, "tcp", iid, steps=6, realizations=5)
+        with pytest.raises(InputError, match=rf"attack must cover the run: the "
+                           rf"NonStationaryAttack's schedule has {d.horizon} steps"):
+            simulate(d, "udp", ns, steps=d.horizon + 5, realizations=5)
+        other = cfg.designs["independent" if channel == "shared" else "shared"]
+        with pytest.raises(InputError, match="policy of the design simulated"):
+            simulate(other, "udp", pol, steps=3, realizations=2)

@@ -348,9 +348,46 @@ def _resolve_attack(
             raise InputError(
                 f"attack resolver {key!r} must return a policy or a delivery; found {spec!r}"
             )
+    spec = _own_attack(design, proto, spec, steps)
     if callable(spec):
         return None, spec, state
     return design.plant.channel.table(spec, steps, name="attack"), None, state
+
+
+def _own_attack(design: MPCDesign, proto: Protocol, spec: Any, steps: int) -> Any:
+    """The attack objects of dosctl (policies, results) as :func:`simulate` runs them.
+
+    A closed-loop policy of :mod:`dosctl.attacks.policy` (an object with a ``closed_loop``
+    method, a ``design`` and a ``protocol``) runs as its ``closed_loop``; an attack result
+    (:class:`dosctl.attacks.result.Attack`: ``delivery``, ``expected_cost``, ``certified``)
+    runs as its ``delivery``. Either must have been computed for this design and protocol.
+    """
+    closed = getattr(spec, "closed_loop", None)
+    is_policy = callable(closed) and hasattr(spec, "protocol") and hasattr(spec, "design")
+    is_result = all(hasattr(spec, a) for a in ("delivery", "expected_cost", "certified"))
+    if not (is_policy or is_result):
+        return spec
+    kind = type(spec).__name__
+    if spec.protocol != proto:
+        raise InputError(
+            f"attack must be computed for the protocol simulated ({proto}); found a {kind} "
+            f"for {spec.protocol}"
+        )
+    if is_policy:
+        if spec.design is not design:
+            raise InputError(
+                f"attack must be a policy of the design simulated; found a {kind} built on "
+                "another MPCDesign"
+            )
+        return closed
+    rows = np.shape(spec.delivery)
+    if len(rows) == 2 and rows[0] != steps:
+        raise InputError(
+            f"attack must cover the run: the {kind}'s schedule has {rows[0]} steps and the run "
+            f"has steps = {steps}; simulate {rows[0]} steps, or let the attacker re-solve at "
+            "every state (attack='nonstationary' or a NonStationaryPolicy's closed_loop)"
+        )
+    return spec.delivery
 
 
 def _as_x0(design: MPCDesign, x0: Any, R: int) -> FloatArray | None:
@@ -556,8 +593,13 @@ def simulate(
         The operator's design (gain ``design.feedback_gain(protocol)``, nominal means).
     protocol : Protocol or str
         ``"tcp"`` or ``"udp"``.
-    attack : str, float, array_like or callable
-        ``"nominal"`` (the plant's nominal means); a name registered in
+    attack : str, float, array_like, callable, attack result or policy
+        ``"nominal"`` (the plant's nominal means); an attack result of :mod:`dosctl.attacks`
+        (:class:`~dosctl.attacks.result.Attack`: :func:`dosctl.iid_attack`,
+        :func:`dosctl.budgeted_attack`, ..., run as its ``delivery``, whose schedule must
+        cover ``steps``) or a policy of :mod:`dosctl.attacks.policy` (:class:`dosctl.IIDPolicy`,
+        :class:`dosctl.NonStationaryPolicy`, run as its ``closed_loop``), each computed for
+        this design and protocol; a name registered in
         :data:`ATTACK_RESOLVERS` (e.g. ``"iid"``, ``"nonstationary"``, resolved with
         ``(design, protocol, region)``); a fixed delivery (any form of
         :meth:`dosctl.Channel.table`: float, ``(m,)``, ``(steps, m)``, ...); or a
