@@ -72,18 +72,19 @@ def _state(text: str) -> list[float]:
     return values
 
 
-def _attack(text: str) -> str | float:
-    """An argparse type for ``--attack``: a name or a delivery probability in [0, 1]."""
+def _attack(text: str) -> str | float | tuple[float, ...]:
+    """An argparse type for ``--attack``: a name, a delivery probability, or one per input."""
     if text in _ATTACKS:
         return text
     try:
-        value = float(text)
+        values = [float(v) for v in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            "--attack must be nominal, iid, nonstationary or a delivery probability in "
-            f"[0, 1]; found {text!r}"
+            "--attack must be nominal, iid, nonstationary, a delivery probability in [0, 1] "
+            f"or one per input, comma-separated; found {text!r}"
         ) from None
-    return _probability("--attack", value)
+    checked = tuple(_probability("--attack", v) for v in values)
+    return checked[0] if len(checked) == 1 else checked
 
 
 def _probability(flag: str, value: float) -> float:
@@ -223,7 +224,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         region=region, monitor=monitor,
     )
     lo, hi = sim.terminal_cost_ci(0.99)
-    attack = args.attack if isinstance(args.attack, str) else f"delivery {args.attack:g}"
+    means = args.attack if isinstance(args.attack, tuple) else (args.attack,)
+    attack = args.attack if isinstance(args.attack, str) else "delivery " + ", ".join(
+        f"{v:g}" for v in means)
     print(f"channel {args.channel}{chosen}, protocol {sim.protocol}, attack {attack}")
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
@@ -560,8 +563,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="operator's protocol: udp (UDP-like) or tcp (TCP-like) "
                      "(default: %(default)s)")
     sim.add_argument("--attack", type=_attack, default="nominal",
-                     help="nominal, iid, nonstationary or a fixed delivery probability in "
-                     "[0, 1] (default: %(default)s)")
+                     help="nominal, iid, nonstationary, a fixed delivery probability in "
+                     "[0, 1], or one per input, comma-separated, for independent channels "
+                     "(e.g. 0.6,0.0) (default: %(default)s)")
     sim.add_argument("--steps", type=_integer("--steps", 1), default=None,
                      help="run length in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")

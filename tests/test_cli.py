@@ -315,3 +315,18 @@ def test_simulate_names_what_it_ran_and_a_defaulted_channel(
     assert main(["simulate", "--channel", "shared", "--protocol", "tcp", "--realizations", "10",
                  "--steps", "5", "--attack", "iid"]) == 0
     assert capsys.readouterr().out.splitlines()[0] == "channel shared, protocol tcp, attack iid"
+
+
+def test_simulate_attack_takes_one_mean_per_input(capsys: pytest.CaptureFixture[str]) -> None:
+    # issue 21: simulate --attack could not give per-channel means
+    argv = ["simulate", "--channel", "independent", "--steps", "5", "--realizations", "10"]
+    assert main([*argv, "--attack", "0.6,0.0"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0] == "channel independent, protocol udp, attack delivery 0.6, 0"
+    from dosctl import load_system, simulate
+
+    d = load_system().designs["independent"]
+    sim = simulate(d, "udp", [0.6, 0.0], steps=5, realizations=10, seed=0)
+    assert f"terminal cost {sim.terminal_cost:.4f}" in out
+    assert main([*argv, "--attack", "0.6,1.5"]) == 2
+    assert "--attack must lie in [0, 1]; found 1.5" in capsys.readouterr().err
