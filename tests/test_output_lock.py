@@ -134,3 +134,14 @@ def test_out_where_nothing_can_be_created_is_refused_before_work() -> None:
         from dosctl.infra._io import prepare_output_folder
 
         prepare_output_folder("/proc")
+
+
+def test_reproduce_reports_each_run_off_a_terminal(tmp_path: Path) -> None:
+    # issue 21: off a terminal, reproduce showed no progress for minutes
+    proc = _reproduce(tmp_path / "log")
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    lines = [ln for ln in out.splitlines() if ln.startswith("reproduce: ")]
+    total = int(lines[0].split("/")[1].split()[0])
+    assert [int(ln.split()[1].split("/")[0]) for ln in lines] == list(range(1, total + 1))
+    assert out.index(lines[-1]) < out.index("Terminal cost")  # progress first, then the tables

@@ -223,7 +223,7 @@ def _run_and_write(
                     f" ({Rr} for the history-keeping attacker of the memory table)")
         echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
         rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress,
-                               readings_realizations=Rr)
+                               readings_realizations=Rr, log=echo)
         titles = {
             "terminal_costs": "Terminal cost (mean cumulative stage cost at the last step)",
             "horizon_costs": "Expected horizon cost at X_0 (paper's model, eq11/eq:31)",

@@ -11,19 +11,20 @@ returns everything as a :class:`Reproduction`; writing it out is
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from .._validate import as_int
 from ..attacks.budgeted import BudgetedAttack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
 from ..infra.config import SystemConfig, load_system
+from ..infra.progress import progress_bar
 from ..loop.closedloop import Simulation, simulate
 from ..loop.moments import expected_closed_loop_cost
 from ..model.design import MPCDesign
@@ -128,6 +129,7 @@ def run_reproduction(
     seed: int | None = None,
     progress: bool | None = None,
     readings_realizations: int | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run the Section VII reproduction on a system and return its tables (no output written).
 
@@ -143,7 +145,10 @@ def run_reproduction(
         and protocol ``p`` (0: UDP-like, 1: TCP-like) use ``seed + 10 c + p``, shared by the
         three attacks (common random numbers); each row states its seed.
     progress : bool, optional
-        Progress bars (``None``: automatic, only on a terminal).
+        Progress bar (``None``: automatic, only on a terminal; off a terminal a line per run
+        through ``log``, when given).
+    log : callable, optional
+        Where the progress lines go off a terminal (``dosctl reproduce`` passes its output).
     readings_realizations : int, optional
         Realisations (>= 1) of the closed-loop runs of the history-keeping receding attacker
         under the ``running-mean`` and ``horizon-mean`` readings of the ``memory`` table (same
@@ -210,13 +215,10 @@ def run_reproduction(
     memory_rows: list[dict[str, Any]] = []
     budgeted: dict[tuple[str, str], BudgetedAttack] = {}
     sims: dict[tuple[str, str, str], Simulation] = {}
-    # one bar over all runs; tqdm's disable=None keeps it quiet when not on a terminal
-    bar = tqdm(
-        total=len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
-        desc="reproduce",
-        unit="run",
-        disable=None if progress is None or progress else True,
-        leave=False,
+    # one bar over all runs on a terminal; off a terminal a line per run through ``log``
+    bar = progress_bar(
+        len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
+        "reproduce", "run", progress, log,
     )
     for ci, (channel, design) in enumerate(cfg.designs.items()):
         region = cfg.region(channel)
