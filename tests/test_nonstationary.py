@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import dosctl
 from dosctl import DetectionRegion, load_system
 from dosctl.attacks.nonstationary import nonstationary_attack
 from dosctl.attacks.policy import NonStationaryPolicy
@@ -225,3 +226,38 @@ def test_bracketed_grid_policy_equals_direct_solves(protocol: str) -> None:
         direct = nonstationary_attack(design, protocol, x, region).delivery[0]
         np.testing.assert_allclose(policy(x), direct, atol=1e-9)
     assert policy.hits > 0
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_certified_means_within_tolerance_of_the_reported_cost(seed: int) -> None:
+    # issue 21: an N = 40 attack on an unstable plant reported certified=True with a gap of
+    # 49.95 on a cost of 3.16e6: the tolerance was relative to the attack term (1.1e8), not to
+    # the cost. Unstable random plants over N = 40, where the two differ by 10-20x
+    import control
+
+    from dosctl.attacks.readings import _step_bounds
+    from dosctl.boxqp import maximize_box_qp
+
+    rng = np.random.default_rng(seed)
+    checked = 0
+    while checked < 3:
+        n, m = 3, 2
+        A = rng.normal(size=(n, n))
+        A *= rng.uniform(1.0, 1.4) / max(abs(np.linalg.eigvals(A)))
+        sys = control.ss(A, rng.normal(size=(n, m)), np.eye(n), np.zeros((n, m)), 1.0)
+        mu = list(rng.uniform(0.3, 0.95, size=m))
+        p = dosctl.NetworkedPlant(sys, mu, 0.01 * np.eye(n), x_mean=rng.normal(size=n))
+        d = dosctl.MPCDesign(p, 40, np.eye(n), np.eye(n), 10 ** rng.uniform(-2, 1) * np.eye(m))
+        r = dosctl.DetectionRegion.around(d, 0.1)
+        q = d._attack_quadratic(dosctl.Protocol.UDP, p.x_mean)
+        if abs(q.const) < 10 * abs(q.value(d.attack_means(None).ravel())):
+            continue  # no cancellation: not the case under test
+        checked += 1
+        a = dosctl.nonstationary_attack(d, "udp", p.x_mean, r, time_limit=60)
+        assert a.certified
+        assert a.gap <= 1e-6 * max(1.0, abs(a.expected_cost))
+        assert a.upper_bound >= a.expected_cost
+        # the attack term's certificate alone does not give this (a looser gap, the old rule)
+        lo, hi = _step_bounds(r)
+        loose = maximize_box_qp(q.H, q.c, np.tile(lo, 40), np.tile(hi, 40), tol=1e-6)
+        assert loose.upper_bound >= a.expected_cost - q.const - 1e-6 * abs(a.expected_cost)

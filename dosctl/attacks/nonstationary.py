@@ -100,7 +100,8 @@ class NonStationaryAttack(Attack):
     gap : float
         ``upper_bound - expected_cost``, computed on the attack term (bound minus ``value``).
     certified : bool
-        Whether the gap is closed to the tolerance (see :class:`dosctl.boxqp.BoxQPResult`).
+        ``gap <= tol * max(1, |expected_cost|)``: the gap is within the tolerance of the cost
+        reported (not of the attack term, which can be orders of magnitude larger).
     method : str
         Method of the box-QP solver.
     protocol : Protocol
@@ -322,23 +323,26 @@ def _nonstationary_attack(
         Hv, cv = E.T @ H @ E, E.T @ c
     else:
         Hv, cv = H, c
-    if per_step:
-        res = maximize_box_qp(
-            Hv,
-            cv,
-            np.tile(lo_s, N),
-            np.tile(hi_s, N),
-            tol=tol,
-            max_nodes=max_nodes,
-            time_limit=time_limit,
-        )
-    else:
-        if bounds is None:
-            L, U, _ = _window_bounds(constraint, lo_s, hi_s, N, burn_in=burn_in)
-        else:
-            L, U = bounds
-        res = _solve_cumulative(Hv, cv, L, U, tol=tol, max_nodes=max_nodes,
-                                time_limit=time_limit)
+    if not per_step and bounds is None:
+        L, U, _ = _window_bounds(constraint, lo_s, hi_s, N, burn_in=burn_in)
+    elif not per_step:
+        L, U = bounds  # type: ignore[misc]
+
+    def _solve(t: float) -> BoxQPResult:
+        if per_step:
+            return maximize_box_qp(Hv, cv, np.tile(lo_s, N), np.tile(hi_s, N), tol=t,
+                                   max_nodes=max_nodes, time_limit=time_limit)
+        return _solve_cumulative(Hv, cv, L, U, tol=t, max_nodes=max_nodes,
+                                 time_limit=time_limit)
+
+    res = _solve(tol)
+    # the solver's tolerance is relative to the attack term a'Ha + c'a, the certificate is
+    # relative to the cost the user reads (value + const): where the two differ by orders of
+    # magnitude (unstable plants, long horizons) solve once more to the tolerance that meets
+    # the cost's, so that "certified" means the gap is within tol of the reported cost
+    val0 = float(res.value)
+    if res.certified and res.gap > tol * max(1.0, abs(val0 + const)):
+        res = _solve(tol * max(1.0, abs(val0 + const)) / max(1.0, abs(val0)))
     if shared:
         a = np.repeat(res.x, m)
         t_iid = _best_constant_1d(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
@@ -362,7 +366,7 @@ def _nonstationary_attack(
         expected_cost=value + const,
         nominal_cost=nominal_cost,
         cost_increase=value + const - nominal_cost,
-        certified=bool(gap <= tol * max(1.0, abs(value))),
+        certified=bool(gap <= tol * max(1.0, abs(value + const))),
         upper_bound=upper + const,
         gap=gap,
         method=res.method,
