@@ -57,6 +57,7 @@ from ..boxqp import BoxQPResult, maximize_box_qp, maximize_polytope_qp
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol
 from ..monitors.detection import DetectionRegion
+from .budget.refine import quad_max_on
 from .problem import READINGS, AttackProblem, RegionConstraint, check_reading, register
 from .readings import _step_bounds, _window_bounds, least_violation, reading_rows, step_bounds
 from .result import Attack
@@ -160,17 +161,6 @@ class NonStationaryAttack(Attack):
             "gain_over_iid": self.gain_over_iid,
             "iid_delivery": tuple(float(v) for v in self.iid_delivery),
         }
-
-
-def _best_constant_1d(h: float, g: float, lo: float, hi: float) -> float:
-    """Exact maximiser of ``h t^2 + g t`` over ``[lo, hi]``."""
-    cands = [lo, hi]
-    if h < 0.0:
-        t = -g / (2.0 * h)
-        if lo < t < hi:
-            cands.append(t)
-    vals = [h * t * t + g * t for t in cands]
-    return float(cands[int(np.argmax(vals))])
 
 
 def _solve_cumulative(
@@ -341,7 +331,7 @@ def _nonstationary_attack(
                                 time_limit=time_limit)
     if shared:
         a = np.repeat(res.x, m)
-        t_iid = _best_constant_1d(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
+        t_iid = quad_max_on(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))
         iid_delivery = np.full(m, t_iid)
     else:
         a = res.x
