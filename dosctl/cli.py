@@ -264,6 +264,17 @@ def _capped_workers(command: str, workers: int | None) -> int | None:
     return workers
 
 
+def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--dask``: where the points run (read by :func:`_executor`)."""
+    parser.add_argument("--workers", type=_integer("--workers", 1), default=None,
+                        help="number of worker processes, an integer >= 1; 1 runs in this "
+                        "process (default: one per available core)")
+    parser.add_argument("--dask", default=None, metavar="ADDRESS",
+                        help="run the points on the dask cluster whose scheduler is at ADDRESS "
+                        "(e.g. tcp://10.0.0.5:8786; needs the 'distributed' extra) instead of "
+                        "a local pool; the results are the same")
+
+
 @contextlib.contextmanager
 def _executor(command: str, args: argparse.Namespace, points: int | None) -> Iterator[Any]:
     """The executor of ``--dask ADDRESS`` or ``--workers N`` for a sweep-based command.
@@ -599,13 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="which study to run")
     swp.add_argument("--out", type=_out_file, default=None,
                      help="CSV file for the table (a resumable journal is kept beside it)")
-    swp.add_argument("--workers", type=_integer("--workers", 1), default=None,
-                     help="number of worker processes, an integer >= 1; 1 runs in this "
-                     "process (default: one per available core)")
-    swp.add_argument("--dask", default=None, metavar="ADDRESS",
-                     help="run the points on the dask cluster whose scheduler is at ADDRESS "
-                     "(e.g. tcp://10.0.0.5:8786; needs the 'distributed' extra) instead of a "
-                     "local pool; the results are the same")
+    _add_executor_arguments(swp)
     swp.set_defaults(func=_cmd_sweep)
 
     dfd = sub.add_parser(
@@ -643,13 +648,7 @@ def build_parser() -> argparse.ArgumentParser:
     dfd.add_argument("--out", default=None,
                      help="folder for frontier.csv and frontier.png (created; checked before "
                      "computing)")
-    dfd.add_argument("--workers", type=_integer("--workers", 1), default=None,
-                     help="number of worker processes, an integer >= 1; 1 runs in this "
-                     "process (default: one per available core)")
-    dfd.add_argument("--dask", default=None, metavar="ADDRESS",
-                     help="run the points on the dask cluster whose scheduler is at ADDRESS "
-                     "(e.g. tcp://10.0.0.5:8786; needs the 'distributed' extra) instead of a "
-                     "local pool; the results are the same")
+    _add_executor_arguments(dfd)
     dfd.set_defaults(func=_cmd_defend)
 
     tpl = sub.add_parser(
