@@ -101,6 +101,34 @@ class AttackQuadratic:
         return float(a @ self.H @ a + self.c @ a + self.const)
 
 
+def _over_horizon(name: str, W: FloatArray, k: int, N: int) -> FloatArray:
+    r"""A weight given per step (``k x k``, repeated ``N`` times) or for the whole horizon.
+
+    Parameters
+    ----------
+    name : str
+        The weight's name in the error message (``"Omega"`` or ``"Psi"``).
+    W : ndarray
+        The weight as given.
+    k : int
+        Size of one step's block (``n`` for ``Omega``, ``m`` for ``Psi``).
+    N : int
+        Horizon.
+
+    Returns
+    -------
+    ndarray, shape (N k, N k)
+        :math:`I_N \otimes W` for a per-step ``W``, else ``W`` itself.
+    """
+    if W.shape == (k, k):
+        return np.kron(np.eye(N), W)
+    if W.shape != (N * k, N * k):
+        raise DimensionError(
+            f"{name} has the wrong shape; expected {k}x{k} (per step) or "
+            f"{N * k}x{N * k} (whole horizon), found {W.shape[0]}x{W.shape[1]}"
+        )
+    return W
+
 class MPCDesign:
     r"""The operator's receding-horizon design over a :class:`NetworkedPlant`.
 
@@ -153,20 +181,8 @@ class MPCDesign:
             f"the design's horizon matrices (N n = {Nn}, N m = {Nm})",
         )
         Qa = as_matrix("Q", Qa, (n, n))
-        if Om.shape == (n, n):
-            Om = np.kron(np.eye(N), Om)
-        elif Om.shape != (N * n, N * n):
-            raise DimensionError(
-                f"Omega has the wrong shape; expected {n}x{n} (per step) or "
-                f"{N * n}x{N * n} (whole horizon), found {Om.shape[0]}x{Om.shape[1]}"
-            )
-        if Ps.shape == (m, m):
-            Ps = np.kron(np.eye(N), Ps)
-        elif Ps.shape != (N * m, N * m):
-            raise DimensionError(
-                f"Psi has the wrong shape; expected {m}x{m} (per step) or "
-                f"{N * m}x{N * m} (whole horizon), found {Ps.shape[0]}x{Ps.shape[1]}"
-            )
+        Om = _over_horizon("Omega", Om, n, N)
+        Ps = _over_horizon("Psi", Ps, m, N)
         self.plant = plant
         self.horizon: int = N
         self.Q: FloatArray = check_psd("Q", Qa, strict=True)
