@@ -264,7 +264,7 @@ def test_critical_delivery_meets_schenato_bound() -> None:
     A = PAPER["shared"].plant.A
     rhoA = max(abs(np.linalg.eigvals(A)))
     bound = 1 - 1 / rhoA**2
-    assert bound == pytest.approx(0.0634, abs=1e-4)  # NOTES section 4
+    assert bound == pytest.approx(0.0634, abs=1e-4)  # Schenato et al. 2007: nu > 1 - 1/rho(A)^2
     for proto in ("tcp", "udp"):
         assert critical_delivery(PAPER["shared"], proto) >= bound
         # independent channels (m = 2): rho(p) >= (1 - p)^2 rho(A)^2

@@ -1,4 +1,4 @@
-"""Delivery monitors (issue 15, item 1): every exact alarm probability is checked against
+"""Delivery monitors: every exact alarm probability is checked against
 brute-force enumeration of all delivery sequences and against a Monte Carlo of the same
 monitor's ``run``; ``run`` against ``update`` and against naive reference implementations;
 calibrated thresholds against their target, exactly."""

@@ -1,4 +1,4 @@
-r"""The worst attack against a delivery monitor under an exact alarm budget (issues 14 and 15).
+r"""The worst attack against a delivery monitor under an exact alarm budget.
 
 Beyond the paper.  The attacker fixes in advance a schedule of delivery means ``a_k`` (one
 per step, per channel; one per step on a shared channel) over a run of ``T = steps`` steps and

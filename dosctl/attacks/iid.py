@@ -15,12 +15,12 @@ certified by a Frank-Wolfe bound), then checked by
 :func:`dosctl.boxqp.concave.kkt_violation`; any other by exact face enumeration
 (:func:`dosctl.boxqp.enumeration.enumerate_faces`, up to :data:`ENUMERATION_MAX_CHANNELS`
 channels) or the certified branch-and-bound of :func:`~dosctl.boxqp.maximize_box_qp`, where an
-uncertified answer is an error. proxqp never sees a nonconvex problem (NOTES, proxsuite trap).
+uncertified answer is an error. proxqp never sees a nonconvex problem (the proxsuite trap: proxqp reports a nonconvex QP solved at a stationary point).
 The candidate table lists the optimum and, up to :data:`ENUMERATION_MAX_CHANNELS` channels,
 every vertex of the region.
 
 All costs here are the paper's model (:meth:`MPCDesign.expected_cost`): exact for UDP-like on
-independent channels, a model for TCP-like and on a shared channel (NOTES §2).
+independent channels, a model for TCP-like and on a shared channel.
 """
 
 
@@ -268,7 +268,7 @@ def _independent_attack(
             method = f"{curv} box QP: certified global maximum by dosctl.boxqp (branch-and-bound)"
     value = _box_value(H, c, a)
     rows.append({"candidate": "optimum", "delivery": tuple(float(v) for v in a), "value": value})
-    # vertices as reference candidates (the UDP/TCP vertex structure of NOTES §2)
+    # vertices as reference candidates (the UDP/TCP vertex structure of Section VI)
     if m <= ENUMERATION_MAX_CHANNELS:
         for bits in itertools.product((0, 1), repeat=m):
             v = np.where(np.array(bits) == 1, hi, lo).astype(float)

@@ -44,8 +44,8 @@ class IIDPolicy:
 
     ``policy(x)`` returns the (m,) true delivery means to apply at the current step: the
     optimal IID attack of :func:`iid_attack` for state ``x`` (a shared-channel region gives
-    the same mean on every input). The optimum depends on ``x`` only through ``x x'`` (NOTES
-    §2), hence only on its direction up to sign: results are cached by the unit direction
+    the same mean on every input). The optimum depends on ``x`` only through ``x x'`` (the
+    law is linear in ``x``), hence only on its direction up to sign: results are cached by the unit direction
     with a canonical sign, rounded to ``decimals`` digits (LRU, ``cache_size`` entries). At
     ``x = 0`` the attack term vanishes and the region's centre (the nominal means) is
     returned.
@@ -198,8 +198,8 @@ class NonStationaryPolicy:
     :attr:`max_violation` records the largest ``delta``.
 
     **Speed.**  Each windowed solve is a certified polytope QP
-    (:func:`dosctl.boxqp.maximize_polytope_qp`), 5-130 ms on the paper system (module
-    ``dosctl.paper.reproduce``); the solver stops a node's cut loop as soon as its validated
+    (:func:`dosctl.boxqp.maximize_polytope_qp`; timed by ``benchmarks/bench_receding.py``);
+    the solver stops a node's cut loop as soon as its validated
     bound prunes the node (this changes the work, not what is certified).  Warm-starting
     HiGHS across decisions and handing a node's cuts to its children were tried and dropped:
     no clear gain, and on independent channels under TCP-like horizon-mean a warm start

@@ -738,7 +738,7 @@ def _simulate_loop(
     Draws the same random numbers in the same order as :func:`simulate` (stored first), then
     simulates each realisation on its own with vector-matrix products; a policy is called
     with one state at a time (``X`` of shape ``(1, n)``).  Used by the tests (the vectorised
-    result must equal this one) and by :mod:`dosctl.bench_closedloop`.
+    result must equal this one) and by ``benchmarks/bench_closedloop.py``.
 
     Parameters
     ----------

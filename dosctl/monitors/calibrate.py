@@ -1,4 +1,4 @@
-r"""Thresholds calibrated to a false-alarm target (issue 15, item 1).
+r"""Thresholds calibrated to a false-alarm target.
 
 :func:`calibrate` finds, for a monitor family (a monitor whose threshold is to be replaced, or
 a callable ``threshold -> monitor``), the threshold whose false-alarm probability at the
