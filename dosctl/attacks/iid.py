@@ -15,7 +15,8 @@ certified by a Frank-Wolfe bound), then checked by
 :func:`dosctl.boxqp.concave.kkt_violation`; any other by exact face enumeration
 (:func:`dosctl.boxqp.enumeration.enumerate_faces`, up to :data:`ENUMERATION_MAX_CHANNELS`
 channels) or the certified branch-and-bound of :func:`~dosctl.boxqp.maximize_box_qp`, where an
-uncertified answer is an error. proxqp never sees a nonconvex problem (the proxsuite trap: proxqp reports a nonconvex QP solved at a stationary point).
+uncertified answer is an error. proxqp never sees a nonconvex problem (given one, it reports
+it solved at a stationary point, which can be the worst point of the box).
 The candidate table lists the optimum and, up to :data:`ENUMERATION_MAX_CHANNELS` channels,
 every vertex of the region.
 
