@@ -46,9 +46,9 @@ class IIDPolicy:
     optimal IID attack of :func:`iid_attack` for state ``x`` (a shared-channel region gives
     the same mean on every input). The optimum depends on ``x`` only through ``x x'`` (the
     law is linear in ``x``), hence only on its direction up to sign: results are cached by the
-    unit direction with a canonical sign, rounded to ``decimals`` digits (LRU, ``cache_size`` entries). At
-    ``x = 0`` the attack term vanishes and the region's centre (the nominal means) is
-    returned.
+    unit direction with a canonical sign, rounded to ``decimals`` digits (LRU, ``cache_size``
+    entries). At ``x = 0`` the attack term vanishes and the region's centre (the nominal
+    means) is returned.
 
     Parameters
     ----------
