@@ -56,7 +56,8 @@ def _point(z: FloatArray, lov: FloatArray, hiv: FloatArray, vertex: bool) -> Flo
 
 
 def solve_box_qp_gurobi(
-    H: Any, c: Any, lo: Any, hi: Any, *, vertex: bool | None = None, time_limit: float = 60.0
+    H: Any, c: Any, lo: Any, hi: Any, *, vertex: bool | None = None, time_limit: float = 60.0,
+    rows: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, float, dict[str, float]]:
     """Maximise the box QP with Gurobi (``NonConvex=2``, ``Threads=1``, ``MIPGap=1e-6``).
 
@@ -69,6 +70,8 @@ def solve_box_qp_gurobi(
         from the diagonal (binary iff every ``H_ii >= 0``).
     time_limit : float, optional
         Gurobi's time limit in seconds.
+    rows : (A_ub, b_ub), optional
+        Linear rows ``A_ub a <= b_ub`` (a polytope QP; the model is then continuous).
 
     Returns
     -------
@@ -85,7 +88,7 @@ def solve_box_qp_gurobi(
         import gurobipy as gp
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise PeerMissing(f"gurobipy is not installed; `{INSTALL['gurobi']}`") from exc
-    Hs, cv, lov, hiv, vertex = _prepare(H, c, lo, hi, vertex)
+    Hs, cv, lov, hiv, vertex = _prepare(H, c, lo, hi, False if rows is not None else vertex)
     n = cv.shape[0]
     t0 = time.perf_counter()
     env = gp.Env(empty=True)
@@ -107,6 +110,9 @@ def solve_box_qp_gurobi(
         else:
             z = model.addMVar(n, lb=lov, ub=hiv)
             model.setObjective(z @ Hs @ z + cv @ z, gp.GRB.MAXIMIZE)
+            if rows is not None:
+                model.addConstr(np.asarray(rows[0], dtype=float) @ z
+                                <= np.asarray(rows[1], dtype=float))
         try:
             model.optimize()
         except gp.GurobiError as exc:
@@ -130,7 +136,8 @@ def solve_box_qp_gurobi(
 
 
 def solve_box_qp_xpress(
-    H: Any, c: Any, lo: Any, hi: Any, *, vertex: bool | None = None, time_limit: float = 60.0
+    H: Any, c: Any, lo: Any, hi: Any, *, vertex: bool | None = None, time_limit: float = 60.0,
+    rows: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, float, dict[str, float]]:
     """Maximise the box QP with FICO Xpress (global nonconvex solve, one thread, gap 1e-6).
 
@@ -142,6 +149,8 @@ def solve_box_qp_xpress(
         Binary or continuous model, as for :func:`solve_box_qp_gurobi`.
     time_limit : float, optional
         Time limit in seconds.
+    rows : (A_ub, b_ub), optional
+        Linear rows, as for :func:`solve_box_qp_gurobi`.
 
     Returns
     -------
@@ -157,7 +166,7 @@ def solve_box_qp_xpress(
         import xpress as xp
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise PeerMissing(f"xpress is not installed; `{INSTALL['xpress']}`") from exc
-    Hs, cv, lov, hiv, vertex = _prepare(H, c, lo, hi, vertex)
+    Hs, cv, lov, hiv, vertex = _prepare(H, c, lo, hi, False if rows is not None else vertex)
     n = cv.shape[0]
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -187,6 +196,12 @@ def solve_box_qp_xpress(
         if coef != 0.0:
             terms.append(coef * xs[i] * xs[j])
     p.setObjective(xp.Sum(terms) + const, sense=xp.maximize)  # type: ignore[attr-defined]
+    if rows is not None:
+        Ar, br = np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float)
+        for r in range(Ar.shape[0]):
+            nz = np.flatnonzero(Ar[r])
+            p.addConstraint(xp.Sum(float(Ar[r, j]) * xs[j] for j in nz)  # type: ignore[attr-defined]
+                            <= float(br[r]))
     try:
         p.optimize()
     except Exception as exc:

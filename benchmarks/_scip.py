@@ -35,6 +35,7 @@ def solve_box_qp_scip(
     *,
     vertex: bool | None = None,
     time_limit: float = 60,
+    rows: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, float, dict[str, float]]:
     """Maximise ``a'Ha + c'a`` over ``lo <= a <= hi`` with SCIP, modelled as a user would.
 
@@ -48,6 +49,8 @@ def solve_box_qp_scip(
         diagonal: binary iff every ``H_ii >= 0``.
     time_limit : float, optional
         SCIP's time limit in seconds.
+    rows : (A_ub, b_ub), optional
+        Linear rows ``A_ub a <= b_ub`` (a polytope QP; the model is then continuous).
 
     Returns
     -------
@@ -72,6 +75,8 @@ def solve_box_qp_scip(
     scip = _import_scip()
     Hs, cv, lov, hiv = _validate(H, c, lo, hi)
     n = cv.shape[0]
+    if rows is not None:
+        vertex = False
     if vertex is None:
         vertex = bool(np.all(np.diag(Hs) >= 0.0))
     t0 = time.perf_counter()
@@ -95,6 +100,11 @@ def solve_box_qp_scip(
             terms.append(coef * a[i] * a[j])
     terms.extend(float(cv[i]) * a[i] for i in range(n) if cv[i] != 0.0)
     model.addCons(t <= scip.quicksum(terms), name="objective")
+    if rows is not None:
+        Ar, br = np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float)
+        for r in range(Ar.shape[0]):
+            nz = np.flatnonzero(Ar[r])
+            model.addCons(scip.quicksum(float(Ar[r, j]) * a[j] for j in nz) <= float(br[r]))
     model.setObjective(t, "maximize")
     model.optimize()
     wall = time.perf_counter() - t0
