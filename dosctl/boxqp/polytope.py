@@ -94,6 +94,7 @@ from .polytope_bounds import (
     _rlt_lp,
     _tighten,
 )
+from .polytope_presolve import IncrementForm, increment_form
 from .result import BoxQPResult
 from .solve import _single_thread_blas, maximize_box_qp
 
@@ -417,6 +418,23 @@ def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
     )
 
 
+def _solve_increments(
+    Hs: FloatArray, cv: FloatArray, lov: FloatArray, hiv: FloatArray, inc: IncrementForm, *,
+    tol: float, max_nodes: int, time_limit: float | None, t0: float
+) -> BoxQPResult:
+    """Solve in the increment basis (:mod:`~dosctl.boxqp.polytope_presolve`), map back."""
+    left = None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
+    res = maximize_polytope_qp(inc.H, inc.c, inc.lo, inc.hi, inc.A, inc.b, tol=tol,
+                               max_nodes=max_nodes, time_limit=left)
+    x = np.clip(inc.T @ res.x, lov, hiv)
+    val = _objective(Hs, cv, x)
+    upper = max(res.upper_bound + inc.allowance, val)
+    return BoxQPResult(x=x, value=val, upper_bound=upper, gap=upper - val,
+                       certified=bool(upper - val <= tol * max(1.0, abs(val))),
+                       nodes=res.nodes, solve_time=time.perf_counter() - t0,
+                       method=res.method, tol=tol)
+
+
 def maximize_polytope_qp(
     H: Any,
     c: Any,
@@ -483,6 +501,10 @@ def maximize_polytope_qp(
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
                                time_limit=time_limit)
+    inc = increment_form(Hs, cv, lov, hiv, A, b)
+    if inc is not None:
+        return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
+                                 time_limit=time_limit, t0=t0)
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
