@@ -200,7 +200,7 @@ def solve_box_qp_xpress(
         Ar, br = np.asarray(rows[0], dtype=float), np.asarray(rows[1], dtype=float)
         for r in range(Ar.shape[0]):
             nz = np.flatnonzero(Ar[r])
-            p.addConstraint(xp.Sum(float(Ar[r, j]) * xs[j] for j in nz)  # type: ignore[attr-defined]
+            p.addConstraint(xp.Sum(float(Ar[r, j]) * xs[j] for j in nz)
                             <= float(br[r]))
     try:
         p.optimize()

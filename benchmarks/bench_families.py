@@ -174,7 +174,7 @@ def bench_families(
         ``certified``, ``agree``, ``nodes``, ``method`` and any notes.
     """
     names = list(FAMILIES) if families is None else list(families)
-    base = int(np.random.SeedSequence().entropy % (2**63)) if seed is None else int(seed)
+    base = int(np.random.SeedSequence().entropy) % (2**63) if seed is None else int(seed)  # type: ignore[arg-type]
     status = peer_status(tuple(PEERS) if peers is None else peers)
     use = [p for p, msg in status.items() if msg is None]
     rows = []
