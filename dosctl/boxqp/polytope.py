@@ -92,6 +92,7 @@ from .polytope_bounds import (
     _new_highs,
     _relax,
     _rlt_lp,
+    _run,
     _tighten,
 )
 from .polytope_presolve import IncrementForm, increment_form
@@ -204,9 +205,20 @@ class _Ascent:
         self.h = _new_highs()
         n = q.shape[0]
         self.lo, self.hi = np.zeros(n), np.ones(n)
+        self._passed = False
+        self._cols = np.arange(n, dtype=np.int32)
 
     def vertex(self, grad: FloatArray) -> FloatArray | None:
-        out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
+        """The LP vertex maximising ``grad'z`` over the polytope (one model, costs changed)."""
+        if not self._passed:
+            out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
+            self._passed = out is not None
+        else:
+            cost = np.asarray(grad, dtype=float)
+            self.h.changeColsCost(cost.shape[0], self._cols, cost)
+            out = _run(self.h, cost.shape[0])
+            if out is None:  # start afresh from a new model
+                out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
         return None if out is None else np.clip(out[0], 0.0, 1.0)
 
     def run(self, z: FloatArray, iters: int = FW_ITERS) -> FloatArray:
@@ -233,17 +245,24 @@ class _Ascent:
         if it satisfies every row and bound and its value is not lower.
         """
         Q, q, G, g = self.Q, self.q, self.G, self.g
-        n = z.shape[0]
         act_lo = z <= 1e-9
         act_hi = z >= 1.0 - 1e-9
         act_r = (G @ z - g) >= -1e-9 * (1.0 + np.abs(g)) if G.shape[0] else np.zeros(0, bool)
-        E = np.eye(n)
-        M = np.vstack([E[act_lo], E[act_hi], G[act_r]])
-        r = np.r_[np.zeros(int(act_lo.sum())), np.ones(int(act_hi.sum())), g[act_r]]
-        e = M.shape[0]
-        K = np.block([[2.0 * Q, -M.T], [M, np.zeros((e, e))]])
-        sol, *_ = np.linalg.lstsq(K, np.r_[-q, r], rcond=None)
-        cand = sol[:n]
+        # the coordinates at a bound are fixed there (their multipliers are free), so the
+        # face's KKT system reduces to the free block and the active rows
+        B = act_lo | act_hi
+        F = np.flatnonzero(~B)
+        cand = np.where(act_hi, 1.0, 0.0)
+        if F.shape[0]:
+            zB = cand[B]
+            GR = G[act_r]
+            GRF = GR[:, F]
+            e = GRF.shape[0]
+            K = np.block([[2.0 * Q[np.ix_(F, F)], -GRF.T], [GRF, np.zeros((e, e))]])
+            rhs = np.r_[-q[F] - 2.0 * Q[np.ix_(F, np.flatnonzero(B))] @ zB,
+                        g[act_r] - GR[:, B] @ zB]
+            sol, *_ = np.linalg.lstsq(K, rhs, rcond=None)
+            cand[F] = sol[:F.shape[0]]
         if not np.all(np.isfinite(cand)) or np.any(cand < -1e-12) or np.any(cand > 1 + 1e-12):
             return z
         cand = np.clip(cand, 0.0, 1.0)
