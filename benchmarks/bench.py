@@ -12,6 +12,7 @@ __all__ = ["GROUPS", "run_benchmarks"]
 #: The benchmark groups ``--only`` selects, with the tables each writes.
 GROUPS: dict[str, tuple[str, ...]] = {
     "solver": ("solver_paper", "solver_summary", "solver_dense"),
+    "families": ("families", "families_summary"),
     "receding": ("receding",),
     "import": ("import",),
     "monte_carlo": ("monte_carlo",),
@@ -44,7 +45,9 @@ def run_benchmarks(
         random n = 40), ``receding`` (the receding non-stationary attacker in closed loop
         against the IID one), ``import`` (``import dosctl`` time), ``monte_carlo``
         (vectorised vs per-realisation loop; exact moments vs Monte Carlo) and ``sweep``
-        (points per second with 1 and 2 workers); only those of the groups run.
+        (points per second with 1 and 2 workers), ``families`` and ``families_summary``
+        (issue 22's instance families, :mod:`benchmarks.bench_families`, one row per instance
+        and min / median / geomean per family); only those of the groups run.
     """
     groups = tuple(GROUPS) if only is None else tuple(only)
     unknown = [g for g in groups if g not in GROUPS]
@@ -65,6 +68,13 @@ def run_benchmarks(
         tables["solver_dense"] = bench_dense(n=30 if quick else 40,
                                              seeds=(0,) if quick else tuple(range(8)),
                                              time_limit=30.0)
+    if "families" in groups:
+        from .bench_families import FAMILY_COUNTS, bench_families, summarise_families
+
+        fam = bench_families(counts={k: 1 for k in FAMILY_COUNTS} if quick else FAMILY_COUNTS,
+                             repeats=1 if quick else 3, time_limit=10.0 if quick else 20.0)
+        tables["families"] = fam
+        tables["families_summary"] = summarise_families(fam)
     if "receding" in groups or "import" in groups:
         from .bench_receding import bench_import, bench_receding
 

@@ -8,7 +8,9 @@ The instances are drawn from a base seed chosen at run time (``numpy.random.Seed
 entropy, recorded in the table's ``seed`` column, so any row can be rebuilt) unless one is
 given.  Every solver runs single-threaded on identical data, interleaved (one repeat of each
 solver in turn, ``repeats`` rounds after one untimed warm-up call of ours), and the median
-**CPU time** (``time.process_time``: the machine is shared, wall time is noisy) is kept.
+**CPU time** (``time.process_time``: the machine is shared, wall time is noisy) is kept;
+SCIP, a reference that is slow on the polytope readings, is timed in the first round only
+and left out of the dense family.
 dosctl solves box families with :func:`dosctl.boxqp.maximize_box_qp` and polytope readings
 in the cumulative form :func:`dosctl.nonstationary_attack` uses; the peers get the original
 variables with the reading's rows (how a user would write the problem).  Optimum values must
@@ -32,7 +34,16 @@ from ._peers import PeerMissing, PeerRefused, solve_box_qp_gurobi, solve_box_qp_
 from .bench_attack import AGREE_RTOL, peer_status
 from .families import FAMILIES, Instance
 
-__all__ = ["bench_families", "summarise_families"]
+__all__ = ["FAMILY_COUNTS", "bench_families", "summarise_families"]
+
+#: Instances per family in the benchmark group (fewer than issue 22's table: one run of the
+#: group has to fit in minutes on two shared cores; the seeds are new at every run).
+FAMILY_COUNTS = {"random_attack": 24, "polytope": 16, "paper_horizon_mean": 2, "dense": 6,
+                 "small": 6}
+#: Peers timed in the first round only (a reference, slow on the polytope readings).
+ONCE = frozenset({"scip"})
+#: Peers left out of a family (SCIP is slow on dense box QPs, as in ``solver_dense``).
+SKIP = {"dense": frozenset({"scip"})}
 
 #: Required geometric mean of Gurobi / dosctl per family (polytope: 2) and worst ratio.
 TARGET_GEOMEAN = {"polytope": 2.0}
@@ -94,9 +105,9 @@ def run_instance(inst: Instance, peers: Sequence[str], repeats: int,
     values: dict[str, float] = {}
     notes: dict[str, str] = {}
     info: dict[str, dict[str, Any]] = {}
-    for _ in range(repeats):
+    for rnd in range(repeats):
         for name, fn in solvers.items():
-            if name in notes:
+            if name in notes or (rnd > 0 and name in ONCE):
                 continue
             t0 = time.process_time()
             w0 = time.perf_counter()
@@ -188,7 +199,8 @@ def bench_families(
             row.update(inst["spec"])
             row["variables"] = int(inst["c"].shape[0])
             row["rows"] = int(inst["A_ub"].shape[0]) if "A_ub" in inst else 0
-            row.update(run_instance(inst, use, repeats, time_limit))
+            row.update(run_instance(inst, [p for p in use if p not in SKIP.get(fam, ())],
+                                    repeats, time_limit))
             if verbose:
                 print({k2: (round(v, 4) if isinstance(v, float) else v)
                        for k2, v in row.items() if not k2.endswith("_value")}, flush=True)
