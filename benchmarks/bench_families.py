@@ -141,6 +141,10 @@ def run_instance(inst: Instance, peers: Sequence[str], repeats: int,
         _agree(ref, v) if k not in stopped else v <= ref + AGREE_RTOL * max(1.0, abs(ref))
         for k, v in values.items() if k != "dosctl"
     )
+    # a peer value above dosctl's certified bound would be a wrong certificate; a peer below
+    # dosctl's value by more than the tolerance is the peer's own gap (Xpress stops early)
+    out["none_better"] = all(v <= ref + AGREE_RTOL * max(1.0, abs(ref))
+                             for k, v in values.items() if k != "dosctl")
     for name in peers:
         if f"{name}_s" in out and "dosctl_s" in out:
             out[f"ratio_{name}"] = out[f"{name}_s"] / max(out["dosctl_s"], 1e-9)
@@ -182,7 +186,9 @@ def bench_families(
     pandas.DataFrame
         One row per instance: ``family``, ``seed``, ``index``, the family's spec columns,
         ``variables``, ``rows``, ``<solver>_s`` (median CPU seconds), ``ratio_<peer>``,
-        ``certified``, ``agree``, ``nodes``, ``method`` and any notes.
+        ``certified``, ``agree`` (every peer within ``1e-6`` of dosctl, or below it when stopped
+        by the time limit), ``none_better`` (no peer above dosctl's value by more than the
+        tolerance: dosctl's certificate never contradicted), ``nodes``, ``method`` and notes.
     """
     names = list(FAMILIES) if families is None else list(families)
     base = int(np.random.SeedSequence().entropy) % (2**63) if seed is None else int(seed)  # type: ignore[arg-type]
@@ -216,6 +222,7 @@ def summarise_families(df: pd.DataFrame) -> pd.DataFrame:
         row: dict[str, Any] = {"family": fam, "instances": len(g),
                                "certified": int(g["certified"].sum()),
                                "agree": bool(g["agree"].all()),
+                               "none_better": bool(g["none_better"].all()),
                                "dosctl_median_s": float(g["dosctl_s"].median())}
         for col in ratio_cols:
             v = g[col].dropna()
