@@ -119,6 +119,11 @@ def run_instance(inst: Instance, peers: Sequence[str], repeats: int,
             except (PeerMissing, SolverError) as exc:
                 notes[name] = f"failed: {exc}"
                 continue
+            except Exception as exc:  # a peer's own error (SCIP: "error in LP solver!")
+                if name == "dosctl":
+                    raise
+                notes[name] = f"failed: {type(exc).__name__}: {exc}"
+                continue
             times[name].append(time.process_time() - t0)
             inf["wall"] = time.perf_counter() - w0
             values[name], info[name] = val, inf
