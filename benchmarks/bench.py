@@ -72,7 +72,7 @@ def run_benchmarks(
         from .bench_families import FAMILY_COUNTS, bench_families, summarise_families
 
         fam = bench_families(counts={k: 1 for k in FAMILY_COUNTS} if quick else FAMILY_COUNTS,
-                             repeats=1 if quick else 3, time_limit=10.0 if quick else 20.0,
+                             repeats=1 if quick else 3, time_limit=10.0,
                              verbose=True)
         tables["families"] = fam
         tables["families_summary"] = summarise_families(fam)

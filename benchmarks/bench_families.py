@@ -9,8 +9,8 @@ entropy, recorded in the table's ``seed`` column, so any row can be rebuilt) unl
 given.  Every solver runs single-threaded on identical data, interleaved (one repeat of each
 solver in turn, ``repeats`` rounds after one untimed warm-up call of ours), and the median
 **CPU time** (``time.process_time``: the machine is shared, wall time is noisy) is kept;
-SCIP, a reference that is slow on the polytope readings, is timed in the first round only
-and left out of the dense family.
+Xpress and SCIP, references that are slow on some families, are timed in the first round
+only (one solve, not a median), and SCIP is left out of the dense family.
 dosctl solves box families with :func:`dosctl.boxqp.maximize_box_qp` and polytope readings
 in the cumulative form :func:`dosctl.nonstationary_attack` uses; the peers get the original
 variables with the reading's rows (how a user would write the problem).  Optimum values must
@@ -38,10 +38,11 @@ __all__ = ["FAMILY_COUNTS", "bench_families", "summarise_families"]
 
 #: Instances per family in the benchmark group (fewer than issue 22's table: one run of the
 #: group has to fit in minutes on two shared cores; the seeds are new at every run).
-FAMILY_COUNTS = {"random_attack": 24, "polytope": 16, "paper_horizon_mean": 2, "dense": 6,
+FAMILY_COUNTS = {"random_attack": 16, "polytope": 12, "paper_horizon_mean": 2, "dense": 4,
                  "small": 6}
-#: Peers timed in the first round only (a reference, slow on the polytope readings).
-ONCE = frozenset({"scip"})
+#: Peers timed in the first round only: references, slow on some families (Xpress took 7.5 s
+#: on a 126-variable attack QP Gurobi certified in 0.02 s; SCIP is slow on the polytopes).
+ONCE = frozenset({"scip", "xpress"})
 #: Peers left out of a family (SCIP is slow on dense box QPs, as in ``solver_dense``).
 SKIP = {"dense": frozenset({"scip"})}
 
