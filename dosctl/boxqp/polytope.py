@@ -529,7 +529,8 @@ def maximize_polytope_qp(
         deadline = None if time_limit is None else t0 + time_limit
         solver = _PolySolver(pb, tol_f, max_nodes, deadline)
         z0 = _check_feasible(pb, solver.h)
-        solver.offer(z0, ascend=True)
+        # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
+        solver.offer(z0, ascend=False)
         upper_norm, _ = solver.run()
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
