@@ -340,6 +340,10 @@ class _PolySolver:
         lw, up, ok = _tighten(self.G, self.g, lw, up)
         if not ok:
             return -math.inf, None, None, lw, up
+        if self.deadline is not None:
+            # one lifted LP can take longer than the whole limit (84 variables: minutes): HiGHS
+            # stops at the deadline, and a stopped LP only leaves the node its fallback bound
+            self.h.setOptionValue("time_limit", max(1e-3, self.deadline - time.perf_counter()))
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
