@@ -87,7 +87,9 @@ Layout
 dosctl calls proxqp), ``bounds`` (propagation, diagonal shift), ``lagrangian`` (McCormick
 bound), ``repair`` (its multipliers at a vertex without an LP), ``shor`` (Shor-RLT bound),
 ``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread);
-``polytope`` (:func:`maximize_polytope_qp`: the same problem with linear rows, certified) and
+``polytope`` (:func:`maximize_polytope_qp`: the same problem with linear rows, certified),
+``polytope_presolve`` (its change to the increment basis when difference rows chain the
+variables and that basis has few rows: the horizon-mean reading in cumulative form) and
 ``polytope_enumeration`` (:func:`enumerate_polytope_qp`, its exact reference).
 """
 

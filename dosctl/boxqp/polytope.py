@@ -59,9 +59,14 @@ checked against the rows (violation at most :data:`FEAS_TOL` relative) and clipp
 box.  The returned point is the best checked one.
 
 **Certificate.**  ``certified`` is True only when ``upper_bound - value <= tol * max(1,
-|value|)``; a run cut short by ``max_nodes`` or ``time_limit`` returns the largest open bound,
-valid, with ``certified`` False unless the gap happens to be closed.  Without rows the problem
-is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
+|value|)``; a run cut short by ``max_nodes`` or ``time_limit`` (HiGHS is given the time left,
+so one long LP cannot overrun it) returns the largest open bound, valid, with ``certified``
+False unless the gap happens to be closed.
+
+**Presolve.**  Rows that are differences chaining the variables (the cumulative form of a
+reading) are turned back into a box when that leaves at most a quarter of the rows
+(:mod:`~dosctl.boxqp.polytope_presolve`); the point is mapped back and re-evaluated.
+Without rows the problem is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
 
 Over 500 lines for one reason: the normalisation, the incumbent heuristics and the search
 are one solver.  The node bounds (lifted LP and the separable fallback), their LPs and
