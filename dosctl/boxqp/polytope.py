@@ -59,9 +59,14 @@ checked against the rows (violation at most :data:`FEAS_TOL` relative) and clipp
 box.  The returned point is the best checked one.
 
 **Certificate.**  ``certified`` is True only when ``upper_bound - value <= tol * max(1,
-|value|)``; a run cut short by ``max_nodes`` or ``time_limit`` returns the largest open bound,
-valid, with ``certified`` False unless the gap happens to be closed.  Without rows the problem
-is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
+|value|)``; a run cut short by ``max_nodes`` or ``time_limit`` (HiGHS is given the time left,
+so one long LP cannot overrun it) returns the largest open bound, valid, with ``certified``
+False unless the gap happens to be closed.
+
+**Presolve.**  Rows that are differences chaining the variables (the cumulative form of a
+reading) are turned back into a box when that leaves at most a quarter of the rows
+(:mod:`~dosctl.boxqp.polytope_presolve`); the point is mapped back and re-evaluated.
+Without rows the problem is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
 
 Over 500 lines for one reason: the normalisation, the incumbent heuristics and the search
 are one solver.  The node bounds (lifted LP and the separable fallback), their LPs and
@@ -92,8 +97,10 @@ from .polytope_bounds import (
     _new_highs,
     _relax,
     _rlt_lp,
+    _run,
     _tighten,
 )
+from .polytope_presolve import IncrementForm, increment_form
 from .result import BoxQPResult
 from .solve import _single_thread_blas, maximize_box_qp
 
@@ -203,9 +210,20 @@ class _Ascent:
         self.h = _new_highs()
         n = q.shape[0]
         self.lo, self.hi = np.zeros(n), np.ones(n)
+        self._passed = False
+        self._cols = np.arange(n, dtype=np.int32)
 
     def vertex(self, grad: FloatArray) -> FloatArray | None:
-        out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
+        """The LP vertex maximising ``grad'z`` over the polytope (one model, costs changed)."""
+        if not self._passed:
+            out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
+            self._passed = out is not None
+        else:
+            cost = np.asarray(grad, dtype=float)
+            self.h.changeColsCost(cost.shape[0], self._cols, cost)
+            out = _run(self.h, cost.shape[0])
+            if out is None:  # start afresh from a new model
+                out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
         return None if out is None else np.clip(out[0], 0.0, 1.0)
 
     def run(self, z: FloatArray, iters: int = FW_ITERS) -> FloatArray:
@@ -232,17 +250,24 @@ class _Ascent:
         if it satisfies every row and bound and its value is not lower.
         """
         Q, q, G, g = self.Q, self.q, self.G, self.g
-        n = z.shape[0]
         act_lo = z <= 1e-9
         act_hi = z >= 1.0 - 1e-9
         act_r = (G @ z - g) >= -1e-9 * (1.0 + np.abs(g)) if G.shape[0] else np.zeros(0, bool)
-        E = np.eye(n)
-        M = np.vstack([E[act_lo], E[act_hi], G[act_r]])
-        r = np.r_[np.zeros(int(act_lo.sum())), np.ones(int(act_hi.sum())), g[act_r]]
-        e = M.shape[0]
-        K = np.block([[2.0 * Q, -M.T], [M, np.zeros((e, e))]])
-        sol, *_ = np.linalg.lstsq(K, np.r_[-q, r], rcond=None)
-        cand = sol[:n]
+        # the coordinates at a bound are fixed there (their multipliers are free), so the
+        # face's KKT system reduces to the free block and the active rows
+        B = act_lo | act_hi
+        F = np.flatnonzero(~B)
+        cand = np.where(act_hi, 1.0, 0.0)
+        if F.shape[0]:
+            zB = cand[B]
+            GR = G[act_r]
+            GRF = GR[:, F]
+            e = GRF.shape[0]
+            K = np.block([[2.0 * Q[np.ix_(F, F)], -GRF.T], [GRF, np.zeros((e, e))]])
+            rhs = np.r_[-q[F] - 2.0 * Q[np.ix_(F, np.flatnonzero(B))] @ zB,
+                        g[act_r] - GR[:, B] @ zB]
+            sol, *_ = np.linalg.lstsq(K, rhs, rcond=None)
+            cand[F] = sol[:F.shape[0]]
         if not np.all(np.isfinite(cand)) or np.any(cand < -1e-12) or np.any(cand > 1 + 1e-12):
             return z
         cand = np.clip(cand, 0.0, 1.0)
@@ -320,6 +345,10 @@ class _PolySolver:
         lw, up, ok = _tighten(self.G, self.g, lw, up)
         if not ok:
             return -math.inf, None, None, lw, up
+        if self.deadline is not None:
+            # one lifted LP can take longer than the whole limit (84 variables: minutes): HiGHS
+            # stops at the deadline, and a stopped LP only leaves the node its fallback bound
+            self.h.setOptionValue("time_limit", max(1e-3, self.deadline - time.perf_counter()))
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
@@ -417,6 +446,23 @@ def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
     )
 
 
+def _solve_increments(
+    Hs: FloatArray, cv: FloatArray, lov: FloatArray, hiv: FloatArray, inc: IncrementForm, *,
+    tol: float, max_nodes: int, time_limit: float | None, t0: float
+) -> BoxQPResult:
+    """Solve in the increment basis (:mod:`~dosctl.boxqp.polytope_presolve`), map back."""
+    left = None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
+    res = maximize_polytope_qp(inc.H, inc.c, inc.lo, inc.hi, inc.A, inc.b, tol=tol,
+                               max_nodes=max_nodes, time_limit=left)
+    x = np.clip(inc.T @ res.x, lov, hiv)
+    val = _objective(Hs, cv, x)
+    upper = max(res.upper_bound + inc.allowance, val)
+    return BoxQPResult(x=x, value=val, upper_bound=upper, gap=upper - val,
+                       certified=bool(upper - val <= tol * max(1.0, abs(val))),
+                       nodes=res.nodes, solve_time=time.perf_counter() - t0,
+                       method=res.method, tol=tol)
+
+
 def maximize_polytope_qp(
     H: Any,
     c: Any,
@@ -483,12 +529,17 @@ def maximize_polytope_qp(
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
                                time_limit=time_limit)
+    inc = increment_form(Hs, cv, lov, hiv, A, b)
+    if inc is not None:
+        return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
+                                 time_limit=time_limit, t0=t0)
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
         solver = _PolySolver(pb, tol_f, max_nodes, deadline)
         z0 = _check_feasible(pb, solver.h)
-        solver.offer(z0, ascend=True)
+        # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
+        solver.offer(z0, ascend=False)
         upper_norm, _ = solver.run()
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
