@@ -32,11 +32,11 @@ import control
 import numpy as np
 
 from dosctl.attacks.nonstationary import _window_bounds, reading_rows, step_bounds
-from dosctl.design import MPCDesign
-from dosctl.detection import DetectionRegion
-from dosctl.plant import NetworkedPlant
-from dosctl.protocols import as_protocol
-from dosctl.random_systems import reachable_system
+from dosctl.model.design import MPCDesign
+from dosctl.model.plant import NetworkedPlant
+from dosctl.model.protocols import as_protocol
+from dosctl.model.random_systems import reachable_system
+from dosctl.monitors.detection import DetectionRegion
 
 __all__ = ["FAMILIES", "Instance", "random_design"]
 
