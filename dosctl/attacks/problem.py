@@ -11,12 +11,17 @@ Constraints share one small base, :class:`Constraint`:
   reading: ``"per-step"`` (Section VI as printed), ``"running-mean"`` with a burn-in, or
   ``"horizon-mean"`` (:mod:`dosctl.attacks.nonstationary`, "Readings");
 * :class:`AlarmBudget` -- a monitor and a probability: ``P(alarm by step T) <= probability``
-  (beyond the paper; :mod:`dosctl.attacks.detection_aware`, :mod:`dosctl.attacks.budgeted`).
+  (beyond the paper; :mod:`dosctl.attacks.detection_aware`, :mod:`dosctl.attacks.budgeted`);
+* :class:`~dosctl.attacks.jamming.ExpectedJamming` -- a randomised jammer: the expected number
+  of jammed transmissions over the horizon is at most a limit (beyond the paper;
+  :mod:`dosctl.attacks.jamming`, the worked example of a new constraint: one module, its
+  families and its tests).
 
 Families are registered by the solver modules (:func:`register`): ``"iid"`` (Theorems 1-2,
 labels ``thm1``, ``thm2``) and ``"nonstationary"`` (Section VI) for a region;
 ``"iid"`` (the paper's horizon cost) and ``"closed-loop"`` (the exact closed-loop cost, IID,
-front-loaded and free schedules) for an alarm budget.  A new kind of constraint is one new
+front-loaded and free schedules) for an alarm budget; ``"iid"`` and ``"nonstationary"`` for
+the jammer.  A new kind of constraint is one new
 subclass of :class:`Constraint` (its :meth:`~Constraint.check`) and a solver registered for it.
 """
 
