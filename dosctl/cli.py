@@ -3,6 +3,10 @@
 Every flag is checked when the command line is parsed, before any computation; a value the user
 typed is never replaced by a default.  An error in the user's input prints one line
 (``dosctl COMMAND: error: ...``) on stderr and exits with status 2; no traceback is shown.
+
+Over 500 lines for one reason: it is the one command-line surface, the parser and a short
+command function per subcommand, sharing the flag types that check every value where it is
+typed; the work of each command lives in the library.
 """
 
 from __future__ import annotations

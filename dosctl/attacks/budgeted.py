@@ -46,6 +46,9 @@ start.  The problem is
 nonconvex: the overall ``certified`` is ``True`` only when every requested family is
 certified (so never when ``"schedule"`` is requested), and ``upper_bound`` then bounds the
 optimum over the union of the requested families.
+
+Over 500 lines for one reason: the result, the entrance and the runner of the families are
+one attack; the families' machinery is in :mod:`dosctl.attacks.budget`.
 """
 
 from __future__ import annotations

@@ -37,6 +37,22 @@ LOCAL_SEARCH_NODES = 64
 COMPLEMENTARY_TOL = 1e-6
 
 
+def _halves(lw: FloatArray, up: FloatArray, i: int, at: float) -> tuple[
+        tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+    """The two children of ``[lw, up]`` split at coordinate ``i`` at ``at``, lower half first."""
+    lower_up, upper_lw = up.copy(), lw.copy()
+    lower_up[i] = upper_lw[i] = at
+    return (lw.copy(), lower_up), (upper_lw, up.copy())
+
+
+def _open_bound(best: float, pruned_max: float, heap: list[_Node]) -> float:
+    """The upper bound of a search: its incumbent, the largest pruned bound, the open nodes."""
+    upper = max(best, pruned_max)
+    if heap:
+        upper = max(upper, max(nd.bound for nd in heap))
+    return upper
+
+
 @dataclass(order=True)
 class _Node:
     key: float
@@ -357,14 +373,6 @@ class _Solver:
                     lc[i] = uc[i] = val
                     self._push(lc, uc, bound)
             else:
-                mid = 0.5 * (lw[i] + up[i])
-                lc, uc = lw.copy(), up.copy()
-                uc[i] = mid
-                self._push(lc, uc, bound)
-                lc, uc = lw.copy(), up.copy()
-                lc[i] = mid
-                self._push(lc, uc, bound)
-        upper = max(self.best_val, self.pruned_max)
-        if self.heap:
-            upper = max(upper, max(nd.bound for nd in self.heap))
-        return upper, finished
+                for child in _halves(lw, up, i, 0.5 * (lw[i] + up[i])):
+                    self._push(*child, bound)
+        return _open_bound(self.best_val, self.pruned_max, self.heap), finished

@@ -87,7 +87,7 @@ from numpy.typing import NDArray
 from .._validate import FloatArray, as_float, as_int, as_matrix, as_vector
 from ..errors import DimensionError, InputError, SolverError
 from ._problem import _objective, _validate
-from .branch_and_bound import _Node
+from .branch_and_bound import _halves, _Node, _open_bound
 from .polytope_bounds import (
     FEAS_TOL,
     _bound,
@@ -416,16 +416,9 @@ class _PolySolver:
                 self.pruned_max = max(self.pruned_max, bound)
                 continue
             split = float(np.clip(z[i], lw[i] + 0.25 * width[i], up[i] - 0.25 * width[i]))
-            lc, uc = lw.copy(), up.copy()
-            uc[i] = split
-            self._push(lc, uc, bound)
-            lc, uc = lw.copy(), up.copy()
-            lc[i] = split
-            self._push(lc, uc, bound)
-        upper = max(self.best_val, self.pruned_max)
-        if self.heap:
-            upper = max(upper, max(nd.bound for nd in self.heap))
-        return upper, finished
+            for child in _halves(lw, up, i, split):
+                self._push(*child, bound)
+        return _open_bound(self.best_val, self.pruned_max, self.heap), finished
 
 
 def _check_feasible(pb: _Poly, h: Any) -> FloatArray:

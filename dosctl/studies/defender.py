@@ -31,6 +31,9 @@ test is burn-in 10 at ``eps = 0.1``, here its half-width is recalibrated), ``win
 length ``w``), ``ewma`` (weight ``lambda``), ``cusum`` (allowance ``kappa``).  With independent
 channels a ``scaled`` member uses per-channel thresholds proportional to the standard deviation
 ``sqrt(mu_i (1 - mu_i))`` of a delivery (on one shared channel it is the unscaled member).
+
+Over 500 lines for one reason: it is one study, its point, grid, frontier table,
+recommendation and figure, each short, all reading the same rows.
 """
 
 from __future__ import annotations

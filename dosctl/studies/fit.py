@@ -49,6 +49,9 @@ Readings (:data:`FIT_READINGS`): ``"per-step"`` (Section VI as printed), ``"runn
 
 Cost: a per-step point is ``4 (T + 2)`` cheap solves and moment runs;
 :data:`fit_study` runs :func:`fit_grid` through :func:`dosctl.sweep`.
+
+Over 500 lines for one reason: it is one study, the documented family of parameters, the
+point, the grid, the schedules of each reading and the residuals, all of the one fit.
 """
 
 from __future__ import annotations

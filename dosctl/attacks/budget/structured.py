@@ -42,6 +42,9 @@ grid's optimum under that constraint, refined on a grid ten times finer around i
 is ``"local"`` (no bound).  (Checking only the costliest points of a fine grid can miss every
 feasible one: delivering more than nominal alarms a two-sided monitor too, so the feasible set
 is a band in the cost order, not its cheap end.)
+
+Over 500 lines for one reason: the two structured families share one certified search (the
+Chebyshev polynomials of cost and alarm, their bounds and the branch and bound on them).
 """
 
 from __future__ import annotations
