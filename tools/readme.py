@@ -254,10 +254,8 @@ def benchmark_block(results: Path | None = None) -> str:
     summary = pd.read_csv(res / "solver_summary.csv")
     dense = pd.read_csv(res / "solver_dense.csv")
     lines = [
-        f"From the committed run of {meta['date'][:10]} (`{meta['command']}`; "
-        f"{meta['machine']}; load average {meta.get('load_average', 'not recorded')}). "
-        "Ratios are the peer's time over dosctl's, single-threaded and interleaved on "
-        "identical data.",
+        f"From the committed run of {_run_of(meta, 'solver_paper')}. Ratios are the peer's "
+        "time over dosctl's, single-threaded and interleaved on identical data.",
         "",
     ]
     peers = [p for p in BENCH_PEERS if f"ratio_{p}" in paper.columns]
@@ -310,7 +308,52 @@ def benchmark_block(results: Path | None = None) -> str:
         "",
         f"Certified within 5 s: {met} of {len(dense)} seeds.",
     ]
+    if (res / "families_summary.csv").is_file():
+        lines += ["", *_families_lines(res, meta)]
     return "\n".join(lines)
+
+
+def _run_of(meta: dict[str, Any], table: str) -> str:
+    """Which committed run wrote ``table``: the last one, or the one in ``other_tables``."""
+    tables = {t.strip() for t in str(meta.get("tables", "")).split(",")}
+    if table in tables or not meta.get("other_tables"):
+        return (f"{meta['date'][:10]} (`{meta['command']}`; {meta['machine']}; load average "
+                f"{meta.get('load_average', 'not recorded')})")
+    date, _, command = str(meta["other_tables"]).partition(": ")
+    return f"{date[:10]} (`{command}`)"
+
+
+def _families_lines(res: Path, meta: dict[str, Any]) -> list[str]:
+    """The families of instances the solver was not tuned for, per family against the peers."""
+    import math
+
+    fam = pd.read_csv(res / "families_summary.csv")
+    seeds = pd.read_csv(res / "families.csv")["seed"].unique()
+    rows = []
+    for _, r in fam.iterrows():
+        row: dict[str, Any] = {"family": r["family"], "instances": int(r["instances"]),
+                               "certified": int(r["certified"]),
+                               "no peer better": bool(r["none_better"]),
+                               "dosctl median s": f"{r['dosctl_median_s']:.4f}"}
+        for peer in BENCH_PEERS:
+            for stat in ("min", "median", "geomean"):
+                v = r.get(f"ratio_{peer}_{stat}")
+                if peer == "gurobi" or stat == "geomean":
+                    row[f"{peer} {stat}"] = "—" if v is None or math.isnan(v) else _ratio(v)
+        row["goal met"] = bool(r["target_met"])
+        rows.append(row)
+    met = [str(r["family"]) for _, r in fam.iterrows() if bool(r["target_met"])]
+    missed = [str(r["family"]) for _, r in fam.iterrows() if not bool(r["target_met"])]
+    return [
+        f"Families of instances the solver was not tuned for (run of {_run_of(meta, 'families')}"
+        f"; base seed {', '.join(str(int(v)) for v in seeds)}, drawn at run time; CPU seconds; "
+        "goals: Gurobi / dosctl at least 1 at the geometric mean and no instance below 1/3, "
+        "at least 2 for the polytope family):",
+        "",
+        format_markdown(pd.DataFrame(rows)),
+        "",
+        f"Goal met: {', '.join(met) or 'none'}; not met: {', '.join(missed) or 'none'}.",
+    ]
 
 
 BLOCKS: dict[str, Callable[[], str]] = {
