@@ -296,6 +296,10 @@ def test_sweep_and_defend_on_a_dask_cluster_match_the_local_run(tmp_path: Path) 
 def test_dask_flag_errors(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sweep", "regime", "--dask", "tcp://127.0.0.1:9", "--workers", "2"]) == 2
     assert "--dask and --workers exclude each other" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # the client waits out its 10 s connection timeout
+def test_dask_unreachable_scheduler(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sweep", "regime", "--dask", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
     assert "--dask must be the address of a running dask scheduler" in err

@@ -80,6 +80,7 @@ def _reproduce(out: Path, *extra: str) -> subprocess.Popen[str]:
     )
 
 
+@pytest.mark.slow  # a whole reproduction in a child process
 def test_reproduce_says_what_it_runs_at_once_and_a_sigterm_reads_interrupted(
     tmp_path: Path,
 ) -> None:
@@ -105,6 +106,7 @@ def test_reproduce_says_what_it_runs_at_once_and_a_sigterm_reads_interrupted(
     assert not (out / LOCK_SUFFIX).exists()
 
 
+@pytest.mark.slow  # a whole reproduction in a child process
 def test_reproduce_into_a_busy_out_is_refused_at_once(tmp_path: Path, other_process: int) -> None:
     out = tmp_path / "busy"
     out.mkdir()
@@ -136,6 +138,7 @@ def test_out_where_nothing_can_be_created_is_refused_before_work() -> None:
         prepare_output_folder("/proc")
 
 
+@pytest.mark.slow  # a whole reproduction in a child process
 def test_reproduce_reports_each_run_off_a_terminal(tmp_path: Path) -> None:
     # issue 21: off a terminal, reproduce showed no progress for minutes
     proc = _reproduce(tmp_path / "log")
