@@ -282,3 +282,27 @@ def test_per_channel_epsilon_runs_through_every_table(tmp_path: Path) -> None:
     assert (budget["catch_probability"] <= budget["budget"] + 1e-9).all()
     det = rep.detection[rep.detection.channel == "radio_pair"]
     assert det["alarm_probability_exact"].notna().sum() == 4  # nominal and iid, both protocols
+
+
+def test_a_config_that_cannot_run_fails_before_the_first_run(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # issue 21: every object of the runs is built first, so a config that cannot run fails in
+    # seconds naming its channel entry, not after minutes of Monte Carlo
+    import dosctl.paper.runs as runs
+    from dosctl.errors import ConfigError
+
+    real = runs.RunningMeanMonitor
+    ran: list[object] = []
+
+    def monitor(region: object, **kw: object) -> object:
+        if not region.shared:  # type: ignore[attr-defined]
+            raise InputError("threshold=None needs a region with one epsilon for all channels")
+        return real(region, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(runs, "RunningMeanMonitor", monitor)
+    monkeypatch.setattr(runs, "simulate", lambda *a, **k: ran.append(a))
+    with pytest.raises(ConfigError, match=r"channels\.independent cannot run the reproduction: "
+                       r"threshold=None"):
+        rp.run_reproduction(realizations=5, progress=False)
+    assert ran == []

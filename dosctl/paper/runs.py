@@ -23,6 +23,8 @@ from .._validate import as_int
 from ..attacks.budgeted import BudgetedAttack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
+from ..attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
+from ..errors import ConfigError, DosctlError
 from ..infra.config import SystemConfig, load_system
 from ..infra.progress import progress_bar
 from ..loop.closedloop import Simulation, simulate
@@ -34,7 +36,7 @@ from ..monitors.detection import DetectionRegion, alarm_probability
 from .claims import claims_table
 from .memory_table import _memory_rows
 from .section7 import PAPER_TERMINAL_COSTS, paper_channels
-from .settings import ATTACKS, DETECTION_BURN_IN, PROTOCOLS
+from .settings import ATTACKS, DETECTION_BURN_IN, PROTOCOLS, READINGS
 
 __all__ = ["Reproduction", "run_reproduction"]
 
@@ -119,6 +121,28 @@ def _horizon_row(
     row.update({f"iid_alpha_{i}": float(a) for i, a in enumerate(np.ravel(iid_means))})
     row.update({"ns_certified": bool(ns.certified), "ns_gap": float(ns.gap)})
     return row
+
+
+def _preflight(cfg: SystemConfig, steps: int) -> None:
+    """Build every region, monitor and attack problem of the runs before the first one runs.
+
+    A config that cannot run fails in seconds, naming its channel entry, not after minutes of
+    Monte Carlo: each problem is checked at construction (:class:`AttackProblem`).
+    """
+    for channel, design in cfg.designs.items():
+        try:
+            region = cfg.region(channel)
+            monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
+            for protocol in PROTOCOLS:
+                for reading in READINGS[:-1]:  # the region's readings; then the alarm budget
+                    burn_in = DETECTION_BURN_IN if reading == "running-mean" else 0
+                    AttackProblem(design, protocol, design.plant.x_mean,
+                                  RegionConstraint(region, reading, burn_in=burn_in))
+                AttackProblem(design, protocol, None, AlarmBudget(monitor, None, steps))
+        except DosctlError as exc:
+            raise ConfigError(
+                f"{cfg.path}: channels.{channel} cannot run the reproduction: {exc}"
+            ) from exc
 
 
 def run_reproduction(
@@ -220,6 +244,7 @@ def run_reproduction(
         len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
         "reproduce", "run", progress, log,
     )
+    _preflight(cfg, T)
     for ci, (channel, design) in enumerate(cfg.designs.items()):
         region = cfg.region(channel)
         monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
