@@ -180,7 +180,13 @@ def test_reproduce_figures_any_channel_name(paper, sims, tmp_path):
             plants={"mine": design.plant, "shared": design.plant},
             epsilon={"mine": 0.1, "shared": 0.1},
         ),
+        paper={"shared": "shared"},  # paper_channels: the paper's shared channel
     )
     paths = _figures(rep, tmp_path)
     assert [p.name for p in paths] == ["trajectories_mine_udp.png", "fig3_shared_tcp.png"]
+    # an own system's channel named like the paper's gets no paper figure name
+    rep.paper = {}
+    (tmp_path / "own").mkdir()
+    again = _figures(rep, tmp_path / "own")
+    assert [p.name for p in again] == ["trajectories_mine_udp.png", "trajectories_shared_tcp.png"]
     assert all(p.stat().st_size > 0 for p in paths)

@@ -16,9 +16,10 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     """Figs. 3-4 of the paper (labels fig3, fig3a, fig4, fig4a) with a cost-over-time panel.
 
     One PNG per (channel, protocol): the mean state of each attack with its 5-95 % band
-    (:func:`dosctl.plot.trajectories`) and the cumulative stage cost beside it.  The paper's
-    channels ``shared`` / ``independent`` give ``fig3*`` / ``fig4*``; any other channel name
-    gives ``trajectories_{channel}_{protocol}.png``.
+    (:func:`dosctl.plot.trajectories`) and the cumulative stage cost beside it.  The channels
+    that are the paper's test system (``rep.paper``, :func:`~dosctl.paper.section7.paper_channels`:
+    recognised by A, B and the channel, not by name) give ``fig3*`` / ``fig4*``; any other
+    channel, whatever its name, gives ``trajectories_{channel}_{protocol}.png``.
     """
     import matplotlib
 
@@ -36,7 +37,7 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     }
     configs = list(dict.fromkeys((ch, pr) for ch, pr, _ in rep.simulations))
     for channel, proto in configs:
-        fig_name = names.get((channel, proto), "trajectories")
+        fig_name = names.get((rep.paper.get(channel, ""), proto), "trajectories")
         sims = {a: rep.simulations[(channel, proto, a)] for a in ATTACKS}
         plant = rep.config.plants[channel]
         R = sims[ATTACKS[0]].realizations
