@@ -24,7 +24,6 @@ Gurobi's pip licence refuses models over 200 variables, which is reported, not f
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -34,12 +33,12 @@ import pandas as pd
 from dosctl._validate import FloatArray
 from dosctl.attacks.nonstationary import step_bounds
 from dosctl.boxqp import maximize_box_qp
-from dosctl.errors import SolverError
 from dosctl.model.design import MPCDesign
 from dosctl.model.protocols import as_protocol
 from dosctl.monitors.detection import DetectionRegion
 
-from ._peers import INSTALL, PeerMissing, PeerRefused, solve_box_qp_gurobi, solve_box_qp_xpress
+from ._peers import INSTALL, solve_box_qp_gurobi, solve_box_qp_xpress
+from ._timing import run_interleaved
 
 __all__ = [
     "AGREE_RTOL",
@@ -172,10 +171,6 @@ def peer_status(peers: Sequence[str] = tuple(PEERS)) -> dict[str, str | None]:
     return out
 
 
-def _agree(a: float, b: float) -> bool:
-    return abs(a - b) <= AGREE_RTOL * max(1.0, abs(a), abs(b))
-
-
 def _run_interleaved(
     inst: Instance, peers: Sequence[str], repeats: int, time_limit: float
 ) -> dict[str, Any]:
@@ -184,50 +179,8 @@ def _run_interleaved(
     solvers: dict[str, Solver] = {"dosctl": _ours}
     solvers.update({p: PEERS[p][1] for p in peers})
     _ours(H, c, lo, hi, time_limit)  # warm-up (first-call costs of numpy / HiGHS / proxqp)
-    times: dict[str, list[float]] = {k: [] for k in solvers}
-    values: dict[str, float] = {}
-    notes: dict[str, str] = {}
-    info: dict[str, dict[str, Any]] = {}
-    for _ in range(repeats):
-        for name, fn in solvers.items():
-            if name in notes:
-                continue
-            t0 = time.perf_counter()
-            try:
-                val, inf = fn(H, c, lo, hi, time_limit)
-            except PeerRefused as exc:
-                notes[name] = f"refused: {exc}"
-                continue
-            except (PeerMissing, SolverError) as exc:
-                notes[name] = f"failed: {exc}"
-                continue
-            times[name].append(time.perf_counter() - t0)
-            values[name] = val
-            info[name] = inf
-    out: dict[str, Any] = {}
-    for name in solvers:
-        if times[name]:
-            out[f"{name}_s"] = float(np.median(times[name]))
-            out[f"{name}_value"] = values[name]
-        if name in notes:
-            out[f"{name}_note"] = notes[name]
-    ours = info.get("dosctl", {})
-    out["certified"] = bool(ours.get("certified", False))
-    out["nodes"] = int(ours.get("nodes", 0))
-    ref = values.get("dosctl", math.nan)
-    # a peer that ran into the time limit reports its best point, not an optimum: it must not
-    # beat ours, and it is not held to agree with it
-    stopped = {k for k in values if k != "dosctl" and max(times[k]) >= 0.99 * time_limit}
-    for k in stopped:
-        out[f"{k}_stopped_at_limit"] = True
-    out["agree"] = all(
-        _agree(ref, v) if k not in stopped else v <= ref + AGREE_RTOL * max(1.0, abs(ref))
-        for k, v in values.items() if k != "dosctl"
-    )
-    for name in peers:
-        if f"{name}_s" in out and "dosctl_s" in out:
-            out[f"ratio_{name}"] = out[f"{name}_s"] / out["dosctl_s"]
-    return out
+    calls = {name: (lambda fn=fn: fn(H, c, lo, hi, time_limit)) for name, fn in solvers.items()}
+    return run_interleaved(calls, repeats, time_limit, AGREE_RTOL)
 
 
 def bench_paper(

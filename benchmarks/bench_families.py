@@ -19,7 +19,6 @@ agree to ``1e-6`` relative (a peer stopped by the time limit only must not beat 
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -28,9 +27,9 @@ import numpy as np
 import pandas as pd
 
 from dosctl.boxqp import maximize_box_qp
-from dosctl.errors import SolverError
 
-from ._peers import PeerMissing, PeerRefused, solve_box_qp_gurobi, solve_box_qp_xpress
+from ._peers import solve_box_qp_gurobi, solve_box_qp_xpress
+from ._timing import run_interleaved
 from .bench_attack import AGREE_RTOL, peer_status
 from .families import FAMILIES, Instance
 
@@ -92,69 +91,15 @@ def _scip(inst: Instance, time_limit: float) -> tuple[float, dict[str, Any]]:
 PEERS: dict[str, Solver] = {"gurobi": _gurobi, "xpress": _xpress, "scip": _scip}
 
 
-def _agree(a: float, b: float) -> bool:
-    return abs(a - b) <= AGREE_RTOL * max(1.0, abs(a), abs(b))
-
-
 def run_instance(inst: Instance, peers: Sequence[str], repeats: int,
                  time_limit: float) -> dict[str, Any]:
     """Median CPU time of dosctl and each peer over ``repeats`` interleaved rounds."""
     solvers: dict[str, Solver] = {"dosctl": _ours}
     solvers.update({p: PEERS[p] for p in peers})
     _ours(inst, time_limit)  # warm-up
-    times: dict[str, list[float]] = {k: [] for k in solvers}
-    values: dict[str, float] = {}
-    notes: dict[str, str] = {}
-    info: dict[str, dict[str, Any]] = {}
-    for rnd in range(repeats):
-        for name, fn in solvers.items():
-            if name in notes or (rnd > 0 and name in ONCE):
-                continue
-            t0 = time.process_time()
-            w0 = time.perf_counter()
-            try:
-                val, inf = fn(inst, time_limit)
-            except PeerRefused as exc:
-                notes[name] = f"refused: {exc}"
-                continue
-            except (PeerMissing, SolverError) as exc:
-                notes[name] = f"failed: {exc}"
-                continue
-            except Exception as exc:  # a peer's own error (SCIP: "error in LP solver!")
-                if name == "dosctl":
-                    raise
-                notes[name] = f"failed: {type(exc).__name__}: {exc}"
-                continue
-            times[name].append(time.process_time() - t0)
-            inf["wall"] = time.perf_counter() - w0
-            values[name], info[name] = val, inf
-    out: dict[str, Any] = {}
-    for name in solvers:
-        if times[name]:
-            out[f"{name}_s"] = float(np.median(times[name]))
-            out[f"{name}_value"] = values[name]
-        if name in notes:
-            out[f"{name}_note"] = notes[name]
-    ours = info.get("dosctl", {})
-    out["certified"] = bool(ours.get("certified", False))
-    out["nodes"] = int(ours.get("nodes", 0))
-    out["method"] = ours.get("method", "")
-    ref = values.get("dosctl", math.nan)
-    stopped = {k for k in values if k != "dosctl" and info[k]["wall"] >= 0.99 * time_limit}
-    for k in stopped:
-        out[f"{k}_stopped_at_limit"] = True
-    out["agree"] = all(
-        _agree(ref, v) if k not in stopped else v <= ref + AGREE_RTOL * max(1.0, abs(ref))
-        for k, v in values.items() if k != "dosctl"
-    )
-    # a peer value above dosctl's certified bound would be a wrong certificate; a peer below
-    # dosctl's value by more than the tolerance is the peer's own gap (Xpress stops early)
-    out["none_better"] = all(v <= ref + AGREE_RTOL * max(1.0, abs(ref))
-                             for k, v in values.items() if k != "dosctl")
-    for name in peers:
-        if f"{name}_s" in out and "dosctl_s" in out:
-            out[f"ratio_{name}"] = out[f"{name}_s"] / max(out["dosctl_s"], 1e-9)
-    return out
+    calls = {name: (lambda fn=fn: fn(inst, time_limit)) for name, fn in solvers.items()}
+    return run_interleaved(calls, repeats, time_limit, AGREE_RTOL, clock=time.process_time,
+                           once=ONCE)
 
 
 def bench_families(
