@@ -123,12 +123,16 @@ def _horizon_row(
     return row
 
 
-def _preflight(cfg: SystemConfig, steps: int) -> None:
+def _preflight(
+    cfg: SystemConfig, steps: int
+) -> dict[str, tuple[DetectionRegion, RunningMeanMonitor]]:
     """Build every region, monitor and attack problem of the runs before the first one runs.
 
     A config that cannot run fails in seconds, naming its channel entry, not after minutes of
-    Monte Carlo: each problem is checked at construction (:class:`AttackProblem`).
+    Monte Carlo: each problem is checked at construction (:class:`AttackProblem`). Returns
+    each channel's region and monitor, which the runs use.
     """
+    built: dict[str, tuple[DetectionRegion, RunningMeanMonitor]] = {}
     for channel, design in cfg.designs.items():
         try:
             region = cfg.region(channel)
@@ -143,6 +147,8 @@ def _preflight(cfg: SystemConfig, steps: int) -> None:
             raise ConfigError(
                 f"{cfg.path}: channels.{channel} cannot run the reproduction: {exc}"
             ) from exc
+        built[channel] = (region, monitor)
+    return built
 
 
 def run_reproduction(
@@ -244,10 +250,9 @@ def run_reproduction(
         len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
         "reproduce", "run", progress, log,
     )
-    _preflight(cfg, T)
+    built = _preflight(cfg, T)
     for ci, (channel, design) in enumerate(cfg.designs.items()):
-        region = cfg.region(channel)
-        monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
+        region, monitor = built[channel]
         x0 = design.plant.x_mean
         shared = bool(design.plant.shared_channel)
         for pi, protocol in enumerate(PROTOCOLS):
