@@ -37,7 +37,6 @@ and the tests can hold them equal.
 from __future__ import annotations
 
 import inspect
-import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -67,6 +66,7 @@ from ..model.design import MPCDesign, parse_design_protocol
 from ..model.protocols import Protocol
 from ..monitors.alarms import MonitorAlarms, watch
 from ..monitors.base import DeliveryMonitor
+from ..monitors.estimate import mean_interval
 from ..monitors.region import DetectionRegion, check_region
 from ..monitors.running_mean import RunningMeanMonitor
 
@@ -206,16 +206,8 @@ class Simulation:
             ``mean -/+ z s / sqrt(R)``, ``s`` the sample standard deviation (``ddof = 1``).
         """
         level = as_probability("level", level, strict=True)
-        c = self.cumulative_cost[:, -1]
-        R = c.shape[0]
-        mean = float(np.mean(c))
-        if R < 2:
-            return (-math.inf, math.inf)
-        from scipy import stats  # lazy: scipy.stats is slow to import
-
-        z = float(stats.norm.ppf(0.5 + 0.5 * level))
-        half = z * float(np.std(c, ddof=1)) / math.sqrt(R)
-        return (mean - half, mean + half)
+        _, low, high = mean_interval(self.cumulative_cost[:, -1], level)
+        return (low, high)
 
     def to_pandas(self) -> pd.DataFrame:
         """Tidy table, one row per realisation and step ``k = 0..steps``.

@@ -20,6 +20,7 @@ Beyond the paper, which reports alarm rates of simulated runs without intervals 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -38,6 +39,7 @@ __all__ = [
     "Method",
     "bernoulli_deliveries",
     "clopper_pearson",
+    "mean_interval",
     "monte_carlo_result",
 ]
 
@@ -52,6 +54,30 @@ DEFAULT_REALIZATIONS = 20_000
 DEFAULT_CONFIDENCE = 0.99
 #: Realisations simulated per batch (memory bound; the numbers do not depend on it).
 _BATCH = 4096
+
+
+def mean_interval(samples: FloatArray, level: float) -> tuple[float, float, float]:
+    """``(mean, low, high)``: a sample mean and its normal-approximation interval.
+
+    ``mean -/+ z s / sqrt(R)``, ``s`` the sample standard deviation (``ddof = 1``), ``z`` the
+    two-sided normal quantile of ``level``; ``(-inf, inf)`` with fewer than two samples.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (R,)
+        Independent samples (e.g. terminal costs, or paired differences of them).
+    level : float
+        Confidence level in ``(0, 1)`` (checked by the caller).
+    """
+    mean = float(np.mean(samples))
+    R = samples.shape[0]
+    if R < 2:
+        return mean, -math.inf, math.inf
+    from scipy import stats  # lazy: scipy.stats is slow to import
+
+    z = float(stats.norm.ppf(0.5 + 0.5 * level))
+    half = z * float(np.std(samples, ddof=1)) / math.sqrt(R)
+    return mean, mean - half, mean + half
 
 
 def clopper_pearson(

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from ..model.protocols import as_protocol
+from ..monitors.estimate import mean_interval
 from .section7 import PAPER_TERMINAL_COSTS
 from .settings import ATTACKS
 
@@ -29,21 +30,6 @@ CLAIMS_LEVEL = 0.99
 
 #: The verdicts of a claim checked on Monte Carlo runs.
 VERDICTS = ("holds", "fails", "indistinguishable")
-
-
-def _z(level: float) -> float:
-    from scipy import stats  # lazy: scipy.stats is slow to import
-
-    return float(stats.norm.ppf(0.5 + 0.5 * level))
-
-
-def _interval(samples: np.ndarray, level: float) -> tuple[float, float, float]:
-    """``(mean, low, high)``: the mean of ``samples`` and its normal-approximation interval."""
-    mean = float(np.mean(samples))
-    if samples.size < 2:
-        return mean, -np.inf, np.inf
-    half = _z(level) * float(np.std(samples, ddof=1)) / np.sqrt(samples.size)
-    return mean, mean - half, mean + half
 
 
 def _verdict(low: float, high: float, above: float = 0.0) -> str:
@@ -138,7 +124,7 @@ def claims_table(
         """Terminal cost of attack ``a`` minus ``b`` (paired: common random numbers)."""
         if (ch, p, a) in runs and (ch, p, b) in runs:
             d = runs[(ch, p, a)].cumulative_cost[:, -1] - runs[(ch, p, b)].cumulative_cost[:, -1]
-            return _interval(d, level)
+            return mean_interval(d, level)
         m = mc[(ch, p, a)] - mc[(ch, p, b)]
         return m, m, m
 
