@@ -291,7 +291,6 @@ def _problem(problem: AttackProblem, grid: int) -> AlarmBudgetProblem:
             "the 'iid' family over the horizon cost needs the paper's running-mean test "
             f"(RunningMeanMonitor); found {mon!r}"
         )
-    check_region(mon.region, problem.design.plant.channel, name="monitor region")
     return AlarmBudgetProblem(problem.design, problem.protocol, problem.x0, mon,
                               steps=con.steps, grid=grid)
 
@@ -324,6 +323,8 @@ def _entrance(
 ) -> AttackProblem:
     """The problem of the public functions: the paper's running-mean test under a budget."""
     ensure_instance("region", region, DetectionRegion)
+    if isinstance(design, MPCDesign):  # the user's region, by its name (else: the design's error)
+        check_region(region, design, name="region")
     monitor = RunningMeanMonitor(region, burn_in=burn_in, epsilon_schedule=epsilon_schedule)
     return AttackProblem(design, protocol, x,
                          AlarmBudget(monitor, budget, steps, relative=bool(relative)),

@@ -36,7 +36,7 @@ from .._validate import FloatArray, as_int, as_probability, as_vector, ensure_in
 from ..errors import InputError, RegionDimensionError
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol, as_protocol
-from ..monitors import DeliveryMonitor, RunningMeanMonitor
+from ..monitors import DeliveryMonitor
 from ..monitors.detection import DetectionRegion, check_region
 from .result import Attack
 
@@ -128,9 +128,6 @@ def check_monitor(monitor: Any, design: MPCDesign) -> DeliveryMonitor:
             f"monitor must watch the plant's channel model, {kind}; found {found} ({monitor!r}): "
             "its detection region does not fit the plant's channel"
         )
-    if isinstance(monitor, RunningMeanMonitor):  # the paper's test: its region, as the others'
-        check_region(monitor.region, plant.channel, name="monitor region")
-        return monitor
     return monitor.fits(plant.channel, name="monitor")
 
 
