@@ -49,6 +49,7 @@ if _typing.TYPE_CHECKING:
     from .loop.closedloop import Simulation, simulate
     from .loop.moments import (
         ClosedLoopMoments,
+        critical_curve,
         critical_delivery,
         expected_closed_loop_cost,
         mean_square_stable,
@@ -56,6 +57,7 @@ if _typing.TYPE_CHECKING:
     )
     from .model.channel import Channel
     from .model.design import AttackQuadratic, MPCDesign
+    from .model.gilbert_elliott import GilbertElliott
     from .model.plant import NetworkedPlant, reachable_subsystem, unreachable_modes
     from .model.protocols import Protocol
     from .monitors import (
@@ -100,6 +102,7 @@ _LAZY: dict[str, str] = {
     "AttackProblem": "attacks.problem",
     "RegionConstraint": "attacks.problem",
     "Channel": "model.channel",
+    "GilbertElliott": "model.gilbert_elliott",
     "Simulation": "loop.closedloop",
     "simulate": "loop.closedloop",
     "SystemConfig": "infra.config",
@@ -113,6 +116,7 @@ _LAZY: dict[str, str] = {
     "check_region": "monitors.region",
     "false_alarm_probability": "monitors.detection",
     "ClosedLoopMoments": "loop.moments",
+    "critical_curve": "loop.moments",
     "critical_delivery": "loop.moments",
     "expected_closed_loop_cost": "loop.moments",
     "mean_square_stable": "loop.moments",
@@ -158,6 +162,7 @@ __all__ = [
     "DosctlWarning",
     "EWMAMonitor",
     "ExpectedJamming",
+    "GilbertElliott",
     "IIDAttack",
     "IIDPolicy",
     "InputError",
@@ -188,6 +193,7 @@ __all__ = [
     "calibrate",
     "check_region",
     "cost_increase_table",
+    "critical_curve",
     "critical_delivery",
     "detection_aware_attack",
     "detection_tradeoff",

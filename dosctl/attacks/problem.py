@@ -254,6 +254,8 @@ class AttackProblem:
         state_name: str = "x0",
     ) -> None:
         self.design: MPCDesign = ensure_instance("design", design, MPCDesign)
+        # the families registered so far set IID delivery means (the paper's attacker)
+        self.design.plant.channel.require_iid("the attack problem")
         self.protocol: Protocol = as_protocol(protocol)
         self.constraint: Constraint = ensure_instance(
             "constraint", constraint, Constraint  # type: ignore[type-abstract]

@@ -433,6 +433,7 @@ def _setup(
 ) -> _Setup:
     design, proto = parse_design_protocol(design, protocol)
     plant = design.plant
+    plant.channel.require_iid("simulate (its deliveries are drawn IID)")
     reg, monitor = _operator(plant, region, monitor, steps)
     table, policy, state = _resolve_attack(design, proto, attack, reg, steps, X0)
     m = plant.m

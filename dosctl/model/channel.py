@@ -14,6 +14,12 @@ inputs, :math:`V_k = \nu_k I`), a diagonal ``M = diag(mu_1, ..., mu_m)`` is ``m`
 * how an exact expectation treats the deliveries: the second moment :math:`E[vv^\top]` is
   block-diagonal with blocks of ones on a shared channel and diagonal on independent channels
   (:meth:`Channel.second_moment`).
+
+A channel's draws are IID Bernoulli across steps (the paper's model) unless it was built with
+:meth:`Channel.gilbert_elliott`: then each draw is gated by a two-state Markov chain
+(:mod:`dosctl.model.gilbert_elliott`, beyond the paper), :attr:`Channel.burst` holds the
+chains and :attr:`Channel.mean` is their stationary delivery mean.  Analyses that assume IID
+draws call :meth:`Channel.require_iid` at their entrance.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import FloatArray, as_float_array, as_int, check_probabilities, describe
 from ..errors import DimensionError, InputError
+from .gilbert_elliott import GilbertElliott
 
 __all__ = ["Channel", "ChannelLike", "DeliverySpec"]
 
@@ -49,8 +56,10 @@ class Channel:
     r"""Nominal model of the actuation channel of label ``eq1``: shared or independent.
 
     Build one with :meth:`shared` (one Bernoulli draw per step gates all inputs, the paper's
-    scalar ``M = mu``) or :meth:`independent` (one draw per input and step, ``M = diag(mu)``).
-    A shared channel may leave the number of inputs open (``inputs=None``); a
+    scalar ``M = mu``) or :meth:`independent` (one draw per input and step, ``M = diag(mu)``),
+    or a bursty one with :meth:`gilbert_elliott` (each draw gated by a Markov chain; ``M`` is
+    the chains' stationary mean, which the operator's design uses).  A shared channel may
+    leave the number of inputs open (``inputs=None``); a
     :class:`~dosctl.NetworkedPlant` binds it to its ``m``. Instances are immutable and
     hashable.
 
@@ -62,6 +71,8 @@ class Channel:
         One draw per step for all inputs (``True``) or one per input (``False``).
     inputs : int, optional
         Number of inputs ``m`` (``None``: a shared channel not yet bound to a plant).
+    burst : GilbertElliott, optional
+        The chains of a bursty channel, one link per draw (``None``: IID draws).
 
     Examples
     --------
@@ -71,17 +82,26 @@ class Channel:
     array([0.7 , 0.01])
     """
 
-    __slots__ = ("_inputs", "_mean", "_shared")
+    __slots__ = ("_burst", "_inputs", "_mean", "_shared")
 
     _mean: FloatArray
     _shared: bool
     _inputs: int | None
+    _burst: GilbertElliott | None
 
-    def __init__(self, mean: Any, *, shared: bool, inputs: int | None = None) -> None:
-        # private: use Channel.shared / Channel.independent
+    def __init__(
+        self,
+        mean: Any,
+        *,
+        shared: bool,
+        inputs: int | None = None,
+        burst: GilbertElliott | None = None,
+    ) -> None:
+        # private: use Channel.shared / Channel.independent / Channel.gilbert_elliott
         object.__setattr__(self, "_mean", _readonly(mean))
         object.__setattr__(self, "_shared", bool(shared))
         object.__setattr__(self, "_inputs", inputs)
+        object.__setattr__(self, "_burst", burst)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -135,6 +155,58 @@ class Channel:
         return cls(a, shared=False, inputs=int(a.size))
 
     @classmethod
+    def gilbert_elliott(
+        cls,
+        good_to_bad: Any,
+        bad_to_good: Any,
+        delivery_good: Any = 1.0,
+        delivery_bad: Any = 0.0,
+        *,
+        shared: bool,
+        inputs: int | None = None,
+    ) -> Channel:
+        """A bursty channel: each draw gated by a Gilbert--Elliott chain (beyond the paper).
+
+        Parameters
+        ----------
+        good_to_bad, bad_to_good, delivery_good, delivery_bad : float or sequence of float
+            ``p``, ``r``, ``d_G`` (default 1) and ``d_B`` (default 0) of
+            :class:`~dosctl.model.gilbert_elliott.GilbertElliott`: floats on a shared channel;
+            on independent channels a float (every input) or one value per input.
+        shared : bool
+            One chain gates all inputs (``True``) or one chain per input (``False``).
+        inputs : int, optional
+            Number of inputs ``m``: ``None`` leaves a shared channel to the plant and takes
+            the independent channels' count from the sequences.
+
+        Returns
+        -------
+        Channel
+            Its :attr:`mean` is the chains' stationary delivery mean, :attr:`burst` the chains.
+
+        Raises
+        ------
+        InputError, ProbabilityError, DimensionError
+            As :class:`~dosctl.model.gilbert_elliott.GilbertElliott`; a sequence on a shared
+            channel.
+
+        Examples
+        --------
+        >>> ch = Channel.gilbert_elliott(0.1, 0.4, shared=True, inputs=2)
+        >>> ch.spec
+        0.8
+        """
+        if not isinstance(shared, bool):
+            raise InputError(f"shared must be True or False; found {describe(shared)}")
+        m = None if inputs is None else as_int("inputs", inputs, minimum=1)
+        if shared:
+            chain = GilbertElliott(good_to_bad, bad_to_good, delivery_good, delivery_bad,
+                                   links=1)
+            return cls(chain.mean, shared=True, inputs=m, burst=chain)
+        chain = GilbertElliott(good_to_bad, bad_to_good, delivery_good, delivery_bad, links=m)
+        return cls(chain.mean, shared=False, inputs=chain.links, burst=chain)
+
+    @classmethod
     def coerce(
         cls, spec: ChannelLike, inputs: int | None = None, *, name: str = "delivery"
     ) -> Channel:
@@ -182,9 +254,35 @@ class Channel:
                 f"delivery has the wrong number of inputs; expected {m} (the columns of B), "
                 f"found {what} for {self._inputs} inputs"
             )
-        return Channel(self._mean, shared=True, inputs=m)
+        return Channel(self._mean, shared=True, inputs=m, burst=self._burst)
 
     # ------------------------------------------------------------------ properties
+    @property
+    def burst(self) -> GilbertElliott | None:
+        """The Gilbert--Elliott chains of a bursty channel, one per draw; ``None`` if IID."""
+        return self._burst
+
+    def require_iid(self, what: str) -> Channel:
+        """Refuse a bursty channel in an analysis that assumes IID draws; return ``self``.
+
+        Parameters
+        ----------
+        what : str
+            The analysis, named in the message.
+
+        Raises
+        ------
+        InputError
+            The channel is a Gilbert--Elliott channel.
+        """
+        if self._burst is not None:
+            raise InputError(
+                f"{what} assumes IID deliveries across steps (label eq1); found a bursty "
+                f"channel, {self.describe()}; on a Gilbert-Elliott channel use the exact "
+                "moments (dosctl.expected_closed_loop_cost, spectral_radius, critical_curve)"
+            )
+        return self
+
     @property
     def is_shared(self) -> bool:
         """``True`` for one shared channel (one draw per step), ``False`` for independent."""
@@ -381,15 +479,20 @@ class Channel:
             self._shared == other._shared
             and self._inputs == other._inputs
             and np.array_equal(self._mean, other._mean)
+            and self._burst == other._burst
         )
 
     def __hash__(self) -> int:
-        return hash((self._shared, self._inputs, self._mean.tobytes()))
+        return hash((self._shared, self._inputs, self._mean.tobytes(), self._burst))
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (_make_channel, (self._mean.tolist(), self._shared, self._inputs))
+        return (_make_channel, (self._mean.tolist(), self._shared, self._inputs, self._burst))
 
     def __repr__(self) -> str:
+        if self._burst is not None:
+            args = ", ".join(f"{k}={v!r}" for k, v in self._burst.spec().items())
+            tail = "" if self._inputs is None or not self._shared else f", inputs={self._inputs}"
+            return f"Channel.gilbert_elliott({args}, shared={self._shared}{tail})"
         if self._shared:
             tail = "" if self._inputs is None else f", inputs={self._inputs}"
             return f"Channel.shared({float(self._mean[0])!r}{tail})"
@@ -397,6 +500,11 @@ class Channel:
 
     def describe(self) -> str:
         """A phrase stating the model, e.g. ``"shared channel, delivery 0.7"``."""
+        if self._burst is not None:
+            kind = ("shared Gilbert-Elliott channel (one chain gates all inputs)" if self._shared
+                    else "independent Gilbert-Elliott channels (one chain per input)")
+            args = ", ".join(f"{k} {v}" for k, v in self._burst.spec().items())
+            return f"{kind}, {args}, mean delivery {np.array2string(self._mean)}"
         if self._shared:
             return f"shared channel (one draw per step), delivery {float(self._mean[0]):g}"
         return (
@@ -405,6 +513,8 @@ class Channel:
         )
 
 
-def _make_channel(mean: list[float], shared: bool, inputs: int | None) -> Channel:
+def _make_channel(
+    mean: list[float], shared: bool, inputs: int | None, burst: GilbertElliott | None = None
+) -> Channel:
     """Unpickle a :class:`Channel`."""
-    return Channel(np.asarray(mean, dtype=float), shared=shared, inputs=inputs)
+    return Channel(np.asarray(mean, dtype=float), shared=shared, inputs=inputs, burst=burst)

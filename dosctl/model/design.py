@@ -305,6 +305,9 @@ class MPCDesign:
 
     def _moments(self, protocol: Protocol, x: Any) -> tuple[FloatArray, FloatArray, float]:
         """Return (U, e, const): U = E[Y Y'], e_i = E[Y_i (F x)_i], const of the cost."""
+        # every horizon-cost formula (labels eq11, eq:basic, eq:31) takes the deliveries of
+        # the horizon's steps to be independent
+        self.plant.channel.require_iid("the horizon cost (labels eq11, eq:basic, eq:31)")
         S = self.state_moment(x)
         L = self._law_matrix(protocol)
         U = L @ S @ L.T
