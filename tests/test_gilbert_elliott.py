@@ -390,7 +390,7 @@ def test_analyses_that_assume_iid_deliveries_refuse_a_bursty_channel() -> None:
         "the horizon cost": lambda: db.expected_cost("udp", x),
         "the attack problem": lambda: dosctl.nonstationary_attack(
             db, "udp", x, dosctl.DetectionRegion.around(db, 0.1)),
-        "simulate": lambda: dosctl.simulate(db, "udp", steps=3, realizations=2),
+        "simulate": lambda: dosctl.simulate(db, "udp", 0.5, steps=3, realizations=2),
     }
     for what, call in calls.items():
         with pytest.raises(InputError, match=f"{what}.*assumes IID deliveries"):
@@ -398,3 +398,71 @@ def test_analyses_that_assume_iid_deliveries_refuse_a_bursty_channel() -> None:
     # what holds on a bursty channel runs
     assert np.isfinite(expected_closed_loop_cost(db, "udp", steps=4).terminal_cost)
     assert np.isfinite(spectral_radius(db, "tcp"))
+
+
+# ==================================================================== Monte Carlo runs
+@pytest.mark.parametrize("shared", [True, False])
+def test_simulate_draws_the_chain_and_agrees_with_the_exact_moments(shared: bool) -> None:
+    import dosctl
+    from dosctl.loop.closedloop import _simulate_loop
+
+    rng = np.random.default_rng(80 + shared)
+    d = draw_design(rng, 3, 2, 3, shared=shared, x_cov=True)
+    links = 1 if shared else 2
+    ch = (Channel.gilbert_elliott(0.15, 0.3, 0.95, 0.1, shared=True) if shared else
+          Channel.gilbert_elliott([0.15, 0.05], [0.3, 0.2], [0.95, 0.9], [0.1, 0.3],
+                                  shared=False))
+    db = _on(d, ch)
+    steps = 20
+    sim = dosctl.simulate(db, "udp", steps=steps, realizations=20_000, seed=5)
+    exact = expected_closed_loop_cost(db, "udp", steps=steps)
+    lo, hi = sim.terminal_cost_ci(0.999)
+    assert lo <= exact.terminal_cost <= hi
+    # the realised means are the chains' state-conditional ones, their average the mean
+    assert set(np.unique(sim.means)) <= set(ch.burst.delivery_good) | set(
+        ch.burst.delivery_bad)
+    # vectorised and per-realisation reference draw the same numbers
+    a = dosctl.simulate(db, "tcp", steps=6, realizations=7, seed=3)
+    b = _simulate_loop(db, "tcp", steps=6, realizations=7, seed=3)
+    assert np.array_equal(a.delivered, b.delivered)
+    np.testing.assert_allclose(a.states, b.states, rtol=1e-12, atol=1e-12)
+    # a chain as the attack on an IID channel: bursty deliveries there too
+    chain = GilbertElliott(0.2, 0.4, 0.9, 0.2)
+    sim = dosctl.simulate(d, "udp", chain, steps=steps, realizations=20_000, seed=6)
+    lo, hi = sim.terminal_cost_ci(0.999)
+    exact = expected_closed_loop_cost(d, "udp", as_chain("c", chain, links), steps=steps)
+    assert lo <= exact.terminal_cost <= hi
+
+
+def test_a_monitor_calibrated_for_iid_loss_alarms_more_on_a_bursty_channel() -> None:
+    import dosctl
+
+    rng = np.random.default_rng(90)
+    d = draw_design(rng, 2, 2, 2, shared=True)
+    ch = Channel.gilbert_elliott(0.05, 0.2, shared=True)  # mean 0.8, correlation 0.75
+    db = _on(d, ch)
+    steps = 50
+    mon = dosctl.calibrate(dosctl.RunningMeanMonitor(ch.spec, 0.1, burn_in=10), 0.05,
+                           steps).monitor
+    iid = dosctl.simulate(_on(d, Channel.shared(ch.spec)), "udp", steps=steps,
+                          realizations=4000, seed=1, monitor=mon)
+    bursty = dosctl.simulate(db, "udp", steps=steps, realizations=4000, seed=1, monitor=mon)
+    assert iid.alarms is not None and bursty.alarms is not None
+    assert iid.alarms.exact is not None and bursty.alarms.exact is None  # no IID number
+    lo, hi = iid.alarms.rate_ci(0.999)
+    assert lo <= float(iid.alarms.exact.values[-1]) <= hi
+    assert bursty.alarms.rate_ci(0.999)[0] > 2 * hi
+
+
+def test_simulate_on_a_bursty_channel_refuses_the_iid_attacks() -> None:
+    import dosctl
+
+    rng = np.random.default_rng(95)
+    d = draw_design(rng, 2, 2, 2, shared=True)
+    db = _on(d, Channel.gilbert_elliott(0.05, 0.2, shared=True))
+    for attack in ("iid", 0.5, [0.5, 0.5]):
+        with pytest.raises(InputError, match="simulate with delivery means or an attack "
+                           "policy assumes IID deliveries"):
+            dosctl.simulate(db, "udp", attack, steps=3, realizations=2)
+    with pytest.raises(DimensionError, match="attack has the wrong number of links"):
+        dosctl.simulate(db, "udp", GilbertElliott([0.1, 0.2], 0.3), steps=3, realizations=2)

@@ -63,6 +63,7 @@ from .._validate import (
 from ..errors import DimensionError, InputError
 from ..model.channel import Channel
 from ..model.design import MPCDesign, parse_design_protocol
+from ..model.gilbert_elliott import GilbertElliott, as_chain
 from ..model.protocols import Protocol
 from ..monitors.alarms import MonitorAlarms, watch
 from ..monitors.base import DeliveryMonitor
@@ -97,7 +98,7 @@ HistoryAttackPolicy: TypeAlias = Callable[..., ArrayLike]
 
 #: What :func:`simulate` accepts as ``attack``: ``"nominal"``, a registered name, a fixed
 #: delivery (float, ``(m,)`` or ``(steps, m)``) or an :data:`AttackPolicy`.
-AttackSpec: TypeAlias = str | float | ArrayLike | AttackPolicy
+AttackSpec: TypeAlias = str | float | ArrayLike | AttackPolicy | GilbertElliott
 
 #: ``resolver(design, protocol, region) -> policy or fixed delivery``; ``region`` is the
 #: detection region the attacker must respect (``None`` when :func:`simulate` got no region),
@@ -264,8 +265,9 @@ class _Setup:
     channel: Channel
     n: int
     m: int
-    table: FloatArray | None  # fixed (steps, m) means, or None for a policy
+    table: FloatArray | None  # fixed (steps, m) means, or None for a policy or a chain
     policy: AttackPolicy | None
+    chain: GilbertElliott | None  # Gilbert-Elliott chains drawing the means (bursty)
     history: bool  # the policy takes the realised deliveries (keyword ``delivered``)
     monitor: DeliveryMonitor | None
     protocol: Protocol
@@ -433,9 +435,13 @@ def _setup(
 ) -> _Setup:
     design, proto = parse_design_protocol(design, protocol)
     plant = design.plant
-    plant.channel.require_iid("simulate (its deliveries are drawn IID)")
     reg, monitor = _operator(plant, region, monitor, steps)
-    table, policy, state = _resolve_attack(design, proto, attack, reg, steps, X0)
+    chain = _chain_attack(plant.channel, attack)
+    if chain is None:
+        plant.channel.require_iid("simulate with delivery means or an attack policy")
+        table, policy, state = _resolve_attack(design, proto, attack, reg, steps, X0)
+    else:
+        table, policy, state = None, None, None
     m = plant.m
     return _Setup(
         A=plant.A,
@@ -449,11 +455,32 @@ def _setup(
         m=m,
         table=table,
         policy=policy,
+        chain=chain,
         history=policy is not None and _takes_history(policy),
         monitor=monitor,
         protocol=proto,
         attack_state=state,
     )
+
+
+def _chain_attack(channel: Channel, attack: Any) -> GilbertElliott | None:
+    """The chains that draw the means: a chain given as the attack, or a bursty channel's own.
+
+    ``None`` for every other attack (IID or scheduled means, policies, named attacks).
+    """
+    if isinstance(attack, GilbertElliott):
+        return as_chain("attack", attack, channel.dim)
+    nominal = isinstance(attack, str) and attack.strip().lower() == "nominal"
+    if channel.burst is not None and (attack is None or nominal):
+        return channel.burst
+    return None
+
+
+def _chain_means(st: _Setup, bad: BoolArray) -> FloatArray:
+    """Per-realisation delivery means ``(R, m)`` of the chains' states ``bad`` ``(R, dim)``."""
+    assert st.chain is not None
+    d = st.chain.state_delivery(bad)
+    return np.repeat(d, st.m, axis=1) if st.shared else d
 
 
 def _policy_means(
@@ -602,7 +629,10 @@ def simulate(
         under the running-mean reading).  The IID
         attack (``"iid"``, Theorems 1-2) is solved where the run starts: at ``x0`` when it is
         one state, at ``plant.x_mean`` when ``x0`` is ``None``; :attr:`Simulation.attack_state`
-        records that state.  ``"nonstationary"`` re-solves at every state.
+        records that state.  ``"nonstationary"`` re-solves at every state.  A
+        :class:`dosctl.GilbertElliott` draws bursty deliveries from its chains (one link per
+        draw of the channel, or one for all); on a bursty channel ``"nominal"`` draws from the
+        channel's own chains and every other attack is refused (they set IID means).
     x0 : array_like (n,) or (realizations, n), optional
         Initial state(s); ``None`` draws ``X_0 ~ N(plant.x_mean, plant.x_cov)`` from the
         generator.  With ``"iid"``, an ``(R, n)`` ``x0`` must repeat one state.
@@ -649,10 +679,12 @@ def simulate(
 
     Notes
     -----
-    Random numbers, in order: ``X_0`` normals ``(R, n)`` when ``x0`` is ``None``; then, for
-    each step, channel uniforms ``(R, c)`` (``c = 1`` on a shared channel: one draw gates all
-    inputs; ``c = m`` otherwise) with ``v = (uniform < mean)``, then noise normals ``(R, n)``
-    with ``W = Z L'``, ``L L' = Sigma_W``.  :func:`_simulate_loop` consumes the same numbers.
+    Random numbers, in order: ``X_0`` normals ``(R, n)`` when ``x0`` is ``None``; on a
+    bursty channel (or with a chain as the attack) the chains' states
+    (:meth:`dosctl.GilbertElliott.sample_states`); then, for each step, channel uniforms
+    ``(R, c)`` (``c = 1`` on a shared channel: one draw gates all inputs; ``c = m``
+    otherwise) with ``v = (uniform < mean)``, then noise normals ``(R, n)`` with
+    ``W = Z L'``, ``L L' = Sigma_W``.  :func:`_simulate_loop` consumes the same numbers.
     The loop runs over time only; everything within a step is vectorised over realisations.
     """
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
@@ -668,6 +700,7 @@ def simulate(
     means_t = np.empty((steps, R, m)) if st.table is None else None
     stage_t = np.empty((steps, R))
     X = _initial_states(design, X0, R, rng)
+    bad = None if st.chain is None else st.chain.sample_states(rng, steps, R)
     states_t[0] = X
     At, Bt, mKt, Lwt, Q, psi = st.A.T, st.B.T, -st.K.T, st.Lw.T, st.Q, st.psi
     ones_n = np.ones(n)
@@ -680,6 +713,8 @@ def simulate(
         # fixed means: one row (m,) broadcast by the comparison; a policy: (R, m)
         if st.table is not None:
             P = st.table[k]
+        elif bad is not None:
+            P = _chain_means(st, bad[:, k])
         elif st.history:
             hist = delivered_t[:k].transpose(1, 0, 2)
             hist.flags.writeable = False
@@ -747,6 +782,7 @@ def _simulate_loop(
     n, m = st.n, st.m
     c = 1 if st.shared else m
     X0 = _initial_states(design, X0_, R, rng)
+    bad = None if st.chain is None else st.chain.sample_states(rng, steps, R)
     Us = np.empty((steps, R, c))
     Ws = np.empty((steps, R, n))
     for k in range(steps):
@@ -762,7 +798,10 @@ def _simulate_loop(
         states[r, 0] = x
         for k in range(steps):
             hist = delivered[r:r + 1, :k] if st.history else None
-            p = _policy_means(st, k, x[None, :], hist)[0]
+            if bad is not None:
+                p = _chain_means(st, bad[r:r + 1, k])[0]
+            else:
+                p = _policy_means(st, k, x[None, :], hist)[0]
             if st.shared:
                 v = np.full(m, bool(Us[k, r, 0] < p[0]))
             else:

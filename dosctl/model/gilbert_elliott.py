@@ -353,16 +353,38 @@ class GilbertElliott:
         """
         T = as_int("steps", steps, minimum=1)
         R = as_int("realizations", realizations, minimum=1)
-        pi_bad = self.stationary[:, 1]
+        bad = self.sample_states(rng, T, R)
+        delivered = rng.random((R, T, self.links)) < self.state_delivery(bad)
+        return bad, delivered
+
+    def sample_states(
+        self, rng: np.random.Generator, steps: int, realizations: int
+    ) -> np.ndarray:
+        """Draw the links' states from the stationary chain (the first half of :meth:`sample`).
+
+        Random numbers, in order: uniforms ``(realizations, links)`` for the initial states
+        (bad when below ``pi_B``), then per step uniforms ``(realizations, links)`` for the
+        moves (good -> bad below ``p``, bad -> good below ``r``).
+
+        Returns
+        -------
+        ndarray of bool, shape (realizations, steps, links)
+            ``True`` where a link is in its bad state.
+        """
+        T = as_int("steps", steps, minimum=1)
+        R = as_int("realizations", realizations, minimum=1)
         bad = np.empty((R, T, self.links), dtype=bool)
-        state = rng.random((R, self.links)) < pi_bad
+        state = rng.random((R, self.links)) < self.stationary[:, 1]
         for k in range(T):
             bad[:, k] = state
-            u = rng.random((R, self.links))
-            state = np.where(state, u >= self._r, u < self._p)
-        d = np.where(bad, self._db, self._dg)
-        delivered = rng.random((R, T, self.links)) < d
-        return bad, delivered
+            if k + 1 < T:
+                u = rng.random((R, self.links))
+                state = np.where(state, u >= self._r, u < self._p)
+        return bad
+
+    def state_delivery(self, bad: np.ndarray) -> FloatArray:
+        """Delivery probability: ``d_B`` where ``bad`` holds, else ``d_G`` (``(..., links)``)."""
+        return np.asarray(np.where(bad, self._db, self._dg), dtype=float)
 
     # ------------------------------------------------------------------ dunder
     def _key(self) -> tuple[Any, ...]:
