@@ -448,10 +448,14 @@ def test_a_monitor_calibrated_for_iid_loss_alarms_more_on_a_bursty_channel() -> 
                           realizations=4000, seed=1, monitor=mon)
     bursty = dosctl.simulate(db, "udp", steps=steps, realizations=4000, seed=1, monitor=mon)
     assert iid.alarms is not None and bursty.alarms is not None
-    assert iid.alarms.exact is not None and bursty.alarms.exact is None  # no IID number
+    assert iid.alarms.exact is not None and bursty.alarms.exact is not None
     lo, hi = iid.alarms.rate_ci(0.999)
     assert lo <= float(iid.alarms.exact.values[-1]) <= hi
-    assert bursty.alarms.rate_ci(0.999)[0] > 2 * hi
+    blo, bhi = bursty.alarms.rate_ci(0.999)
+    assert blo <= float(bursty.alarms.exact.values[-1]) <= bhi  # the chain's exact number
+    assert blo > 2 * hi
+    assert float(bursty.alarms.exact.values[-1]) == pytest.approx(
+        float(mon.alarm_probability(ch.burst, steps).values[-1]), rel=1e-12)
 
 
 def test_simulate_on_a_bursty_channel_refuses_the_iid_attacks() -> None:
@@ -466,3 +470,69 @@ def test_simulate_on_a_bursty_channel_refuses_the_iid_attacks() -> None:
             dosctl.simulate(db, "udp", attack, steps=3, realizations=2)
     with pytest.raises(DimensionError, match="attack has the wrong number of links"):
         dosctl.simulate(db, "udp", GilbertElliott([0.1, 0.2], 0.3), steps=3, realizations=2)
+
+
+# ======================================================== monitors on a Markov channel
+def _enumerated_alarms(monitor, chain: GilbertElliott, steps: int):  # type: ignore[no-untyped-def]
+    """P(alarm by k) and P(alarm at k) by enumerating every chain path and delivery sequence;
+    the monitor's own run() gives the alarms of each delivery sequence."""
+    links = chain.links
+    patterns = np.array(list(itertools.product((0, 1), repeat=steps * links)), dtype=bool)
+    delivered = patterns.reshape(-1, steps, links)
+    alarm = monitor.run(delivered)  # (2^(T links), steps)
+    by_k = np.maximum.accumulate(alarm, axis=1)
+    weight = np.zeros(delivered.shape[0])
+    for path, prob, D in _paths(chain, steps):
+        d = D[list(path)]  # (steps, links)
+        weight += prob * np.prod(np.where(delivered, d, 1 - d), axis=(1, 2))
+    return weight @ by_k, weight @ alarm
+
+
+@pytest.mark.parametrize("burn_in", [0, 2])
+def test_running_mean_alarms_on_a_chain_equal_enumeration(burn_in: int) -> None:
+    from dosctl import RunningMeanMonitor
+
+    rng = np.random.default_rng(100 + burn_in)
+    for _ in range(3):
+        ge = _chain(rng)
+        mon = RunningMeanMonitor(float(ge.mean[0]), float(rng.uniform(0.05, 0.3)),
+                                 burn_in=burn_in)
+        steps = 8
+        cum, per = _enumerated_alarms(mon, ge, steps)
+        np.testing.assert_allclose(mon.alarm_probability(ge, steps).values, cum, atol=1e-13)
+        np.testing.assert_allclose(
+            mon.alarm_probability(ge, steps, cumulative=False).values, per, atol=1e-13)
+    # independent channels, one chain each
+    ge = GilbertElliott([0.1, 0.4], [0.3, 0.2], [0.9, 1.0], [0.2, 0.0])
+    mon = RunningMeanMonitor(list(ge.mean), 0.2, scale=[1.0, 0.75], burn_in=burn_in)
+    cum, per = _enumerated_alarms(mon, ge, 4)
+    np.testing.assert_allclose(mon.alarm_probability(ge, 4).values, cum, atol=1e-13)
+
+
+def test_running_mean_alarms_on_a_chain_against_monte_carlo_and_the_iid_case() -> None:
+    from dosctl import RunningMeanMonitor
+
+    ge = GilbertElliott(0.05, 0.15, 0.95, 0.2)
+    mon = RunningMeanMonitor(float(ge.mean[0]), 0.08, burn_in=10)
+    exact = mon.alarm_probability(ge, 50)
+    mc = mon.alarm_probability(ge, 50, method="monte_carlo", realizations=20_000, seed=2,
+                               confidence=0.999)
+    assert exact.method == "exact" and mc.method == "monte_carlo"
+    assert np.all((mc.ci_low <= exact.values + 1e-12) & (exact.values <= mc.ci_high + 1e-12))
+    # p + r = 1: the chain's deliveries are IID with its mean
+    iid = GilbertElliott(0.3, 0.7, 0.9, 0.4)
+    np.testing.assert_allclose(mon.alarm_probability(iid, 50).values,
+                               mon.alarm_probability(float(iid.mean[0]), 50).values,
+                               rtol=1e-10, atol=1e-14)
+
+
+def test_monitors_without_a_markov_programme_fall_back_to_monte_carlo() -> None:
+    from dosctl import CusumMonitor, WindowMonitor
+
+    ge = GilbertElliott(0.05, 0.2)
+    for mon in (CusumMonitor(0.8, 3.0, drift=0.2), WindowMonitor(0.8, 0.3, window=5)):
+        assert mon.exact_available(30) and not mon.exact_available(30, ge)
+        got = mon.alarm_probability(ge, 30, realizations=2000)
+        assert got.method == "monte_carlo"
+        with pytest.raises(InputError, match="method='exact' is not available"):
+            mon.alarm_probability(ge, 30, method="exact")

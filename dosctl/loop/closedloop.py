@@ -576,7 +576,7 @@ def _finish(
     running = np.cumsum(delivered, axis=1, dtype=np.int64) / k
     alarms = None
     if st.monitor is not None:
-        fixed = None if st.table is None else st.channel.draws(st.table)
+        fixed = st.chain if st.table is None else st.channel.draws(st.table)
         alarms = watch(st.monitor, delivered, fixed)
     return Simulation(
         states=states,

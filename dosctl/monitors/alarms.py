@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import FloatArray, as_probability
+from ..model.gilbert_elliott import GilbertElliott
 from .base import BoolArray, DeliveryMonitor
 from .estimate import DEFAULT_CONFIDENCE, AlarmProbability, clopper_pearson, monte_carlo_result
 
@@ -168,7 +169,9 @@ class MonitorAlarms:
 
 
 def watch(
-    monitor: DeliveryMonitor, delivered: BoolArray, means: FloatArray | None = None
+    monitor: DeliveryMonitor,
+    delivered: BoolArray,
+    means: FloatArray | GilbertElliott | None = None,
 ) -> MonitorAlarms:
     """Run ``monitor`` on simulated deliveries; add its exact probability where it has one.
 
@@ -178,10 +181,10 @@ def watch(
         The monitor (already checked against the plant, :meth:`DeliveryMonitor.fits`).
     delivered : ndarray of bool, shape (R, steps, m)
         The deliveries (``True`` = delivered; equal columns on a shared channel).
-    means : ndarray, shape (steps, dim), optional
+    means : ndarray, shape (steps, dim), or GilbertElliott, optional
         The delivery means every realisation was drawn with, one column per draw (one on a
-        shared channel), when they were fixed in advance; ``None`` for means that depend on
-        the realisation (a state-feedback policy).
+        shared channel), when they were fixed in advance, or the chains that drew them;
+        ``None`` for means that depend on the realisation (a state-feedback policy).
 
     Returns
     -------
@@ -192,6 +195,7 @@ def watch(
     alarm = monitor.run(delivered)
     steps = alarm.shape[1]
     exact = None
-    if means is not None and monitor.exact_available(steps):
+    chain = means if isinstance(means, GilbertElliott) else None
+    if means is not None and monitor.exact_available(steps, chain):
         exact = monitor.alarm_probability(means, steps, method="exact")
     return MonitorAlarms(monitor=monitor, alarm=alarm, exact=exact)

@@ -48,6 +48,7 @@ from .._validate import (
     check_probabilities,
 )
 from ..errors import DimensionError, InputError, RegionError
+from ..model.gilbert_elliott import GilbertElliott, as_chain
 from .estimate import (
     DEFAULT_CONFIDENCE,
     DEFAULT_REALIZATIONS,
@@ -510,21 +511,49 @@ class DeliveryMonitor(ABC):
             out[j] = float(np.clip(a[-1], 0.0, 1.0))
         return out
 
+    def _exact_channel_markov(
+        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
+    ) -> FloatArray | None:
+        """Exact per-channel alarm probability (steps,) on a one-link Gilbert--Elliott chain.
+
+        The monitor's dynamic programme with the chain's state as a second coordinate (the
+        state at step ``k`` sets that step's delivery probability, then the chain moves), or
+        ``None`` where the monitor has none (the default: Monte Carlo of the chain).
+        """
+        return None
+
+    def _exact_markov(self, chain: GilbertElliott, steps: int,
+                      cumulative: bool) -> FloatArray | None:
+        per = []
+        for i in range(self.dim):
+            link = GilbertElliott(*(float(a[i]) for a in (
+                chain.good_to_bad, chain.bad_to_good, chain.delivery_good, chain.delivery_bad)))
+            a = self._exact_channel_markov(i, link, steps, cumulative)
+            if a is None:
+                return None
+            per.append(np.clip(a, 0.0, 1.0))
+        return combine_channels(np.array(per))
+
     # ------------------------------------------------------------------ probabilities
-    def exact_available(self, steps: int) -> bool:
+    def exact_available(self, steps: int, chain: GilbertElliott | None = None) -> bool:
         """Whether :meth:`alarm_probability` can be exact for runs of ``steps`` steps.
 
         Parameters
         ----------
         steps : int
             Run length.
+        chain : GilbertElliott, optional
+            Bursty deliveries drawn by this chain instead of IID ones.
 
         Returns
         -------
         bool
-            ``True`` when every channel has a finite, small enough state space.
+            ``True`` when every channel has a finite, small enough state space (and, with a
+            chain, a dynamic programme that takes the chain's state).
         """
         steps = as_int("steps", steps, minimum=1)
+        if chain is not None:
+            return self._exact_markov(as_chain("chain", chain, self.dim), steps, True) is not None
         p = np.broadcast_to(self._mu, (steps, self.dim))
         return all(
             self._exact_channel(i, np.array(p[:, i]), True) is not None for i in range(self.dim)
@@ -545,13 +574,16 @@ class DeliveryMonitor(ABC):
 
         Deliveries are independent Bernoulli variables with means ``schedule`` (the attacked
         means ``M^alpha``, or the nominal ones for false alarms), independent across steps
-        and channels (a shared channel has one draw per step).
+        and channels (a shared channel has one draw per step); or bursty, drawn by
+        Gilbert--Elliott chains started in their stationary law (beyond the paper).
 
         Parameters
         ----------
-        schedule : float or array_like
+        schedule : float, array_like or GilbertElliott
             Delivery means: a float, one per channel ``(dim,)``, or per step ``(steps, dim)``
-            (see :func:`schedule_table`).
+            (see :func:`schedule_table`); or a :class:`dosctl.GilbertElliott` with one link
+            per channel (or one for all), exact where the monitor's dynamic programme takes
+            the chain's state (the running mean), Monte Carlo of the chain otherwise.
         steps : int
             Number of steps ``>= 1``.
         cumulative : bool, optional
@@ -584,9 +616,13 @@ class DeliveryMonitor(ABC):
         cumulative = as_bool("cumulative", cumulative)
         if method not in ("auto", "exact", "monte_carlo"):
             raise InputError(f"method must be 'auto', 'exact' or 'monte_carlo'; found {method!r}")
-        table = schedule_table(schedule, self.dim, self._shared, steps)
+        chain = (as_chain("schedule", schedule, self.dim)
+                 if isinstance(schedule, GilbertElliott) else None)
+        table = (np.empty((steps, self.dim)) if chain is not None
+                 else schedule_table(schedule, self.dim, self._shared, steps))
         if method != "monte_carlo":
-            exact = self._exact(table, cumulative)
+            exact = (self._exact(table, cumulative) if chain is None
+                     else self._exact_markov(chain, steps, cumulative))
             if exact is not None:
                 return AlarmProbability(
                     values=exact,
@@ -605,7 +641,8 @@ class DeliveryMonitor(ABC):
         seed = as_seed("seed", seed)
         seed_val = None if isinstance(seed, np.random.Generator) else seed
         rng = as_rng("seed", seed)
-        delivered = self.simulate_deliveries(table, realizations, rng)
+        delivered = (self.simulate_deliveries(table, realizations, rng) if chain is None
+                     else chain.sample(rng, steps, realizations)[1])
         alarms = self.run(delivered)
         return monte_carlo_result(alarms, cumulative, confidence, seed_val)
 

@@ -38,6 +38,7 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_float, as_int
+from ..model.gilbert_elliott import GilbertElliott
 from .base import BoolArray, DeliveryMonitor, IntArray
 from .region import COUNT_TOL
 
@@ -212,7 +213,7 @@ class CusumMonitor(DeliveryMonitor):
             np_, nm = min(np_, H + 1), min(nm, H + 1)
         return np_, nm
 
-    def exact_available(self, steps: int) -> bool:
+    def exact_available(self, steps: int, chain: GilbertElliott | None = None) -> bool:
         """``True`` iff every channel has a lattice and its chain has ``<= max_states`` states.
 
         Parameters
@@ -220,12 +221,18 @@ class CusumMonitor(DeliveryMonitor):
         steps : int
             Run length.
 
+        chain : GilbertElliott, optional
+            Bursty deliveries: exact only where the dynamic programme takes the chain's
+            state (:meth:`DeliveryMonitor.exact_available`).
+
         Returns
         -------
         bool
             Whether ``P(alarm by k)`` is exact (per-step probabilities need the larger,
             non-absorbing chain, see the module notes).
         """
+        if chain is not None:
+            return super().exact_available(steps, chain)
         steps = as_int("steps", steps, minimum=1)
         if not self._lattice:
             return False

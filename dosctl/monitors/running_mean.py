@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import FloatArray, as_float_array, as_int
 from ..errors import DimensionError, InputError
+from ..model.gilbert_elliott import GilbertElliott
 from .base import BoolArray, DeliveryMonitor, IntArray
 from .region import COUNT_TOL, DetectionRegion, EpsilonSchedule
 
@@ -388,13 +389,15 @@ class RunningMeanMonitor(DeliveryMonitor):
             vals.append((np.abs(c[None, :] - self._mu[:, None]) / self._scale[:, None]).ravel())
         return np.unique(np.concatenate(vals))
 
-    def exact_available(self, steps: int) -> bool:
+    def exact_available(self, steps: int, chain: GilbertElliott | None = None) -> bool:
         """Always ``True``: the dynamic programme over counts is exact for every run length.
 
         Parameters
         ----------
         steps : int
             Run length.
+        chain : GilbertElliott, optional
+            Bursty deliveries (the programme takes the chain's state as well).
 
         Returns
         -------
@@ -450,6 +453,38 @@ class RunningMeanMonitor(DeliveryMonitor):
             if k > self.burn_in:
                 outside = (c[: k + 1] < lo[k - 1]) | (c[: k + 1] > hi[k - 1])
                 out[k - 1] = law[: k + 1][outside].sum()
+        return out
+
+    def _exact_channel_markov(
+        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
+    ) -> FloatArray | None:
+        # f_k(c, s) = P(count c after k steps, chain state s at step k + 1, no alarm yet):
+        # the delivery of step k has probability d_s of its state s, the count bounds absorb
+        # (cumulative) or measure (per step) the mass outside, then the chain moves.
+        lo, hi = self._channel_bounds(channel, steps)
+        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
+        P = chain.transition[0]
+        f = np.zeros((steps + 1, 2))
+        f[0] = chain.stationary[0]
+        c = np.arange(steps + 1)
+        out = np.zeros(steps)
+        alarmed = 0.0
+        for k in range(1, steps + 1):
+            new = np.zeros((k + 1, 2))
+            new[:k] = f[:k] * (1.0 - d)
+            new[1:] += f[:k] * d
+            if k > self.burn_in:
+                outside = (c[: k + 1] < lo[k - 1]) | (c[: k + 1] > hi[k - 1])
+                mass = float(new[outside].sum())
+                if cumulative:
+                    alarmed += mass
+                    new[outside] = 0.0
+                    out[k - 1] = alarmed
+                else:
+                    out[k - 1] = mass
+            elif cumulative:
+                out[k - 1] = alarmed
+            f[: k + 1] = new @ P
         return out
 
     def _exact_channel_final(self, channel: int, P: FloatArray) -> FloatArray | None:

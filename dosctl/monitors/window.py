@@ -26,6 +26,7 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_int
+from ..model.gilbert_elliott import GilbertElliott
 from .base import BoolArray, DeliveryMonitor, IntArray
 from .region import COUNT_TOL
 
@@ -122,7 +123,7 @@ class WindowMonitor(DeliveryMonitor):
         dev = (np.abs(s[None, :] - self._mu[:, None]) / self._scale[:, None]).ravel()
         return np.unique(np.concatenate([np.zeros(1), dev]))
 
-    def exact_available(self, steps: int) -> bool:
+    def exact_available(self, steps: int, chain: GilbertElliott | None = None) -> bool:
         """``True`` iff ``window <= max_exact_window`` (the ``2^w`` patterns are few enough).
 
         Parameters
@@ -130,11 +131,17 @@ class WindowMonitor(DeliveryMonitor):
         steps : int
             Run length (any).
 
+        chain : GilbertElliott, optional
+            Bursty deliveries: exact only where the dynamic programme takes the chain's
+            state (:meth:`DeliveryMonitor.exact_available`).
+
         Returns
         -------
         bool
             Whether alarm probabilities are exact.
         """
+        if chain is not None:
+            return super().exact_available(steps, chain)
         as_int("steps", steps, minimum=1)
         return self.window <= self.max_exact_window
 
