@@ -536,3 +536,23 @@ def test_monitors_without_a_markov_programme_fall_back_to_monte_carlo() -> None:
         assert got.method == "monte_carlo"
         with pytest.raises(InputError, match="method='exact' is not available"):
             mon.alarm_probability(ge, 30, method="exact")
+
+
+def test_calibration_under_the_nominal_chain() -> None:
+    from dosctl import CusumMonitor, RunningMeanMonitor, calibrate
+
+    ge = GilbertElliott(0.05, 0.2)  # mean 0.8, correlation 0.75
+    base = RunningMeanMonitor(0.8, 0.1, burn_in=10)
+    iid = calibrate(base, 0.05, 50)
+    bursty = calibrate(base, 0.05, 50, chain=ge)
+    assert bursty.method == "exact" and bursty.achieved <= 0.05 * (1 + 1e-9)
+    # the chain's running mean wanders further: a wider band for the same rate
+    assert bursty.threshold > iid.threshold
+    assert float(bursty.monitor.alarm_probability(ge, 50).values[-1]) == pytest.approx(
+        bursty.achieved, rel=1e-12)
+    # the IID-calibrated monitor on the chain: its real false-alarm rate
+    assert float(iid.monitor.alarm_probability(ge, 50).values[-1]) > 2 * 0.05
+    mc = calibrate(CusumMonitor(0.8, 1.0, drift=0.1), 0.05, 30, chain=ge, realizations=4000)
+    assert mc.method == "monte_carlo"
+    with pytest.raises(InputError, match="chain must have the monitor's nominal means"):
+        calibrate(base, 0.05, 50, chain=GilbertElliott(0.1, 0.2))

@@ -32,9 +32,11 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from .._validate import as_bool, as_float, as_int, as_probability, as_rng
-from ..errors import InputError
+from ..errors import InputError, RegionError
+from ..model.gilbert_elliott import GilbertElliott, as_chain
 from .base import DeliveryMonitor, schedule_table
 from .estimate import DEFAULT_CONFIDENCE, DEFAULT_REALIZATIONS, Method, monte_carlo_result
+from .region import REGION_CENTRE_ATOL
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -138,6 +140,7 @@ def calibrate(
     seed: int | np.random.Generator | None = 0,
     confidence: float = DEFAULT_CONFIDENCE,
     tol: float = 1e-6,
+    chain: GilbertElliott | None = None,
 ) -> Calibration:
     """Smallest threshold whose false-alarm rate at the nominal means is at most ``false_alarm``.
 
@@ -165,6 +168,11 @@ def calibrate(
         Level of the Monte Carlo interval (default 0.99).
     tol : float, optional
         Bracket width (relative to ``max(1, threshold)``) of the interval bisection.
+    chain : GilbertElliott, optional
+        The nominal chain of a bursty channel (:class:`dosctl.GilbertElliott`, one link per
+        channel of the monitor or one for all, its stationary means the monitor's nominal
+        ones): false alarms under bursty deliveries instead of IID ones (exact where the
+        monitor's programme takes the chain's state, Monte Carlo of the chain otherwise).
 
     Returns
     -------
@@ -200,6 +208,13 @@ def calibrate(
         raise InputError(f"method must be 'auto', 'exact' or 'monte_carlo'; found {method!r}")
     tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
     template = _member(make, 0.0)
+    if chain is not None:
+        chain = as_chain("chain", chain, template.dim)
+        if np.any(np.abs(chain.mean - template.nominal) > REGION_CENTRE_ATOL):
+            raise RegionError(
+                "chain must have the monitor's nominal means as its stationary means "
+                f"{template.nominal.tolist()}; found a chain with means {chain.mean.tolist()}"
+            )
 
     if method != "monte_carlo":
         try:
@@ -209,7 +224,7 @@ def calibrate(
                 beta,
                 steps,
                 per_step,
-                _exact_rate(steps, per_step),
+                _exact_rate(steps, per_step, chain),
                 tol,
                 "exact",
                 0,
@@ -223,8 +238,12 @@ def calibrate(
                 ) from None
     realizations = as_int("realizations", realizations, minimum=1)
     confidence = as_probability("confidence", confidence, strict=True)
-    table = schedule_table(template.nominal, template.dim, template.shared, steps)
-    delivered = template.simulate_deliveries(table, realizations, as_rng("seed", seed))
+    rng = as_rng("seed", seed)
+    if chain is None:
+        table = schedule_table(template.nominal, template.dim, template.shared, steps)
+        delivered = template.simulate_deliveries(table, realizations, rng)
+    else:
+        delivered = chain.sample(rng, steps, realizations)[1]
 
     def mc_rate(mon: DeliveryMonitor) -> tuple[float, float, float]:
         res = monte_carlo_result(mon.run(delivered), not per_step, confidence, None)
@@ -247,11 +266,14 @@ def _member(make: Callable[[float], DeliveryMonitor], threshold: float) -> Deliv
 
 
 def _exact_rate(
-    steps: int, per_step: bool
+    steps: int, per_step: bool, chain: GilbertElliott | None = None
 ) -> Callable[[DeliveryMonitor], tuple[float, float, float]]:
     def rate(mon: DeliveryMonitor) -> tuple[float, float, float]:
-        table = schedule_table(mon.nominal, mon.dim, mon.shared, steps)
-        values = mon._exact(table, not per_step)  # the exact engine only, no fallback
+        if chain is None:  # the exact engines only, no fallback
+            table = schedule_table(mon.nominal, mon.dim, mon.shared, steps)
+            values = mon._exact(table, not per_step)
+        else:
+            values = mon._exact_markov(chain, steps, not per_step)
         if values is None:
             raise _NotExact
         v = float(values.max() if per_step else values[-1])
