@@ -556,3 +556,51 @@ def test_calibration_under_the_nominal_chain() -> None:
     assert mc.method == "monte_carlo"
     with pytest.raises(InputError, match="chain must have the monitor's nominal means"):
         calibrate(base, 0.05, 50, chain=GilbertElliott(0.1, 0.2))
+
+
+# ============================================================================ study
+def test_with_mean_solves_for_the_chain() -> None:
+    rng = np.random.default_rng(110)
+    for _ in range(10):
+        mu = rng.uniform(0.1, 0.9, 2)
+        lam = float(rng.uniform(0, 0.95))
+        dg, db = float(rng.uniform(0.9, 1.0)), float(rng.uniform(0.0, 0.05))
+        ge = GilbertElliott.with_mean(mu, lam, dg, db)
+        np.testing.assert_allclose(ge.mean, mu, rtol=1e-12)
+        np.testing.assert_allclose(ge.correlation, lam, atol=1e-12)
+    with pytest.raises(ProbabilityError, match="correlation must be one number in \\[0, 1\\)"):
+        GilbertElliott.with_mean(0.5, 1.0)
+    with pytest.raises(ProbabilityError, match="mean must lie in"):
+        GilbertElliott.with_mean(0.95, 0.3, 0.9, 0.1)
+
+
+def test_burstiness_table_against_direct_computation() -> None:
+    from dosctl import RunningMeanMonitor, calibrate
+    from dosctl.studies.bursty import BURSTY_COLUMNS, burstiness_table
+
+    rng = np.random.default_rng(120)
+    for shared in (True, False):
+        d = draw_design(rng, 3, 2, 3, shared=shared)
+        tab = burstiness_table(d, "udp", [0.0, 0.6], steps=20, false_alarm=0.1, burn_in=3)
+        assert tuple(tab.columns) == BURSTY_COLUMNS
+        iid = tab.iloc[0]
+        np.testing.assert_allclose(
+            iid["terminal_cost"], expected_closed_loop_cost(d, "udp", steps=20).terminal_cost,
+            rtol=1e-10)
+        np.testing.assert_allclose(iid["spectral_radius"], spectral_radius(d, "udp"),
+                                   rtol=1e-9)
+        assert iid["cost_increase_pct"] == 0.0
+        bursty = tab.iloc[1]
+        chain = GilbertElliott.with_mean(d.plant.channel.mean, 0.6)
+        np.testing.assert_allclose(
+            bursty["terminal_cost"],
+            expected_closed_loop_cost(d, "udp", chain, steps=20).terminal_cost, rtol=1e-12)
+        mon = calibrate(RunningMeanMonitor(d.plant.channel.spec, 0.1, burn_in=3), 0.1,
+                        20).monitor
+        np.testing.assert_allclose(bursty["iid_false_alarm_on_chain"],
+                                   mon.alarm_probability(chain, 20).values[-1], rtol=1e-12)
+        assert bursty["chain_false_alarm"] <= 0.1 * (1 + 1e-9)
+    with pytest.raises(InputError, match="correlations must be"):
+        burstiness_table(d, "udp", [1.0])
+    with pytest.raises(InputError, match="assumes IID deliveries"):
+        burstiness_table(_on(d, Channel.gilbert_elliott([0.1, 0.2], 0.3, shared=False)), "udp")

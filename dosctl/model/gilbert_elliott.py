@@ -156,6 +156,66 @@ class GilbertElliott:
                                strict=True):
             object.__setattr__(self, name, value)
 
+    @classmethod
+    def with_mean(
+        cls,
+        mean: Any,
+        correlation: float,
+        delivery_good: float = 1.0,
+        delivery_bad: float = 0.0,
+    ) -> GilbertElliott:
+        r"""The chain of a given stationary mean delivery and state correlation.
+
+        Solves :math:`\pi_G d_G + \pi_B d_B = \mu` and :math:`1 - p - r = \lambda`:
+        :math:`r = \pi_G (1 - \lambda)`, :math:`p = (1 - \pi_G)(1 - \lambda)` with
+        :math:`\pi_G = (\mu - d_B)/(d_G - d_B)`.  ``correlation = 0`` gives IID deliveries
+        of mean ``mean``; towards 1 the same mean comes in ever longer bursts.
+
+        Parameters
+        ----------
+        mean : float or sequence of float
+            Stationary delivery mean per link, in ``[d_B, d_G]``.
+        correlation : float
+            ``lambda`` in ``[0, 1)``.
+        delivery_good, delivery_bad : float, optional
+            ``d_G > d_B`` (defaults 1 and 0).
+
+        Raises
+        ------
+        InputError, ProbabilityError
+            A mean outside ``[d_B, d_G]``, ``d_G <= d_B`` or a correlation outside ``[0, 1)``.
+
+        Examples
+        --------
+        >>> ge = GilbertElliott.with_mean(0.7, 0.5)
+        >>> round(float(ge.mean[0]), 12), round(float(ge.correlation[0]), 12)
+        (0.7, 0.5)
+        """
+        mu = as_float_array("mean", mean)
+        lam = as_float_array("correlation", correlation)
+        if lam.ndim != 0 or not 0.0 <= float(lam) < 1.0:
+            raise ProbabilityError(
+                f"correlation must be one number in [0, 1); found {lam.tolist()}"
+            )
+        dg = as_float_array("delivery_good", delivery_good)
+        db = as_float_array("delivery_bad", delivery_bad)
+        check_probabilities("delivery_good", dg)
+        check_probabilities("delivery_bad", db)
+        if dg.ndim or db.ndim or float(dg) <= float(db):
+            raise InputError(
+                "delivery_good and delivery_bad must be numbers with delivery_good > "
+                f"delivery_bad; found {dg.tolist()} and {db.tolist()}"
+            )
+        if np.any(mu < float(db)) or np.any(mu > float(dg)):
+            raise ProbabilityError(
+                f"mean must lie in [delivery_bad, delivery_good] = [{float(db)}, {float(dg)}]; "
+                f"found {mu.tolist()}"
+            )
+        pi_good = (mu - float(db)) / (float(dg) - float(db))
+        move = 1.0 - float(lam)
+        return cls(np.clip((1.0 - pi_good) * move, 0.0, 1.0), np.clip(pi_good * move, 0.0, 1.0),
+                   float(dg), float(db), links=None if mu.ndim == 0 else int(mu.size))
+
     # ------------------------------------------------------------------ parameters
     @property
     def links(self) -> int:
