@@ -11,6 +11,7 @@ import pytest
 from dosctl.cli import main
 from tools.readme import (
     benchmark_block,
+    bursty_block,
     errata_block,
     findings_block,
     memory_block,
@@ -73,7 +74,8 @@ def test_readme_blocks_are_current(outdir: Path) -> None:
     memory = pd.read_csv(outdir / "memory.csv")
     fresh = render(readme, {"terminal-costs": terminal_cost_block(costs),
                             "errata": errata_block(), "findings": findings_block(),
-                            "memory": memory_block(memory), "benchmark": benchmark_block()})
+                            "memory": memory_block(memory), "benchmark": benchmark_block(),
+                            "bursty": bursty_block()})
     assert fresh == readme, "README is stale: run `uv run python tools/readme.py`"
 
 

@@ -26,6 +26,7 @@ __all__ = [
     "DEFENDER_TV_MONITORS",
     "README_COLUMNS",
     "benchmark_block",
+    "bursty_block",
     "defender_block",
     "errata_block",
     "findings_block",
@@ -99,6 +100,41 @@ def findings_block() -> str:
         "critical delivery (mean-square)": critical_delivery(d, p),
     } for ch, d in cfg.designs.items() for p in ("udp", "tcp")]
     return format_markdown(pd.DataFrame(rows)) + "\n\n" + format_markdown(pd.DataFrame(crit))
+
+
+#: The state correlations of the README's bursty-loss table.
+BURSTY_CORRELATIONS = (0.0, 0.5, 0.75, 0.9, 0.95)
+
+
+def bursty_block() -> str:
+    """Burstiness at the paper's nominal mean delivery (shared channel): cost, margin, alarms."""
+    from dosctl.infra.config import load_system
+    from dosctl.loop.moments import critical_delivery
+    from dosctl.studies.bursty import burstiness_table
+
+    cfg = load_system()
+    d, T = cfg.designs["shared"], cfg.steps
+    tabs = {p: burstiness_table(d, p, BURSTY_CORRELATIONS, steps=T) for p in ("udp", "tcp")}
+    udp = tabs["udp"].set_index("correlation")
+    unstable = udp.index[~udp["mean_square_stable"]]
+    first = f"{unstable[0]:g}" if len(unstable) else "none of the correlations shown"
+    mu = float(d.plant.channel.spec)  # type: ignore[arg-type]
+    text = (
+        f"At the paper's nominal mean delivery {mu:g} (shared channel, {T} steps, exact), "
+        f"burstiness alone multiplies the UDP-like expected cost by "
+        f"{udp.loc[0.9, 'terminal_cost'] / udp.loc[0.0, 'terminal_cost']:.1f} at state "
+        f"correlation 0.9 and the loop stops being mean-square stable at {first}, although the "
+        f"IID critical delivery is {critical_delivery(d, 'udp'):.3f}. The paper's running mean "
+        f"(burn-in 10) calibrated to 5 % false alarms under IID loss alarms with probability "
+        f"{udp.loc[0.75, 'iid_false_alarm_on_chain']:.2f} on the channel of correlation 0.75."
+    )
+    cols = {"correlation": "correlation", "mean_burst_length": "mean burst",
+            "terminal_cost": "cost", "cost_increase_pct": "increase (%)",
+            "spectral_radius": "spectral radius", "iid_false_alarm_on_chain":
+            "IID-calibrated false alarm", "chain_threshold": "chain-calibrated eps"}
+    view = pd.concat([t.assign(protocol=str(as_protocol(p))) for p, t in tabs.items()])
+    view = view[["protocol", *cols]].rename(columns=cols)
+    return text + "\n\n" + format_markdown(view)
 
 
 #: Columns of ``memory.csv`` shown in the README, and their headers there.
@@ -363,6 +399,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "errata": errata_block,
     "defender": defender_block,
     "benchmark": benchmark_block,
+    "bursty": bursty_block,
 }
 
 
