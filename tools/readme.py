@@ -115,18 +115,22 @@ def bursty_block() -> str:
     cfg = load_system()
     d, T = cfg.designs["shared"], cfg.steps
     tabs = {p: burstiness_table(d, p, BURSTY_CORRELATIONS, steps=T) for p in ("udp", "tcp")}
-    udp = tabs["udp"].set_index("correlation")
-    unstable = udp.index[~udp["mean_square_stable"]]
-    first = f"{unstable[0]:g}" if len(unstable) else "none of the correlations shown"
+    udp = tabs["udp"]
+
+    def at(column: str, correlation: float) -> float:
+        return float(udp.loc[udp["correlation"] == correlation, column].iloc[0])
+
+    unstable = udp.loc[~udp["mean_square_stable"], "correlation"]
+    first = f"{unstable.iloc[0]:g}" if len(unstable) else "none of the correlations shown"
     mu = float(d.plant.channel.spec)  # type: ignore[arg-type]
     text = (
         f"At the paper's nominal mean delivery {mu:g} (shared channel, {T} steps, exact), "
         f"burstiness alone multiplies the UDP-like expected cost by "
-        f"{udp.loc[0.9, 'terminal_cost'] / udp.loc[0.0, 'terminal_cost']:.1f} at state "
+        f"{at('terminal_cost', 0.9) / at('terminal_cost', 0.0):.1f} at state "
         f"correlation 0.9 and the loop stops being mean-square stable at {first}, although the "
         f"IID critical delivery is {critical_delivery(d, 'udp'):.3f}. The paper's running mean "
         f"(burn-in 10) calibrated to 5 % false alarms under IID loss alarms with probability "
-        f"{udp.loc[0.75, 'iid_false_alarm_on_chain']:.2f} on the channel of correlation 0.75."
+        f"{at('iid_false_alarm_on_chain', 0.75):.2f} on the channel of correlation 0.75."
     )
     cols = {"correlation": "correlation", "mean_burst_length": "mean burst",
             "terminal_cost": "cost", "cost_increase_pct": "increase (%)",
