@@ -320,79 +320,93 @@ def attack_terms(
 ) -> Figure:
     r"""The attack terms :math:`f(\alpha)` and :math:`g(\alpha)` over the region, optimum marked.
 
+    On a shared channel the terms are functions of one :math:`\alpha` (labels ``eq:f-UDP``,
+    ``eq:g-TCP``).  On independent channels they are functions of the vector
+    :math:`\alpha = (\alpha_1, \dots, \alpha_m)` (the expected horizon cost of labels
+    ``eq11``/``eq:31`` less its constant, :meth:`dosctl.MPCDesign.attack_quadratic`): each
+    input gets its section through the optimum, :math:`\alpha_i` over its interval of the
+    region with the other means at the optimal IID attack's, so every curve peaks at the
+    marked optimum.
+
     Parameters
     ----------
     design : MPCDesign
-        The operator's design (a shared channel, scalar :math:`\mu`).
+        The operator's design.
     region : DetectionRegion
-        A shared-channel region :math:`\mathcal{C}(\mu, \epsilon)` (label ``eq:region``).
+        The region :math:`\mathcal{C}(M, L)` (label ``eq:region``) of the design's channel
+        model: shared (scalar :math:`\mu`) or independent (one interval per input).
     x : array_like (n,) or None, optional
         State; ``None`` takes the expectation over the initial-state distribution.
     points : int, optional
-        Grid points over the region (``>= 2``).
+        Grid points over each interval of the region (``>= 2``).
     title : str, optional
         Figure title.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes, UDP-like :math:`f` (:func:`dosctl.attacks.iid.f_udp`) and TCP-like
-        :math:`g` (:func:`dosctl.attacks.iid.g_tcp`), each with the curve, the nominal mean
-        (vertical line) and the optimum of :func:`dosctl.iid_attack` (a marker, label "optimum").
+        One row of two axes per input (one row on a shared channel), UDP-like :math:`f`
+        (:func:`dosctl.attacks.iid.f_udp`) left and TCP-like :math:`g`
+        (:func:`dosctl.attacks.iid.g_tcp`) right, each with the curve, the nominal mean
+        (vertical line) and the optimum of :func:`dosctl.iid_attack` (a marker, label
+        "optimum").
 
     Raises
     ------
     InputError
-        If ``region`` is not a shared-channel region (the terms are functions of one
-        :math:`\alpha`) or ``points < 2``.
+        If ``points < 2``, or the region does not fit the design's channel model
+        (:func:`dosctl.iid_attack`).
     """
     d = ensure_instance("design", design, MPCDesign)
     reg = ensure_instance("region", region, DetectionRegion)
-    if not reg.shared:
-        raise InputError(
-            "region must be a shared-channel region (f and g are functions of one alpha); "
-            f"found an independent-channel region of dimension {reg.dim}"
-        )
     points = as_int("points", points, minimum=2)
-    lo, hi = (float(v[0]) for v in reg.bounds)
-    alphas = np.linspace(lo, hi, points)
+    rows = 1 if reg.shared else reg.dim
     width = 9.0
-    fig, axes = _pyplot().subplots(1, 2, figsize=(width, 3.8), layout="constrained")
-    for i, (ax, proto, fn, name) in enumerate(
-        zip(axes, (Protocol.UDP, Protocol.TCP), (f_udp, g_tcp), ("f", "g"), strict=True)
+    fig, axes = _pyplot().subplots(
+        rows, 2, figsize=(width, 3.8 * rows), layout="constrained", squeeze=False
+    )
+    lows, highs = (np.asarray(v, dtype=float).reshape(-1) for v in reg.bounds)
+    for j, (proto, fn, name) in enumerate(
+        zip((Protocol.UDP, Protocol.TCP), (f_udp, g_tcp), ("f", "g"), strict=True)
     ):
-        s = _style(i)
-        vals = np.asarray(fn(d, x, alphas), dtype=float)
-        ax.plot(
-            alphas,
-            vals,
-            color=s.color,
-            linestyle=s.linestyle,
-            linewidth=s.linewidth,
-            label=f"{name}(α), {proto}",
-        )
-        att = iid_attack(d, proto, x, reg)
-        a_opt = float(np.asarray(att.delivery).reshape(-1)[0])
-        ax.plot(
-            [a_opt],
-            [float(np.asarray(fn(d, x, a_opt)))],
-            linestyle="none",
-            marker="*",
-            markersize=14,
-            color="black",
-            label=f"optimum α* = {a_opt:.4g}",
-            zorder=5,
-        )
-        ax.axvline(
-            float(reg.delivery[0]), color="grey", linestyle=":", linewidth=1.2, label="nominal μ"
-        )
-        ax.set_xlabel("attacker's delivery mean α")
-        ax.set_ylabel(f"{name}(α)")
-        ax.set_title(f"{proto}: {name}(α) on C(μ, ε)", fontsize="medium")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        s = _style(j)
+        opt = np.asarray(iid_attack(d, proto, x, reg).delivery, dtype=float).reshape(-1)
+        quad = None if reg.shared else d.attack_quadratic(proto, x)
+        for i in range(rows):
+            ax = axes[i, j]
+            alphas = np.linspace(lows[i], highs[i], points)
+            if quad is None:
+                vals = np.asarray(fn(d, x, alphas), dtype=float)
+                at_opt = float(np.asarray(fn(d, x, opt[0])))
+                what, var = f"{name}(α), {proto}", "α"
+            else:
+                means = np.repeat(opt[None, :], points, axis=0)
+                means[:, i] = alphas
+                vals = np.array([_term(d, quad, a) for a in means])
+                at_opt = _term(d, quad, opt)
+                what, var = f"{name}(α), {proto}, input {i}", f"α_{i}"
+            ax.plot(alphas, vals, color=s.color, linestyle=s.linestyle,
+                    linewidth=s.linewidth, label=what)
+            ax.plot([opt[i]], [at_opt], linestyle="none", marker="*", markersize=14,
+                    color="black", label=f"optimum {var}* = {opt[i]:.4g}", zorder=5)
+            ax.axvline(float(reg.delivery[i]), color="grey", linestyle=":", linewidth=1.2,
+                       label="nominal μ" if quad is None else f"nominal μ_{i}")
+            if quad is None:
+                ax.set_xlabel("attacker's delivery mean α")
+                ax.set_title(f"{proto}: {name}(α) on C(μ, ε)", fontsize="medium")
+            else:
+                ax.set_xlabel(f"attacker's delivery mean α_{i} (the others at the optimum)")
+                ax.set_title(f"{proto}: {name}(α) along input {i}", fontsize="medium")
+            ax.set_ylabel(f"{name}(α)")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="small")
     _title(fig, title, width)
     return fig
+
+
+def _term(d: MPCDesign, quad: Any, alpha: FloatArray) -> float:
+    """The attack term at constant means ``alpha`` (m,): the expected cost less its constant."""
+    return float(quad.value(d.attack_means(alpha).ravel())) - float(quad.const)
 
 
 def alarm_curves(

@@ -19,6 +19,7 @@ from dosctl import (
     MPCDesign,
     NetworkedPlant,
     expected_closed_loop_cost,
+    iid_attack,
     load_system,
     nonstationary_attack,
     simulate,
@@ -120,12 +121,50 @@ def test_attack_terms_marks_the_optimum(paper):
         assert "nominal μ" in _legend(ax)
 
 
-def test_attack_terms_needs_shared_region(paper):
+def test_attack_terms_checks_its_region_and_points(paper):
     _, design, _ = paper
-    with pytest.raises(InputError, match="region"):
+    with pytest.raises(InputError, match="region"):  # an independent region on a shared design
         dplot.attack_terms(design, DetectionRegion([0.7, 0.7], 0.1))
     with pytest.raises(InputError, match="points"):
         dplot.attack_terms(design, DetectionRegion(0.7, 0.1), points=1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_attack_terms_on_independent_channels_per_input(seed):
+    # issue 21: attack_terms worked only on a shared channel; on independent channels each
+    # input gets its section through the optimal IID attack
+    from dosctl.model.random_systems import draw_design
+
+    rng = np.random.default_rng(seed)
+    design = draw_design(rng, n=3, m=2, shared=False)
+    mu = np.asarray(design.plant.channel_delivery, dtype=float)
+    region = DetectionRegion(mu, [min(0.1, float(v) / 2) for v in mu])
+    x = design.plant.x_mean
+    fig = dplot.attack_terms(design, region, x, points=41)
+    assert len(fig.axes) == 2 * 2  # one row per input, UDP-like and TCP-like
+    lo, hi = region.bounds
+    for k, ax in enumerate(fig.axes):
+        i, proto = divmod(k, 2)
+        protocol = ("udp", "tcp")[proto]
+        curve, marker = _lines(ax)[:2]
+        a = np.asarray(curve.get_xdata())
+        v = np.asarray(curve.get_ydata())
+        assert a[0] == pytest.approx(lo[i]) and a[-1] == pytest.approx(hi[i])
+        # the optimum, independently: the certified IID attack and the design's expected cost
+        opt = np.asarray(iid_attack(design, protocol, x, region).delivery, dtype=float)
+        const = design.attack_quadratic(protocol, x).const
+        assert marker.get_xdata()[0] == pytest.approx(opt[i])
+        peak = design.expected_cost(protocol, x, opt) - const
+        assert marker.get_ydata()[0] == pytest.approx(peak, rel=1e-9, abs=1e-9)
+        # every point of the curve is the expected cost with input i moved, the others fixed
+        for t in (0, 20, 40):
+            alpha = opt.copy()
+            alpha[i] = a[t]
+            assert v[t] == pytest.approx(design.expected_cost(protocol, x, alpha) - const,
+                                         rel=1e-9, abs=1e-9)
+        # a section through the global optimum peaks there
+        assert v.max() <= peak + 1e-7 * max(1.0, abs(peak))
+        assert f"nominal μ_{i}" in _legend(ax)
 
 
 def test_alarm_curves(paper):
