@@ -175,6 +175,9 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
                     f"--state must have n = {plant.n} numbers (one per state of channel "
                     f"{channel!r}); found {len(args.state)}"
                 )
+    if not args.json:  # what runs, said first (the certified attacks take a while)
+        _say(f"dosctl analyse: {cfg.name} ({cfg.path}): gates and attacks on the channels "
+             f"{', '.join(cfg.channels)}, both protocols\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         tables = analyse_system(cfg, args.state)
@@ -223,15 +226,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     realizations = cfg.realizations if args.realizations is None else args.realizations
     seed = cfg.seed if args.seed is None else args.seed
     monitor, note = _simulate_monitor(args, region, steps, seed)
+    means = args.attack if isinstance(args.attack, tuple) else (args.attack,)
+    attack = args.attack if isinstance(args.attack, str) else "delivery " + ", ".join(
+        f"{v:g}" for v in means)
+    # what runs, said first (a closed loop under the receding attacker takes a while)
+    _say(f"channel {args.channel}{chosen}, protocol {args.protocol}, attack {attack}")
     sim = simulate(
         design, args.protocol, args.attack, steps=steps, realizations=realizations, seed=seed,
         region=region, monitor=monitor,
     )
     lo, hi = sim.terminal_cost_ci(0.99)
-    means = args.attack if isinstance(args.attack, tuple) else (args.attack,)
-    attack = args.attack if isinstance(args.attack, str) else "delivery " + ", ".join(
-        f"{v:g}" for v in means)
-    print(f"channel {args.channel}{chosen}, protocol {sim.protocol}, attack {attack}")
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
     if monitor is not None and sim.alarms is not None:
@@ -378,11 +382,46 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "detection": studies.detection_study,
     }
     run = runners[args.study]
+    grid = None
+    where = "the paper system"
+    if args.system is not None:
+        grid = _sweep_grid(args.study, args.system)
+        where = str(args.system)
+    from .infra.sweep import sweep_points
+
+    points = sweep_points(run.grid() if grid is None else grid)
+    _say(f"dosctl sweep: the {args.study} study on {where}, {len(points)} points"
+         + (f", written to {args.out}" if args.out else ""))
     with _executor("sweep", args, None) as executor:
-        df = run(executor=executor, out=args.out, progress=True)
+        df = run(executor=executor, grid=points, out=args.out, progress=True, log=_say)
     print(format_table(df.head(20)))
     print(f"... {len(df)} points" + (f", written to {args.out}" if args.out else ""))
     return 0
+
+
+def _sweep_grid(study: str, system: str) -> Any:
+    """The grid of ``dosctl sweep STUDY --system FILE``: the study's own, on that system.
+
+    The file is loaded (every key checked) and, for the detection study, every object its
+    points need is built before any point runs (the plant of regime and memory is the file's,
+    checked when it loads).
+    """
+    from .infra.config import load_system
+    from .studies.detection import check_detection_grid, detection_grid
+    from .studies.memory import memory_gain_grid
+    from .studies.regimes import regime_grid
+
+    if study == "random":
+        raise InputError("--system applies to the regime, memory and detection studies; found "
+                         "--system with the random study, which draws its own plants")
+    load_system(system)
+    path = str(Path(system).resolve())
+    if study == "detection":
+        grid = detection_grid(system=path)
+        check_detection_grid(grid)
+        return grid
+    # regime and memory take the file's plant (its first channel entry) with their own channels
+    return regime_grid(system=path) if study == "regime" else memory_gain_grid(system=path)
 
 
 def _rates(text: str) -> list[float]:
@@ -440,6 +479,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         ALL_MONITORS,
         ATTACK_FAMILIES,
         CLI_MONITORS,
+        check_defender_grid,
         defender_grid,
         defender_study,
         frontier_table,
@@ -467,9 +507,14 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         families=families,
         system=None if args.system is None else str(Path(args.system).resolve()),
     )
+    check_defender_grid(grid)  # every region, monitor and attack problem, before any work
+    _say(f"dosctl defend: {cfg.name}: {len(grid)} points (channels {', '.join(channels)}; "
+         f"monitors {args.monitors}; false alarm {', '.join(f'{b:g}' for b in args.false_alarm)}"
+         f" by step {steps}; attack families {', '.join(families)}), seed {args.seed}")
     start = time.perf_counter()
     with _executor("defend", args, len(grid)) as executor:
-        df = defender_study(executor=executor, grid=grid, progress=True, seed=args.seed)
+        df = defender_study(executor=executor, grid=grid, progress=True, seed=args.seed,
+                            log=_say)
     elapsed = time.perf_counter() - start
     failed = df[df["error"].notna()]
     for _, row in failed.iterrows():
@@ -618,6 +663,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="which study to run")
     swp.add_argument("--out", type=_out_file, default=None,
                      help="CSV file for the table (a resumable journal is kept beside it)")
+    swp.add_argument("--system", default=None,
+                     help="system TOML file for the regime, memory and detection studies "
+                     "(default: the embedded paper test system): detection on its channel "
+                     "entries, regime and memory on its plant (that of its first channel "
+                     "entry) with their own channels; the random study draws its own plants")
     _add_executor_arguments(swp)
     swp.set_defaults(func=_cmd_sweep)
 

@@ -147,9 +147,12 @@ def test_sweep_workers(workers: str | None, kind: object, monkeypatch: pytest.Mo
 
     seen: list[object] = []
 
-    def fake(executor: object = None, out: object = None, progress: object = None) -> object:
+    def fake(executor: object = None, out: object = None, progress: object = None,
+             **kw: object) -> object:
         seen.append(getattr(executor, "_max_workers", "default" if executor is None else executor))
         return pd.DataFrame({"x": [1]})
+
+    fake.grid = lambda: [{"x": 1}]  # type: ignore[attr-defined]  # a Study's default grid
 
     monkeypatch.setattr(dosctl.studies, "regime_study", fake)
     monkeypatch.setattr("dosctl.cli._cores", lambda: 8)  # --workers 3 is not capped
@@ -167,9 +170,12 @@ def test_workers_capped_at_the_cores_with_a_warning(monkeypatch: pytest.MonkeyPa
 
     seen: list[object] = []
 
-    def fake(executor: object = None, out: object = None, progress: object = None) -> object:
+    def fake(executor: object = None, out: object = None, progress: object = None,
+             **kw: object) -> object:
         seen.append(getattr(executor, "_max_workers", executor))
         return pd.DataFrame({"x": [1]})
+
+    fake.grid = lambda: [{"x": 1}]  # type: ignore[attr-defined]  # a Study's default grid
 
     monkeypatch.setattr(dosctl.studies, "regime_study", fake)
     monkeypatch.setattr("dosctl.cli._cores", lambda: 2)

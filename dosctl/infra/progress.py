@@ -29,11 +29,15 @@ class StageLog:
         What a stage is (``"run"``, ``"point"``).
     log : callable
         Where each line goes.
+    initial : int, optional
+        Stages already done (a resumed sweep's journalled points).
     """
 
-    def __init__(self, total: int, desc: str, unit: str, log: Callable[[str], None]) -> None:
+    def __init__(
+        self, total: int, desc: str, unit: str, log: Callable[[str], None], initial: int = 0
+    ) -> None:
         self.total, self.desc, self.unit, self.log = total, desc, unit, log
-        self.n = 0
+        self.n = initial
         self._t0 = time.perf_counter()
 
     def update(self, n: int = 1) -> None:
@@ -52,6 +56,7 @@ def progress_bar(
     unit: str,
     progress: bool | None,
     log: Callable[[str], None] | None = None,
+    initial: int = 0,
 ) -> Any:
     """A tqdm bar on a terminal; off a terminal a :class:`StageLog` when ``log`` is given.
 
@@ -66,6 +71,8 @@ def progress_bar(
         the stage lines (if ``log``), else nothing.
     log : callable, optional
         Where the stage lines go off a terminal.
+    initial : int, optional
+        Stages already done when it starts (default 0).
 
     Returns
     -------
@@ -75,6 +82,6 @@ def progress_bar(
     from tqdm import tqdm
 
     if progress is None and log is not None and not sys.stderr.isatty():
-        return StageLog(total, desc, unit, log)
-    return tqdm(total=total, desc=desc, unit=unit, leave=False,
+        return StageLog(total, desc, unit, log, initial)
+    return tqdm(total=total, desc=desc, unit=unit, leave=False, initial=initial,
                 disable=None if progress is None or progress else True)

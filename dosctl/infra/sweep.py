@@ -291,6 +291,7 @@ def sweep(
     seed: int = 0,
     chunksize: int | None = None,
     resume: bool = True,
+    log: Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """Evaluate ``analysis`` on every point of ``grid``; return one tidy row per point.
 
@@ -307,7 +308,8 @@ def sweep(
         unchanged); ``None``: a local process pool over the available cores (closed at the
         end); ``"serial"``: in this process.
     progress : bool or None
-        Show a tqdm bar (only on a terminal; ``False`` or ``None``: never).
+        Show progress: a tqdm bar on a terminal, and off a terminal a line per finished chunk
+        of points through ``log`` when given (``False`` or ``None``: never).
     out : path, optional
         CSV file for the final table. Finished points are journalled to ``<out>.journal.jsonl``
         as they finish; a rerun with the same ``out`` skips them. Checked before any work: an
@@ -323,6 +325,9 @@ def sweep(
         from the same dosctl version, analysis (name and source) and ``seed``, else
         :class:`~dosctl.errors.JournalMismatchError`; the grid may differ (points in both grids
         are reused). ``False``: ignore and replace the journal.
+    log : callable, optional
+        Where the progress lines go off a terminal (``dosctl sweep`` and ``dosctl defend`` pass
+        their output; :mod:`dosctl.infra.progress`).
 
     Returns
     -------
@@ -355,7 +360,7 @@ def sweep(
     # a second sweep into the same out is refused while this one runs (last writer would win)
     with output_lock(out_path) if out_path is not None else nullcontext():
         return _run(analysis, points, keys, out_path, journal, origin, resume, seed, executor,
-                    chunksize, progress)
+                    chunksize, progress, log)
 
 
 def _run(
@@ -370,10 +375,12 @@ def _run(
     executor: Executor | str | None,
     chunksize: int | None,
     progress: bool | None,
+    log: Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """The sweep itself, once the arguments are checked and ``out`` is held."""
     import pandas as pd
-    from tqdm import tqdm
+
+    from .progress import progress_bar
 
     if out_path is not None and journal is not None:
         remove_stale_temporaries(out_path.parent)
@@ -404,14 +411,9 @@ def _run(
     size = chunksize or max(1, math.ceil(len(todo) / (8 * max(1, int(workers)))))
     chunks = [todo[i : i + size] for i in range(0, len(todo), size)]
 
-    # disable=None: tqdm shows the bar only on a terminal
-    bar = tqdm(
-        total=len(points),
-        initial=len(done),
-        disable=None if progress else True,
-        desc="sweep",
-        unit="pt",
-    )
+    # a bar only on a terminal; off a terminal a line per finished chunk through ``log``
+    bar = progress_bar(len(points), "sweep", "point", None if progress else False,
+                       log if progress else None, initial=len(done))
     fh = journal.open("a", encoding="utf-8") if journal else None
     if fh is not None and journal is not None and journal.stat().st_size:
         with journal.open("rb") as tail:

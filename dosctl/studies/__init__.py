@@ -35,7 +35,7 @@ regime rules on random designs, and a two-process sweep against the serial one. 
 from __future__ import annotations
 
 from ..attacks.exact import exact_attack_quadratic
-from ._common import paper_system as _paper
+from ._common import study_system as _paper  # _paper(): the paper system, cached
 from .defender import (
     ALL_MONITORS,
     CLI_MONITORS,

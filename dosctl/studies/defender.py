@@ -38,7 +38,6 @@ recommendation and figure, each short, all reading the same rows.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -49,8 +48,7 @@ import pandas as pd
 
 from .._validate import as_bool, as_float, as_int, as_probability, as_rng
 from ..attacks.iid import iid_attack
-from ..errors import InputError
-from ..infra.config import SystemConfig, load_system
+from ..errors import DosctlError, InputError
 from ..model.protocols import as_protocol
 from ..monitors import (
     CusumMonitor,
@@ -62,7 +60,7 @@ from ..monitors import (
 )
 from ..monitors.detection import DetectionRegion
 from ..monitors.spec import monitor_label as _label
-from ._common import ok_rows, relative_gain
+from ._common import ok_rows, relative_gain, study_system
 from .study import Study
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -75,6 +73,7 @@ __all__ = [
     "DEFAULT_BUDGET",
     "MONITOR_FAMILIES",
     "PAPER_MONITOR",
+    "check_defender_grid",
     "defender_grid",
     "defender_point",
     "defender_study",
@@ -135,12 +134,6 @@ CLI_MONITORS: tuple[tuple[str, float], ...] = (
 #: engine's own default, ``budget=None``, is the monitor's detection probability of the paper's
 #: boundary IID attack, which differs per monitor and makes that attack the worst IID one).
 DEFAULT_BUDGET = 0.1
-
-
-@functools.lru_cache(maxsize=8)
-def _system(path: str | None) -> SystemConfig:
-    """The config file at ``path`` (``None``: the embedded paper system), loaded once."""
-    return load_system(path)
 
 
 def _family(family: Any) -> str:
@@ -307,7 +300,7 @@ def defender_point(
     """
     from ..attacks.budgeted import budgeted_attack
 
-    cfg = _system(None if system is None else str(system))
+    cfg = study_system(None if system is None else str(system))
     if channel not in cfg.designs:
         raise InputError(f"channel must be one of {cfg.channels}; found {channel!r}")
     proto = as_protocol(protocol)
@@ -370,6 +363,54 @@ def defender_point(
     return row
 
 
+def check_defender_grid(points: Sequence[dict[str, Any]]) -> None:
+    """Build every region, monitor and attack problem of ``points`` before any point runs.
+
+    What :func:`defender_point` builds before its heavy steps (the calibration, the attack
+    search): the channel's region, the monitor member (the threshold-0 template
+    :func:`dosctl.monitors.calibrate` starts from), the alarm-budget attack problem and the
+    boundary IID attack's region problem (:class:`~dosctl.attacks.problem.AttackProblem`
+    checks each at construction).  A grid that cannot run fails in seconds
+    (:func:`dosctl.infra.preflight.check_channels`).
+
+    Parameters
+    ----------
+    points : sequence of dict
+        Points of :func:`defender_grid`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the channel entry (``channels.NAME``) and the member that cannot run.
+    """
+    from ..attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
+    from ..infra.preflight import check_channels
+
+    systems = list(dict.fromkeys(p.get("system") for p in points))
+    for system in systems:
+        mine = [p for p in points if p.get("system") == system]
+        cfg = study_system(None if system is None else str(system))
+
+        def build(channel: str, design: Any, region: DetectionRegion,
+                  mine: list[dict[str, Any]] = mine) -> None:
+            for p in (q for q in mine if q["channel"] == channel):
+                label = monitor_label(p["monitor"], p["parameter"], bool(p["scaled"]))
+                try:
+                    mon = make_monitor(region, p["monitor"], p["parameter"], 0.0,
+                                       bool(p["scaled"]))
+                    budget = p.get("budget")
+                    budget = None if budget is None or budget != budget else float(budget)
+                    AttackProblem(design, p["protocol"], None,
+                                  AlarmBudget(mon, budget, int(p["steps"])))
+                    AttackProblem(design, p["protocol"], design.plant.x_mean,
+                                  RegionConstraint(region))
+                except DosctlError as exc:
+                    raise InputError(f"{label} under {p['protocol']}: {exc}") from exc
+
+        chans = list(dict.fromkeys(str(p["channel"]) for p in mine))
+        check_channels(cfg, "dosctl defend", build, channels=chans)
+
+
 def defender_grid(
     channels: Sequence[str] | None = None,
     protocols: Sequence[str] = ("udp", "tcp"),
@@ -417,7 +458,7 @@ def defender_grid(
         For an unknown channel, protocol, monitor family or an empty axis.
     """
     sys_arg = None if system is None else str(system)
-    cfg = _system(sys_arg)
+    cfg = study_system(sys_arg)
     chans = list(cfg.channels if channels is None else channels)
     for ch in chans:
         if ch not in cfg.designs:

@@ -29,7 +29,7 @@ from ..model.channel import Channel
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol, as_protocol
 from ..monitors.detection import DetectionRegion
-from ._common import ok_rows, paper_system, relative_gain
+from ._common import base_plant, ok_rows, relative_gain, study_system
 from .study import Study
 
 __all__ = [
@@ -88,10 +88,12 @@ def exact_gain(design: MPCDesign, p: Protocol, x: Any, region: DetectionRegion) 
 _CHANNELS = ("shared", "independent")
 
 
-def _memory_design(channel: str, delivery: float, delivery2: float | None, horizon: int) -> Any:
-    cfg = paper_system()
-    base = cfg.plants["shared"]
-    file_design = cfg.designs["shared"]
+def _memory_design(
+    channel: str, delivery: float, delivery2: float | None, horizon: int, system: str | None
+) -> Any:
+    cfg = study_system(system)
+    base = base_plant(cfg)
+    file_design = cfg.designs[cfg.channels[0]]
     n, m = base.n, base.m
     if channel == "shared":
         if delivery2 is not None:
@@ -100,12 +102,12 @@ def _memory_design(channel: str, delivery: float, delivery2: float | None, horiz
                 f"channel 'shared', found {delivery2!r}"
             )
         chan: float | list[float] = delivery
-    else:
-        chan = [delivery, delivery if delivery2 is None else delivery2]
+    else:  # the first input at delivery, the others at delivery2 (default: delivery)
+        chan = [delivery] + [delivery if delivery2 is None else delivery2] * (m - 1)
     plant = base.with_channel(
         Channel.independent(chan) if isinstance(chan, list) else Channel.shared(chan)
     )
-    # the paper system's per-step weights (Q = Omega = Psi = I), with this horizon
+    # the system's per-step weights (the paper system's Q = Omega = Psi = I), with this horizon
     design = MPCDesign(
         plant, horizon, file_design.Q, file_design.Omega[:n, :n], file_design.Psi[:m, :m]
     )
@@ -120,8 +122,9 @@ def memory_gain_point(
     horizon: int = 10,
     delivery2: float | None = None,
     seed: int | None = None,
+    system: str | None = None,
 ) -> dict[str, Any]:
-    """Gain of the non-stationary attack over the best IID attack on the paper system.
+    """Gain of the non-stationary attack over the best IID attack on the paper system (or another).
 
     Parameters
     ----------
@@ -137,10 +140,13 @@ def memory_gain_point(
         Horizon ``N`` (default 10, the paper system's); weights ``Q``, ``Omega``, ``Psi`` are its
         per-step ones.
     delivery2 : float, optional
-        Second channel of independent channels (default: equal to ``delivery``); ``0.01`` with
-        ``delivery = 0.7`` is the paper's ``diag(0.7, 0.01)``.
+        Second channel of independent channels, every input after the first (default: equal to
+        ``delivery``); ``0.01`` with ``delivery = 0.7`` is the paper's ``diag(0.7, 0.01)``.
     seed : int, optional
         Accepted for :func:`dosctl.sweep` and unused: the point is deterministic.
+    system : str, optional
+        Path of a system file whose plant (that of its first channel entry, with this point's
+        channel) and per-step weights replace the paper system's.
 
     Returns
     -------
@@ -171,7 +177,7 @@ def memory_gain_point(
     mu2 = None if delivery2 is None else as_probability("delivery2", delivery2)
     eps = as_float("epsilon", epsilon, minimum=0.0, strict_minimum=True)
     N = as_int("horizon", horizon, minimum=1)
-    design, chan = _memory_design(channel, mu, mu2, N)
+    design, chan = _memory_design(channel, mu, mu2, N, None if system is None else str(system))
     x = design.plant.x_mean
     region = DetectionRegion(chan, eps)
     ns = nonstationary_attack(design, p, x, region)
@@ -227,13 +233,15 @@ def memory_gain_grid(
     horizons: Sequence[int] = (5, 10),
     protocols: Sequence[str] = ("udp", "tcp"),
     paper_second_channel: float | None = 0.01,
+    system: str | None = None,
 ) -> list[dict[str, Any]]:
     """Points of :func:`memory_gain_point` (default 2 x 3 x 4 x 3 x 2 = 144 points).
 
     Per protocol, delivery, epsilon and horizon: the shared channel, independent channels at
     equal deliveries, and (with ``paper_second_channel``) independent channels with the second
     at that delivery (``0.01``: the paper's ``diag(mu, 0.01)``). Every point carries the same
-    keys (``delivery2`` is ``None`` where unused).
+    keys (``delivery2`` is ``None`` where unused); with ``system`` (a file path) every point
+    carries it (:func:`memory_gain_point`).
     """
     pts: list[dict[str, Any]] = []
     seconds: list[float | None] = [None]
@@ -248,6 +256,7 @@ def memory_gain_grid(
                         "delivery": float(mu),
                         "epsilon": float(eps),
                         "horizon": int(N),
+                        **({} if system is None else {"system": str(system)}),
                     }
                     pts.append({**base, "channel": "shared", "delivery2": None})
                     for d2 in seconds:

@@ -49,10 +49,11 @@ import pandas as pd
 from .._validate import as_float, as_int, as_probability
 from ..attacks.iid import iid_attack, scalar_attack_term
 from ..errors import InputError
+from ..model.channel import Channel
 from ..model.design import MPCDesign
 from ..model.protocols import as_protocol
 from ..monitors.detection import DetectionRegion
-from ._common import ok_rows, paper_system, relative_gain
+from ._common import base_plant, ok_rows, relative_gain, study_system
 from .study import Study
 
 __all__ = [
@@ -102,14 +103,15 @@ def classify_regime(alpha: float, lower: float, upper: float, atol: float = REGI
 
 
 @functools.lru_cache(maxsize=64)
-def _regime_design(ratio: float, horizon: int, delivery: float) -> MPCDesign:
-    """The paper plant on a shared channel with ``Q = Psi = I``, ``Omega = ratio I``.
+def _regime_design(
+    ratio: float, horizon: int, delivery: float, system: str | None = None
+) -> MPCDesign:
+    """The paper plant (or ``system``'s) on a shared channel, ``Q = Psi = I``, ``Omega = ratio I``.
 
     Cached per process: the points of a sweep that differ only in ``epsilon`` and ``protocol``
     share one design (its prediction matrices and laws), and the grid keeps them adjacent.
     """
-    base = paper_system().plants["shared"]
-    plant = base.with_delivery(delivery)
+    plant = base_plant(study_system(system)).with_channel(Channel.shared(delivery))
     n, m = plant.n, plant.m
     return MPCDesign(plant, horizon, np.eye(n), ratio * np.eye(n), np.eye(m))
 
@@ -121,8 +123,9 @@ def regime_point(
     epsilon: float,
     protocol: str,
     seed: int | None = None,
+    system: str | None = None,
 ) -> dict[str, Any]:
-    r"""Regime of the optimal IID attack on the paper plant with ``Omega = ratio I``.
+    r"""Regime of the optimal IID attack on the paper plant (or another) with ``Omega = ratio I``.
 
     Parameters
     ----------
@@ -138,6 +141,9 @@ def regime_point(
         ``"udp"`` or ``"tcp"``.
     seed : int, optional
         Accepted for :func:`dosctl.sweep` and unused: the point is deterministic.
+    system : str, optional
+        Path of a system file whose plant (``A``, ``B``, noise, ``x_mean``: that of its first
+        channel entry) replaces the paper's, on a shared channel of delivery ``delivery``.
 
     Returns
     -------
@@ -163,7 +169,7 @@ def regime_point(
     mu = as_probability("delivery", delivery)
     eps = as_float("epsilon", epsilon, minimum=0.0, strict_minimum=True)
     p = as_protocol(protocol)
-    design = _regime_design(r, N, mu)
+    design = _regime_design(r, N, mu, None if system is None else str(system))
     region = DetectionRegion(mu, eps)
     x = design.plant.x_mean
     att = iid_attack(design, p, x, region)
@@ -200,6 +206,7 @@ def regime_grid(
     deliveries: Sequence[float] = (0.05, 0.1, 0.2, 0.4, 0.7),
     epsilons: Sequence[float] = (0.1, 0.3),
     protocols: Sequence[str] = ("udp", "tcp"),
+    system: str | None = None,
 ) -> dict[str, list[Any]]:
     """Grid of :func:`regime_point` (default: 10 x 5 x 5 x 2 x 2 = 1,000 points).
 
@@ -211,21 +218,28 @@ def regime_grid(
         The other axes. The default deliveries include small ``mu`` (``mu < eps``: the region
         is clipped at 0), the only place the upper regime can occur (module notes); ``0.7`` is
         the paper's.
+    system : str, optional
+        A system file's path for every point (:func:`regime_point`; default: the paper's
+        plant, and no ``system`` axis).
 
     Returns
     -------
     dict
         Axis name -> values, in the order ``ratio, horizon, delivery, epsilon, protocol`` (the
-        last two vary fastest, so points sharing a design are adjacent).
+        last two vary fastest, so points sharing a design are adjacent), then ``system`` when
+        given.
     """
     r = np.logspace(-2.0, 2.0, 10) if ratios is None else np.asarray(ratios, dtype=float)
-    return {
+    grid: dict[str, list[Any]] = {
         "ratio": [float(v) for v in r],
         "horizon": [int(v) for v in horizons],
         "delivery": [float(v) for v in deliveries],
         "epsilon": [float(v) for v in epsilons],
         "protocol": [str(v) for v in protocols],
     }
+    if system is not None:
+        grid["system"] = [str(system)]
+    return grid
 
 
 

@@ -55,6 +55,7 @@ class Study:
         progress: bool | None = False,
         out: str | Path | None = None,
         seed: int = 0,
+        log: Callable[[str], None] | None = None,
     ) -> pd.DataFrame:
         """Run the study: :func:`run_study` with this study.
 
@@ -70,13 +71,15 @@ class Study:
             CSV output with a resumable journal (see :func:`dosctl.sweep`).
         seed : int, optional
             Base seed of the sweep.
+        log : callable, optional
+            Where the progress lines go off a terminal (see :func:`dosctl.sweep`).
 
         Returns
         -------
         pandas.DataFrame
             One row per point: the point, ``seed``, ``error`` and the point function's columns.
         """
-        return run_study(self, executor, grid, progress=progress, out=out, seed=seed)
+        return run_study(self, executor, grid, progress=progress, out=out, seed=seed, log=log)
 
     def summarise(self, df: pd.DataFrame) -> pd.DataFrame:
         """The study's summary of its table ``df``.
@@ -104,6 +107,7 @@ def run_study(
     progress: bool | None = False,
     out: str | Path | None = None,
     seed: int = 0,
+    log: Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """Evaluate ``study.point`` over ``grid`` (default ``study.grid()``) with the sweep.
 
@@ -121,6 +125,8 @@ def run_study(
         CSV output with a resumable journal (see :func:`dosctl.sweep`).
     seed : int, optional
         Base seed of the sweep.
+    log : callable, optional
+        Where the progress lines go off a terminal (see :func:`dosctl.sweep`).
 
     Returns
     -------
@@ -128,4 +134,5 @@ def run_study(
         One row per point: the point, ``seed``, ``error`` and the point function's columns.
     """
     points = study.grid() if grid is None else grid
-    return sweep(study.point, points, executor=executor, progress=progress, out=out, seed=seed)
+    return sweep(study.point, points, executor=executor, progress=progress, out=out, seed=seed,
+                 log=log)
