@@ -400,3 +400,81 @@ def test_bad_input(cfg):
         budgeted_attack(design, "udp", mon, steps=5)
     with pytest.raises(InputError, match="monitor"):
         budgeted_attack(design, "udp", "running-mean", steps=5, budget=0.5)
+
+
+class _AffineCost:
+    """A cost ``sum_k w_k (1 - z_k)`` of one channel: the attacker gains by dropping."""
+
+    def __init__(self, w: list[float]) -> None:
+        self.w = np.asarray(w, dtype=float)
+        self.steps = self.w.size
+
+    def table(self, z: np.ndarray) -> np.ndarray:
+        return np.asarray(z, dtype=float)
+
+    def costs(self, tab: np.ndarray) -> np.ndarray:
+        return ((1.0 - tab.reshape(-1, self.steps)) @ self.w).astype(float)
+
+    def cost(self, tab: np.ndarray) -> float:
+        return float(self.costs(tab)[0])
+
+    def value_and_gradient(self, z: np.ndarray) -> tuple[float, np.ndarray]:
+        return self.cost(z), -self.w.reshape(z.shape)
+
+
+class _AffineAlarm:
+    """Survival ``1 - sum_k c_k (1 - z_k)`` of one channel (affine in each mean, exact slope)."""
+
+    def __init__(self, c: list[float]) -> None:
+        self.c = np.asarray(c, dtype=float)
+
+    def channel(self, i: int, p: np.ndarray) -> float:
+        return float(self.c @ (1.0 - np.asarray(p, dtype=float)))
+
+    def survival_gradient(self, i: int, p: np.ndarray) -> tuple[float, np.ndarray]:
+        return 1.0 - self.channel(i, p), self.c.copy()
+
+    def value(self, z: np.ndarray) -> float:
+        return self.channel(0, z[:, 0])
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize(
+    ("slopes", "budget", "expected"),
+    [
+        # one coordinate reaches the budget (0.3 + 0.5 * 0.8 = 0.7); the denormal slope's
+        # quotient overflowed
+        ([0.5, 1e-320, 0.2], 0.3, [0.8, 0.0, 0.0]),
+        # none reaches it: the best survival gain per cost lost first (5 < 15, the denormal
+        # gain's ratio beyond every float), then the last coordinate to the budget
+        ([0.2, 1e-320, 0.2], 0.1, [1.0, 0.0, 0.5]),
+    ],
+)
+def test_restore_with_a_denormal_survival_slope_warns_not(slopes, budget, expected):
+    # issue 21: `dosctl defend` leaked "RuntimeWarning: overflow encountered in divide" from
+    # coordinate_restore: every coordinate's quotient was formed, also where a survival slope
+    # of a denormal size makes it overflow (and where it is not used)
+    cost, alarm = _AffineCost([1.0, 2.0, 3.0]), _AffineAlarm(slopes)
+    z = np.zeros((3, 1))
+    got = coordinate_restore(cost, alarm, budget, z, 5)  # type: ignore[arg-type]
+    assert got is not None
+    np.testing.assert_allclose(got[:, 0], expected, atol=1e-9)  # the moves worked out by hand
+    assert alarm.value(got) <= budget
+    # the direct moves (two propagations per coordinate) choose the same coordinates; they
+    # may stop 1e-13 short where rounding leaves the survival just under the floor
+    ref = _restore_direct(cost, alarm, budget, z, 5)  # type: ignore[arg-type]
+    if ref is not None:
+        np.testing.assert_allclose(got, ref, atol=1e-9)
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_schedule_family_on_the_paper_channels_warns_not(cfg):
+    # the free-schedule search against the monitors of the paper's channels (the independent
+    # pair has a channel at 0.01, whose survival slopes are tiny), with warnings as errors
+    for channel in ("shared", "independent"):
+        region = cfg.region(channel)
+        for name, mon in monitors(channel).items():
+            # the budget: the monitor's catch probability of the paper's boundary IID attack
+            r = budgeted_attack(cfg.designs[channel], "udp", mon, steps=STEPS, region=region,
+                                families=("schedule",), seed=1)
+            assert r.alarm_probability <= r.budget + 1e-12, (channel, name)

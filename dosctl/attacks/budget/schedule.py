@@ -27,6 +27,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import minimize
 
 from ..._validate import FloatArray
@@ -282,30 +283,47 @@ def coordinate_restore(
         s0, s1, J0, J1, _, surv = ends
         if surv >= floor:
             return cur if alarm.value(cur) <= budget else None
-        live = s1 != 0.0
         Jc = J0 + (J1 - J0) * cur
-        with np.errstate(divide="ignore", invalid="ignore"):
-            target = np.where(live, (floor - s0) / s1, np.nan)
-        reach = live & (target >= 0.0) & (target <= 1.0)
+        # the value reaching the floor, divided only where it can lie in [0, 1]: |floor - s0|
+        # <= 2 |s1| (elsewhere the quotient exceeds 2, and a survival slope of a denormal size
+        # overflowed the division of every coordinate; s1 == 0 was divided too)
+        num = floor - s0
+        target = np.full(num.shape, np.nan)
+        near = (s1 != 0.0) & (np.abs(num) <= 2.0 * np.abs(s1))
+        np.divide(num, s1, out=target, where=near)
+        reach = near & (target >= 0.0) & (target <= 1.0)
         end = np.where(s1 > 0, 1.0, 0.0)
         gain = s1 * (end - cur)
-        step = live & (gain > 0)
+        step = (s1 != 0.0) & (gain > 0)
         if reach.any():
-            loss = np.where(reach, Jc - (J0 + (J1 - J0) * target), np.inf)
+            loss = np.where(reach, Jc - (J0 + (J1 - J0) * np.where(reach, target, 0.0)), np.inf)
             at = int(np.argmin(loss))  # first least loss in (k, i) order
             v = float(target.flat[at])
         elif step.any():
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(
-                    step, np.maximum(Jc - (J0 + (J1 - J0) * end), 0.0) / gain, np.inf
-                )
-            at = int(np.argmin(ratio))
+            at = int(np.argmin(_loss_per_gain(Jc - (J0 + (J1 - J0) * end), gain, step)))
             v = float(end.flat[at])
         else:
             return None
         k, i = divmod(at, dim)
         cur[k, i] = min(1.0, max(0.0, v))
     return None
+
+
+def _loss_per_gain(
+    loss: FloatArray, gain: FloatArray, step: npt.NDArray[np.bool_]
+) -> FloatArray:
+    """``max(loss, 0) / gain`` on ``step`` (``gain > 0``), ``inf`` elsewhere, without overflow.
+
+    A survival gain is at most 1 (a slope of a probability over [0, 1]), so the quotient is
+    computed where ``max(loss, 0) <= min(gain, 1) * MAX / 4`` (it is then finite) and is
+    ``inf`` where it would exceed ``MAX / 4``: the order of every finite ratio is kept, the
+    coordinates beyond come last (a denormal gain made the division overflow).
+    """
+    lost = np.maximum(loss, 0.0)
+    ratio = np.full(lost.shape, np.inf)
+    fits = step & (lost <= np.minimum(gain, 1.0) * (np.finfo(float).max / 4.0))
+    np.divide(lost, gain, out=ratio, where=fits)
+    return ratio
 
 
 def _restore_direct(
