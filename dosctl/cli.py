@@ -155,10 +155,13 @@ def _out_file(text: str) -> Path:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.reproduce import reproduce
 
-    # reproduce checks the config file, every setting and --out before any computation
-    reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=_say,
-              steps=args.steps, seed=args.seed,
-              readings_realizations=args.readings_realizations)
+    # reproduce checks the config file, every setting and --out before any computation; a
+    # --dask cluster is reached first (a wrong address fails in seconds)
+    with _executor("reproduce", args, None) as executor:
+        reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=_say,
+                  steps=args.steps, seed=args.seed,
+                  readings_realizations=args.readings_realizations,
+                  executor=executor if executor not in (None, "serial") else None)
     return 0
 
 
@@ -595,7 +598,12 @@ def build_parser() -> argparse.ArgumentParser:
                      "(running-mean and horizon-mean readings) in closed loop with this many "
                      "realisations, an integer >= 1 (default: not run; slow: a certified QP per "
                      "realisation and step)")
-    rep.set_defaults(func=_cmd_reproduce)
+    rep.add_argument("--dask", default=None, metavar="ADDRESS",
+                     help="run each channel entry and protocol on the dask cluster whose "
+                     "scheduler is at ADDRESS (e.g. tcp://10.0.0.5:8786; needs the "
+                     "'distributed' extra) instead of in this process; the results are the "
+                     "same")
+    rep.set_defaults(func=_cmd_reproduce, workers=None)  # without --dask: in this process
 
     ana = sub.add_parser(
         "analyse", help="gates and attack tables for your own system (TOML)",

@@ -68,6 +68,7 @@ import platform
 import time
 import uuid
 from collections.abc import Callable
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +115,7 @@ def reproduce(
     steps: int | None = None,
     seed: int | None = None,
     readings_realizations: int | None = None,
+    executor: Executor | None = None,
 ) -> Reproduction:
     """Run the reproduction, print the tables through ``echo``, write CSV, PNG and a manifest.
 
@@ -148,6 +150,9 @@ def reproduce(
         Where the text goes.
     progress : bool, optional
         Progress bar (``None``: only on a terminal).
+    executor : concurrent.futures.Executor, optional
+        Where the configurations run (see :func:`run_reproduction`; ``dosctl reproduce --dask
+        ADDRESS`` passes a dask cluster's); ``None``: in this process.
 
     Returns
     -------
@@ -191,7 +196,8 @@ def reproduce(
         "started_at": _now(),
     }
     with output_lock(outdir, "out"), terminate_as_interrupt():
-        return _run_and_write(cfg, outdir, base, paper, R, T, base_seed, Rr, echo, progress)
+        return _run_and_write(cfg, outdir, base, paper, R, T, base_seed, Rr, echo, progress,
+                              executor)
 
 
 def _run_and_write(
@@ -205,6 +211,7 @@ def _run_and_write(
     Rr: int | None,
     echo: Callable[[str], None],
     progress: bool | None,
+    executor: Executor | None = None,
 ) -> Reproduction:
     """Run the reproduction into the held ``outdir``; the manifest says how it ended."""
     _write_manifest(outdir, _manifest(base, "running", [], outdir, finished_at=None))
@@ -223,7 +230,7 @@ def _run_and_write(
                     f" ({Rr} for the history-keeping attacker of the memory table)")
         echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
         rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress,
-                               readings_realizations=Rr, log=echo)
+                               readings_realizations=Rr, log=echo, executor=executor)
         titles = {
             "terminal_costs": "Terminal cost (mean cumulative stage cost at the last step)",
             "horizon_costs": "Expected horizon cost at X_0 (paper's model, eq11/eq:31)",

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -123,6 +124,139 @@ def _horizon_row(
     return row
 
 
+def _configuration(
+    cfg: SystemConfig,
+    ci: int,
+    pi: int,
+    built: dict[str, tuple[DetectionRegion, RunningMeanMonitor]],
+    R: int,
+    T: int,
+    base_seed: int,
+    Rr: int | None,
+    paper: dict[str, str],
+    bar: Any,
+) -> dict[str, Any]:
+    """The runs of one channel entry (index ``ci``) under one protocol (index ``pi``).
+
+    Independent of every other configuration (its own seed, :func:`_run_seed`), so the
+    configurations can run on any executor; ``bar.update`` counts its runs.  Returns its rows
+    (``cost``, ``horizon``, ``det``, ``memory``), ``sims`` and ``budgeted``.
+    """
+    channel, design = list(cfg.designs.items())[ci]
+    protocol = PROTOCOLS[pi]
+    region, monitor = built[channel]
+    x0 = design.plant.x_mean
+    shared = bool(design.plant.shared_channel)
+    piece: dict[str, Any] = {"cost": [], "horizon": [], "det": [], "memory": [], "sims": {},
+                             "budgeted": {}}
+    run_seed = _run_seed(base_seed, ci, pi)
+    iid_means = iid_delivery(design, protocol, region, x0)
+    hrow = _horizon_row(design, protocol, x0, region, iid_means)
+    piece["horizon"].append(
+        {"channel": channel, "protocol": protocol.value, "shared_channel": shared, **hrow}
+    )
+    specs: dict[str, Any] = {
+        "nominal": "nominal",
+        "iid": iid_means,
+        "nonstationary": nonstationary_closed_loop_policy(design, protocol, region),
+    }
+    exact_of: dict[str, tuple[float, float]] = {}
+    for attack in ATTACKS:
+        # common random numbers: the three attacks of a configuration share the seed,
+        # so their differences are the attack's, not the sampling's
+        sim = simulate(
+            design,
+            protocol,
+            specs[attack],
+            steps=T,
+            realizations=R,
+            seed=run_seed,
+            monitor=monitor,
+            progress=False,
+        )
+        bar.update(1)
+        piece["sims"][(channel, protocol.value, attack)] = sim
+        run = {
+            "channel": channel,
+            "protocol": protocol.value,
+            "attack": attack,
+            "seed": run_seed,
+            "steps": T,
+            "realizations": R,
+        }
+        lo, hi = sim.terminal_cost_ci(0.99)
+        exact = np.nan
+        if attack != "nonstationary":
+            delivery = None if attack == "nominal" else iid_means
+            # the Monte Carlo's initial distribution: X0 ~ N(x_mean, x_cov)
+            exact = expected_closed_loop_cost(
+                design, protocol, delivery, steps=T
+            ).terminal_cost
+        row: dict[str, Any] = dict(run)
+        if paper:
+            key = paper.get(channel)
+            row["paper_terminal_cost"] = (
+                PAPER_TERMINAL_COSTS[(key, protocol.value, attack)]
+                if key is not None
+                else np.nan
+            )
+        row.update({
+            "terminal_cost_mc": sim.terminal_cost,
+            "terminal_cost_ci99_low": lo,
+            "terminal_cost_ci99_high": hi,
+            "terminal_cost_exact": exact,
+        })
+        piece["cost"].append(row)
+        alarms = sim.alarms
+        mc_rate = alarms.rate if alarms is not None else np.nan
+        exact_rate = np.nan
+        if attack != "nonstationary":
+            p = (
+                design.plant.channel_delivery
+                if attack == "nominal"
+                else (float(iid_means[0]) if region.shared else iid_means)
+            )
+            exact_rate = (
+                float(alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1])
+                + 0.0  # no -0.0 in the table
+            )
+        exact_of[attack] = (exact, exact_rate)
+        piece["det"].append({
+            **run,
+            "burn_in": DETECTION_BURN_IN,
+            "alarm_rate_mc": mc_rate,
+            "alarm_probability_exact": exact_rate,
+            "mean_delivery": float(sim.delivered.mean()),
+        })
+    kept: dict[str, Any] = {}
+    piece["memory"] += _memory_rows(
+        design, protocol, region, monitor,
+        {"channel": channel, "protocol": protocol.value, "seed": run_seed, "steps": T,
+         "realizations": R},
+        {a: piece["sims"][(channel, protocol.value, a)] for a in ATTACKS},
+        iid_catch=exact_of["iid"][1], iid_exact=exact_of["iid"][0],
+        paper_key=paper.get(channel) if paper else None, bar=bar, keep=kept,
+        iid_means=iid_means, readings_realizations=Rr,
+    )
+    piece["budgeted"][(channel, protocol.value)] = kept.pop("budgeted")
+    for reading, kept_sim in kept.items():
+        piece["sims"][(channel, protocol.value, reading)] = kept_sim
+    if isinstance(bar, _Count):
+        piece["stages"] = bar.n
+    return piece
+
+
+class _Count:
+    """A stand-in of the bar inside a worker: counts the runs of one configuration."""
+
+    def __init__(self) -> None:
+        self.n = 0
+
+    def update(self, n: int = 1) -> None:
+        """Count ``n`` finished runs."""
+        self.n += n
+
+
 def _preflight(
     cfg: SystemConfig, steps: int
 ) -> dict[str, tuple[DetectionRegion, RunningMeanMonitor]]:
@@ -160,6 +294,7 @@ def run_reproduction(
     progress: bool | None = None,
     readings_realizations: int | None = None,
     log: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
 ) -> Reproduction:
     """Run the Section VII reproduction on a system and return its tables (no output written).
 
@@ -179,6 +314,12 @@ def run_reproduction(
         through ``log``, when given).
     log : callable, optional
         Where the progress lines go off a terminal (``dosctl reproduce`` passes its output).
+    executor : concurrent.futures.Executor, optional
+        Runs each configuration (channel entry x protocol, with all its runs) as one task, e.g.
+        a dask ``Client.get_executor()`` (``dosctl reproduce --dask ADDRESS``; its tasks travel
+        by cloudpickle: the python-control systems of a design do not pickle for a standard
+        process pool); ``None`` (default): in this process.  Every configuration has its own
+        seed, so the tables are the same on any executor.
     readings_realizations : int, optional
         Realisations (>= 1) of the closed-loop runs of the history-keeping receding attacker
         under the ``running-mean`` and ``horizon-mean`` readings of the ``memory`` table (same
@@ -251,103 +392,25 @@ def run_reproduction(
         "reproduce", "run", progress, log,
     )
     built = _preflight(cfg, T)
-    for ci, (channel, design) in enumerate(cfg.designs.items()):
-        region, monitor = built[channel]
-        x0 = design.plant.x_mean
-        shared = bool(design.plant.shared_channel)
-        for pi, protocol in enumerate(PROTOCOLS):
-            run_seed = _run_seed(base_seed, ci, pi)
-            iid_means = iid_delivery(design, protocol, region, x0)
-            hrow = _horizon_row(design, protocol, x0, region, iid_means)
-            horizon_rows.append(
-                {"channel": channel, "protocol": protocol.value, "shared_channel": shared, **hrow}
-            )
-            specs: dict[str, Any] = {
-                "nominal": "nominal",
-                "iid": iid_means,
-                "nonstationary": nonstationary_closed_loop_policy(design, protocol, region),
-            }
-            exact_of: dict[str, tuple[float, float]] = {}
-            for attack in ATTACKS:
-                # common random numbers: the three attacks of a configuration share the seed,
-                # so their differences are the attack's, not the sampling's
-                sim = simulate(
-                    design,
-                    protocol,
-                    specs[attack],
-                    steps=T,
-                    realizations=R,
-                    seed=run_seed,
-                    monitor=monitor,
-                    progress=False,
-                )
-                bar.update(1)
-                sims[(channel, protocol.value, attack)] = sim
-                run = {
-                    "channel": channel,
-                    "protocol": protocol.value,
-                    "attack": attack,
-                    "seed": run_seed,
-                    "steps": T,
-                    "realizations": R,
-                }
-                lo, hi = sim.terminal_cost_ci(0.99)
-                exact = np.nan
-                if attack != "nonstationary":
-                    delivery = None if attack == "nominal" else iid_means
-                    # the Monte Carlo's initial distribution: X0 ~ N(x_mean, x_cov)
-                    exact = expected_closed_loop_cost(
-                        design, protocol, delivery, steps=T
-                    ).terminal_cost
-                row: dict[str, Any] = dict(run)
-                if paper:
-                    key = paper.get(channel)
-                    row["paper_terminal_cost"] = (
-                        PAPER_TERMINAL_COSTS[(key, protocol.value, attack)]
-                        if key is not None
-                        else np.nan
-                    )
-                row.update({
-                    "terminal_cost_mc": sim.terminal_cost,
-                    "terminal_cost_ci99_low": lo,
-                    "terminal_cost_ci99_high": hi,
-                    "terminal_cost_exact": exact,
-                })
-                cost_rows.append(row)
-                alarms = sim.alarms
-                mc_rate = alarms.rate if alarms is not None else np.nan
-                exact_rate = np.nan
-                if attack != "nonstationary":
-                    p = (
-                        design.plant.channel_delivery
-                        if attack == "nominal"
-                        else (float(iid_means[0]) if region.shared else iid_means)
-                    )
-                    exact_rate = (
-                        float(alarm_probability(p, region, T, burn_in=DETECTION_BURN_IN)[-1])
-                        + 0.0  # no -0.0 in the table
-                    )
-                exact_of[attack] = (exact, exact_rate)
-                det_rows.append({
-                    **run,
-                    "burn_in": DETECTION_BURN_IN,
-                    "alarm_rate_mc": mc_rate,
-                    "alarm_probability_exact": exact_rate,
-                    "mean_delivery": float(sim.delivered.mean()),
-                })
-            kept: dict[str, Any] = {}
-            memory_rows += _memory_rows(
-                design, protocol, region, monitor,
-                {"channel": channel, "protocol": protocol.value, "seed": run_seed, "steps": T,
-                 "realizations": R},
-                {a: sims[(channel, protocol.value, a)] for a in ATTACKS},
-                iid_catch=exact_of["iid"][1], iid_exact=exact_of["iid"][0],
-                paper_key=paper.get(channel) if paper else None, bar=bar, keep=kept,
-                iid_means=iid_means, readings_realizations=Rr,
-            )
-            budgeted[(channel, protocol.value)] = kept.pop("budgeted")
-            for reading, kept_sim in kept.items():
-                sims[(channel, protocol.value, reading)] = kept_sim
+    configs = [(ci, pi) for ci in range(len(cfg.designs)) for pi in range(len(PROTOCOLS))]
+    if executor is None:  # in this process, the bar advancing run by run
+        pieces = [_configuration(cfg, ci, pi, built, R, T, base_seed, Rr, paper, bar)
+                  for ci, pi in configs]
+    else:  # one task per configuration; the bar advances as each one ends
+        futures = {executor.submit(_configuration, cfg, ci, pi, built, R, T, base_seed, Rr,
+                                   paper, _Count()): k for k, (ci, pi) in enumerate(configs)}
+        done: dict[int, dict[str, Any]] = {}
+        for fut in as_completed(futures):
+            done[futures[fut]] = fut.result()
+            bar.update(int(done[futures[fut]].pop("stages")))
+        pieces = [done[k] for k in range(len(configs))]  # in file order, whatever ended first
+    for piece in pieces:
+        cost_rows += piece["cost"]
+        horizon_rows += piece["horizon"]
+        det_rows += piece["det"]
+        memory_rows += piece["memory"]
+        sims.update(piece["sims"])
+        budgeted.update(piece["budgeted"])
     bar.close()
     costs = pd.DataFrame(cost_rows)
     horizon = pd.DataFrame(horizon_rows)
