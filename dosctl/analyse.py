@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,7 @@ from .attacks.iid import iid_attack
 from .attacks.nonstationary import nonstationary_attack
 from .errors import DosctlWarning
 from .infra.config import SystemConfig, load_system
+from .infra.progress import progress_bar
 from .loop.moments import critical_delivery, spectral_radius
 from .model.protocols import Protocol
 
@@ -21,7 +23,11 @@ __all__ = ["analyse_system"]
 
 
 def analyse_system(
-    path: str | Path | SystemConfig | None = None, x: Any = None
+    path: str | Path | SystemConfig | None = None,
+    x: Any = None,
+    *,
+    progress: bool | None = False,
+    log: Callable[[str], None] | None = None,
 ) -> dict[str, pd.DataFrame]:
     """Analyse every channel of a config file, both protocols.
 
@@ -33,6 +39,12 @@ def analyse_system(
     x : array_like (n,), optional
         State at which attacks are computed; default: the file's ``x_mean``. The optimal
         attacks depend on the direction of ``x`` only.
+    progress : bool or None, optional
+        Progress over the channel entries and protocols (:mod:`dosctl.infra.progress`):
+        ``False`` (default) none, ``None`` a bar on a terminal and a line per finished one
+        through ``log`` elsewhere (``dosctl analyse``).
+    log : callable, optional
+        Where the progress lines go off a terminal.
 
     Returns
     -------
@@ -57,6 +69,7 @@ def analyse_system(
     """
     cfg = path if isinstance(path, SystemConfig) else load_system(path)
     gates, attacks = [], []
+    bar = progress_bar(2 * len(cfg.designs), "analyse", "configuration", progress, log)
     for channel, design in cfg.designs.items():
         plant = design.plant
         region = cfg.region(channel)
@@ -124,4 +137,6 @@ def analyse_system(
                 "gap": float(ns.gap),
                 "memory gain": ns.expected_cost - iid.expected_cost,
             })
+            bar.update(1)
+    bar.close()
     return {"gates": pd.DataFrame(gates), "attacks": pd.DataFrame(attacks)}

@@ -183,7 +183,10 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
              f"{', '.join(cfg.channels)}, both protocols\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        tables = analyse_system(cfg, args.state)
+        # a bar on a terminal, else a line per channel entry and protocol (not under --json:
+        # its stdout is the document, its stderr the warnings)
+        tables = analyse_system(cfg, args.state, progress=None,
+                                log=None if args.json else _say)
     found = [str(w.message) for w in caught]
     for text in found:
         print(f"dosctl analyse: warning: {text}", file=sys.stderr)
@@ -562,6 +565,7 @@ _SYSTEM_HELP = "system TOML file (default: the embedded paper test system; `dosc
 def _say(text: str) -> None:
     """Print a line at once, also into a pipe or a log file (no block buffering)."""
     print(text, flush=True)
+
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -192,7 +192,7 @@ def test_analyse_without_a_file_uses_the_embedded_system(
 
     seen: list[object] = []
 
-    def fake(cfg: object, x: object = None) -> dict[str, object]:
+    def fake(cfg: object, x: object = None, **kw: object) -> dict[str, object]:
         seen.append(cfg)
         return {}
 

@@ -183,3 +183,14 @@ def test_simulate_and_analyse_say_what_they_run_first(
     monkeypatch.setattr(dosctl.analyse, "analyse_system", stop)
     assert main(["analyse"]) == 130
     assert said and said[0].startswith("dosctl analyse: ")
+
+
+def test_analyse_shows_a_line_per_configuration_off_a_terminal(
+    own: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["analyse", str(own)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    stages = [ln for ln in lines if ln.startswith("analyse: ")]
+    assert [s.split(" configurations")[0] for s in stages] == [
+        f"analyse: {k}/4" for k in range(1, 5)]  # 2 channel entries x 2 protocols
+    assert lines.index(stages[-1]) < lines.index("gates:")
