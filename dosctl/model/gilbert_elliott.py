@@ -328,16 +328,11 @@ class GilbertElliott:
         """
         n = as_int("length", length, minimum=1)
         out = np.full((self.links, n), np.nan)
-        P = self.transition
-        pi = self.stationary
         for i in range(self.links):
-            d = np.array([self._dg[i], self._db[i]])
-            F = P[i] * (1.0 - d)[None, :]
-            alpha = (pi[i] * d) @ F
-            total = float(alpha.sum())
-            if total <= 0.0:
+            start = self._burst_start(i)
+            if start is None:
                 continue
-            v = alpha / total
+            v, F = start
             for ell in range(n):
                 out[i, ell] = float(v.sum())
                 v = v @ F
@@ -353,20 +348,28 @@ class GilbertElliott:
             on one that never delivers again once bad (``r = 0`` with ``d_B = 0``).
         """
         out = np.full(self.links, np.nan)
-        P = self.transition
-        pi = self.stationary
         for i in range(self.links):
-            d = np.array([self._dg[i], self._db[i]])
-            F = P[i] * (1.0 - d)[None, :]
-            alpha = (pi[i] * d) @ F
-            total = float(alpha.sum())
-            if total <= 0.0:
+            start = self._burst_start(i)
+            if start is None:
                 continue
+            alpha, F = start
             if np.max(np.abs(np.linalg.eigvals(F))) >= 1.0 - 1e-15:
                 out[i] = np.inf
                 continue
-            out[i] = float(alpha @ np.linalg.solve(np.eye(2) - F, np.ones(2))) / total
+            out[i] = float(alpha @ np.linalg.solve(np.eye(2) - F, np.ones(2)))
         return out
+
+    def _burst_start(self, i: int) -> tuple[FloatArray, FloatArray] | None:
+        """Link ``i``'s state law at a burst's first loss and its loss-continuation ``F``.
+
+        ``alpha`` normalised (module notes), ``F = P diag(1 - d)``; ``None`` on a link whose
+        bursts never start (it never loses, or never delivers).
+        """
+        d = np.array([self._dg[i], self._db[i]])
+        F = self.transition[i] * (1.0 - d)[None, :]
+        alpha = (self.stationary[i] * d) @ F
+        total = float(alpha.sum())
+        return None if total <= 0.0 else (alpha / total, F)
 
     # ------------------------------------------------------------------ joint chain
     def modes(self) -> tuple[FloatArray, FloatArray, FloatArray]:
