@@ -30,6 +30,7 @@ from ..errors import DimensionError, InputError
 from ..model.design import MPCDesign, parse_design_protocol
 from ..model.protocols import Protocol, as_protocol
 from ..monitors.detection import DetectionRegion, check_region
+from ._batched import POOL_SIZE, StepQuadratics, solve_step
 from ._direction_cache import DirectionCache
 from .iid import IIDAttack, _iid, iid_attack
 from .nonstationary import NonStationaryAttack, _nonstationary_attack
@@ -257,8 +258,10 @@ class NonStationaryPolicy:
         self.relaxed = 0
         #: Largest widening ``delta`` applied (running-mean units).
         self.max_violation = 0.0
-        #: Windows solved (history readings) whose certificate did not close in max_nodes.
+        #: Decisions not certified: windows solved (history readings) whose certificate did
+        #: not close in max_nodes, and per-step solves of :meth:`closed_loop` that did not.
         self.uncertified = 0
+        self._batch = _Receding(self)
 
     @property
     def hits(self) -> int:
@@ -267,8 +270,18 @@ class NonStationaryPolicy:
 
     @property
     def misses(self) -> int:
-        """Directions solved exactly."""
+        """Directions solved exactly, one by one (the batched decisions not counted)."""
         return self._cache.misses
+
+    @property
+    def batched(self) -> int:
+        """Per-step decisions of :meth:`closed_loop` certified in a batch (module notes)."""
+        return self._batch.certified
+
+    @property
+    def decisions(self) -> int:
+        """Decisions solved: one by one (:attr:`misses`) and certified in a batch."""
+        return self.misses + self.batched
 
     # -------------------------------------------------------------------------- helpers
     def _nominal(self) -> FloatArray:
@@ -451,7 +464,10 @@ class NonStationaryPolicy:
         """
         Xa = np.atleast_2d(as_float_array("X", X))
         if self.constraint == "per-step":
-            return np.vstack([self(row) for row in Xa])
+            if self._grid is not None and (self.snap or self.bracket):
+                return np.vstack([self(row) for row in Xa])
+            k = as_int("k", k, minimum=0)
+            return self._batch.decide(k, Xa)
         k = as_int("k", k, minimum=0)
         self._check_step(k)
         S = self._counts(delivered, k, Xa.shape[0])
@@ -477,3 +493,77 @@ class NonStationaryPolicy:
             f"shared={self.design.plant.shared_channel}, cached={len(self._cache)}, "
             f"snap={self.snap}, constraint={self.constraint!r}, burn_in={self.burn_in})"
         )
+
+
+class _Receding:
+    """The per-step decisions of a :class:`NonStationaryPolicy` for all realisations at once.
+
+    Each step's problems are solved together (:mod:`dosctl.attacks._batched`), on the states'
+    unit directions as the per-direction path does, from each realisation's previous schedule
+    shifted by one step (when the calls are consecutive steps of one run) and the recent
+    optima; the realisations whose certificate does not close are solved one by one by the
+    certified solver (counted in the policy's ``misses``, and in ``uncertified`` when that
+    does not certify either).
+    """
+
+    def __init__(self, policy: NonStationaryPolicy) -> None:
+        self.policy = policy
+        self.certified = 0
+        self._quad: StepQuadratics | None = None
+        self._warm: FloatArray | None = None
+        self._last_k = -2
+        self._pool: FloatArray | None = None
+
+    def _box(self) -> tuple[FloatArray, FloatArray, int]:
+        """The box of the schedule variables and the number of variables per step."""
+        d = self.policy.design
+        lo, hi = _step_bounds(self.policy.region)
+        per = lo.shape[0]
+        return np.tile(lo, d.horizon), np.tile(hi, d.horizon), per
+
+    def decide(self, k: int, X: FloatArray) -> FloatArray:
+        """First-step means ``(R, m)`` at step ``k`` for the states ``X`` ``(R, n)``."""
+        pol = self.policy
+        d = pol.design
+        R, m = X.shape[0], d.plant.m
+        if self._quad is None:
+            self._quad = StepQuadratics(d, pol.protocol)
+        lo, hi, per = self._box()
+        v = lo.shape[0]
+        w = hi - lo
+        out = np.broadcast_to(pol._nominal(), (R, m)).copy()
+        norms = np.linalg.norm(X, axis=1)
+        live = np.flatnonzero(norms > 0.0)
+        Z = np.zeros((R, v))
+        if live.size:
+            U = X[live] / norms[live, None]
+            H, c, const = self._quad(U)
+            warm = None
+            if self._warm is not None and k == self._last_k + 1 and self._warm.shape[0] == R:
+                prev = self._warm[live]
+                warm = np.concatenate([prev[:, per:], prev[:, v - per:]], axis=1)
+            pool = np.vstack([np.zeros(v), np.ones(v)] + ([] if self._pool is None
+                                                           else [self._pool]))
+            res = solve_step(H, c, const, lo, hi, tol=pol.tol, pool=pool, warm=warm)
+            R_live = live.size
+            with np.errstate(divide="ignore", invalid="ignore"):
+                Zl = np.where(w > 0.0, (res.schedules - lo) / np.where(w > 0.0, w, 1.0), 0.0)
+            n_solved = int(res.solved.sum())
+            pol._cache.misses += n_solved
+            pol.uncertified += int((~res.certified).sum())
+            self.certified += R_live - n_solved
+            Zl = np.clip(Zl, 0.0, 1.0)
+            Z[live] = Zl
+            first = lo[:per] + w[:per] * Zl[:, :per]
+            out[live] = np.repeat(first, m, axis=1) if per == 1 else first
+            # the recent optima (vertices) are the next step's candidates
+            snap = np.round(Zl)
+            verts = snap[np.all(np.abs(Zl - snap) <= 1e-9, axis=1)]
+            if verts.size:
+                new = np.unique(verts, axis=0)
+                old = np.zeros((0, v)) if self._pool is None else self._pool
+                both = np.vstack([new, old])
+                _, first_at = np.unique(both, axis=0, return_index=True)
+                self._pool = both[np.sort(first_at)][:POOL_SIZE]
+        self._warm, self._last_k = Z, k
+        return out

@@ -1,0 +1,266 @@
+r"""The receding per-step non-stationary attacker for many realisations at once (Section VI).
+
+In closed loop the attacker re-solves the Section VI box QP at every step of every
+realisation (:class:`~dosctl.attacks.policy.NonStationaryPolicy`).  On a two-state plant an
+angle grid answers most calls; on any other plant every state direction is new and one
+certified solve (:func:`dosctl.boxqp.maximize_box_qp`) costs milliseconds, almost all of it
+overhead: on the attack problems the solver's root bound closes the gap at once.  Here the
+``R`` problems of one step are solved together, with the solver's own root certificate:
+
+1. **The quadratics of all realisations** (label ``eq11``/``eq:31``): ``H`` and ``c`` are linear
+   in ``x x'`` through ``y = L x`` (``L = G^{-1} F``, the operator's law) and ``F x``:
+   UDP-like ``H = (\Delta^\Gamma - I \circ \Delta^\Gamma) \circ y y'``,
+   ``c = -2 y \circ F x + y^2 \circ (\psi + diag \Delta^\Gamma)``; TCP-like
+   ``H = \Delta^\Gamma \circ y y'``, ``c = -2 y \circ F x + y^2 \circ \psi``
+   (:meth:`dosctl.MPCDesign.attack_quadratic` for one state; a shared channel sums the blocks).
+2. **An incumbent vertex per realisation**: the best of the previous step's schedule of that
+   realisation shifted by one step (the warm start), the recent optimal schedules of all
+   realisations and the two constant extremes, then single flips while one improves.
+3. **A certificate**: the McCormick-Lagrangian bound of the solver
+   (:mod:`dosctl.boxqp.lagrangian`, :mod:`dosctl.boxqp.repair`), multipliers complementary to
+   the incumbent and greedily repaired, evaluated on all realisations as one block-diagonal
+   problem; the bound is valid for any multipliers, so each realisation's bound is an upper
+   bound on its maximum whatever the repair achieved.
+4. **The rest**: a realisation whose bound does not close within the tolerance (relative to
+   the cost reported, as in :func:`~dosctl.attacks.nonstationary.nonstationary_attack`) is
+   solved on its own by the certified solver, exactly as before.  Every decision is then
+   certified or counted as not.
+
+Only the per-step reading (a box) is batched; the history readings are polytopes
+(:mod:`~dosctl.attacks.readings`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import FloatArray
+from ..boxqp import maximize_box_qp
+from ..boxqp.envelope import _Pairs, _scatter
+from ..boxqp.lagrangian import _complementary, _phi
+from ..boxqp.repair import _repair_multipliers
+from ..model.design import MPCDesign
+from ..model.protocols import Protocol
+
+__all__ = ["BatchedDecisions", "StepQuadratics", "solve_step"]
+
+_EPS = float(np.finfo(float).eps)
+#: Largest number of recent optimal schedules kept as candidate incumbents.
+POOL_SIZE = 64
+#: Rounds of the greedy multiplier repair (:func:`dosctl.boxqp.repair._repair_multipliers`).
+REPAIR_ROUNDS = 8
+
+
+class StepQuadratics:
+    """The attack quadratics ``a'Ha + c'a + const`` of many states at once (Section VI).
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design.
+    protocol : Protocol
+        Its protocol.
+    """
+
+    def __init__(self, design: MPCDesign, protocol: Protocol) -> None:
+        d = design
+        self.shared = bool(d.plant.shared_channel)
+        self.N, self.m = d.horizon, d.plant.m
+        self.L = d._law_matrix(protocol)
+        self.F = np.asarray(d.F, dtype=float)
+        DG = np.asarray(d.Delta_Gamma, dtype=float)
+        psi = np.diag(d.Psi)
+        if protocol is Protocol.UDP:
+            self.W = DG - np.diag(np.diag(DG))
+            self.w_lin = psi + np.diag(DG)
+        else:
+            self.W = DG
+            self.w_lin = psi
+        self.Qc = d.Q + d.Delta_Phi
+        self.kappa = float(np.trace(d.Delta_Lambda @ d.Sigma_Xi))
+
+    def __call__(self, X: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(H, c, const)`` for states ``X`` ``(R, n)``: ``(R, v, v)``, ``(R, v)``, ``(R,)``.
+
+        ``v = N m`` (independent channels) or ``N`` (shared: one variable per step).
+        """
+        Y = X @ self.L.T
+        H = self.W[None] * (Y[:, :, None] * Y[:, None, :])
+        c = -2.0 * Y * (X @ self.F.T) + Y * Y * self.w_lin[None]
+        if self.shared:
+            R = X.shape[0]
+            H = H.reshape(R, self.N, self.m, self.N, self.m).sum(axis=(2, 4))
+            c = c.reshape(R, self.N, self.m).sum(axis=2)
+        const = np.einsum("ri,ij,rj->r", X, self.Qc, X) + self.kappa
+        return H, c, const
+
+
+@dataclass(frozen=True)
+class BatchedDecisions:
+    """The certified optima of one step's problems, solved together.
+
+    Attributes
+    ----------
+    schedules : numpy.ndarray, shape (R, v)
+        The incumbent of each realisation (original variables).
+    values : numpy.ndarray, shape (R,)
+        Its attack term ``a'Ha + c'a``.
+    upper : numpy.ndarray, shape (R,)
+        A valid upper bound on each realisation's maximum.
+    certified : numpy.ndarray of bool, shape (R,)
+        ``upper - values <= tol * max(1, |values + const|)``.
+    solved : numpy.ndarray of bool, shape (R,)
+        The realisations the batch did not certify, solved one by one by
+        :func:`dosctl.boxqp.maximize_box_qp`.
+    """
+
+    schedules: FloatArray
+    values: FloatArray
+    upper: FloatArray
+    certified: NDArray[np.bool_]
+    solved: NDArray[np.bool_]
+
+
+def _values(Q: FloatArray, q: FloatArray, Z: FloatArray) -> FloatArray:
+    """``z'Qz + q'z`` per realisation for ``Z`` of shape (R, v)."""
+    return np.einsum("ri,rij,rj->r", Z, Q, Z) + np.einsum("ri,ri->r", q, Z)
+
+
+def _incumbents(Q: FloatArray, q: FloatArray, cands: FloatArray,
+                warm: FloatArray | None) -> FloatArray:
+    """Best vertex per realisation among the candidates, improved by single flips."""
+    # candidates common to all realisations (K, v): values (R, K)
+    QZ = np.einsum("rij,kj->rki", Q, cands)
+    vals = np.einsum("rki,ki->rk", QZ, cands) + q @ cands.T
+    Z = cands[np.argmax(vals, axis=1)].copy()
+    if warm is not None:
+        better = _values(Q, q, warm) > _values(Q, q, Z)
+        Z[better] = warm[better]
+    diag = np.einsum("rii->ri", Q)
+    R, v = Z.shape
+    rows = np.arange(R)
+    for _ in range(2 * v + 2):
+        # change of z'Qz + q'z when coordinate i flips (vertex form, z_i in {0, 1})
+        g = q + 2.0 * np.einsum("rij,rj->ri", Q, Z) - 2.0 * diag * Z
+        gain = (1.0 - 2.0 * Z) * (g + diag)
+        best = np.argmax(gain, axis=1)
+        up = gain[rows, best] > 1e-12 * (1.0 + np.abs(q).sum(axis=1))
+        if not np.any(up):
+            break
+        Z[rows[up], best[up]] = 1.0 - Z[rows[up], best[up]]
+    return Z
+
+
+def _block_pairs(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_]) -> _Pairs:
+    """The McCormick envelope data of ``R`` problems on the unit cube as one problem.
+
+    Realisation ``r``'s coordinate ``i`` is coordinate ``r v + i``; its pairs stay within its
+    block (the :func:`dosctl.boxqp.envelope._pairs` faces with ``l = 0``, ``u = 1``).
+    """
+    R, v = q.shape
+    iu0, ju0 = np.triu_indices(v, 1)
+    b = 2.0 * Q[:, iu0, ju0]  # (R, P)
+    off = (np.arange(R) * v)[:, None]
+    iu = (iu0[None] + off).ravel()
+    ju = (ju0[None] + off).ravel()
+    b = b.ravel()
+    pos = b > 0.0
+    # b > 0: E1 = b z_i, E2 = b z_j;  b < 0: E1 = 0, E2 = b (z_i + z_j - 1)
+    a1i = np.where(pos, b, 0.0)
+    a2i = np.where(pos, 0.0, b)
+    a2j = b
+    b2 = np.where(pos, 0.0, -b)
+    zero = np.zeros_like(b)
+    n = R * v
+    d = np.where(vertex, 0.0, np.minimum(np.einsum("rii->ri", Q), 0.0)).ravel()
+    rho = q.ravel() + _scatter(iu, ju, a2i, a2j, n)
+    return _Pairs(iu, ju, a2i, a2j, b2, a1i - a2i, zero - a2j, zero - b2, d, rho,
+                  float(b2.sum()), 0.0)
+
+
+def solve_step(
+    H: FloatArray,
+    c: FloatArray,
+    const: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    *,
+    tol: float,
+    pool: FloatArray,
+    warm: FloatArray | None = None,
+    max_nodes: int = 100_000,
+) -> BatchedDecisions:
+    """Maximise ``a'H_r a + c_r'a`` over ``lo <= a <= hi`` for every ``r`` at once, certified.
+
+    Parameters
+    ----------
+    H, c, const : numpy.ndarray
+        ``(R, v, v)``, ``(R, v)``, ``(R,)`` (:class:`StepQuadratics`).
+    lo, hi : numpy.ndarray, shape (v,)
+        The box (common to all realisations).
+    tol : float
+        Relative tolerance, relative to the cost ``value + const``.
+    pool : numpy.ndarray, shape (K, v)
+        Candidate vertices in unit-cube coordinates (``0``: ``lo``, ``1``: ``hi``).
+    warm : numpy.ndarray, shape (R, v), optional
+        One more candidate per realisation (unit-cube coordinates).
+    max_nodes : int, optional
+        Node limit of the one-by-one solves.
+
+    Returns
+    -------
+    BatchedDecisions
+    """
+    R, v = c.shape
+    w = hi - lo
+    # a = lo + w z: z'Qz + q'z + k0 (the solver's normalisation, all realisations at once)
+    Q = H * (w[:, None] * w[None, :])[None]
+    g_lo = 2.0 * (H @ lo) + c
+    q = w[None] * g_lo
+    k0 = np.einsum("i,rij,j->r", lo, H, lo) + c @ lo
+    dg = np.einsum("rii->ri", Q)
+    vertex = dg >= 0.0
+    dq = np.where(vertex, dg, 0.0)
+    Qv = Q.copy()
+    idx = np.arange(v)
+    Qv[:, idx, idx] -= dq
+    qv = q + dq
+    Z = _incumbents(Qv, qv, pool, warm)
+    pr = _block_pairs(Qv, qv, vertex)
+    zf = Z.ravel()
+    mag = (np.abs(Qv).sum(axis=(1, 2)) + np.abs(qv).sum(axis=1))
+    scale = 1e-12 * max(1.0, float(mag.max(initial=0.0)))
+    lam, deg = _complementary(pr, zf, scale)
+    lam = _repair_multipliers(pr, lam, deg, np.zeros(R * v), np.ones(R * v), zf, scale,
+                              rounds=REPAIR_ROUNDS)
+    lam = np.clip(lam, 0.0, 1.0)
+    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, R * v)
+    phi, _ = _phi(r, pr.d, np.zeros(R * v), np.ones(R * v))
+    P = v * (v - 1) // 2
+    bound = (phi.reshape(R, v).sum(axis=1)
+             + (pr.b2 + lam * pr.db).reshape(R, P).sum(axis=1)
+             + 8.0 * _EPS * (v + 4) * mag)
+    a = lo[None] + w[None] * Z
+    val = np.einsum("ri,rij,rj->r", a, H, a) + np.einsum("ri,ri->r", c, a)
+    # rounding of the change of variables (the solver's 1e-13 of the terms involved)
+    amax = max(1.0, float(np.max(np.abs(np.r_[lo, hi])))) if v else 1.0
+    omag = np.abs(H).sum(axis=(1, 2)) * amax**2 + np.abs(c).sum(axis=1) * amax
+    upper = np.maximum(bound + k0 + 1e-13 * omag, val)
+    allowed = tol * np.maximum(1.0, np.abs(val + const))
+    certified = upper - val <= allowed
+    solved = ~certified
+    # where the repair did not close: the certified solver, one realisation at a time, at the
+    # tolerance that makes its gap (relative to the attack term) meet the cost's
+    for j in np.flatnonzero(solved):
+        rel = max(1.0, abs(float(val[j] + const[j]))) / max(1.0, abs(float(val[j])))
+        res = maximize_box_qp(H[j], c[j], lo, hi, tol=tol * min(1.0, rel), max_nodes=max_nodes)
+        if res.value > val[j]:
+            a[j], val[j] = res.x, res.value
+        upper[j] = max(min(upper[j], float(res.upper_bound)), float(val[j]))
+    allowed = tol * np.maximum(1.0, np.abs(val + const))
+    certified = upper - val <= allowed
+    return BatchedDecisions(schedules=a, values=val, upper=upper, certified=certified,
+                            solved=solved)
