@@ -43,7 +43,8 @@ def run_benchmarks(
         ``solver_paper`` (dosctl vs Gurobi, Xpress and SCIP on the paper's attack QPs, one
         row per instance), ``solver_summary`` (ratios per family), ``solver_dense`` (dense
         random n = 40), ``receding`` (the receding non-stationary attacker in closed loop
-        against the IID one), ``import`` (``import dosctl`` time), ``monte_carlo``
+        on the paper's plant and a four-state plant, against the IID one), ``import``
+        (``import dosctl`` time), ``monte_carlo``
         (vectorised vs per-realisation loop; exact moments vs Monte Carlo) and ``sweep``
         (points per second with 1 and 2 workers), ``families`` and ``families_summary``
         (issue 22's instance families, :mod:`benchmarks.bench_families`, one row per instance

@@ -1,11 +1,17 @@
 """The receding non-stationary attacker in closed loop, and the import time of dosctl.
 
-* :func:`bench_receding`: a random 4-state, 2-input plant (independent channels, horizon
-  ``N = 20``, so ``Nm = 40`` attack variables), where the 2-state angle cache of
-  :class:`~dosctl.attacks.NonStationaryPolicy` does not apply and almost every state
-  direction is new: the receding non-stationary attacker re-solves its certified box QP at
-  every step of every realisation.  Reported: per-solve median and maximum time, the number of
-  solves, and the total simulation time against the same run under the IID attacker.
+* :func:`bench_receding`: the receding non-stationary attacker of ``dosctl reproduce`` (the
+  per-step reading, re-solved from the current state at every step of every realisation) on
+  the paper's two-state system and on a four-state, two-input plant
+  (``tests/fixtures/four_state_two_input.toml``: the paper's channels and region), in one run.
+  The paper's plant answers most decisions from its 720-angle grid
+  (:func:`dosctl.attacks.named.nonstationary_closed_loop_policy`); the four-state plant, where
+  no grid applies, solves every step's decisions for all realisations at once
+  (:mod:`dosctl.attacks._batched`), the rest one by one.  Reported per channel and protocol:
+  CPU and wall time of the run, per decision, the decisions certified in a batch, solved one
+  by one, answered from the grid and not certified, and the same run under the IID attack
+  (a fixed mean, no decisions) as the baseline; per plant a total row with its ratio to the
+  paper plant's.
 * :func:`bench_import`: wall time of ``import dosctl`` in a fresh interpreter (median of
   ``repeats``), of ``import dosctl`` with a first use of a public name (the lazy import's
   deferred cost), and of ``import scipy.stats`` alone.
@@ -16,100 +22,92 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["bench_import", "bench_receding"]
+__all__ = ["FOUR_STATE", "bench_import", "bench_receding"]
+
+#: The four-state, two-input plant of the benchmark (and of the tests).
+FOUR_STATE = (Path(__file__).resolve().parents[1] / "tests" / "fixtures"
+              / "four_state_two_input.toml")
 
 
-def _timed(fn: Callable[..., Any], times: list[float], uncertified: list[int]) -> Any:
-    """``fn`` wrapped to append its wall time to ``times`` and count uncertified results."""
-
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        out = fn(*args, **kwargs)
-        times.append(time.perf_counter() - t0)
-        if getattr(out, "certified", True) is False:
-            uncertified[0] += 1
-        return out
-
-    return wrapper
-
-
-def bench_receding(
-    realizations: int = 1000, steps: int = 50, *, seed: int = 3, horizon: int = 20
-) -> pd.DataFrame:
-    """Closed-loop run of the receding non-stationary attacker against the IID attacker.
+def bench_receding(realizations: int = 1000, steps: int = 50, *, seed: int = 0) -> pd.DataFrame:
+    """The receding non-stationary attacker on the paper's plant and a four-state plant.
 
     Parameters
     ----------
     realizations, steps : int
-        Monte Carlo size (default 1000 x 50).
+        Monte Carlo size of every run (default 1000 x 50, as ``dosctl reproduce``).
     seed : int
-        Seed of :func:`dosctl.studies.random_plant` (4 states, 2 inputs, independent).
-    horizon : int
-        MPC horizon ``N``.
+        Seed of the runs.
 
     Returns
     -------
     pandas.DataFrame
-        One row per attacker: ``attacker``, ``solves``, ``solve_median_s``, ``solve_max_s``,
-        ``uncertified`` (solves without a certificate: never expected), ``total_s``,
-        ``ratio_vs_iid`` (total time over the IID run's) and ``mean_cost``.
+        One row per plant, channel and protocol, then one ``total`` row per plant:
+        ``plant, n, m, channel, protocol, realizations, steps, decisions`` (``R x steps``),
+        ``batched`` (certified in a batch), ``solved_one_by_one``, ``from_grid`` (the paper
+        plant's angle grid), ``uncertified``, ``cpu_s`` and ``wall_s`` (the run, the grid's
+        precomputation included), ``cpu_per_decision_ms``, ``iid_cpu_s`` (the same run under
+        the IID attack), ``mean_cost`` and, on the total rows, ``ratio_vs_paper`` (CPU time
+        over the paper plant's).
     """
-    from dosctl.attacks.policy import IIDPolicy, NonStationaryPolicy
+    from dosctl.attacks.named import iid_delivery, nonstationary_closed_loop_policy
+    from dosctl.infra.config import load_system
     from dosctl.loop.closedloop import simulate
-    from dosctl.studies import random_plant
+    from dosctl.monitors import RunningMeanMonitor
+    from dosctl.paper.settings import DETECTION_BURN_IN, PROTOCOLS
 
-    design, region, _, _ = random_plant(4, 2, seed, False, horizon=horizon)
-    x0 = np.ones(design.plant.n)
     rows: list[dict[str, Any]] = []
-    totals: dict[str, float] = {}
-    for name in ("iid", "nonstationary"):
-        policy: Any
-        if name == "iid":
-            policy = IIDPolicy(design, "udp", region)
-        else:
-            policy = NonStationaryPolicy(design, "udp", region)
-        times: list[float] = []
-        uncertified: list[int] = [0]
-        from dosctl.attacks import iid as iid_mod
-        from dosctl.attacks import nonstationary as ns_mod
-
-        # every solve goes through the module function (behind the policies' direction caches)
-        mod, fname = (iid_mod, "iid_attack") if name == "iid" else (ns_mod, "_nonstationary_attack")
-        orig = getattr(mod, fname)
-        setattr(mod, fname, _timed(orig, times, uncertified))
-        t0 = time.perf_counter()
-        try:
-            sim = simulate(design, "udp", policy.closed_loop, x0=x0, steps=steps,
-                           realizations=realizations, seed=0)
-        finally:
-            setattr(mod, fname, orig)
-        if not times:
-            raise RuntimeError(f"the {name} attacker made no timed solve: the benchmark's hook "
-                               "no longer sits on the policy's solve path")
-        totals[name] = time.perf_counter() - t0
-        cost = sim.cumulative_cost[:, -1]
-        rows.append(
-            {
-                "attacker": name,
-                "realizations": realizations,
-                "steps": steps,
-                "solves": len(times),
-                "solve_median_s": float(np.median(times)) if times else float("nan"),
-                "solve_max_s": float(np.max(times)) if times else float("nan"),
-                "uncertified": uncertified[0],
-                "total_s": totals[name],
-                "mean_cost": float(np.mean(cost)),
-            }
-        )
-    for r in rows:
-        r["ratio_vs_iid"] = r["total_s"] / totals["iid"]
-    return pd.DataFrame(rows)
+    for plant, path in (("paper", None), ("four-state", FOUR_STATE)):
+        cfg = load_system(path)
+        for channel, design in cfg.designs.items():
+            region = cfg.region(channel)
+            monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
+            for protocol in PROTOCOLS:
+                c0, w0 = time.process_time(), time.perf_counter()
+                closed = nonstationary_closed_loop_policy(design, protocol, region)
+                sim = simulate(design, protocol, closed, steps=steps, realizations=realizations,
+                               seed=seed, monitor=monitor, progress=False)
+                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                pol: Any = getattr(closed, "__self__", None)
+                c1 = time.process_time()
+                simulate(design, protocol, iid_delivery(design, protocol, region),
+                         steps=steps, realizations=realizations, seed=seed, monitor=monitor,
+                         progress=False)
+                iid_cpu = time.process_time() - c1
+                R = realizations * steps
+                rows.append({
+                    "plant": plant, "n": design.plant.n, "m": design.plant.m,
+                    "channel": channel, "protocol": protocol.value,
+                    "realizations": realizations, "steps": steps, "decisions": R,
+                    "batched": pol.batched, "solved_one_by_one": pol.misses,
+                    "from_grid": pol.hits, "uncertified": pol.uncertified,
+                    "cpu_s": cpu, "wall_s": wall, "cpu_per_decision_ms": 1e3 * cpu / R,
+                    "iid_cpu_s": iid_cpu, "mean_cost": sim.terminal_cost,
+                })
+    df = pd.DataFrame(rows)
+    totals = []
+    for label, g in df.groupby("plant", sort=False):
+        tot: dict[str, Any] = {"plant": str(label), "n": int(g["n"].iloc[0]),
+                               "m": int(g["m"].iloc[0]), "channel": "total",
+                               "protocol": "all", "realizations": realizations, "steps": steps}
+        for col in ("decisions", "batched", "solved_one_by_one", "from_grid", "uncertified",
+                    "cpu_s", "wall_s", "iid_cpu_s"):
+            tot[col] = g[col].sum()
+        tot["cpu_per_decision_ms"] = 1e3 * tot["cpu_s"] / tot["decisions"]
+        tot["mean_cost"] = np.nan
+        totals.append(tot)
+    out = pd.concat([df, pd.DataFrame(totals)], ignore_index=True)
+    paper_cpu = float(out.loc[(out["plant"] == "paper") & (out["channel"] == "total"),
+                              "cpu_s"].iloc[0])
+    out["ratio_vs_paper"] = np.where(out["channel"] == "total", out["cpu_s"] / paper_cpu,
+                                     np.nan)
+    return out
 
 
 def bench_import(repeats: int = 5) -> pd.DataFrame:

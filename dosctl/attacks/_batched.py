@@ -33,6 +33,7 @@ Only the per-step reading (a box) is batched; the history readings are polytopes
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,8 +45,9 @@ from ..boxqp.lagrangian import _complementary, _phi
 from ..boxqp.repair import _repair_multipliers
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol
+from .readings import _step_bounds
 
-__all__ = ["BatchedDecisions", "StepQuadratics", "solve_step"]
+__all__ = ["BatchedDecisions", "RecedingBatch", "StepQuadratics", "solve_step"]
 
 _EPS = float(np.finfo(float).eps)
 #: Largest number of recent optimal schedules kept as candidate incumbents.
@@ -264,3 +266,77 @@ def solve_step(
     certified = upper - val <= allowed
     return BatchedDecisions(schedules=a, values=val, upper=upper, certified=certified,
                             solved=solved)
+
+
+class RecedingBatch:
+    """The per-step decisions of a :class:`~dosctl.attacks.policy.NonStationaryPolicy`, batched.
+
+    Each step's problems are solved together (:mod:`dosctl.attacks._batched`), on the states'
+    unit directions as the per-direction path does, from each realisation's previous schedule
+    shifted by one step (when the calls are consecutive steps of one run) and the recent
+    optima; the realisations whose certificate does not close are solved one by one by the
+    certified solver (counted in the policy's ``misses``, and in ``uncertified`` when that
+    does not certify either).
+    """
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self.certified = 0
+        self._quad: StepQuadratics | None = None
+        self._warm: FloatArray | None = None
+        self._last_k = -2
+        self._pool: FloatArray | None = None
+
+    def _box(self) -> tuple[FloatArray, FloatArray, int]:
+        """The box of the schedule variables and the number of variables per step."""
+        d = self.policy.design
+        lo, hi = _step_bounds(self.policy.region)
+        per = lo.shape[0]
+        return np.tile(lo, d.horizon), np.tile(hi, d.horizon), per
+
+    def decide(self, k: int, X: FloatArray) -> FloatArray:
+        """First-step means ``(R, m)`` at step ``k`` for the states ``X`` ``(R, n)``."""
+        pol = self.policy
+        d = pol.design
+        R, m = X.shape[0], d.plant.m
+        if self._quad is None:
+            self._quad = StepQuadratics(d, pol.protocol)
+        lo, hi, per = self._box()
+        v = lo.shape[0]
+        w = hi - lo
+        out = np.broadcast_to(pol._nominal(), (R, m)).copy()
+        norms = np.linalg.norm(X, axis=1)
+        live = np.flatnonzero(norms > 0.0)
+        Z = np.zeros((R, v))
+        if live.size:
+            U = X[live] / norms[live, None]
+            H, c, const = self._quad(U)
+            warm = None
+            if self._warm is not None and k == self._last_k + 1 and self._warm.shape[0] == R:
+                prev = self._warm[live]
+                warm = np.concatenate([prev[:, per:], prev[:, v - per:]], axis=1)
+            pool = np.vstack([np.zeros(v), np.ones(v)] + ([] if self._pool is None
+                                                           else [self._pool]))
+            res = solve_step(H, c, const, lo, hi, tol=pol.tol, pool=pool, warm=warm)
+            R_live = live.size
+            with np.errstate(divide="ignore", invalid="ignore"):
+                Zl = np.where(w > 0.0, (res.schedules - lo) / np.where(w > 0.0, w, 1.0), 0.0)
+            n_solved = int(res.solved.sum())
+            pol._cache.misses += n_solved
+            pol.uncertified += int((~res.certified).sum())
+            self.certified += R_live - n_solved
+            Zl = np.clip(Zl, 0.0, 1.0)
+            Z[live] = Zl
+            first = lo[:per] + w[:per] * Zl[:, :per]
+            out[live] = np.repeat(first, m, axis=1) if per == 1 else first
+            # the recent optima (vertices) are the next step's candidates
+            snap = np.round(Zl)
+            verts = snap[np.all(np.abs(Zl - snap) <= 1e-9, axis=1)]
+            if verts.size:
+                new = np.unique(verts, axis=0)
+                old = np.zeros((0, v)) if self._pool is None else self._pool
+                both = np.vstack([new, old])
+                _, first_at = np.unique(both, axis=0, return_index=True)
+                self._pool = both[np.sort(first_at)][:POOL_SIZE]
+        self._warm, self._last_k = Z, k
+        return out

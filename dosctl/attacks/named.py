@@ -77,7 +77,9 @@ def nonstationary_closed_loop_policy(
     Re-solves from each current state and applies the first step, so it starts from the run's
     first state by construction. Two-state plants: solved on a grid of :data:`POLICY_ANGLES`
     angles and answered from it where both neighbouring angles agree, solved exactly elsewhere
-    (``bracket=True``).
+    (``bracket=True``).  Any other plant: every decision certified, all realisations of a step
+    at once (:meth:`NonStationaryPolicy.closed_loop`, :mod:`dosctl.attacks._batched`).  The
+    policy object is the bound method's ``__self__`` (its counts of decisions).
 
     Parameters
     ----------

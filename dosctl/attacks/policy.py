@@ -30,7 +30,7 @@ from ..errors import DimensionError, InputError
 from ..model.design import MPCDesign, parse_design_protocol
 from ..model.protocols import Protocol, as_protocol
 from ..monitors.detection import DetectionRegion, check_region
-from ._batched import POOL_SIZE, StepQuadratics, solve_step
+from ._batched import RecedingBatch
 from ._direction_cache import DirectionCache
 from .iid import IIDAttack, _iid, iid_attack
 from .nonstationary import NonStationaryAttack, _nonstationary_attack
@@ -137,6 +137,15 @@ class NonStationaryPolicy:
     rounded to ``decimals`` digits (LRU, ``cache_size`` entries).  At ``x = 0`` the attack term
     vanishes and the nominal means are returned.
 
+    :meth:`closed_loop` under the per-step reading solves the decisions of all realisations of
+    a step at once (:mod:`dosctl.attacks._batched`: the attack quadratics of every state, an
+    incumbent from each realisation's previous schedule shifted by one step and the recent
+    optima, the solver's McCormick-Lagrangian root certificate on all of them as one
+    block-diagonal problem), and solves the realisations whose certificate does not close one
+    by one with the certified solver: :attr:`batched` and :attr:`misses` count the two,
+    :attr:`uncertified` the decisions neither certified.  The angle grid, when precomputed
+    with ``snap`` or ``bracket``, answers instead (two-state plants).
+
     For two-state plants, :meth:`precompute` solves on a grid of angles in ``[0, pi)``; with
     ``snap=True`` a call is answered from the nearest grid angle (an approximation whose
     resolution is the grid step); with ``bracket=True`` a call whose two neighbouring grid
@@ -199,11 +208,12 @@ class NonStationaryPolicy:
     :attr:`max_violation` records the largest ``delta``.
 
     **Speed.**  Each windowed solve is a certified polytope QP
-    (:func:`dosctl.boxqp.maximize_polytope_qp`; timed by ``benchmarks/bench_receding.py``);
-    the solver stops a node's cut loop as soon as its validated
-    bound prunes the node (this changes the work, not what is certified).  Warm-starting
-    HiGHS across decisions and handing a node's cuts to its children were tried and dropped:
-    no clear gain, and on independent channels under TCP-like horizon-mean a warm start
+    (:func:`dosctl.boxqp.maximize_polytope_qp`; tens of milliseconds per decision on the
+    paper's plant, the history readings are not batched: their windows are polytopes, where
+    the box's root certificate does not apply); the solver stops a node's cut loop as soon
+    as its validated bound prunes the node (this changes the work, not what is certified).
+    Warm-starting HiGHS across decisions and handing a node's cuts to its children were tried
+    and dropped: no clear gain, and on independent channels under TCP-like horizon-mean a warm start
     sent one decision to the node limit.  A looser ``tol`` (the reproduction
     uses ``1e-4``, ``READINGS_TOL`` of ``dosctl.paper.reproduce``) is faster still; a decision
     within ``tol`` relative of its window's optimum counts as certified.
@@ -261,7 +271,7 @@ class NonStationaryPolicy:
         #: Decisions not certified: windows solved (history readings) whose certificate did
         #: not close in max_nodes, and per-step solves of :meth:`closed_loop` that did not.
         self.uncertified = 0
-        self._batch = _Receding(self)
+        self._batch = RecedingBatch(self)
 
     @property
     def hits(self) -> int:
@@ -494,76 +504,3 @@ class NonStationaryPolicy:
             f"snap={self.snap}, constraint={self.constraint!r}, burn_in={self.burn_in})"
         )
 
-
-class _Receding:
-    """The per-step decisions of a :class:`NonStationaryPolicy` for all realisations at once.
-
-    Each step's problems are solved together (:mod:`dosctl.attacks._batched`), on the states'
-    unit directions as the per-direction path does, from each realisation's previous schedule
-    shifted by one step (when the calls are consecutive steps of one run) and the recent
-    optima; the realisations whose certificate does not close are solved one by one by the
-    certified solver (counted in the policy's ``misses``, and in ``uncertified`` when that
-    does not certify either).
-    """
-
-    def __init__(self, policy: NonStationaryPolicy) -> None:
-        self.policy = policy
-        self.certified = 0
-        self._quad: StepQuadratics | None = None
-        self._warm: FloatArray | None = None
-        self._last_k = -2
-        self._pool: FloatArray | None = None
-
-    def _box(self) -> tuple[FloatArray, FloatArray, int]:
-        """The box of the schedule variables and the number of variables per step."""
-        d = self.policy.design
-        lo, hi = _step_bounds(self.policy.region)
-        per = lo.shape[0]
-        return np.tile(lo, d.horizon), np.tile(hi, d.horizon), per
-
-    def decide(self, k: int, X: FloatArray) -> FloatArray:
-        """First-step means ``(R, m)`` at step ``k`` for the states ``X`` ``(R, n)``."""
-        pol = self.policy
-        d = pol.design
-        R, m = X.shape[0], d.plant.m
-        if self._quad is None:
-            self._quad = StepQuadratics(d, pol.protocol)
-        lo, hi, per = self._box()
-        v = lo.shape[0]
-        w = hi - lo
-        out = np.broadcast_to(pol._nominal(), (R, m)).copy()
-        norms = np.linalg.norm(X, axis=1)
-        live = np.flatnonzero(norms > 0.0)
-        Z = np.zeros((R, v))
-        if live.size:
-            U = X[live] / norms[live, None]
-            H, c, const = self._quad(U)
-            warm = None
-            if self._warm is not None and k == self._last_k + 1 and self._warm.shape[0] == R:
-                prev = self._warm[live]
-                warm = np.concatenate([prev[:, per:], prev[:, v - per:]], axis=1)
-            pool = np.vstack([np.zeros(v), np.ones(v)] + ([] if self._pool is None
-                                                           else [self._pool]))
-            res = solve_step(H, c, const, lo, hi, tol=pol.tol, pool=pool, warm=warm)
-            R_live = live.size
-            with np.errstate(divide="ignore", invalid="ignore"):
-                Zl = np.where(w > 0.0, (res.schedules - lo) / np.where(w > 0.0, w, 1.0), 0.0)
-            n_solved = int(res.solved.sum())
-            pol._cache.misses += n_solved
-            pol.uncertified += int((~res.certified).sum())
-            self.certified += R_live - n_solved
-            Zl = np.clip(Zl, 0.0, 1.0)
-            Z[live] = Zl
-            first = lo[:per] + w[:per] * Zl[:, :per]
-            out[live] = np.repeat(first, m, axis=1) if per == 1 else first
-            # the recent optima (vertices) are the next step's candidates
-            snap = np.round(Zl)
-            verts = snap[np.all(np.abs(Zl - snap) <= 1e-9, axis=1)]
-            if verts.size:
-                new = np.unique(verts, axis=0)
-                old = np.zeros((0, v)) if self._pool is None else self._pool
-                both = np.vstack([new, old])
-                _, first_at = np.unique(both, axis=0, return_index=True)
-                self._pool = both[np.sort(first_at)][:POOL_SIZE]
-        self._warm, self._last_k = Z, k
-        return out
