@@ -13,9 +13,11 @@ overhead: on the attack problems the solver's root bound closes the gap at once.
    ``c = -2 y \circ F x + y^2 \circ (\psi + diag \Delta^\Gamma)``; TCP-like
    ``H = \Delta^\Gamma \circ y y'``, ``c = -2 y \circ F x + y^2 \circ \psi``
    (:meth:`dosctl.MPCDesign.attack_quadratic` for one state; a shared channel sums the blocks).
-2. **An incumbent vertex per realisation**: the best of the previous step's schedule of that
-   realisation shifted by one step (the warm start), the recent optimal schedules of all
-   realisations and the two constant extremes, then single flips while one improves.
+2. **An incumbent vertex per realisation**: first the vertex coordinates whose slope has one
+   sign over the box are fixed (the solver's propagation), then the best of the previous
+   step's schedule of that realisation shifted by one step (the warm start), the recent
+   optimal schedules of all realisations and the two constant extremes, then single flips
+   while one improves.
 3. **A certificate**: the McCormick-Lagrangian bound of the solver
    (:mod:`dosctl.boxqp.lagrangian`, :mod:`dosctl.boxqp.repair`), multipliers complementary to
    the incumbent and greedily repaired, evaluated on all realisations as one block-diagonal
@@ -32,7 +34,7 @@ Only the per-step reading (a box) is batched; the history readings are polytopes
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -131,55 +133,94 @@ def _values(Q: FloatArray, q: FloatArray, Z: FloatArray) -> FloatArray:
     return np.einsum("ri,rij,rj->r", Z, Q, Z) + np.einsum("ri,ri->r", q, Z)
 
 
+def _propagate(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_]) -> tuple[FloatArray,
+                                                                                  FloatArray]:
+    """Fix vertex coordinates whose slope has one sign on the whole box, per realisation.
+
+    In vertex form ``f`` is linear in a vertex coordinate ``z_i`` with slope
+    ``q_i + 2 sum_j Q_ij z_j``; where its smallest value over the current box is ``>= 0`` some
+    maximiser has ``z_i = 1`` (``<= 0`` largest: ``z_i = 0``), so the box shrinks to it
+    without losing the maximum (the solver's propagation, :mod:`dosctl.boxqp.bounds`, on
+    every realisation at once).  Returns the boxes ``(lw, up)``, ``(R, v)``.
+    """
+    R, v = q.shape
+    lw, up = np.zeros((R, v)), np.ones((R, v))
+    Qo = Q.copy()
+    idx = np.arange(v)
+    Qo[:, idx, idx] = 0.0
+    Qp, Qn = np.maximum(Qo, 0.0), np.minimum(Qo, 0.0)
+    for _ in range(v):
+        free = lw < up
+        smin = q + 2.0 * (np.einsum("rij,rj->ri", Qp, lw) + np.einsum("rij,rj->ri", Qn, up))
+        smax = q + 2.0 * (np.einsum("rij,rj->ri", Qp, up) + np.einsum("rij,rj->ri", Qn, lw))
+        one = free & vertex & (smin >= 0.0)
+        zero = free & vertex & (smax <= 0.0) & ~one
+        if not (np.any(one) or np.any(zero)):
+            break
+        lw[one] = 1.0
+        up[zero] = 0.0
+    return lw, up
+
+
 def _incumbents(Q: FloatArray, q: FloatArray, cands: FloatArray,
-                warm: FloatArray | None) -> FloatArray:
-    """Best vertex per realisation among the candidates, improved by single flips."""
-    # candidates common to all realisations (K, v): values (R, K)
-    QZ = np.einsum("rij,kj->rki", Q, cands)
-    vals = np.einsum("rki,ki->rk", QZ, cands) + q @ cands.T
-    Z = cands[np.argmax(vals, axis=1)].copy()
-    if warm is not None:
-        better = _values(Q, q, warm) > _values(Q, q, Z)
-        Z[better] = warm[better]
-    diag = np.einsum("rii->ri", Q)
-    R, v = Z.shape
+                warm: FloatArray | None, lw: FloatArray, up: FloatArray) -> FloatArray:
+    """Best vertex per realisation among the candidates, improved by single flips.
+
+    Candidates are projected on each realisation's box ``[lw, up]`` (0/1 entries); flips
+    move free coordinates only.
+    """
+    fixed = lw == up
+    # candidates common to all realisations (K, v), projected: values (R, K)
+    C = np.where(fixed[:, None, :], lw[:, None, :], cands[None])
+    vals = np.einsum("rki,rij,rkj->rk", C, Q, C) + np.einsum("rki,ri->rk", C, q)
+    R, v = q.shape
     rows = np.arange(R)
+    Z = C[rows, np.argmax(vals, axis=1)].copy()
+    if warm is not None:
+        Wp = np.where(fixed, lw, warm)
+        better = _values(Q, q, Wp) > _values(Q, q, Z)
+        Z[better] = Wp[better]
+    diag = np.einsum("rii->ri", Q)
     for _ in range(2 * v + 2):
         # change of z'Qz + q'z when coordinate i flips (vertex form, z_i in {0, 1})
         g = q + 2.0 * np.einsum("rij,rj->ri", Q, Z) - 2.0 * diag * Z
-        gain = (1.0 - 2.0 * Z) * (g + diag)
+        gain = np.where(fixed, -np.inf, (1.0 - 2.0 * Z) * (g + diag))
         best = np.argmax(gain, axis=1)
-        up = gain[rows, best] > 1e-12 * (1.0 + np.abs(q).sum(axis=1))
-        if not np.any(up):
+        move = gain[rows, best] > 1e-12 * (1.0 + np.abs(q).sum(axis=1))
+        if not np.any(move):
             break
-        Z[rows[up], best[up]] = 1.0 - Z[rows[up], best[up]]
+        Z[rows[move], best[move]] = 1.0 - Z[rows[move], best[move]]
     return Z
 
 
-def _block_pairs(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_]) -> _Pairs:
-    """The McCormick envelope data of ``R`` problems on the unit cube as one problem.
+def _block_pairs(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_], lw: FloatArray,
+                 up: FloatArray) -> _Pairs:
+    """The McCormick envelope data of ``R`` problems on their boxes as one problem.
 
     Realisation ``r``'s coordinate ``i`` is coordinate ``r v + i``; its pairs stay within its
-    block (the :func:`dosctl.boxqp.envelope._pairs` faces with ``l = 0``, ``u = 1``).
+    block (the faces of :func:`dosctl.boxqp.envelope._pairs` on the box ``[lw, up]``).
     """
     R, v = q.shape
     iu0, ju0 = np.triu_indices(v, 1)
-    b = 2.0 * Q[:, iu0, ju0]  # (R, P)
+    b = (2.0 * Q[:, iu0, ju0]).ravel()  # (R P,)
     off = (np.arange(R) * v)[:, None]
     iu = (iu0[None] + off).ravel()
     ju = (ju0[None] + off).ravel()
-    b = b.ravel()
+    lwf, upf = lw.ravel(), up.ravel()
+    li, ui, lj, uj = lwf[iu], upf[iu], lwf[ju], upf[ju]
     pos = b > 0.0
-    # b > 0: E1 = b z_i, E2 = b z_j;  b < 0: E1 = 0, E2 = b (z_i + z_j - 1)
-    a1i = np.where(pos, b, 0.0)
-    a2i = np.where(pos, 0.0, b)
-    a2j = b
-    b2 = np.where(pos, 0.0, -b)
-    zero = np.zeros_like(b)
+    # b > 0: E1 = b(u_j z_i + l_i z_j - l_i u_j), E2 = b(l_j z_i + u_i z_j - u_i l_j)
+    # b < 0: E1 = b(l_j z_i + l_i z_j - l_i l_j), E2 = b(u_j z_i + u_i z_j - u_i u_j)
+    a1i = b * np.where(pos, uj, lj)
+    a1j = b * li
+    b1 = -b * li * np.where(pos, uj, lj)
+    a2i = b * np.where(pos, lj, uj)
+    a2j = b * ui
+    b2 = -b * ui * np.where(pos, lj, uj)
     n = R * v
     d = np.where(vertex, 0.0, np.minimum(np.einsum("rii->ri", Q), 0.0)).ravel()
     rho = q.ravel() + _scatter(iu, ju, a2i, a2j, n)
-    return _Pairs(iu, ju, a2i, a2j, b2, a1i - a2i, zero - a2j, zero - b2, d, rho,
+    return _Pairs(iu, ju, a2i, a2j, b2, a1i - a2i, a1j - a2j, b1 - b2, d, rho,
                   float(b2.sum()), 0.0)
 
 
@@ -230,17 +271,22 @@ def solve_step(
     idx = np.arange(v)
     Qv[:, idx, idx] -= dq
     qv = q + dq
-    Z = _incumbents(Qv, qv, pool, warm)
-    pr = _block_pairs(Qv, qv, vertex)
+    lw, up = _propagate(Qv, qv, vertex)
+    Z = _incumbents(Qv, qv, pool, warm, lw, up)
+    pr = _block_pairs(Qv, qv, vertex, lw, up)
     zf = Z.ravel()
+    lwf, upf = lw.ravel(), up.ravel()
     mag = (np.abs(Qv).sum(axis=(1, 2)) + np.abs(qv).sum(axis=1))
     scale = 1e-12 * max(1.0, float(mag.max(initial=0.0)))
     lam, deg = _complementary(pr, zf, scale)
-    lam = _repair_multipliers(pr, lam, deg, np.zeros(R * v), np.ones(R * v), zf, scale,
-                              rounds=REPAIR_ROUNDS)
+    # the repair reads every coordinate as a vertex one: a spatial coordinate's concave term
+    # is replaced by its tangent at the incumbent for the repair only (the bound below keeps
+    # the concave term, never larger than the tangent for the same multipliers)
+    lin = replace(pr, rho=pr.rho + 2.0 * pr.d * zf, d=np.zeros_like(pr.d))
+    lam = _repair_multipliers(lin, lam, deg, lwf, upf, zf, scale, rounds=REPAIR_ROUNDS)
     lam = np.clip(lam, 0.0, 1.0)
     r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, R * v)
-    phi, _ = _phi(r, pr.d, np.zeros(R * v), np.ones(R * v))
+    phi, _ = _phi(r, pr.d, lwf, upf)
     P = v * (v - 1) // 2
     bound = (phi.reshape(R, v).sum(axis=1)
              + (pr.b2 + lam * pr.db).reshape(R, P).sum(axis=1)
