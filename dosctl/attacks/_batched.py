@@ -224,6 +224,34 @@ def _block_pairs(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_], lw: Fl
                   float(b2.sum()), 0.0)
 
 
+def _bound(Qv: FloatArray, qv: FloatArray, vertex: NDArray[np.bool_], lw: FloatArray,
+           up: FloatArray, Z: FloatArray, mag: FloatArray, *, repair: bool) -> FloatArray:
+    """The McCormick-Lagrangian bound of each realisation (vertex form, normalised).
+
+    Valid for any multipliers: complementary to the incumbents ``Z``, greedily repaired if
+    ``repair``.
+    """
+    R, v = qv.shape
+    pr = _block_pairs(Qv, qv, vertex, lw, up)
+    zf = Z.ravel()
+    lwf, upf = lw.ravel(), up.ravel()
+    scale = 1e-12 * max(1.0, float(mag.max(initial=0.0)))
+    lam, deg = _complementary(pr, zf, scale)
+    if repair:
+        # the repair reads every coordinate as a vertex one: a spatial coordinate's concave
+        # term is replaced by its tangent at the incumbent for the repair only (the bound
+        # keeps the concave term, never larger than the tangent for the same multipliers)
+        lin = replace(pr, rho=pr.rho + 2.0 * pr.d * zf, d=np.zeros_like(pr.d))
+        lam = _repair_multipliers(lin, lam, deg, lwf, upf, zf, scale, rounds=REPAIR_ROUNDS)
+    lam = np.clip(lam, 0.0, 1.0)
+    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, R * v)
+    phi, _ = _phi(r, pr.d, lwf, upf)
+    P = v * (v - 1) // 2
+    return np.asarray(phi.reshape(R, v).sum(axis=1)
+                      + (pr.b2 + lam * pr.db).reshape(R, P).sum(axis=1)
+                      + 8.0 * _EPS * (v + 4) * mag, dtype=float)
+
+
 def solve_step(
     H: FloatArray,
     c: FloatArray,
@@ -273,31 +301,24 @@ def solve_step(
     qv = q + dq
     lw, up = _propagate(Qv, qv, vertex)
     Z = _incumbents(Qv, qv, pool, warm, lw, up)
-    pr = _block_pairs(Qv, qv, vertex, lw, up)
-    zf = Z.ravel()
-    lwf, upf = lw.ravel(), up.ravel()
     mag = (np.abs(Qv).sum(axis=(1, 2)) + np.abs(qv).sum(axis=1))
-    scale = 1e-12 * max(1.0, float(mag.max(initial=0.0)))
-    lam, deg = _complementary(pr, zf, scale)
-    # the repair reads every coordinate as a vertex one: a spatial coordinate's concave term
-    # is replaced by its tangent at the incumbent for the repair only (the bound below keeps
-    # the concave term, never larger than the tangent for the same multipliers)
-    lin = replace(pr, rho=pr.rho + 2.0 * pr.d * zf, d=np.zeros_like(pr.d))
-    lam = _repair_multipliers(lin, lam, deg, lwf, upf, zf, scale, rounds=REPAIR_ROUNDS)
-    lam = np.clip(lam, 0.0, 1.0)
-    r = pr.rho + _scatter(pr.iu, pr.ju, lam * pr.dai, lam * pr.daj, R * v)
-    phi, _ = _phi(r, pr.d, lwf, upf)
-    P = v * (v - 1) // 2
-    bound = (phi.reshape(R, v).sum(axis=1)
-             + (pr.b2 + lam * pr.db).reshape(R, P).sum(axis=1)
-             + 8.0 * _EPS * (v + 4) * mag)
     a = lo[None] + w[None] * Z
     val = np.einsum("ri,rij,rj->r", a, H, a) + np.einsum("ri,ri->r", c, a)
     # rounding of the change of variables (the solver's 1e-13 of the terms involved)
     amax = max(1.0, float(np.max(np.abs(np.r_[lo, hi])))) if v else 1.0
     omag = np.abs(H).sum(axis=(1, 2)) * amax**2 + np.abs(c).sum(axis=1) * amax
-    upper = np.maximum(bound + k0 + 1e-13 * omag, val)
     allowed = tol * np.maximum(1.0, np.abs(val + const))
+    upper = np.full(R, np.inf)
+    # the complementary multipliers on all realisations, the repair on those still open
+    rest = np.arange(R)
+    for repair in (False, True):
+        if rest.size == 0:
+            break
+        bound = _bound(Qv[rest], qv[rest], vertex[rest], lw[rest], up[rest], Z[rest],
+                       mag[rest], repair=repair)
+        upper[rest] = np.minimum(upper[rest], np.maximum(bound + k0[rest] + 1e-13 * omag[rest],
+                                                         val[rest]))
+        rest = rest[upper[rest] - val[rest] > allowed[rest]]
     certified = upper - val <= allowed
     solved = ~certified
     # where the repair did not close: the certified solver, one realisation at a time, at the
