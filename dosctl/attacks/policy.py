@@ -30,6 +30,7 @@ from ..errors import DimensionError, InputError
 from ..model.design import MPCDesign, parse_design_protocol
 from ..model.protocols import Protocol, as_protocol
 from ..monitors.detection import DetectionRegion, check_region
+from ._batched import RecedingBatch
 from ._direction_cache import DirectionCache
 from .iid import IIDAttack, _iid, iid_attack
 from .nonstationary import NonStationaryAttack, _nonstationary_attack
@@ -136,6 +137,15 @@ class NonStationaryPolicy:
     rounded to ``decimals`` digits (LRU, ``cache_size`` entries).  At ``x = 0`` the attack term
     vanishes and the nominal means are returned.
 
+    :meth:`closed_loop` under the per-step reading solves the decisions of all realisations of
+    a step at once (:mod:`dosctl.attacks._batched`: the attack quadratics of every state, an
+    incumbent from each realisation's previous schedule shifted by one step and the recent
+    optima, the solver's McCormick-Lagrangian root certificate on all of them as one
+    block-diagonal problem), and solves the realisations whose certificate does not close one
+    by one with the certified solver: :attr:`batched` and :attr:`misses` count the two,
+    :attr:`uncertified` the decisions neither certified.  The angle grid, when precomputed
+    with ``snap`` or ``bracket``, answers instead (two-state plants).
+
     For two-state plants, :meth:`precompute` solves on a grid of angles in ``[0, pi)``; with
     ``snap=True`` a call is answered from the nearest grid angle (an approximation whose
     resolution is the grid step); with ``bracket=True`` a call whose two neighbouring grid
@@ -198,11 +208,12 @@ class NonStationaryPolicy:
     :attr:`max_violation` records the largest ``delta``.
 
     **Speed.**  Each windowed solve is a certified polytope QP
-    (:func:`dosctl.boxqp.maximize_polytope_qp`; timed by ``benchmarks/bench_receding.py``);
-    the solver stops a node's cut loop as soon as its validated
-    bound prunes the node (this changes the work, not what is certified).  Warm-starting
-    HiGHS across decisions and handing a node's cuts to its children were tried and dropped:
-    no clear gain, and on independent channels under TCP-like horizon-mean a warm start
+    (:func:`dosctl.boxqp.maximize_polytope_qp`; tens of milliseconds per decision on the
+    paper's plant, the history readings are not batched: their windows are polytopes, where
+    the box's root certificate does not apply); the solver stops a node's cut loop as soon
+    as its validated bound prunes the node (this changes the work, not what is certified).
+    Warm-starting HiGHS across decisions and handing a node's cuts to its children were tried
+    and dropped: no clear gain, and on independent channels under TCP-like horizon-mean a warm start
     sent one decision to the node limit.  A looser ``tol`` (the reproduction
     uses ``1e-4``, ``READINGS_TOL`` of ``dosctl.paper.reproduce``) is faster still; a decision
     within ``tol`` relative of its window's optimum counts as certified.
@@ -257,8 +268,10 @@ class NonStationaryPolicy:
         self.relaxed = 0
         #: Largest widening ``delta`` applied (running-mean units).
         self.max_violation = 0.0
-        #: Windows solved (history readings) whose certificate did not close in max_nodes.
+        #: Decisions not certified: windows solved (history readings) whose certificate did
+        #: not close in max_nodes, and per-step solves of :meth:`closed_loop` that did not.
         self.uncertified = 0
+        self._batch = RecedingBatch(self)
 
     @property
     def hits(self) -> int:
@@ -267,8 +280,18 @@ class NonStationaryPolicy:
 
     @property
     def misses(self) -> int:
-        """Directions solved exactly."""
+        """Directions solved exactly, one by one (the batched decisions not counted)."""
         return self._cache.misses
+
+    @property
+    def batched(self) -> int:
+        """Per-step decisions of :meth:`closed_loop` certified in a batch (module notes)."""
+        return self._batch.certified
+
+    @property
+    def decisions(self) -> int:
+        """Decisions solved: one by one (:attr:`misses`) and certified in a batch."""
+        return self.misses + self.batched
 
     # -------------------------------------------------------------------------- helpers
     def _nominal(self) -> FloatArray:
@@ -451,7 +474,10 @@ class NonStationaryPolicy:
         """
         Xa = np.atleast_2d(as_float_array("X", X))
         if self.constraint == "per-step":
-            return np.vstack([self(row) for row in Xa])
+            if self._grid is not None and (self.snap or self.bracket):
+                return np.vstack([self(row) for row in Xa])
+            k = as_int("k", k, minimum=0)
+            return self._batch.decide(k, Xa)
         k = as_int("k", k, minimum=0)
         self._check_step(k)
         S = self._counts(delivered, k, Xa.shape[0])
@@ -477,3 +503,4 @@ class NonStationaryPolicy:
             f"shared={self.design.plant.shared_channel}, cached={len(self._cache)}, "
             f"snap={self.snap}, constraint={self.constraint!r}, burn_in={self.burn_in})"
         )
+
