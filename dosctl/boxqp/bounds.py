@@ -53,6 +53,46 @@ def _propagate(
     return lw, up
 
 
+def _propagation_tree(
+    Q: FloatArray,
+    q: FloatArray,
+    vertex: BoolArray,
+    lw: FloatArray,
+    up: FloatArray,
+    budget: int,
+) -> tuple[float, FloatArray, bool]:
+    """Exact maximum of a vertex-only node by a depth-first tree of propagation alone.
+
+    Each node of the tree is propagated (:func:`_propagate`: some maximiser of the node lies in
+    the propagated box) and split on the free coordinate with the largest coupling
+    ``sum_j |Q_ij|``; a node whose coordinates are all fixed is a leaf with its exact value.
+    When propagation decides most coordinates (the TCP-like attack QPs, where one or two fixed
+    coordinates fix all others) the tree has a handful of nodes, and the largest leaf is the
+    maximum: no bound is needed.  Returns ``(best leaf value, its point, finished)``;
+    ``finished`` is False when ``budget`` nodes did not suffice (the best leaf is then only an
+    incumbent).
+    """
+    coupling = np.abs(Q).sum(axis=1)
+    best, zbest = -np.inf, lw.copy()
+    stack = [(lw, up)]
+    for _ in range(budget):
+        if not stack:
+            return best, zbest, True
+        lo_, hi_ = _propagate(Q, q, vertex, *stack.pop())
+        free = hi_ > lo_
+        if not np.any(free):
+            val = float(lo_ @ Q @ lo_ + q @ lo_)
+            if val > best:
+                best, zbest = val, lo_
+            continue
+        i = int(np.argmax(np.where(free, coupling, -1.0)))
+        for v in (0.0, 1.0):
+            lc, uc = lo_.copy(), hi_.copy()
+            lc[i] = uc[i] = v
+            stack.append((lc, uc))
+    return best, zbest, not stack
+
+
 def _shift_for(
     QFF: FloatArray, d_root: FloatArray, vertexF: BoolArray
 ) -> FloatArray:

@@ -13,7 +13,14 @@ from numpy.typing import NDArray
 
 from .._validate import FloatArray
 from ._problem import BoolArray, _fval, _Normalised
-from .bounds import _optimise_shift, _propagate, _qp_bound, _reduce, _shift_for
+from .bounds import (
+    _optimise_shift,
+    _propagate,
+    _propagation_tree,
+    _qp_bound,
+    _reduce,
+    _shift_for,
+)
 from .enumeration import _enumerate_vertices
 from .lagrangian import _mccormick_dual_bound
 from .local_search import _local_search
@@ -21,6 +28,9 @@ from .shor import _fold_quadratic, _node_linear, _optimise_rlt, _products, _RLTO
 
 #: Free binary coordinates at which a branch-and-bound node is finished by enumeration.
 ENUM_LEAF_MAX = 12
+#: Nodes of the root's propagation tree (:func:`~dosctl.boxqp.bounds._propagation_tree`),
+#: tried on vertex-only problems when the cheap McCormick bound leaves the root open.
+PROPAGATION_TREE_NODES = 128
 #: Subgradient steps of the root's Shor-RLT bound (:mod:`~dosctl.boxqp.shor`).
 RLT_ITERS = 150
 #: Nodes after which the Shor-RLT multipliers are computed.
@@ -35,6 +45,13 @@ LOCAL_SEARCH_NODES = 64
 #: A product whose value at the relaxation point is below this fraction of its largest value
 #: on the node counts as complementary (its multiplier is kept by the complementary bound).
 COMPLEMENTARY_TOL = 1e-6
+
+
+def _with_block(lw: FloatArray, F: NDArray[np.intp], zF: FloatArray) -> FloatArray:
+    """The point ``lw`` with its free block ``F`` replaced by ``zF``."""
+    z = lw.copy()
+    z[F] = zF
+    return z
 
 
 def _halves(lw: FloatArray, up: FloatArray, i: int, at: float) -> tuple[
@@ -175,9 +192,24 @@ class _Solver:
             self._best_is_local = False
         zloc = np.clip(zloc, lF, uF)
         target = self.best_val + self._atol() - const
+        all_vertex = bool(np.all(vF))
+        if root and all_vertex:
+            # cheapest first: the McCormick bound without LPs, then the propagation tree
+            bl, _ = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target, lp=False)
+            if bl + const <= self.best_val + self._atol():
+                return bl + const, _with_block(lw, F, zloc), lw, up
+            vt, zt, done = _propagation_tree(QFF, qF, vF, lF, uF, PROPAGATION_TREE_NODES)
+            if vt + const > self.best_val:
+                self.best_val = vt + const
+                self.best_z = lw.copy()
+                self.best_z[F] = zt
+                self._best_is_local = False
+            if done:
+                return self.best_val, None, lw, up
+            target = self.best_val + self._atol() - const
         # vertex-only nodes: the LPs first (usually exact); with spatial coordinates the
         # concave QP first (the McCormick tangents of the squares are weak there)
-        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target, lp=bool(np.all(vF)))
+        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target, lp=all_vertex)
         bound = bl + const
         zrel = lw.copy()
         zrel[F] = zl
@@ -215,7 +247,9 @@ class _Solver:
         if self.rlt is not None and not self._lp_pays():
             return bound, zrel, lw, up
         target = self.best_val + self._atol() - const
-        bl, zl = _mccormick_dual_bound(QFF, qF, lF, uF, vF, zloc, target)
+        # on vertex-only nodes the first call ran the LPs already (the same bound again)
+        bl, zl = (math.inf, zloc) if all_vertex else _mccormick_dual_bound(
+            QFF, qF, lF, uF, vF, zloc, target)
         if bl + const < bound:
             bound = bl + const
             zrel = lw.copy()

@@ -37,7 +37,6 @@ def _projected_newton(
     Stops when the Frank-Wolfe gap is below ``1e-13 (1 + |f|)`` (converged) or no step decreases
     the objective any more (rounding).  Only the point is used: the bound is computed from it.
     """
-    n = p.shape[0]
     G = -2.0 * P
     g = -p
     mu = 1e-11 * max(1.0, float(np.abs(G).max()))
@@ -131,7 +130,7 @@ def _concave_max(
 
 
 def _proxqp(P: FloatArray, p: FloatArray, lw: FloatArray, up: FloatArray) -> FloatArray:
-    """proxqp's maximiser of the concave QP (the box's centre if it fails)."""
+    """The maximiser of the concave QP by proxqp (the box's centre if it fails)."""
     import qpsolvers  # imported where used: it loads every installed QP backend
 
     z: FloatArray | None
