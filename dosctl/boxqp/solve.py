@@ -19,8 +19,9 @@ from .result import BoxQPResult
 
 __all__ = ["maximize_box_qp"]
 
-#: Largest number of vertex coordinates solved by plain enumeration inside the solver.
-ENUM_VERTEX_MAX = 16
+#: Largest number of vertex coordinates solved by plain enumeration inside the solver (from 14
+#: on the root of the branch-and-bound usually closes first: 2^14 vertices cost ~3 ms).
+ENUM_VERTEX_MAX = 13
 
 
 def _finish(
