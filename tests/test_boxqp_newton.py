@@ -7,7 +7,7 @@ import pytest
 
 from dosctl.boxqp import enumerate_box_qp, maximize_box_qp
 from dosctl.boxqp._problem import _normalise, _validate
-from dosctl.boxqp.bounds import _propagation_tree
+from dosctl.boxqp.bounds import _corner_bound, _propagation_tree
 from dosctl.boxqp.concave import _concave_max, _projected_newton
 
 
@@ -99,3 +99,24 @@ def test_binary_qps_closed_by_the_propagation_tree_match_enumeration() -> None:
         assert res.certified
         assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-9)
         assert res.upper_bound >= ref.value - 1e-9 * max(1.0, abs(ref.value))
+
+
+def test_corner_bound_is_above_every_vertex_of_a_sub_box_and_exact_when_fixed() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        n = int(rng.integers(1, 9))
+        M = rng.normal(size=(n, n))
+        Q = M + M.T
+        np.fill_diagonal(Q, 0.0)
+        q = rng.normal(size=n)
+        lw, up = np.zeros(n), np.ones(n)
+        fixed = rng.random(n) < 0.4
+        lw[fixed] = up[fixed] = rng.integers(0, 2, size=int(fixed.sum()))
+        F = np.flatnonzero(~fixed)
+        Z = np.tile(lw, (2 ** F.size, 1))
+        Z[:, F] = (np.arange(2 ** F.size)[:, None] >> np.arange(F.size)) & 1
+        best = float(np.max(np.einsum("ki,ij,kj->k", Z, Q, Z) + Z @ q))
+        b = _corner_bound(Q, q, lw, up)
+        assert b >= best - 1e-12 * max(1.0, abs(best))
+        if F.size == 0:
+            assert b == pytest.approx(best, abs=1e-12)

@@ -23,18 +23,21 @@ def _reduce(
 
 
 def _propagate(
-    Q: FloatArray, q: FloatArray, vertex: BoolArray, lw: FloatArray, up: FloatArray
+    Q: FloatArray, q: FloatArray, vertex: BoolArray, lw: FloatArray, up: FloatArray,
+    signed: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Fix coordinates whose partial derivative has one sign over the box ``[lw, up]``.
 
     If ``df/dz_i > 0`` everywhere on the box some maximiser has ``z_i = u_i`` (and ``z_i = l_i``
     if it is negative); for vertex coordinates ``f`` is linear in ``z_i`` (vertex form), for
-    spatial ones the own square term is included in the range.
+    spatial ones the own square term is included in the range.  ``signed`` is
+    ``(max(Q, 0), min(Q, 0))`` when the caller has it.
     """
     lw = lw.copy()
     up = up.copy()
-    Qp = np.maximum(Q, 0.0)
-    Qn = np.minimum(Q, 0.0)
+    if signed is None:
+        signed = (np.maximum(Q, 0.0), np.minimum(Q, 0.0))
+    Qp, Qn = signed
     for _ in range(50):
         free = up > lw
         if not np.any(free):
@@ -65,32 +68,50 @@ def _propagation_tree(
 
     Each node of the tree is propagated (:func:`_propagate`: some maximiser of the node lies in
     the propagated box) and split on the free coordinate with the largest coupling
-    ``sum_j |Q_ij|``; a node whose coordinates are all fixed is a leaf with its exact value.
+    ``sum_j |Q_ij|``; a node whose coordinates are all fixed is a leaf with its exact value,
+    and a node whose termwise bound (:func:`_corner_bound`) is not above the best leaf is
+    dropped.
     When propagation decides most coordinates (the TCP-like attack QPs, where one or two fixed
     coordinates fix all others) the tree has a handful of nodes, and the largest leaf is the
     maximum: no bound is needed.  Returns ``(best leaf value, its point, finished)``;
     ``finished`` is False when ``budget`` nodes did not suffice (the best leaf is then only an
     incumbent).
     """
+    signed = (np.maximum(Q, 0.0), np.minimum(Q, 0.0))
     coupling = np.abs(Q).sum(axis=1)
+    # rounding allowance of the corner bound below
+    allow = 1e-12 * (float(np.abs(Q).sum()) + float(np.abs(q).sum()) + 1.0)
     best, zbest = -np.inf, lw.copy()
     stack = [(lw, up)]
     for _ in range(budget):
         if not stack:
             return best, zbest, True
-        lo_, hi_ = _propagate(Q, q, vertex, *stack.pop())
+        lo_, hi_ = _propagate(Q, q, vertex, *stack.pop(), signed=signed)
         free = hi_ > lo_
         if not np.any(free):
             val = float(lo_ @ Q @ lo_ + q @ lo_)
             if val > best:
                 best, zbest = val, lo_
             continue
+        if _corner_bound(Q, q, lo_, hi_) + allow <= best:
+            continue  # no vertex of this node beats the best leaf
         i = int(np.argmax(np.where(free, coupling, -1.0)))
         for v in (0.0, 1.0):
             lc, uc = lo_.copy(), hi_.copy()
             lc[i] = uc[i] = v
             stack.append((lc, uc))
     return best, zbest, not stack
+
+
+def _corner_bound(Q: FloatArray, q: FloatArray, lw: FloatArray, up: FloatArray) -> float:
+    """Termwise upper bound of ``z'Qz + q'z`` over a box inside ``[0, 1]^n``.
+
+    On a non-negative box ``z_i z_j`` ranges over ``[l_i l_j, u_i u_j]``, so each product
+    is at most ``Q_ij u_i u_j`` (``Q_ij > 0``) or ``Q_ij l_i l_j``, and each linear term at
+    its better bound; exact once every coordinate is fixed.
+    """
+    M = np.where(Q > 0.0, Q * np.outer(up, up), Q * np.outer(lw, lw))
+    return float(M.sum()) + float(np.sum(np.maximum(q * lw, q * up)))
 
 
 def _shift_for(

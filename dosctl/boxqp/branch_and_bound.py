@@ -30,7 +30,7 @@ from .shor import _fold_quadratic, _node_linear, _optimise_rlt, _products, _RLTO
 ENUM_LEAF_MAX = 12
 #: Nodes of the root's propagation tree (:func:`~dosctl.boxqp.bounds._propagation_tree`),
 #: tried on vertex-only problems when the cheap McCormick bound leaves the root open.
-PROPAGATION_TREE_NODES = 128
+PROPAGATION_TREE_NODES = 64
 #: Subgradient steps of the root's Shor-RLT bound (:mod:`~dosctl.boxqp.shor`).
 RLT_ITERS = 150
 #: Nodes after which the Shor-RLT multipliers are computed.
