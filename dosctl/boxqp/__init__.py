@@ -23,8 +23,8 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   coordinates, ``d_i >= 0`` on spatial ones)
   :math:`g_d(z) = f(z) + \sum_i d_i (z_i - l_i)(u_i - z_i)` is ``>= f`` where it matters and is
   concave once :math:`Q - \mathrm{diag}(d) \preceq 0`, checked by eigenvalues before the QP
-  is handed to proxqp (proxqp given a nonconvex QP reports success at a stationary point, so it
-  never sees one).  ``d`` starts as the minimal uniform shift and is improved at the root by a
+  is solved, by projected Newton steps (proxqp only where those leave a Frank-Wolfe gap; given
+  a nonconvex QP proxqp reports success at a stationary point, so it never sees one).  ``d`` starts as the minimal uniform shift and is improved at the root by a
   few descent steps on the convex function :math:`v \mapsto \max g_{v + \lambda_{\max}(Q -
   \mathrm{diag}(v))}` when the cheaper bounds do not certify.
 * **McCormick bound in Lagrangian form** (:mod:`~dosctl.boxqp.lagrangian`).  Each product
@@ -49,6 +49,12 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   node's relaxation point are dropped and the bound taken again (the root's multipliers stall
   a few hundredths above the optimum next to it otherwise).  The McCormick LP then runs only
   while it keeps pruning nodes the other bounds left open.
+
+**Propagation tree (vertex-only roots).**  When the McCormick bound without LPs leaves the
+root of a vertex-only problem open, a depth-first tree of gradient-sign propagation alone
+(split on the most coupled coordinate, nodes dropped by a termwise corner bound, at most 64
+nodes) is tried before the LPs: on the TCP-like attack QPs fixing one or two coordinates fixes
+all others, and a finished tree is the exact maximum without any relaxation.
 
 Branching takes the free coordinate with the largest share of the winning bound's excess over
 ``f`` at its maximiser (its shift term, and half of each product term it is in): a vertex
@@ -83,9 +89,10 @@ seed 10: from 583 to 1049 nodes over repeated runs in one process).
 Layout
 ------
 ``result`` (:class:`BoxQPResult`), ``_problem`` (checks, the change of variables),
-``enumeration`` (exact reference), ``local_search`` (incumbents), ``concave`` (the only place
-dosctl calls proxqp), ``bounds`` (propagation, diagonal shift), ``lagrangian`` (McCormick
-bound), ``repair`` (its multipliers at a vertex without an LP), ``shor`` (Shor-RLT bound),
+``enumeration`` (exact reference), ``local_search`` (incumbents), ``concave`` (concave QPs
+by projected Newton; the only place dosctl calls proxqp), ``bounds`` (propagation and its
+tree, diagonal shift), ``lagrangian`` (McCormick bound), ``repair`` (its multipliers at a
+vertex without an LP), ``shor`` (Shor-RLT bound),
 ``branch_and_bound`` and ``solve`` (the public driver, BLAS held to one thread);
 ``polytope`` (:func:`maximize_polytope_qp`: the same problem with linear rows, certified),
 ``polytope_presolve`` (its change to the increment basis when difference rows chain the
