@@ -24,8 +24,9 @@ Each node of a best-first branch-and-bound is bounded by the smaller of two rela
   :math:`g_d(z) = f(z) + \sum_i d_i (z_i - l_i)(u_i - z_i)` is ``>= f`` where it matters and is
   concave once :math:`Q - \mathrm{diag}(d) \preceq 0`, checked by eigenvalues before the QP
   is solved, by projected Newton steps (proxqp only where those leave a Frank-Wolfe gap; given
-  a nonconvex QP proxqp reports success at a stationary point, so it never sees one).  ``d`` starts as the minimal uniform shift and is improved at the root by a
-  few descent steps on the convex function :math:`v \mapsto \max g_{v + \lambda_{\max}(Q -
+  a nonconvex QP proxqp reports success at a stationary point, so it never sees one).
+  ``d`` starts as the minimal uniform shift and is improved at the root by a few descent
+  steps on the convex function :math:`v \mapsto \max g_{v + \lambda_{\max}(Q -
   \mathrm{diag}(v))}` when the cheaper bounds do not certify.
 * **McCormick bound in Lagrangian form** (:mod:`~dosctl.boxqp.lagrangian`).  Each product
   ``z_i z_j`` is over-estimated on the node box by a convex combination, with multiplier
