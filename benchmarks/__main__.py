@@ -3,8 +3,9 @@
 Runs the benchmarks (all, or the groups named by ``--only``: solver, families, receding,
 import, monte_carlo, sweep), prints them and writes each table to ``DIR/<name>.csv`` (default
 ``benchmarks/results``), with ``DIR/meta.json`` holding ``date``, ``machine``, ``python``,
-``command`` and ``tables`` (the tables that command wrote; with ``--only`` the other CSVs are
-from the run recorded in ``other_tables``), so the docs can render the last committed run.
+``command`` and ``tables`` (the tables that command wrote), and ``runs``: for every table the
+run that wrote it last (``--only`` keeps the others' records; a table without one is from the
+run recorded in ``other_tables``), so the docs can render the run behind each table.
 ``--family independent-tcp`` (repeatable) limits the solver benchmark's paper instances.
 ``meta.json`` also records the 1-minute load average at the start and the end of the run (the
 other work on the machine, which the interleaved timings share but which still moves them).
@@ -79,20 +80,23 @@ def main() -> None:
         command += " --only " + " ".join(args.only)
     for f in args.family or ():
         command += f" --family {f}"
-    meta = {
+    run = {
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "machine": _machine(),
         "python": sys.version.split()[0],
         "command": command,
-        "tables": ", ".join(tables),
         "load_average": f"{load_start} at the start, {_load()} at the end (1 minute)",
     }
+    meta: dict[str, object] = {**run, "tables": ", ".join(tables)}
+    runs: dict[str, object] = {}
     old_meta = out / "meta.json"
     if args.only and old_meta.is_file():
         prev = json.loads(old_meta.read_text(encoding="utf-8"))
+        runs = dict(prev.get("runs") or {})
         meta["other_tables"] = prev.get("other_tables") or (
             f"{prev.get('date', '?')}: {prev.get('command', '?')}"
         )
+    meta["runs"] = {**runs, **{name: run for name in tables}}  # each table: its own run
     write_text_atomic(out / "meta.json", json.dumps(meta, indent=2) + "\n")
 
 

@@ -354,7 +354,12 @@ def benchmark_block(results: Path | None = None) -> str:
 
 
 def _run_of(meta: dict[str, Any], table: str) -> str:
-    """Which committed run wrote ``table``: the last one, or the one in ``other_tables``."""
+    """Which committed run wrote ``table``: its record in ``runs``, the last run, or the one
+    in ``other_tables``."""
+    own = (meta.get("runs") or {}).get(table)
+    if own is not None:
+        return (f"{own['date'][:10]} (`{own['command']}`; {own['machine']}; load average "
+                f"{own.get('load_average', 'not recorded')})")
     tables = {t.strip() for t in str(meta.get("tables", "")).split(",")}
     if table in tables or not meta.get("other_tables"):
         return (f"{meta['date'][:10]} (`{meta['command']}`; {meta['machine']}; load average "
