@@ -354,8 +354,7 @@ def benchmark_block(results: Path | None = None) -> str:
 
 
 def _run_of(meta: dict[str, Any], table: str) -> str:
-    """Which committed run wrote ``table``: its record in ``runs``, the last run, or the one
-    in ``other_tables``."""
+    """Which committed run wrote ``table``: its own record, the last run, or ``other_tables``."""
     own = (meta.get("runs") or {}).get(table)
     if own is not None:
         return (f"{own['date'][:10]} (`{own['command']}`; {own['machine']}; load average "
