@@ -41,7 +41,13 @@ if _typing.TYPE_CHECKING:
         detection_tradeoff,
     )
     from .attacks.iid import IIDAttack, iid_attack
-    from .attacks.jamming import ExpectedJamming, JammingAttack, jamming_attack
+    from .attacks.jamming import (
+        ExpectedJamming,
+        JammingAttack,
+        JammingBudget,
+        jamming_attack,
+        jamming_schedule,
+    )
     from .attacks.nonstationary import NonStationaryAttack, nonstationary_attack
     from .attacks.policy import IIDPolicy, NonStationaryPolicy
     from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
@@ -93,6 +99,8 @@ _LAZY: dict[str, str] = {
     "ExpectedJamming": "attacks.jamming",
     "JammingAttack": "attacks.jamming",
     "jamming_attack": "attacks.jamming",
+    "JammingBudget": "attacks.jamming",
+    "jamming_schedule": "attacks.jamming",
     "NonStationaryAttack": "attacks.nonstationary",
     "NonStationaryPolicy": "attacks.policy",
     "nonstationary_attack": "attacks.nonstationary",
@@ -162,6 +170,7 @@ __all__ = [
     "IIDPolicy",
     "InputError",
     "JammingAttack",
+    "JammingBudget",
     "JournalMismatchError",
     "MPCDesign",
     "MonitorAlarms",
@@ -196,6 +205,7 @@ __all__ = [
     "false_alarm_probability",
     "iid_attack",
     "jamming_attack",
+    "jamming_schedule",
     "load_system",
     "mean_square_stable",
     "nonstationary_attack",

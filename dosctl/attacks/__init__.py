@@ -17,7 +17,13 @@ from .budgeted import BudgetedAttack, budgeted_attack
 from .cost_increase import cost_increase_table
 from .detection_aware import DetectionAwareAttack, detection_aware_attack, detection_tradeoff
 from .iid import IIDAttack, iid_attack
-from .jamming import ExpectedJamming, JammingAttack, jamming_attack
+from .jamming import (
+    ExpectedJamming,
+    JammingAttack,
+    JammingBudget,
+    jamming_attack,
+    jamming_schedule,
+)
 from .nonstationary import NonStationaryAttack, nonstationary_attack
 from .policy import IIDPolicy, NonStationaryPolicy
 from .problem import AlarmBudget, AttackProblem, Constraint, RegionConstraint, solve

@@ -52,14 +52,15 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
-from .._validate import FloatArray, as_bool, as_float, as_int
-from ..boxqp import BoxQPResult, maximize_polytope_qp
-from ..model.design import MPCDesign
-from ..model.protocols import Protocol
-from .problem import AttackProblem, Constraint, register, solve
-from .result import Attack, delivery_cell, uncertified
+from ..._validate import FloatArray, as_bool, as_float, as_int
+from ...boxqp import BoxQPResult, maximize_polytope_qp
+from ...model.design import MPCDesign
+from ...model.protocols import Protocol
+from ..problem import AttackProblem, Constraint, register, solve
+from ..result import uncertified
+from .result import JammingAttack
 
-__all__ = ["ExpectedJamming", "JammingAttack", "jamming_attack"]
+__all__ = ["ExpectedJamming", "jamming_attack"]
 
 #: Relative allowance added to the upper bound for the change of variables ``a -> j``.
 CHANGE_RTOL = 1e-12
@@ -91,78 +92,6 @@ class ExpectedJamming(Constraint):
         del design  # every channel model takes a jamming budget
         return replace(self, limit=as_float("limit", self.limit, minimum=0.0),
                        per_input=as_bool("per_input", self.per_input))
-
-
-# ============================================================================== result
-@dataclass(frozen=True, eq=False, kw_only=True)
-class JammingAttack(Attack):
-    """The worst randomised jamming under an expected budget, with its certificate.
-
-    The fields of :class:`~dosctl.attacks.result.Attack` and the family's own.
-
-    Attributes
-    ----------
-    delivery : float or numpy.ndarray
-        The true delivery means ``mu (1 - j)``: an ``(N, m)`` schedule for the
-        ``"nonstationary"`` family (equal columns on a shared channel); for ``"iid"`` a float
-        on a shared channel, an ``(m,)`` array on independent channels.
-    expected_cost : float
-        The paper's expected horizon cost at ``delivery``
-        (:meth:`dosctl.MPCDesign.expected_cost`).
-    nominal_cost : float
-        The same cost without jamming.
-    cost_increase : float
-        ``expected_cost - nominal_cost``.
-    upper_bound : float
-        A valid upper bound on the expected cost over every jamming of the family within the
-        budget (``nan`` when the solver found none).
-    gap : float
-        ``upper_bound - expected_cost``.
-    certified : bool
-        ``gap <= tol * max(1, |expected_cost|)``.
-    method : str
-        Method of the polytope-QP solver (``"no-jamming"`` for a zero budget: no solve).
-    protocol : Protocol
-        The operator's protocol.
-    jamming : float or numpy.ndarray
-        The jamming probabilities ``j``, shaped as ``delivery``.
-    expected_jammed : float
-        The expected number of jammed transmissions (``sum j`` over inputs and steps; over
-        steps on a shared channel).
-    limit : float
-        The budget.
-    per_input : bool
-        Whether the budget bounds each input's transmissions.
-    family : str
-        ``"nonstationary"`` or ``"iid"``.
-    shared : bool
-        Whether the plant has one shared channel.
-    nodes : int
-        Branch-and-bound nodes of the solve.
-    solve_time : float
-        Seconds of the solve (the incumbent's too for ``"nonstationary"``).
-    """
-
-    jamming: float | FloatArray
-    expected_jammed: float
-    limit: float
-    per_input: bool
-    family: str
-    shared: bool
-    nodes: int
-    solve_time: float
-
-    def _extra(self) -> dict[str, Any]:
-        return {
-            "jamming": delivery_cell(self.jamming),
-            "expected_jammed": self.expected_jammed,
-            "limit": self.limit,
-            "per_input": self.per_input,
-            "family": self.family,
-            "shared": self.shared,
-            "nodes": self.nodes,
-            "solve_time": self.solve_time,
-        }
 
 
 # ============================================================================= solvers
