@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..._validate import FloatArray
 from ..result import Attack, delivery_cell
@@ -97,7 +98,7 @@ class JammingAttack(Attack):
     alarm_budget: float = math.nan
 
     @property
-    def jammed_steps(self) -> FloatArray:
+    def jammed_steps(self) -> npt.NDArray[np.intp]:
         """The steps with at least one jammed transmission (budgeted jammer), ascending."""
         jam = np.asarray(self.jamming, dtype=float)
         if jam.ndim != 2:

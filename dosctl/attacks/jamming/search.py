@@ -1,4 +1,4 @@
-r"""The budgeted jammer's search: exact closed-loop moments, their adjoint, bounds, branch and bound.
+r"""The budgeted jammer's search: exact closed-loop moments, their adjoint, bounds, the B&B.
 
 The loop is the jump linear system of :mod:`dosctl.loop.moments`: with ``u_k = -K X_k`` and
 delivery means ``p_k`` (``p_{k,i} = 0`` on a jammed transmission, the nominal ``mu_i``
@@ -45,6 +45,13 @@ of a sliding window (at most ``n`` in any ``w`` consecutive steps) is enforced o
 ``R`` remaining steps (disjoint blocks of ``w`` steps each hold at most ``n``).  A monitor's
 alarm budget prunes a prefix whose exact probability of an alarm by its last step already
 exceeds the budget (that probability only grows with the run); the cost bound ignores it.
+
+**Dominance.**  The cost-to-go of any tail is increasing in the state's second moment (the
+maps are monotone), so a node is dropped when a node met earlier at the same step, with the
+same remaining budget (the same last ``w - 1`` steps' counts under a window), had a second
+moment above it in the semidefinite order and an accumulated cost at least its own: every
+completion of the dropped node is matched by one of the earlier node, whose subtree is
+already searched or bounded (not with a monitor, whose alarm depends on the whole prefix).
 """
 
 from __future__ import annotations
@@ -60,7 +67,7 @@ import numpy as np
 from ..._validate import FloatArray
 
 __all__ = ["LoopModel", "SearchResult", "best_blocks", "bound_table", "branch_and_bound",
-           "evaluate"]
+           "evaluate", "probes"]
 
 IntArray = np.ndarray
 
@@ -169,11 +176,37 @@ def _positive_part(D: FloatArray) -> FloatArray:
     return (V * np.maximum(w, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
 
 
-def bound_table(model: LoopModel) -> tuple[list[FloatArray], list[FloatArray]]:
+def probes(model: LoopModel, pairs: int) -> FloatArray:
+    """Unit-trace directions at which the bound's pairs are kept apart (module notes).
+
+    Two states: rank-one ``v v'`` at ``pairs`` evenly spaced angles; more: the identity and
+    rank-one directions of a seeded generator (seed 0, deterministic).
+    """
+    n = model.A.shape[0]
+    if n == 1 or pairs == 1:
+        return np.eye(n)[None] / n
+    if n == 2:
+        th = np.pi * np.arange(pairs) / pairs
+        v = np.stack([np.cos(th), np.sin(th)], axis=1)
+    else:
+        v = np.random.default_rng(0).normal(size=(pairs, n))
+        v[0] = 1.0
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+    return np.einsum("li,lj->lij", v, v)
+
+
+def bound_table(model: LoopModel, pairs: int = 8) -> tuple[list[FloatArray], list[FloatArray]]:
     """``(Pbar, cbar)``: per step ``k = 0..T`` arrays over the budget grid (module notes).
 
-    ``Pbar[k]`` has shape ``(*R, n, n)``, ``cbar[k]`` shape ``(*R,)``, ``R_g`` one more than the
-    largest budget index of group ``g``.
+    ``Pbar[k]`` has shape ``(*R, L, n, n)`` and ``cbar[k]`` shape ``(*R, L)`` (``R_g`` one
+    more than the largest budget index of group ``g``, ``L = pairs``): the bound is the
+    largest of the ``L`` affine functions.  Each step makes ``C L`` candidates (a choice and a
+    pair of the next step); candidate ``i`` joins the cluster of the probe direction ``l``
+    (:func:`probes`, scaled by the nominal second moment's trace) where it comes closest to
+    the best candidate, and a cluster keeps a common upper bound of its members (its best
+    member at the probe, raised by the positive part of every other member's excess).  Every
+    candidate is below its cluster's pair, so the bound is valid for any assignment; with one
+    pair per step and budget it is the pairwise bound of the module notes.
     """
     T, n = model.steps, model.A.shape[0]
     g = model.cost.shape[1]
@@ -183,26 +216,50 @@ def bound_table(model: LoopModel) -> tuple[list[FloatArray], list[FloatArray]]:
         rmax = np.minimum(model.count * (-(-T // model.window)), model.cap * T)
     rmax = np.minimum(rmax, model.cap * T)
     shape = tuple(int(r) + 1 for r in rmax)
-    P = np.zeros((*shape, n, n))
-    c = np.zeros(shape)
+    D = probes(model, pairs)
+    L = D.shape[0]
+    # the nominal trajectory's scale at each step (the probes are scaled to it)
+    scale, S = [], model.S0
+    for _ in range(T + 1):
+        scale.append(max(float(np.trace(S)), 1e-300))
+        S, _st = model.forward(S, 0)
+    P = np.zeros((*shape, L, n, n))
+    c = np.zeros((*shape, L))
     Ps, cs = [P], [c]
-    trace_w = lambda M: np.einsum("...ij,ji->...", M, model.Sw)  # noqa: E731
     grid = np.indices(shape)  # (g, *shape)
-    for _k in range(T):
+    C = model.choices.shape[0]
+    for k in range(T - 1, -1, -1):
         Pn, cn = Ps[0], cs[0]
-        newP = model.adjoint(Pn, 0)
-        newc = cn + trace_w(Pn)
-        for ci in range(1, model.choices.shape[0]):
+        cw = cn + np.einsum("...ij,ji->...", Pn, model.Sw)
+        candP: list[FloatArray] = []
+        candc: list[FloatArray] = []
+        for ci in range(C):
             cost = model.cost[ci]
             valid = np.all(grid >= cost.reshape((g,) + (1,) * g), axis=0)
-            if not valid.any():
-                continue
             src = tuple(np.clip(grid[i] - cost[i], 0, None) for i in range(g))
-            candP = model.adjoint(Pn[src], ci)
-            candc = cn[src] + trace_w(Pn[src])
-            D = np.where(valid[..., None, None], candP - newP, 0.0)
-            newP = newP + _positive_part(0.5 * (D + np.swapaxes(D, -1, -2)))
-            newc = np.where(valid, np.maximum(newc, candc), newc)
+            Pc = model.adjoint(Pn[src], ci)
+            cc = cw[src]
+            if ci:  # an unaffordable choice: a copy of no jamming (duplicates are harmless)
+                Pc = np.where(valid[..., None, None, None], Pc, candP[0])
+                cc = np.where(valid[..., None], cc, candc[0])
+            candP.append(Pc)
+            candc.append(cc)
+        Pcand = np.concatenate(candP, axis=-3)  # (*R, C L, n, n)
+        ccand = np.concatenate(candc, axis=-1)  # (*R, C L)
+        Dk = D * scale[k]
+        val = np.einsum("...aij,lji->...al", Pcand, Dk) + ccand[..., None]  # (*R, CL, L)
+        best = val.max(axis=-2, keepdims=True)
+        assign = np.argmax(val - best, axis=-1)  # (*R, CL)
+        champ = np.argmax(val, axis=-2)  # (*R, L)
+        newP = np.take_along_axis(Pcand, champ[..., None, None], axis=-3)  # (*R, L, n, n)
+        newc = np.take_along_axis(ccand, champ, axis=-1)  # (*R, L)
+        for i in range(Pcand.shape[-3]):
+            mask = (assign[..., i][..., None] == np.arange(L)) & (champ != i)  # (*R, L)
+            if not mask.any():
+                continue
+            Diff = np.where(mask[..., None, None], Pcand[..., i:i + 1, :, :] - newP, 0.0)
+            newP = newP + _positive_part(0.5 * (Diff + np.swapaxes(Diff, -1, -2)))
+            newc = np.where(mask, np.maximum(newc, ccand[..., i:i + 1]), newc)
         Ps.insert(0, newP)
         cs.insert(0, newc)
     return Ps, cs
@@ -235,7 +292,7 @@ class SearchResult:
 def _feasible_blocks(model: LoopModel) -> list[tuple[int, int, int]]:
     """``(choice, start, length)`` of every single consecutive block the budget admits."""
     T, n, w = model.steps, model.count, model.window
-    out = []
+    out: list[tuple[int, int, int]] = []
     for ci in range(1, model.choices.shape[0]):
         per = int(model.cost[ci].max())
         # at most n in any w consecutive steps: a block of L steps spends per * min(L, w)
@@ -308,6 +365,8 @@ def branch_and_bound(
     time_limit: float | None,
     incumbent: tuple[float, IntArray] | None = None,
     prefix_ok: Callable[[IntArray], bool] | None = None,
+    pairs: int = 8,
+    memory: int = 32,
 ) -> SearchResult:
     """The certified worst schedule (module notes).
 
@@ -325,9 +384,13 @@ def branch_and_bound(
     prefix_ok : callable, optional
         ``prefix_ok(choices[:k+1])`` is False when the prefix is infeasible whatever follows
         (the monitor's alarm budget); leaves are checked with the full schedule.
+    pairs : int, optional
+        Affine pieces of the bound per step and budget (:func:`bound_table`).
+    memory : int, optional
+        Nodes remembered per step and budget state for the dominance test (module notes).
     """
     t0 = time.perf_counter()
-    Pbar, cbar = bound_table(model)
+    Pbar, cbar = bound_table(model, pairs)
     t_bound = time.perf_counter() - t0
     T, g = model.steps, model.cost.shape[1]
     w, n = model.window, model.count
@@ -342,15 +405,34 @@ def branch_and_bound(
 
     def bound_at(k: int, S: FloatArray, used: IntArray) -> float:
         r = tuple(int(v) for v in model.remaining(k, used))
-        return float(np.sum(Pbar[k][r] * S)) + float(cbar[k][r])
+        return float(np.max(np.einsum("lij,ji->l", Pbar[k][r], S) + cbar[k][r]))
 
     root = bound_at(0, model.S0, np.zeros(g, int))
 
     def slack(value: float) -> float:
         return tol * max(1.0, abs(value))
 
+    seen: dict[tuple[int, ...], list[tuple[FloatArray, float]]] = {}
+
+    def dominated(k: int, S: FloatArray, acc: float, used: IntArray) -> bool:
+        """Whether a node met before at this step and budget state dominates this one."""
+        if prefix_ok is not None or k == 0:
+            return False
+        state = used if w >= T else spent[max(0, k - w + 1):k].ravel()
+        key = (k, *(int(v) for v in state))
+        bucket = seen.setdefault(key, [])
+        for S2, a2 in bucket:
+            if a2 >= acc and float(np.linalg.eigvalsh(S2 - S)[0]) >= 0.0:
+                return True
+        bucket.append((S, acc))
+        if len(bucket) > memory:
+            bucket.pop(0)
+        return False
+
     def dive(k: int, S: FloatArray, acc: float, used: IntArray) -> None:
         nonlocal best_val, best_sched, open_max, nodes
+        if dominated(k, S, acc, used):
+            return
         nodes += 1
         if nodes > max_nodes or (deadline is not None and time.perf_counter() > deadline):
             raise _Stop
