@@ -1,8 +1,8 @@
 """``uv run python -m benchmarks [--quick] [--only GROUP ...] [--family CH-PROTO ...] [--out DIR]``.
 
 Runs the benchmarks (all, or the groups named by ``--only``: solver, families, receding,
-import, monte_carlo, sweep), prints them and writes each table to ``DIR/<name>.csv`` (default
-``benchmarks/results``), with ``DIR/meta.json`` holding ``date``, ``machine``, ``python``,
+import, monte_carlo, sweep, jamming), prints them and writes each table to ``DIR/<name>.csv``
+(default ``benchmarks/results``), with ``DIR/meta.json`` holding ``date``, ``machine``, ``python``,
 ``command`` and ``tables`` (the tables that command wrote; with ``--only`` the other CSVs are
 from the run recorded in ``other_tables``), so the docs can render the last committed run.
 ``--family independent-tcp`` (repeatable) limits the solver benchmark's paper instances.

@@ -17,6 +17,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
     "import": ("import",),
     "monte_carlo": ("monte_carlo",),
     "sweep": ("sweep",),
+    "jamming": ("jamming",),
 }
 
 
@@ -47,7 +48,9 @@ def run_benchmarks(
         (vectorised vs per-realisation loop; exact moments vs Monte Carlo) and ``sweep``
         (points per second with 1 and 2 workers), ``families`` and ``families_summary``
         (issue 22's instance families, :mod:`benchmarks.bench_families`, one row per instance
-        and min / median / geomean per family); only those of the groups run.
+        and min / median / geomean per family), ``jamming`` (the budgeted jammer, T = 50,
+        n = 1..25 on the embedded system, against Gurobi's lifted MILP,
+        :mod:`benchmarks.bench_jamming`); only those of the groups run.
     """
     groups = tuple(GROUPS) if only is None else tuple(only)
     unknown = [g for g in groups if g not in GROUPS]
@@ -94,4 +97,9 @@ def run_benchmarks(
         from .bench_sweep import bench_sweep
 
         tables["sweep"] = bench_sweep(points=100 if quick else 1000, verbose=False)
+    if "jamming" in groups:
+        from .bench_jamming import bench_jamming
+
+        tables["jamming"] = bench_jamming(counts=(1, 5, 25) if quick else tuple(range(1, 26)),
+                                          time_limit=5.0 if quick else 20.0)
     return tables

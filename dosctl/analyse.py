@@ -1,4 +1,4 @@
-"""``dosctl analyse``: gates, IID and non-stationary attack tables for a user's own system."""
+"""``dosctl analyse``: gates, IID, non-stationary (and jamming) attack tables of a system."""
 
 from __future__ import annotations
 
@@ -11,8 +11,10 @@ import pandas as pd
 
 from ._validate import as_vector
 from .attacks.iid import iid_attack
+from .attacks.jamming import jamming_schedule
 from .attacks.nonstationary import nonstationary_attack
 from .errors import DosctlWarning
+from .infra.attack_spec import JammingSpec
 from .infra.config import SystemConfig, load_system
 from .loop.moments import critical_delivery, spectral_radius
 from .model.protocols import Protocol
@@ -21,7 +23,8 @@ __all__ = ["analyse_system"]
 
 
 def analyse_system(
-    path: str | Path | SystemConfig | None = None, x: Any = None
+    path: str | Path | SystemConfig | None = None, x: Any = None,
+    jamming: JammingSpec | None = None,
 ) -> dict[str, pd.DataFrame]:
     """Analyse every channel of a config file, both protocols.
 
@@ -33,6 +36,9 @@ def analyse_system(
     x : array_like (n,), optional
         State at which attacks are computed; default: the file's ``x_mean``. The optimal
         attacks depend on the direction of ``x`` only.
+    jamming : JammingSpec, optional
+        The budgeted jammer to analyse (:mod:`dosctl.infra.attack_spec`); default the file's
+        ``[jamming]`` table, if any.
 
     Returns
     -------
@@ -47,6 +53,9 @@ def analyse_system(
         (:meth:`~dosctl.MPCDesign.exact_expected_cost`) of the same attack.  The two agree for
         UDP-like on independent channels; the TCP-like model drops a variance term, and on a
         shared channel the model ignores the correlation of inputs gated by one draw.
+        ``jamming`` (with a jamming spec): the certified worst schedule of the budgeted jammer
+        (:func:`dosctl.jamming_schedule`) over the file's ``[simulation] steps`` from ``x``
+        (a known state): the exact closed-loop costs nominal and jammed, the jammed steps.
 
     Warns
     -----
@@ -56,7 +65,8 @@ def analyse_system(
         each channel analysed at the state x = 0, where no attack changes the cost.
     """
     cfg = path if isinstance(path, SystemConfig) else load_system(path)
-    gates, attacks = [], []
+    spec = cfg.jamming if jamming is None else jamming
+    gates, attacks, jams = [], [], []
     for channel, design in cfg.designs.items():
         plant = design.plant
         region = cfg.region(channel)
@@ -124,4 +134,22 @@ def analyse_system(
                 "gap": float(ns.gap),
                 "memory gain": ns.expected_cost - iid.expected_cost,
             })
-    return {"gates": pd.DataFrame(gates), "attacks": pd.DataFrame(attacks)}
+            if spec is not None:
+                jam = jamming_schedule(design, protocol, spec.count, cfg.steps, x0=xs,
+                                       per_input=spec.per_input, window=spec.window)
+                jams.append({
+                    "channel": channel,
+                    "protocol": str(protocol),
+                    "spec": spec.label,
+                    "steps": cfg.steps,
+                    "nominal cost": jam.nominal_cost,
+                    "jammed cost": jam.expected_cost,
+                    "jammed transmissions": int(jam.expected_jammed),
+                    "jammed steps": jam.jammed_steps.tolist(),
+                    "certified": bool(jam.certified),
+                    "gap": float(jam.gap),
+                })
+    out = {"gates": pd.DataFrame(gates), "attacks": pd.DataFrame(attacks)}
+    if spec is not None:
+        out["jamming"] = pd.DataFrame(jams)
+    return out

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .errors import DosctlError, InputError
+from .infra.attack_spec import JammingSpec
 
 __all__ = ["build_parser", "main"]
 
@@ -76,10 +77,16 @@ def _state(text: str) -> list[float]:
     return values
 
 
-def _attack(text: str) -> str | float | tuple[float, ...]:
-    """An argparse type for ``--attack``: a name, a delivery probability, or one per input."""
+def _attack(text: str) -> str | float | tuple[float, ...] | JammingSpec:
+    """An argparse type for ``--attack``: a name, a delivery, or the budgeted jammer.
+
+    A name, a delivery probability, one per input, or ``jamming`` (the file's ``[jamming]``)
+    / ``jamming(count=N, ...)``.
+    """
     if text in _ATTACKS:
         return text
+    if text.strip().startswith("jamming"):
+        return _jamming_attack(text)
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -89,6 +96,30 @@ def _attack(text: str) -> str | float | tuple[float, ...]:
         ) from None
     checked = tuple(_probability("--attack", v) for v in values)
     return checked[0] if len(checked) == 1 else checked
+
+
+def _jamming_attack(text: str) -> str | JammingSpec:
+    """``--attack jamming[(...)]`` parsed by :func:`dosctl.infra.attack_spec.parse_jamming`."""
+    from .infra.attack_spec import parse_jamming
+
+    try:
+        spec = parse_jamming(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return "jamming" if spec is None else spec
+
+
+def _jamming_spec(attack: str | JammingSpec, cfg: Any) -> JammingSpec:
+    """The spec of ``--attack``: given, or the config file's ``[jamming]`` table."""
+    if isinstance(attack, JammingSpec):
+        return attack
+    if cfg.jamming is None:
+        raise InputError(
+            f"--attack jamming uses the config file's [jamming] table; {cfg.path} has none "
+            "(add one, or give --attack 'jamming(count=N)')"
+        )
+    spec: JammingSpec = cfg.jamming
+    return spec
 
 
 def _probability(flag: str, value: float) -> float:
@@ -175,9 +206,10 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
                     f"--state must have n = {plant.n} numbers (one per state of channel "
                     f"{channel!r}); found {len(args.state)}"
                 )
+    spec = None if args.attack is None else _jamming_spec(args.attack, cfg)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        tables = analyse_system(cfg, args.state)
+        tables = analyse_system(cfg, args.state, spec)
     found = [str(w.message) for w in caught]
     for text in found:
         print(f"dosctl analyse: warning: {text}", file=sys.stderr)
@@ -223,14 +255,27 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     realizations = cfg.realizations if args.realizations is None else args.realizations
     seed = cfg.seed if args.seed is None else args.seed
     monitor, note = _simulate_monitor(args, region, steps, seed)
+    run_attack, jam = args.attack, None
+    if isinstance(args.attack, JammingSpec) or args.attack == "jamming":
+        from .attacks.jamming import jamming_schedule
+
+        spec = _jamming_spec(args.attack, cfg)
+        jam = jamming_schedule(design, args.protocol, spec.count, steps,
+                               per_input=spec.per_input, window=spec.window)
+        run_attack = jam
     sim = simulate(
-        design, args.protocol, args.attack, steps=steps, realizations=realizations, seed=seed,
+        design, args.protocol, run_attack, steps=steps, realizations=realizations, seed=seed,
         region=region, monitor=monitor,
     )
     lo, hi = sim.terminal_cost_ci(0.99)
     means = args.attack if isinstance(args.attack, tuple) else (args.attack,)
-    attack = args.attack if isinstance(args.attack, str) else "delivery " + ", ".join(
-        f"{v:g}" for v in means)
+    if jam is not None:
+        attack = (f"{spec.label}: jammed steps {jam.jammed_steps.tolist()}, exact cost "
+                  f"{jam.expected_cost:.4f} ({'certified' if jam.certified else 'not certified'}"
+                  f" worst schedule)")
+    else:
+        attack = args.attack if isinstance(args.attack, str) else "delivery " + ", ".join(
+            f"{v:g}" for v in means)
     print(f"channel {args.channel}{chosen}, protocol {sim.protocol}, attack {attack}")
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
@@ -563,6 +608,11 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--state", type=_state, default=None,
                      help="state x at which the attacks are computed, as 'x1,x2,...' "
                      "(default: the config file's x_mean)")
+    ana.add_argument("--attack", type=_jamming_attack, default=None,
+                     help="also the budgeted jammer's certified worst schedule over the file's "
+                     "[simulation] steps: jamming (the file's [jamming] table) or "
+                     "'jamming(count=N, window=W, per_input=true)' (default: the file's "
+                     "[jamming] table, if any)")
     ana.add_argument("--json", action="store_true", help="print JSON for scripts")
     ana.set_defaults(func=_cmd_analyse)
 
@@ -580,7 +630,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--attack", type=_attack, default="nominal",
                      help="nominal, iid, nonstationary, a fixed delivery probability in "
                      "[0, 1], or one per input, comma-separated, for independent channels "
-                     "(e.g. 0.6,0.0) (default: %(default)s)")
+                     "(e.g. 0.6,0.0), or the budgeted jammer's certified worst schedule: "
+                     "jamming (the file's [jamming] table) or 'jamming(count=N, window=W, "
+                     "per_input=true)' (default: %(default)s)")
     sim.add_argument("--steps", type=_integer("--steps", 1), default=None,
                      help="run length in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")

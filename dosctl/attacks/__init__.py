@@ -40,6 +40,7 @@ __all__ = [
     "IIDAttack",
     "IIDPolicy",
     "JammingAttack",
+    "JammingBudget",
     "NonStationaryAttack",
     "NonStationaryPolicy",
     "RegionConstraint",
@@ -49,6 +50,7 @@ __all__ = [
     "detection_tradeoff",
     "iid_attack",
     "jamming_attack",
+    "jamming_schedule",
     "nonstationary_attack",
     "solve",
 ]

@@ -1,8 +1,9 @@
 """Config files (TOML): the schema, a strict loader and a commented template.
 
 A config file holds one plant (``[plant]``), one MPC design (``[design]``), one or more
-channel entries (``[channels.NAME]``), simulation settings (``[simulation]``) and free
-text (``[reasons]``).  :func:`schema_rows` lists every table and key with its type, whether it
+channel entries (``[channels.NAME]``), simulation settings (``[simulation]``), optionally the
+budgeted jammer's spec (``[jamming]``, :mod:`dosctl.infra.attack_spec`) and free text
+(``[reasons]``).  :func:`schema_rows` lists every table and key with its type, whether it
 is required, its default and a description; :func:`template` (``dosctl template``) prints a
 commented file that loads as it is.  :func:`load_system` is strict: an unknown or misspelt key
 or table is an error that suggests the closest valid name, and every value must have its
@@ -32,6 +33,7 @@ from .._validate import FloatArray
 from ..errors import ConfigError, DosctlError
 from ..model.design import MPCDesign
 from ..model.plant import NetworkedPlant
+from .attack_spec import JammingSpec
 
 __all__ = [
     "SystemConfig",
@@ -122,12 +124,24 @@ _SCHEMA: tuple[_Key, ...] = (
          "Seed of the random generator (an integer >= 0); the same seed gives the same "
          "numbers.",
          example=0, minimum=0),
+    _Key("jamming", "count", "int", True, None,
+         "The budgeted jammer's spec (optional table): at most count jammed transmissions "
+         "per run (or per window), an integer >= 0; dosctl simulate --attack jamming and "
+         "dosctl analyse use it.",
+         example=5, minimum=0),
+    _Key("jamming", "window", "int", False, "the whole run",
+         "A duty cycle: at most count jammed in any window consecutive steps, an integer >= 1.",
+         example=10, minimum=1),
+    _Key("jamming", "per_input", "bool", False, False,
+         "Count each input's jammed transmissions (independent channels) instead of their "
+         "total.",
+         example=False),
     _Key("reasons", "NAME", "str", False, None,
          "Free text: one line of justification per chosen parameter (any key names).",
          example="why this value was chosen"),
 )
 
-_TABLES = ("plant", "design", "channels", "simulation", "reasons")
+_TABLES = ("plant", "design", "channels", "simulation", "jamming", "reasons")
 _TOP_KEYS = ("name",)
 _REQUIRED_TABLES = ("plant", "design", "channels")
 _CHANNEL_TABLE = "channels.NAME"
@@ -225,6 +239,11 @@ def template() -> str:
     for k in _keys_of("simulation").values():
         lines += [_comment(k), f"{k.key} = {_toml_value(k.example)}"]
     lines.append("")
+    lines += ["# [jamming] (optional): the budgeted jammer of dosctl simulate --attack jamming "
+              "and dosctl analyse;", "# uncomment to use it.", "# [jamming]"]
+    for k in _keys_of("jamming").values():
+        lines += [_comment(k), f"# {k.key} = {_toml_value(k.example)}"]
+    lines.append("")
     reasons = next(k for k in _SCHEMA if k.table == "reasons")
     lines += ["[reasons]", f"# any key ({reasons.type}, optional): {reasons.description}",
               f"horizon = {_toml_value(reasons.example)}", ""]
@@ -265,6 +284,9 @@ class SystemConfig:
         Simulation settings.
     reasons : dict
         One line of justification per chosen parameter.
+    jamming : JammingSpec or None
+        The budgeted jammer's spec of the optional ``[jamming]`` table
+        (:mod:`dosctl.infra.attack_spec`).
     """
 
     name: str
@@ -276,6 +298,7 @@ class SystemConfig:
     realizations: int
     seed: int
     reasons: dict[str, str] = field(default_factory=dict)
+    jamming: JammingSpec | None = None
 
     @property
     def channels(self) -> list[str]:
@@ -384,6 +407,10 @@ class _Reader:
             if k.minimum is not None and (x <= k.minimum if k.exclusive else x < k.minimum):
                 raise self.error(f"{where} must be {expected}; found {value!r}")
             return x
+        if t == "bool":
+            if not isinstance(value, bool):
+                raise self.error(f"{where} must be true or false; found {_found(value)}")
+            return value
         if t == "str":
             if not isinstance(value, str):
                 raise self.error(f"{where} must be a string; found {_found(value)}")
@@ -527,6 +554,7 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
     plant_t = r.read("plant", tables["plant"])
     design_t = r.read("design", tables["design"])
     sim = r.read("simulation", tables["simulation"])
+    jam_t = r.read("jamming", tables["jamming"]) if "jamming" in doc else None
     reasons: dict[str, str] = {}
     for key, text in tables["reasons"].items():
         if not isinstance(text, str):
@@ -609,4 +637,7 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
         realizations=sim.get("realizations", _keys_of("simulation")["realizations"].default),
         seed=sim.get("seed", _keys_of("simulation")["seed"].default),
         reasons=reasons,
+        jamming=None if jam_t is None else JammingSpec(
+            count=jam_t["count"], window=jam_t.get("window"),
+            per_input=jam_t.get("per_input", False)),
     )
