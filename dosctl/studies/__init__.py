@@ -18,6 +18,9 @@ function, its default grid and its summary):
 * :mod:`~dosctl.studies.defender` — (e) the defender's frontier: monitors calibrated to a common
   false-alarm rate, the worst attack against each under an alarm budget, the recommended
   monitor, :data:`defender_study`;
+* :mod:`~dosctl.studies.jamming` — (f) the energy-limited jammer: its certified worst schedule
+  against its budget, whether one consecutive block is optimal, and the paper's IID attacker
+  at the same expected number of lost packets, :data:`jamming_study`;
 * the one seeded random-plant generator is :mod:`dosctl.model.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
@@ -65,6 +68,13 @@ from .fit import (
     open_loop_schedule,
     receding_check,
     summarise_fit,
+)
+from .jamming import (
+    iid_equivalent_count,
+    jamming_grid,
+    jamming_point,
+    jamming_study,
+    summarise_jamming,
 )
 from .memory import (
     MEMORY_PAYS_RTOL,
@@ -118,6 +128,10 @@ __all__ = [
     "fit_point",
     "fit_residuals",
     "fit_study",
+    "iid_equivalent_count",
+    "jamming_grid",
+    "jamming_point",
+    "jamming_study",
     "fitted_costs",
     "frontier_summary",
     "frontier_table",
@@ -143,6 +157,7 @@ __all__ = [
     "regime_study",
     "run_study",
     "summarise_fit",
+    "summarise_jamming",
     "summarise_memory_gain",
     "summarise_random_plants",
     "summarise_regimes",
