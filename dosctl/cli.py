@@ -209,7 +209,8 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     spec = None if args.attack is None else _jamming_spec(args.attack, cfg)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        tables = analyse_system(cfg, args.state, spec)
+        tables = (analyse_system(cfg, args.state) if spec is None
+                  else analyse_system(cfg, args.state, jamming=spec))
     found = [str(w.message) for w in caught]
     for text in found:
         print(f"dosctl analyse: warning: {text}", file=sys.stderr)

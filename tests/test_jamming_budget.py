@@ -167,6 +167,34 @@ def test_no_budget_is_the_nominal_cost(channel: str, protocol: str) -> None:
     assert res.expected_jammed == 0.0
 
 
+def test_a_given_state_and_covariance_reach_the_nominal_cost() -> None:
+    d = draw_design(np.random.default_rng(2), 2, 2, 3, shared=False, x_cov=True)
+    x0, cov = np.array([0.5, -1.0]), 0.2 * np.eye(2)
+    for kwargs in ({}, {"x0": x0}, {"x0": x0, "x_cov": cov}):
+        res = dosctl.jamming_schedule(d, "udp", 0, 10, **kwargs)
+        ref = dosctl.expected_closed_loop_cost(d, "udp", None, steps=10, **kwargs).terminal_cost
+        assert res.nominal_cost == pytest.approx(ref, rel=1e-12)
+        assert res.expected_cost == pytest.approx(ref, rel=1e-12)
+    res = dosctl.jamming_schedule(d, "tcp", 2, 6, x0=x0, x_cov=cov)
+    best = max(
+        dosctl.expected_closed_loop_cost(d, "tcp", t, steps=6, x0=x0, x_cov=cov).terminal_cost
+        for t in _all_tables(d, 6, 2))
+    assert res.expected_cost == pytest.approx(best, rel=1e-9)
+
+
+def _all_tables(design: MPCDesign, T: int, n: int) -> list[np.ndarray]:
+    base = _nominal_table(design, T)
+    cells = [(k, i) for k in range(T) for i in range(design.plant.m)]
+    out = []
+    for size in range(n + 1):
+        for J in itertools.combinations(cells, size):
+            t = base.copy()
+            for k, i in J:
+                t[k, i] = 0.0
+            out.append(t)
+    return out
+
+
 @pytest.mark.parametrize("protocol", PROTOCOLS)
 def test_n_equal_to_T_on_the_paper_system_is_all_dropped_but_the_last(protocol: str) -> None:
     """n = T: the worst schedule delivers only the last input (its cost psi u^2 counts, its

@@ -158,8 +158,9 @@ def jamming_grid(
     steps: int = 50,
 ) -> Grid:
     """The default grid: the paper's channels, both protocols, ``n`` up to 25 of 50 steps."""
-    return {"system": list(systems), "protocol": list(protocols), "count": list(counts),
-            "steps": [steps]}
+    grid: dict[str, list[Any]] = {"system": list(systems), "protocol": list(protocols),
+                                  "count": list(counts), "steps": [steps]}
+    return grid
 
 
 def summarise_jamming(df: pd.DataFrame) -> pd.DataFrame:

@@ -159,7 +159,8 @@ def _result(problem: AttackProblem, model: LoopModel, res: SearchResult, family:
     jam = model.choices[sched].astype(float)
     cost = expected_closed_loop_cost(d, p, delivery, x0=problem.x0, x_cov=problem.x_cov,
                                      steps=T).terminal_cost
-    nominal = expected_closed_loop_cost(d, p, None, x_cov=problem.x_cov, steps=T).terminal_cost
+    nominal = expected_closed_loop_cost(d, p, None, x0=problem.x0, x_cov=problem.x_cov,
+                                        steps=T).terminal_cost
     if certify and math.isfinite(res.upper_bound):
         upper = max(res.upper_bound + 1e-12 * max(1.0, abs(res.upper_bound)), cost)
         gap = upper - cost
@@ -203,9 +204,10 @@ def _blocks(model: LoopModel, alarm: _Alarm | None) -> SearchResult:
     if not math.isfinite(res.value):
         assert alarm is not None
         raise InputError(
-            f"probability {alarm.budget!r}: no schedule meets the alarm budget, not even "
-            f"no jamming (false-alarm probability {alarm.probability(res.schedule):.6g} over "
-            f"steps={model.steps}); expected a budget at least that"
+            f"probability {alarm.budget!r}: no schedule meets the alarm budget, neither no "
+            f"jamming (false-alarm probability {alarm.probability(res.schedule):.6g} over "
+            f"steps={model.steps}) nor any single block; expected a budget at least the "
+            "false-alarm probability"
         )
     return res
 

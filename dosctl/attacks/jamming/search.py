@@ -167,8 +167,8 @@ class LoopModel:
         R = self.steps - k
         if self.window >= self.steps:
             return np.asarray(self.count - used, dtype=int)
-        blocks = -(-R // self.window)
-        return np.minimum(self.count * blocks, self.cap * R) + 0 * used
+        blocks = -(-R // self.window)  # the history does not enter this bound
+        return np.asarray(np.minimum(self.count * blocks, self.cap * R), dtype=int)
 
 
 def _positive_part(D: FloatArray) -> FloatArray:
