@@ -1,11 +1,11 @@
 """``uv run python -m benchmarks [--quick] [--only GROUP ...] [--family CH-PROTO ...] [--out DIR]``.
 
 Runs the benchmarks (all, or the groups named by ``--only``: solver, families, receding,
-import, monte_carlo, sweep), prints them and writes each table to ``DIR/<name>.csv`` (default
-``benchmarks/results``), with ``DIR/meta.json`` holding ``date``, ``machine``, ``python``,
-``command`` and ``tables`` (the tables that command wrote), and ``runs``: for every table the
-run that wrote it last (``--only`` keeps the others' records; a table without one is from the
-run recorded in ``other_tables``), so the docs can render the run behind each table.
+import, monte_carlo, sweep, jamming), prints them and writes each table to ``DIR/<name>.csv``
+(default ``benchmarks/results``), with ``DIR/meta.json`` holding ``date``, ``machine``,
+``python``, ``command`` and ``tables`` (the tables that command wrote), and ``runs``: for every
+table the run that wrote it last (``--only`` keeps the others' records; a table without one is
+from the run recorded in ``other_tables``), so the docs can render the run behind each table.
 ``--family independent-tcp`` (repeatable) limits the solver benchmark's paper instances.
 ``meta.json`` also records the 1-minute load average at the start and the end of the run (the
 other work on the machine, which the interleaved timings share but which still moves them).

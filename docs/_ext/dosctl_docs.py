@@ -314,14 +314,21 @@ def benchmarks_page(out: Path, root: Path) -> None:
         _write(out / "benchmarks.md",
                "No benchmark run is committed (`benchmarks/results/` holds no CSV).\n")
         return
+    from tools.readme import _run_of
+
     lines = []
+    meta = None
     if meta_file.is_file():
         meta = json.loads(meta_file.read_text(encoding="utf-8"))
-        lines += ["The committed run:", "", _html_table(pd.DataFrame([meta])), ""]
+        last = {k: v for k, v in meta.items() if k != "runs"}
+        lines += ["The last committed run:", "", _html_table(pd.DataFrame([last])), ""]
     else:
         lines += ["The committed run has no `meta.json`: its date and machine are unknown.", ""]
     for f in csvs:
-        lines += [f"### `{f.name}`", "", _html_table(pd.read_csv(f)), ""]
+        lines += [f"### `{f.name}`", ""]
+        if meta is not None:
+            lines += [f"Run of {_run_of(meta, f.stem)}.", ""]
+        lines += [_html_table(pd.read_csv(f)), ""]
     _write(out / "benchmarks.md", "\n".join(lines))
 
 
