@@ -218,7 +218,7 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
         warnings.simplefilter("always")
         # a bar on a terminal, else a line per channel entry and protocol (not under --json:
         # its stdout is the document, its stderr the warnings)
-        tables = analyse_system(cfg, args.state, spec, progress=None,
+        tables = analyse_system(cfg, args.state, jamming=spec, progress=None,
                                 log=None if args.json else _say)
     found = [str(w.message) for w in caught]
     for text in found:
