@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from .._validate import FloatArray
 from ..boxqp import maximize_box_qp
-from ..boxqp.envelope import _Pairs, _scatter
+from ..boxqp.envelope import _envelope_terms, _Pairs, _scatter
 from ..boxqp.lagrangian import _complementary, _phi
 from ..boxqp.repair import _repair_multipliers
 from ..model.design import MPCDesign
@@ -207,16 +207,7 @@ def _block_pairs(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_], lw: Fl
     iu = (iu0[None] + off).ravel()
     ju = (ju0[None] + off).ravel()
     lwf, upf = lw.ravel(), up.ravel()
-    li, ui, lj, uj = lwf[iu], upf[iu], lwf[ju], upf[ju]
-    pos = b > 0.0
-    # b > 0: E1 = b(u_j z_i + l_i z_j - l_i u_j), E2 = b(l_j z_i + u_i z_j - u_i l_j)
-    # b < 0: E1 = b(l_j z_i + l_i z_j - l_i l_j), E2 = b(u_j z_i + u_i z_j - u_i u_j)
-    a1i = b * np.where(pos, uj, lj)
-    a1j = b * li
-    b1 = -b * li * np.where(pos, uj, lj)
-    a2i = b * np.where(pos, lj, uj)
-    a2j = b * ui
-    b2 = -b * ui * np.where(pos, lj, uj)
+    a1i, a1j, b1, a2i, a2j, b2 = _envelope_terms(b, lwf[iu], upf[iu], lwf[ju], upf[ju])
     n = R * v
     d = np.where(vertex, 0.0, np.minimum(np.einsum("rii->ri", Q), 0.0)).ravel()
     rho = q.ravel() + _scatter(iu, ju, a2i, a2j, n)

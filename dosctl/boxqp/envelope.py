@@ -48,16 +48,13 @@ class _Pairs:
     mag: float
 
 
-def _pairs(
-    Q: FloatArray, q: FloatArray, lw: FloatArray, up: FloatArray, vertex: BoolArray
-) -> _Pairs:
-    """The envelope data of ``z'Qz + q'z`` (vertex form) on ``[lw, up]``."""
-    n = q.shape[0]
-    iu, ju = np.triu_indices(n, 1)
-    b = 2.0 * Q[iu, ju]
-    keep = b != 0.0
-    iu, ju, b = iu[keep], ju[keep], b[keep]
-    li, ui, lj, uj = lw[iu], up[iu], lw[ju], up[ju]
+def _envelope_terms(
+    b: FloatArray, li: FloatArray, ui: FloatArray, lj: FloatArray, uj: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The two McCormick over-estimators ``E1, E2`` of each term ``b z_i z_j`` on its box.
+
+    Returns ``(a1i, a1j, b1, a2i, a2j, b2)`` with ``E_k = a_ki z_i + a_kj z_j + b_k``.
+    """
     pos = b > 0.0
     # b > 0: E1 = b(u_j z_i + l_i z_j - l_i u_j), E2 = b(l_j z_i + u_i z_j - u_i l_j)
     # b < 0: E1 = b(l_j z_i + l_i z_j - l_i l_j), E2 = b(u_j z_i + u_i z_j - u_i u_j)
@@ -67,6 +64,19 @@ def _pairs(
     a2i = b * np.where(pos, lj, uj)
     a2j = b * ui
     b2 = -b * ui * np.where(pos, lj, uj)
+    return a1i, a1j, b1, a2i, a2j, b2
+
+
+def _pairs(
+    Q: FloatArray, q: FloatArray, lw: FloatArray, up: FloatArray, vertex: BoolArray
+) -> _Pairs:
+    """The envelope data of ``z'Qz + q'z`` (vertex form) on ``[lw, up]``."""
+    n = q.shape[0]
+    iu, ju = np.triu_indices(n, 1)
+    b = 2.0 * Q[iu, ju]
+    keep = b != 0.0
+    iu, ju, b = iu[keep], ju[keep], b[keep]
+    a1i, a1j, b1, a2i, a2j, b2 = _envelope_terms(b, lw[iu], up[iu], lw[ju], up[ju])
     d = np.where(vertex, 0.0, np.minimum(np.diag(Q), 0.0))
     rho = q + _scatter(iu, ju, a2i, a2j, n)
     amax = max(1.0, float(np.max(np.abs(np.r_[lw, up])))) if n else 1.0
