@@ -50,15 +50,20 @@ import numpy as np
 
 from .._validate import (
     FloatArray,
-    as_float,
-    as_int,
 )
 from ..boxqp import BoxQPResult, maximize_box_qp, maximize_polytope_qp
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol
 from ..monitors.detection import DetectionRegion
 from .budget.refine import quad_max_on
-from .problem import READINGS, AttackProblem, RegionConstraint, check_reading, register
+from .problem import (
+    READINGS,
+    AttackProblem,
+    RegionConstraint,
+    check_reading,
+    register,
+    solver_options,
+)
 from .readings import _step_bounds, _window_bounds, least_violation, reading_rows, step_bounds
 from .result import Attack
 
@@ -273,10 +278,7 @@ def _solve_nonstationary(
     """The ``"nonstationary"`` family of a region problem (options of the public function)."""
     con = problem.constraint
     assert isinstance(con, RegionConstraint)
-    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
-    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
-    if time_limit is not None:
-        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    tol, max_nodes, time_limit = solver_options(tol, max_nodes, time_limit)
     return _nonstationary_attack(problem.design, problem.protocol, problem.x0, con.region,
                                  tol=tol, max_nodes=max_nodes, time_limit=time_limit,
                                  constraint=con.reading, burn_in=con.burn_in)

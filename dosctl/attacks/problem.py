@@ -32,7 +32,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Self, TypeVar
 
-from .._validate import FloatArray, as_int, as_probability, as_vector, ensure_instance
+from .._validate import (
+    FloatArray,
+    as_float,
+    as_int,
+    as_probability,
+    as_vector,
+    ensure_instance,
+)
 from ..errors import InputError, RegionDimensionError
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol, as_protocol
@@ -52,6 +59,7 @@ __all__ = [
     "families",
     "register",
     "solve",
+    "solver_options",
 ]
 
 #: The readings of the detection region accepted by :class:`RegionConstraint`.
@@ -81,6 +89,15 @@ def check_reading(reading: Any, burn_in: Any, *, name: str = "constraint") -> tu
             f"unchecked); expected 0 with {name}={reading!r}, found {b}"
         )
     return reading, b
+
+
+def solver_options(tol: Any, max_nodes: Any, time_limit: Any) -> tuple[float, int, float | None]:
+    """The certified families' options: ``tol > 0``, ``max_nodes >= 1``, ``time_limit > 0``."""
+    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
+    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
+    if time_limit is not None:
+        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    return tol, max_nodes, time_limit
 
 
 def check_probability(name: str, value: Any) -> float:

@@ -45,7 +45,15 @@ from ...loop.moments import _initial_moments, expected_closed_loop_cost
 from ...model.design import MPCDesign
 from ...model.protocols import Protocol
 from ...monitors import DeliveryMonitor
-from ..problem import AttackProblem, Constraint, check_monitor, check_probability, register, solve
+from ..problem import (
+    AttackProblem,
+    Constraint,
+    check_monitor,
+    check_probability,
+    register,
+    solve,
+    solver_options,
+)
 from .result import JammingAttack
 from .search import LoopModel, SearchResult, best_blocks, branch_and_bound
 
@@ -180,14 +188,6 @@ def _result(problem: AttackProblem, model: LoopModel, res: SearchResult, family:
     )
 
 
-def _options(tol: Any, max_nodes: Any, time_limit: Any) -> tuple[float, int, float | None]:
-    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
-    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
-    if time_limit is not None:
-        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
-    return tol, max_nodes, time_limit
-
-
 def _setup(problem: AttackProblem) -> tuple[LoopModel, _Alarm | None]:
     con = problem.constraint
     assert isinstance(con, JammingBudget)
@@ -221,7 +221,7 @@ def _solve_schedule(
     time_limit: float | None = None,
 ) -> JammingAttack:
     """The ``"schedule"`` family: the certified worst schedule (branch and bound)."""
-    tol, max_nodes, time_limit = _options(tol, max_nodes, time_limit)
+    tol, max_nodes, time_limit = solver_options(tol, max_nodes, time_limit)
     with _single_thread_blas():
         model, alarm = _setup(problem)
         start = _blocks(model, alarm)

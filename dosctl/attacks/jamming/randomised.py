@@ -52,11 +52,11 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
-from ..._validate import FloatArray, as_bool, as_float, as_int
+from ..._validate import FloatArray, as_bool, as_float
 from ...boxqp import BoxQPResult, maximize_polytope_qp
 from ...model.design import MPCDesign
 from ...model.protocols import Protocol
-from ..problem import AttackProblem, Constraint, register, solve
+from ..problem import AttackProblem, Constraint, register, solve, solver_options
 from ..result import uncertified
 from .result import JammingAttack
 
@@ -160,10 +160,7 @@ def _solve(problem: AttackProblem, family: str, tol: Any, max_nodes: Any,
     """Both families: the schedule (``"nonstationary"``) or a constant (``"iid"``) jamming."""
     con = problem.constraint
     assert isinstance(con, ExpectedJamming)
-    tol = as_float("tol", tol, minimum=0.0, strict_minimum=True)
-    max_nodes = as_int("max_nodes", max_nodes, minimum=1)
-    if time_limit is not None:
-        time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    tol, max_nodes, time_limit = solver_options(tol, max_nodes, time_limit)
     d, p = problem.design, problem.protocol
     N, m = d.horizon, d.plant.m
     shared = bool(d.plant.shared_channel)
