@@ -3,7 +3,9 @@
 Property tests draw the same examples on every run (CI is deterministic).
 
 ``uv run pytest -m "not slow"`` is a developer's quick run; ``uv run pytest`` (CI) runs
-everything, notebooks included.  The slow tests are marked here, not in their files, chosen
+everything, notebooks included, in two worker processes (``-n 2 --dist loadfile`` in
+``pyproject.toml``: one file or notebook per worker, so module fixtures run once and cells
+stay in order).  The slow tests are marked here, not in their files, chosen
 from measured durations (``uv run pytest tests --durations=0``): every notebook, the files
 whose module fixtures run a whole reproduction (:data:`SLOW_FILES`), and each test that took a
 second or more (:data:`SLOW_TESTS`, node ids without parameters, so every parametrisation of
