@@ -526,12 +526,15 @@ def test_running_mean_alarms_on_a_chain_against_monte_carlo_and_the_iid_case() -
                                rtol=1e-10, atol=1e-14)
 
 
-def test_monitors_without_a_markov_programme_fall_back_to_monte_carlo() -> None:
-    from dosctl import CusumMonitor, WindowMonitor
+def test_monitors_beyond_their_exact_conditions_fall_back_to_monte_carlo() -> None:
+    from dosctl import CusumMonitor, EWMAMonitor, WindowMonitor
 
     ge = GilbertElliott(0.05, 0.2)
-    for mon in (CusumMonitor(0.8, 3.0, drift=0.2), WindowMonitor(0.8, 0.3, window=5)):
-        assert mon.exact_available(30) and not mon.exact_available(30, ge)
+    # the IID programme's conditions hold on the chain too (tests/test_gilbert_elliott_monitors)
+    for mon in (EWMAMonitor(0.8, 0.3, lam=0.3, max_states=64),
+                WindowMonitor(0.8, 0.3, window=5, max_exact_window=4),
+                CusumMonitor(0.8 + 1e-7, 3.0, drift=0.2)):
+        assert not mon.exact_available(30) and not mon.exact_available(30, ge)
         got = mon.alarm_probability(ge, 30, realizations=2000)
         assert got.method == "monte_carlo"
         with pytest.raises(InputError, match="method='exact' is not available"):
@@ -539,7 +542,7 @@ def test_monitors_without_a_markov_programme_fall_back_to_monte_carlo() -> None:
 
 
 def test_calibration_under_the_nominal_chain() -> None:
-    from dosctl import CusumMonitor, RunningMeanMonitor, calibrate
+    from dosctl import CusumMonitor, EWMAMonitor, RunningMeanMonitor, calibrate
 
     ge = GilbertElliott(0.05, 0.2)  # mean 0.8, correlation 0.75
     base = RunningMeanMonitor(0.8, 0.1, burn_in=10)
@@ -552,7 +555,9 @@ def test_calibration_under_the_nominal_chain() -> None:
         bursty.achieved, rel=1e-12)
     # the IID-calibrated monitor on the chain: its real false-alarm rate
     assert float(iid.monitor.alarm_probability(ge, 50).values[-1]) > 2 * 0.05
-    mc = calibrate(CusumMonitor(0.8, 1.0, drift=0.1), 0.05, 30, chain=ge, realizations=4000)
+    assert calibrate(CusumMonitor(0.8, 1.0, drift=0.1), 0.05, 30, chain=ge).method == "exact"
+    mc = calibrate(EWMAMonitor(0.8, 0.1, lam=0.3, max_states=64), 0.05, 30, chain=ge,
+                   realizations=4000)
     assert mc.method == "monte_carlo"
     with pytest.raises(InputError, match="chain must have the monitor's nominal means"):
         calibrate(base, 0.05, 50, chain=GilbertElliott(0.1, 0.2))

@@ -16,9 +16,10 @@ Every monitor offers
 * :meth:`DeliveryMonitor.reset` / :meth:`DeliveryMonitor.update` -- one step at a time;
 * :meth:`DeliveryMonitor.run` -- vectorised over realisations, equal to repeated ``update``;
 * :meth:`DeliveryMonitor.alarm_probability` -- ``P(alarm by step k)`` (or ``P(alarm at step
-  k)``) under independent Bernoulli deliveries, exact where the monitor's state is finite and
-  small, Monte Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`);
-  the returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
+  k)``) under independent Bernoulli deliveries or bursty ones drawn by a Gilbert--Elliott
+  chain per channel (:meth:`DeliveryMonitor._exact_channel_markov`: the chain's state in the
+  monitor's dynamic programme), exact where the monitor's state is finite and small, Monte
+  Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`); the returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
 * :meth:`DeliveryMonitor.fits` -- the check that the monitor watches a plant's channel.
 
 Over 500 lines for one reason: the interface and the machinery every monitor shares (channel
@@ -518,7 +519,10 @@ class DeliveryMonitor(ABC):
 
         The monitor's dynamic programme with the chain's state as a second coordinate (the
         state at step ``k`` sets that step's delivery probability, then the chain moves), or
-        ``None`` where the monitor has none (the default: Monte Carlo of the chain).
+        ``None`` where the monitor has none (the default: Monte Carlo of the chain) or the
+        IID programme's own conditions fail (a long window, no CUSUM lattice, too many EWMA
+        states).  Channels are independent links, each with its own statistic, so the union
+        of their alarms factors as under IID deliveries (:func:`combine_channels`).
         """
         return None
 
@@ -582,8 +586,9 @@ class DeliveryMonitor(ABC):
         schedule : float, array_like or GilbertElliott
             Delivery means: a float, one per channel ``(dim,)``, or per step ``(steps, dim)``
             (see :func:`schedule_table`); or a :class:`dosctl.GilbertElliott` with one link
-            per channel (or one for all), exact where the monitor's dynamic programme takes
-            the chain's state (the running mean), Monte Carlo of the chain otherwise.
+            per channel (or one for all): exact where the IID deliveries are (every
+            monitor's dynamic programme takes the chain's state, under the same conditions),
+            Monte Carlo of the chain otherwise.
         steps : int
             Number of steps ``>= 1``.
         cumulative : bool, optional

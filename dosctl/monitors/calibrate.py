@@ -171,8 +171,9 @@ def calibrate(
     chain : GilbertElliott, optional
         The nominal chain of a bursty channel (:class:`dosctl.GilbertElliott`, one link per
         channel of the monitor or one for all, its stationary means the monitor's nominal
-        ones): false alarms under bursty deliveries instead of IID ones (exact where the
-        monitor's programme takes the chain's state, Monte Carlo of the chain otherwise).
+        ones): false alarms under bursty deliveries instead of IID ones (exact wherever the
+        monitor's IID programme is, with the chain's state in it; Monte Carlo of the chain
+        otherwise).
 
     Returns
     -------

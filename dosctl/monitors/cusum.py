@@ -27,6 +27,12 @@ simulation and exact probabilities agree on every sequence.  Without a lattice
 (irrational-looking ``mu`` or ``kappa``) the recursion is evaluated in floating point and
 ``alarm_probability`` uses Monte Carlo; so it does when the chain would exceed
 ``max_states`` (default ``2^20``) states.
+
+**Bursty deliveries** (a Gilbert--Elliott chain per channel, beyond the paper): the same
+lattice programme carries the chain's state ``s`` beside ``(q S^+, q S^-)``; a step weights the
+delivered and the lost move by ``d_s`` and ``1 - d_s``, then moves the state (``f <- f P``).
+The IID programme is the one-state case; the conditions (a lattice, at most ``max_states``
+lattice states) are the same.
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_float, as_int
-from ..model.gilbert_elliott import GilbertElliott
+from ..model.gilbert_elliott import GilbertElliott, as_chain
 from .base import BoolArray, DeliveryMonitor, IntArray
 from .region import COUNT_TOL
 
@@ -222,8 +228,8 @@ class CusumMonitor(DeliveryMonitor):
             Run length.
 
         chain : GilbertElliott, optional
-            Bursty deliveries: exact only where the dynamic programme takes the chain's
-            state (:meth:`DeliveryMonitor.exact_available`).
+            Bursty deliveries: the same condition (the programme carries the chain's state
+            beside the lattice state, module notes).
 
         Returns
         -------
@@ -231,9 +237,9 @@ class CusumMonitor(DeliveryMonitor):
             Whether ``P(alarm by k)`` is exact (per-step probabilities need the larger,
             non-absorbing chain, see the module notes).
         """
-        if chain is not None:
-            return super().exact_available(steps, chain)
         steps = as_int("steps", steps, minimum=1)
+        if chain is not None:
+            as_chain("chain", chain, self.dim)
         if not self._lattice:
             return False
         sizes = [self._chain_size(i, steps, True) for i in range(self.dim)]
@@ -361,26 +367,56 @@ class CusumMonitor(DeliveryMonitor):
         return np_ * nm, targets
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
-        steps = p.size
+        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
+
+    def _exact_channel_markov(
+        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
+    ) -> FloatArray | None:
+        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
+        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
+                               chain.stationary[0], cumulative)
+
+    def _propagate(
+        self,
+        channel: int,
+        deliver: FloatArray,
+        move: FloatArray | None,
+        start: FloatArray,
+        cumulative: bool,
+    ) -> FloatArray | None:
+        """The lattice programme over (``(q S^+, q S^-)``, channel state), or ``None``.
+
+        ``f[x, s]``: probability of lattice state ``x`` with the channel in state ``s`` at the
+        next step, no alarm yet.  At step ``k`` a state ``s`` delivers with probability
+        ``deliver[k - 1, s]``, the alarming moves are absorbed (cumulative) or measured (per
+        step), then the state moves by ``move`` (``None``: one state, IID deliveries of means
+        ``deliver[:, 0]``).
+        """
+        steps = deliver.shape[0]
         chain = self._transitions(channel, steps, cumulative)
         if chain is None:
             return None
         size, targets = chain
-        f = np.zeros(size)
-        f[0] = 1.0
+        n = start.size
+        cols = np.arange(n)
+        f = np.zeros((size, n))
+        f[0] = start
         out = np.zeros(steps)
         alarmed = 0.0
         for k in range(steps):
-            pk = p[k]
-            new = np.zeros_like(f)
+            dk = deliver[k]
+            new = np.zeros(size * n)
             mass = 0.0
-            for (idx, bad), wv in zip(targets, (1.0 - pk, pk), strict=True):
+            for (idx, bad), wv in zip(targets, (1.0 - dk, dk), strict=True):
                 g = f * wv
                 mass += float(g[bad].sum())
                 if cumulative:
-                    g = np.where(bad, 0.0, g)
-                new += np.bincount(idx, weights=g, minlength=f.size)
-            f = new
+                    g = np.where(bad[:, None], 0.0, g)
+                new += np.bincount((idx[:, None] * n + cols).ravel(), weights=g.ravel(),
+                                   minlength=size * n)
+            f = new.reshape(size, n)
+            if move is not None:
+                f = f @ move
             if cumulative:
                 alarmed += mass
                 out[k] = alarmed

@@ -14,6 +14,12 @@ state only), with the same floating-point recursion as the simulation.  It is ex
 number of states stays at most ``max_states`` (default ``2^16``: short runs, or ``lam = 1``,
 or thresholds that prune most runs); otherwise ``alarm_probability`` uses Monte Carlo with a
 99 % Clopper-Pearson interval.
+
+**Bursty deliveries** (a Gilbert--Elliott chain per channel, beyond the paper): the same
+propagation carries the chain's state ``s`` beside each distinct ``z``, weights ``w[z, s]``;
+a step weights the delivered and the lost branch by ``d_s`` and ``1 - d_s``, then moves the
+state (``w <- w P``).  The IID propagation is the one-state case; the set of distinct states,
+hence the condition ``<= max_states``, is the same (zero weights are kept, not pruned).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_float, as_int
+from ..model.gilbert_elliott import GilbertElliott
 from .base import BoolArray, DeliveryMonitor, IntArray
 
 __all__ = ["EWMAMonitor"]
@@ -133,16 +140,43 @@ class EWMAMonitor(DeliveryMonitor):
         return alarm
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
+
+    def _exact_channel_markov(
+        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
+    ) -> FloatArray | None:
+        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
+        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
+                               chain.stationary[0], cumulative)
+
+    def _propagate(
+        self,
+        channel: int,
+        deliver: FloatArray,
+        move: FloatArray | None,
+        start: FloatArray,
+        cumulative: bool,
+    ) -> FloatArray | None:
+        """The programme over (distinct ``z``, channel state), or ``None`` past ``max_states``.
+
+        ``w[x, s]``: probability of the statistic ``z[x]`` with the channel in state ``s`` at
+        the next step, no alarm yet.  At step ``k`` a state ``s`` delivers with probability
+        ``deliver[k - 1, s]``, the alarming statistics are absorbed (cumulative) or measured
+        (per step), equal statistics merged, then the state moves by ``move`` (``None``: one
+        state, IID deliveries of means ``deliver[:, 0]``).
+        """
         mu = self._mu[channel]
         h = self.thresholds[channel]
+        n = start.size
+        cols = np.arange(n)
         z = np.array([mu])
-        w = np.array([1.0])
-        out = np.zeros(p.size)
+        w = np.asarray(start, dtype=float)[None, :]
+        out = np.zeros(deliver.shape[0])
         alarmed = 0.0
-        for k in range(p.size):
-            pk = p[k]
+        for k in range(deliver.shape[0]):
+            dk = deliver[k]
             z_all = np.concatenate([self._next(z, 0.0), self._next(z, 1.0)])
-            w_all = np.concatenate([w * (1.0 - pk), w * pk])
+            w_all = np.concatenate([w * (1.0 - dk), w * dk])
             bad = np.abs(z_all - mu) > h
             mass = float(w_all[bad].sum())
             if cumulative:
@@ -152,9 +186,12 @@ class EWMAMonitor(DeliveryMonitor):
             else:
                 out[k] = mass
             z, inv = np.unique(z_all, return_inverse=True)
-            w = np.bincount(inv.ravel(), weights=w_all, minlength=z.size)
+            w = np.bincount((inv.ravel()[:, None] * n + cols).ravel(), weights=w_all.ravel(),
+                            minlength=z.size * n).reshape(z.size, n)
             if z.size > self.max_states:
                 return None
+            if move is not None:
+                w = w @ move
         return out
 
     def _survival_gradient_channel(

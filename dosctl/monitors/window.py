@@ -17,6 +17,12 @@ bit ``t`` equal to ``V_{k-t}``.  A step maps ``j`` to ``((j << 1) mod 2^w) | V_k
 pattern has two predecessors.  Cost ``O(steps 2^w)`` per channel; exact for
 ``w <= max_exact_window`` (default 16), Monte Carlo beyond.  A time-varying schedule only
 changes the per-step weights.
+
+**Bursty deliveries** (a Gilbert--Elliott chain per channel, beyond the paper): the same
+programme carries the chain's state ``s`` beside the pattern, ``f[j, s]``; a step weights
+pattern ``j`` by ``d_s`` or ``1 - d_s`` of the state that drew its newest delivery, then
+moves the state, ``f <- f P``.  The IID programme is the one-state case; the condition
+``w <= max_exact_window`` is the same.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_int
-from ..model.gilbert_elliott import GilbertElliott
+from ..model.gilbert_elliott import GilbertElliott, as_chain
 from .base import BoolArray, DeliveryMonitor, IntArray
 from .region import COUNT_TOL
 
@@ -132,17 +138,17 @@ class WindowMonitor(DeliveryMonitor):
             Run length (any).
 
         chain : GilbertElliott, optional
-            Bursty deliveries: exact only where the dynamic programme takes the chain's
-            state (:meth:`DeliveryMonitor.exact_available`).
+            Bursty deliveries: the same condition (the programme carries the chain's state
+            beside the pattern, module notes).
 
         Returns
         -------
         bool
             Whether alarm probabilities are exact.
         """
-        if chain is not None:
-            return super().exact_available(steps, chain)
         as_int("steps", steps, minimum=1)
+        if chain is not None:
+            as_chain("chain", chain, self.dim)
         return self.window <= self.max_exact_window
 
     # ------------------------------------------------------------------ hooks
@@ -192,18 +198,44 @@ class WindowMonitor(DeliveryMonitor):
         return pred0, pred1, last, bad
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
+        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
+
+    def _exact_channel_markov(
+        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
+    ) -> FloatArray | None:
+        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
+        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
+                               chain.stationary[0], cumulative)
+
+    def _propagate(
+        self,
+        channel: int,
+        deliver: FloatArray,
+        move: FloatArray | None,
+        start: FloatArray,
+        cumulative: bool,
+    ) -> FloatArray | None:
+        """The window's alarm programme over (pattern, channel state), or ``None`` if too big.
+
+        ``f[j, s]``: probability of the last ``w`` deliveries forming pattern ``j`` with the
+        channel in state ``s`` at the next step, no alarm yet.  At step ``k`` a state ``s``
+        delivers with probability ``deliver[k - 1, s]``, the alarm patterns are absorbed
+        (cumulative) or measured (per step), then the state moves by ``move`` (``None``: one
+        state, IID deliveries of means ``deliver[:, 0]``).
+        """
         chain = self._chain(channel)
         if chain is None:
             return None
         pred0, pred1, last, bad = chain
         w = self.window
-        f = np.zeros(1 << w)
-        f[0] = 1.0  # before the first step: the (virtual, untested) all-zero window
-        out = np.zeros(p.size)
+        steps = deliver.shape[0]
+        f = np.zeros((1 << w, start.size))
+        f[0] = start  # before the first step: the (virtual, untested) all-zero window
+        out = np.zeros(steps)
         alarmed = 0.0
-        for k in range(1, p.size + 1):
-            pk = p[k - 1]
-            f = (f[pred0] + f[pred1]) * np.where(last, pk, 1.0 - pk)
+        for k in range(1, steps + 1):
+            dk = deliver[k - 1]
+            f = (f[pred0] + f[pred1]) * np.where(last[:, None], dk, 1.0 - dk)
             if k >= w:
                 mass = float(f[bad].sum())
                 if cumulative:
@@ -214,6 +246,8 @@ class WindowMonitor(DeliveryMonitor):
                     out[k - 1] = mass
             elif cumulative:
                 out[k - 1] = alarmed
+            if move is not None:
+                f = f @ move
         return out
 
     def _survival_gradient_channel(
