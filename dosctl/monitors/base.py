@@ -19,7 +19,8 @@ Every monitor offers
   k)``) under independent Bernoulli deliveries or bursty ones drawn by a Gilbert--Elliott
   chain per channel (:meth:`DeliveryMonitor._exact_channel_markov`: the chain's state in the
   monitor's dynamic programme), exact where the monitor's state is finite and small, Monte
-  Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`); the returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
+  Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`); the
+  returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
 * :meth:`DeliveryMonitor.fits` -- the check that the monitor watches a plant's channel.
 
 Over 500 lines for one reason: the interface and the machinery every monitor shares (channel
