@@ -17,12 +17,14 @@ import pytest
 from dosctl import (
     CusumMonitor,
     DeliveryMonitor,
+    DetectionRegion,
     EWMAMonitor,
     GilbertElliott,
     RunningMeanMonitor,
     WindowMonitor,
     calibrate,
 )
+from dosctl.errors import InputError
 from dosctl.monitors.estimate import clopper_pearson
 
 
@@ -175,3 +177,41 @@ def test_calibration_under_the_chain_is_exact_and_minimal() -> None:
     assert cal.achieved <= beta * (1 + 1e-12)
     lower = ewma.with_threshold(cal.threshold * (1 - 2e-4) - 1e-4)
     assert float(lower.alarm_probability(chain, 8).values[-1]) > beta
+
+
+def test_iid_calibrated_false_alarms_against_enumeration() -> None:
+    from dosctl.model.random_systems import draw_design
+    from dosctl.studies.bursty import IID_CALIBRATED_COLUMNS, iid_calibrated_false_alarms
+    from dosctl.studies.defender import make_monitor
+
+    rng = np.random.default_rng(23)
+    members = [("running_mean", 2.0), ("window", 3.0), ("ewma", 0.3), ("cusum", 0.1)]
+    for shared in (True, False):
+        d = draw_design(rng, 2, 2, 2, shared=shared)
+        ch = d.plant.channel
+        steps = 8 if shared else 5
+        tab = iid_calibrated_false_alarms(d, [0.0, 0.6], monitors=members, steps=steps,
+                                          false_alarm=0.1, realizations=4000, seed=3)
+        assert tuple(tab.columns) == IID_CALIBRATED_COLUMNS and len(tab) == 8
+        region = DetectionRegion(ch.spec, 0.1 if shared else [0.1] * ch.dim)
+        for (family, parameter), (_, rows) in zip(members, tab.groupby("family", sort=False),
+                                                  strict=True):
+            iid, bursty = rows.iloc[0], rows.iloc[1]
+            mon = make_monitor(region, family, parameter, float(iid["iid_threshold"]))
+            # its rate under IID loss, and on the channel of correlation 0 (the same law)
+            want = float(mon.alarm_probability(ch.spec, steps).values[-1])
+            if iid["iid_method"] == "exact":
+                assert iid["iid_false_alarm"] == pytest.approx(want, rel=1e-12)
+                assert want <= 0.1 * (1 + 1e-12)
+            for row, lam in ((iid, 0.0), (bursty, 0.6)):
+                got = _enumerated(mon, GilbertElliott.with_mean(ch.mean, lam), steps)[0][-1]
+                if row["method"] == "exact":
+                    assert row["false_alarm_on_chain"] == pytest.approx(got, abs=1e-12)
+                else:  # no CUSUM lattice on random means: Monte Carlo of the chain
+                    assert family == "cusum"
+                    assert row["ci_low"] <= got <= row["ci_high"]
+            assert (rows["method"] == "exact").all() == (family != "cusum")
+    with pytest.raises(InputError, match="monitors must name at least one"):
+        iid_calibrated_false_alarms(d, [0.5], monitors=[])
+    with pytest.raises(InputError, match="correlations must be"):
+        iid_calibrated_false_alarms(d, [1.0])
