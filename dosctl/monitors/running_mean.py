@@ -25,11 +25,13 @@ that shrinks to ``eps`` are the remedies implemented here.  For attack design th
 stationary region is the intersection of the regions actually tested,
 :meth:`RunningMeanMonitor.effective_region`.
 
-**One alarm recursion.** Every exact probability of the monitor (cumulative, final, and the
-survival behind the gradient) is :func:`_count_chain`, the dynamic programme over delivery
-counts, on the integer bounds of :meth:`RunningMeanMonitor.count_bounds` (the comparison of
-:mod:`dosctl.monitors.region`); ``update`` and ``run`` use the same bounds, so the simulated
-monitor and the dynamic programme agree on every sequence.
+**One alarm recursion.** Every exact probability of the monitor is the dynamic programme over
+delivery counts on the integer bounds of :meth:`RunningMeanMonitor.count_bounds` (the
+comparison of :mod:`dosctl.monitors.region`): :func:`_count_chain` for the cumulative ones
+under IID deliveries (batched over schedules, and the forward pass of the gradient), the same
+recursion with the channel's state as a second coordinate for per-step probabilities and for
+bursty deliveries (a Gilbert--Elliott chain, one state for IID).  ``update`` and ``run`` use
+the same bounds, so the simulated monitor and the dynamic programme agree on every sequence.
 """
 
 from __future__ import annotations
@@ -439,40 +441,47 @@ class RunningMeanMonitor(DeliveryMonitor):
         return lo[:steps, channel], hi[:steps, channel]
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
-        steps = p.size
-        lo, hi = self._channel_bounds(channel, steps)
         if cumulative:
+            lo, hi = self._channel_bounds(channel, p.size)
             return _count_chain(p[None, :], lo, hi, self.burn_in)[0][0]
-        law = np.zeros(steps + 1)
-        law[0] = 1.0
-        out = np.zeros(steps)
-        c = np.arange(steps + 1)
-        for k in range(1, steps + 1):
-            law[1 : k + 1] = law[1 : k + 1] * (1.0 - p[k - 1]) + law[:k] * p[k - 1]
-            law[0] *= 1.0 - p[k - 1]
-            if k > self.burn_in:
-                outside = (c[: k + 1] < lo[k - 1]) | (c[: k + 1] > hi[k - 1])
-                out[k - 1] = law[: k + 1][outside].sum()
-        return out
+        return self._propagate(channel, p[:, None], None, np.ones(1), False)
 
     def _exact_channel_markov(
         self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
     ) -> FloatArray | None:
-        # f_k(c, s) = P(count c after k steps, chain state s at step k + 1, no alarm yet):
-        # the delivery of step k has probability d_s of its state s, the count bounds absorb
-        # (cumulative) or measure (per step) the mass outside, then the chain moves.
-        lo, hi = self._channel_bounds(channel, steps)
         d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
-        P = chain.transition[0]
-        f = np.zeros((steps + 1, 2))
-        f[0] = chain.stationary[0]
+        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
+                               chain.stationary[0], cumulative)
+
+    def _propagate(
+        self,
+        channel: int,
+        deliver: FloatArray,
+        move: FloatArray | None,
+        start: FloatArray,
+        cumulative: bool,
+    ) -> FloatArray:
+        """The count programme over (count, channel state) for one channel.
+
+        ``f[c, s] = P(count c after k steps, channel state s at step k + 1, no alarm yet)``:
+        the delivery of step ``k`` has probability ``deliver[k - 1, s]`` of its state ``s``,
+        the count bounds absorb (cumulative) or measure (per step) the mass outside, then the
+        state moves by ``move`` (``None``: one state, the Poisson-binomial law of the count
+        under IID deliveries of means ``deliver[:, 0]``, the per-step probabilities).  The
+        cumulative IID case is :func:`_count_chain` (batched, with the gradient's pass).
+        """
+        steps = deliver.shape[0]
+        lo, hi = self._channel_bounds(channel, steps)
+        f = np.zeros((steps + 1, start.size))
+        f[0] = start
         c = np.arange(steps + 1)
         out = np.zeros(steps)
         alarmed = 0.0
         for k in range(1, steps + 1):
-            new = np.zeros((k + 1, 2))
-            new[:k] = f[:k] * (1.0 - d)
-            new[1:] += f[:k] * d
+            dk = deliver[k - 1]
+            new = np.zeros((k + 1, start.size))
+            new[:k] = f[:k] * (1.0 - dk)
+            new[1:] += f[:k] * dk
             if k > self.burn_in:
                 outside = (c[: k + 1] < lo[k - 1]) | (c[: k + 1] > hi[k - 1])
                 mass = float(new[outside].sum())
@@ -484,7 +493,7 @@ class RunningMeanMonitor(DeliveryMonitor):
                     out[k - 1] = mass
             elif cumulative:
                 out[k - 1] = alarmed
-            f[: k + 1] = new @ P
+            f[: k + 1] = new if move is None else new @ move
         return out
 
     def _exact_channel_final(self, channel: int, P: FloatArray) -> FloatArray | None:
