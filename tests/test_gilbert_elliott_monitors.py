@@ -24,7 +24,7 @@ from dosctl import (
     WindowMonitor,
     calibrate,
 )
-from dosctl.errors import InputError
+from dosctl.errors import DimensionError, InputError
 from dosctl.monitors.estimate import clopper_pearson
 
 
@@ -171,12 +171,24 @@ def test_calibration_under_the_chain_is_exact_and_minimal() -> None:
         iid = calibrate(mon, beta, steps)
         assert iid.threshold < cal.threshold
         assert float(iid.monitor.alarm_probability(chain, steps).values[-1]) > beta
+        # per step: every step's false-alarm probability on the chain meets the target
+        step = calibrate(mon, beta, steps, per_step=True, chain=chain)
+        per = step.monitor.alarm_probability(chain, steps, cumulative=False).values
+        assert step.method == "exact" and per.max() == pytest.approx(step.achieved, rel=1e-12)
+        assert per.max() <= beta * (1 + 1e-12) and step.threshold <= cal.threshold
     ewma = EWMAMonitor(mu, 0.1, lam=0.4)
     cal = calibrate(ewma, beta, 8, chain=chain, tol=1e-4)
     assert cal.method == "exact" and cal.search == "bisection"
     assert cal.achieved <= beta * (1 + 1e-12)
     lower = ewma.with_threshold(cal.threshold * (1 - 2e-4) - 1e-4)
     assert float(lower.alarm_probability(chain, 8).values[-1]) > beta
+    # a chain of the wrong number of links is refused, naming the argument
+    for mon in (WindowMonitor([0.8, 0.8], 0.1, window=3), CusumMonitor([0.8, 0.8], 1.0, drift=0.1),
+                EWMAMonitor([0.8, 0.8], 0.1, lam=0.4)):
+        with pytest.raises(DimensionError, match="chain has the wrong number of links"):
+            mon.exact_available(5, GilbertElliott([0.1] * 3, 0.2))
+        with pytest.raises(DimensionError, match="schedule has the wrong number of links"):
+            mon.alarm_probability(GilbertElliott([0.1] * 3, 0.2), 5)
 
 
 def test_iid_calibrated_false_alarms_against_enumeration() -> None:
