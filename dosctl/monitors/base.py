@@ -513,19 +513,40 @@ class DeliveryMonitor(ABC):
             out[j] = float(np.clip(a[-1], 0.0, 1.0))
         return out
 
+    def _propagate(
+        self,
+        channel: int,
+        deliver: FloatArray,
+        move: FloatArray | None,
+        start: FloatArray,
+        cumulative: bool,
+    ) -> FloatArray | None:
+        """The channel's exact alarm programme with the delivery channel's state in it.
+
+        Probabilities (steps,) of alarm by (``cumulative``) or at each step, propagating the
+        mass of (monitor state, channel state ``s``) among the runs not yet alarmed: at step
+        ``k`` a run in state ``s`` is delivered with probability ``deliver[k - 1, s]``, then
+        ``s`` moves by the row-stochastic ``move`` (``None``: one state, IID deliveries of
+        means ``deliver[:, 0]``); ``start`` is the law of ``s`` at step 1.  ``None`` where the
+        monitor has no such programme (the default) or its conditions fail (a long window,
+        no CUSUM lattice, too many EWMA states).  A monitor's :meth:`_exact_channel` is its
+        one-state case.
+        """
+        return None
+
     def _exact_channel_markov(
         self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
     ) -> FloatArray | None:
         """Exact per-channel alarm probability (steps,) on a one-link Gilbert--Elliott chain.
 
-        The monitor's dynamic programme with the chain's state as a second coordinate (the
-        state at step ``k`` sets that step's delivery probability, then the chain moves), or
-        ``None`` where the monitor has none (the default: Monte Carlo of the chain) or the
-        IID programme's own conditions fail (a long window, no CUSUM lattice, too many EWMA
-        states).  Channels are independent links, each with its own statistic, so the union
-        of their alarms factors as under IID deliveries (:func:`combine_channels`).
+        :meth:`_propagate` with the chain's two states (delivery ``d_G`` or ``d_B``, the
+        chain's transition matrix, started in its stationary law), or ``None`` (Monte Carlo
+        of the chain).  Channels are independent links, each with its own statistic, so the
+        union of their alarms factors as under IID deliveries (:func:`combine_channels`).
         """
-        return None
+        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
+        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
+                               chain.stationary[0], cumulative)
 
     def _exact_markov(self, chain: GilbertElliott, steps: int,
                       cumulative: bool) -> FloatArray | None:

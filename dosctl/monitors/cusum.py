@@ -369,13 +369,6 @@ class CusumMonitor(DeliveryMonitor):
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
 
-    def _exact_channel_markov(
-        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
-    ) -> FloatArray | None:
-        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
-        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
-                               chain.stationary[0], cumulative)
-
     def _propagate(
         self,
         channel: int,

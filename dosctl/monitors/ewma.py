@@ -29,7 +29,6 @@ from typing import Any, Self
 import numpy as np
 
 from .._validate import FloatArray, as_float, as_int
-from ..model.gilbert_elliott import GilbertElliott
 from .base import BoolArray, DeliveryMonitor, IntArray
 
 __all__ = ["EWMAMonitor"]
@@ -141,13 +140,6 @@ class EWMAMonitor(DeliveryMonitor):
 
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
         return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
-
-    def _exact_channel_markov(
-        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
-    ) -> FloatArray | None:
-        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
-        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
-                               chain.stationary[0], cumulative)
 
     def _propagate(
         self,

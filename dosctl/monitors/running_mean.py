@@ -446,13 +446,6 @@ class RunningMeanMonitor(DeliveryMonitor):
             return _count_chain(p[None, :], lo, hi, self.burn_in)[0][0]
         return self._propagate(channel, p[:, None], None, np.ones(1), False)
 
-    def _exact_channel_markov(
-        self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
-    ) -> FloatArray | None:
-        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
-        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
-                               chain.stationary[0], cumulative)
-
     def _propagate(
         self,
         channel: int,
