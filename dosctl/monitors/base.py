@@ -16,9 +16,11 @@ Every monitor offers
 * :meth:`DeliveryMonitor.reset` / :meth:`DeliveryMonitor.update` -- one step at a time;
 * :meth:`DeliveryMonitor.run` -- vectorised over realisations, equal to repeated ``update``;
 * :meth:`DeliveryMonitor.alarm_probability` -- ``P(alarm by step k)`` (or ``P(alarm at step
-  k)``) under independent Bernoulli deliveries, exact where the monitor's state is finite and
-  small, Monte Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`);
-  the returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
+  k)``) under independent Bernoulli deliveries or bursty ones drawn by a Gilbert--Elliott
+  chain per channel (:meth:`DeliveryMonitor._exact_channel_markov`: the chain's state in the
+  monitor's dynamic programme), exact where the monitor's state is finite and small, Monte
+  Carlo with a Clopper-Pearson interval otherwise (:mod:`dosctl.monitors.estimate`); the
+  returned :class:`~dosctl.monitors.estimate.AlarmProbability` says which;
 * :meth:`DeliveryMonitor.fits` -- the check that the monitor watches a plant's channel.
 
 Over 500 lines for one reason: the interface and the machinery every monitor shares (channel
@@ -511,16 +513,40 @@ class DeliveryMonitor(ABC):
             out[j] = float(np.clip(a[-1], 0.0, 1.0))
         return out
 
+    def _propagate(
+        self,
+        channel: int,
+        deliver: FloatArray,
+        move: FloatArray | None,
+        start: FloatArray,
+        cumulative: bool,
+    ) -> FloatArray | None:
+        """The channel's exact alarm programme with the delivery channel's state in it.
+
+        Probabilities (steps,) of alarm by (``cumulative``) or at each step, propagating the
+        mass of (monitor state, channel state ``s``) among the runs not yet alarmed: at step
+        ``k`` a run in state ``s`` is delivered with probability ``deliver[k - 1, s]``, then
+        ``s`` moves by the row-stochastic ``move`` (``None``: one state, IID deliveries of
+        means ``deliver[:, 0]``); ``start`` is the law of ``s`` at step 1.  ``None`` where the
+        monitor has no such programme (the default) or its conditions fail (a long window,
+        no CUSUM lattice, too many EWMA states).  A monitor's :meth:`_exact_channel` is its
+        one-state case.
+        """
+        return None
+
     def _exact_channel_markov(
         self, channel: int, chain: GilbertElliott, steps: int, cumulative: bool
     ) -> FloatArray | None:
         """Exact per-channel alarm probability (steps,) on a one-link Gilbert--Elliott chain.
 
-        The monitor's dynamic programme with the chain's state as a second coordinate (the
-        state at step ``k`` sets that step's delivery probability, then the chain moves), or
-        ``None`` where the monitor has none (the default: Monte Carlo of the chain).
+        :meth:`_propagate` with the chain's two states (delivery ``d_G`` or ``d_B``, the
+        chain's transition matrix, started in its stationary law), or ``None`` (Monte Carlo
+        of the chain).  Channels are independent links, each with its own statistic, so the
+        union of their alarms factors as under IID deliveries (:func:`combine_channels`).
         """
-        return None
+        d = np.array([float(chain.delivery_good[0]), float(chain.delivery_bad[0])])
+        return self._propagate(channel, np.broadcast_to(d, (steps, 2)), chain.transition[0],
+                               chain.stationary[0], cumulative)
 
     def _exact_markov(self, chain: GilbertElliott, steps: int,
                       cumulative: bool) -> FloatArray | None:
@@ -582,8 +608,9 @@ class DeliveryMonitor(ABC):
         schedule : float, array_like or GilbertElliott
             Delivery means: a float, one per channel ``(dim,)``, or per step ``(steps, dim)``
             (see :func:`schedule_table`); or a :class:`dosctl.GilbertElliott` with one link
-            per channel (or one for all), exact where the monitor's dynamic programme takes
-            the chain's state (the running mean), Monte Carlo of the chain otherwise.
+            per channel (or one for all): exact where the IID deliveries are (every
+            monitor's dynamic programme takes the chain's state, under the same conditions),
+            Monte Carlo of the chain otherwise.
         steps : int
             Number of steps ``>= 1``.
         cumulative : bool, optional
