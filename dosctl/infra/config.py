@@ -1,7 +1,9 @@
 """Config files (TOML): the schema, a strict loader and a commented template.
 
 A config file holds one plant (``[plant]``), one MPC design (``[design]``), one or more
-channel entries (``[channels.NAME]``), simulation settings (``[simulation]``), optionally the
+channel entries (``[channels.NAME]``: IID deliveries with ``delivery``, or a bursty
+Gilbert--Elliott channel with ``model = "gilbert-elliott"`` and the chain keys of
+:meth:`dosctl.Channel.gilbert_elliott`, :data:`CHAIN_KEYS`), simulation settings (``[simulation]``), optionally the
 budgeted jammer's spec (``[jamming]``, :mod:`dosctl.infra.attack_spec`) and free text
 (``[reasons]``).  :func:`schema_rows` lists every table and key with its type, whether it
 is required, its default and a description; :func:`template` (``dosctl template``) prints a
@@ -36,7 +38,11 @@ from ..model.plant import NetworkedPlant
 from .attack_spec import JammingSpec
 
 __all__ = [
+    "BERNOULLI",
+    "CHAIN_KEYS",
+    "GILBERT_ELLIOTT",
     "SystemConfig",
+    "channel_entry",
     "default_system_path",
     "load_system",
     "schema_rows",
@@ -44,6 +50,15 @@ __all__ = [
 ]
 
 _DEFAULT_NAME = "paper_test_system.toml"
+
+#: The ``model`` of a bursty channel entry, and of the paper's IID one (the default).
+GILBERT_ELLIOTT = "gilbert-elliott"
+BERNOULLI = "bernoulli"
+_MODELS = (BERNOULLI, GILBERT_ELLIOTT)
+
+#: The chain keys of a Gilbert-Elliott entry, named as :meth:`dosctl.Channel.gilbert_elliott`'s
+#: arguments.
+CHAIN_KEYS = ("good_to_bad", "bad_to_good", "delivery_good", "delivery_bad")
 
 #: The value types of the schema (the ``type`` column of :func:`schema_rows`).
 TYPES = ("int", "float", "bool", "str", "matrix", "vector", "float-or-vector", "table-of-channels")
@@ -108,12 +123,40 @@ _SCHEMA: tuple[_Key, ...] = (
          example=None),
     _Key("channels.NAME", "delivery", "float-or-vector", True, None,
          "Nominal delivery probability in [0, 1]: a number is one shared channel (one draw "
-         "per step gates all inputs); a list of m numbers is independent channels.",
+         "per step gates all inputs); a list of m numbers is independent channels (IID "
+         "deliveries, the paper's model; a Gilbert-Elliott entry has good_to_bad ... "
+         "instead).",
          example=0.7),
     _Key("channels.NAME", "epsilon", "float-or-vector", True, None,
          "Half-width of the detection region around the nominal delivery (>= 0): a number, "
-         "or one per channel of delivery.",
+         "or one per channel of delivery (a Gilbert-Elliott channel: around its chains' "
+         "stationary mean delivery).",
          example=0.1),
+    _Key("channels.NAME", "model", "str", False, "bernoulli",
+         'The channel model: "bernoulli" (IID deliveries, the paper\'s; keys delivery, '
+         'epsilon) or "gilbert-elliott" (bursty loss, beyond the paper: a two-state Markov '
+         "chain per link; keys good_to_bad, bad_to_good, delivery_good, delivery_bad, "
+         "epsilon).",
+         example=GILBERT_ELLIOTT),
+    _Key("channels.NAME", "good_to_bad", "float-or-vector", False,
+         'required with model = "gilbert-elliott"',
+         "Gilbert-Elliott: probability p in [0, 1] that the chain moves good -> bad at a "
+         "step. Numbers in all four chain keys: one shared chain gates all inputs; a list "
+         "of m numbers in any of them: one chain per input (a number then serves every "
+         "input). The chain's mean delivery is (r d_G + p d_B) / (p + r), its correlation "
+         "1 - p - r.",
+         example=0.15),
+    _Key("channels.NAME", "bad_to_good", "float-or-vector", False,
+         'required with model = "gilbert-elliott"',
+         "Gilbert-Elliott: probability r in [0, 1] that the chain moves bad -> good at a "
+         "step (p + r > 0 on every link; p + r = 1 is IID loss).",
+         example=0.35),
+    _Key("channels.NAME", "delivery_good", "float-or-vector", False, 1.0,
+         "Gilbert-Elliott: delivery probability d_G in [0, 1] in the good state.",
+         example=1.0),
+    _Key("channels.NAME", "delivery_bad", "float-or-vector", False, 0.0,
+         "Gilbert-Elliott: delivery probability d_B in [0, 1] in the bad state.",
+         example=0.0),
     _Key("simulation", "steps", "int", False, 50,
          "Run length of the Monte Carlo simulations, in steps (an integer >= 1).",
          example=50, minimum=1),
@@ -195,11 +238,34 @@ def _comment(k: _Key) -> str:
     return f"# {k.key} ({k.type}, {need}): {k.description}"
 
 
+#: The name of the template's commented-out bursty entry (:func:`template`).
+TEMPLATE_BURSTY = "bursty"
+
+
+def _bursty_example(spec: dict[str, _Key]) -> list[str]:
+    """The template's Gilbert-Elliott entry, commented out (every line behind one ``# ``)."""
+    body = [f"[channels.{TEMPLATE_BURSTY}]  # one shared chain: mean delivery 0.7, "
+            "correlation 0.5"]
+    for key in ("model", *CHAIN_KEYS, "epsilon"):
+        k = spec[key]
+        body += [_comment(k), f"{k.key} = {_toml_value(k.example)}"]
+    return [
+        "# A bursty channel (beyond the paper): losses come in bursts, gated by a two-state",
+        "# Markov (Gilbert-Elliott) chain per link.  Remove one '# ' from each line below to",
+        "# use it (dosctl simulate --channel bursty); dosctl analyse, simulate, reproduce and",
+        "# defend say what they compute on it.",
+        *(f"# {line}" for line in body),
+        "",
+    ]
+
+
 def template() -> str:
     """A commented config file listing every table and key; it loads as it is.
 
     The values are those of the paper's test system (Section VII of the paper), with two
-    channel entries, ``shared`` and ``independent``.  Save it with
+    channel entries, ``shared`` and ``independent``, and a third one commented out
+    (``bursty``, :data:`TEMPLATE_BURSTY`: a Gilbert--Elliott channel, every line behind one
+    ``# ``).  Save it with
     ``dosctl template > my_system.toml`` and edit it.
 
     Returns
@@ -229,12 +295,14 @@ def template() -> str:
         "shared": (0.7, 0.1, "one channel for both inputs"),
         "independent": ([0.7, 0.01], 0.1, "one channel per input"),
     }
+    spec = _keys_of(_CHANNEL_TABLE)
     for chan, (delivery, eps, what) in channel_examples.items():
         lines.append(f"[channels.{chan}]  # {what}")
-        for k in _keys_of(_CHANNEL_TABLE).values():
+        for k in (spec["delivery"], spec["epsilon"]):
             value = delivery if k.key == "delivery" else eps
             lines += [_comment(k), f"{k.key} = {_toml_value(value)}"]
         lines.append("")
+    lines += _bursty_example(spec)
     lines.append("[simulation]")
     for k in _keys_of("simulation").values():
         lines += [_comment(k), f"{k.key} = {_toml_value(k.example)}"]
@@ -311,6 +379,19 @@ class SystemConfig:
 
         plant = self.plants[channel]
         return DetectionRegion(plant.channel_delivery, self.epsilon[channel])
+
+    def chain(self, channel: str) -> Any:
+        """The Gilbert-Elliott chains of a bursty channel entry, ``None`` for an IID one."""
+        return self.plants[channel].channel.burst
+
+    @property
+    def bursty(self) -> list[str]:
+        """Names of the Gilbert-Elliott channel entries (``model = "gilbert-elliott"``)."""
+        return [c for c in self.channels if self.chain(c) is not None]
+
+    def entry(self, channel: str) -> dict[str, Any]:
+        """The ``[channels.NAME]`` keys of an entry (:func:`channel_entry`)."""
+        return channel_entry(self.plants[channel].channel, self.epsilon[channel])
 
 
 def _found(value: Any) -> str:
@@ -486,6 +567,121 @@ class _Reader:
         return {key: self.value(f"{table}.{key}", spec[key], v) for key, v in doc.items()}
 
 
+def _read_channel(r: _Reader, chan: str, body: dict[str, Any]) -> dict[str, Any]:
+    """Check one ``[channels.NAME]`` table by its ``model`` and return its values.
+
+    Strict as every table (unknown keys suggest the closest name); the keys of the other model
+    are errors that say which model they belong to.  Returns ``model``, ``epsilon`` and either
+    ``delivery`` or the chain keys (defaults of ``delivery_good``/``delivery_bad`` filled in).
+    """
+    table = f"channels.{chan}"
+    spec = _keys_of(_CHANNEL_TABLE)
+    for key, value in body.items():
+        if key not in spec:
+            raise r.unknown(table, key, value, list(spec))
+    model = r.value(f"{table}.model", spec["model"], body.get("model", BERNOULLI))
+    if model not in _MODELS:
+        best = _suggest(model, list(_MODELS))
+        hint = f'; did you mean "{best}"?' if best else ""
+        raise r.error(
+            f'{table}.model must be "{BERNOULLI}" (IID deliveries) or "{GILBERT_ELLIOTT}" '
+            f"(bursty loss); found {_found(model)}{hint}"
+        )
+    own = ("delivery",) if model == BERNOULLI else CHAIN_KEYS
+    for key in body:
+        if key in ("model", "epsilon") or key in own:
+            continue
+        if model == BERNOULLI:
+            raise r.error(
+                f'{table}.{key} is a key of a Gilbert-Elliott channel; add model = '
+                f'"{GILBERT_ELLIOTT}" to [{table}] (with good_to_bad and bad_to_good instead '
+                "of delivery), or remove it"
+            )
+        raise r.error(
+            f"{table}.delivery is not a key of a Gilbert-Elliott channel (model = "
+            f'"{GILBERT_ELLIOTT}"): its mean delivery is the chain\'s stationary mean '
+            "(r d_G + p d_B) / (p + r), set by good_to_bad (p), bad_to_good (r), "
+            "delivery_good (d_G) and delivery_bad (d_B); remove delivery"
+        )
+    required = ("epsilon", "delivery") if model == BERNOULLI else (
+        "epsilon", "good_to_bad", "bad_to_good")
+    for key in required:
+        if key not in body:
+            k = spec[key]
+            kind = "" if model == BERNOULLI else f' of a model = "{GILBERT_ELLIOTT}" entry'
+            raise r.error(
+                f"missing key '{key}' in [{table}]{kind} ({table}.{key}: {k.type}, "
+                f"{k.description})"
+            )
+    out: dict[str, Any] = {"model": model}
+    for key in ("epsilon", *own):
+        k = spec[key]
+        where = f"{table}.{key}"
+        value = r.value(where, k, body[key]) if key in body else float(k.default)
+        if key in CHAIN_KEYS:
+            _probabilities(r, where, value)
+        out[key] = value
+    return out
+
+
+def _probabilities(r: _Reader, where: str, value: float | FloatArray) -> None:
+    """Every entry of a chain key in [0, 1], the message naming the key (and the entry)."""
+    a = np.atleast_1d(np.asarray(value, dtype=float))
+    bad = np.flatnonzero((a < 0.0) | (a > 1.0))
+    if bad.size:
+        i = int(bad[0])
+        x = float(a[i])
+        entry = f"{x!r}" if np.ndim(value) == 0 else f"entry {i + 1} = {x!r}"
+        raise r.error(f"{where} must be a probability in [0, 1]; found {entry}")
+
+
+def _channel(c: dict[str, Any], m: int) -> Any:
+    """The :class:`~dosctl.Channel` of a read entry: IID means, or the Gilbert-Elliott chains.
+
+    A Gilbert-Elliott entry is one shared chain when its chain keys are all numbers, one chain
+    per input when any of them is a list (a number then serves every input).
+    """
+    if c["model"] == BERNOULLI:
+        return c["delivery"]
+    from ..model.channel import Channel
+
+    values = [c[key] for key in CHAIN_KEYS]
+    shared = not any(isinstance(v, np.ndarray) for v in values)
+    return Channel.gilbert_elliott(*values, shared=shared, inputs=m)
+
+
+def channel_entry(channel: Any, epsilon: float | FloatArray) -> dict[str, Any]:
+    """The ``[channels.NAME]`` keys that :func:`load_system` reads back as this channel.
+
+    What a config or a manifest records of a channel entry (the round trip of the schema):
+    ``delivery`` (IID) or ``model = "gilbert-elliott"`` with the four chain keys (numbers for
+    one shared chain, lists of ``m`` for one chain per input), and ``epsilon``.
+
+    Parameters
+    ----------
+    channel : Channel
+        A plant's channel (bound to its inputs).
+    epsilon : float or ndarray
+        The entry's detection half-width.
+
+    Returns
+    -------
+    dict
+        TOML-ready values (floats and lists of floats).
+    """
+    eps: Any = (float(epsilon) if np.ndim(epsilon) == 0
+                else [float(e) for e in np.asarray(epsilon).ravel()])
+    chain = channel.burst
+    if chain is None:
+        return {"delivery": channel.spec, "epsilon": eps}
+    out: dict[str, Any] = {"model": GILBERT_ELLIOTT}
+    for key in CHAIN_KEYS:
+        a = np.asarray(getattr(chain, key), dtype=float)
+        out[key] = float(a[0]) if channel.is_shared else [float(x) for x in a]
+    out["epsilon"] = eps
+    return out
+
+
 def _shape(a: FloatArray) -> str:
     return "x".join(str(s) for s in a.shape)
 
@@ -497,6 +693,7 @@ def _origin(message: str, channel: str) -> str | None:
         "x_mean": "plant.x_mean", "x_cov": "plant.x_cov", "horizon": "design.horizon",
         "Q": "design.Q", "Omega": "design.Omega", "Psi": "design.Psi",
         "delivery": f"channels.{channel}.delivery", "epsilon": f"channels.{channel}.epsilon",
+        **{key: f"channels.{channel}.{key}" for key in CHAIN_KEYS},
     }
     derived = {"(A, B)": "plant.A, plant.B", "Delta_Gamma": "plant.B, design.Omega"}
     for name, where in derived.items():
@@ -572,7 +769,7 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
                 f"channels.{chan} must be a table [channels.{chan}] holding delivery and "
                 f"epsilon; found {_found(body)} (write [channels.NAME] then delivery = ...)"
             )
-        channels[chan] = r.read(f"channels.{chan}", body)
+        channels[chan] = _read_channel(r, chan, body)
 
     # dimensions the constructors cannot name in the file's terms
     A, B = plant_t["A"], plant_t["B"]
@@ -593,12 +790,14 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
     if design_t["Q"].shape != (n, n):
         raise r.error(f"design.Q must be {n}x{n} (n x n); found {_shape(design_t['Q'])}")
     for chan, c in channels.items():
-        d = c["delivery"]
-        if isinstance(d, np.ndarray) and d.shape[0] != m:
-            raise r.error(
-                f"channels.{chan}.delivery must be a number (shared channel) or a list of "
-                f"m = {m} numbers (one per input); found {d.shape[0]} numbers"
-            )
+        for key in ("delivery", *CHAIN_KEYS):
+            d = c.get(key)
+            if isinstance(d, np.ndarray) and d.shape[0] != m:
+                what = "shared channel" if key == "delivery" else "one shared chain"
+                raise r.error(
+                    f"channels.{chan}.{key} must be a number ({what}) or a list of "
+                    f"m = {m} numbers (one per input); found {d.shape[0]} numbers"
+                )
 
     from ..monitors.detection import DetectionRegion
 
@@ -610,7 +809,7 @@ def load_system(path: str | Path | None = None) -> SystemConfig:
         sys = control.ss(A, B, np.eye(n), np.zeros((n, m)), plant_t.get("dt", 1.0))
         for chan, c in channels.items():
             plant = NetworkedPlant(
-                sys, c["delivery"], plant_t["noise_cov"],
+                sys, _channel(c, m), plant_t["noise_cov"],
                 x_mean=plant_t.get("x_mean"), x_cov=plant_t.get("x_cov"),
             )
             designs[chan] = MPCDesign(
