@@ -1,4 +1,14 @@
-"""``dosctl analyse``: gates, IID, non-stationary (and jamming) attack tables of a system."""
+"""``dosctl analyse``: gates, IID, non-stationary (and jamming) attack tables of a system.
+
+A bursty channel entry (``model = "gilbert-elliott"``, :mod:`dosctl.model.gilbert_elliott`)
+gets the table ``bursty`` instead of ``gates`` and ``attacks`` (:func:`_bursty_row`): the
+exact moments on its chain and their Monte Carlo check, the stability margin of the augmented
+second-moment operator, the same-mean IID comparison and the paper's monitor's false alarms.
+The paper's attacks set IID delivery means (their costs, labels ``eq11``/``eq:31``, assume
+IID deliveries) and are not defined on a chain; the table ``not_analysed`` says so per entry
+(:data:`BURSTY_LEFT_OUT`).  The worst attack on the chain joins :func:`_bursty_row` at its one
+marked call site.
+"""
 
 from __future__ import annotations
 
@@ -18,10 +28,36 @@ from .errors import DosctlWarning
 from .infra.attack_spec import JammingSpec
 from .infra.config import SystemConfig, load_system
 from .infra.progress import progress_bar
-from .loop.moments import critical_delivery, spectral_radius
+from .loop.closedloop import simulate
+from .loop.moments import (
+    critical_curve,
+    critical_delivery,
+    expected_closed_loop_cost,
+    spectral_radius,
+)
+from .model.design import MPCDesign
+from .model.gilbert_elliott import GilbertElliott
 from .model.protocols import Protocol
+from .monitors.detection import DetectionRegion
+from .monitors.running_mean import RunningMeanMonitor
+from .paper.settings import DETECTION_BURN_IN
 
-__all__ = ["analyse_system"]
+__all__ = ["BURSTY_LEFT_OUT", "analyse_system", "same_mean_iid"]
+
+#: What ``dosctl analyse`` leaves out on a Gilbert-Elliott channel entry, and why (the rows of
+#: its ``not_analysed`` table).
+BURSTY_LEFT_OUT: dict[str, str] = {
+    "iid and nonstationary attacks (table attacks)":
+        "they set IID delivery means and their costs (labels eq11, eq:basic, eq:31) assume "
+        "IID deliveries across steps; on a Gilbert-Elliott channel the attacker acts on the "
+        "chain, and the worst attack on a chain is not in this version of dosctl analyse",
+    "critical delivery (table gates)":
+        "an IID delivery mean; its counterpart on the chain is the critical bad_to_good of "
+        "the table bursty (dosctl.critical_curve)",
+    "jamming":
+        "the budgeted jammer's certified schedule is computed on IID deliveries "
+        "(dosctl.jamming_schedule); it does not compose with a chain",
+}
 
 
 def analyse_system(
@@ -68,6 +104,15 @@ def analyse_system(
         ``jamming`` (with a jamming spec): the certified worst schedule of the budgeted jammer
         (:func:`dosctl.jamming_schedule`) over the file's ``[simulation] steps`` from ``x``
         (a known state): the exact closed-loop costs nominal and jammed, the jammed steps.
+        ``bursty`` (with a Gilbert-Elliott channel entry, which is then in neither ``gates``
+        nor ``attacks`` nor ``jamming``): per entry and protocol the chain, its mean delivery,
+        correlation and mean burst length, the gates, the augmented operator's spectral radius
+        and stability margin on the chain, at IID deliveries of the same mean and at delivery
+        1, the critical ``bad_to_good``, the exact expected cost over ``[simulation] steps``
+        from ``x`` with its Monte Carlo check and its increase over the same-mean IID channel,
+        and the paper's running mean's false-alarm probability on the chain and on the IID
+        channel (:func:`_bursty_row`); ``not_analysed``: what is left out on those entries and
+        why (:data:`BURSTY_LEFT_OUT`).
 
     Warns
     -----
@@ -78,7 +123,7 @@ def analyse_system(
     """
     cfg = path if isinstance(path, SystemConfig) else load_system(path)
     spec = cfg.jamming if jamming is None else jamming
-    gates, attacks, jams = [], [], []
+    gates, attacks, jams, bursty = [], [], [], []
     bar = progress_bar(2 * len(cfg.designs), "analyse", "configuration", progress, log)
     for channel, design in cfg.designs.items():
         plant = design.plant
@@ -94,6 +139,10 @@ def analyse_system(
                 stacklevel=2,
             )
         for protocol in (Protocol.UDP, Protocol.TCP):
+            if cfg.chain(channel) is not None:
+                bursty.append(_bursty_row(cfg, channel, design, protocol, xs, region))
+                bar.update(1)
+                continue
             rho_nominal = spectral_radius(design, protocol)
             rho_full = spectral_radius(design, protocol, 1.0)
             if rho_full >= 1.0:
@@ -147,7 +196,7 @@ def analyse_system(
                 "gap": float(ns.gap),
                 "memory gain": ns.expected_cost - iid.expected_cost,
             })
-            if spec is not None:
+            if spec is not None:  # (a bursty entry has no jammer: BURSTY_LEFT_OUT)
                 jam = jamming_schedule(design, protocol, spec.count, cfg.steps, x0=xs,
                                        per_input=spec.per_input, window=spec.window)
                 jams.append({
@@ -167,4 +216,106 @@ def analyse_system(
     out = {"gates": pd.DataFrame(gates), "attacks": pd.DataFrame(attacks)}
     if spec is not None:
         out["jamming"] = pd.DataFrame(jams)
+    if bursty:
+        out["bursty"] = pd.DataFrame(bursty)
+        out["not_analysed"] = pd.DataFrame([
+            {"channel": channel, "left out": what, "why": why}
+            for channel in cfg.bursty for what, why in BURSTY_LEFT_OUT.items()
+            if what != "jamming" or spec is not None
+        ])
     return out
+
+
+def same_mean_iid(chain: GilbertElliott) -> GilbertElliott:
+    """IID deliveries of the chain's stationary means, as a chain (``d_G = d_B`` = the mean).
+
+    Its deliveries are independent Bernoulli draws of mean ``chain.mean`` per link (a chain
+    with ``d_G = d_B`` delivers with that probability in either state): the IID channel of the
+    same mean for the exact moments and monitors that take a chain.
+    """
+    mu = chain.mean
+    return GilbertElliott(np.full(chain.links, 0.5), np.full(chain.links, 0.5), mu, mu)
+
+
+def _critical_recovery(design: MPCDesign, protocol: Protocol, chain: GilbertElliott) -> float:
+    """Smallest ``bad_to_good`` keeping the loop stable at the chain's ``good_to_bad``, d_G, d_B.
+
+    :func:`dosctl.critical_curve` (the same chain on every link); NaN for links of different
+    parameters (no one curve) or a loop unstable even at ``r = 1``.
+    """
+    fields = (chain.good_to_bad, chain.delivery_good, chain.delivery_bad)
+    if any(np.ptp(a) > 0.0 for a in fields) or not float(chain.good_to_bad[0]) > 0.0:
+        return float("nan")
+    curve = critical_curve(design, protocol, float(chain.good_to_bad[0]),
+                           delivery_good=float(chain.delivery_good[0]),
+                           delivery_bad=float(chain.delivery_bad[0]))
+    return float(curve["critical_bad_to_good"].iloc[0])
+
+
+def _bursty_row(cfg: SystemConfig, channel: str, design: MPCDesign, protocol: Protocol,
+                xs: Any, region: DetectionRegion) -> dict[str, Any]:
+    """One row of the table ``bursty``: a Gilbert-Elliott channel entry under one protocol.
+
+    All exact on the chain (:mod:`dosctl.loop.moments`, "Bursty deliveries") except the Monte
+    Carlo check of the cost: the augmented operator's spectral radius and its margin
+    ``1 - rho``, at perfect delivery and at IID deliveries of the same mean
+    (:func:`same_mean_iid`); the critical ``bad_to_good``; the expected cost summed over the
+    file's ``[simulation] steps`` from the known state ``xs`` with its Monte Carlo estimate
+    (``realizations`` runs, the file's seed, 99 % interval) and against the same-mean IID
+    channel; the paper's running mean on the entry's region (burn-in
+    :data:`~dosctl.paper.settings.DETECTION_BURN_IN`), its false-alarm probability by the last
+    step on the chain and on the same-mean IID channel.
+    """
+    chain = cfg.chain(channel)
+    plant = design.plant
+    iid = same_mean_iid(chain)
+    T, R = cfg.steps, cfg.realizations
+    rho = spectral_radius(design, protocol)
+    rho_iid = spectral_radius(design, protocol, iid)
+    perfect = GilbertElliott(chain.good_to_bad, chain.bad_to_good, 1.0, 1.0)
+    if rho >= 1.0:
+        warnings.warn(
+            f"channel {channel!r}, {protocol}: the loop is not mean-square stable on its "
+            f"Gilbert-Elliott chain (spectral radius of the augmented operator {rho:.6g} >= 1; "
+            f"{rho_iid:.6g} at IID deliveries of the same mean)",
+            DosctlWarning,
+            stacklevel=3,
+        )
+    exact = expected_closed_loop_cost(design, protocol, x0=xs, steps=T).terminal_cost
+    exact_iid = expected_closed_loop_cost(design, protocol, iid, x0=xs, steps=T).terminal_cost
+    sim = simulate(design, protocol, "nominal", x0=xs, steps=T, realizations=R, seed=cfg.seed,
+                   progress=False)
+    lo, hi = sim.terminal_cost_ci(0.99)
+    monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
+    fa = monitor.alarm_probability(chain, T, seed=cfg.seed)
+    fa_iid = monitor.alarm_probability(iid, T, seed=cfg.seed)
+    row: dict[str, Any] = {
+        "channel": channel,
+        "protocol": str(protocol),
+        "chain": plant.channel.describe(),
+        "mean delivery": np.round(chain.mean, 12).tolist(),
+        "correlation": np.round(chain.correlation, 12).tolist(),
+        "mean burst length": chain.mean_burst_length().tolist(),
+        "reachability rank": plant.reachability_rank,
+        "n": plant.n,
+        "min eig Delta_Gamma": float(np.linalg.eigvalsh(design.Delta_Gamma).min()),
+        "spectral radius (chain)": rho,
+        "stable (chain)": bool(rho < 1.0),
+        "stability margin (chain)": 1.0 - rho,
+        "spectral radius (IID, same mean)": rho_iid,
+        "stability margin (IID, same mean)": 1.0 - rho_iid,
+        "spectral radius (delivery 1)": spectral_radius(design, protocol, perfect),
+        "critical bad_to_good": _critical_recovery(design, protocol, chain),
+        "steps": T,
+        "exact cost": exact,
+        "mc cost": sim.terminal_cost,
+        "mc ci99 low": lo,
+        "mc ci99 high": hi,
+        "exact cost (IID, same mean)": exact_iid,
+        "burstiness cost increase %": 100.0 * (exact / exact_iid - 1.0) if exact_iid else np.nan,
+        "false alarm (chain)": float(fa.values[-1]),
+        "false alarm (IID, same mean)": float(fa_iid.values[-1]),
+        "false alarm method": fa.method,
+    }
+    # the worst attack on the chain (dosctl.markov_attack) joins the row here
+    return row

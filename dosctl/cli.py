@@ -212,8 +212,13 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     spec = None if args.attack is None else _jamming_spec(args.attack, cfg)
     if not args.json:  # what runs, said first (the certified attacks take a while)
         jam_note = "" if spec is None else f", the jammer {spec.label}"
-        _say(f"dosctl analyse: {cfg.name} ({cfg.path}): gates and attacks on the channels "
-             f"{', '.join(cfg.channels)}, both protocols{jam_note}\n")
+        iid = [c for c in cfg.channels if c not in cfg.bursty]
+        what = [f"gates and attacks on the channels {', '.join(iid)}"] if iid else []
+        if cfg.bursty:
+            what.append(f"moments, stability margin and false alarms on the Gilbert-Elliott "
+                        f"chains of {', '.join(cfg.bursty)} (no attacks: table not_analysed)")
+        _say(f"dosctl analyse: {cfg.name} ({cfg.path}): {'; '.join(what)}, both "
+             f"protocols{jam_note}\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         # a bar on a terminal, else a line per channel entry and protocol (not under --json:
