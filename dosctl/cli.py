@@ -266,10 +266,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"--channel must be one of {', '.join(cfg.designs)}; found {args.channel!r}"
         )
     design, region = cfg.designs[args.channel], cfg.region(args.channel)
+    chain = cfg.chain(args.channel)
+    if chain is not None:
+        _bursty_attack_check(args, cfg)
     steps = cfg.steps if args.steps is None else args.steps
     realizations = cfg.realizations if args.realizations is None else args.realizations
     seed = cfg.seed if args.seed is None else args.seed
-    monitor, note = _simulate_monitor(args, region, steps, seed)
+    monitor, note = _simulate_monitor(args, region, steps, seed, chain)
     run_attack, jam = args.attack, None
     spec = (_jamming_spec(args.attack, cfg)
             if isinstance(args.attack, JammingSpec) or args.attack == "jamming" else None)
@@ -294,6 +297,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     lo, hi = sim.terminal_cost_ci(0.99)
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
+    if chain is not None:
+        from .loop.moments import expected_closed_loop_cost
+
+        moments = expected_closed_loop_cost(design, args.protocol, steps=steps)
+        print(f"exact terminal cost {moments.terminal_cost:.4f} (the moments on the chain)")
     if monitor is not None and sim.alarms is not None:
         al = sim.alarms
         a_lo, a_hi = al.rate_ci(0.99)
@@ -385,10 +393,39 @@ def _executor(command: str, args: argparse.Namespace, points: int | None) -> Ite
     else:
         with process_pool(workers) as pool:
             yield pool
+def _bursty_attack_check(args: argparse.Namespace, cfg: Any) -> None:
+    """On a Gilbert-Elliott entry only ``--attack nominal`` runs: the others set IID means.
+
+    Raised before any calibration or computation, naming the entry and its chain.
+    """
+    if args.attack == "nominal":
+        return
+    if isinstance(args.attack, JammingSpec) or args.attack == "jamming":
+        what = ("the budgeted jammer's certified schedule is computed on IID deliveries "
+                "(dosctl.jamming_schedule) and does not compose with a chain")
+    elif isinstance(args.attack, str):
+        what = (f"the {args.attack} attack sets IID delivery means (its cost, labels eq11 and "
+                "eq:31, assumes IID deliveries)")
+    else:
+        what = "a fixed delivery sets IID delivery means"
+    text = (args.attack if isinstance(args.attack, str) else "jamming"
+            if isinstance(args.attack, JammingSpec) else
+            ",".join(f"{v:g}" for v in (args.attack if isinstance(args.attack, tuple)
+                                        else (args.attack,))))
+    raise InputError(
+        f"--attack {text}: the channel entry {args.channel!r} is a Gilbert-Elliott channel "
+        f"({cfg.plants[args.channel].channel.describe()}); {what}; on it dosctl simulate runs "
+        "--attack nominal (the deliveries drawn by the chain)"
+    )
+
+
 def _simulate_monitor(
-    args: argparse.Namespace, region: Any, steps: int, seed: int
+    args: argparse.Namespace, region: Any, steps: int, seed: int, chain: Any = None
 ) -> tuple[Any, str]:
-    """The monitor of ``dosctl simulate --monitor``: calibrated as ``dosctl defend`` does."""
+    """The monitor of ``dosctl simulate --monitor``: calibrated as ``dosctl defend`` does.
+
+    On a Gilbert-Elliott entry (``chain``) the threshold is calibrated under its nominal chain.
+    """
     spec = args.monitor
     if spec is None:
         if args.false_alarm is not None:
@@ -417,13 +454,14 @@ def _simulate_monitor(
             )
         return member(spec.threshold), f"threshold {spec.threshold:g} (given)"
     beta = 0.01 if args.false_alarm is None else args.false_alarm
-    cal = calibrate(member, beta, steps, seed=seed)
+    cal = calibrate(member, beta, steps, seed=seed, chain=chain)
     how = "exact" if cal.method == "exact" else (
         f"Monte Carlo, 99% CI {cal.ci_low:.4f} .. {cal.ci_high:.4f}"
     )
+    under = "" if chain is None else " under the nominal Gilbert-Elliott chain"
     return cal.monitor, (
         f"threshold {cal.threshold:.6g} calibrated to P(false alarm by step {steps}) <= "
-        f"{beta:g} (achieved {cal.achieved:.4g}, {how})"
+        f"{beta:g}{under} (achieved {cal.achieved:.4g}, {how})"
     )
 
 
