@@ -1,17 +1,17 @@
 """Config files (TOML): the schema, a strict loader and a commented template.
 
-A config file holds one plant (``[plant]``), one MPC design (``[design]``), one or more
-channel entries (``[channels.NAME]``: IID deliveries with ``delivery``, or a bursty
-Gilbert--Elliott channel with ``model = "gilbert-elliott"`` and the chain keys of
-:meth:`dosctl.Channel.gilbert_elliott`, :data:`CHAIN_KEYS`), simulation settings (``[simulation]``), optionally the
-budgeted jammer's spec (``[jamming]``, :mod:`dosctl.infra.attack_spec`) and free text
-(``[reasons]``).  :func:`schema_rows` lists every table and key with its type, whether it
-is required, its default and a description; :func:`template` (``dosctl template``) prints a
-commented file that loads as it is.  :func:`load_system` is strict: an unknown or misspelt key
-or table is an error that suggests the closest valid name, and every value must have its
-schema type (a float is never read as an integer, a string never as a number, a boolean never
-as either).  Every message names the file and ``table.key``, what was expected and what was
-found.
+A config file holds one plant (``[plant]``), one MPC design (``[design]``), one or more channel
+entries (``[channels.NAME]``: IID deliveries with ``delivery``, or a bursty Gilbert--Elliott
+channel with ``model = "gilbert-elliott"`` and the chain keys of
+:meth:`dosctl.Channel.gilbert_elliott`, :data:`CHAIN_KEYS`), simulation settings
+(``[simulation]``), optionally the budgeted jammer's spec (``[jamming]``,
+:mod:`dosctl.infra.attack_spec`) and free text (``[reasons]``). :func:`schema_rows` lists every
+table and key with its type, whether it is required, its default and a description;
+:func:`template` (``dosctl template``) prints a commented file that loads as it is.
+:func:`load_system` is strict: an unknown or misspelt key or table is an error that suggests
+the closest valid name, and every value must have its schema type (a float is never read as an
+integer, a string never as a number, a boolean never as either). Every message names the file
+and ``table.key``, what was expected and what was found.
 
 Over 500 lines for one reason: the schema, the loader that enforces it and the template printed
 from it are one concept (one table of keys), kept together so that they cannot drift apart.

@@ -38,11 +38,14 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     configs = list(dict.fromkeys((ch, pr) for ch, pr, _ in rep.simulations))
     for channel, proto in configs:
         fig_name = names.get((rep.paper.get(channel, ""), proto), "trajectories")
-        sims = {a: rep.simulations[(channel, proto, a)] for a in ATTACKS}
+        # a Gilbert-Elliott entry has its nominal run only (runs.bursty_left_out)
+        sims = {a: rep.simulations[(channel, proto, a)] for a in ATTACKS
+                if (channel, proto, a) in rep.simulations}
         plant = rep.config.plants[channel]
         R = sims[ATTACKS[0]].realizations
+        model = "" if plant.channel.burst is None else "Gilbert-Elliott, mean "
         title = (
-            f"{fig_name}: {proto}, M = {plant.channel_delivery}, "
+            f"{fig_name}: {proto}, M = {model}{plant.channel_delivery}, "
             f"eps = {rep.config.epsilon[channel]} (mean of {R} runs, 5-95 % band)"
         )
         fig = trajectories(sims, cost_panel=True, title=title)

@@ -80,7 +80,7 @@ from ..infra.tables import format_table
 from .claims import claims_table
 from .figures import _figures
 from .manifest import MANIFEST_FORMAT, _manifest, _now, _write_manifest
-from .runs import Reproduction, _count, run_reproduction
+from .runs import Reproduction, _count, bursty_left_out, run_reproduction
 from .section7 import PAPER_A as PAPER_A
 from .section7 import PAPER_B as PAPER_B
 from .section7 import PAPER_CHANNELS as PAPER_CHANNELS
@@ -129,11 +129,17 @@ def reproduce(
 
         {"format": "dosctl-reproduce-manifest/1", "run_id": "<uuid4 hex>",
          "dosctl_version": "<dosctl.__version__>", "python": "<x.y.z>", "pid": 1234,
-         "system": {"name": ..., "path": ..., "sha256": ..., "paper_system": true},
+         "system": {"name": ..., "path": ..., "sha256": ..., "paper_system": true,
+                    "channels": {"shared": {"delivery": 0.7, "epsilon": 0.1}, ...}},
          "seed": 0, "realizations": 1000, "steps": 50, "readings_realizations": null,
+         "left_out": [],
          "started_at": "2026-01-01T00:00:00Z", "status": "complete",
          "finished_at": "2026-01-01T00:00:12Z", "seconds": 12.3,
          "files": [{"name": "terminal_costs.csv", "sha256": ..., "bytes": ...}, ...]}
+
+    ``left_out`` lists, per Gilbert-Elliott channel entry, what is computed on it, what is
+    left out and why (:func:`~dosctl.paper.runs.bursty_left_out`), also printed before the
+    runs; ``system.channels`` records every entry's keys (a bursty one's chain).
 
     Parameters
     ----------
@@ -188,7 +194,10 @@ def reproduce(
             "path": str(cfg.path),
             "sha256": sha256_file(cfg.path),
             "paper_system": bool(paper),
+            # each entry as the file gives it (a Gilbert-Elliott entry: its chain)
+            "channels": {c: cfg.entry(c) for c in cfg.channels},
         },
+        "left_out": bursty_left_out(cfg),
         "seed": base_seed,
         "realizations": R,
         "steps": T,
@@ -229,6 +238,10 @@ def _run_and_write(
         readings = ("" if Rr is None else
                     f" ({Rr} for the history-keeping attacker of the memory table)")
         echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
+        for item in base["left_out"]:
+            echo(f"channels.{item['channel']} is a Gilbert-Elliott channel: computed "
+                 f"{'; '.join(item['computed'])}. Left out: {'; '.join(item['left_out'])}, "
+                 f"because {item['reason']} (recorded in manifest.json, left_out)\n")
         rep = run_reproduction(cfg, realizations=R, steps=T, seed=base_seed, progress=progress,
                                readings_realizations=Rr, log=echo, executor=executor)
         titles = {
@@ -245,7 +258,7 @@ def _run_and_write(
         }
         for key, df in rep.tables.items():
             shown = df[[c for c in MEMORY_PRINTED if c in df]] if key == "memory" else df
-            echo(f"{titles[key]}:\n{format_table(shown)}\n")
+            echo(f"{titles[key]}:\n{format_table(shown) if len(df) else '(none: left out)'}\n")
             written.append(write_text_atomic(outdir / f"{key}.csv", df.to_csv(index=False)))
         written += _figures(rep, outdir)
     except BaseException as exc:

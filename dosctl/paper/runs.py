@@ -39,7 +39,47 @@ from .memory_table import _memory_rows
 from .section7 import PAPER_TERMINAL_COSTS, paper_channels
 from .settings import ATTACKS, DETECTION_BURN_IN, PROTOCOLS, READINGS
 
-__all__ = ["Reproduction", "run_reproduction"]
+__all__ = ["BURSTY_REASON", "Reproduction", "bursty_left_out", "run_reproduction"]
+
+#: Why the reproduction leaves most of its tables out on a Gilbert-Elliott channel entry.
+BURSTY_REASON = (
+    "the paper's IID and non-stationary attacks set IID delivery means, and its expected "
+    "horizon costs (labels eq11, eq:basic, eq:31), the memory table's readings and alarm budget "
+    "and the claims built on them assume IID deliveries across steps; on a Gilbert-Elliott "
+    "channel the attacker acts on the chain (not in this reproduction)"
+)
+
+#: What the reproduction computes on a Gilbert-Elliott channel entry, and what it leaves out.
+BURSTY_COMPUTED = (
+    "terminal_costs: the nominal run (Monte Carlo on the chain, exact moments on the chain)",
+    "detection: the nominal run (the paper's running mean; exact alarm probability on the "
+    "chain)",
+)
+BURSTY_OMITTED = (
+    "terminal_costs and detection: the iid and nonstationary attacks",
+    "horizon_costs",
+    "memory",
+    "claims",
+    "figures: the attacks' trajectories (the nominal one is drawn)",
+)
+
+
+def bursty_left_out(cfg: SystemConfig) -> list[dict[str, Any]]:
+    """What the reproduction computes and leaves out on each Gilbert-Elliott entry, and why.
+
+    Known before any run (printed first and recorded in ``manifest.json`` as ``left_out``).
+
+    Returns
+    -------
+    list of dict
+        One per bursty entry, file order: ``channel``, ``model`` (``"gilbert-elliott"``),
+        ``computed``, ``left_out`` (lists of str) and ``reason``; empty without one.
+    """
+    return [
+        {"channel": channel, "model": "gilbert-elliott", "computed": list(BURSTY_COMPUTED),
+         "left_out": list(BURSTY_OMITTED), "reason": BURSTY_REASON}
+        for channel in cfg.bursty
+    ]
 
 
 @dataclass
@@ -150,6 +190,10 @@ def _configuration(
     piece: dict[str, Any] = {"cost": [], "horizon": [], "det": [], "memory": [], "sims": {},
                              "budgeted": {}}
     run_seed = _run_seed(base_seed, ci, pi)
+    if cfg.chain(channel) is not None:
+        _bursty_configuration(cfg, channel, design, protocol, monitor, R, T, run_seed, paper,
+                              bar, piece)
+        return piece
     iid_means = iid_delivery(design, protocol, region, x0)
     hrow = _horizon_row(design, protocol, x0, region, iid_means)
     piece["horizon"].append(
@@ -246,6 +290,57 @@ def _configuration(
     return piece
 
 
+def _bursty_configuration(
+    cfg: SystemConfig,
+    channel: str,
+    design: MPCDesign,
+    protocol: Protocol,
+    monitor: RunningMeanMonitor,
+    R: int,
+    T: int,
+    run_seed: int,
+    paper: dict[str, str],
+    bar: Any,
+    piece: dict[str, Any],
+) -> None:
+    """The runs of a Gilbert-Elliott entry: the nominal run only (:data:`BURSTY_COMPUTED`).
+
+    The Monte Carlo draws the chain (:func:`dosctl.simulate`); the exact terminal cost is the
+    moments on the chain (:func:`dosctl.expected_closed_loop_cost`) and the exact alarm
+    probability the monitor's programme on the chain (Monte Carlo of the chain, seeded by the
+    run's seed, where the monitor has none).
+    """
+    chain = cfg.chain(channel)
+    sim = simulate(design, protocol, "nominal", steps=T, realizations=R, seed=run_seed,
+                   monitor=monitor, progress=False)
+    bar.update(1)
+    piece["sims"][(channel, protocol.value, "nominal")] = sim
+    run = {"channel": channel, "protocol": protocol.value, "attack": "nominal",
+           "seed": run_seed, "steps": T, "realizations": R}
+    lo, hi = sim.terminal_cost_ci(0.99)
+    row: dict[str, Any] = dict(run)
+    if paper:
+        row["paper_terminal_cost"] = np.nan
+    row.update({
+        "terminal_cost_mc": sim.terminal_cost,
+        "terminal_cost_ci99_low": lo,
+        "terminal_cost_ci99_high": hi,
+        "terminal_cost_exact": expected_closed_loop_cost(design, protocol, steps=T).terminal_cost,
+    })
+    piece["cost"].append(row)
+    caught = monitor.alarm_probability(chain, T, seed=run_seed)
+    piece["det"].append({
+        **run,
+        "burn_in": DETECTION_BURN_IN,
+        "alarm_rate_mc": sim.alarms.rate if sim.alarms is not None else np.nan,
+        "alarm_probability_exact": (float(caught.values[-1]) + 0.0
+                                    if caught.method == "exact" else np.nan),
+        "mean_delivery": float(sim.delivered.mean()),
+    })
+    if isinstance(bar, _Count):
+        piece["stages"] = bar.n
+
+
 class _Count:
     """A stand-in of the bar inside a worker: counts the runs of one configuration."""
 
@@ -271,6 +366,11 @@ def _preflight(
         try:
             region = cfg.region(channel)
             monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
+            if cfg.chain(channel) is not None:  # the nominal run only (bursty_left_out)
+                for protocol in PROTOCOLS:
+                    expected_closed_loop_cost(design, protocol, steps=1)
+                built[channel] = (region, monitor)
+                continue
             for protocol in PROTOCOLS:
                 for reading in READINGS[:-1]:  # the region's readings; then the alarm budget
                     burn_in = DETECTION_BURN_IN if reading == "running-mean" else 0
@@ -387,8 +487,10 @@ def run_reproduction(
     budgeted: dict[tuple[str, str], BudgetedAttack] = {}
     sims: dict[tuple[str, str, str], Simulation] = {}
     # one bar over all runs on a terminal; off a terminal a line per run through ``log``
+    iid_entries = len(cfg.designs) - len(cfg.bursty)
     bar = progress_bar(
-        len(PROTOCOLS) * (len(ATTACKS) + 1 + (0 if Rr is None else 2)) * len(cfg.designs),
+        len(PROTOCOLS) * ((len(ATTACKS) + 1 + (0 if Rr is None else 2)) * iid_entries
+                          + len(cfg.bursty)),
         "reproduce", "run", progress, log,
     )
     built = _preflight(cfg, T)
@@ -419,7 +521,8 @@ def run_reproduction(
         terminal_costs=costs,
         horizon_costs=horizon,
         detection=pd.DataFrame(det_rows),
-        claims=claims_table(costs, horizon, paper=paper, simulations=sims),
+        claims=(claims_table(costs, horizon, paper=paper, simulations=sims) if horizon_rows
+                else pd.DataFrame(columns=["claim", "where", "verdict", "holds", "evidence"])),
         memory=pd.DataFrame(memory_rows),
         simulations=sims,
         seconds=time.perf_counter() - t0,

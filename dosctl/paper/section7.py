@@ -63,6 +63,8 @@ def paper_channels(cfg: SystemConfig) -> dict[str, str]:
     found: dict[str, str] = {}
     for name in cfg.channels:
         plant = cfg.plants[name]
+        if plant.channel.burst is not None:  # the paper's channels are IID
+            continue
         if plant.A.shape != PAPER_A.shape or plant.B.shape != PAPER_B.shape:
             continue
         if not (np.allclose(plant.A, PAPER_A, rtol=0, atol=1e-12)
