@@ -572,7 +572,9 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     from .studies.defender import (
         ALL_MONITORS,
         ATTACK_FAMILIES,
+        CHAIN_REASON,
         CLI_MONITORS,
+        chain_rows,
         check_defender_grid,
         defender_grid,
         defender_study,
@@ -605,6 +607,10 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     _say(f"dosctl defend: {cfg.name}: {len(grid)} points (channels {', '.join(channels)}; "
          f"monitors {args.monitors}; false alarm {', '.join(f'{b:g}' for b in args.false_alarm)}"
          f" by step {steps}; attack families {', '.join(families)}), seed {args.seed}")
+    for channel in (c for c in channels if c in cfg.bursty):
+        _say(f"channels.{channel} is a Gilbert-Elliott channel: {CHAIN_REASON} (and, beside "
+             "each, under IID deliveries of the same mean, with that threshold's real "
+             "false-alarm rate on the chain)")
     start = time.perf_counter()
     with _executor("defend", args, len(grid)) as executor:
         df = defender_study(executor=executor, grid=grid, progress=True, seed=args.seed,
@@ -617,26 +623,44 @@ def _cmd_defend(args: argparse.Namespace) -> int:
               f"alarm {row['false_alarm']}: {row['error']}", file=sys.stderr)
     if len(failed) == len(df):
         raise InputError(f"every point of the frontier failed; first: {failed['error'].iloc[0]}")
-    rec = recommend_monitor(df)
-    front = frontier_table(df)
-    print(f"recommended monitor per channel and protocol (false alarm by step {steps}; attack "
-          f"families searched: {', '.join(families)}; margin = worst case under the "
-          "paper's running mean with burn-in 10 minus the recommended one's):")
-    print(format_table(rec))
-    left_out = sorted({lab for v in rec["not_compared"] for lab in str(v).split(",") if lab})
-    if left_out:
-        print(f"not compared: {', '.join(left_out)} (a searched attack family could not run on "
-              "them, e.g. the free schedule against a Monte Carlo monitor, so their worst case "
-              "found is a weaker lower bound)")
-    print("\nfrontier (best member of each monitor family):")
-    print(format_table(front))
+    on_chain = chain_rows(df)
+    attacked = len(df) - len(failed) - len(on_chain) > 0
+    if attacked:
+        rec = recommend_monitor(df)
+        front = frontier_table(df)
+        print(f"recommended monitor per channel and protocol (false alarm by step {steps}; "
+              f"attack families searched: {', '.join(families)}; margin = worst case under "
+              "the paper's running mean with burn-in 10 minus the recommended one's):")
+        print(format_table(rec))
+        left_out = sorted({lab for v in rec["not_compared"] for lab in str(v).split(",")
+                           if lab})
+        if left_out:
+            print(f"not compared: {', '.join(left_out)} (a searched attack family could not "
+                  "run on them, e.g. the free schedule against a Monte Carlo monitor, so their "
+                  "worst case found is a weaker lower bound)")
+        print("\nfrontier (best member of each monitor family):")
+        print(format_table(front))
+    if len(on_chain):
+        print(("\n" if attacked else "") + f"monitors on the Gilbert-Elliott channels "
+              f"(false alarm by step {steps}; threshold calibrated under the nominal chain, "
+              "iid_threshold under IID deliveries of the same mean and its real false-alarm "
+              "rate on the chain; no attack searched):")
+        print(format_table(on_chain[list(_CHAIN_COLUMNS)]))
     print(f"\n{len(df)} points in {elapsed:.1f} s, seed {args.seed}")
     if outdir is not None:
         csv = write_text_atomic(outdir / "frontier.csv", df.to_csv(index=False))
-        fig = plot_frontier(df)
-        png = save_figure_atomic(fig, outdir / "frontier.png", dpi=120)
-        print(f"wrote {csv} and {png}")
+        if attacked:
+            fig = plot_frontier(df)
+            png = save_figure_atomic(fig, outdir / "frontier.png", dpi=120)
+            print(f"wrote {csv} and {png}")
+        else:
+            print(f"wrote {csv} (no frontier.png: no attack was searched)")
     return 0
+
+
+#: Columns of ``dosctl defend``'s table of the monitors on Gilbert-Elliott channel entries.
+_CHAIN_COLUMNS = ("channel", "false_alarm", "label", "threshold", "false_alarm_achieved",
+                  "calibration", "iid_threshold", "iid_false_alarm_on_chain")
 
 
 def _cmd_template(args: argparse.Namespace) -> int:

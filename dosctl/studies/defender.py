@@ -32,6 +32,15 @@ length ``w``), ``ewma`` (weight ``lambda``), ``cusum`` (allowance ``kappa``).  W
 channels a ``scaled`` member uses per-channel thresholds proportional to the standard deviation
 ``sqrt(mu_i (1 - mu_i))`` of a delivery (on one shared channel it is the unscaled member).
 
+**Bursty channels.**  On a Gilbert--Elliott channel entry (``model = "gilbert-elliott"``)
+every monitor is calibrated under the entry's nominal chain (:func:`dosctl.monitors.calibrate`,
+``chain=``), and the row gives beside it the threshold calibrated under IID deliveries of the
+same mean and that monitor's real false-alarm rate on the chain.  The worst attack under an
+alarm budget sets IID delivery means (:class:`~dosctl.attacks.problem.AttackProblem` refuses a
+bursty channel), so it is not searched there: such rows have ``status`` :data:`CHAIN_ONLY`,
+NaN attack columns, one protocol per entry (a monitor does not depend on it), and
+:func:`frontier_table` and :func:`recommend_monitor` leave them out (:func:`chain_rows`).
+
 Over 500 lines for one reason: it is one study, its point, grid, frontier table,
 recommendation and figure, each short, all reading the same rows.
 """
@@ -69,10 +78,12 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "ALL_MONITORS",
     "ATTACK_FAMILIES",
+    "CHAIN_ONLY",
     "CLI_MONITORS",
     "DEFAULT_BUDGET",
     "MONITOR_FAMILIES",
     "PAPER_MONITOR",
+    "chain_rows",
     "check_defender_grid",
     "defender_grid",
     "defender_point",
@@ -134,6 +145,18 @@ CLI_MONITORS: tuple[tuple[str, float], ...] = (
 #: engine's own default, ``budget=None``, is the monitor's detection probability of the paper's
 #: boundary IID attack, which differs per monitor and makes that attack the worst IID one).
 DEFAULT_BUDGET = 0.1
+
+#: ``status`` of a row on a Gilbert-Elliott channel entry: the monitor calibrated under the
+#: nominal chain, no attack searched (the alarm-budget attack sets IID delivery means).
+CHAIN_ONLY = "calibration only (Gilbert-Elliott channel)"
+
+#: Why no attack is searched on a Gilbert-Elliott channel entry (``dosctl defend`` says so
+#: before any point runs).
+CHAIN_REASON = (
+    "the worst attack under an alarm budget sets IID delivery means (its families and cost "
+    "assume IID deliveries), so it is not searched on a Gilbert-Elliott channel; its monitors "
+    "are calibrated under the nominal chain"
+)
 
 
 def _family(family: Any) -> str:
@@ -319,6 +342,10 @@ def defender_point(
     def member(h: float) -> DeliveryMonitor:
         return make_monitor(region, monitor, parameter, h, bool(scaled))
 
+    chain = cfg.chain(channel)
+    if chain is not None:
+        return _chain_point(member, monitor, parameter, bool(scaled), beta, T, names, chain,
+                            cal_seed, catch_seed)
     cal = calibrate(member, beta, T, seed=cal_seed)
     res = budgeted_attack(
         design, proto, cal.monitor, steps=T, budget=budget, region=region, families=names,
@@ -363,6 +390,54 @@ def defender_point(
     return row
 
 
+def _chain_point(member: Any, monitor: str, parameter: float, scaled: bool, beta: float,
+                 T: int, names: tuple[str, ...], chain: Any, cal_seed: int,
+                 catch_seed: int) -> dict[str, Any]:
+    """A point on a Gilbert-Elliott entry: calibrated under the chain and under IID (module notes).
+
+    ``iid_threshold`` is the threshold calibrated under IID deliveries of the chain's mean and
+    ``iid_false_alarm_on_chain`` that monitor's false-alarm probability by ``T`` on the chain
+    (exact where the monitor's programme takes the chain's state, else Monte Carlo seeded by
+    the point).  The attack columns are NaN, ``status`` is :data:`CHAIN_ONLY`.
+    """
+    cal = calibrate(member, beta, T, seed=cal_seed, chain=chain)
+    iid = calibrate(member, beta, T, seed=cal_seed)
+    on_chain = iid.monitor.alarm_probability(chain, T, seed=catch_seed)
+    nan = math.nan
+    return {
+        "label": monitor_label(monitor, parameter, scaled),
+        "threshold": cal.threshold,
+        "false_alarm_achieved": cal.achieved,
+        "false_alarm_ci_low": cal.ci_low,
+        "false_alarm_ci_high": cal.ci_high,
+        "calibration": cal.method,
+        "iid_threshold": iid.threshold,
+        "iid_false_alarm_on_chain": float(on_chain.values[-1]),
+        "iid_false_alarm_method": on_chain.method,
+        "nominal_cost": nan, "expected_cost": nan, "cost_increase": nan,
+        "relative_increase": nan, "attack_alarm_probability": nan, "alarm_method": "",
+        "attack_budget": nan, "budget_source": "", "worst_family": "",
+        "status": CHAIN_ONLY,
+        "searched": "",
+        "not_optimised": ",".join(names),
+        "boundary_alpha": "", "boundary_caught": nan, "boundary_caught_method": "",
+    }
+
+
+def chain_rows(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows of Gilbert-Elliott entries (``status`` :data:`CHAIN_ONLY`), without errors."""
+    d = ok_rows(df)
+    if "status" not in d:
+        return d.iloc[0:0]
+    return d[d["status"] == CHAIN_ONLY]
+
+
+def _attacked(df: pd.DataFrame) -> pd.DataFrame:
+    """Rows without an error whose worst attack was searched (not :data:`CHAIN_ONLY`)."""
+    d = ok_rows(df)
+    return d if "status" not in d else d[d["status"] != CHAIN_ONLY]
+
+
 def check_defender_grid(points: Sequence[dict[str, Any]]) -> None:
     """Build every region, monitor and attack problem of ``points`` before any point runs.
 
@@ -398,6 +473,10 @@ def check_defender_grid(points: Sequence[dict[str, Any]]) -> None:
                 try:
                     mon = make_monitor(region, p["monitor"], p["parameter"], 0.0,
                                        bool(p["scaled"]))
+                    chain = design.plant.channel.burst
+                    if chain is not None:  # calibrations only: no attack problem
+                        mon.alarm_probability(chain, 1, realizations=1)
+                        continue
                     budget = p.get("budget")
                     budget = None if budget is None or budget != budget else float(budget)
                     AttackProblem(design, p["protocol"], None,
@@ -475,7 +554,8 @@ def defender_grid(
         members = [(f, p, False) for f, p in mons]
         if scaled and not cfg.region(ch).shared and ("running_mean", 10.0) in mons:
             members.append(("running_mean", 10.0, True))
-        for proto in protos:
+        # a Gilbert-Elliott entry: calibrations only, which do not depend on the protocol
+        for proto in protos[:1] if cfg.chain(ch) is not None else protos:
             for rate in rates:
                 for fam, par, sc in members:
                     points.append({
@@ -506,9 +586,10 @@ def frontier_table(df: pd.DataFrame) -> pd.DataFrame:
         ``boundary_caught`` and (when the table has it) ``not_optimised``; groups in grid order,
         by ``cost_increase`` within each group.
     """
-    d = ok_rows(df)
+    d = _attacked(df)
     if d.empty:
-        raise InputError("frontier_table needs at least one row without an error")
+        raise InputError("frontier_table needs at least one row without an error whose attack "
+                         "was searched (not on a Gilbert-Elliott channel)")
     cols = ["label", "false_alarm_achieved", "calibration", "cost_increase",
             "relative_increase", "worst_family", "status", "boundary_caught"]
     if "not_optimised" in d.columns:
@@ -545,9 +626,10 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
         would compare a weaker attack search; they are only recommended when no monitor of the
         group had every family searched.
     """
-    d = ok_rows(df)
+    d = _attacked(df)
     if d.empty:
-        raise InputError("recommend_monitor needs at least one row without an error")
+        raise InputError("recommend_monitor needs at least one row without an error whose "
+                         "attack was searched (not on a Gilbert-Elliott channel)")
     rows = []
     fam, par, _ = PAPER_MONITOR
     for key, g in d.groupby(_KEYS, sort=False):  # grid order
@@ -606,7 +688,7 @@ def frontier_summary(df: pd.DataFrame) -> pd.DataFrame:
     wide = wide[[f for f in MONITOR_FAMILIES if f in wide.columns]]
     wide.columns = [str(c) for c in wide.columns]
     rec = recommend_monitor(df).set_index(_KEYS)
-    d = ok_rows(df)
+    d = _attacked(df)
     certified = d.groupby(_KEYS)["status"].agg(lambda s: "certified" if (s == "certified").all()
                                               else "local")
     out = wide.join(rec[["paper_increase", "recommended", "margin", "margin_relative"]])
