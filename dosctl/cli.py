@@ -725,8 +725,11 @@ def build_parser() -> argparse.ArgumentParser:
         "analyse", help="gates and attack tables for your own system (TOML)",
         description="Gates (reachability, definiteness, mean-square stability), IID and "
         "non-stationary attacks, both protocols, every channel of SYSTEM; costs as the "
-        "paper's model and as the exact expectation. Write a config file with `dosctl "
-        "template`.",
+        "paper's model and as the exact expectation. On a Gilbert-Elliott channel entry "
+        "(model = \"gilbert-elliott\"): the exact moments on its chain with their Monte "
+        "Carlo check, the stability margin, the same-mean IID comparison and the paper's "
+        "monitor's false alarms (table bursty; table not_analysed says what is left out). "
+        "Write a config file with `dosctl template`.",
     )
     ana.add_argument("system", nargs="?", default=None, help=_SYSTEM_HELP)
     ana.add_argument("--state", type=_state, default=None,
@@ -756,7 +759,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "[0, 1], or one per input, comma-separated, for independent channels "
                      "(e.g. 0.6,0.0), or the budgeted jammer's certified worst schedule: "
                      "jamming (the file's [jamming] table) or 'jamming(count=N, window=W, "
-                     "per_input=true)' (default: %(default)s)")
+                     "per_input=true)'; on a Gilbert-Elliott channel entry only nominal "
+                     "(the deliveries drawn by its chain) (default: %(default)s)")
     sim.add_argument("--steps", type=_integer("--steps", 1), default=None,
                      help="run length in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")
