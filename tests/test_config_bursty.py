@@ -172,3 +172,14 @@ def test_bad_entries_name_the_key(tmp_path: Path, entry: str, patterns: list[str
     msg = _error(tmp_path, entry)
     for pattern in patterns:
         assert pattern in msg, msg
+
+
+def test_a_bursty_entry_is_never_the_papers_channel(tmp_path: Path) -> None:
+    from dosctl.paper.section7 import paper_channels
+
+    p = tmp_path / "t.toml"
+    p.write_text(bursty_template(), encoding="utf-8")
+    cfg = load_system(p)
+    # the template's bursty entry has the paper's A, B, mean delivery 0.7 and epsilon 0.1
+    assert cfg.region(TEMPLATE_BURSTY).delivery == 0.7 and cfg.epsilon[TEMPLATE_BURSTY] == 0.1
+    assert paper_channels(cfg) == {"shared": "shared", "independent": "independent"}
