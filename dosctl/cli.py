@@ -212,8 +212,13 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
     spec = None if args.attack is None else _jamming_spec(args.attack, cfg)
     if not args.json:  # what runs, said first (the certified attacks take a while)
         jam_note = "" if spec is None else f", the jammer {spec.label}"
-        _say(f"dosctl analyse: {cfg.name} ({cfg.path}): gates and attacks on the channels "
-             f"{', '.join(cfg.channels)}, both protocols{jam_note}\n")
+        iid = [c for c in cfg.channels if c not in cfg.bursty]
+        what = [f"gates and attacks on the channels {', '.join(iid)}"] if iid else []
+        if cfg.bursty:
+            what.append(f"moments, stability margin and false alarms on the Gilbert-Elliott "
+                        f"chains of {', '.join(cfg.bursty)} (no attacks: table not_analysed)")
+        _say(f"dosctl analyse: {cfg.name} ({cfg.path}): {'; '.join(what)}, both "
+             f"protocols{jam_note}\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         # a bar on a terminal, else a line per channel entry and protocol (not under --json:
@@ -261,10 +266,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"--channel must be one of {', '.join(cfg.designs)}; found {args.channel!r}"
         )
     design, region = cfg.designs[args.channel], cfg.region(args.channel)
+    chain = cfg.chain(args.channel)
+    if chain is not None:
+        _bursty_attack_check(args, cfg)
     steps = cfg.steps if args.steps is None else args.steps
     realizations = cfg.realizations if args.realizations is None else args.realizations
     seed = cfg.seed if args.seed is None else args.seed
-    monitor, note = _simulate_monitor(args, region, steps, seed)
+    monitor, note = _simulate_monitor(args, region, steps, seed, chain)
     run_attack, jam = args.attack, None
     spec = (_jamming_spec(args.attack, cfg)
             if isinstance(args.attack, JammingSpec) or args.attack == "jamming" else None)
@@ -289,6 +297,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     lo, hi = sim.terminal_cost_ci(0.99)
     print(f"terminal cost {sim.terminal_cost:.4f} (99% CI {lo:.4f} .. {hi:.4f}), "
           f"{sim.states.shape[0]} realisations x {sim.states.shape[1] - 1} steps, seed {seed}")
+    if chain is not None:
+        from .loop.moments import expected_closed_loop_cost
+
+        moments = expected_closed_loop_cost(design, args.protocol, steps=steps)
+        print(f"exact terminal cost {moments.terminal_cost:.4f} (the moments on the chain)")
     if monitor is not None and sim.alarms is not None:
         al = sim.alarms
         a_lo, a_hi = al.rate_ci(0.99)
@@ -380,10 +393,39 @@ def _executor(command: str, args: argparse.Namespace, points: int | None) -> Ite
     else:
         with process_pool(workers) as pool:
             yield pool
+def _bursty_attack_check(args: argparse.Namespace, cfg: Any) -> None:
+    """On a Gilbert-Elliott entry only ``--attack nominal`` runs: the others set IID means.
+
+    Raised before any calibration or computation, naming the entry and its chain.
+    """
+    if args.attack == "nominal":
+        return
+    if isinstance(args.attack, JammingSpec) or args.attack == "jamming":
+        what = ("the budgeted jammer's certified schedule is computed on IID deliveries "
+                "(dosctl.jamming_schedule) and does not compose with a chain")
+    elif isinstance(args.attack, str):
+        what = (f"the {args.attack} attack sets IID delivery means (its cost, labels eq11 and "
+                "eq:31, assumes IID deliveries)")
+    else:
+        what = "a fixed delivery sets IID delivery means"
+    text = (args.attack if isinstance(args.attack, str) else "jamming"
+            if isinstance(args.attack, JammingSpec) else
+            ",".join(f"{v:g}" for v in (args.attack if isinstance(args.attack, tuple)
+                                        else (args.attack,))))
+    raise InputError(
+        f"--attack {text}: the channel entry {args.channel!r} is a Gilbert-Elliott channel "
+        f"({cfg.plants[args.channel].channel.describe()}); {what}; on it dosctl simulate runs "
+        "--attack nominal (the deliveries drawn by the chain)"
+    )
+
+
 def _simulate_monitor(
-    args: argparse.Namespace, region: Any, steps: int, seed: int
+    args: argparse.Namespace, region: Any, steps: int, seed: int, chain: Any = None
 ) -> tuple[Any, str]:
-    """The monitor of ``dosctl simulate --monitor``: calibrated as ``dosctl defend`` does."""
+    """The monitor of ``dosctl simulate --monitor``: calibrated as ``dosctl defend`` does.
+
+    On a Gilbert-Elliott entry (``chain``) the threshold is calibrated under its nominal chain.
+    """
     spec = args.monitor
     if spec is None:
         if args.false_alarm is not None:
@@ -412,13 +454,14 @@ def _simulate_monitor(
             )
         return member(spec.threshold), f"threshold {spec.threshold:g} (given)"
     beta = 0.01 if args.false_alarm is None else args.false_alarm
-    cal = calibrate(member, beta, steps, seed=seed)
+    cal = calibrate(member, beta, steps, seed=seed, chain=chain)
     how = "exact" if cal.method == "exact" else (
         f"Monte Carlo, 99% CI {cal.ci_low:.4f} .. {cal.ci_high:.4f}"
     )
+    under = "" if chain is None else " under the nominal Gilbert-Elliott chain"
     return cal.monitor, (
         f"threshold {cal.threshold:.6g} calibrated to P(false alarm by step {steps}) <= "
-        f"{beta:g} (achieved {cal.achieved:.4g}, {how})"
+        f"{beta:g}{under} (achieved {cal.achieved:.4g}, {how})"
     )
 
 
@@ -529,7 +572,9 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     from .studies.defender import (
         ALL_MONITORS,
         ATTACK_FAMILIES,
+        CHAIN_REASON,
         CLI_MONITORS,
+        chain_rows,
         check_defender_grid,
         defender_grid,
         defender_study,
@@ -562,6 +607,10 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     _say(f"dosctl defend: {cfg.name}: {len(grid)} points (channels {', '.join(channels)}; "
          f"monitors {args.monitors}; false alarm {', '.join(f'{b:g}' for b in args.false_alarm)}"
          f" by step {steps}; attack families {', '.join(families)}), seed {args.seed}")
+    for channel in (c for c in channels if c in cfg.bursty):
+        _say(f"channels.{channel} is a Gilbert-Elliott channel: {CHAIN_REASON} (and, beside "
+             "each, under IID deliveries of the same mean, with that threshold's real "
+             "false-alarm rate on the chain)")
     start = time.perf_counter()
     with _executor("defend", args, len(grid)) as executor:
         df = defender_study(executor=executor, grid=grid, progress=True, seed=args.seed,
@@ -574,26 +623,44 @@ def _cmd_defend(args: argparse.Namespace) -> int:
               f"alarm {row['false_alarm']}: {row['error']}", file=sys.stderr)
     if len(failed) == len(df):
         raise InputError(f"every point of the frontier failed; first: {failed['error'].iloc[0]}")
-    rec = recommend_monitor(df)
-    front = frontier_table(df)
-    print(f"recommended monitor per channel and protocol (false alarm by step {steps}; attack "
-          f"families searched: {', '.join(families)}; margin = worst case under the "
-          "paper's running mean with burn-in 10 minus the recommended one's):")
-    print(format_table(rec))
-    left_out = sorted({lab for v in rec["not_compared"] for lab in str(v).split(",") if lab})
-    if left_out:
-        print(f"not compared: {', '.join(left_out)} (a searched attack family could not run on "
-              "them, e.g. the free schedule against a Monte Carlo monitor, so their worst case "
-              "found is a weaker lower bound)")
-    print("\nfrontier (best member of each monitor family):")
-    print(format_table(front))
+    on_chain = chain_rows(df)
+    attacked = len(df) - len(failed) - len(on_chain) > 0
+    if attacked:
+        rec = recommend_monitor(df)
+        front = frontier_table(df)
+        print(f"recommended monitor per channel and protocol (false alarm by step {steps}; "
+              f"attack families searched: {', '.join(families)}; margin = worst case under "
+              "the paper's running mean with burn-in 10 minus the recommended one's):")
+        print(format_table(rec))
+        left_out = sorted({lab for v in rec["not_compared"] for lab in str(v).split(",")
+                           if lab})
+        if left_out:
+            print(f"not compared: {', '.join(left_out)} (a searched attack family could not "
+                  "run on them, e.g. the free schedule against a Monte Carlo monitor, so their "
+                  "worst case found is a weaker lower bound)")
+        print("\nfrontier (best member of each monitor family):")
+        print(format_table(front))
+    if len(on_chain):
+        print(("\n" if attacked else "") + f"monitors on the Gilbert-Elliott channels "
+              f"(false alarm by step {steps}; threshold calibrated under the nominal chain, "
+              "iid_threshold under IID deliveries of the same mean and its real false-alarm "
+              "rate on the chain; no attack searched):")
+        print(format_table(on_chain[list(_CHAIN_COLUMNS)]))
     print(f"\n{len(df)} points in {elapsed:.1f} s, seed {args.seed}")
     if outdir is not None:
         csv = write_text_atomic(outdir / "frontier.csv", df.to_csv(index=False))
-        fig = plot_frontier(df)
-        png = save_figure_atomic(fig, outdir / "frontier.png", dpi=120)
-        print(f"wrote {csv} and {png}")
+        if attacked:
+            fig = plot_frontier(df)
+            png = save_figure_atomic(fig, outdir / "frontier.png", dpi=120)
+            print(f"wrote {csv} and {png}")
+        else:
+            print(f"wrote {csv} (no frontier.png: no attack was searched)")
     return 0
+
+
+#: Columns of ``dosctl defend``'s table of the monitors on Gilbert-Elliott channel entries.
+_CHAIN_COLUMNS = ("channel", "false_alarm", "label", "threshold", "false_alarm_achieved",
+                  "calibration", "iid_threshold", "iid_false_alarm_on_chain")
 
 
 def _cmd_template(args: argparse.Namespace) -> int:
@@ -658,8 +725,11 @@ def build_parser() -> argparse.ArgumentParser:
         "analyse", help="gates and attack tables for your own system (TOML)",
         description="Gates (reachability, definiteness, mean-square stability), IID and "
         "non-stationary attacks, both protocols, every channel of SYSTEM; costs as the "
-        "paper's model and as the exact expectation. Write a config file with `dosctl "
-        "template`.",
+        "paper's model and as the exact expectation. On a Gilbert-Elliott channel entry "
+        "(model = \"gilbert-elliott\"): the exact moments on its chain with their Monte "
+        "Carlo check, the stability margin, the same-mean IID comparison and the paper's "
+        "monitor's false alarms (table bursty; table not_analysed says what is left out). "
+        "Write a config file with `dosctl template`.",
     )
     ana.add_argument("system", nargs="?", default=None, help=_SYSTEM_HELP)
     ana.add_argument("--state", type=_state, default=None,
@@ -689,7 +759,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "[0, 1], or one per input, comma-separated, for independent channels "
                      "(e.g. 0.6,0.0), or the budgeted jammer's certified worst schedule: "
                      "jamming (the file's [jamming] table) or 'jamming(count=N, window=W, "
-                     "per_input=true)' (default: %(default)s)")
+                     "per_input=true)'; on a Gilbert-Elliott channel entry only nominal "
+                     "(the deliveries drawn by its chain) (default: %(default)s)")
     sim.add_argument("--steps", type=_integer("--steps", 1), default=None,
                      help="run length in steps, an integer >= 1 (default: the config file's "
                      "[simulation] steps)")
