@@ -38,7 +38,7 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
-from ..._validate import as_bool, as_float, as_int
+from ..._validate import as_bool, as_float, as_int, ensure_instance
 from ...boxqp.solve import _single_thread_blas
 from ...errors import InputError
 from ...loop.moments import _initial_moments, expected_closed_loop_cost
@@ -46,15 +46,15 @@ from ...model.design import MPCDesign
 from ...model.protocols import Protocol
 from ...monitors import DeliveryMonitor
 from ..problem import (
+    AlarmBudget,
     AttackProblem,
     Constraint,
-    check_monitor,
-    check_probability,
     register,
     solve,
     solver_options,
 )
 from .result import JammingAttack
+from .alarm import alarm_chain
 from .search import LoopModel, SearchResult, best_blocks, branch_and_bound
 
 __all__ = ["JammingBudget", "jamming_schedule", "loop_model"]
@@ -77,12 +77,11 @@ class JammingBudget(Constraint):
     window : int or None, optional
         A duty cycle: at most ``count`` jammed in any ``window`` consecutive steps (``None``,
         default: ``count`` for the whole run).
-    monitor : DeliveryMonitor or None, optional
-        The operator's monitor, of the plant's channel model, with an exact alarm
-        probability over ``steps``.
-    probability : float or None, optional
-        The alarm budget: ``P(alarm by step steps) <= probability``; required with
-        ``monitor``, not allowed without.
+    alarm : AlarmBudget or None, optional
+        The operator's monitor and the jammer's alarm budget, the attack problem's
+        :class:`~dosctl.attacks.problem.AlarmBudget` over the same ``steps``:
+        ``P(alarm by step steps) <= alarm.probability`` (a probability, not relative),
+        for a monitor with an exact alarm probability over ``steps``.
     """
 
     default_family: ClassVar[str] = "schedule"
@@ -91,35 +90,43 @@ class JammingBudget(Constraint):
     steps: int
     per_input: bool = False
     window: int | None = None
-    monitor: DeliveryMonitor | None = None
-    probability: float | None = None
+    alarm: AlarmBudget | None = None
+
+    @property
+    def monitor(self) -> DeliveryMonitor | None:
+        """The alarm budget's monitor (``None`` without one)."""
+        return None if self.alarm is None else self.alarm.monitor
+
+    @property
+    def probability(self) -> float | None:
+        """The alarm budget ``beta`` (``None`` without a monitor)."""
+        return None if self.alarm is None else self.alarm.probability
 
     def check(self, design: MPCDesign) -> Self:
-        """Counts integers, the window ``>= 1``, the monitor of the channel with its budget."""
+        """Counts integers, the window ``>= 1``, the alarm budget over the same run."""
         count = as_int("count", self.count, minimum=0)
         steps = as_int("steps", self.steps, minimum=1)
         window = None if self.window is None else as_int("window", self.window, minimum=1)
-        mon, prob = self.monitor, self.probability
-        if mon is None and prob is not None:
-            raise InputError(
-                f"probability (an alarm budget) needs a monitor; found probability={prob!r} "
-                "and monitor=None"
-            )
-        if mon is not None:
-            mon = check_monitor(mon, design)
-            if prob is None:
+        alarm = self.alarm
+        if alarm is not None:
+            alarm = ensure_instance("alarm", alarm, AlarmBudget).check(design)
+            if alarm.probability is None:
                 raise InputError(
                     "probability (the alarm budget) is required with a monitor; found None"
                 )
-            prob = check_probability("probability", prob)
-            if not mon.exact_available(steps):
+            if alarm.steps != steps or alarm.relative:
+                raise InputError(
+                    f"alarm must bound P(alarm by step {steps}) (steps={steps}, "
+                    f"relative=False), the jammer's run; found steps={alarm.steps}, "
+                    f"relative={alarm.relative}"
+                )
+            if not alarm.monitor.exact_available(steps):
                 raise InputError(
                     f"monitor must have an exact alarm probability over steps={steps} (the "
-                    f"search prunes on it); found {mon!r} without one"
+                    f"search prunes on it); found {alarm.monitor!r} without one"
                 )
         return replace(self, count=count, steps=steps, window=window,
-                       per_input=as_bool("per_input", self.per_input), monitor=mon,
-                       probability=prob)
+                       per_input=as_bool("per_input", self.per_input), alarm=alarm)
 
 
 # ============================================================================== solvers
@@ -225,8 +232,16 @@ def _solve_schedule(
     with _single_thread_blas():
         model, alarm = _setup(problem)
         start = _blocks(model, alarm)
+        chain, groups = None, None
+        if alarm is not None:
+            g = model.cost.shape[1]
+            jmax = int(max(model.remaining(0, np.zeros(g, int)).max(), 0))
+            chain = alarm_chain(alarm.monitor, model.steps, alarm.budget, jmax)
+            dim = alarm.monitor.dim
+            groups = np.arange(dim) if g == dim and g > 1 else np.zeros(dim, int)
         res = branch_and_bound(model, tol=tol, max_nodes=max_nodes, time_limit=time_limit,
-                               incumbent=(start.value, start.schedule), prefix_ok=alarm)
+                               incumbent=(start.value, start.schedule), alarm=chain,
+                               groups=groups)
     res.seconds += start.seconds
     how = "complete" if res.complete else "stopped by its limit"
     return _result(problem, model, res, "schedule",
@@ -308,10 +323,17 @@ def jamming_schedule(
         A bad count, steps, window, flag, monitor, budget or option; an alarm budget that no
         schedule meets.
     """
+    if monitor is None and probability is not None:
+        raise InputError(
+            f"probability (an alarm budget) needs a monitor; found probability={probability!r} "
+            "and monitor=None"
+        )
+    if monitor is not None and probability is None:
+        raise InputError("probability (the alarm budget) is required with a monitor; found None")
+    alarm = None if monitor is None else AlarmBudget(monitor, probability, steps)
     problem = AttackProblem(
         design, protocol, x0,
-        JammingBudget(count, steps, per_input=per_input, window=window, monitor=monitor,
-                      probability=probability),
+        JammingBudget(count, steps, per_input=per_input, window=window, alarm=alarm),
         x_cov=x_cov, state_name="x0",
     )
     opts: dict[str, Any] = {"tol": tol}

@@ -61,10 +61,12 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..._validate import FloatArray
+from .alarm import AlarmChain, PrefixAlarm
 
 __all__ = ["LoopModel", "SearchResult", "best_blocks", "bound_table", "branch_and_bound",
            "evaluate", "probes"]
@@ -364,7 +366,8 @@ def branch_and_bound(
     max_nodes: int,
     time_limit: float | None,
     incumbent: tuple[float, IntArray] | None = None,
-    prefix_ok: Callable[[IntArray], bool] | None = None,
+    alarm: AlarmChain | PrefixAlarm | None = None,
+    groups: IntArray | None = None,
     pairs: int = 8,
     memory: int = 32,
 ) -> SearchResult:
@@ -381,9 +384,13 @@ def branch_and_bound(
         valid (the largest bound of the nodes left).
     incumbent : (value, schedule), optional
         A feasible schedule to start from.
-    prefix_ok : callable, optional
-        ``prefix_ok(choices[:k+1])`` is False when the prefix is infeasible whatever follows
-        (the monitor's alarm budget); leaves are checked with the full schedule.
+    alarm : AlarmChain or PrefixAlarm, optional
+        The monitor's alarm budget (:mod:`dosctl.attacks.jamming.alarm`): each child's
+        remaining budget is capped by :meth:`~dosctl.attacks.jamming.alarm.AlarmChain.cap`
+        (``None``: no completion keeps the budget, the child is dropped); at ``k = T`` the
+        cap is the exact check of the schedule.
+    groups : ndarray of int, optional
+        The budget group of each monitored channel (with ``alarm``).
     pairs : int, optional
         Affine pieces of the bound per step and budget (:func:`bound_table`).
     memory : int, optional
@@ -403,11 +410,21 @@ def branch_and_bound(
     spent = np.zeros((T, g), int)  # per step and group
     deadline = None if time_limit is None else t0 + time_limit
 
-    def bound_at(k: int, S: FloatArray, used: IntArray) -> float:
-        r = tuple(int(v) for v in model.remaining(k, used))
-        return float(np.max(np.einsum("lij,ji->l", Pbar[k][r], S) + cbar[k][r]))
+    def bound_at(k: int, S: FloatArray, r: IntArray) -> float:
+        ri = tuple(int(v) for v in r)
+        return float(np.max(np.einsum("lij,ji->l", Pbar[k][ri], S) + cbar[k][ri]))
 
-    root = bound_at(0, model.S0, np.zeros(g, int))
+    if alarm is not None:
+        grp = np.zeros(1, int) if groups is None else np.asarray(groups, int)
+        a0 = alarm.start()
+        # the monitored channels a choice jams: the one shared channel, or each input
+        jam_of = [np.array([int(model.choices[ci].any())]) if alarm.mu.size == 1
+                  else model.choices[ci] for ci in range(C)]
+    root_r = model.remaining(0, np.zeros(g, int))
+    if alarm is not None:
+        capped = alarm.cap(a0, 0, root_r, grp)
+        root_r = root_r if capped is None else capped
+    root = bound_at(0, model.S0, root_r)
 
     def slack(value: float) -> float:
         return tol * max(1.0, abs(value))
@@ -416,7 +433,7 @@ def branch_and_bound(
 
     def dominated(k: int, S: FloatArray, acc: float, used: IntArray) -> bool:
         """Whether a node met before at this step and budget state dominates this one."""
-        if prefix_ok is not None or k == 0:
+        if alarm is not None or k == 0:
             return False
         state = used if w >= T else spent[max(0, k - w + 1):k].ravel()
         key = (k, *(int(v) for v in state))
@@ -429,17 +446,16 @@ def branch_and_bound(
             bucket.pop(0)
         return False
 
-    def dive(k: int, S: FloatArray, acc: float, used: IntArray) -> None:
+    def dive(k: int, S: FloatArray, acc: float, used: IntArray, astate: Any) -> None:
         nonlocal best_val, best_sched, open_max, nodes
         if dominated(k, S, acc, used):
             return
         nodes += 1
         if nodes > max_nodes or (deadline is not None and time.perf_counter() > deadline):
             raise _Stop
-        if k == T:
-            if prefix_ok is None or prefix_ok(path.copy()):
-                if acc > best_val:
-                    best_val, best_sched = acc, path.copy()
+        if k == T:  # with a monitor the cap at k = T checked the schedule exactly
+            if acc > best_val:
+                best_val, best_sched = acc, path.copy()
             return
         lo = max(0, k - w + 1)
         inwin = spent[lo:k].sum(axis=0)
@@ -450,18 +466,24 @@ def branch_and_bound(
                 continue
             S1, st = model.forward(S, ci)
             u1 = used + cost
-            kids.append((acc + st + bound_at(k + 1, S1, u1), ci, S1, acc + st, u1))
+            r1 = model.remaining(k + 1, u1)
+            a1 = None
+            if alarm is not None:
+                a1 = alarm.step(astate, k, jam_of[ci])
+                capped = alarm.cap(a1, k + 1, r1, grp)
+                if capped is None:  # no completion keeps the alarm budget
+                    continue
+                r1 = capped
+            kids.append((acc + st + bound_at(k + 1, S1, r1), ci, S1, acc + st, u1, a1))
         kids.sort(key=lambda t: -t[0])
-        for i, (b, ci, S1, a1, u1) in enumerate(kids):
+        for i, (b, ci, S1, acc1, u1, a1) in enumerate(kids):
             if b <= best_val + slack(best_val):
                 open_max = max(open_max, b)
                 continue
             path[k] = ci
             spent[k] = model.cost[ci]
-            if prefix_ok is not None and not prefix_ok(path[:k + 1].copy()):
-                continue
             try:
-                dive(k + 1, S1, a1, u1)
+                dive(k + 1, S1, acc1, u1, a1)
             except _Stop:
                 for b2, *_ in kids[i:]:
                     open_max = max(open_max, b2)
@@ -470,7 +492,7 @@ def branch_and_bound(
 
     complete = True
     try:
-        dive(0, model.S0, 0.0, np.zeros(g, int))
+        dive(0, model.S0, 0.0, np.zeros(g, int), None if alarm is None else a0)
     except _Stop:
         complete = False
     if best_sched is None:
