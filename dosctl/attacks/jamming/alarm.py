@@ -47,8 +47,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._validate import FloatArray
-from ...monitors import CusumMonitor, DeliveryMonitor, EWMAMonitor, RunningMeanMonitor
-from ...monitors import WindowMonitor
+from ...monitors import (
+    CusumMonitor,
+    DeliveryMonitor,
+    EWMAMonitor,
+    RunningMeanMonitor,
+    WindowMonitor,
+)
 
 __all__ = ["AlarmChain", "ChannelChain", "PrefixAlarm", "alarm_chain"]
 
@@ -147,7 +152,7 @@ def _channel_chain(mon: DeliveryMonitor, ch: int, steps: int) -> ChannelChain | 
 def _push(pi: FloatArray, to: IntArray, size: int) -> tuple[FloatArray, float]:
     """Mass ``pi`` moved along ``to``: the next law and the mass that alarms."""
     live = to >= 0
-    nxt = np.bincount(to[live], weights=pi[live], minlength=size)
+    nxt = np.bincount(to[live], weights=pi[live], minlength=size).astype(float)
     return nxt, float(pi[~live].sum())
 
 

@@ -53,8 +53,8 @@ from ..problem import (
     solve,
     solver_options,
 )
-from .result import JammingAttack
 from .alarm import alarm_chain
+from .result import JammingAttack
 from .search import LoopModel, SearchResult, best_blocks, branch_and_bound
 
 __all__ = ["JammingBudget", "jamming_schedule", "loop_model"]

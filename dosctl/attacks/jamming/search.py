@@ -416,7 +416,7 @@ def branch_and_bound(
 
     if alarm is not None:
         grp = np.zeros(1, int) if groups is None else np.asarray(groups, int)
-        a0 = alarm.start()
+        a0: Any = alarm.start()
         # the monitored channels a choice jams: the one shared channel, or each input
         jam_of = [np.array([int(model.choices[ci].any())]) if alarm.mu.size == 1
                   else model.choices[ci] for ci in range(C)]
@@ -467,7 +467,7 @@ def branch_and_bound(
             S1, st = model.forward(S, ci)
             u1 = used + cost
             r1 = model.remaining(k + 1, u1)
-            a1 = None
+            a1: Any = None
             if alarm is not None:
                 a1 = alarm.step(astate, k, jam_of[ci])
                 capped = alarm.cap(a1, k + 1, r1, grp)
