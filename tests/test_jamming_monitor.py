@@ -178,3 +178,45 @@ def test_optimum_equals_brute_force_over_every_schedule_at_T_16(system: str, pro
     best, _ = _brute(d, protocol, T, n)
     _check(res, d, protocol, n)
     assert res.expected_cost == pytest.approx(best, rel=1e-9)
+
+
+def test_a_stopped_search_against_a_monitor_keeps_a_valid_bound() -> None:
+    d = _paper("shared")
+    T, n = 8, 3
+    mon = RunningMeanMonitor(0.7, 0.3, burn_in=2)
+    beta = 0.5
+    res = dosctl.jamming_schedule(d, "udp", n, T, monitor=mon, probability=beta, max_nodes=2)
+    free = dosctl.jamming_schedule(d, "udp", n, T)
+
+    def accept(table: np.ndarray) -> bool:
+        return float(mon.alarm_probability(table[:, :1], T,
+                                           method="exact").values[-1]) <= beta
+
+    best, _ = _brute(d, "udp", T, n, accept=accept)
+    assert not res.certified
+    assert best * (1 - 1e-12) <= res.upper_bound <= free.upper_bound * (1 + 1e-12)
+    assert res.expected_cost <= best * (1 + 1e-12)
+    assert res.alarm_probability <= beta
+
+
+def test_the_monitor_table_of_the_study() -> None:
+    from dosctl.studies import jamming_monitor_table
+
+    T, n, fa, beta = 20, 4, 0.01, 0.1
+    members = (("running_mean", 10.0), ("cusum", 0.2))
+    df = jamming_monitor_table("shared", "udp", count=n, steps=T, false_alarm=fa,
+                               budget=beta, monitors=members, time_limit=20.0)
+    assert df["monitor"].tolist() == ["unmonitored", "running_mean(burn_in=10)",
+                                      "cusum(kappa=0.2)"]
+    free = dosctl.jamming_schedule(_paper("shared"), "udp", n, T)
+    assert df["cost"].iloc[0] == pytest.approx(free.expected_cost, rel=1e-12)
+    mon = df.iloc[1:]
+    assert (mon["alarm"] <= beta).all() and (mon["false_alarm"] <= fa).all()
+    assert (mon["cost"] <= free.expected_cost * (1 + 1e-12)).all()
+    assert mon["certified"].all()
+    damage = free.cost_increase
+    want = 1.0 - (mon["cost"] - free.nominal_cost) / damage
+    np.testing.assert_allclose(mon["reduction_found"], want.clip(lower=0.0), atol=1e-9)
+    assert mon["reduction_found"].iloc[0] > 0.1  # the running mean binds here
+    assert df["best"].sum() == 1
+    assert df.loc[df["best"], "upper_bound"].iloc[0] == mon["upper_bound"].min()

@@ -20,7 +20,8 @@ function, its default grid and its summary):
   monitor, :data:`defender_study`;
 * :mod:`~dosctl.studies.jamming` — (f) the energy-limited jammer: its certified worst schedule
   against its budget, whether one consecutive block is optimal, and the paper's IID attacker
-  at the same expected number of lost packets, :data:`jamming_study`;
+  at the same expected number of lost packets, :data:`jamming_study`; against each monitor of
+  ``dosctl defend`` under an alarm budget, :func:`jamming_monitor_table`;
 * the one seeded random-plant generator is :mod:`dosctl.model.random_systems` (core).
 
 Every point function is module level (picklable for process and dask executors), takes plain
@@ -72,6 +73,7 @@ from .fit import (
 from .jamming import (
     iid_equivalent_count,
     jamming_grid,
+    jamming_monitor_table,
     jamming_point,
     jamming_study,
     summarise_jamming,
@@ -133,6 +135,7 @@ __all__ = [
     "frontier_table",
     "iid_equivalent_count",
     "jamming_grid",
+    "jamming_monitor_table",
     "jamming_point",
     "jamming_study",
     "make_monitor",

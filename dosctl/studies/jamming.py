@@ -20,6 +20,16 @@ protocol, ``n``) answers three questions:
   point reports the IID cost and the jammer's at ``floor`` and ``ceil`` of it.
 
 :func:`summarise_jamming` reduces the table to one row per system and protocol.
+
+**Against a monitor** (:func:`jamming_monitor_table`): the monitors of ``dosctl defend``
+(:data:`dosctl.studies.defender.CLI_MONITORS`: the running mean, the window, the CUSUM), each
+calibrated to the same false-alarm rate (:func:`dosctl.monitors.calibrate`), and the worst
+schedule of at most ``n`` jammed of ``T`` that keeps each one's exact alarm probability by
+``T`` under a budget, certified by the monitor-aware bound of
+:mod:`dosctl.attacks.jamming.alarm`.  One row per monitor: the worst jammed cost, its upper
+bound and gap, the alarm probability reached, and the reduction of the jammer's damage (its
+cost increase over the nominal run) against the unmonitored jammer; the best monitor is the
+one with the least certified worst case (upper bound).
 """
 
 from __future__ import annotations
@@ -30,19 +40,20 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._validate import as_int
+from .._validate import as_float, as_int, as_probability
 from ..attacks.iid import iid_attack
 from ..attacks.jamming import jamming_schedule
 from ..errors import InputError
 from ..loop.moments import expected_closed_loop_cost
 from ..model.design import MPCDesign
 from ..model.random_systems import draw_design
+from ..monitors import calibrate
 from ._common import ok_rows
 from ._common import paper_system as _paper
 from .study import Grid, Study
 
-__all__ = ["iid_equivalent_count", "jamming_grid", "jamming_point", "jamming_study",
-           "summarise_jamming"]
+__all__ = ["iid_equivalent_count", "jamming_grid", "jamming_monitor_table", "jamming_point",
+           "jamming_study", "summarise_jamming"]
 
 
 def _design(system: str, seed: int) -> MPCDesign:
@@ -178,3 +189,97 @@ def summarise_jamming(df: pd.DataFrame) -> pd.DataFrame:
 
 #: Study (f): the jammer's cost against its budget, blocks and the IID attacker.
 jamming_study = Study("jamming", jamming_point, jamming_grid, summarise_jamming)
+
+
+def jamming_monitor_table(
+    system: str = "shared",
+    protocol: str = "udp",
+    count: int = 10,
+    steps: int = 50,
+    false_alarm: float = 0.01,
+    budget: float = 0.1,
+    monitors: tuple[tuple[str, float], ...] | None = None,
+    time_limit: float = 60.0,
+    plant_seed: int = 0,
+) -> pd.DataFrame:
+    """The jammer against each monitor of ``dosctl defend`` (module notes, "Against a monitor").
+
+    Parameters
+    ----------
+    system, protocol : str
+        As for :func:`jamming_point` (a random plant: its channel means, its monitors).
+    count, steps : int
+        The budget ``n`` and the run length ``T``.
+    false_alarm : float
+        Every monitor's calibrated ``P(alarm by T)`` at the nominal means.
+    budget : float
+        The jammer's alarm budget ``P(alarm by T) <= budget``.
+    monitors : tuple of (family, parameter), optional
+        Members (:func:`dosctl.studies.defender.make_monitor`); default
+        :data:`dosctl.studies.defender.CLI_MONITORS`.  A member without an exact alarm
+        probability over ``T`` (the EWMA over 50 steps) is skipped: the search needs it.
+    time_limit : float
+        Seconds of each branch and bound (its bound stays valid when it stops).
+    plant_seed : int
+        Seed of a random plant.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per monitor after an ``"unmonitored"`` row: ``monitor``, ``threshold``,
+        ``false_alarm`` (achieved), ``cost``, ``upper_bound``, ``certified``, ``gap``,
+        ``alarm`` (the schedule's exact alarm probability), ``reduction`` (``1 -`` the
+        increase over the nominal cost relative to the unmonitored jammer's, on the
+        certified upper bound: the least reduction the certificate guarantees; clipped at 0,
+        the certificate's slack),
+        ``reduction_found`` (the same at the schedule found), ``jammed`` (the steps),
+        ``nodes``, ``seconds``, ``best`` (the least upper bound).
+    """
+    from ..monitors.region import DetectionRegion
+    from .defender import CLI_MONITORS, make_monitor, monitor_label
+
+    count = as_int("count", count, minimum=0)
+    steps = as_int("steps", steps, minimum=1)
+    fa = as_probability("false_alarm", false_alarm)
+    beta = as_probability("budget", budget)
+    time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    d = _design(system, as_int("plant_seed", plant_seed, minimum=0))
+    ch = d.plant.channel
+    mean = np.asarray(ch.mean, dtype=float)
+    region = DetectionRegion(float(mean[0]) if d.plant.shared_channel else mean, 0.1)
+    free = jamming_schedule(d, protocol, count, steps, time_limit=time_limit)
+    damage = free.cost_increase
+
+    def reduction(cost: float, nominal: float) -> float:
+        # a monitor only removes schedules: a negative value is the certificate's slack
+        return max(0.0, 1.0 - (cost - nominal) / damage) if damage > 0 else 0.0
+
+    def row(label: str, res: Any, threshold: float, achieved: float) -> dict[str, Any]:
+        up = res.upper_bound
+        return {
+            "monitor": label, "threshold": threshold, "false_alarm": achieved,
+            "cost": res.expected_cost, "upper_bound": up, "certified": res.certified,
+            "gap": res.gap, "alarm": res.alarm_probability,
+            "reduction": reduction(up, res.nominal_cost),
+            "reduction_found": reduction(res.expected_cost, res.nominal_cost),
+            "jammed": str(res.jammed_steps.tolist()), "nodes": res.nodes,
+            "seconds": res.solve_time,
+        }
+
+    rows = [row("unmonitored", free, math.nan, math.nan)]
+    for family, parameter in (CLI_MONITORS if monitors is None else monitors):
+        def member(h: float, family: str = family, parameter: float = parameter) -> Any:
+            return make_monitor(region, family, parameter, h)
+
+        cal = calibrate(member, fa, steps, seed=0)
+        if not cal.monitor.exact_available(steps):
+            continue
+        res = jamming_schedule(d, protocol, count, steps, monitor=cal.monitor,
+                               probability=beta, time_limit=time_limit)
+        rows.append(row(monitor_label(family, parameter), res, cal.threshold, cal.achieved))
+    df = pd.DataFrame(rows)
+    mon = df.index[1:]
+    df["best"] = False
+    if len(mon):
+        df.loc[df.loc[mon, "upper_bound"].idxmin(), "best"] = True
+    return df

@@ -13,7 +13,8 @@
 # 1. the worst cost against the budget $n$ on the paper system, $T = 50$;
 # 2. the structure of the worst schedules: one consecutive block, or not;
 # 3. the jammer against the paper's IID attacker at the same expected number of lost packets;
-# 4. the jammer against a monitor, under an alarm budget.
+# 4. the jammer against a monitor, under an alarm budget;
+# 5. the monitors of `dosctl defend` against the jammer: how much the best one reduces its damage.
 
 # %%
 import matplotlib.pyplot as plt
@@ -24,7 +25,7 @@ import dosctl
 from dosctl.model.random_systems import draw_design
 from dosctl.monitors import WindowMonitor
 from dosctl.paper.notebook import show
-from dosctl.studies import jamming_point
+from dosctl.studies import jamming_monitor_table, jamming_point
 
 cfg = dosctl.load_system()
 T = cfg.steps  # run length of the paper system (50 steps)
@@ -121,3 +122,24 @@ for beta in (1.0, 0.6, 0.4):
     rows.append({"budget": beta, "cost": r.expected_cost, "alarm": r.alarm_probability,
                  "certified": r.certified, "jammed steps": str(r.jammed_steps.tolist())})
 show(pd.DataFrame(rows))
+
+# %% [markdown]
+# ## 5. The monitors of `dosctl defend` against the jammer
+# Each monitor of `dosctl defend` (the running mean with burn-in, the window, the CUSUM) is
+# calibrated to the same false-alarm probability 0.01 over the run; the jammer then plays its
+# worst schedule of at most $n$ jammed steps that keeps that monitor's exact alarm probability
+# under 0.1 (`alarm`). The certificate is monitor-aware: the search bounds, for every partial
+# schedule, the least alarm probability of any completion (the monitor's own automaton, with a
+# jammer that even sees the monitor's state), and caps the jams left to a completion by it.
+# `upper_bound` is the certified worst case; `reduction` is how much of the unmonitored
+# jammer's damage (its cost increase over the nominal run) the monitor removes for certain
+# (at the upper bound), `reduction_found` the same at the schedule found; `best` marks the
+# monitor with the least certified worst case. A small run ($n = 6$, $T = 30$) keeps the
+# notebook short; `dosctl.studies.jamming_monitor_table` runs the paper's $n = 10$, $T = 50$.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+table = jamming_monitor_table("shared", "udp", count=6, steps=30, false_alarm=0.01,
+                              budget=0.1, time_limit=20.0)
+show(table[["monitor", "cost", "upper_bound", "certified", "alarm", "reduction",
+            "reduction_found", "jammed", "best"]])

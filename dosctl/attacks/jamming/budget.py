@@ -242,6 +242,12 @@ def _solve_schedule(
         res = branch_and_bound(model, tol=tol, max_nodes=max_nodes, time_limit=time_limit,
                                incumbent=(start.value, start.schedule), alarm=chain,
                                groups=groups)
+        if alarm is not None and not res.complete:
+            # the jammer without the monitor is a relaxation: its bound holds too
+            free = branch_and_bound(model, tol=tol, max_nodes=max_nodes,
+                                    time_limit=time_limit)
+            res.upper_bound = min(res.upper_bound, free.upper_bound)
+            res.seconds += free.seconds
     res.seconds += start.seconds
     how = "complete" if res.complete else "stopped by its limit"
     return _result(problem, model, res, "schedule",
