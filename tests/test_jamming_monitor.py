@@ -220,3 +220,22 @@ def test_the_monitor_table_of_the_study() -> None:
     assert mon["reduction_found"].iloc[0] > 0.1  # the running mean binds here
     assert df["best"].sum() == 1
     assert df.loc[df["best"], "upper_bound"].iloc[0] == mon["upper_bound"].min()
+
+
+@pytest.mark.parametrize("index", range(4))
+def test_every_schedule_within_the_budget_keeps_to_the_profile(index: int) -> None:
+    T, beta = 8, 0.3
+    mon = [*_monitors(0.7)[:3], CusumMonitor(0.7, 1.0, drift=0.0)][index]
+    chain = alarm_chain(mon, T, beta, T)
+    assert isinstance(chain, AlarmChain)
+    prof = chain.profile(T, np.zeros(1, int))
+    assert np.all(np.diff(prof) >= 0)
+    tight = False
+    for jams in itertools.product((0, 1), repeat=T):
+        p = 0.7 * (1.0 - np.array(jams, dtype=float))
+        if float(mon.alarm_probability(p, T, method="exact").values[-1]) <= beta:
+            used = np.concatenate([[0], np.cumsum(jams)])
+            assert np.all(used <= prof), (mon, jams)
+            tight |= bool(np.any(used == prof) and sum(jams) > 0)
+    assert tight or index != 0  # on the running mean the profile is reached: it can fail
+    assert prof[-1] < T  # the budget does bind the profile

@@ -284,6 +284,27 @@ class AlarmChain:
         return out
 
 
+    def profile(self, count: int, groups: IntArray) -> IntArray:
+        """``J[t]``: the most jams the first ``t`` steps of a schedule within budget may hold.
+
+        ``P(alarm by T) >= P(alarm by t)``, and the least ``P(alarm by t)`` of any schedule
+        that jams ``j`` of its first ``t`` transmissions is at least the automaton's bound
+        over ``t`` steps from the start (module notes): ``J[t]`` is the largest ``j <=
+        min(count, t)`` that bound allows (``-1``: none), lowered to ``J[t + 1]`` where that is
+        less (the first ``t`` steps hold no more jams than the first ``t + 1``).  One bound per
+        ``t``,
+        ``O(T^2 count states)``.  One budget group (``groups`` all 0).
+        """
+        out = np.zeros(self.steps + 1, dtype=int)
+        for t in range(1, self.steps + 1):
+            sub = AlarmChain([ChannelChain(c.to0[:t], c.to1[:t], c.sizes[:t + 1])
+                              for c in self.chains], self.mu, self.budget, min(count, t))
+            got = sub.cap(sub.start(), 0, np.array([min(count, t)]), groups)
+            out[t] = -1 if got is None else int(got[0])
+        # the first t steps hold no more jams than the first t + 1
+        return np.minimum.accumulate(out[::-1])[::-1].copy()
+
+
 class PrefixAlarm:
     """The bound of a monitor without an automaton here: its prefix's exact alarm.
 

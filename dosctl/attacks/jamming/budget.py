@@ -53,7 +53,7 @@ from ..problem import (
     solve,
     solver_options,
 )
-from .alarm import alarm_chain
+from .alarm import AlarmChain, alarm_chain
 from .result import JammingAttack
 from .search import LoopModel, SearchResult, best_blocks, branch_and_bound
 
@@ -232,16 +232,18 @@ def _solve_schedule(
     with _single_thread_blas():
         model, alarm = _setup(problem)
         start = _blocks(model, alarm)
-        chain, groups = None, None
+        chain, groups, profile = None, None, None
         if alarm is not None:
             g = model.cost.shape[1]
             jmax = int(max(model.remaining(0, np.zeros(g, int)).max(), 0))
             chain = alarm_chain(alarm.monitor, model.steps, alarm.budget, jmax)
             dim = alarm.monitor.dim
             groups = np.arange(dim) if g == dim and g > 1 else np.zeros(dim, int)
+            if isinstance(chain, AlarmChain) and g == 1 and model.window >= model.steps:
+                profile = chain.profile(model.count, groups)
         res = branch_and_bound(model, tol=tol, max_nodes=max_nodes, time_limit=time_limit,
                                incumbent=(start.value, start.schedule), alarm=chain,
-                               groups=groups)
+                               groups=groups, profile=profile)
         if alarm is not None and not res.complete:
             # the jammer without the monitor is a relaxation: its bound holds too
             free = branch_and_bound(model, tol=tol, max_nodes=max_nodes,

@@ -197,8 +197,14 @@ def probes(model: LoopModel, pairs: int) -> FloatArray:
     return np.einsum("li,lj->lij", v, v)
 
 
-def bound_table(model: LoopModel, pairs: int = 8) -> tuple[list[FloatArray], list[FloatArray]]:
+def bound_table(model: LoopModel, pairs: int = 8,
+                profile: IntArray | None = None) -> tuple[list[FloatArray], list[FloatArray]]:
     """``(Pbar, cbar)``: per step ``k = 0..T`` arrays over the budget grid (module notes).
+
+    With ``profile`` (one budget group, no window; ``profile[t]`` the most jams the first
+    ``t`` steps may hold, :meth:`dosctl.attacks.jamming.alarm.AlarmChain.profile`) the budget
+    index ``r`` means ``count - r`` used so far, and a jam at step ``k`` is admissible only
+    while the count after it stays within ``profile[k + 1]``.
 
     ``Pbar[k]`` has shape ``(*R, L, n, n)`` and ``cbar[k]`` shape ``(*R, L)`` (``R_g`` one
     more than the largest budget index of group ``g``, ``L = pairs``): the bound is the
@@ -238,6 +244,8 @@ def bound_table(model: LoopModel, pairs: int = 8) -> tuple[list[FloatArray], lis
         for ci in range(C):
             cost = model.cost[ci]
             valid = np.all(grid >= cost.reshape((g,) + (1,) * g), axis=0)
+            if profile is not None:
+                valid &= model.count - grid[0] + cost[0] <= profile[k + 1]
             src = tuple(np.clip(grid[i] - cost[i], 0, None) for i in range(g))
             Pc = model.adjoint(Pn[src], ci)
             cc = cw[src]
@@ -368,6 +376,7 @@ def branch_and_bound(
     incumbent: tuple[float, IntArray] | None = None,
     alarm: AlarmChain | PrefixAlarm | None = None,
     groups: IntArray | None = None,
+    profile: IntArray | None = None,
     pairs: int = 8,
     memory: int = 32,
 ) -> SearchResult:
@@ -391,6 +400,11 @@ def branch_and_bound(
         cap is the exact check of the schedule.
     groups : ndarray of int, optional
         The budget group of each monitored channel (with ``alarm``).
+    profile : ndarray of int (T + 1,), optional
+        The most jams the first ``t`` steps of a schedule that keeps the alarm budget may
+        hold (:meth:`~dosctl.attacks.jamming.alarm.AlarmChain.profile`; one budget group, no
+        window): a node beyond it is dropped, and a second bound table that keeps to it
+        bounds every node (the search takes the lesser bound).
     pairs : int, optional
         Affine pieces of the bound per step and budget (:func:`bound_table`).
     memory : int, optional
@@ -398,6 +412,8 @@ def branch_and_bound(
     """
     t0 = time.perf_counter()
     Pbar, cbar = bound_table(model, pairs)
+    if profile is not None:
+        Ppro, cpro = bound_table(model, pairs, profile)
     t_bound = time.perf_counter() - t0
     T, g = model.steps, model.cost.shape[1]
     w, n = model.window, model.count
@@ -420,11 +436,17 @@ def branch_and_bound(
         # the monitored channels a choice jams: the one shared channel, or each input
         jam_of = [np.array([int(model.choices[ci].any())]) if alarm.mu.size == 1
                   else model.choices[ci] for ci in range(C)]
+    def profiled(k: int, S: FloatArray, used: IntArray) -> float:
+        ri = (n - int(used[0]),)
+        return float(np.max(np.einsum("lij,ji->l", Ppro[k][ri], S) + cpro[k][ri]))
+
     root_r = model.remaining(0, np.zeros(g, int))
     if alarm is not None:
         capped = alarm.cap(a0, 0, root_r, grp)
         root_r = root_r if capped is None else capped
     root = bound_at(0, model.S0, root_r)
+    if profile is not None:
+        root = min(root, profiled(0, model.S0, np.zeros(g, int)))
 
     def slack(value: float) -> float:
         return tol * max(1.0, abs(value))
@@ -474,7 +496,12 @@ def branch_and_bound(
                 if capped is None:  # no completion keeps the alarm budget
                     continue
                 r1 = capped
-            kids.append((acc + st + bound_at(k + 1, S1, r1), ci, S1, acc + st, u1, a1))
+            b1 = bound_at(k + 1, S1, r1)
+            if profile is not None:
+                if int(u1[0]) > profile[k + 1]:  # no completion keeps the alarm budget
+                    continue
+                b1 = min(b1, profiled(k + 1, S1, u1))
+            kids.append((acc + st + b1, ci, S1, acc + st, u1, a1))
         kids.sort(key=lambda t: -t[0])
         for i, (b, ci, S1, acc1, u1, a1) in enumerate(kids):
             if b <= best_val + slack(best_val):
