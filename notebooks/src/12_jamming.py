@@ -130,7 +130,8 @@ show(pd.DataFrame(rows))
 # worst schedule of at most $n$ jammed steps that keeps that monitor's exact alarm probability
 # under 0.1 (`alarm`). The certificate is monitor-aware: the search bounds, for every partial
 # schedule, the least alarm probability of any completion (the monitor's own automaton, with a
-# jammer that even sees the monitor's state), and caps the jams left to a completion by it.
+# jammer that even sees the monitor's state), caps the jams left to a completion by it, and
+# keeps to the most jams the first $t$ steps may hold for the same reason (the profile).
 # `upper_bound` is the certified worst case; `reduction` is how much of the unmonitored
 # jammer's damage (its cost increase over the nominal run) the monitor removes for certain
 # (at the upper bound), `reduction_found` the same at the schedule found; `best` marks the

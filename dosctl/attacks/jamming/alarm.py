@@ -38,6 +38,13 @@ most ``beta``: the search bounds the node's cost with the budget ``min(r, j^*)``
 ``r`` (:func:`dosctl.attacks.jamming.search.branch_and_bound`), and drops the node when no
 ``j`` is left.  This couples the cost bound to the monitor: the certificate is
 monitor-aware.  One backward pass per channel, ``O(T n states)``.
+
+**The profile** (:meth:`AlarmChain.profile`).  ``P(alarm by T) >= P(alarm by t)``, so the same
+bound over the first ``t`` steps, from the start, limits the jams the first ``t`` steps of any
+schedule within the budget can hold: ``J[t]``, non-decreasing in ``t``.  Unlike the cap it
+says *when* jams may fall (the running mean with a burn-in allows every early jam until its
+first test, then few); the search enforces it on its path and keeps a cost bound table that
+respects it (:func:`dosctl.attacks.jamming.search.bound_table`).
 """
 
 from __future__ import annotations

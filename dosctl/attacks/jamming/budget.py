@@ -12,7 +12,10 @@ budget bounds their total, or with ``per_input=True`` each input's count.  Optio
 * ``window=w``: a duty cycle, at most ``n`` jammed in any ``w`` consecutive steps (per group);
 * ``monitor`` and ``probability``: the schedule must keep the monitor's exact probability of
   an alarm by the end of the run at most ``probability``
-  (:meth:`dosctl.DeliveryMonitor.alarm_probability`; a jammed transmission has mean 0).
+  (:meth:`dosctl.DeliveryMonitor.alarm_probability`; a jammed transmission has mean 0): the
+  attack problem's :class:`~dosctl.attacks.problem.AlarmBudget`, held by the constraint
+  (``alarm``).  The certificate is monitor-aware (:mod:`dosctl.attacks.jamming.alarm`); when
+  the search stops by a limit, the unmonitored jammer's bound (a relaxation) also holds.
 
 The objective is the exact expected closed-loop cost of the run,
 :func:`dosctl.expected_closed_loop_cost` ``(..., steps=T).terminal_cost`` (the cost

@@ -43,8 +43,11 @@ reported upper bound is valid also when a node or time limit stops the search.  
 of a sliding window (at most ``n`` in any ``w`` consecutive steps) is enforced on the path
 (the last ``w - 1`` steps' counts); its bound takes ``r = min(n ceil(R / w), cap R)`` for the
 ``R`` remaining steps (disjoint blocks of ``w`` steps each hold at most ``n``).  A monitor's
-alarm budget prunes a prefix whose exact probability of an alarm by its last step already
-exceeds the budget (that probability only grows with the run); the cost bound ignores it.
+alarm budget (:mod:`dosctl.attacks.jamming.alarm`) enters twice: each child's remaining budget
+is capped by the most jams any completion within the alarm budget can still hold (the child
+is dropped when none is left), and a *profile* (the most jams the first ``t`` steps of such a
+schedule may hold, for every ``t``) is enforced on the path and kept by a second bound table,
+whose bound the search takes where it is the lesser.
 
 **Dominance.**  The cost-to-go of any tail is increasing in the state's second moment (the
 maps are monotone), so a node is dropped when a node met earlier at the same step, with the
