@@ -55,6 +55,10 @@ same remaining budget (the same last ``w - 1`` steps' counts under a window), ha
 moment above it in the semidefinite order and an accumulated cost at least its own: every
 completion of the dropped node is matched by one of the earlier node, whose subtree is
 already searched or bounded (not with a monitor, whose alarm depends on the whole prefix).
+
+Over 500 lines for one reason: the moments, their adjoint, the bound table and the search
+read the same :class:`LoopModel` and are one algorithm; the monitor's side is in
+:mod:`dosctl.attacks.jamming.alarm`.
 """
 
 from __future__ import annotations
