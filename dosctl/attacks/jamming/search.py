@@ -43,8 +43,11 @@ reported upper bound is valid also when a node or time limit stops the search.  
 of a sliding window (at most ``n`` in any ``w`` consecutive steps) is enforced on the path
 (the last ``w - 1`` steps' counts); its bound takes ``r = min(n ceil(R / w), cap R)`` for the
 ``R`` remaining steps (disjoint blocks of ``w`` steps each hold at most ``n``).  A monitor's
-alarm budget prunes a prefix whose exact probability of an alarm by its last step already
-exceeds the budget (that probability only grows with the run); the cost bound ignores it.
+alarm budget (:mod:`dosctl.attacks.jamming.alarm`) enters twice: each child's remaining budget
+is capped by the most jams any completion within the alarm budget can still hold (the child
+is dropped when none is left), and a *profile* (the most jams the first ``t`` steps of such a
+schedule may hold, for every ``t``) is enforced on the path and kept by a second bound table,
+whose bound the search takes where it is the lesser.
 
 **Dominance.**  The cost-to-go of any tail is increasing in the state's second moment (the
 maps are monotone), so a node is dropped when a node met earlier at the same step, with the
@@ -52,6 +55,10 @@ same remaining budget (the same last ``w - 1`` steps' counts under a window), ha
 moment above it in the semidefinite order and an accumulated cost at least its own: every
 completion of the dropped node is matched by one of the earlier node, whose subtree is
 already searched or bounded (not with a monitor, whose alarm depends on the whole prefix).
+
+Over 500 lines for one reason: the moments, their adjoint, the bound table and the search
+read the same :class:`LoopModel` and are one algorithm; the monitor's side is in
+:mod:`dosctl.attacks.jamming.alarm`.
 """
 
 from __future__ import annotations
@@ -61,10 +68,12 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..._validate import FloatArray
+from .alarm import AlarmChain, PrefixAlarm
 
 __all__ = ["LoopModel", "SearchResult", "best_blocks", "bound_table", "branch_and_bound",
            "evaluate", "probes"]
@@ -195,8 +204,14 @@ def probes(model: LoopModel, pairs: int) -> FloatArray:
     return np.einsum("li,lj->lij", v, v)
 
 
-def bound_table(model: LoopModel, pairs: int = 8) -> tuple[list[FloatArray], list[FloatArray]]:
+def bound_table(model: LoopModel, pairs: int = 8,
+                profile: IntArray | None = None) -> tuple[list[FloatArray], list[FloatArray]]:
     """``(Pbar, cbar)``: per step ``k = 0..T`` arrays over the budget grid (module notes).
+
+    With ``profile`` (one budget group, no window; ``profile[t]`` the most jams the first
+    ``t`` steps may hold, :meth:`dosctl.attacks.jamming.alarm.AlarmChain.profile`) the budget
+    index ``r`` means ``count - r`` used so far, and a jam at step ``k`` is admissible only
+    while the count after it stays within ``profile[k + 1]``.
 
     ``Pbar[k]`` has shape ``(*R, L, n, n)`` and ``cbar[k]`` shape ``(*R, L)`` (``R_g`` one
     more than the largest budget index of group ``g``, ``L = pairs``): the bound is the
@@ -236,6 +251,8 @@ def bound_table(model: LoopModel, pairs: int = 8) -> tuple[list[FloatArray], lis
         for ci in range(C):
             cost = model.cost[ci]
             valid = np.all(grid >= cost.reshape((g,) + (1,) * g), axis=0)
+            if profile is not None:
+                valid &= model.count - grid[0] + cost[0] <= profile[k + 1]
             src = tuple(np.clip(grid[i] - cost[i], 0, None) for i in range(g))
             Pc = model.adjoint(Pn[src], ci)
             cc = cw[src]
@@ -364,7 +381,9 @@ def branch_and_bound(
     max_nodes: int,
     time_limit: float | None,
     incumbent: tuple[float, IntArray] | None = None,
-    prefix_ok: Callable[[IntArray], bool] | None = None,
+    alarm: AlarmChain | PrefixAlarm | None = None,
+    groups: IntArray | None = None,
+    profile: IntArray | None = None,
     pairs: int = 8,
     memory: int = 32,
 ) -> SearchResult:
@@ -381,9 +400,18 @@ def branch_and_bound(
         valid (the largest bound of the nodes left).
     incumbent : (value, schedule), optional
         A feasible schedule to start from.
-    prefix_ok : callable, optional
-        ``prefix_ok(choices[:k+1])`` is False when the prefix is infeasible whatever follows
-        (the monitor's alarm budget); leaves are checked with the full schedule.
+    alarm : AlarmChain or PrefixAlarm, optional
+        The monitor's alarm budget (:mod:`dosctl.attacks.jamming.alarm`): each child's
+        remaining budget is capped by :meth:`~dosctl.attacks.jamming.alarm.AlarmChain.cap`
+        (``None``: no completion keeps the budget, the child is dropped); at ``k = T`` the
+        cap is the exact check of the schedule.
+    groups : ndarray of int, optional
+        The budget group of each monitored channel (with ``alarm``).
+    profile : ndarray of int (T + 1,), optional
+        The most jams the first ``t`` steps of a schedule that keeps the alarm budget may
+        hold (:meth:`~dosctl.attacks.jamming.alarm.AlarmChain.profile`; one budget group, no
+        window): a node beyond it is dropped, and a second bound table that keeps to it
+        bounds every node (the search takes the lesser bound).
     pairs : int, optional
         Affine pieces of the bound per step and budget (:func:`bound_table`).
     memory : int, optional
@@ -391,6 +419,8 @@ def branch_and_bound(
     """
     t0 = time.perf_counter()
     Pbar, cbar = bound_table(model, pairs)
+    if profile is not None:
+        Ppro, cpro = bound_table(model, pairs, profile)
     t_bound = time.perf_counter() - t0
     T, g = model.steps, model.cost.shape[1]
     w, n = model.window, model.count
@@ -403,11 +433,27 @@ def branch_and_bound(
     spent = np.zeros((T, g), int)  # per step and group
     deadline = None if time_limit is None else t0 + time_limit
 
-    def bound_at(k: int, S: FloatArray, used: IntArray) -> float:
-        r = tuple(int(v) for v in model.remaining(k, used))
-        return float(np.max(np.einsum("lij,ji->l", Pbar[k][r], S) + cbar[k][r]))
+    def bound_at(k: int, S: FloatArray, r: IntArray) -> float:
+        ri = tuple(int(v) for v in r)
+        return float(np.max(np.einsum("lij,ji->l", Pbar[k][ri], S) + cbar[k][ri]))
 
-    root = bound_at(0, model.S0, np.zeros(g, int))
+    if alarm is not None:
+        grp = np.zeros(1, int) if groups is None else np.asarray(groups, int)
+        a0: Any = alarm.start()
+        # the monitored channels a choice jams: the one shared channel, or each input
+        jam_of = [np.array([int(model.choices[ci].any())]) if alarm.mu.size == 1
+                  else model.choices[ci] for ci in range(C)]
+    def profiled(k: int, S: FloatArray, used: IntArray) -> float:
+        ri = (n - int(used[0]),)
+        return float(np.max(np.einsum("lij,ji->l", Ppro[k][ri], S) + cpro[k][ri]))
+
+    root_r = model.remaining(0, np.zeros(g, int))
+    if alarm is not None:
+        capped = alarm.cap(a0, 0, root_r, grp)
+        root_r = root_r if capped is None else capped
+    root = bound_at(0, model.S0, root_r)
+    if profile is not None:
+        root = min(root, profiled(0, model.S0, np.zeros(g, int)))
 
     def slack(value: float) -> float:
         return tol * max(1.0, abs(value))
@@ -416,7 +462,7 @@ def branch_and_bound(
 
     def dominated(k: int, S: FloatArray, acc: float, used: IntArray) -> bool:
         """Whether a node met before at this step and budget state dominates this one."""
-        if prefix_ok is not None or k == 0:
+        if alarm is not None or k == 0:
             return False
         state = used if w >= T else spent[max(0, k - w + 1):k].ravel()
         key = (k, *(int(v) for v in state))
@@ -429,17 +475,16 @@ def branch_and_bound(
             bucket.pop(0)
         return False
 
-    def dive(k: int, S: FloatArray, acc: float, used: IntArray) -> None:
+    def dive(k: int, S: FloatArray, acc: float, used: IntArray, astate: Any) -> None:
         nonlocal best_val, best_sched, open_max, nodes
         if dominated(k, S, acc, used):
             return
         nodes += 1
         if nodes > max_nodes or (deadline is not None and time.perf_counter() > deadline):
             raise _Stop
-        if k == T:
-            if prefix_ok is None or prefix_ok(path.copy()):
-                if acc > best_val:
-                    best_val, best_sched = acc, path.copy()
+        if k == T:  # with a monitor the cap at k = T checked the schedule exactly
+            if acc > best_val:
+                best_val, best_sched = acc, path.copy()
             return
         lo = max(0, k - w + 1)
         inwin = spent[lo:k].sum(axis=0)
@@ -450,18 +495,29 @@ def branch_and_bound(
                 continue
             S1, st = model.forward(S, ci)
             u1 = used + cost
-            kids.append((acc + st + bound_at(k + 1, S1, u1), ci, S1, acc + st, u1))
+            r1 = model.remaining(k + 1, u1)
+            a1: Any = None
+            if alarm is not None:
+                a1 = alarm.step(astate, k, jam_of[ci])
+                capped = alarm.cap(a1, k + 1, r1, grp)
+                if capped is None:  # no completion keeps the alarm budget
+                    continue
+                r1 = capped
+            b1 = bound_at(k + 1, S1, r1)
+            if profile is not None:
+                if int(u1[0]) > profile[k + 1]:  # no completion keeps the alarm budget
+                    continue
+                b1 = min(b1, profiled(k + 1, S1, u1))
+            kids.append((acc + st + b1, ci, S1, acc + st, u1, a1))
         kids.sort(key=lambda t: -t[0])
-        for i, (b, ci, S1, a1, u1) in enumerate(kids):
+        for i, (b, ci, S1, acc1, u1, a1) in enumerate(kids):
             if b <= best_val + slack(best_val):
                 open_max = max(open_max, b)
                 continue
             path[k] = ci
             spent[k] = model.cost[ci]
-            if prefix_ok is not None and not prefix_ok(path[:k + 1].copy()):
-                continue
             try:
-                dive(k + 1, S1, a1, u1)
+                dive(k + 1, S1, acc1, u1, a1)
             except _Stop:
                 for b2, *_ in kids[i:]:
                     open_max = max(open_max, b2)
@@ -470,7 +526,7 @@ def branch_and_bound(
 
     complete = True
     try:
-        dive(0, model.S0, 0.0, np.zeros(g, int))
+        dive(0, model.S0, 0.0, np.zeros(g, int), None if alarm is None else a0)
     except _Stop:
         complete = False
     if best_sched is None:
