@@ -21,16 +21,25 @@ Families are registered by the solver modules (:func:`register`): ``"iid"`` (The
 labels ``thm1``, ``thm2``) and ``"nonstationary"`` (Section VI) for a region;
 ``"iid"`` (the paper's horizon cost) and ``"closed-loop"`` (the exact closed-loop cost, IID,
 front-loaded and free schedules) for an alarm budget; ``"iid"`` and ``"nonstationary"`` for
-the jammer.  A new kind of constraint is one new
-subclass of :class:`Constraint` (its :meth:`~Constraint.check`) and a solver registered for it.
+the jammer; ``"markov"`` (the worst stationary Gilbert--Elliott chain, the exact closed-loop
+cost, certified; :mod:`dosctl.attacks.markov`) for a region and for an alarm budget.  A new
+kind of constraint is one new subclass of :class:`Constraint` (its
+:meth:`~Constraint.check`) and a solver registered for it.
+
+Bursty channels.  A problem may be posed on a Gilbert--Elliott channel
+(:meth:`dosctl.Channel.gilbert_elliott`): the region and the monitor are then centred at the
+chains' stationary mean.  Only families registered with ``chains=True`` (``"markov"``) solve
+it; every other family sets IID delivery means (label ``eq1``) and refuses it with an
+:class:`~dosctl.InputError` naming the family (:func:`register`).
 """
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, ClassVar, Self, TypeVar
+from typing import Any, ClassVar, Self, TypeVar, cast
 
 from .._validate import (
     FloatArray,
@@ -57,6 +66,7 @@ __all__ = [
     "check_probability",
     "check_reading",
     "families",
+    "handles_chains",
     "register",
     "solve",
     "solver_options",
@@ -271,8 +281,8 @@ class AttackProblem:
         state_name: str = "x0",
     ) -> None:
         self.design: MPCDesign = ensure_instance("design", design, MPCDesign)
-        # the families registered so far set IID delivery means (the paper's attacker)
-        self.design.plant.channel.require_iid("the attack problem")
+        # a bursty channel is a problem too: the families that set IID means refuse it
+        # (register(..., chains=False)), the Markov family (dosctl.attacks.markov) solves it
         self.protocol: Protocol = as_protocol(protocol)
         self.constraint: Constraint = ensure_instance(
             "constraint", constraint, Constraint  # type: ignore[type-abstract]
@@ -293,16 +303,48 @@ class AttackProblem:
 Solver = Callable[..., Attack]
 _S = TypeVar("_S", bound=Solver)
 _SOLVERS: dict[tuple[type[Constraint], str], Solver] = {}
+_CHAINS: set[tuple[type[Constraint], str]] = set()
 
 
-def register(kind: type[Constraint], family: str) -> Callable[[_S], _S]:
-    """Decorator: ``solver(problem, **options)`` solves ``kind`` problems as ``family``."""
+def register(kind: type[Constraint], family: str, *, chains: bool = False) -> Callable[[_S], _S]:
+    """Decorator: ``solver(problem, **options)`` solves ``kind`` problems as ``family``.
+
+    Parameters
+    ----------
+    kind : type of Constraint
+        The constraint the family solves.
+    family : str
+        The family's name (:func:`solve`'s ``family``).
+    chains : bool, optional
+        Whether the family handles a bursty (Gilbert--Elliott) channel
+        (:meth:`dosctl.Channel.gilbert_elliott`).  ``False`` (default): the family sets IID
+        delivery means (label ``eq1``) and the solver returned refuses a problem on a bursty
+        channel with an :class:`~dosctl.InputError` (:meth:`dosctl.Channel.require_iid`),
+        whether it is called through :func:`solve` or directly.
+    """
 
     def deco(fn: _S) -> _S:
-        _SOLVERS[(kind, family)] = fn
-        return fn
+        if chains:
+            _CHAINS.add((kind, family))
+            _SOLVERS[(kind, family)] = fn
+            return fn
+
+        @functools.wraps(fn)
+        def iid_only(problem: AttackProblem, *args: Any, **options: Any) -> Attack:
+            problem.design.plant.channel.require_iid(
+                f"the attack problem's {family!r} family of a {kind.__name__}"
+            )
+            return fn(problem, *args, **options)
+
+        _SOLVERS[(kind, family)] = iid_only
+        return cast(_S, iid_only)
 
     return deco
+
+
+def handles_chains(kind: type[Constraint], family: str) -> bool:
+    """Whether a registered family solves problems on a bursty channel (:func:`register`)."""
+    return (kind, family) in _CHAINS
 
 
 def families(kind: type[Constraint]) -> tuple[str, ...]:

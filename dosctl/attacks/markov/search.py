@@ -1,0 +1,250 @@
+r"""The branch and bound of the Markov attacker over boxes of chains (``(q, s)`` per link).
+
+Best first over boxes of :class:`~dosctl.attacks.markov.space.ChainSpace`: the box of the
+largest upper bound (:meth:`~dosctl.attacks.markov.space.MarkovLoop.box_cost`, the monotone
+recursion) is split in two along its widest coordinate (relative to the root box), a batch at
+a time; every child's representative point (:func:`~dosctl.attacks.markov.space.box_points`)
+is evaluated exactly and, when it meets the constraint, is a candidate incumbent.  A child is
+dropped when
+
+* no point of it has ``p, r <= 1`` (it lies beyond the cut ``s max(q, 1 - q) = 1``);
+* with an alarm budget ``beta``: the alarm probability at its point minus the largest fall
+  over the box (:func:`~dosctl.attacks.markov.space.alarm_slope`) exceeds ``beta``: no point of
+  it meets the budget;
+* its upper bound is within the tolerance of the incumbent (the bound is kept: the reported
+  upper bound is the largest of the incumbent and every such bound, so it stays valid when a
+  node or time limit stops the search).
+
+The search is complete when no box is left above ``best + tol |best|``; the bound then
+certifies the incumbent within the tolerance.  The bounds converge as the boxes shrink
+(first order in the width: the factors' ranges are), so every box is eventually decided.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..._validate import FloatArray
+from .space import MarkovLoop, alarm_slope, box_factors, box_points, joint
+
+__all__ = ["SearchResult", "branch_and_bound"]
+
+#: Relative rounding allowance added to every bound (the recursion's floating point).
+ROUNDING = 1e-12
+
+
+@dataclass
+class SearchResult:
+    """What :func:`branch_and_bound` returns.
+
+    Attributes
+    ----------
+    point : ndarray (2 links,) or None
+        The best feasible point ``(q, s)`` found (``None``: none meets the constraint).
+    value : float
+        Its exact cost (``-inf`` when none).
+    upper_bound : float
+        A valid upper bound of the cost over the feasible chains of the root box.
+    nodes : int
+        Boxes evaluated.
+    seconds : float
+        Time of the search.
+    complete : bool
+        Whether every box was decided (``False``: stopped by a limit).
+    least_alarm : float
+        The smallest alarm probability met at an evaluated point (``nan`` without a budget).
+    """
+
+    point: FloatArray | None
+    value: float
+    upper_bound: float
+    nodes: int
+    seconds: float
+    complete: bool
+    least_alarm: float = math.nan
+
+
+def branch_and_bound(
+    loop: MarkovLoop,
+    lo: FloatArray,
+    hi: FloatArray,
+    links: int,
+    *,
+    tol: float,
+    max_nodes: int,
+    time_limit: float | None,
+    alarm: Callable[[FloatArray], float] | None = None,
+    budget: float = math.inf,
+    starts: FloatArray | None = None,
+    batch: int = 16,
+) -> SearchResult:
+    """The worst chain of the box ``[lo, hi]`` (module notes).
+
+    Parameters
+    ----------
+    loop : MarkovLoop
+        The closed loop (cost and bounds).
+    lo, hi : ndarray (2 links,)
+        The root box of ``(q_0.., s_0..)``.
+    links : int
+        Number of links.
+    tol : float
+        Relative tolerance: a box is dropped when its bound is at most ``best + tol |best|``.
+    max_nodes, time_limit
+        Limits of the search (boxes evaluated, seconds).
+    alarm : callable, optional
+        ``alarm(point)``: the monitor's exact alarm probability of the chain at a point.
+    budget : float, optional
+        The alarm budget ``beta`` (with ``alarm``).
+    starts : ndarray (k, 2 links), optional
+        Feasible points (``p, r <= 1``) tried first as incumbents.
+    batch : int, optional
+        Boxes split per round.
+    """
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + time_limit
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    best_val, best_pt = -math.inf, None
+    least = math.inf
+    nodes = 0
+    kept = -math.inf  # the largest bound of a box dropped by the incumbent
+
+    def slack(v: float) -> float:
+        return tol * abs(v) if math.isfinite(v) else 0.0
+
+    def consider(points: FloatArray, values: FloatArray) -> None:
+        nonlocal best_val, best_pt, least
+        for j in np.argsort(-values):
+            if values[j] <= best_val:
+                break
+            if alarm is not None:
+                a = alarm(points[j])
+                least = min(least, a)
+                if a > budget:
+                    continue
+            best_val, best_pt = float(values[j]), points[j].copy()
+            break
+
+    if starts is not None and len(starts):
+        st = np.asarray(starts, dtype=float).reshape(-1, lo.size)
+        consider(st, loop.point_cost(st, links))
+        nodes += st.shape[0]
+
+    # the root box
+    heap: list[tuple[float, int, FloatArray, FloatArray, FloatArray]] = []
+    counter = 0
+
+    def evaluate(blo: FloatArray, bhi: FloatArray) -> None:
+        """Bound, point, value and feasibility of a batch of boxes; push the live ones."""
+        nonlocal counter, kept, least
+        pts, ok = box_points(blo, bhi, links)
+        if not ok.any():
+            return
+        blo, bhi, pts = blo[ok], bhi[ok], pts[ok]
+        b = blo.shape[0]
+        both = loop.cost(*_stack(blo, bhi, pts, links))
+        ub = both[:b]
+        val = both[b:]
+        grad = np.zeros_like(blo)
+        rem = ub - val
+        small = _variation(blo, bhi, links).sum(axis=1) * loop.steps < 1.0
+        if small.any():  # where the second-order bound can be the tighter one
+            second, grad[small], rem[small] = loop.second_order_bound(blo[small], bhi[small],
+                                                                      links)
+            ub[small] = np.minimum(ub[small], second)
+        ub = ub + ROUNDING * np.abs(ub)
+        score = _split_scores(blo, bhi, links, grad, rem)
+        live = np.ones(b, dtype=bool)
+        if alarm is not None:
+            fall = alarm_slope(blo, bhi, pts, links, loop.steps)
+            for j in range(b):
+                if ub[j] <= best_val + slack(best_val):
+                    continue
+                a = alarm(pts[j])
+                least = min(least, a)
+                if a - fall[j] > budget:
+                    live[j] = False  # no point of the box meets the budget
+                elif a <= budget and val[j] > best_val:
+                    _set_best(float(val[j]), pts[j])
+        else:
+            j = int(np.argmax(val))
+            if val[j] > best_val:
+                _set_best(float(val[j]), pts[j])
+        for j in np.flatnonzero(live):
+            if ub[j] <= best_val + slack(best_val):
+                kept = max(kept, float(ub[j]))
+                continue
+            counter += 1
+            heapq.heappush(heap, (-float(ub[j]), counter, blo[j], bhi[j], score[j]))
+
+    def _set_best(v: float, pt: FloatArray) -> None:
+        nonlocal best_val, best_pt
+        best_val, best_pt = v, pt.copy()
+
+    evaluate(lo[None], hi[None])
+    nodes += 1
+    complete = True
+    while heap:
+        if -heap[0][0] <= best_val + slack(best_val):
+            break
+        if nodes >= max_nodes or (deadline is not None and time.perf_counter() > deadline):
+            complete = False
+            break
+        take = []
+        while heap and len(take) < batch and -heap[0][0] > best_val + slack(best_val):
+            take.append(heapq.heappop(heap))
+        clo, chi = [], []
+        for negub, _, blo, bhi, sc in take:
+            if not np.any(bhi > blo):  # a point: its bound is its value, already met
+                kept = max(kept, -negub)
+                continue
+            i = int(np.argmax(np.where(bhi > blo, sc, -1.0)))
+            mid = 0.5 * (blo[i] + bhi[i])
+            left_hi, right_lo = bhi.copy(), blo.copy()
+            left_hi[i], right_lo[i] = mid, mid
+            clo += [blo, right_lo]
+            chi += [left_hi, bhi]
+        if clo:
+            evaluate(np.array(clo), np.array(chi))
+            nodes += len(clo)
+    for negub, *_ in heap:
+        kept = max(kept, -negub)
+    upper = max(best_val, kept)
+    return SearchResult(point=best_pt, value=best_val, upper_bound=upper, nodes=nodes,
+                        seconds=time.perf_counter() - t0, complete=complete,
+                        least_alarm=least if alarm is not None else math.nan)
+
+
+def _split_scores(lo: FloatArray, hi: FloatArray, links: int, grad: FloatArray,
+                  rem: FloatArray) -> FloatArray:
+    """How much each coordinate of a box adds to its bound's excess (the split goes there).
+
+    The linear term ``|d_j J| h_j`` and the coordinate's share of the remainder, in
+    proportion to its part of the factors' first variation (``s h_q`` and ``h_s``).
+    """
+    h = 0.5 * (hi - lo)
+    var = _variation(lo, hi, links)
+    share = var / np.maximum(var.sum(axis=1, keepdims=True), 1e-300)
+    return np.asarray(np.abs(grad) * h + np.maximum(rem, 0.0)[:, None] * share)
+
+
+def _variation(lo: FloatArray, hi: FloatArray, links: int) -> FloatArray:
+    """Per coordinate, the largest first variation of a factor over the box: ``s h_q``, ``h_s``."""
+    L = links
+    h = 0.5 * (hi - lo)
+    return np.concatenate([hi[:, L:] * h[:, :L], h[:, L:]], axis=1)
+
+
+def _stack(blo: FloatArray, bhi: FloatArray, pts: FloatArray,
+           links: int) -> tuple[FloatArray, FloatArray]:
+    """Weights of the boxes' upper factors followed by the points' exact chains."""
+    wu, Pu = joint(*box_factors(blo, bhi, links, True))
+    wp, Pp = joint(*box_factors(pts, pts, links, True))
+    return np.concatenate([wu, wp]), np.concatenate([Pu, Pp])
