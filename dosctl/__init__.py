@@ -48,6 +48,7 @@ if _typing.TYPE_CHECKING:
         jamming_attack,
         jamming_schedule,
     )
+    from .attacks.markov import MarkovAttack, markov_attack
     from .attacks.nonstationary import NonStationaryAttack, nonstationary_attack
     from .attacks.policy import IIDPolicy, NonStationaryPolicy
     from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
@@ -103,6 +104,8 @@ _LAZY: dict[str, str] = {
     "jamming_attack": "attacks.jamming",
     "JammingBudget": "attacks.jamming",
     "jamming_schedule": "attacks.jamming",
+    "MarkovAttack": "attacks.markov",
+    "markov_attack": "attacks.markov",
     "NonStationaryAttack": "attacks.nonstationary",
     "NonStationaryPolicy": "attacks.policy",
     "nonstationary_attack": "attacks.nonstationary",
@@ -178,6 +181,7 @@ __all__ = [
     "JammingBudget",
     "JournalMismatchError",
     "MPCDesign",
+    "MarkovAttack",
     "MonitorAlarms",
     "NetworkedPlant",
     "NonFiniteError",
@@ -213,6 +217,7 @@ __all__ = [
     "jamming_attack",
     "jamming_schedule",
     "load_system",
+    "markov_attack",
     "mean_square_stable",
     "nonstationary_attack",
     "reachable_subsystem",

@@ -6,7 +6,8 @@ state, one :class:`~dosctl.attacks.problem.Constraint`) is solved by a family
 
 IID attacks (Sections IV-V), non-stationary attacks (Section VI), detection-aware attacks under
 an alarm budget, the worst schedule against a delivery monitor under an exact alarm budget
-(:mod:`~dosctl.attacks.budgeted`), and the cost-increase closed forms.
+(:mod:`~dosctl.attacks.budgeted`), the worst stationary Markov (Gilbert--Elliott) attack
+(:mod:`~dosctl.attacks.markov`), and the cost-increase closed forms.
 
 Importing this package registers the named closed-loop attacks ``"iid"`` and
 ``"nonstationary"`` of :func:`dosctl.simulate` (:mod:`dosctl.attacks.named`).
@@ -24,6 +25,7 @@ from .jamming import (
     jamming_attack,
     jamming_schedule,
 )
+from .markov import MarkovAttack, markov_attack
 from .nonstationary import NonStationaryAttack, nonstationary_attack
 from .policy import IIDPolicy, NonStationaryPolicy
 from .problem import AlarmBudget, AttackProblem, Constraint, RegionConstraint, solve
@@ -41,6 +43,7 @@ __all__ = [
     "IIDPolicy",
     "JammingAttack",
     "JammingBudget",
+    "MarkovAttack",
     "NonStationaryAttack",
     "NonStationaryPolicy",
     "RegionConstraint",
@@ -51,6 +54,7 @@ __all__ = [
     "iid_attack",
     "jamming_attack",
     "jamming_schedule",
+    "markov_attack",
     "nonstationary_attack",
     "solve",
 ]

@@ -1,0 +1,555 @@
+r"""The worst stationary Markov attack: the attacker sets each link's Gilbert--Elliott chain.
+
+Beyond the paper, whose attacker sets IID delivery means (Sections IV-VI).  Here the attacker
+sets, on every link of the channel (one on a shared channel, one per input on independent
+channels), the transition probabilities ``p`` (good -> bad) and ``r`` (bad -> good) of a
+two-state chain (:mod:`dosctl.model.gilbert_elliott`), the deliveries of its states ``d_G``,
+``d_B`` being the link's physical ones: a bursty channel's own
+(:meth:`dosctl.Channel.gilbert_elliott`), and on the paper's IID channel ``d_G = 1``,
+``d_B = 0`` (the state *is* the delivery: every stationary two-state Markov delivery
+process, and with ``p + r = 1`` exactly the paper's IID attacks at every mean).  The
+objective is the exact expected closed-loop cost of a run of ``steps`` steps from the
+chains' stationary start (:func:`dosctl.expected_closed_loop_cost` with the chain, the
+mode-conditioned moments), and the constraint one of the attack problem's
+(:mod:`dosctl.attacks.problem`):
+
+:class:`~dosctl.attacks.problem.RegionConstraint`
+    The stationary mean delivery of each link in the detection region ``C(M, L)`` (label
+    ``eq:region``).  The chain starts stationary, so its expected delivery is that mean at
+    every step and every reading of the region (per-step, running-mean, horizon-mean) is
+    the same constraint, as for an IID attack.
+:class:`~dosctl.attacks.problem.AlarmBudget`
+    The monitor's exact alarm probability on the chain by the end of the run
+    (:meth:`dosctl.DeliveryMonitor.alarm_probability` with the chain) at most the budget;
+    optionally also the mean in a region (``region=``).
+
+Both optionally with a band on the state correlation :math:`\lambda = 1 - p - r` (the
+operator also watching burstiness; the correlation time is :math:`1/(p + r)`).  By default
+:math:`-1 \le \lambda \le 1 - 1/T`: correlation times up to the run's length (a longer one is
+a chain that, within the run, hardly moves; the region alone never limits burstiness, so
+under a region the band's upper end is typically where the worst chain sits).
+
+The search is a certified branch and bound over boxes of chains
+(:mod:`dosctl.attacks.markov.search`) with upper bounds of the exact cost from the monotone
+mode recursion and a second-order Taylor bound (:mod:`dosctl.attacks.markov.space`); the
+result reports its bound, gap and ``certified`` (gap within ``tol`` of the cost it reports)
+like the other certified families.  The cost of a box grows with ``2**links`` modes and the
+search in ``2 links`` dimensions: independent channels with long runs take long (use
+``time_limit``; the bound stays valid when a limit stops the search).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..._validate import FloatArray, as_float_array, as_int, check_probabilities
+from ...boxqp.solve import _single_thread_blas
+from ...errors import InputError
+from ...loop.moments import _initial_moments, expected_closed_loop_cost
+from ...model.design import MPCDesign
+from ...model.gilbert_elliott import GilbertElliott
+from ...model.protocols import Protocol
+from ...monitors import DeliveryMonitor
+from ...monitors.detection import DetectionRegion, check_region
+from ..problem import (
+    AlarmBudget,
+    AttackProblem,
+    RegionConstraint,
+    register,
+    solve,
+    solver_options,
+)
+from ..result import Attack, delivery_cell
+from .search import SearchResult, branch_and_bound
+from .space import ChainSpace, MarkovLoop, box_points
+
+__all__ = ["MarkovAttack", "chain_space", "markov_attack"]
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class MarkovAttack(Attack):
+    """The worst stationary Markov attack found, with its certificate.
+
+    The fields of :class:`~dosctl.attacks.result.Attack` and the family's own.
+
+    Attributes
+    ----------
+    delivery : float or numpy.ndarray
+        The chains' stationary mean delivery: a float on a shared channel, one per input
+        ``(m,)`` on independent channels (as an IID attack's).
+    expected_cost : float
+        Exact expected closed-loop cost of the run under :attr:`chain`
+        (:func:`dosctl.expected_closed_loop_cost` with the chain, ``terminal_cost``).
+    nominal_cost : float
+        The same under the nominal channel (its means, or a bursty channel's own chains).
+    certified : bool
+        ``gap <= tol * |expected_cost|`` with the search complete.
+    upper_bound : float
+        A valid upper bound of the cost over every chain the constraint admits (also when a
+        limit stopped the search).
+    gap : float
+        ``upper_bound - expected_cost``.
+    chain : GilbertElliott
+        The attacker's chains, one link per draw of the channel: run it with
+        ``dosctl.simulate(design, protocol, chain, ...)``.
+    steps : int
+        The run length ``T``.
+    correlation_band : tuple of float
+        The band ``(lo, hi)`` of the correlation ``1 - p - r`` searched.
+    shared : bool
+        Whether the plant has one shared channel.
+    nodes : int
+        Boxes evaluated by the search.
+    solve_time : float
+        Seconds of the search.
+    complete : bool
+        Whether the search decided every box (``False``: stopped by ``max_nodes`` or
+        ``time_limit``).
+    alarm_probability : float
+        The monitor's exact ``P(alarm by step T)`` under the chain (an alarm budget; ``nan``
+        under a region).
+    alarm_budget : float
+        The budget (``nan`` under a region).
+    budget_source : str
+        ``"given"``, ``"iid attack on the region"`` (the default budget: the alarm
+        probability of the worst IID attack on ``region``, correlation 0) or ``""``.
+    """
+
+    chain: GilbertElliott = field(repr=False)
+    steps: int
+    correlation_band: tuple[float, float]
+    shared: bool
+    nodes: int
+    solve_time: float
+    complete: bool
+    alarm_probability: float = math.nan
+    alarm_budget: float = math.nan
+    budget_source: str = ""
+
+    @property
+    def good_to_bad(self) -> FloatArray:
+        """``p`` per link."""
+        return self.chain.good_to_bad
+
+    @property
+    def bad_to_good(self) -> FloatArray:
+        """``r`` per link."""
+        return self.chain.bad_to_good
+
+    @property
+    def correlation(self) -> FloatArray:
+        """``1 - p - r`` per link."""
+        return self.chain.correlation
+
+    @property
+    def mean_burst_length(self) -> FloatArray:
+        """Mean loss-burst length per link (:meth:`dosctl.GilbertElliott.mean_burst_length`)."""
+        return self.chain.mean_burst_length()
+
+    def _extra(self) -> dict[str, Any]:
+        return {
+            "good_to_bad": delivery_cell(self.good_to_bad),
+            "bad_to_good": delivery_cell(self.bad_to_good),
+            "delivery_good": delivery_cell(self.chain.delivery_good),
+            "delivery_bad": delivery_cell(self.chain.delivery_bad),
+            "correlation": delivery_cell(self.correlation),
+            "mean_burst_length": delivery_cell(self.mean_burst_length),
+            "steps": self.steps,
+            "correlation_band": self.correlation_band,
+            "shared": self.shared,
+            "nodes": self.nodes,
+            "solve_time": self.solve_time,
+            "complete": self.complete,
+            "alarm_probability": self.alarm_probability,
+            "alarm_budget": self.alarm_budget,
+            "budget_source": self.budget_source,
+        }
+
+
+# =========================================================================== the space
+def _per_link(name: str, value: Any, links: int) -> FloatArray:
+    a = as_float_array(name, value)
+    if a.ndim > 1 or (a.ndim == 1 and a.size not in (1, links)):
+        raise InputError(
+            f"{name} must be a float or one value per link ({links}); found shape {a.shape}"
+        )
+    return np.array(np.broadcast_to(a.reshape(-1), (links,)), dtype=float)
+
+
+def _band(correlation: Any, steps: int) -> tuple[float, float]:
+    if correlation is None:
+        return -1.0, 1.0 - 1.0 / steps
+    band = as_float_array("correlation", correlation)
+    if band.shape != (2,) or not (-1.0 <= band[0] <= band[1] < 1.0):
+        raise InputError(
+            "correlation must be a band (lo, hi) of the state correlation 1 - p - r with "
+            f"-1 <= lo <= hi < 1; found {np.asarray(correlation).tolist()!r}"
+        )
+    return float(band[0]), float(band[1])
+
+
+def chain_space(
+    design: MPCDesign,
+    *,
+    steps: int,
+    region: DetectionRegion | None = None,
+    correlation: Any = None,
+    mean: Any = None,
+    delivery_good: Any = None,
+    delivery_bad: Any = None,
+) -> tuple[ChainSpace, tuple[float, float]]:
+    """The chains the attacker may set (module notes): the search's root box and its band.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The design (its channel fixes the links and, when bursty, ``d_G`` and ``d_B``).
+    steps : int
+        The run length (the default band's upper end ``1 - 1/steps``).
+    region : DetectionRegion, optional
+        The region of the stationary means (checked against the channel).
+    correlation : (float, float), optional
+        The band of ``1 - p - r``.
+    mean : float or array_like, optional
+        Fix every link's stationary mean (inside the region).
+    delivery_good, delivery_bad : float or array_like, optional
+        The states' deliveries (default: the channel's chains', or 1 and 0 on an IID
+        channel).
+
+    Raises
+    ------
+    InputError
+        A band, a mean or deliveries the region or the chains cannot meet.
+    """
+    channel = design.plant.channel
+    L = channel.dim
+    burst = channel.burst
+    dg = (burst.delivery_good if burst is not None else np.ones(L)) if delivery_good is None \
+        else check_probabilities("delivery_good", _per_link("delivery_good", delivery_good, L))
+    db = (burst.delivery_bad if burst is not None else np.zeros(L)) if delivery_bad is None \
+        else check_probabilities("delivery_bad", _per_link("delivery_bad", delivery_bad, L))
+    dg, db = np.array(dg, dtype=float), np.array(db, dtype=float)
+    lam_lo, lam_hi = _band(correlation, steps)
+    if region is None:
+        lo_m, hi_m = np.zeros(L), np.ones(L)
+    else:
+        region = check_region(region, channel)
+        lo_m, hi_m = (np.asarray(b, dtype=float).reshape(-1) for b in region.bounds)
+    span = dg - db
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (lo_m - db) / span, (hi_m - db) / span
+    q_lo = np.where(span > 0, a, np.where(span < 0, b, 0.0))
+    q_hi = np.where(span > 0, b, np.where(span < 0, a, 1.0))
+    flat = span == 0
+    reach = np.where(flat, (lo_m <= dg) & (dg <= hi_m), True)
+    q_lo, q_hi = np.clip(q_lo, 0.0, 1.0), np.clip(q_hi, 0.0, 1.0)
+    bad = np.flatnonzero(~reach | (q_lo > q_hi))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"region: no chain with delivery_good {dg[i]:.6g} and delivery_bad {db[i]:.6g} on "
+            f"link {i} has a stationary mean in [{lo_m[i]:.6g}, {hi_m[i]:.6g}]; expected a "
+            "region the link's deliveries can reach"
+        )
+    if mean is not None:
+        mu = _per_link("mean", mean, L)
+        if np.any(flat):
+            raise InputError(
+                "mean can only be fixed on links with delivery_good != delivery_bad; found "
+                f"equal deliveries on link {int(np.flatnonzero(flat)[0])}"
+            )
+        q = (mu - db) / span
+        out = np.flatnonzero((q < q_lo - 1e-12) | (q > q_hi + 1e-12))
+        if out.size:
+            i = int(out[0])
+            raise InputError(
+                f"mean must lie in the region's means reachable on link {i}, "
+                f"[{float(db[i] + q_lo[i] * span[i]):.6g}, {float(db[i] + q_hi[i] * span[i]):.6g}]"
+                f"; found {float(mu[i])!r}"
+            )
+        q_lo = q_hi = np.clip(q, q_lo, q_hi)
+    space = ChainSpace(delivery_good=dg, delivery_bad=db, q_lo=q_lo, q_hi=q_hi,
+                       s_lo=np.full(L, 1.0 - lam_hi), s_hi=np.full(L, min(2.0, 1.0 - lam_lo)))
+    _, ok = box_points(space.lo[None], space.hi[None], L)
+    if not ok[0]:
+        raise InputError(
+            f"correlation: no chain with p, r <= 1 has a correlation in [{lam_lo}, {lam_hi}] "
+            "and a stationary mean in the region (a negative correlation needs a mean near the "
+            "middle of [delivery_bad, delivery_good])"
+        )
+    return space, (lam_lo, lam_hi)
+
+
+def _loop(problem: AttackProblem, space: ChainSpace, steps: int) -> MarkovLoop:
+    d = problem.design
+    plant = d.plant
+    mean, cov = _initial_moments(d, problem.x0, problem.x_cov)
+    return MarkovLoop.build(
+        A=plant.A, B=plant.B, K=d._feedback_gain(problem.protocol), Q=d.Q,
+        psi=np.diag(d.Psi)[:plant.m].copy(), Sw=plant.noise_cov, S0=np.outer(mean, mean) + cov,
+        delivery_good=space.delivery_good, delivery_bad=space.delivery_bad,
+        shared=bool(plant.channel.is_shared), steps=steps)
+
+
+def _starts(space: ChainSpace) -> FloatArray:
+    """Points tried first: the box's corners in ``q`` at the low ``s``, at ``s = 1``, the middle."""
+    L = space.links
+    pts = []
+    for qq in (space.q_lo, space.q_hi, 0.5 * (space.q_lo + space.q_hi)):
+        for ss in (space.s_lo, np.clip(1.0, space.s_lo, space.s_hi), space.s_hi):
+            pts.append(np.concatenate([qq, ss]))
+    P = np.array(pts)
+    ok = np.all(P[:, L:] * np.maximum(P[:, :L], 1.0 - P[:, :L]) <= 1.0, axis=1)
+    return P[ok]
+
+
+# ============================================================================== solvers
+def _search(problem: AttackProblem, space: ChainSpace, steps: int, tol: float, max_nodes: int,
+            time_limit: float | None, monitor: DeliveryMonitor | None = None,
+            budget: float = math.inf) -> SearchResult:
+    L = space.links
+    loop = _loop(problem, space, steps)
+    alarm = None
+    if monitor is not None:
+        def alarm(point: FloatArray) -> float:
+            return float(monitor.alarm_probability(space.chain(point), steps,
+                                                   method="exact").values[-1])
+    with _single_thread_blas():
+        return branch_and_bound(loop, space.lo, space.hi, L, tol=tol, max_nodes=max_nodes,
+                                time_limit=time_limit, alarm=alarm, budget=budget,
+                                starts=_starts(space))
+
+
+def _result(problem: AttackProblem, space: ChainSpace, band: tuple[float, float], steps: int,
+            res: SearchResult, tol: float, monitor: DeliveryMonitor | None = None,
+            budget: float = math.nan, source: str = "") -> MarkovAttack:
+    assert res.point is not None
+    d, proto = problem.design, problem.protocol
+    chain = space.chain(res.point)
+    cost = expected_closed_loop_cost(d, proto, chain, x0=problem.x0, x_cov=problem.x_cov,
+                                     steps=steps).terminal_cost
+    nominal = expected_closed_loop_cost(d, proto, None, x0=problem.x0, x_cov=problem.x_cov,
+                                        steps=steps).terminal_cost
+    upper = max(res.upper_bound, cost)
+    gap = upper - cost
+    certified = bool(res.complete and gap <= tol * abs(cost))
+    shared = bool(d.plant.channel.is_shared)
+    mean = chain.mean
+    delivery: float | FloatArray = float(mean[0]) if shared else np.asarray(mean, dtype=float)
+    how = "complete" if res.complete else "stopped by its limit"
+    alarm = math.nan
+    if monitor is not None:
+        alarm = float(monitor.alarm_probability(chain, steps, method="exact").values[-1])
+    return MarkovAttack(
+        delivery=delivery, expected_cost=cost, nominal_cost=nominal,
+        cost_increase=cost - nominal, certified=certified, upper_bound=upper, gap=gap,
+        method=(f"branch and bound over boxes of (p, r) per link ({how}, {res.nodes} boxes; "
+                "monotone and second-order bounds of the exact closed-loop cost)"),
+        protocol=proto, chain=chain, steps=steps, correlation_band=band, shared=shared,
+        nodes=res.nodes, solve_time=res.seconds, complete=res.complete,
+        alarm_probability=alarm, alarm_budget=budget, budget_source=source,
+    )
+
+
+@register(RegionConstraint, "markov", chains=True)
+def _solve_region(
+    problem: AttackProblem,
+    *,
+    steps: int,
+    correlation: Any = None,
+    mean: Any = None,
+    delivery_good: Any = None,
+    delivery_bad: Any = None,
+    tol: float = 1e-4,
+    max_nodes: int = 200_000,
+    time_limit: float | None = None,
+) -> MarkovAttack:
+    """The ``"markov"`` family of a region problem (options of :func:`markov_attack`)."""
+    con = problem.constraint
+    assert isinstance(con, RegionConstraint)
+    steps = as_int("steps", steps, minimum=1)
+    tol, max_nodes, time_limit = solver_options(tol, max_nodes, time_limit)
+    space, band = chain_space(problem.design, steps=steps, region=con.region,
+                              correlation=correlation, mean=mean, delivery_good=delivery_good,
+                              delivery_bad=delivery_bad)
+    res = _search(problem, space, steps, tol, max_nodes, time_limit)
+    return _result(problem, space, band, steps, res, tol)
+
+
+@register(AlarmBudget, "markov", chains=True)
+def _solve_budget(
+    problem: AttackProblem,
+    *,
+    region: DetectionRegion | None = None,
+    correlation: Any = None,
+    mean: Any = None,
+    delivery_good: Any = None,
+    delivery_bad: Any = None,
+    tol: float = 1e-4,
+    max_nodes: int = 200_000,
+    time_limit: float | None = None,
+) -> MarkovAttack:
+    """The ``"markov"`` family of an alarm-budget problem (options of :func:`markov_attack`)."""
+    con = problem.constraint
+    assert isinstance(con, AlarmBudget)
+    if con.relative:
+        raise InputError(
+            "the 'markov' family takes an absolute budget; expected relative=False, found True"
+        )
+    steps, monitor = con.steps, con.monitor
+    tol, max_nodes, time_limit = solver_options(tol, max_nodes, time_limit)
+    space, band = chain_space(problem.design, steps=steps, region=region,
+                              correlation=correlation, mean=mean, delivery_good=delivery_good,
+                              delivery_bad=delivery_bad)
+    if not monitor.exact_available(steps, chain=space.chain(_starts(space)[0])):
+        raise InputError(
+            f"monitor must have an exact alarm probability on a Gilbert-Elliott chain over "
+            f"steps={steps} (the search bounds it); found {monitor!r} without one"
+        )
+    beta, source = con.probability, "given"
+    if beta is None:
+        if region is None:
+            raise InputError(
+                "region is required when the budget is None (the default budget is the alarm "
+                "probability of the worst IID attack on the region); found region=None"
+            )
+        iid_space, _ = chain_space(problem.design, steps=steps, region=region,
+                                   correlation=(0.0, 0.0), delivery_good=delivery_good,
+                                   delivery_bad=delivery_bad)
+        iid = _search(problem, iid_space, steps, tol, max_nodes, time_limit)
+        assert iid.point is not None
+        beta = float(monitor.alarm_probability(iid_space.chain(iid.point), steps,
+                                               method="exact").values[-1])
+        source = "iid attack on the region"
+    res = _search(problem, space, steps, tol, max_nodes, time_limit, monitor, beta)
+    if res.point is None:
+        raise InputError(
+            f"budget {beta!r}: no chain of the family meets it; the least alarm probability "
+            f"met was {res.least_alarm:.6g} over steps={steps}"
+        )
+    return _result(problem, space, band, steps, res, tol, monitor, beta, source)
+
+
+# ============================================================================ entrance
+def markov_attack(
+    design: MPCDesign,
+    protocol: Protocol | str,
+    *,
+    steps: int,
+    x: Any = None,
+    x_cov: Any = None,
+    region: DetectionRegion | None = None,
+    epsilon: Any = None,
+    monitor: DeliveryMonitor | None = None,
+    probability: float | None = None,
+    correlation: Any = None,
+    mean: Any = None,
+    delivery_good: Any = None,
+    delivery_bad: Any = None,
+    tol: float = 1e-4,
+    max_nodes: int = 200_000,
+    time_limit: float | None = None,
+) -> MarkovAttack:
+    r"""The worst stationary Markov (Gilbert--Elliott) attack, certified (module notes).
+
+    Maximises the exact expected closed-loop cost of ``steps`` steps from the stationary start
+    (:func:`dosctl.expected_closed_loop_cost` with the chain) over the links' chains ``(p, r)``
+    with the states' deliveries fixed, under the detection region (stationary means in
+    ``C(M, L)``, label ``eq:region``) or, with ``monitor``, under an exact alarm budget.
+    Through the attack problem: ``solve(AttackProblem(design, protocol, x,
+    RegionConstraint(region)), "markov", steps=...)`` or ``AlarmBudget(monitor, probability,
+    steps)``.
+
+    Parameters
+    ----------
+    design : MPCDesign
+        The operator's design, on an IID or a bursty channel.
+    protocol : Protocol or str
+        ``"udp"`` or ``"tcp"``.
+    steps : int
+        The run length ``T >= 1`` (cost and alarm over the same run).
+    x, x_cov : array_like, optional
+        The initial state's mean and covariance, as for
+        :func:`dosctl.expected_closed_loop_cost` (``None``: the plant's distribution).
+    region : DetectionRegion, optional
+        The region of the stationary means; required without ``monitor`` (or ``epsilon``),
+        optional with it.
+    epsilon : float or array_like, optional
+        Instead of ``region``: ``DetectionRegion.around(design, epsilon)``.
+    monitor : DeliveryMonitor, optional
+        The operator's monitor, with an exact alarm probability on a chain; the constraint is
+        then ``P(alarm by step steps) <= probability``.
+    probability : float, optional
+        The alarm budget (with ``monitor``); ``None``: the alarm probability of the worst IID
+        attack (correlation 0) on the region, the attacks then compared at equal risk.
+    correlation : (float, float), optional
+        The band of the state correlation ``1 - p - r`` (default ``(-1, 1 - 1/steps)``);
+        ``(0, 0)`` forces ``p + r = 1``, the IID attacks.
+    mean : float or array_like, optional
+        Fix each link's stationary mean (inside the region): the attacker then only shapes
+        the bursts.
+    delivery_good, delivery_bad : float or array_like, optional
+        The states' deliveries (default the channel's chains', ``1`` and ``0`` on an IID
+        channel).
+    tol : float, optional
+        Relative tolerance of the certificate: ``gap <= tol * expected_cost`` (default 1e-4).
+    max_nodes, time_limit : optional
+        Limits of the branch and bound (boxes, seconds); its bound stays valid when one stops
+        it.
+
+    Returns
+    -------
+    MarkovAttack
+        The chain, its exact cost, the bound and the certificate.
+
+    Raises
+    ------
+    InputError
+        Neither or both of ``region`` and ``epsilon`` where one is needed, ``probability``
+        without ``monitor``, a band, mean or deliveries that no chain meets, a monitor
+        without an exact alarm probability on chains, a budget no chain meets.
+    RegionError, RegionDimensionError
+        A region or monitor that does not fit the plant's channel.
+
+    Examples
+    --------
+    >>> import dosctl
+    >>> cfg = dosctl.load_system()
+    >>> res = dosctl.markov_attack(cfg.designs["shared"], "udp", steps=10, epsilon=0.1,
+    ...                            correlation=(0.0, 0.5))
+    >>> bool(res.certified and res.expected_cost > res.nominal_cost)
+    True
+    """
+    if region is not None and epsilon is not None:
+        raise InputError(
+            f"give region or epsilon, not both; found region={region!r} and epsilon={epsilon!r}"
+        )
+    if epsilon is not None:
+        region = DetectionRegion.around(design, epsilon)
+    opts: dict[str, Any] = {"correlation": correlation, "mean": mean,
+                            "delivery_good": delivery_good, "delivery_bad": delivery_bad,
+                            "tol": tol, "max_nodes": max_nodes, "time_limit": time_limit}
+    if monitor is None:
+        if probability is not None:
+            raise InputError(
+                f"probability (an alarm budget) needs a monitor; found probability="
+                f"{probability!r} and monitor=None"
+            )
+        if region is None:
+            raise InputError(
+                "region (or epsilon) is required without a monitor (the stationary means stay "
+                "in the detection region); found neither"
+            )
+        problem = AttackProblem(design, protocol, x, RegionConstraint(region), x_cov=x_cov,
+                                state_name="x")
+        res = solve(problem, "markov", steps=steps, **opts)
+    else:
+        problem = AttackProblem(design, protocol, x, AlarmBudget(monitor, probability, steps),
+                                x_cov=x_cov, state_name="x")
+        res = solve(problem, "markov", region=region, **opts)
+    assert isinstance(res, MarkovAttack)
+    return res
