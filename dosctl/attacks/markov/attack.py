@@ -365,7 +365,7 @@ def _solve_region(
     delivery_good: Any = None,
     delivery_bad: Any = None,
     tol: float = 1e-4,
-    max_nodes: int = 200_000,
+    max_nodes: int = 50_000,
     time_limit: float | None = None,
 ) -> MarkovAttack:
     """The ``"markov"`` family of a region problem (options of :func:`markov_attack`)."""
@@ -390,7 +390,7 @@ def _solve_budget(
     delivery_good: Any = None,
     delivery_bad: Any = None,
     tol: float = 1e-4,
-    max_nodes: int = 200_000,
+    max_nodes: int = 50_000,
     time_limit: float | None = None,
 ) -> MarkovAttack:
     """The ``"markov"`` family of an alarm-budget problem (options of :func:`markov_attack`)."""
@@ -451,7 +451,7 @@ def markov_attack(
     delivery_good: Any = None,
     delivery_bad: Any = None,
     tol: float = 1e-4,
-    max_nodes: int = 200_000,
+    max_nodes: int = 50_000,
     time_limit: float | None = None,
 ) -> MarkovAttack:
     r"""The worst stationary Markov (Gilbert--Elliott) attack, certified (module notes).
