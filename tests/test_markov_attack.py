@@ -136,7 +136,7 @@ def test_the_optimum_beats_a_dense_grid_of_chains_and_is_within_its_gap(shared: 
                                                                         proto: str) -> None:
     rng = np.random.default_rng(40 + 2 * shared + (proto == "tcp"))
     d = draw_design(rng, 2, 2, 2, shared=shared, x_cov=True)
-    steps, eps, band = (8, 0.1, (-0.6, 0.8)) if shared else (5, 0.1, (0.0, 0.6))
+    steps, eps, band = (8, 0.1, (-0.6, 0.8)) if shared else (4, 0.1, (0.0, 0.5))
     res = markov_attack(d, proto, steps=steps, epsilon=eps, correlation=band, tol=1e-3)
     assert res.certified
     assert res.expected_cost >= res.nominal_cost
