@@ -108,8 +108,8 @@ def test_solve_dispatches_to_the_public_functions(cfg: dosctl.SystemConfig) -> N
     a = solve(AttackProblem(d, "udp", None, AlarmBudget(mon, beta, 6)), families=("iid",))
     b = dosctl.budgeted_attack(d, "udp", mon, steps=6, budget=beta, families=("iid",))
     assert np.allclose(a.delivery, b.delivery) and a.expected_cost == b.expected_cost
-    assert set(families(RegionConstraint)) == {"iid", "nonstationary"}
-    assert set(families(AlarmBudget)) == {"iid", "closed-loop"}
+    assert set(families(RegionConstraint)) == {"iid", "nonstationary", "markov"}
+    assert set(families(AlarmBudget)) == {"iid", "closed-loop", "markov"}
 
 
 def test_problem_is_checked_once_at_construction(cfg: dosctl.SystemConfig) -> None:

@@ -1,4 +1,4 @@
-r"""Study: does an attacker gain more by making losses bursty than by adding losses?
+r"""Study: whether an attacker gains more by making losses bursty than by adding losses.
 
 Beyond the paper.  On a design at its nominal mean delivery ``mu`` (the paper's, 0.7 on the
 embedded system) and the detection region ``C(mu, eps)`` (label ``eq:region``), four
@@ -40,7 +40,7 @@ from ..model.protocols import Protocol
 from ..monitors import DeliveryMonitor
 from ..monitors.detection import DetectionRegion
 
-__all__ = ["BURSTY_ATTACK_COLUMNS", "BURSTY_ATTACKERS", "bursty_attack_table"]
+__all__ = ["BURSTY_ATTACKERS", "BURSTY_ATTACK_COLUMNS", "bursty_attack_table"]
 
 #: The attackers of :func:`bursty_attack_table`, in row order (after ``"nominal"``).
 BURSTY_ATTACKERS = ("iid", "markov at the iid mean", "markov in the region",

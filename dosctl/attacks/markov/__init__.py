@@ -5,6 +5,8 @@ One attack on the one attack problem (:mod:`dosctl.attacks.problem`), the family
 :class:`~dosctl.attacks.problem.AlarmBudget`, one result
 (:class:`~dosctl.attacks.markov.attack.MarkovAttack`):
 
+* :mod:`~dosctl.attacks.markov.chains` -- the chains the constraint and the options admit (the
+  root box of the search);
 * :mod:`~dosctl.attacks.markov.space` -- the chains in the search's coordinates, the exact
   mode-weighted cost and its bounds over boxes of chains;
 * :mod:`~dosctl.attacks.markov.search` -- the certified branch and bound over those boxes;

@@ -174,15 +174,15 @@ def branch_and_bound(
                 elif a <= budget and val[j] > best_val:
                     _set_best(float(val[j]), pts[j])
         else:
-            j = int(np.argmax(val))
-            if val[j] > best_val:
-                _set_best(float(val[j]), pts[j])
-        for j in np.flatnonzero(live):
-            if ub[j] <= best_val + slack(best_val):
-                kept = max(kept, float(ub[j]))
+            top = int(np.argmax(val))
+            if val[top] > best_val:
+                _set_best(float(val[top]), pts[top])
+        for i in np.flatnonzero(live):
+            if ub[i] <= best_val + slack(best_val):
+                kept = max(kept, float(ub[i]))
                 continue
             counter += 1
-            heapq.heappush(heap, (-float(ub[j]), counter, blo[j], bhi[j], score[j]))
+            heapq.heappush(heap, (-float(ub[i]), counter, blo[i], bhi[i], score[i]))
 
     def _set_best(v: float, pt: FloatArray) -> None:
         nonlocal best_val, best_pt
@@ -197,7 +197,7 @@ def branch_and_bound(
         if nodes >= max_nodes or (deadline is not None and time.perf_counter() > deadline):
             complete = False
             break
-        take = []
+        take: list[tuple[float, int, FloatArray, FloatArray, FloatArray]] = []
         while heap and len(take) < batch and -heap[0][0] > best_val + slack(best_val):
             take.append(heapq.heappop(heap))
         clo, chi = [], []

@@ -309,8 +309,8 @@ def second_jets(lo: FloatArray, hi: FloatArray,
     qlo, qhi, slo, shi = lo[:, :L], hi[:, :L], lo[:, L:], hi[:, L:]
     hq, hs = 0.5 * (qhi - qlo), 0.5 * (shi - slo)
     corners = [_link_polys(qq, ss) for qq in (qlo, qhi) for ss in (slo, shi)]
-    init = np.zeros((lo.shape[0], 3) + corners[0][0].shape[1:])
-    trans = np.zeros((lo.shape[0], 3) + corners[0][1].shape[1:])
+    init = np.zeros((lo.shape[0], 3, *corners[0][0].shape[1:]))
+    trans = np.zeros((lo.shape[0], 3, *corners[0][1].shape[1:]))
     # bilinear factors: the largest |f| over a box is at a corner
     init[:, 0] = np.max(np.abs([c[0] for c in corners]), axis=0)
     trans[:, 0] = np.max(np.abs([c[1] for c in corners]), axis=0)
