@@ -87,6 +87,8 @@ class MarkovAttack(Attack):
         (:func:`dosctl.expected_closed_loop_cost` with the chain, ``terminal_cost``).
     nominal_cost : float
         The same under the nominal channel (its means, or a bursty channel's own chains).
+    cost_increase : float
+        ``expected_cost - nominal_cost``.
     certified : bool
         ``gap <= tol * |expected_cost|`` with the search complete.
     upper_bound : float
@@ -94,6 +96,10 @@ class MarkovAttack(Attack):
         limit stopped the search).
     gap : float
         ``upper_bound - expected_cost``.
+    method : str
+        How the answer was found (the search, whether it completed, its boxes).
+    protocol : Protocol
+        The operator's protocol.
     chain : GilbertElliott
         The attacker's chains, one link per draw of the channel: run it with
         ``dosctl.simulate(design, protocol, chain, ...)``.
