@@ -246,3 +246,19 @@ def test_bad_arguments_name_what_was_expected() -> None:
         solve(AttackProblem(d, "udp", None, AlarmBudget(mon, 0.5, 5, relative=True)), "markov")
     with pytest.raises(InputError, match="no chain of the family meets it"):
         markov_attack(d, "udp", steps=5, monitor=mon, probability=0.0, tol=1e-2)
+
+
+def test_the_entrance_follows_the_validation_policy() -> None:
+    from dosctl.errors import NonFiniteError, ProbabilityError
+
+    cfg = dosctl.load_system()
+    d = cfg.designs["shared"]
+    mon = dosctl.RunningMeanMonitor(cfg.region("shared"), burn_in=2)
+    with pytest.raises(InputError, match="steps must be an integer"):
+        markov_attack(d, "udp", steps="5", epsilon=0.1)  # type: ignore[arg-type]
+    with pytest.raises(NonFiniteError, match="tol must be finite"):
+        markov_attack(d, "udp", steps=5, epsilon=0.1, tol=float("nan"))
+    with pytest.raises(ProbabilityError, match="budget must lie in"):
+        markov_attack(d, "udp", steps=5, monitor=mon, probability=1.5)
+    with pytest.raises(ProbabilityError, match="delivery_good must lie in"):
+        markov_attack(d, "udp", steps=5, epsilon=0.1, delivery_good=1.5)
