@@ -331,8 +331,11 @@ def register(kind: type[Constraint], family: str, *, chains: bool = False) -> Ca
 
         @functools.wraps(fn)
         def iid_only(problem: AttackProblem, *args: Any, **options: Any) -> Attack:
+            chained = sorted(f for (k, f) in _CHAINS if k is kind)
+            hint = f" (on a bursty channel use the family {', '.join(map(repr, chained))})"
             problem.design.plant.channel.require_iid(
                 f"the attack problem's {family!r} family of a {kind.__name__}"
+                + (hint if chained else "")
             )
             return fn(problem, *args, **options)
 
