@@ -100,6 +100,7 @@ from .polytope_bounds import (
     _run,
     _tighten,
 )
+from .polytope_lowrank import LowRank
 from .polytope_presolve import IncrementForm, increment_form
 from .result import BoxQPResult
 from .solve import _single_thread_blas, maximize_box_qp
@@ -108,6 +109,9 @@ __all__ = ["FEAS_TOL", "maximize_polytope_qp", "polytope_rows"]
 
 #: Whether nodes are bounded by the lifted (RLT) LP (else the McCormick-Lagrangian one).
 RLT = True
+#: Nodes of the lifted-LP search before a problem with few convex directions switches to the
+#: low-rank search (:mod:`~dosctl.boxqp.polytope_lowrank`).
+LIFTED_FIRST = 10
 #: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
@@ -379,7 +383,9 @@ class _PolySolver:
         self.seq += 1
         heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
 
-    def run(self) -> tuple[float, bool]:
+    def run(self, node_limit: int | None = None) -> tuple[float, bool]:
+        """Best-first search up to ``node_limit`` nodes; (upper bound, finished)."""
+        limit = self.max_nodes if node_limit is None else node_limit
         self.heap: list[_Node] = []
         n = self.n
         # starting points: the centre and an LP vertex for the linear part, ascended
@@ -394,7 +400,7 @@ class _PolySolver:
                 self.pruned_max = max(self.pruned_max, node.bound)
                 self.heap.clear()
                 break
-            if self.nodes >= self.max_nodes or (
+            if self.nodes >= limit or (
                 self.deadline is not None and time.perf_counter() > self.deadline
             ):
                 finished = False
@@ -526,6 +532,7 @@ def maximize_polytope_qp(
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
                                  time_limit=time_limit, t0=t0)
+    low_rank = False
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
@@ -533,7 +540,14 @@ def maximize_polytope_qp(
         z0 = _check_feasible(pb, solver.h)
         # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
         solver.offer(z0, ascend=False)
-        upper_norm, _ = solver.run()
+        low = LowRank(pb.Q, pb.q, pb.G, pb.g) if LowRank.applies(pb.Q) else None
+        upper_norm, finished = solver.run(
+            max_nodes if low is None else min(max_nodes, LIFTED_FIRST))
+        if low is not None and not finished and solver.nodes < max_nodes:
+            # the lifted LP did not close it in a few nodes: branch on the few convex
+            # directions instead (its bound holds for the whole polytope)
+            upper_norm, _ = low.search(solver, max_nodes, deadline)
+            low_rank = True
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
     x = _to_original(pb, lov, hiv, solver.best_z)
@@ -549,6 +563,6 @@ def maximize_polytope_qp(
         certified=bool(gap <= tol_f * max(1.0, abs(val))),
         nodes=solver.nodes,
         solve_time=time.perf_counter() - t0,
-        method="polytope-branch-and-bound",
+        method="polytope-low-rank-branch-and-bound" if low_rank else "polytope-branch-and-bound",
         tol=tol_f,
     )
