@@ -63,6 +63,14 @@ box.  The returned point is the best checked one.
 so one long LP cannot overrun it) returns the largest open bound, valid, with ``certified``
 False unless the gap happens to be closed.
 
+**Low-rank search.**  When ``Q`` has few positive eigenvalues (at most half the variables:
+the attack QPs' convex part has about the plant's state dimension), the lifted LP's root is
+solved only if its LP is small (:data:`LIFTED_CELLS`), and the search then branches on the
+convex directions alone (:mod:`~dosctl.boxqp.polytope_lowrank`: secants, concave node QPs,
+a dual bound by our arithmetic).  Its bound holds for the whole polytope; if its node QPs keep
+failing it hands back to the lifted-LP search.  Such problems are solved in increments (the
+presolve below, whatever the number of rows): a reading's rows on the attack's box.
+
 **Presolve.**  Rows that are differences chaining the variables (the cumulative form of a
 reading) are turned back into a box when that leaves at most a quarter of the rows
 (:mod:`~dosctl.boxqp.polytope_presolve`); the point is mapped back and re-evaluated.
@@ -101,7 +109,7 @@ from .polytope_bounds import (
     _tighten,
 )
 from .polytope_lowrank import LowRank
-from .polytope_presolve import IncrementForm, increment_form
+from .polytope_presolve import ROW_FRACTION, IncrementForm, increment_form
 from .result import BoxQPResult
 from .solve import _single_thread_blas, maximize_box_qp
 
@@ -109,9 +117,13 @@ __all__ = ["FEAS_TOL", "maximize_polytope_qp", "polytope_rows"]
 
 #: Whether nodes are bounded by the lifted (RLT) LP (else the McCormick-Lagrangian one).
 RLT = True
-#: Nodes of the lifted-LP search before a problem with few convex directions switches to the
-#: low-rank search (:mod:`~dosctl.boxqp.polytope_lowrank`).
-LIFTED_FIRST = 10
+#: Nodes of the lifted-LP search before a problem with fewer convex directions than variables
+#: switches to the low-rank search (:mod:`~dosctl.boxqp.polytope_lowrank`): the root only.
+LIFTED_FIRST = 1
+#: Above this ``(rows + n) n`` the lifted LP's root is skipped for the low-rank search (measured
+#: on the benchmark's polytope family: a 78-variable root LP took over 20 s where the low-rank
+#: search certified in 0.8 s; up to about 56 variables with few rows the root is cheap).
+LIFTED_CELLS = 8000
 #: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
@@ -528,7 +540,10 @@ def maximize_polytope_qp(
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
                                time_limit=time_limit)
-    inc = increment_form(Hs, cv, lov, hiv, A, b)
+    # the low-rank search is fastest in increments (a reading's rows on the attack's box),
+    # the lifted LP in whichever basis has fewer rows
+    inc = increment_form(Hs, cv, lov, hiv, A, b,
+                         row_fraction=1.0 if LowRank.applies(Hs) else ROW_FRACTION)
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
                                  time_limit=time_limit, t0=t0)
@@ -541,13 +556,19 @@ def maximize_polytope_qp(
         # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
         solver.offer(z0, ascend=False)
         low = LowRank(pb.Q, pb.q, pb.G, pb.g) if LowRank.applies(pb.Q) else None
-        upper_norm, finished = solver.run(
-            max_nodes if low is None else min(max_nodes, LIFTED_FIRST))
+        # cheap bounds first: the lifted LP's root where its LP is small (it often closes the
+        # gap at once), then the low-rank search, whose node QPs stay small
+        rows, n_free = pb.G.shape
+        first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
+        upper_norm, finished = solver.run(max_nodes if low is None else min(max_nodes, first))
         if low is not None and not finished and solver.nodes < max_nodes:
-            # the lifted LP did not close it in a few nodes: branch on the few convex
-            # directions instead (its bound holds for the whole polytope)
-            upper_norm, _ = low.search(solver, max_nodes, deadline)
-            low_rank = True
+            # the lifted LP did not close it: branch on the convex directions instead (its
+            # bound holds for the whole polytope)
+            out = low.search(solver, max_nodes, deadline)
+            if out is None:  # its node QPs kept failing: the lifted-LP search after all
+                upper_norm, _ = solver.run(max_nodes)
+            else:
+                upper_norm, low_rank = out[0], True
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
     x = _to_original(pb, lov, hiv, solver.best_z)

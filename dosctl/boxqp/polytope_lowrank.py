@@ -14,8 +14,10 @@ of ``V``.  With ``y = V'z`` the only nonconcave part of the objective is ``sum_i
 ``r`` terms.  The search is a best-first spatial branch and bound over boxes ``[l, u]`` of
 ``y``: on a node each ``D_i y_i^2`` is over-estimated by its secant ``D_i ((l_i + u_i) y_i -
 l_i u_i)`` (a tangent at the midpoint when ``D_i <= 0``), which leaves a concave QP over the
-polytope and the rows ``l <= V'z <= u``.  proxqp (via qpsolvers) solves it, the problem being
-convex; its point is an incumbent candidate and its multipliers are only *proposed*.
+polytope and the rows ``l <= V'z <= u``, a convex QP that HiGHS's QP solver (via highspy)
+solves; its point is an incumbent candidate and its multipliers are only *proposed*.  (proxqp,
+tried first, declares some of these feasible node QPs primal infeasible, and its
+closest-feasible mode can run for minutes on one node.)
 
 **Bound (solver-independent).**  With ``P_d = P + d I`` (``d`` tiny) and ``z'z <= 1'z`` on the
 cube, the relaxed objective is at most ``-z'P_d z + (w + d 1)'z + kappa``; dualising every
@@ -29,8 +31,9 @@ on ``y``) gives, for any such multipliers,
 ``delta`` is not taken from the solver but chosen so that ``V'r = 0`` (where ``P_d`` is only
 ``d``), and ``P_d^{-1}`` is applied through the eigen-decomposition computed once.  The bound
 is our arithmetic with a rounding allowance; the solver's objective or status is never used.
-A node whose QP fails keeps its parent's bound and is split; a node is pruned as empty only
-by the phase-one certificate of :func:`~dosctl.boxqp.polytope_bounds._empty_certificate`.
+A node whose QP fails keeps the bound of its parent's multipliers (valid for it too) and is
+split; a node is pruned as empty only by the phase-one certificate of
+:func:`~dosctl.boxqp.polytope_bounds._empty_certificate`.
 
 The secant's error at the relaxation point is ``D_i (y_i - l_i)(u_i - y_i)``; the node is
 split on the ``y_i`` of largest error, at the relaxation point (kept in the middle half).
@@ -41,7 +44,6 @@ from __future__ import annotations
 import heapq
 import math
 import time
-import warnings
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -49,21 +51,23 @@ import numpy as np
 
 from .._validate import FloatArray
 from .branch_and_bound import _halves, _Node, _open_bound
-from .polytope_bounds import FEAS_TOL, _empty_certificate, _lp
+from .polytope_bounds import FEAS_TOL, _empty_certificate, _lp, _new_highs
 
 __all__: list[str] = []
 
 _EPS = float(np.finfo(float).eps)
 #: Eigenvalues above ``-TAU * max|eig|`` are branched on (or bounded by a tangent).
 TAU = 1e-9
-#: Largest number of positive eigenvalues for which the low-rank search is used.
-MAX_RANK = 6
+#: Largest number of positive eigenvalues for which the low-rank search is used (and at most
+#: half the variables).
+MAX_RANK = 32
 #: A split keeps at least this fraction of the width on either side of the relaxation point.
 SPLIT = 0.1
-#: Relative padding of a node whose relaxation proxqp calls infeasible (a retry's box).
-GROW = 1e-7
-#: proxqp iterations per node QP (about 40 suffice on the attack QPs; a stalled one stops).
-MAX_ITER = 300
+#: The search gives up when more than this share of its node QPs failed, after FAIL_AFTER.
+FAIL_SHARE = 0.5
+FAIL_AFTER = 64
+#: Iterations of HiGHS's QP solver per node (a few times the variables suffice).
+QP_ITERATIONS = 2000
 
 
 class _Incumbents(Protocol):
@@ -78,28 +82,14 @@ class _Incumbents(Protocol):
     def _atol(self) -> float: ...
 
 
-def _proxqp(prob: Any, closest: bool) -> Any:
-    """proxqp on a convex node QP (warnings silenced); None if it raised."""
-    from qpsolvers import solve_problem
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            return solve_problem(prob, solver="proxqp", eps_abs=1e-10, eps_rel=0.0,
-                                 primal_infeasibility_solving=closest, max_iter=MAX_ITER)
-        except Exception:  # pragma: no cover - a solver failure keeps the parent bound
-            return None
-
-
 @dataclass
 class _Relaxed:
-    """A node's relaxation: point and proposed multipliers, or proxqp's infeasibility ray."""
+    """A node's relaxation: its point and proposed multipliers (rows, ``z <= 1``, ``z >= 0``)."""
 
-    z: FloatArray | None
-    mu: FloatArray | None
-    rho: FloatArray | None
-    sigma: FloatArray | None
-    ray: FloatArray | None
+    z: FloatArray
+    mu: FloatArray
+    rho: FloatArray
+    sigma: FloatArray
 
 
 class LowRank:
@@ -115,39 +105,46 @@ class LowRank:
         self.D = lam[keep]
         self.W = vec[:, ~keep]
         # P = -W diag(lam) W' has eigenvalues >= TAU * scale on its range
-        self.delta = 1e-12 * scale
+        # (above HiGHS's small-value threshold after the scaling below, so its Hessian stays
+        # definite; it loosens the bound by at most delta n / 4)
+        self.delta = 1e-8 * scale
         self.Pd = -lam[~keep] + self.delta
         self.rank = int(np.sum(self.D > 0.0))
         n = q.shape[0]
+        # the node QP is handed to HiGHS divided by the scale (HiGHS drops tiny entries)
+        self.scale = scale
         self.P2 = 2.0 * ((self.W * (self.Pd - self.delta)) @ self.W.T + self.delta * np.eye(n))
+        self.P2 /= scale
         self.Gy = np.vstack([G, self.V.T, -self.V.T])
+        self._h: Any = None
+        self._cols = np.arange(n, dtype=np.int32)
         # |z'(Q - V D V' + P) z| <= ||residual||_F z'z <= ||residual||_F n on the cube
-        resid = Q - (vec[:, keep] * lam[keep]) @ vec[:, keep].T - (vec[:, ~keep] * lam[~keep]) @ vec[:, ~keep].T
+        resid = Q - (self.V * self.D) @ self.V.T - (self.W * lam[~keep]) @ self.W.T
         self.split_error = float(np.linalg.norm(resid)) * self.n + 8.0 * _EPS * scale * self.n
 
     @staticmethod
     def applies(Q: FloatArray) -> bool:
-        """Whether ``Q`` has at most :data:`MAX_RANK` positive eigenvalues (and fewer than n)."""
+        """Whether ``Q`` has 1 to :data:`MAX_RANK` positive eigenvalues, at most half of n."""
         lam = np.linalg.eigvalsh(Q)
         scale = max(float(np.max(np.abs(lam))), 1e-300)
         pos = int(np.sum(lam > TAU * scale))
-        return 0 < pos <= MAX_RANK and pos < Q.shape[0]
+        return 0 < pos <= min(MAX_RANK, Q.shape[0] // 2)
 
     # ------------------------------------------------------------------ the node problem
-    def _linear(self, l: FloatArray, u: FloatArray) -> tuple[FloatArray, float]:
-        """Slopes and constants of the over-estimators of ``D_i y_i^2`` on ``[l, u]``."""
+    def _linear(self, lw: FloatArray, u: FloatArray) -> tuple[FloatArray, float]:
+        """Slopes and constants of the over-estimators of ``D_i y_i^2`` on ``[lw, u]``."""
         D = self.D
-        mid = 0.5 * (l + u)
-        s = np.where(D > 0.0, D * (l + u), 2.0 * D * mid)
-        t = np.where(D > 0.0, -D * l * u, -D * mid * mid)
+        mid = 0.5 * (lw + u)
+        s = np.where(D > 0.0, D * (lw + u), 2.0 * D * mid)
+        t = np.where(D > 0.0, -D * lw * u, -D * mid * mid)
         return s, float(t.sum())
 
     def bound(
-        self, l: FloatArray, u: FloatArray, mu: FloatArray, rho: FloatArray, sigma: FloatArray
+        self, lw: FloatArray, u: FloatArray, mu: FloatArray, rho: FloatArray, sigma: FloatArray
     ) -> float:
         """The dual bound ``U`` of the module docstring for the proposed multipliers."""
         mu, rho, sigma = np.maximum(mu, 0.0), np.maximum(rho, 0.0), np.maximum(sigma, 0.0)
-        s, kappa = self._linear(l, u)
+        s, kappa = self._linear(lw, u)
         base = self.q + self.V @ s + self.delta - self.G.T @ mu - rho + sigma
         d = -(self.V.T @ base)
         r = base + self.V @ d
@@ -155,59 +152,82 @@ class LowRank:
         rv = self.V.T @ r
         rw = self.W.T @ r
         quad = 0.25 * (float(np.sum(rw * rw / self.Pd)) + float(rv @ rv) / self.delta)
-        lin = kappa + float(mu @ self.g) + float(alpha @ u) - float(beta @ l) + float(rho.sum())
+        lin = kappa + float(mu @ self.g) + float(alpha @ u) - float(beta @ lw) + float(rho.sum())
         # rounding: W'r is off by at most e_j = 4 (n + 4) eps (|W|'|r|)_j, which moves
         # rw_j^2 / Pd_j by at most (2 |rw_j| e_j + e_j^2) / Pd_j
         e = 4.0 * (self.n + 4) * _EPS * (np.abs(self.W).T @ np.abs(r))
         quad_err = 0.25 * float(np.sum((2.0 * np.abs(rw) * e + e * e) / self.Pd))
         terms = (abs(kappa) + float(np.abs(mu) @ np.abs(self.g)) + float(alpha @ np.abs(u))
-                 + float(beta @ np.abs(l)) + float(rho.sum()) + quad)
+                 + float(beta @ np.abs(lw)) + float(rho.sum()) + quad)
         return lin + quad + quad_err + 64.0 * _EPS * (self.n + 8) * terms + self.split_error
 
-    def relax(self, l: FloatArray, u: FloatArray) -> _Relaxed:
-        """The node's concave QP by proxqp: its point and multipliers, or its ray."""
-        from qpsolvers import Problem
+    def _model(self) -> Any:
+        """A HiGHS model of the node QP (costs and the rows on ``y`` change per node)."""
+        import highspy
+        import scipy.sparse as sp
 
-        s, _ = self._linear(l, u)
+        n, rows = self.n, self.Gy.shape[0]
+        h = _new_highs()
+        # an active-set QP can cycle on a degenerate node: cap it (the node then keeps its
+        # parent's bound)
+        h.setOptionValue("qp_iteration_limit", QP_ITERATIONS)
+        # only its multipliers are used (its point is checked against FEAS_TOL on its own):
+        # the LP helpers' 1e-10 makes it call a QP optimal at a 3e-9 violation a solve error
+        h.setOptionValue("primal_feasibility_tolerance", 1e-7)
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = n, rows
+        lp.col_cost_ = np.zeros(n)
+        lp.col_lower_, lp.col_upper_ = np.zeros(n), np.ones(n)
+        lp.row_lower_ = np.full(rows, -highspy.kHighsInf)
+        lp.row_upper_ = np.r_[self.g, np.zeros(rows - self.g.shape[0])]
+        R = sp.csc_matrix(self.Gy)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = R.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = R.indices.astype(np.int32)
+        lp.a_matrix_.value_ = R.data.astype(float)
+        hess = highspy.HighsHessian()
+        Hl = sp.csc_matrix(np.tril(self.P2))
+        hess.dim_ = n
+        hess.format_ = highspy.HessianFormat.kTriangular
+        hess.start_ = Hl.indptr.astype(np.int32)
+        hess.index_ = Hl.indices.astype(np.int32)
+        hess.value_ = Hl.data.astype(float)
+        model = highspy.HighsModel()
+        model.lp_, model.hessian_ = lp, hess
+        h.passModel(model)
+        return h
+
+    def relax(self, lw: FloatArray, u: FloatArray) -> _Relaxed | None:
+        """The node's concave QP (HiGHS's QP solver): its point and proposed multipliers."""
+        import highspy
+
+        if self._h is None:
+            self._h = self._model()
+        h = self._h
+        s, _ = self._linear(lw, u)
         n, k = self.n, self.G.shape[0]
-        # the relaxed objective -z'(P + d I)z + (w + d 1)'z, minimised by proxqp
+        # the relaxed objective -z'(P + d I)z + (w + d 1)'z, minimised
         w = self.q + self.V @ s + self.delta
-        hs = np.r_[self.g, u, -l]
-        prob = Problem(self.P2, -w, self.Gy, hs, lb=np.zeros(n), ub=np.ones(n))
-        sol = _proxqp(prob, False)
-        if sol is not None and not sol.found:
-            # proxqp calls some feasible node QPs primal infeasible (its primal residual is
-            # 1e-4 when it stops); solving for the closest feasible point then avoids that,
-            # and any multipliers it returns still give a valid bound
-            sol = _proxqp(prob, True)
-        if sol is None:
-            return _Relaxed(None, None, None, None, None)
-        zr = None if sol.z is None else np.asarray(sol.z, dtype=float)
-        zb = None if sol.z_box is None else np.asarray(sol.z_box, dtype=float)
-        if not sol.found or sol.x is None or zr is None or zb is None:
-            ok = zr is not None and np.all(np.isfinite(zr))
-            return _Relaxed(None, None, None, None, zr if ok else None)
-        z = np.asarray(sol.x, dtype=float)
-        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(zr)) and np.all(np.isfinite(zb))):
-            return _Relaxed(None, None, None, None, None)
-        return _Relaxed(z, zr[:k], np.maximum(zb, 0.0), np.maximum(-zb, 0.0), None)
+        h.changeColsCost(n, self._cols, -w / self.scale)
+        r = self.V.shape[1]
+        idx = np.arange(k, k + 2 * r, dtype=np.int32)
+        h.changeRowsBounds(2 * r, idx, np.full(2 * r, -highspy.kHighsInf), np.r_[u, -lw])
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return None
+        sol = h.getSolution()
+        z = np.asarray(sol.col_value, dtype=float)
+        rd = np.asarray(sol.row_dual, dtype=float)
+        cd = np.asarray(sol.col_dual, dtype=float)
+        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(rd)) and np.all(np.isfinite(cd))):
+            return None
+        rd, cd = rd * self.scale, cd * self.scale
+        return _Relaxed(z, np.abs(rd[:k]), np.maximum(-cd, 0.0), np.maximum(cd, 0.0))
 
-    def empty(self, l: FloatArray, u: FloatArray, ray: FloatArray | None, h: Any) -> bool:
-        """True only if a Farkas certificate proves the node's polytope empty.
-
-        The certificate is proxqp's infeasibility ray ``y >= 0`` (when it reported one) or the
-        phase-one LP's duals: ``min_{0 <= z <= 1} y'(G_y z - h_y) > 0`` by our arithmetic.
-        """
-        hy = np.r_[self.g, u, -l]
-        if ray is not None:
-            y = np.maximum(ray, 0.0)
-            a = self.Gy.T @ y
-            least = float(np.sum(np.minimum(a, 0.0))) - float(y @ hy)
-            allow = 16.0 * _EPS * (self.n + y.shape[0] + 4) * float(
-                y @ (np.abs(self.Gy).sum(axis=1) + np.abs(hy)))
-            if least > allow + 1e-12 * float(np.sum(y)):
-                return True
-        return _empty_certificate(self.Gy, hy, np.zeros(self.n), np.ones(self.n), h)
+    def empty(self, lw: FloatArray, u: FloatArray, h: Any) -> bool:
+        """True only if the phase-one LP's duals prove the node's polytope empty."""
+        return _empty_certificate(self.Gy, np.r_[self.g, u, -lw], np.zeros(self.n),
+                                  np.ones(self.n), h)
 
     def y_range(self, h: Any) -> tuple[FloatArray, FloatArray]:
         """Bounds of ``y = V'z`` over the polytope (LPs), the cube's where an LP fails."""
@@ -230,8 +250,13 @@ class LowRank:
     # ------------------------------------------------------------------ the search
     def search(
         self, inc: _Incumbents, max_nodes: int, deadline: float | None
-    ) -> tuple[float, bool]:
-        """Best-first search; (upper bound in the normalised objective, finished)."""
+    ) -> tuple[float, bool] | None:
+        """Best-first search; (upper bound in the normalised objective, finished).
+
+        None if the node QPs fail too often (more than :data:`FAIL_SHARE` of the nodes, after
+        :data:`FAIL_AFTER`): on such a problem (equality rows, thin nodes the emptiness
+        certificate cannot prune) the caller's lifted-LP search is used instead.
+        """
         l0, u0 = self.y_range(inc.h)
         heap: list[_Node] = []
         seq = 0
@@ -240,6 +265,7 @@ class LowRank:
         duals: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
         pruned = -math.inf
         finished = True
+        failed = done = 0
         while heap:
             node = heap[0]
             if inc.best_z is not None and node.bound <= inc.best_val + inc._atol():
@@ -251,47 +277,45 @@ class LowRank:
                 break
             heapq.heappop(heap)
             inc.nodes += 1
-            l, u = node.lw, node.up
+            lw, u = node.lw, node.up
             parent = duals.pop(node.seq, None)
-            rx = self.relax(l, u)
-            if rx.z is None or rx.mu is None or rx.rho is None or rx.sigma is None:
-                if self.empty(l, u, rx.ray, inc.h):
+            rx = self.relax(lw, u)
+            done += 1
+            if rx is None:
+                failed += 1
+                if done >= FAIL_AFTER and failed > FAIL_SHARE * done:
+                    return None
+                if self.empty(lw, u, inc.h):
                     continue
-                # a (nearly) flat node proxqp calls infeasible: relax a slightly larger box,
-                # whose bound holds for this one too (its secants over-estimate on it)
-                pad = GROW * (1.0 + np.abs(l) + np.abs(u)) + 0.5 * (u - l)
-                big = self.relax(l - pad, u + pad)
-                bound = node.bound
-                if parent is not None:
-                    bound = min(bound, self.bound(l, u, *parent))
-                if big.mu is not None and big.rho is not None and big.sigma is not None:
-                    bound = min(bound, self.bound(l - pad, u + pad, big.mu, big.rho, big.sigma))
-                err = (u - l) ** 2 * np.maximum(self.D, 0.0)
-                y = 0.5 * (l + u)
+                # any multipliers bound it: its parent's, or none at all (the root)
+                zero = (np.zeros(self.G.shape[0]), np.zeros(self.n), np.zeros(self.n))
+                bound = min(node.bound, self.bound(lw, u, *(zero if parent is None else parent)))
+                err = (u - lw) ** 2 * np.maximum(self.D, 0.0)
+                y = 0.5 * (lw + u)
                 mult = parent
             else:
                 z = rx.z
                 mult = (rx.mu, rx.rho, rx.sigma)
-                bound = min(node.bound, self.bound(l, u, *mult))
+                bound = min(node.bound, self.bound(lw, u, *mult))
                 zc = np.clip(z, 0.0, 1.0)
                 if self.G.shape[0] == 0 or float(np.max(
                         (self.G @ zc - self.g) / (1.0 + np.abs(self.g)))) <= FEAS_TOL:
                     val = float(zc @ self.Q @ zc + self.q @ zc)
                     inc.offer(zc, ascend=inc.best_z is None or val > inc.best_val)
-                y = np.clip(self.V.T @ z, l, u)
-                err = np.maximum(self.D, 0.0) * (y - l) * (u - y)
+                y = np.clip(self.V.T @ z, lw, u)
+                err = np.maximum(self.D, 0.0) * (y - lw) * (u - y)
             if inc.best_z is not None and bound <= inc.best_val + inc._atol():
                 pruned = max(pruned, bound)
                 continue
             i = int(np.argmax(err))
-            width = u[i] - l[i]
+            width = u[i] - lw[i]
             if err[i] <= 0.0 or width <= 1e-12 * (1.0 + abs(u[i])):
                 pruned = max(pruned, bound)
                 continue
-            at = float(np.clip(y[i], l[i] + SPLIT * width, u[i] - SPLIT * width))
-            for lw, up in _halves(l, u, i, at):
+            at = float(np.clip(y[i], lw[i] + SPLIT * width, u[i] - SPLIT * width))
+            for c_lw, c_up in _halves(lw, u, i, at):
                 seq += 1
-                heapq.heappush(heap, _Node(-bound, seq, lw, up, bound))
+                heapq.heappush(heap, _Node(-bound, seq, c_lw, c_up, bound))
                 if mult is not None:
                     duals[seq] = mult
         return _open_bound(inc.best_val, pruned, heap), finished

@@ -61,11 +61,13 @@ def _difference_pairs(A: FloatArray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def increment_form(
-    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, A: FloatArray, b: FloatArray
+    H: FloatArray, c: FloatArray, lo: FloatArray, hi: FloatArray, A: FloatArray, b: FloatArray,
+    row_fraction: float = ROW_FRACTION,
 ) -> IncrementForm | None:
     """The problem in increment variables if that basis has few enough rows, else None.
 
-    ``A a <= b`` are all the rows (equalities as two rows); see the module docstring.
+    ``A a <= b`` are all the rows (equalities as two rows); see the module docstring.  The
+    increment basis is returned when it has at most ``row_fraction`` of the rows.
     """
     n = c.shape[0]
     pairs = _difference_pairs(A)
@@ -112,7 +114,7 @@ def increment_form(
     rhs = [b[other], hi[need_hi], -lo[need_lo]]
     An = np.vstack(rows)
     bn = np.concatenate(rhs)
-    if An.shape[0] > ROW_FRACTION * A.shape[0]:
+    if An.shape[0] > row_fraction * A.shape[0]:
         return None
     Hn = T.T @ H @ T
     cn = T.T @ c
