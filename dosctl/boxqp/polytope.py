@@ -63,6 +63,14 @@ box.  The returned point is the best checked one.
 so one long LP cannot overrun it) returns the largest open bound, valid, with ``certified``
 False unless the gap happens to be closed.
 
+**Low-rank search.**  When ``Q`` has few positive eigenvalues (at most half the variables:
+the attack QPs' convex part has about the plant's state dimension), the lifted LP's root is
+solved only if its LP is small (:data:`LIFTED_CELLS`), and the search then branches on the
+convex directions alone (:mod:`~dosctl.boxqp.polytope_lowrank`: secants, concave node QPs,
+a dual bound by our arithmetic).  Its bound holds for the whole polytope; if its node QPs keep
+failing it hands back to the lifted-LP search.  Such problems are solved in increments (the
+presolve below, whatever the number of rows): a reading's rows on the attack's box.
+
 **Presolve.**  Rows that are differences chaining the variables (the cumulative form of a
 reading) are turned back into a box when that leaves at most a quarter of the rows
 (:mod:`~dosctl.boxqp.polytope_presolve`); the point is mapped back and re-evaluated.
@@ -100,7 +108,8 @@ from .polytope_bounds import (
     _run,
     _tighten,
 )
-from .polytope_presolve import IncrementForm, increment_form
+from .polytope_lowrank import LowRank
+from .polytope_presolve import ROW_FRACTION, IncrementForm, increment_form
 from .result import BoxQPResult
 from .solve import _single_thread_blas, maximize_box_qp
 
@@ -108,6 +117,13 @@ __all__ = ["FEAS_TOL", "maximize_polytope_qp", "polytope_rows"]
 
 #: Whether nodes are bounded by the lifted (RLT) LP (else the McCormick-Lagrangian one).
 RLT = True
+#: Nodes of the lifted-LP search before a problem with fewer convex directions than variables
+#: switches to the low-rank search (:mod:`~dosctl.boxqp.polytope_lowrank`): the root only.
+LIFTED_FIRST = 1
+#: Above this ``(rows + n) n`` the lifted LP's root is skipped for the low-rank search (measured
+#: on the benchmark's polytope family: a 78-variable root LP took over 20 s where the low-rank
+#: search certified in 0.8 s; up to about 56 variables with few rows the root is cheap).
+LIFTED_CELLS = 8000
 #: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
@@ -379,7 +395,9 @@ class _PolySolver:
         self.seq += 1
         heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
 
-    def run(self) -> tuple[float, bool]:
+    def run(self, node_limit: int | None = None) -> tuple[float, bool]:
+        """Best-first search up to ``node_limit`` nodes; (upper bound, finished)."""
+        limit = self.max_nodes if node_limit is None else node_limit
         self.heap: list[_Node] = []
         n = self.n
         # starting points: the centre and an LP vertex for the linear part, ascended
@@ -394,7 +412,7 @@ class _PolySolver:
                 self.pruned_max = max(self.pruned_max, node.bound)
                 self.heap.clear()
                 break
-            if self.nodes >= self.max_nodes or (
+            if self.nodes >= limit or (
                 self.deadline is not None and time.perf_counter() > self.deadline
             ):
                 finished = False
@@ -522,10 +540,14 @@ def maximize_polytope_qp(
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
                                time_limit=time_limit)
-    inc = increment_form(Hs, cv, lov, hiv, A, b)
+    # the low-rank search is fastest in increments (a reading's rows on the attack's box),
+    # the lifted LP in whichever basis has fewer rows
+    inc = increment_form(Hs, cv, lov, hiv, A, b,
+                         row_fraction=1.0 if LowRank.applies(Hs) else ROW_FRACTION)
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
                                  time_limit=time_limit, t0=t0)
+    low_rank = False
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
@@ -533,7 +555,20 @@ def maximize_polytope_qp(
         z0 = _check_feasible(pb, solver.h)
         # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
         solver.offer(z0, ascend=False)
-        upper_norm, _ = solver.run()
+        low = LowRank(pb.Q, pb.q, pb.G, pb.g) if LowRank.applies(pb.Q) else None
+        # cheap bounds first: the lifted LP's root where its LP is small (it often closes the
+        # gap at once), then the low-rank search, whose node QPs stay small
+        rows, n_free = pb.G.shape
+        first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
+        upper_norm, finished = solver.run(max_nodes if low is None else min(max_nodes, first))
+        if low is not None and not finished and solver.nodes < max_nodes:
+            # the lifted LP did not close it: branch on the convex directions instead (its
+            # bound holds for the whole polytope)
+            out = low.search(solver, max_nodes, deadline)
+            if out is None:  # its node QPs kept failing: the lifted-LP search after all
+                upper_norm, _ = solver.run(max_nodes)
+            else:
+                upper_norm, low_rank = out[0], True
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
     x = _to_original(pb, lov, hiv, solver.best_z)
@@ -549,6 +584,6 @@ def maximize_polytope_qp(
         certified=bool(gap <= tol_f * max(1.0, abs(val))),
         nodes=solver.nodes,
         solve_time=time.perf_counter() - t0,
-        method="polytope-branch-and-bound",
+        method="polytope-low-rank-branch-and-bound" if low_rank else "polytope-branch-and-bound",
         tol=tol_f,
     )
