@@ -6,8 +6,8 @@ exact moments on its chain and their Monte Carlo check, the stability margin of 
 second-moment operator, the same-mean IID comparison and the paper's monitor's false alarms.
 The paper's attacks set IID delivery means (their costs, labels ``eq11``/``eq:31``, assume
 IID deliveries) and are not defined on a chain; the table ``not_analysed`` says so per entry
-(:data:`BURSTY_LEFT_OUT`).  The worst attack on the chain joins :func:`_bursty_row` at its one
-marked call site.
+(:data:`BURSTY_LEFT_OUT`).  The worst stationary Markov attack inside the entry's region
+(:func:`dosctl.markov_attack`) is in the same table.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import pandas as pd
 from ._validate import as_vector
 from .attacks.iid import iid_attack
 from .attacks.jamming import jamming_schedule
+from .attacks.markov import markov_attack
 from .attacks.nonstationary import nonstationary_attack
 from .errors import DosctlWarning
 from .infra.attack_spec import JammingSpec
@@ -42,7 +43,11 @@ from .monitors.detection import DetectionRegion
 from .monitors.running_mean import RunningMeanMonitor
 from .paper.settings import DETECTION_BURN_IN
 
-__all__ = ["BURSTY_LEFT_OUT", "analyse_system", "same_mean_iid"]
+__all__ = ["BURSTY_LEFT_OUT", "MARKOV_TIME_LIMIT", "analyse_system", "same_mean_iid"]
+
+#: Time limit (seconds) of the worst Markov attack of an entry in the table ``bursty``; a run
+#: stopped by it reports its valid bound with ``markov attack certified`` False.
+MARKOV_TIME_LIMIT = 30.0
 
 #: What ``dosctl analyse`` leaves out on a Gilbert-Elliott channel entry, and why (the rows of
 #: its ``not_analysed`` table).
@@ -50,7 +55,8 @@ BURSTY_LEFT_OUT: dict[str, str] = {
     "iid and nonstationary attacks (table attacks)":
         "they set IID delivery means and their costs (labels eq11, eq:basic, eq:31) assume "
         "IID deliveries across steps; on a Gilbert-Elliott channel the attacker acts on the "
-        "chain, and the worst attack on a chain is not in this version of dosctl analyse",
+        "chain: the worst stationary Markov attack (dosctl.markov_attack) is in the table "
+        "bursty instead",
     "critical delivery (table gates)":
         "an IID delivery mean; its counterpart on the chain is the critical bad_to_good of "
         "the table bursty (dosctl.critical_curve)",
@@ -317,5 +323,15 @@ def _bursty_row(cfg: SystemConfig, channel: str, design: MPCDesign, protocol: Pr
         "false alarm (IID, same mean)": float(fa_iid.values[-1]),
         "false alarm method": fa.method,
     }
-    # the worst attack on the chain (dosctl.markov_attack) joins the row here
+    # the worst stationary Markov attack inside the entry's region, certified within its limit
+    atk = markov_attack(design, protocol, steps=T, x=xs, region=region,
+                        time_limit=MARKOV_TIME_LIMIT)
+    row.update({
+        "markov attack cost": atk.expected_cost,
+        "markov attack upper bound": atk.upper_bound,
+        "markov attack certified": bool(atk.certified),
+        "markov attack mean delivery": np.round(atk.chain.mean, 12).tolist(),
+        "markov attack correlation": np.round(atk.chain.correlation, 12).tolist(),
+        "markov attack increase %": 100.0 * (atk.expected_cost / exact - 1.0) if exact else np.nan,
+    })
     return row

@@ -215,8 +215,8 @@ def _cmd_analyse(args: argparse.Namespace) -> int:
         iid = [c for c in cfg.channels if c not in cfg.bursty]
         what = [f"gates and attacks on the channels {', '.join(iid)}"] if iid else []
         if cfg.bursty:
-            what.append(f"moments, stability margin and false alarms on the Gilbert-Elliott "
-                        f"chains of {', '.join(cfg.bursty)} (no attacks: table not_analysed)")
+            what.append(f"moments, stability margin, false alarms and the worst Markov attack "
+                        f"on the Gilbert-Elliott chains of {', '.join(cfg.bursty)}")
         _say(f"dosctl analyse: {cfg.name} ({cfg.path}): {'; '.join(what)}, both "
              f"protocols{jam_note}\n")
     with warnings.catch_warnings(record=True) as caught:
@@ -727,8 +727,9 @@ def build_parser() -> argparse.ArgumentParser:
         "non-stationary attacks, both protocols, every channel of SYSTEM; costs as the "
         "paper's model and as the exact expectation. On a Gilbert-Elliott channel entry "
         "(model = \"gilbert-elliott\"): the exact moments on its chain with their Monte "
-        "Carlo check, the stability margin, the same-mean IID comparison and the paper's "
-        "monitor's false alarms (table bursty; table not_analysed says what is left out). "
+        "Carlo check, the stability margin, the same-mean IID comparison, the paper's "
+        "monitor's false alarms and the worst stationary Markov attack inside the region "
+        "(table bursty; table not_analysed says what is left out). "
         "Write a config file with `dosctl template`.",
     )
     ana.add_argument("system", nargs="?", default=None, help=_SYSTEM_HELP)

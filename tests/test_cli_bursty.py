@@ -24,6 +24,7 @@ from dosctl import (
     calibrate,
     expected_closed_loop_cost,
     load_system,
+    markov_attack,
     simulate,
     spectral_radius,
 )
@@ -117,6 +118,12 @@ def test_analyse_bursty_rows_are_the_library_numbers(
         assert row["false alarm (IID, same mean)"] == pytest.approx(
             float(alarm_probability(float(chain.mean[0]), region, STEPS, burn_in=10)[-1]),
             abs=1e-9)
+        # the worst Markov attack: never below the nominal chain (inside its region), below its
+        # bound, and the library's own certified optimum
+        atk = markov_attack(design, proto, steps=STEPS, x=xs, region=region)
+        assert atk.certified and row["markov attack certified"]
+        assert exact * (1 - 1e-9) <= row["markov attack cost"] <= row["markov attack upper bound"]
+        assert row["markov attack cost"] == pytest.approx(atk.expected_cost, rel=1e-3)
 
 
 def test_simulate_draws_the_chain_and_refuses_iid_attacks_early(
