@@ -17,7 +17,8 @@
 # 2. to the paper's monitor, calibrated to a false-alarm rate under IID loss;
 # 3. where the loop stops being mean-square stable in the $(p, r)$ plane;
 #
-# and checks the exact numbers against Monte Carlo runs that draw the chain.
+# checks the exact numbers against Monte Carlo runs that draw the chain, then shows every
+# monitor's real false-alarm rate on the bursty channel and the attacker who acts on the chain.
 
 # %%
 import matplotlib.pyplot as plt
@@ -156,6 +157,45 @@ print(f"alarm by step {T}: exact {num(sim.alarms.exact.values[-1])}, Monte Carlo
       f"[{num(alo)}, {num(ahi)}], inside: {alo <= sim.alarms.exact.values[-1] <= ahi}")
 
 # %% [markdown]
-# **Next** in this model (issue 23): the attacker who acts on the chain (a stationary Markov
-# attack inside what the monitor allows, and under an alarm budget), the other monitors' exact
-# alarm probabilities on a Markov channel, and Gilbert–Elliott channels in the system file.
+# ## 5. Every monitor on a bursty channel
+# Each monitor of `dosctl defend` calibrated to a 5 % false-alarm rate under IID loss, then run
+# on the bursty channel of the same mean (shared channel): its real false-alarm rate by step
+# $T$. Exact where the monitor's programme is (running mean, window, CUSUM: the programme
+# carries the chain's state); the EWMA's state space grows with $T$, so it is Monte Carlo, with
+# its interval.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from dosctl.studies.bursty import iid_calibrated_false_alarms
+
+fa = iid_calibrated_false_alarms(cfg.designs["shared"], steps=T)
+show(fa[["monitor", "correlation", "iid_false_alarm", "false_alarm_on_chain", "method"]])
+
+# %% [markdown]
+# ## 6. The attacker on the chain: burstiness or added losses?
+# `dosctl.markov_attack` sets the chain (its $p, r$; the link still delivers when good and
+# loses when bad) to maximise the exact expected cost of the run, with the stationary mean
+# inside the detection region $[\mu - \epsilon, \mu + \epsilon]$, certified by branch and
+# bound over boxes of chains. Against the paper's IID attacker at the region's edge: the
+# Markov attacker at the same mean, anywhere in the region, and keeping the nominal mean (only
+# burstier). The correlation band bounds how bursty the attacker may make the link: by default
+# a correlation time up to the run (correlation $\le 1 - 1/T$), then at most $0.5$.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from dosctl.studies.bursty_attack import bursty_attack_table
+
+cols = ["attacker", "mean_delivery", "correlation", "mean_burst_length", "expected_cost",
+        "gain_over_iid", "certified"]
+for band in (None, (0.0, 0.5)):
+    for protocol in ("udp", "tcp"):
+        tab = bursty_attack_table(cfg.designs["shared"], protocol, steps=T, correlation=band)
+        print(f"{protocol}, correlation band {'default' if band is None else band}:")
+        show(tab[cols])
+
+# %% [markdown]
+# The mean-only region is blind to burstiness: keeping the nominal mean and only making the
+# losses bursty already raises the cost far beyond the IID attacker's. An operator who also
+# watches an alarm budget (`markov_attack(..., monitor=..., probability=...)`) sees bursts: the
+# monitors above alarm far more often on bursty deliveries (section 5), which is what limits
+# that attacker. That search is not yet certified within a minute at $T = 50$.
