@@ -484,9 +484,12 @@ class DeliveryMonitor(ABC):
     def _run_channels(self, d: IntArray) -> BoolArray:
         """Per-channel alarms (R, steps, dim) of deliveries ``d`` (R, steps, dim)."""
 
-    @abstractmethod
     def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
-        """Exact per-channel alarm probability (steps,) for means ``p`` (steps,), or ``None``."""
+        """Exact per-channel alarm probability (steps,) for means ``p`` (steps,), or ``None``.
+
+        The one-state case of :meth:`_propagate` (IID deliveries of means ``p``).
+        """
+        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
 
     def _survival_gradient_channel(
         self, channel: int, p: FloatArray

@@ -366,9 +366,6 @@ class CusumMonitor(DeliveryMonitor):
             targets.append((idx, bad))
         return np_ * nm, targets
 
-    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
-        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
-
     def _propagate(
         self,
         channel: int,

@@ -138,9 +138,6 @@ class EWMAMonitor(DeliveryMonitor):
             alarm[:, k] = np.abs(z - self._mu) > self.thresholds
         return alarm
 
-    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
-        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
-
     def _propagate(
         self,
         channel: int,

@@ -197,9 +197,6 @@ class WindowMonitor(DeliveryMonitor):
         bad = (pop < self.count_lo[channel]) | (pop > self.count_hi[channel])
         return pred0, pred1, last, bad
 
-    def _exact_channel(self, channel: int, p: FloatArray, cumulative: bool) -> FloatArray | None:
-        return self._propagate(channel, p[:, None], None, np.ones(1), cumulative)
-
     def _propagate(
         self,
         channel: int,
