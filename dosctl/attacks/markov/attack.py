@@ -83,7 +83,7 @@ class MarkovAttack(Attack):
         The chains' stationary mean delivery: a float on a shared channel, one per input
         ``(m,)`` on independent channels (as an IID attack's).
     expected_cost : float
-        Exact expected closed-loop cost of the run under :attr:`chain`
+        Exact expected closed-loop cost of the run under ``chain``
         (:func:`dosctl.expected_closed_loop_cost` with the chain, ``terminal_cost``).
     nominal_cost : float
         The same under the nominal channel (its means, or a bursty channel's own chains).
