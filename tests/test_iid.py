@@ -318,19 +318,19 @@ def test_independent_attack_vs_brute_force_m2(seed, protocol, eps, x_none):
     assert att.value <= vmax + lip * step + 1e-9 * scale
     assert att.value + const == pytest.approx(d.expected_cost(protocol, x, a), rel=1e-9, abs=1e-9)
     if att.curvature != "concave":
-        assert "proxqp via" not in att.method  # proxqp never certifies a nonconvex problem
+        assert "projected Newton" not in att.method  # the convex solver never sees one
     if protocol == "tcp":
         assert att.curvature in ("convex", "linear")  # H = Delta o U is PSD
 
 
 @pytest.mark.parametrize("case", CONCAVE_INDEPENDENT, ids=lambda c: f"seed{c[0]}")
-def test_concave_independent_solved_by_proxqp(case):
+def test_concave_independent_solved_as_a_convex_qp(case):
     _, A, B, delivery, N, psi = case
     d = build(A, B, delivery, N, psi)
     region = DetectionRegion(delivery, 0.7)
     att = iid_attack(d, "udp", X0, region)
     assert att.curvature == "concave"
-    assert att.method.startswith("proxqp")
+    assert att.method.startswith("concave box QP") and "KKT verified" in att.method
     H, c, _ = channel_quadratic(d, "udp", X0)
     assert np.linalg.eigvalsh(H).max() < 0
     lo, hi = region.bounds

@@ -10,8 +10,8 @@ is always feasible. On an independent-channel region the attack is one mean per 
 constant over the horizon: a box QP in ``m`` variables with :math:`H_r = E^\top H E`,
 :math:`c_r = E^\top c`, :math:`E = 1_N \otimes I_m`. It is solved by the one box-QP stack of
 the package, :mod:`dosctl.boxqp`: a concave problem (:math:`H_r \preceq 0`) by
-:func:`dosctl.boxqp.maximize_box_qp` (one convex QP through proxqp, its only caller in dosctl,
-certified by a Frank-Wolfe bound), then checked by
+:func:`dosctl.boxqp.maximize_box_qp` (one convex QP by projected Newton steps, proxqp only
+where those leave a gap, certified by a Frank-Wolfe bound), then checked by
 :func:`dosctl.boxqp.concave.kkt_violation`; any other by exact face enumeration
 (:func:`dosctl.boxqp.enumeration.enumerate_faces`, up to :data:`ENUMERATION_MAX_CHANNELS`
 channels) or the certified branch-and-bound of :func:`~dosctl.boxqp.maximize_box_qp`, where an
@@ -242,13 +242,15 @@ def _independent_attack(
             KKT_RTOL
         ):
             method = (
-                "proxqp via qpsolvers on the concave box QP (H_r negative semidefinite, "
-                f"largest eigenvalue {eig.max():.3g}): convex QP, KKT verified, global"
+                "concave box QP (H_r negative semidefinite, largest eigenvalue "
+                f"{eig.max():.3g}) by dosctl.boxqp's projected Newton (proxqp only where that "
+                "leaves a gap): convex QP, KKT verified, global"
             )
             bound = float(res.upper_bound)
         elif m <= ENUMERATION_MAX_CHANNELS:
             a, _, n = enumerate_faces(H, c, lo, hi)
-            method = f"concave box QP; proxqp failed its KKT check, exact face enumeration ({n})"
+            method = (f"concave box QP; the convex solver's point failed its KKT check, exact "
+                      f"face enumeration ({n})")
         else:
             a = _certified(res, curv, m, lo, hi)
             bound = float(res.upper_bound)
