@@ -555,7 +555,7 @@ def maximize_polytope_qp(
         z0 = _check_feasible(pb, solver.h)
         # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
         solver.offer(z0, ascend=False)
-        low = LowRank(pb.Q, pb.q, pb.G, pb.g) if LowRank.applies(pb.Q) else None
+        low = LowRank.of(pb.Q, pb.q, pb.G, pb.g)
         # cheap bounds first: the lifted LP's root where its LP is small (it often closes the
         # gap at once), then the low-rank search, whose node QPs stay small
         rows, n_free = pb.G.shape

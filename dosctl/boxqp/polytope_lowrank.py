@@ -70,6 +70,13 @@ FAIL_AFTER = 64
 QP_ITERATIONS = 2000
 
 
+def _applies(lam: FloatArray) -> bool:
+    """The rule of :meth:`LowRank.applies` on the eigenvalues ``lam`` of ``Q``."""
+    scale = max(float(np.max(np.abs(lam))), 1e-300)
+    pos = int(np.sum(lam > TAU * scale))
+    return 0 < pos <= min(MAX_RANK, lam.shape[0] // 2)
+
+
 class _Incumbents(Protocol):
     """What the low-rank search needs of the polytope solver: its incumbent handling."""
 
@@ -95,8 +102,11 @@ class _Relaxed:
 class LowRank:
     """The split ``Q = V D V' - P`` of a normalised polytope QP and its search."""
 
-    def __init__(self, Q: FloatArray, q: FloatArray, G: FloatArray, g: FloatArray) -> None:
-        lam, vec = np.linalg.eigh(Q)
+    def __init__(
+        self, Q: FloatArray, q: FloatArray, G: FloatArray, g: FloatArray,
+        eig: tuple[FloatArray, FloatArray] | None = None,
+    ) -> None:
+        lam, vec = np.linalg.eigh(Q) if eig is None else eig
         scale = max(float(np.max(np.abs(lam))), 1e-300)
         keep = lam > -TAU * scale
         self.Q, self.q, self.G, self.g = Q, q, G, g
@@ -109,7 +119,6 @@ class LowRank:
         # definite; it loosens the bound by at most delta n / 4)
         self.delta = 1e-8 * scale
         self.Pd = -lam[~keep] + self.delta
-        self.rank = int(np.sum(self.D > 0.0))
         n = q.shape[0]
         # the node QP is handed to HiGHS divided by the scale (HiGHS drops tiny entries)
         self.scale = scale
@@ -125,10 +134,13 @@ class LowRank:
     @staticmethod
     def applies(Q: FloatArray) -> bool:
         """Whether ``Q`` has 1 to :data:`MAX_RANK` positive eigenvalues, at most half of n."""
-        lam = np.linalg.eigvalsh(Q)
-        scale = max(float(np.max(np.abs(lam))), 1e-300)
-        pos = int(np.sum(lam > TAU * scale))
-        return 0 < pos <= min(MAX_RANK, Q.shape[0] // 2)
+        return _applies(np.linalg.eigvalsh(Q))
+
+    @classmethod
+    def of(cls, Q: FloatArray, q: FloatArray, G: FloatArray, g: FloatArray) -> LowRank | None:
+        """The split of a problem to which the search :meth:`applies`, else None (one eigh)."""
+        lam, vec = np.linalg.eigh(Q)
+        return cls(Q, q, G, g, (lam, vec)) if _applies(lam) else None
 
     # ------------------------------------------------------------------ the node problem
     def _linear(self, lw: FloatArray, u: FloatArray) -> tuple[FloatArray, float]:
@@ -298,6 +310,7 @@ class LowRank:
                 mult = (rx.mu, rx.rho, rx.sigma)
                 bound = min(node.bound, self.bound(lw, u, *mult))
                 zc = np.clip(z, 0.0, 1.0)
+                # only a point of the polytope is offered (the ascent starts from it)
                 if self.G.shape[0] == 0 or float(np.max(
                         (self.G @ zc - self.g) / (1.0 + np.abs(self.g)))) <= FEAS_TOL:
                     val = float(zc @ self.Q @ zc + self.q @ zc)
