@@ -233,14 +233,13 @@ def analyse_system(
 
 
 def same_mean_iid(chain: GilbertElliott) -> GilbertElliott:
-    """IID deliveries of the chain's stationary means, as a chain (``d_G = d_B`` = the mean).
+    """IID deliveries of the chain's stationary means, as a chain of correlation 0.
 
-    Its deliveries are independent Bernoulli draws of mean ``chain.mean`` per link (a chain
-    with ``d_G = d_B`` delivers with that probability in either state): the IID channel of the
-    same mean for the exact moments and monitors that take a chain.
+    :meth:`~dosctl.GilbertElliott.with_mean` at correlation 0: independent Bernoulli draws of
+    mean ``chain.mean`` per link, the IID channel of the same mean for the exact moments and
+    monitors that take a chain.
     """
-    mu = chain.mean
-    return GilbertElliott(np.full(chain.links, 0.5), np.full(chain.links, 0.5), mu, mu)
+    return GilbertElliott.with_mean(chain.mean, 0.0)
 
 
 def _critical_recovery(design: MPCDesign, protocol: Protocol, chain: GilbertElliott) -> float:
