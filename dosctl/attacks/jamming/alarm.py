@@ -4,11 +4,12 @@ Beyond the paper.  Every exact monitor of :mod:`dosctl.monitors` (the running me
 ``eq:region``, the window, the EWMA, the CUSUM) is, per channel, a deterministic automaton
 on the delivery bits: a state before step ``k`` (the delivery count, the last ``w``
 deliveries, the EWMA value, the CUSUM lattice point), a successor for a lost and for a
-delivered packet, and an absorbing *alarm*.  :func:`alarm_chain` reads that automaton off a
-monitor (:class:`AlarmChain`: per step, the successor of every live state or ``-1`` for an
-alarm), from the same integer bounds and recursions the monitor's own exact probability uses;
-the tests check it against :meth:`dosctl.DeliveryMonitor.alarm_probability` on random
-schedules.
+delivered packet, and an absorbing *alarm* (:mod:`dosctl.monitors.automaton`, read off the
+monitor by :func:`~dosctl.monitors.automaton.channel_automaton` from the same integer bounds
+and recursions the monitor's own exact probability uses).  :func:`alarm_chain` collects one
+per channel (:class:`AlarmChain`: per step, the successor of every live state or ``-1`` for
+an alarm); the tests check it against :meth:`dosctl.DeliveryMonitor.alarm_probability` on
+random schedules.
 
 **Exact prefixes.**  Along a jamming schedule (a jammed step delivers nothing, any other the
 nominal channel, mean ``mu``) the search carries, per channel, the law ``pi_k`` of the live
@@ -49,111 +50,15 @@ respects it (:func:`dosctl.attacks.jamming.search.bound_table`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..._validate import FloatArray
-from ...monitors import (
-    CusumMonitor,
-    DeliveryMonitor,
-    EWMAMonitor,
-    RunningMeanMonitor,
-    WindowMonitor,
-)
+from ...monitors import DeliveryMonitor
+from ...monitors.automaton import ChannelChain, channel_automaton
 
-__all__ = ["AlarmChain", "ChannelChain", "PrefixAlarm", "alarm_chain"]
+__all__ = ["AlarmChain", "PrefixAlarm", "alarm_chain"]
 
 IntArray = np.ndarray
-
-
-@dataclass(frozen=True)
-class ChannelChain:
-    """One channel's automaton over ``steps`` steps.
-
-    Attributes
-    ----------
-    to0, to1 : list of ndarray of int
-        ``to_v[k][x]``: the state after step ``k`` (0-based) from live state ``x`` when the
-        delivery is ``v``; ``-1`` when that step alarms.  State 0 of step 0 is the start.
-    sizes : list of int
-        Live states before each step ``k = 0..T`` (``sizes[k] = len(to0[k])``).
-    """
-
-    to0: list[IntArray]
-    to1: list[IntArray]
-    sizes: list[int]
-
-
-def _running_mean(mon: RunningMeanMonitor, ch: int, steps: int) -> ChannelChain:
-    lo, hi = mon.count_bounds(steps)
-    to0, to1 = [], []
-    for k in range(steps):  # before step k: counts 0..k
-        c = np.arange(k + 1)
-        ok0 = (c >= lo[k, ch]) & (c <= hi[k, ch])
-        ok1 = (c + 1 >= lo[k, ch]) & (c + 1 <= hi[k, ch])
-        to0.append(np.where(ok0, c, -1))
-        to1.append(np.where(ok1, c + 1, -1))
-    return ChannelChain(to0, to1, [k + 1 for k in range(steps + 1)])
-
-
-def _window(mon: WindowMonitor, ch: int, steps: int) -> ChannelChain:
-    w = mon.window
-    n = 1 << w
-    j = np.arange(n, dtype=np.int64)
-    nxt0 = (j << 1) & (n - 1)
-    nxt1 = nxt0 | 1
-    pop = np.zeros(n, dtype=np.int64)
-    for t in range(w):
-        pop += (j >> t) & 1
-    bad = (pop < mon.count_lo[ch]) | (pop > mon.count_hi[ch])
-    to0, to1 = [], []
-    for k in range(steps):  # step k + 1 is tested when k + 1 >= w
-        tested = k + 1 >= w
-        to0.append(np.where(tested & bad[nxt0], -1, nxt0))
-        to1.append(np.where(tested & bad[nxt1], -1, nxt1))
-    return ChannelChain(to0, to1, [n] * (steps + 1))
-
-
-def _cusum(mon: CusumMonitor, ch: int, steps: int) -> ChannelChain | None:
-    got = mon._transitions(ch, steps, True)
-    if got is None:
-        return None
-    size, ((i0, bad0), (i1, bad1)) = got
-    t0 = np.where(bad0, -1, i0)
-    t1 = np.where(bad1, -1, i1)
-    return ChannelChain([t0] * steps, [t1] * steps, [size] * (steps + 1))
-
-
-def _ewma(mon: EWMAMonitor, ch: int, steps: int) -> ChannelChain | None:
-    mu, h = mon.nominal[ch], mon.thresholds[ch]
-    z = np.array([mu])
-    to0, to1, sizes = [], [], [1]
-    for _ in range(steps):
-        z_all = np.concatenate([mon._next(z, 0.0), mon._next(z, 1.0)])
-        bad = np.abs(z_all - mu) > h
-        z_new, inv = np.unique(z_all[~bad], return_inverse=True)
-        idx = np.full(z_all.size, -1, dtype=np.int64)
-        idx[~bad] = inv.ravel()
-        to0.append(idx[: z.size])
-        to1.append(idx[z.size:])
-        z = z_new
-        sizes.append(z.size)
-        if z.size > mon.max_states:
-            return None
-    return ChannelChain(to0, to1, sizes)
-
-
-def _channel_chain(mon: DeliveryMonitor, ch: int, steps: int) -> ChannelChain | None:
-    if isinstance(mon, RunningMeanMonitor):
-        return _running_mean(mon, ch, steps)
-    if isinstance(mon, WindowMonitor):
-        return None if mon.window > mon.max_exact_window else _window(mon, ch, steps)
-    if isinstance(mon, CusumMonitor):
-        return _cusum(mon, ch, steps)
-    if isinstance(mon, EWMAMonitor):
-        return _ewma(mon, ch, steps)
-    return None
 
 
 def _push(pi: FloatArray, to: IntArray, size: int) -> tuple[FloatArray, float]:
@@ -358,7 +263,7 @@ def alarm_chain(monitor: DeliveryMonitor, steps: int, budget: float,
     """
     chains = []
     for ch in range(monitor.dim):
-        c = _channel_chain(monitor, ch, steps)
+        c = channel_automaton(monitor, ch, steps)
         if c is None:
             return PrefixAlarm(monitor, budget)
         chains.append(c)
