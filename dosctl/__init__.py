@@ -53,6 +53,7 @@ if _typing.TYPE_CHECKING:
     from .attacks.policy import IIDPolicy, NonStationaryPolicy
     from .attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
     from .infra.config import SystemConfig, load_system, schema_rows, template
+    from .loop.before_alarm import BeforeAlarm, cost_before_alarm
     from .loop.closedloop import Simulation, simulate
     from .loop.moments import (
         ClosedLoopMoments,
@@ -114,6 +115,8 @@ _LAZY: dict[str, str] = {
     "RegionConstraint": "attacks.problem",
     "Channel": "model.channel",
     "GilbertElliott": "model.gilbert_elliott",
+    "BeforeAlarm": "loop.before_alarm",
+    "cost_before_alarm": "loop.before_alarm",
     "Simulation": "loop.closedloop",
     "simulate": "loop.closedloop",
     "SystemConfig": "infra.config",
@@ -157,6 +160,7 @@ __all__ = [
     "AlarmProbability",
     "AttackProblem",
     "AttackQuadratic",
+    "BeforeAlarm",
     "BudgetedAttack",
     "Calibration",
     "Channel",
@@ -205,6 +209,7 @@ __all__ = [
     "budgeted_attack",
     "calibrate",
     "check_region",
+    "cost_before_alarm",
     "cost_increase_table",
     "critical_curve",
     "critical_delivery",

@@ -217,7 +217,7 @@ def expected_closed_loop_cost(
         p = table[k]
         Ev = plant.channel.second_moment(p)
         T = K @ S @ K.T
-        stage[k] = float(np.sum(Q * S)) + float(np.sum(psi * p * np.diag(T)))
+        stage[k] = _stage_cost(Q, psi, S, T, p)
         BPK = B @ (p[:, None] * K)
         ASBPK = A @ S @ BPK.T
         S = A @ S @ A.T - ASBPK - ASBPK.T + B @ (Ev * T) @ B.T + Sw
@@ -225,6 +225,16 @@ def expected_closed_loop_cost(
         mu = A @ mu - BPK @ mu
         means[k + 1], seconds[k + 1] = mu, S
     return _result(means, seconds, stage, table, proto)
+
+
+def _stage_cost(Q: FloatArray, psi: FloatArray, S: FloatArray, T: FloatArray,
+                p: FloatArray) -> float:
+    """``E[l_k] = tr(Q S) + sum_i psi_i p_i T_ii`` from ``S = E[X_k X_k']``, ``T = K S K'``.
+
+    Also the expectation on an event of ``X_k``'s past (``S`` restricted to it): ``V_k``, of
+    means ``p``, is independent of both (:func:`expected_closed_loop_cost`, Notes).
+    """
+    return float(np.sum(Q * S)) + float(np.sum(psi * p * np.diag(T)))
 
 
 def _result(means: FloatArray, seconds: FloatArray, stage: FloatArray, table: FloatArray,

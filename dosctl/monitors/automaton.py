@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import FloatArray
 from .base import DeliveryMonitor
 from .cusum import CusumMonitor
 from .ewma import EWMAMonitor
@@ -52,6 +53,39 @@ class ChannelChain:
     to0: list[IntArray]
     to1: list[IntArray]
     sizes: list[int]
+
+    def reachable(self, means: FloatArray) -> ChannelChain:
+        """The automaton on the states a run with these delivery means can reach, relabelled.
+
+        Parameters
+        ----------
+        means : ndarray, shape (steps,)
+            The channel's delivery mean at each step; a delivery of probability 0 (``0``
+            where the mean is 1, ``1`` where it is 0) moves no run.
+
+        Returns
+        -------
+        ChannelChain
+            Before each step only the states reached from the start by deliveries of
+            positive probability, in their original order (a CUSUM's lattice rectangle, a
+            window's patterns before step ``w`` hold many that no run reaches); a successor
+            outside them (only under a delivery of probability 0) is ``-1``.  The law of
+            every run, and so every probability of the automaton, is unchanged.
+        """
+        live = np.zeros(1, dtype=np.int64)
+        to0, to1, sizes = [], [], [1]
+        for k in range(len(self.to0)):
+            t0, t1 = self.to0[k][live], self.to1[k][live]
+            moved = [t for t, ok in ((t0, means[k] < 1.0), (t1, means[k] > 0.0)) if ok]
+            cand = np.concatenate(moved)
+            nxt = np.unique(cand[cand >= 0])
+            label = np.full(self.sizes[k + 1] + 1, -1, dtype=np.int64)  # [-1] -> -1
+            label[nxt] = np.arange(nxt.size)
+            to0.append(label[t0])
+            to1.append(label[t1])
+            sizes.append(int(nxt.size))
+            live = nxt
+        return ChannelChain(to0, to1, sizes)
 
 
 def _running_mean(mon: RunningMeanMonitor, ch: int, steps: int) -> ChannelChain:
