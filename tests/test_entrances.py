@@ -26,6 +26,7 @@ from dosctl import (
     NonFiniteError,
     ProbabilityError,
     budgeted_attack,
+    cost_before_alarm,
     critical_delivery,
     detection_aware_attack,
     expected_closed_loop_cost,
@@ -78,6 +79,10 @@ def _design() -> MPCDesign:
 
 def _region() -> DetectionRegion:
     return _cfg().region("independent")
+
+
+def _monitor() -> RunningMeanMonitor:
+    return RunningMeanMonitor(_region(), 0.1)
 
 
 def _plant_args() -> tuple[Any, Any, Any]:
@@ -151,6 +156,14 @@ ENTRANCES: list[tuple[str, str, Callable[[Any], object], tuple[str, ...]]] = [
      lambda v: expected_closed_loop_cost(_design(), "udp", x0=[v, 0.0], steps=2), NUMBER),
     ("expected_closed_loop_cost", "steps",
      lambda v: expected_closed_loop_cost(_design(), "udp", steps=v), NUMBER),
+    ("cost_before_alarm", "delivery",
+     lambda v: cost_before_alarm(_design(), "udp", _monitor(), [0.7, v], steps=2), PROB),
+    ("cost_before_alarm", "x0",
+     lambda v: cost_before_alarm(_design(), "udp", _monitor(), x0=[v, 0.0], steps=2), NUMBER),
+    ("cost_before_alarm", "steps",
+     lambda v: cost_before_alarm(_design(), "udp", _monitor(), steps=v), NUMBER),
+    ("cost_before_alarm", "max_entries",
+     lambda v: cost_before_alarm(_design(), "udp", _monitor(), steps=2, max_entries=v), NUMBER),
     ("critical_delivery", "grid", lambda v: critical_delivery(_design(), "udp", grid=v), NUMBER),
     ("critical_delivery", "tol", lambda v: critical_delivery(_design(), "udp", tol=v), NUMBER),
     # the monitors
