@@ -54,9 +54,11 @@ every state, alarmed ones included, the same recursion gives the whole run's cos
 **Independent channels.**  The monitor runs one automaton per channel and alarms when any
 does: the joint state is the product of the channels' states (each with its alarmed state),
 ``prod_i (N_i + 1)`` states of ``n^2 + 1`` numbers each (``M_k(s)`` and ``pi_k(s)``).  Above
-``max_entries`` (default :data:`MAX_ENTRIES`, ``2^24`` numbers: 128 MiB per copy, about four
-copies at once) the computation is refused with an :class:`~dosctl.InputError` naming the
-monitor and the size.  Cost ``O(T 2^m S (n^2 + 1)^2)`` for ``S`` joint states.
+``max_entries`` (default :data:`MAX_ENTRIES`, ``2^24`` numbers: 128 MiB per copy, four
+copies and three index arrays at once) the computation is refused with an
+:class:`~dosctl.InputError` naming the monitor and the size.  Only the states a run can reach
+are kept (:meth:`~dosctl.monitors.automaton.ChannelChain.reachable`: a CUSUM's lattice
+rectangle holds many more).  Cost ``O(T 2^m S (n^2 + 1)^2)`` for ``S`` joint states.
 """
 
 from __future__ import annotations
@@ -259,7 +261,8 @@ def cost_before_alarm(
             f"({sizes}, alarmed states included) of {c} numbers each, {big * c} > max_entries="
             f"{max_entries}; use a shared channel, a smaller monitor or fewer steps"
         )
-    check_memory("monitor", monitor, 4.0 * 8.0 * big * c,
+    # the state, the next one, one mapped copy, its moved copy, and three index arrays
+    check_memory("monitor", monitor, 8.0 * big * (4 * c + 3),
                  f"the joint automaton of {big} states ({c} numbers each)",
                  "choose a monitor with fewer states")
     A, B, Sw = plant.A, plant.B, plant.noise_cov
