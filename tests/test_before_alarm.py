@@ -51,7 +51,35 @@ def _monitor(family: str, mu: Any) -> DeliveryMonitor:
     return EWMAMonitor(mu, 0.5, lam=0.5)
 
 
-def _brute(design: MPCDesign, protocol: str, monitor: DeliveryMonitor, table: np.ndarray,
+def _iid(table: np.ndarray) -> Any:
+    """The probability of each pattern ``(R, steps, d)`` under IID means ``table[:, :d]``."""
+    def prob(pats: np.ndarray) -> np.ndarray:
+        means = table[:, : pats.shape[2]]
+        return np.prod(np.where(pats == 1, means[None], 1.0 - means[None]), axis=(1, 2))
+    return prob
+
+
+def _bursty(p: Any, r: Any, dg: Any, db: Any) -> Any:
+    """The probability of each pattern under independent Gilbert--Elliott links.
+
+    Link ``i``: good -> bad with probability ``p[i]``, bad -> good ``r[i]``, delivery ``dg[i]``
+    (good) or ``db[i]`` (bad), started in its stationary law; the forward algorithm per link.
+    """
+    def prob(pats: np.ndarray) -> np.ndarray:
+        out = np.ones(pats.shape[0])
+        for i in range(pats.shape[2]):
+            P = np.array([[1 - p[i], p[i]], [r[i], 1 - r[i]]])
+            d = np.array([dg[i], db[i]])
+            alpha = np.broadcast_to(np.array([r[i], p[i]]) / (p[i] + r[i]), (pats.shape[0], 2))
+            for k in range(pats.shape[1]):
+                v = pats[:, k, i][:, None]
+                alpha = (alpha * np.where(v == 1, d[None], 1 - d[None])) @ P
+            out *= alpha.sum(axis=1)
+        return out
+    return prob
+
+
+def _brute(design: MPCDesign, protocol: str, monitor: DeliveryMonitor, prob_of: Any,
            steps: int) -> dict[str, Any]:
     """Exact enumeration over every delivery pattern (module notes)."""
     plant = design.plant
@@ -61,8 +89,7 @@ def _brute(design: MPCDesign, protocol: str, monitor: DeliveryMonitor, table: np
     shared = plant.channel.is_shared
     d = 1 if shared else plant.m
     pats = np.array(list(itertools.product((0, 1), repeat=steps * d))).reshape(-1, steps, d)
-    means = table[:, :d]
-    prob = np.prod(np.where(pats == 1, means[None], 1.0 - means[None]), axis=(1, 2))
+    prob = prob_of(pats)
     alarm = monitor.run(pats)  # (R, steps): the test fails at the monitor's step k + 1
     first = np.where(alarm.any(axis=1), alarm.argmax(axis=1), steps)
     counted = np.arange(steps)[None, :] <= first[:, None]  # stage k: no alarm from V_0..V_{k-1}
@@ -102,7 +129,7 @@ def test_shared_channel_against_enumeration(family: str, protocol: str) -> None:
     rng = np.random.default_rng(seed + 10)
     sched = _schedule(rng, T, 1)[:, 0]
     res = cost_before_alarm(design, protocol, mon, sched, steps=T)
-    ref = _brute(design, protocol, mon, design.plant.channel.table(sched, T), T)
+    ref = _brute(design, protocol, mon, _iid(design.plant.channel.table(sched, T)), T)
     # the case can fail: an alarm happens, but not always
     assert 0.05 < 1.0 - ref["survival"][-1] < 0.95
     np.testing.assert_allclose(res.cost, ref["cost"], rtol=1e-10)
@@ -123,12 +150,59 @@ def test_independent_channels_against_enumeration(family: str) -> None:
     sched = _schedule(rng, T, 2)
     protocol = "udp" if seed % 2 else "tcp"
     res = cost_before_alarm(design, protocol, mon, sched, steps=T)
-    ref = _brute(design, protocol, mon, sched, T)
+    ref = _brute(design, protocol, mon, _iid(sched), T)
     assert 0.05 < 1.0 - ref["survival"][-1] < 0.95
     np.testing.assert_allclose(res.cost, ref["cost"], rtol=1e-10)
     np.testing.assert_allclose(res.stage_costs, ref["stage"], rtol=1e-10)
     np.testing.assert_allclose(res.survival, ref["survival"], rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(res.whole_run_cost, ref["whole"], rtol=1e-10)
+
+
+@pytest.mark.parametrize(("shared", "family", "protocol"), [(True, "cusum", "udp"),
+                                                            (True, "ewma", "tcp"),
+                                                            (False, "window", "udp"),
+                                                            (False, "running_mean", "tcp")])
+def test_bursty_deliveries_against_enumeration(shared: bool, family: str, protocol: str) -> None:
+    T = 8 if shared else 5
+    mu: Any = 0.7 if shared else [0.7, 0.4]
+    design = _design(21, shared, mu)
+    mon = _monitor(family, mu)
+    links = 1 if shared else 2
+    p, r = [0.2, 0.35][:links], [0.4, 0.3][:links]
+    dg, db = [0.9, 0.8][:links], [0.1, 0.3][:links]
+    chain = GilbertElliott(p, r, dg, db)
+    res = cost_before_alarm(design, protocol, mon, chain, steps=T)
+    ref = _brute(design, protocol, mon, _bursty(p, r, dg, db), T)
+    assert 0.05 < 1.0 - ref["survival"][-1] < 0.95
+    np.testing.assert_allclose(res.cost, ref["cost"], rtol=1e-10)
+    np.testing.assert_allclose(res.stage_costs, ref["stage"], rtol=1e-10)
+    np.testing.assert_allclose(res.survival, ref["survival"], rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(res.whole_run_cost, ref["whole"], rtol=1e-10)
+    # and the monitor's own programme on the chain, the moments' own bursty recursion
+    exact = mon.alarm_probability(chain, T, method="exact").values
+    np.testing.assert_allclose(res.alarm_probability, exact, atol=1e-12)
+    ecl = expected_closed_loop_cost(design, protocol, chain, steps=T)
+    np.testing.assert_allclose(res.whole_run_stage_costs, ecl.stage_cost, rtol=1e-10)
+    np.testing.assert_allclose(res.delivery, ecl.delivery, rtol=1e-12)
+
+
+def test_a_bursty_channel_is_watched_under_its_own_chain() -> None:
+    chain = GilbertElliott(0.1, 0.3, 0.95, 0.2)
+    d = _design(22, True, 0.7)
+    plant = d.plant.with_channel(dosctl.Channel.gilbert_elliott(0.1, 0.3, 0.95, 0.2, shared=True))
+    design = MPCDesign(plant, d.horizon, d.Q, d.Omega, d.Psi)
+    mon = CusumMonitor(plant.channel.spec, 1.2, drift=0.1)
+    T = 20
+    res = cost_before_alarm(design, "udp", mon, steps=T)
+    same = cost_before_alarm(design, "udp", mon, chain, steps=T)
+    assert res.cost == same.cost
+    np.testing.assert_allclose(res.alarm_probability,
+                               mon.alarm_probability(chain, T, method="exact").values, atol=1e-12)
+    np.testing.assert_allclose(res.whole_run_cost,
+                               expected_closed_loop_cost(design, "udp", steps=T).terminal_cost,
+                               rtol=1e-10)
+    with pytest.raises(InputError, match="delivery"):
+        cost_before_alarm(design, "udp", mon, 0.5, steps=T)
 
 
 @pytest.mark.parametrize(("shared", "family"), [(True, "cusum"), (False, "running_mean"),
@@ -199,8 +273,10 @@ def test_bad_inputs_raise_dosctl_errors_naming_the_argument() -> None:
         cost_before_alarm(design, "udp", mon, np.full((4, 2), 0.5), steps=5)
     with pytest.raises(ProbabilityError, match="delivery"):
         cost_before_alarm(design, "udp", mon, 1.5, steps=5)
-    with pytest.raises(InputError, match="delivery"):
-        cost_before_alarm(design, "udp", mon, GilbertElliott(0.1, 0.5), steps=5)
+    with pytest.raises(DimensionError, match="delivery"):
+        cost_before_alarm(_design(14, False, [0.7, 0.7]), "udp",
+                          RunningMeanMonitor([0.7, 0.7], 0.3),
+                          GilbertElliott([0.1] * 3, [0.5] * 3), steps=5)
     with pytest.raises(DimensionError, match="x0"):
         cost_before_alarm(design, "udp", mon, steps=5, x0=[1.0])
     with pytest.raises(InputError, match="max_entries"):

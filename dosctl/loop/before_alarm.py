@@ -28,7 +28,8 @@ deliveries", with a deterministic mode driven by the deliveries).  With
 :math:`M_k(s) = E[X_k X_k' 1\{s_k = s\}]`, :math:`\pi_k(s) = P(s_k = s)`, :math:`\delta_k(s, v)`
 the automaton's successor and :math:`P_k(v)` the probability of the delivery bits ``v`` at
 step ``k`` (IID Bernoulli across steps of the scheduled means; one bit for every input on a
-shared channel, one bit per input on independent channels), independence of ``V_k`` from
+shared channel, one bit per input on independent channels; bursty deliveries below),
+independence of ``V_k`` from
 :math:`(X_k, s_k)` gives
 
 .. math::
@@ -59,6 +60,16 @@ copies and three index arrays at once) the computation is refused with an
 :class:`~dosctl.InputError` naming the monitor and the size.  Only the states a run can reach
 are kept (:meth:`~dosctl.monitors.automaton.ChannelChain.reachable`: a CUSUM's lattice
 rectangle holds many more).  Cost ``O(T 2^m S (n^2 + 1)^2)`` for ``S`` joint states.
+
+**Bursty deliveries.**  When Gilbert--Elliott chains gate the deliveries (a chain passed as
+``delivery``, or a bursty channel's own), the links' joint state :math:`\theta_k` joins the
+mode, ``(s_k, theta_k)``: the bits ``v`` of step ``k`` have probability
+:math:`P(v \mid \theta_k)` (the mode's delivery means), the automaton moves on them, then
+:math:`\theta` moves by the chains' transition matrix (started in their stationary law,
+independent of :math:`X_0`, as in :mod:`dosctl.loop.moments` and in the monitors' own
+programme :meth:`dosctl.DeliveryMonitor.alarm_probability`).  ``V_k`` now depends on
+:math:`X_k` through :math:`\theta_k`, so the stage cost is summed per mode with the mode's
+means.  The joint state has ``2^links`` times as many states.
 """
 
 from __future__ import annotations
@@ -108,7 +119,7 @@ class BeforeAlarm:
     survival : ndarray, shape (steps + 1,)
         ``P(A_k)``: no alarm raised by ``V_0..V_{k-1}`` (``survival[0] = 1``).
     delivery : ndarray, shape (steps, m)
-        True delivery means of each step and input.
+        True delivery means of each step and input (bursty: the chains' stationary means).
     protocol : Protocol
         Protocol of the operator's gain.
     states : int
@@ -172,6 +183,11 @@ def _times(Z: FloatArray, R: FloatArray) -> FloatArray:
     return out
 
 
+def _inputs(D: FloatArray, shared: bool, m: int) -> FloatArray:
+    """Per-mode delivery means of the ``m`` inputs from those of the draws (``D``: modes x dim)."""
+    return np.repeat(D, m, axis=1) if shared else D
+
+
 def _extended(chain: ChannelChain, k: int) -> tuple[IntArray, IntArray]:
     """Step ``k``'s successors on the live states and the alarmed one (the last index)."""
     sink = chain.sizes[k + 1]
@@ -204,10 +220,12 @@ def cost_before_alarm(
         The operator's monitor, on the plant's channel (:meth:`~dosctl.DeliveryMonitor.fits`),
         with a finite automaton over ``steps`` (running mean, window, CUSUM, EWMA where their
         exact alarm probability exists).
-    delivery : None, "nominal", float, array_like (m,) or (steps, m)
-        True delivery means, as for :func:`dosctl.expected_closed_loop_cost` (IID Bernoulli
-        across steps; a per-step schedule for a non-stationary attack).  Bursty deliveries
-        (a :class:`~dosctl.GilbertElliott` chain, a bursty channel) are refused.
+    delivery : None, "nominal", float, array_like (m,) or (steps, m), or GilbertElliott
+        True delivery means, as for :func:`dosctl.expected_closed_loop_cost`: IID Bernoulli
+        across steps, a per-step schedule for a non-stationary attack; or a
+        :class:`~dosctl.GilbertElliott` chain (one link per draw of the channel; a one-link
+        chain serves every input) for bursty deliveries (module notes); ``None`` on a bursty
+        channel is its own chain, and means are refused there.
     steps : int
         Number of steps ``T >= 1``.
     x0, x_cov : array_like, optional
@@ -224,8 +242,8 @@ def cost_before_alarm(
     Raises
     ------
     InputError
-        A bad argument; bursty deliveries; a monitor without an automaton; a joint state
-        above ``max_entries`` (or above the memory available).
+        A bad argument; means on a bursty channel; a monitor without an automaton; a joint
+        state above ``max_entries`` (or above the memory available).
     RegionError, RegionDimensionError
         A monitor that does not watch the plant's channel.
     """
@@ -240,26 +258,33 @@ def cost_before_alarm(
     plant = design.plant
     channel = plant.channel
     monitor.fits(channel, name="monitor")
-    if _chain(channel, delivery) is not None:
-        raise InputError(
-            "delivery must be IID or scheduled delivery means here (None, 'nominal', a float, "
-            "(m,) or (steps, m)) on a channel without bursts; found bursty deliveries "
-            f"({channel.describe() if channel.burst is not None else 'a GilbertElliott chain'})"
-        )
-    table = channel.table(delivery, steps, name="delivery")
+    chain = _chain(channel, delivery)
+    m = plant.m
+    move: FloatArray | None = None
+    start: FloatArray = np.ones(1)
+    if chain is None:  # one mode: IID deliveries of the scheduled means
+        table = channel.table(delivery, steps, name="delivery")
+        draws = channel.draws(table)
+        per_mode = [draws[k][None, :] for k in range(steps)]
+        support = draws
+    else:  # the mode is the links' joint state (module notes, "Bursty deliveries")
+        move, start, D = chain.modes()
+        per_mode = [D] * steps
+        support = np.broadcast_to(D.mean(axis=0), (steps, D.shape[1]))
+        table = np.broadcast_to(start @ _inputs(D, channel.is_shared, m), (steps, m)).copy()
     mean0, cov0 = _initial_moments(design, x0, x_cov)
-    draws = channel.draws(table)
-    chains = [ch.reachable(draws[:, i]) for i, ch in enumerate(_automata(monitor, steps))]
-    n, m = plant.n, plant.m
+    chains = [ch.reachable(support[:, i]) for i, ch in enumerate(_automata(monitor, steps))]
+    n, modes = plant.n, start.size
     c = n * n + 1
     joint = [int(np.prod([ch.sizes[k] + 1 for ch in chains])) for k in range(steps + 1)]
-    big = max(joint)
+    big = max(joint) * modes
     if big * c > max_entries:
         sizes = " x ".join(str(max(ch.sizes) + 1) for ch in chains)
+        of_modes = f" x {modes} chain modes" if modes > 1 else ""
         raise InputError(
             f"monitor {monitor!r} over steps={steps} needs a joint automaton of {big} states "
-            f"({sizes}, alarmed states included) of {c} numbers each, {big * c} > max_entries="
-            f"{max_entries}; use a shared channel, a smaller monitor or fewer steps"
+            f"({sizes}{of_modes}, alarmed states included) of {c} numbers each, {big * c} > "
+            f"max_entries={max_entries}; use a shared channel, a smaller monitor or fewer steps"
         )
     # the state, the next one, one mapped copy, its moved copy, and three index arrays
     check_memory("monitor", monitor, 8.0 * big * (4 * c + 3),
@@ -278,36 +303,47 @@ def cost_before_alarm(
         R[-1, :-1] = Sw.ravel()
         R[-1, -1] = 1.0
         maps.append(R)
-    Z = np.zeros((joint[0], c))
-    Z[0, :-1] = (np.outer(mean0, mean0) + cov0).ravel()
-    Z[0, -1] = 1.0
+    # rows: (joint automaton state, mode), the mode fastest
+    Z = np.zeros((joint[0] * modes, c))
+    Z[:modes, :-1] = start[:, None] * (np.outer(mean0, mean0) + cov0).ravel()[None, :]
+    Z[:modes, -1] = start
     stage = np.empty(steps)
     whole = np.empty(steps)
     survival = np.empty(steps + 1)
+    lanes = np.arange(modes)
     for k in range(steps + 1):
         shape = [ch.sizes[k] + 1 for ch in chains]
-        live = Z.reshape(*shape, c)[tuple(slice(0, s - 1) for s in shape)]
-        live = live.reshape(-1, c).sum(axis=0)
-        survival[k] = live[-1]
+        live = Z.reshape(*shape, modes, c)[tuple(slice(0, s - 1) for s in shape)]
+        live = live.reshape(-1, modes, c).sum(axis=0)
+        survival[k] = live[:, -1].sum()
         if k == steps:
             break
-        p = table[k]
-        for out, row in ((stage, live), (whole, Z.sum(axis=0))):
-            S = row[:-1].reshape(n, n)
-            out[k] = _stage_cost(Q, psi, S, K @ S @ K.T, p)
+        D = per_mode[k]  # (modes, dim): each mode's delivery means
+        P_in = _inputs(D, channel.is_shared, m)
+        for out, rows in ((stage, live), (whole, Z.reshape(-1, modes, c).sum(axis=0))):
+            out[k] = 0.0
+            for row, p in zip(rows, P_in, strict=True):  # V_k depends on X_k via the mode only
+                S = row[:-1].reshape(n, n)
+                out[k] += _stage_cost(Q, psi, S, K @ S @ K.T, p)
         ext = [_extended(ch, k) for ch in chains]
         nxt = [ch.sizes[k + 1] + 1 for ch in chains]
-        new = np.zeros((joint[k + 1], c))
+        new = np.zeros((joint[k + 1] * modes, c))
         for v, R in zip(bits, maps, strict=True):
-            w = float(np.prod([d if b else 1.0 - d for d, b in zip(draws[k], v, strict=True)]))
-            if w == 0.0:
+            w = np.prod(np.where(np.array(v, dtype=bool)[None, :], D, 1.0 - D), axis=1)
+            if not np.any(w):
                 continue
             target = ext[0][v[0]]
             for i in range(1, len(chains)):
                 target = (target[:, None] * nxt[i] + ext[i][v[i]][None, :]).ravel()
-            move = sp.csc_matrix((np.full(target.size, w), target, np.arange(target.size + 1)),
-                                 shape=(joint[k + 1], target.size))
-            new += move @ _times(Z, R)
+            target = (target[:, None] * modes + lanes[None, :]).ravel()
+            weight = np.tile(w, joint[k])
+            moved = sp.csc_matrix((weight, target, np.arange(target.size + 1)),
+                                  shape=(joint[k + 1] * modes, target.size))
+            new += moved @ _times(Z, R)
+        if move is not None:  # then the mode moves: new(s, t) = sum_u P[u, t] new(s, u)
+            X = new.reshape(joint[k + 1], modes, c)
+            new = np.ascontiguousarray(
+                (X.transpose(0, 2, 1) @ move).transpose(0, 2, 1)).reshape(-1, c)
         Z = new
     return BeforeAlarm(
         cost=float(stage.sum()),
