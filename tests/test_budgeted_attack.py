@@ -254,7 +254,9 @@ def test_never_exceeds_budget_schedule_and_monte_carlo(cfg):
     # the schedule family starts from the structured optima: never below them
     assert rows.loc["schedule", "expected_cost"] >= rows.loc["front-loaded", "expected_cost"]
     assert rows.loc["front-loaded", "expected_cost"] >= rows.loc["iid", "expected_cost"] - 1e-12
-    assert not r.certified and np.isnan(r.upper_bound)  # a free schedule is never certified
+    # the free schedule is bounded by the randomised attack, far above it here
+    assert not r.certified and r.upper_bound >= r.expected_cost
+    assert r.gap == pytest.approx(r.upper_bound - r.expected_cost)
     mc = r.verify(realizations=4000, seed=1)
     assert mc.method == "monte_carlo"
     exact = mon.alarm_probability(r.schedule, steps, method="exact").values

@@ -36,16 +36,28 @@ Families
     A free time-varying schedule: SLSQP on the exact cost (adjoint gradient) and the exact
     alarm probability, from the best structured optima and seeded perturbations, with exact
     one-coordinate moves (cost and alarm are affine in any one mean) to restore and polish
-    (:mod:`dosctl.attacks.budget.schedule`); always ``"local"``.  Needs an exact monitor
-    (otherwise its row is the best structured schedule, marked as not optimised).
+    (:mod:`dosctl.attacks.budget.schedule`), also from the worst deterministic schedule that
+    never alarms.  Needs an exact monitor (otherwise its row is the best structured schedule,
+    marked as not optimised).  Its ``upper_bound`` is the randomised attack's value: cost
+    and alarm are multilinear in the means, so the Lagrangian of the budget is maximised at a
+    deterministic schedule (:mod:`dosctl.attacks.budget.vertex`); ``"local"`` unless that
+    bound meets the schedule found.
+``"mixed"``
+    The attacker who randomises (asked for; not in :data:`DEFAULT_FAMILIES`): a coin at the
+    start, then a deterministic schedule, the worst silent one with probability
+    ``1 - beta`` and the worst of all with probability ``beta``.  It does at least as well
+    as any schedule of means, its cost and alarm are exact, and it is **certified** when
+    both searches over deterministic schedules finish (monitors with an automaton: running
+    mean, window, CUSUM, EWMA within its state limit).
 
 Every schedule returned is accepted by the monitor's own computation (``P <= budget``
 exactly, or the Monte Carlo upper end ``<= budget``); a point that an optimiser returns beyond
 the budget is brought back by exact coordinate moves, else along the segment from an accepted
 start.  The problem is
 nonconvex: the overall ``certified`` is ``True`` only when every requested family is
-certified (so never when ``"schedule"`` is requested), and ``upper_bound`` then bounds the
-optimum over the union of the requested families.
+certified, and ``upper_bound`` bounds the optimum over the union of the requested families
+whenever each has a bound (the free schedule's is usually far above the schedule found:
+``gap`` says by how much).
 
 Over 500 lines for one reason: the result, the entrance and the runner of the families are
 one attack; the families' machinery is in :mod:`dosctl.attacks.budget`.
@@ -53,6 +65,7 @@ one attack; the families' machinery is in :mod:`dosctl.attacks.budget`.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -62,7 +75,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from .._validate import FloatArray, as_int
+from .._validate import FloatArray, as_float, as_int
 from ..boxqp.solve import _single_thread_blas
 from ..errors import DimensionError, InputError
 from ..model.design import MPCDesign
@@ -74,14 +87,23 @@ from .budget.alarm import AlarmModel
 from .budget.cost import CostModel
 from .budget.schedule import search_schedule
 from .budget.structured import FamilyResult, search_structured
+from .budget.vertex import MixedSearch, mixed_attack
 from .named import iid_delivery
 from .problem import AlarmBudget, AttackProblem, register
 from .result import Attack, uncertified
 
-__all__ = ["FAMILIES", "MAX_STRUCTURED_CHANNELS", "BudgetedAttack", "budgeted_attack"]
+__all__ = ["DEFAULT_FAMILIES", "FAMILIES", "MAX_STRUCTURED_CHANNELS", "VERTEX_RTOL",
+           "VERTEX_TIME_LIMIT",
+           "BudgetedAttack", "budgeted_attack"]
 
 #: The families of :func:`budgeted_attack`.
-FAMILIES = ("iid", "front-loaded", "schedule")
+FAMILIES = ("iid", "front-loaded", "schedule", "mixed")
+#: The families searched by default: the schedules of delivery means (``"mixed"`` is asked for).
+DEFAULT_FAMILIES = ("iid", "front-loaded", "schedule")
+#: Time limit (s) of each of the two searches over deterministic schedules.
+VERTEX_TIME_LIMIT = 20.0
+#: Relative tolerance of those searches (below the certificates' ``certify_rtol``).
+VERTEX_RTOL = 1e-5
 #: Largest number of monitored channels of the gridded structured families.
 MAX_STRUCTURED_CHANNELS = 3
 _GRID = {1: 101, 2: 101, 3: 21}
@@ -97,7 +119,16 @@ class BudgetedAttack(Attack):
     Attributes
     ----------
     delivery : ndarray, shape (steps, m)
-        True delivery means per step and input (equal columns on a shared channel).
+        True delivery means per step and input (equal columns on a shared channel).  For the
+        ``"mixed"`` family the marginal means of the mixture (the attack is the mixture,
+        ``components`` and ``weights``, not the product of these means).
+    weights : ndarray, shape (k,)
+        The attacker's coin: the probability of each component (``[1.0]`` for a schedule of
+        means).
+    components : ndarray, shape (k, steps, m)
+        The schedules the coin chooses between (``delivery[None]`` for a schedule of means;
+        deterministic 0/1 schedules for the ``"mixed"`` family); :func:`dosctl.simulate`
+        draws one per realisation.
     expected_cost : float
         Exact expected closed-loop cost of the run (:func:`dosctl.expected_closed_loop_cost`,
         ``terminal_cost``).
@@ -106,12 +137,16 @@ class BudgetedAttack(Attack):
     cost_increase : float
         ``expected_cost - nominal_cost``.
     certified : bool
-        ``True`` when every requested family is certified and ``upper_bound`` bounds them all.
+        ``True`` when every requested family is certified and ``gap`` is within the
+        tolerance.
     upper_bound : float
-        Certified bound on the optimum over the requested families (``nan`` unless
-        certified).
+        A bound on the optimum over the requested families, by the certificates' own
+        arithmetic: the structured families' Chebyshev bounds and, for the free schedule, the
+        randomised attack's value (:mod:`dosctl.attacks.budget.vertex`).  ``nan`` when some
+        requested family has none (the free schedule against a monitor without an
+        automaton).
     gap : float
-        ``upper_bound - expected_cost`` (``nan`` unless certified).
+        ``upper_bound - expected_cost`` (``nan`` with ``upper_bound``).
     method : str
         The winning family and how the families were searched.
     protocol : Protocol
@@ -140,6 +175,8 @@ class BudgetedAttack(Attack):
     """
 
     delivery: FloatArray
+    weights: FloatArray
+    components: FloatArray
     alarm_probability: float
     alarm_method: str
     alarm_interval: tuple[float, float]
@@ -253,8 +290,9 @@ def _run_families(
     seed: int,
     schedule_iterations: int,
     progress: bool | None,
+    vertex_time_limit: float,
 ) -> dict[str, FamilyResult]:
-    """The requested families' results, in the order iid, front-loaded, schedule."""
+    """The requested families' results, in the order iid, front-loaded, schedule, mixed."""
     results: dict[str, FamilyResult] = {}
     bar = tqdm(
         total=len(fams), desc="budgeted_attack", unit="family", leave=False,
@@ -269,14 +307,23 @@ def _run_families(
             r.seconds = time.perf_counter() - t0
             results[name] = r
             bar.update(1)
+    exact = alarm.exact and all(
+        alarm.channel(i, np.zeros(steps)) is not None for i in range(dim)
+    )
+    mix = None
+    if exact and ("schedule" in fams or "mixed" in fams):
+        t0 = time.perf_counter()
+        mix = mixed_attack(cost, alarm.monitor, beta, tol=VERTEX_RTOL, max_nodes=10_000_000,
+                           time_limit=vertex_time_limit)
+        mix_seconds = time.perf_counter() - t0
     if "schedule" in fams:
         t0 = time.perf_counter()
         starts = sorted(
             (r for r in results.values() if r.z is not None), key=lambda r: -r.cost
         )
-        exact = alarm.exact and all(
-            alarm.channel(i, np.zeros(steps)) is not None for i in range(dim)
-        )
+        if mix is not None and math.isfinite(mix.silent.value):
+            # the worst silent deterministic schedule never alarms: a start within budget
+            starts.append(_evaluated(cost, alarm, mix.silent_schedule, "worst silent schedule"))
         if not starts:  # no structured start asked for: the IID family gives one
             s = search_structured(cost, alarm, beta, [0], grid_iid, tol, extra)
             starts = [s] if s.z is not None else []
@@ -295,10 +342,58 @@ def _run_families(
             r = FamilyResult(None, np.nan, None, "local", np.nan, 0,
                              "no structured start meets the budget")
         r.seconds = time.perf_counter() - t0
+        if mix is not None:  # the randomised attack's value bounds every schedule of means
+            r.upper_bound = max(mix.upper_bound, r.cost)
+            if mix.complete and r.upper_bound - r.cost <= tol:
+                r.status = "certified"
+            r.note += (f"; upper bound: the randomised attack's ({_searches(mix)})")
+            r.seconds += mix_seconds
         results["schedule"] = r
+        bar.update(1)
+    if "mixed" in fams:
+        results["mixed"] = _mixed_row(cost, alarm, mix, tol)
+        if mix is not None:
+            results["mixed"].seconds = mix_seconds
         bar.update(1)
     bar.close()
     return results
+
+
+def _searches(mix: MixedSearch) -> str:
+    def one(name: str, r: Any) -> str:
+        how = "complete" if r.complete else "stopped by its limit"
+        return f"{name}: {how}, {r.nodes} nodes"
+    return f"{one('silent', mix.silent)}; {one('worst', mix.worst)}"
+
+
+def _evaluated(cost: CostModel, alarm: AlarmModel, z: FloatArray, note: str) -> FamilyResult:
+    """A schedule of means with its exact cost and alarm (a start or a row)."""
+    return FamilyResult(z, cost.reference_cost(cost.table(z)), alarm.evaluate(z), "local",
+                        np.nan, 0, note)
+
+
+def _mixed_row(cost: CostModel, alarm: AlarmModel, mix: MixedSearch | None,
+               tol: float) -> FamilyResult:
+    """The ``"mixed"`` family: the randomised attack, cost and alarm exact."""
+    if mix is None:
+        return FamilyResult(None, np.nan, None, "local", np.nan, 0,
+                            "not searched: the monitor has no automaton (exact alarm "
+                            "probability of every deterministic schedule)", optimised=False)
+    w, comps = mix.weights, mix.components
+    parts = [_evaluated(cost, alarm, z, "") for z in comps]
+    value = float(sum(wi * p.cost for wi, p in zip(w, parts, strict=True)))
+    probs = [p.alarm for p in parts]
+    assert all(isinstance(p, AlarmProbability) for p in probs)
+    values = np.sum([wi * p.values for wi, p in zip(w, probs, strict=True)  # type: ignore[union-attr]
+                     ], axis=0)
+    ap = AlarmProbability(values=values, method="exact", ci_low=values, ci_high=values)
+    upper = max(mix.upper_bound, value)
+    certified = mix.complete and upper - value <= tol
+    note = (f"a coin at the start: {len(w)} deterministic schedule(s) with weights "
+            f"{', '.join(f'{x:.6g}' for x in w)} ({_searches(mix)})")
+    z = np.tensordot(w, comps, axes=1)  # the marginal means
+    return FamilyResult(z, value, ap, "certified" if certified else "local", upper, 0, note,
+                        mixture=(np.asarray(w, dtype=float), np.asarray(comps, dtype=float)))
 
 
 # =========================================================================== entrance
@@ -310,7 +405,7 @@ def budgeted_attack(
     steps: int,
     budget: float | None = None,
     region: DetectionRegion | None = None,
-    families: Sequence[str] = FAMILIES,
+    families: Sequence[str] = DEFAULT_FAMILIES,
     x0: Any = None,
     x_cov: Any = None,
     seed: int = 0,
@@ -321,6 +416,7 @@ def budgeted_attack(
     realizations: int = DEFAULT_REALIZATIONS,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: bool | None = None,
+    vertex_time_limit: float = VERTEX_TIME_LIMIT,
 ) -> BudgetedAttack:
     r"""The worst schedule of delivery means against ``monitor`` with ``P(alarm by T) <= beta``.
 
@@ -368,6 +464,10 @@ def budgeted_attack(
         Level of the Monte Carlo interval (default 0.99).
     progress : bool, optional
         A tqdm bar over the families (``None``: only on a terminal).
+    vertex_time_limit : float, optional
+        Seconds for each of the two searches over deterministic schedules (the randomised
+        attack and the free schedule's bound; default :data:`VERTEX_TIME_LIMIT`).  A search
+        stopped by it leaves a valid, looser bound.
 
     Returns
     -------
@@ -404,7 +504,7 @@ def budgeted_attack(
         problem, region=region, families=families, seed=seed, grid=grid,
         certify_rtol=certify_rtol, random_starts=random_starts,
         schedule_iterations=schedule_iterations, realizations=realizations,
-        confidence=confidence, progress=progress,
+        confidence=confidence, progress=progress, vertex_time_limit=vertex_time_limit,
     )
 
 
@@ -413,7 +513,7 @@ def _solve_closed_loop(
     problem: AttackProblem,
     *,
     region: DetectionRegion | None = None,
-    families: Sequence[str] = FAMILIES,
+    families: Sequence[str] = DEFAULT_FAMILIES,
     seed: int = 0,
     grid: int | None = None,
     certify_rtol: float = 1e-4,
@@ -422,6 +522,7 @@ def _solve_closed_loop(
     realizations: int = DEFAULT_REALIZATIONS,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: bool | None = None,
+    vertex_time_limit: float = VERTEX_TIME_LIMIT,
 ) -> BudgetedAttack:
     """The ``"closed-loop"`` family of an alarm-budget problem (options of the public function)."""
     con = problem.constraint
@@ -444,6 +545,8 @@ def _solve_closed_loop(
     random_starts = as_int("random_starts", random_starts, minimum=0)
     schedule_iterations = as_int("schedule_iterations", schedule_iterations, minimum=1)
     realizations = as_int("realizations", realizations, minimum=1)
+    vertex_time_limit = as_float("vertex_time_limit", vertex_time_limit, minimum=0.0,
+                                 strict_minimum=True)
     if isinstance(certify_rtol, bool) or not isinstance(certify_rtol, (int, float)) or not (
         certify_rtol >= 0.0
     ):
@@ -483,7 +586,7 @@ def _solve_closed_loop(
     with _single_thread_blas():  # small matrices: BLAS threads only contend for the cores
         results = _run_families(
             cost, alarm, beta, fams, steps, dim, grid_iid, grid_front, tol, extra,
-            random_starts, seed, schedule_iterations, progress,
+            random_starts, seed, schedule_iterations, progress, vertex_time_limit,
         )
 
     table = pd.DataFrame([_row(n, results[n], nominal) for n in fams])
@@ -494,21 +597,24 @@ def _solve_closed_loop(
             f"(alarm probability <= budget); found none"
         )
     name, win = max(found, key=lambda t: t[1].cost)
-    all_cert = all(r.status == "certified" for r in results.values())
+    bounds = [float(r.upper_bound) for r in results.values()]
     upper, gap = uncertified()
-    if all_cert:
-        upper = max(float(r.upper_bound) for r in results.values())
+    if all(not math.isnan(b) for b in bounds):  # every family has a bound
+        upper = max(max(bounds), win.cost)
         gap = upper - win.cost
-        if gap > tol:  # pragma: no cover - each family is within tol
-            all_cert = False
-            upper, gap = uncertified()
+    all_cert = (all(r.status == "certified" for r in results.values())
+                and bool(gap <= tol))
     ap = win.alarm
     assert isinstance(ap, AlarmProbability) and win.z is not None
-    method = (
-        f"{name} family (families searched: {', '.join(fams)}; "
-        + ("every family certified by Chebyshev bounds)" if all_cert else "local search)")
-    )
+    how = ("every family certified" if all_cert else
+           "a bound on every family, not within tolerance" if math.isfinite(gap) else
+           "local search")
+    method = f"{name} family (families searched: {', '.join(fams)}; {how})"
+    weights, comps = (win.mixture if win.mixture is not None
+                      else (np.ones(1), win.z[None]))
     return BudgetedAttack(
+        weights=np.asarray(weights, dtype=float),
+        components=np.array([cost.table(z) for z in comps]),
         delivery=cost.table(win.z),
         expected_cost=win.cost,
         nominal_cost=nominal,

@@ -98,6 +98,9 @@ class FamilyResult:
     optimised : bool
         False when the family's search could not run on this monitor and the row holds the
         best start it would have used (the free schedule against a Monte Carlo monitor).
+    mixture : (ndarray (k,), ndarray (k, steps, dim)) or None
+        The randomised attack's weights and deterministic schedules (``z`` is then their
+        marginal means); ``None`` for a schedule of means.
     """
 
     z: FloatArray | None
@@ -109,6 +112,7 @@ class FamilyResult:
     note: str
     seconds: float = 0.0
     optimised: bool = True
+    mixture: tuple[FloatArray, FloatArray] | None = None
 
 
 def _nodes(n: int) -> FloatArray:

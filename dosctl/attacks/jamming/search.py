@@ -71,12 +71,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..._validate import FloatArray
 from .alarm import AlarmChain, PrefixAlarm
 
 __all__ = ["LoopModel", "SearchResult", "best_blocks", "bound_table", "branch_and_bound",
-           "evaluate", "probes"]
+           "cluster_bound", "evaluate", "probes"]
 
 IntArray = np.ndarray
 
@@ -263,23 +264,45 @@ def bound_table(model: LoopModel, pairs: int = 8,
             candc.append(cc)
         Pcand = np.concatenate(candP, axis=-3)  # (*R, C L, n, n)
         ccand = np.concatenate(candc, axis=-1)  # (*R, C L)
-        Dk = D * scale[k]
-        val = np.einsum("...aij,lji->...al", Pcand, Dk) + ccand[..., None]  # (*R, CL, L)
-        best = val.max(axis=-2, keepdims=True)
-        assign = np.argmax(val - best, axis=-1)  # (*R, CL)
-        champ = np.argmax(val, axis=-2)  # (*R, L)
-        newP = np.take_along_axis(Pcand, champ[..., None, None], axis=-3)  # (*R, L, n, n)
-        newc = np.take_along_axis(ccand, champ, axis=-1)  # (*R, L)
-        for i in range(Pcand.shape[-3]):
-            mask = (assign[..., i][..., None] == np.arange(L)) & (champ != i)  # (*R, L)
-            if not mask.any():
-                continue
-            Diff = np.where(mask[..., None, None], Pcand[..., i:i + 1, :, :] - newP, 0.0)
-            newP = newP + _positive_part(0.5 * (Diff + np.swapaxes(Diff, -1, -2)))
-            newc = np.where(mask, np.maximum(newc, ccand[..., i:i + 1]), newc)
+        newP, newc = cluster_bound(Pcand, ccand, D * scale[k])
         Ps.insert(0, newP)
         cs.insert(0, newc)
     return Ps, cs
+
+
+def cluster_bound(Pcand: FloatArray, ccand: FloatArray, Dk: FloatArray,
+                  valid: npt.NDArray[np.bool_] | None = None) -> tuple[FloatArray, FloatArray]:
+    """``L`` affine pieces above every candidate ``tr(P_i S) + c_i`` (:func:`bound_table`).
+
+    Candidate ``i`` joins the cluster of the probe direction ``l`` (``Dk``, shape
+    ``(L, n, n)``) where it comes closest to the best candidate; a cluster keeps its best
+    member at the probe, raised by the positive part of every other member's excess, and the
+    largest constant.  Leading axes of ``Pcand`` ``(*R, M, n, n)`` and ``ccand`` ``(*R, M)``
+    are batch axes.  ``valid`` (``(*R, M)``) leaves candidates out; where none is valid the
+    pieces have constant ``-inf`` (no completion).
+    """
+    if valid is not None:
+        ccand = np.where(valid, ccand, -np.inf)
+    L = Dk.shape[0]
+    with np.errstate(invalid="ignore"):
+        val = np.einsum("...aij,lji->...al", Pcand, Dk) + ccand[..., None]  # (*R, M, L)
+        best = val.max(axis=-2, keepdims=True)
+        assign = np.argmax(np.where(np.isfinite(val), val - best, -np.inf), axis=-1)
+    champ = np.argmax(val, axis=-2)  # (*R, L)
+    newP = np.take_along_axis(Pcand, champ[..., None, None], axis=-3).copy()  # (*R, L, n, n)
+    newc = np.take_along_axis(ccand, champ, axis=-1).copy()  # (*R, L)
+    for i in range(Pcand.shape[-3]):
+        mask = (assign[..., i][..., None] == np.arange(L)) & (champ != i)  # (*R, L)
+        if valid is not None:
+            mask &= valid[..., i][..., None]
+        if not mask.any():
+            continue
+        # only the entries of the cluster the candidate joins (one of L per batch entry)
+        at = np.nonzero(mask)
+        Diff = np.broadcast_to(Pcand[..., i:i + 1, :, :], newP.shape)[at] - newP[at]
+        newP[at] += _positive_part(0.5 * (Diff + np.swapaxes(Diff, -1, -2)))
+        newc[at] = np.maximum(newc[at], np.broadcast_to(ccand[..., i:i + 1], newc.shape)[at])
+    return newP, newc
 
 
 def evaluate(model: LoopModel, schedule: IntArray) -> float:
