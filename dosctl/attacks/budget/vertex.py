@@ -4,8 +4,8 @@ Beyond the paper.  The exact expected cost ``J(a)`` of a run
 (:func:`dosctl.expected_closed_loop_cost`) and every monitor's alarm probability ``P(a)`` are
 expectations of functions of independent Bernoulli deliveries, so they are **multilinear**
 in the delivery means ``a \in [0, 1]^{T \times d}`` (affine in each one).  Hence, for every
-multiplier ``\lambda \ge 0``, the Lagrangian ``J(a) - \lambda (P(a) - \beta)`` is maximised at a vertex
-``v \in \{0, 1\}^{T \times d}``: a deterministic schedule of deliveries, for which a
+multiplier ``\lambda \ge 0``, the Lagrangian ``J(a) - \lambda (P(a) - \beta)`` is maximised at a
+vertex ``v \in \{0, 1\}^{T \times d}``: a deterministic schedule of deliveries, for which a
 monitor's alarm is 0 or 1.  With ``A`` the worst cost of a deterministic schedule that never
 alarms and ``B`` the worst of any deterministic schedule,
 
