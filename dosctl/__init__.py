@@ -33,6 +33,7 @@ from .infra.sweep import sweep
 
 if _typing.TYPE_CHECKING:
     from . import plot as plot
+    from .attacks.budget.game import DefenceGame, randomised_defence
     from .attacks.budgeted import BudgetedAttack, budgeted_attack
     from .attacks.cost_increase import cost_increase_table
     from .attacks.detection_aware import (
@@ -93,6 +94,8 @@ _LAZY: dict[str, str] = {
     "plot": "plot",
     "BudgetedAttack": "attacks.budgeted",
     "budgeted_attack": "attacks.budgeted",
+    "DefenceGame": "attacks.budget.game",
+    "randomised_defence": "attacks.budget.game",
     "cost_increase_table": "attacks.cost_increase",
     "DetectionAwareAttack": "attacks.detection_aware",
     "detection_aware_attack": "attacks.detection_aware",
@@ -168,6 +171,7 @@ __all__ = [
     "ConfigError",
     "ContinuousTimeError",
     "CusumMonitor",
+    "DefenceGame",
     "DefinitenessError",
     "DeliveryMonitor",
     "DetectionAwareAttack",
@@ -225,6 +229,7 @@ __all__ = [
     "markov_attack",
     "mean_square_stable",
     "nonstationary_attack",
+    "randomised_defence",
     "reachable_subsystem",
     "schema_rows",
     "simulate",

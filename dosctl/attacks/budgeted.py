@@ -75,9 +75,10 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from .._validate import FloatArray, as_float, as_int
+from .._validate import FloatArray, as_bool, as_int
 from ..boxqp.solve import _single_thread_blas
 from ..errors import DimensionError, InputError
+from ..loop.before_alarm import cost_before_alarm
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol
 from ..monitors import AlarmProbability, DeliveryMonitor
@@ -92,16 +93,23 @@ from .named import iid_delivery
 from .problem import AlarmBudget, AttackProblem, register
 from .result import Attack, uncertified
 
-__all__ = ["DEFAULT_FAMILIES", "FAMILIES", "MAX_STRUCTURED_CHANNELS", "VERTEX_RTOL",
-           "VERTEX_TIME_LIMIT",
-           "BudgetedAttack", "budgeted_attack"]
+__all__ = [
+    "DEFAULT_FAMILIES",
+    "FAMILIES",
+    "MAX_STRUCTURED_CHANNELS",
+    "VERTEX_NODES",
+    "VERTEX_RTOL",
+    "BudgetedAttack",
+    "budgeted_attack",
+]
 
 #: The families of :func:`budgeted_attack`.
 FAMILIES = ("iid", "front-loaded", "schedule", "mixed")
 #: The families searched by default: the schedules of delivery means (``"mixed"`` is asked for).
 DEFAULT_FAMILIES = ("iid", "front-loaded", "schedule")
-#: Time limit (s) of each of the two searches over deterministic schedules.
-VERTEX_TIME_LIMIT = 20.0
+#: Node limit of each of the two searches over deterministic schedules (a node limit, not a
+#: time limit, so that a search it stops gives the same answer on every machine).
+VERTEX_NODES = 200_000
 #: Relative tolerance of those searches (below the certificates' ``certify_rtol``).
 VERTEX_RTOL = 1e-5
 #: Largest number of monitored channels of the gridded structured families.
@@ -290,7 +298,7 @@ def _run_families(
     seed: int,
     schedule_iterations: int,
     progress: bool | None,
-    vertex_time_limit: float,
+    vertex_nodes: int,
 ) -> dict[str, FamilyResult]:
     """The requested families' results, in the order iid, front-loaded, schedule, mixed."""
     results: dict[str, FamilyResult] = {}
@@ -313,8 +321,8 @@ def _run_families(
     mix = None
     if exact and ("schedule" in fams or "mixed" in fams):
         t0 = time.perf_counter()
-        mix = mixed_attack(cost, alarm.monitor, beta, tol=VERTEX_RTOL, max_nodes=10_000_000,
-                           time_limit=vertex_time_limit)
+        mix = mixed_attack(cost, alarm.monitor, beta, tol=VERTEX_RTOL, max_nodes=vertex_nodes,
+                           time_limit=None)
         mix_seconds = time.perf_counter() - t0
     if "schedule" in fams:
         t0 = time.perf_counter()
@@ -357,6 +365,21 @@ def _run_families(
         bar.update(1)
     bar.close()
     return results
+
+
+def _before_alarm(design: MPCDesign, proto: Protocol, mon: DeliveryMonitor, cost: CostModel,
+                  r: FamilyResult, x0: Any, x_cov: Any) -> float:
+    """The family's expected cost before the first alarm (a mixture: weighted)."""
+    if r.z is None:
+        return math.nan
+    weights, comps = r.mixture if r.mixture is not None else (np.ones(1), r.z[None])
+    try:
+        return float(sum(
+            w * cost_before_alarm(design, proto, mon, cost.table(z), steps=cost.steps, x0=x0,
+                                  x_cov=x_cov).cost
+            for w, z in zip(weights, comps, strict=True)))
+    except InputError:  # no automaton, or its joint state beyond the limit
+        return math.nan
 
 
 def _searches(mix: MixedSearch) -> str:
@@ -416,7 +439,8 @@ def budgeted_attack(
     realizations: int = DEFAULT_REALIZATIONS,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: bool | None = None,
-    vertex_time_limit: float = VERTEX_TIME_LIMIT,
+    vertex_nodes: int = VERTEX_NODES,
+    before_alarm: bool = False,
 ) -> BudgetedAttack:
     r"""The worst schedule of delivery means against ``monitor`` with ``P(alarm by T) <= beta``.
 
@@ -464,10 +488,15 @@ def budgeted_attack(
         Level of the Monte Carlo interval (default 0.99).
     progress : bool, optional
         A tqdm bar over the families (``None``: only on a terminal).
-    vertex_time_limit : float, optional
-        Seconds for each of the two searches over deterministic schedules (the randomised
-        attack and the free schedule's bound; default :data:`VERTEX_TIME_LIMIT`).  A search
+    vertex_nodes : int, optional
+        Node limit of each of the two searches over deterministic schedules (the randomised
+        attack and the free schedule's bound; default :data:`VERTEX_NODES`).  A search
         stopped by it leaves a valid, looser bound.
+    before_alarm : bool, optional
+        Add the column ``cost_before_alarm`` to ``families``: the exact expected cost
+        accrued before the monitor's first alarm under each family's attack
+        (:func:`dosctl.cost_before_alarm`; NaN where the monitor has no automaton or its
+        joint state is too large).  Default False.
 
     Returns
     -------
@@ -504,7 +533,8 @@ def budgeted_attack(
         problem, region=region, families=families, seed=seed, grid=grid,
         certify_rtol=certify_rtol, random_starts=random_starts,
         schedule_iterations=schedule_iterations, realizations=realizations,
-        confidence=confidence, progress=progress, vertex_time_limit=vertex_time_limit,
+        confidence=confidence, progress=progress, vertex_nodes=vertex_nodes,
+        before_alarm=before_alarm,
     )
 
 
@@ -522,7 +552,8 @@ def _solve_closed_loop(
     realizations: int = DEFAULT_REALIZATIONS,
     confidence: float = DEFAULT_CONFIDENCE,
     progress: bool | None = None,
-    vertex_time_limit: float = VERTEX_TIME_LIMIT,
+    vertex_nodes: int = VERTEX_NODES,
+    before_alarm: bool = False,
 ) -> BudgetedAttack:
     """The ``"closed-loop"`` family of an alarm-budget problem (options of the public function)."""
     con = problem.constraint
@@ -545,8 +576,8 @@ def _solve_closed_loop(
     random_starts = as_int("random_starts", random_starts, minimum=0)
     schedule_iterations = as_int("schedule_iterations", schedule_iterations, minimum=1)
     realizations = as_int("realizations", realizations, minimum=1)
-    vertex_time_limit = as_float("vertex_time_limit", vertex_time_limit, minimum=0.0,
-                                 strict_minimum=True)
+    vertex_nodes = as_int("vertex_nodes", vertex_nodes, minimum=1)
+    before_alarm = as_bool("before_alarm", before_alarm)
     if isinstance(certify_rtol, bool) or not isinstance(certify_rtol, (int, float)) or not (
         certify_rtol >= 0.0
     ):
@@ -586,10 +617,13 @@ def _solve_closed_loop(
     with _single_thread_blas():  # small matrices: BLAS threads only contend for the cores
         results = _run_families(
             cost, alarm, beta, fams, steps, dim, grid_iid, grid_front, tol, extra,
-            random_starts, seed, schedule_iterations, progress, vertex_time_limit,
+            random_starts, seed, schedule_iterations, progress, vertex_nodes,
         )
 
     table = pd.DataFrame([_row(n, results[n], nominal) for n in fams])
+    if before_alarm:
+        table["cost_before_alarm"] = [
+            _before_alarm(design, proto, mon, cost, results[n], x0, x_cov) for n in fams]
     found = [(n, r) for n, r in results.items() if r.z is not None]
     if not found:
         raise InputError(

@@ -81,6 +81,7 @@ __all__ = [
     "CHAIN_ONLY",
     "CLI_MONITORS",
     "DEFAULT_BUDGET",
+    "MEANS_FAMILIES",
     "MONITOR_FAMILIES",
     "PAPER_MONITOR",
     "chain_rows",
@@ -105,8 +106,11 @@ MONITOR_FAMILIES: dict[str, str] = {
     "cusum": "drift",
 }
 
-#: Attack families the budgeted engine searches (the default of ``families``).
-ATTACK_FAMILIES = ("iid", "front-loaded", "schedule")
+#: Attack families the budgeted engine searches (the default of ``families``): the schedules
+#: of delivery means and the attacker who randomises between deterministic schedules.
+ATTACK_FAMILIES = ("iid", "front-loaded", "schedule", "mixed")
+#: The families whose attacks are schedules of delivery means (the ``worst`` columns).
+MEANS_FAMILIES = ("iid", "front-loaded", "schedule")
 
 #: The reference: the paper's running mean with a burn-in of 10 steps (``family``,
 #: ``parameter``, ``scaled``), recalibrated to the common false-alarm rate.
@@ -270,7 +274,7 @@ def defender_point(
     false_alarm: float,
     steps: int = 50,
     budget: float | None = None,
-    families: str = "iid,front-loaded,schedule",
+    families: str = "iid,front-loaded,schedule,mixed",
     scaled: bool = False,
     system: str | None = None,
     seed: int = 0,
@@ -310,13 +314,19 @@ def defender_point(
     dict
         ``label``, ``threshold``, ``false_alarm_achieved`` (its Monte Carlo interval
         ``false_alarm_ci_low``/``_high``), ``calibration`` (``"exact"`` or
-        ``"monte_carlo"``); the worst attack: ``nominal_cost``, ``expected_cost``,
+        ``"monte_carlo"``); the worst schedule of delivery means found (over the
+        requested families of :data:`MEANS_FAMILIES`): ``nominal_cost``, ``expected_cost``,
         ``cost_increase``, ``relative_increase``, ``attack_alarm_probability``,
         ``alarm_method``, ``attack_budget``, ``worst_family``, ``status`` (``"certified"``
-        or ``"local"``), ``searched`` (the families), ``not_optimised`` (the searched
-        families whose search could not run on this monitor: ``"schedule"`` for a Monte
-        Carlo monitor, whose worst case is then a weaker lower bound), ``increase_<family>`` and
-        ``status_<family>`` per family; the paper's boundary IID attack (the optimal IID
+        or ``"local"``), ``upper_increase`` (a bound on the worst schedule of means, over
+        ``nominal_cost``: NaN when a family has none) and ``gap``; ``searched`` (the
+        families), ``not_optimised`` (the searched families whose search could not run on
+        this monitor: ``"schedule"`` for a Monte Carlo monitor, whose worst case is then a
+        weaker lower bound); per family ``increase_<family>``, ``status_<family>``,
+        ``upper_<family>`` (its bound over ``nominal_cost``) and ``before_alarm_<family>``
+        (the expected cost accrued before the first alarm under that family's attack,
+        :func:`dosctl.cost_before_alarm`; NaN without an automaton), the ``"mixed"``
+        family being the randomised attack; the paper's boundary IID attack (the optimal IID
         attack in the region ``C(M, L)``, Theorems 1-2): ``boundary_alpha`` and
         ``boundary_caught`` (its alarm probability by ``T`` under this monitor) with
         ``boundary_caught_method``.
@@ -349,8 +359,16 @@ def defender_point(
     cal = calibrate(member, beta, T, seed=cal_seed)
     res = budgeted_attack(
         design, proto, cal.monitor, steps=T, budget=budget, region=region, families=names,
-        seed=attack_seed,
+        seed=attack_seed, before_alarm=True,
     )
+    fams = res.families.set_index("family", drop=False)
+    means = [f for f in names if f in MEANS_FAMILIES] or list(names)
+    worst = fams.loc[means].sort_values("expected_cost", kind="stable").iloc[-1]
+    nominal = float(res.nominal_cost)
+    bounds = fams.loc[means, "upper_bound"].astype(float)
+    upper = float(max(bounds.max(), worst["expected_cost"])) if bounds.notna().all() else math.nan
+    certified = bool(fams.loc[means, "certified"].all()
+                     and upper - float(worst["expected_cost"]) <= 1e-4 * abs(nominal))
     boundary = iid_attack(design, proto, design.plant.x_mean, region)
     alpha = np.atleast_1d(np.asarray(boundary.delivery, dtype=float))
     caught = cal.monitor.alarm_probability(
@@ -363,27 +381,29 @@ def defender_point(
         "false_alarm_ci_low": cal.ci_low,
         "false_alarm_ci_high": cal.ci_high,
         "calibration": cal.method,
-        "nominal_cost": float(res.nominal_cost),
-        "expected_cost": float(res.expected_cost),
-        "cost_increase": float(res.cost_increase),
-        "relative_increase": relative_gain(float(res.cost_increase), float(res.nominal_cost)),
-        "attack_alarm_probability": float(res.alarm_probability),
-        "alarm_method": str(res.alarm_method),
+        "nominal_cost": nominal,
+        "expected_cost": float(worst["expected_cost"]),
+        "cost_increase": float(worst["cost_increase"]),
+        "relative_increase": relative_gain(float(worst["cost_increase"]), nominal),
+        "upper_increase": upper - nominal,
+        "gap": upper - float(worst["expected_cost"]),
+        "attack_alarm_probability": float(worst["alarm_probability"]),
+        "alarm_method": str(worst["alarm_method"]),
         "attack_budget": float(res.budget),
         "budget_source": str(res.budget_source),
-        "worst_family": str(res.family),
-        "status": "certified" if res.certified else "local",
+        "worst_family": str(worst["family"]),
+        "status": "certified" if certified else "local",
         "searched": ",".join(names),
     }
-    fams = res.families
     row["not_optimised"] = ",".join(
         str(f) for f, ok in zip(fams["family"], fams["optimised"], strict=True) if not ok
     )
     for _, r in fams.iterrows():
         name = str(r["family"])
         row[f"increase_{name}"] = float(r["cost_increase"])
-        if "certified" in fams:
-            row[f"status_{name}"] = "certified" if bool(r["certified"]) else "local"
+        row[f"status_{name}"] = "certified" if bool(r["certified"]) else "local"
+        row[f"upper_{name}"] = float(r["upper_bound"]) - nominal
+        row[f"before_alarm_{name}"] = float(r["cost_before_alarm"])
     row["boundary_alpha"] = ",".join(f"{a:.6g}" for a in alpha)
     row["boundary_caught"] = float(caught.values[-1])
     row["boundary_caught_method"] = caught.method
@@ -616,8 +636,18 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        One row per ``(channel, protocol, false_alarm)``: ``recommended`` (its label),
-        ``cost_increase`` (its worst case), ``status``, ``paper_increase`` (worst case under
+        One row per ``(channel, protocol, false_alarm)``: ``recommended`` (its label: the
+        least worst schedule of means found), ``cost_increase`` (that worst case, a lower
+        bound), ``upper_increase`` (its bound), ``certified`` (``True`` only when that bound
+        is below the worst case found against every other monitor compared: then no schedule
+        of means can reverse the ranking), ``overlap`` (the monitors whose worst case found
+        is within the recommended one's bound, which the recommendation does not beat for
+        certain); the same against the randomised attack (family ``"mixed"``, NaN/empty
+        without it): ``recommended_mixed``, ``mixed_increase``, ``mixed_certified``,
+        ``mixed_overlap``; under the operator's other objective, the cost accrued before the
+        first alarm (the largest over the families of means of ``before_alarm_<family>``,
+        each family's worst attack for the whole run): ``recommended_before_alarm`` and its
+        ``before_alarm_cost``; ``status``, ``paper_increase`` (worst case under
         the paper's running mean with burn-in 10 recalibrated to the same rate, NaN if not in
         the grid), ``margin`` (``paper_increase - cost_increase``), ``margin_relative``
         (``margin / paper_increase``), ``nominal_cost`` and ``not_compared``: the monitors left
@@ -643,10 +673,23 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
         ref = g[(g["monitor"] == fam) & (g["parameter"] == par) & (~g["scaled"].astype(bool))]
         paper = float(ref["cost_increase"].iloc[0]) if len(ref) else math.nan
         margin = paper - float(best["cost_increase"])
+        others = pool[pool.index != best.name]
+        upper = float(best.get("upper_increase", math.nan))
+        overlap = others[others["cost_increase"] <= upper] if math.isfinite(upper) else others
+        mixed = _mixed_choice(pool)
+        before = [c for c in (f"before_alarm_{f}" for f in MEANS_FAMILIES) if c in pool.columns]
+        react = pool[before].max(axis=1) if before else pd.Series(math.nan, index=pool.index)
+        quick = pool.loc[[react.idxmin()]].iloc[0] if react.notna().any() else None
         rows.append({
             **dict(zip(_KEYS, key, strict=True)),
             "recommended": best["label"],
             "cost_increase": float(best["cost_increase"]),
+            "upper_increase": upper,
+            "certified": bool(math.isfinite(upper) and overlap.empty),
+            "overlap": ",".join(str(lab) for lab in overlap["label"]),
+            **mixed,
+            "recommended_before_alarm": "" if quick is None else quick["label"],
+            "before_alarm_cost": math.nan if quick is None else float(react.min()),
             "status": best["status"],
             "paper_increase": paper,
             "margin": margin,
@@ -655,6 +698,24 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
             "not_compared": ",".join(str(lab) for lab in left_out["label"]),
         })
     return pd.DataFrame(rows)
+
+
+def _mixed_choice(pool: pd.DataFrame) -> dict[str, Any]:
+    """The monitor minimising the randomised attack (NaN columns without that family).
+
+    Certified when its bound is below the value found against every other monitor.
+    """
+    if "increase_mixed" not in pool.columns or pool["increase_mixed"].isna().all():
+        return {"recommended_mixed": "", "mixed_increase": math.nan,
+                "mixed_certified": False, "mixed_overlap": ""}
+    p = pool[pool["increase_mixed"].notna()]
+    best = p.sort_values("increase_mixed", kind="stable").iloc[0]
+    upper = float(best["upper_mixed"])
+    others = p[p.index != best.name]
+    overlap = others[others["increase_mixed"] <= upper]
+    return {"recommended_mixed": best["label"], "mixed_increase": float(best["increase_mixed"]),
+            "mixed_certified": bool(overlap.empty and len(p) == len(pool)),
+            "mixed_overlap": ",".join(str(lab) for lab in overlap["label"])}
 
 
 def _fully_searched(g: pd.DataFrame) -> pd.Series:

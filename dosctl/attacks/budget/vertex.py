@@ -60,7 +60,7 @@ IntArray = np.ndarray
 
 #: Largest number of reachable joint states per step of the automata run side by side
 #: (:func:`product`) for which the search's bound follows them jointly.
-PRODUCT_STATES = 1024
+PRODUCT_STATES = 8192
 
 
 @dataclass(frozen=True)
@@ -128,6 +128,28 @@ def product(autos: Sequence[Automaton], limit: int = PRODUCT_STATES) -> Automato
         states = new if new.size else np.zeros((0, len(autos)), dtype=np.int64)
         sizes.append(int(states.shape[0]))
     return Automaton(nxt_out, sizes)
+
+
+def _grouped(autos: list[Automaton]) -> list[Automaton]:
+    """The automata run side by side in groups (:func:`product`) as large as the limit allows.
+
+    Smallest first: each group takes the next automaton while the joint one stays within
+    :data:`PRODUCT_STATES`; the search follows and bounds each group jointly.
+    """
+    rest = sorted(autos, key=lambda a: max(a.sizes))
+    groups: list[Automaton] = []
+    while rest:
+        cur = rest.pop(0)
+        keep = []
+        for a in rest:
+            joint = product([cur, a])
+            if joint is None:
+                keep.append(a)
+            else:
+                cur = joint
+        rest = keep
+        groups.append(cur)
+    return groups
 
 
 def silent_table(model: LoopModel, auto: Automaton | None,
@@ -199,6 +221,7 @@ def vertex_search(
     time_limit: float | None,
     pairs: int | None = None,
     memory: int = 32,
+    floor: float = -math.inf,
 ) -> SearchResult:
     """The worst deterministic schedule that keeps every automaton of ``autos`` silent.
 
@@ -206,13 +229,14 @@ def vertex_search(
     choice indices of ``model`` (``value = -inf``, ``upper_bound = -inf`` and ``complete``
     when no schedule is silent).  A node is pruned when its bound is at most
     ``best + tol * max(1, |best|)``.  ``pairs``: affine pieces per table entry (default 4
-    with two choices per step, 8 with more).
+    with two choices per step, 8 with more).  ``floor``: also prune nodes whose bound is at
+    most ``floor`` (a caller that only needs to know whether the optimum exceeds it); the
+    result's ``upper_bound`` stays valid, ``max(value, floor)`` at worst.
     """
     t0 = time.perf_counter()
     if pairs is None:
         pairs = 4 if model.choices.shape[0] == 2 else 8
-    joint = product(autos) if len(autos) > 1 else None
-    follow = [joint] if joint is not None else list(autos)  # silent: every one silent
+    follow = _grouped(list(autos))  # silent: every one silent
     tables = [silent_table(model, a, pairs) for a in follow] or [silent_table(model, None, pairs)]
     t_bound = time.perf_counter() - t0
     T = model.steps
@@ -271,7 +295,7 @@ def vertex_search(
                 kids.append((b, ci, S1, acc + stage, nxt))
         kids.sort(key=lambda t: -t[0])
         for i, (b, ci, S1, acc1, nxt) in enumerate(kids):
-            if b <= best_val + slack(best_val):
+            if b <= max(best_val + slack(best_val), floor):
                 open_max = max(open_max, b)
                 continue
             path[k] = ci
