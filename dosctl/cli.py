@@ -576,6 +576,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         CLI_MONITORS,
         chain_rows,
         check_defender_grid,
+        defence_game_table,
         defender_grid,
         defender_study,
         frontier_table,
@@ -638,8 +639,31 @@ def _cmd_defend(args: argparse.Namespace) -> int:
             print(f"not compared: {', '.join(left_out)} (a searched attack family could not "
                   "run on them, e.g. the free schedule against a Monte Carlo monitor, so their "
                   "worst case found is a weaker lower bound)")
+        for _, r in rec.iterrows():
+            where = f"{r['channel']} {r['protocol']} at false alarm {r['false_alarm']:g}"
+            if bool(r["certified"]):
+                verdict = "certified: its bound is below every other monitor's worst case found"
+            elif math.isfinite(float(r["upper_increase"])):
+                verdict = (f"not certified: its bound {r['upper_increase']:.4g} is above the "
+                           f"worst case found against {str(r['overlap']).replace(',', ', ')}")
+            else:
+                verdict = "not certified: a searched family has no bound"
+            line = f"{where}: {r['recommended']}, {verdict}"
+            if r["recommended_mixed"]:
+                how = "certified" if bool(r["mixed_certified"]) else "not certified"
+                line += (f"; against the randomised attack {r['recommended_mixed']} "
+                         f"({r['mixed_increase']:.4g}, {how})")
+            if r["recommended_before_alarm"]:
+                line += (f"; by the cost before the first alarm {r['recommended_before_alarm']}"
+                         f" ({r['before_alarm_cost']:.4g})")
+            print(line)
         print("\nfrontier (best member of each monitor family):")
         print(format_table(front))
+        if args.game:
+            game = defence_game_table(df)
+            print("\nthe randomised defence (the operator draws its monitor; the attacker "
+                  "randomises between deterministic schedules, knowing the mixture):")
+            print(format_table(game))
     if len(on_chain):
         print(("\n" if attacked else "") + f"monitors on the Gilbert-Elliott channels "
               f"(false alarm by step {steps}; threshold calibrated under the nominal chain, "
@@ -649,6 +673,8 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     print(f"\n{len(df)} points in {elapsed:.1f} s, seed {args.seed}")
     if outdir is not None:
         csv = write_text_atomic(outdir / "frontier.csv", df.to_csv(index=False))
+        if attacked and args.game:
+            print(f"wrote {write_text_atomic(outdir / 'game.csv', game.to_csv(index=False))}")
         if attacked:
             fig = plot_frontier(df)
             png = save_figure_atomic(fig, outdir / "frontier.png", dpi=120)
@@ -825,9 +851,14 @@ def build_parser() -> argparse.ArgumentParser:
                      "every monitor, a probability in [0, 1] (default: %(default)s)")
     dfd.add_argument("--families", type=_attack_families, default=None,
                      help="attack families searched, comma-separated among iid, front-loaded, "
-                     "schedule (default: all three, the slowest; iid alone is far quicker but "
-                     "misses the time-varying attacks, which are the worst against every "
-                     "monitor)")
+                     "schedule, mixed (default: all four, the slowest; iid alone is far quicker "
+                     "but misses the time-varying attacks, which are the worst against every "
+                     "monitor; mixed is the attacker who randomises between deterministic "
+                     "schedules)")
+    dfd.add_argument("--game", action="store_true",
+                     help="also solve the randomised defence: the operator draws its monitor "
+                     "at random, the attacker randomises between deterministic schedules "
+                     "(minutes per channel and protocol)")
     dfd.add_argument("--monitors", choices=["quick", "all"], default="quick",
                      help="monitor grid: quick (the paper's running mean and the members with "
                      "cheap exact alarm probabilities) or all (every family: burn-ins 0/10/20, "

@@ -86,6 +86,7 @@ __all__ = [
     "PAPER_MONITOR",
     "chain_rows",
     "check_defender_grid",
+    "defence_game_table",
     "defender_grid",
     "defender_point",
     "defender_study",
@@ -716,6 +717,83 @@ def _mixed_choice(pool: pd.DataFrame) -> dict[str, Any]:
     return {"recommended_mixed": best["label"], "mixed_increase": float(best["increase_mixed"]),
             "mixed_certified": bool(overlap.empty and len(p) == len(pool)),
             "mixed_overlap": ",".join(str(lab) for lab in overlap["label"])}
+
+
+def defence_game_table(df: pd.DataFrame, *, max_nodes: int = 100_000) -> pd.DataFrame:
+    """The randomised defence per channel, protocol and rate (:func:`dosctl.randomised_defence`).
+
+    The operator draws one of the group's monitors at random (each calibrated to the same
+    false-alarm rate, rebuilt from the row's ``threshold``); the attacker randomises between
+    deterministic schedules, knowing the mixture, not the draw, within the same alarm budget.
+    Monitors without an automaton (a Monte Carlo EWMA, a long window) are left out.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table of :data:`defender_study`.
+    max_nodes : int, optional
+        Node limit of each search over deterministic schedules (default 100000).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per ``(channel, protocol, false_alarm)`` with two monitors or more:
+        ``mixture`` (``label: probability`` of the members played), ``value`` and
+        ``upper_bound`` (the game's value over the nominal cost, from the attacker's side and
+        the operator's), ``certified``, ``best_pure`` and ``best_pure_increase`` (the best
+        monitor played alone against the same attacker), ``gain`` (``best_pure_increase -
+        upper_bound``: what randomising the monitor saves for certain; negative when the
+        searches could not show a saving), ``response`` (the attacker's best response:
+        ``weight x cost increase [monitors it alarms]``), ``searches``, ``left_out``.
+    """
+    from ..attacks.budget.game import randomised_defence
+    from ..monitors.automaton import channel_automaton
+
+    d = _attacked(df)
+    rows = []
+    for key, g in d.groupby(_KEYS, sort=False):
+        g = g[_fully_searched(g)]
+        first = g.iloc[0]
+        cfg = study_system(None if _blank(first["system"]) else str(first["system"]))
+        design, region = cfg.designs[str(first["channel"])], cfg.region(str(first["channel"]))
+        T = int(first["steps"])
+        mons, labels, left = [], [], []
+        for _, r in g.iterrows():
+            mon = make_monitor(region, str(r["monitor"]), float(r["parameter"]),
+                               float(r["threshold"]), bool(r["scaled"]))
+            if all(channel_automaton(mon, i, T) is not None for i in range(mon.dim)):
+                mons.append(mon)
+                labels.append(str(r["label"]))
+            else:
+                left.append(str(r["label"]))
+        if len(mons) < 2:
+            continue
+        game = randomised_defence(design, str(first["protocol"]), mons, steps=T,
+                                  budget=float(first["attack_budget"]), labels=labels,
+                                  max_nodes=max_nodes)
+        best = game.pure.sort_values("upper_bound", kind="stable").iloc[0]
+        rows.append({
+            **dict(zip(_KEYS, key, strict=True)),
+            "mixture": ", ".join(f"{lab}: {p:.3f}" for lab, p in
+                                 zip(game.labels, game.mixture, strict=True) if p > 5e-4),
+            "value": game.value,
+            "upper_bound": game.upper_bound,
+            "certified": game.certified,
+            "best_pure": game.best_pure,
+            "best_pure_increase": float(best["upper_bound"]),
+            "gain": float(best["upper_bound"]) - game.upper_bound,
+            "response": "; ".join(
+                f"{r['weight']:.3f} x {r['cost_increase']:.4g}"
+                + (f" [{r['alarms']}]" if r["alarms"] else " [silent]")
+                for _, r in game.response.iterrows()),
+            "searches": len(game.searches),
+            "left_out": ",".join(left),
+        })
+    return pd.DataFrame(rows)
+
+
+def _blank(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v)) or v == ""
 
 
 def _fully_searched(g: pd.DataFrame) -> pd.Series:

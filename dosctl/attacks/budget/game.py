@@ -64,11 +64,13 @@ class DefenceGame:
     labels : list of str
         The monitors, in the order given.
     mixture : ndarray (k,)
-        The operator's equilibrium probabilities ``q`` (uniform when no budget binds).
+        The operator's equilibrium probabilities ``q`` (uniform when no budget binds); when
+        the searches leave the dual side above the best monitor played alone, that monitor
+        (its guarantee is then the better one).
     value : float
         The game's value, the attacker's best cost against ``mixture`` (primal side).
     upper_bound : float
-        The dual side: no attacker gets more than this against ``mixture``.
+        The dual side: no randomised attacker gets more than this against ``mixture``.
     certified : bool
         ``upper_bound - value`` within the tolerance.
     pure : pandas.DataFrame
@@ -288,7 +290,6 @@ def randomised_defence(
                                   or floors[worst] <= need):
             break  # stopped by its node limit, or already searched this deep: no progress
         search(worst, need)
-    certified = bool(upper - value <= slack)
     q = w / w.sum() if w.sum() > 0 else np.full(k, 1.0 / k)
     B = searched[frozenset()]
     pure = []
@@ -299,6 +300,11 @@ def randomised_defence(
                      "upper_bound": (1 - beta) * A.upper_bound
                      + beta * max(B.upper_bound, A.upper_bound) - nominal})
     pure_df = pd.DataFrame(pure)
+    alone = int(np.argmin(pure_df["upper_bound"].to_numpy()))
+    if float(pure_df["upper_bound"].iloc[alone]) + nominal < upper:
+        # the operator can always play one monitor alone: its bound is the better guarantee
+        q, upper = np.eye(k)[alone], float(pure_df["upper_bound"].iloc[alone]) + nominal
+    certified = bool(upper - value <= slack)
     keep = mu > 1e-12
     rows = [{"weight": float(mu[j]), "cost_increase": cols_c[j] - nominal,
              "alarms": ",".join(names[i] for i in range(k) if cols_a[j][i] > 0.5)}
