@@ -210,18 +210,21 @@ def _span(values: pd.Series, fmt: str = ".0f") -> str:
     return f"{lo:{fmt}}" if f"{lo:{fmt}}" == f"{hi:{fmt}}" else f"{lo:{fmt}}-{hi:{fmt}}"
 
 
-def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = None) -> str:
+def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = None,
+                   game: pd.DataFrame | None = None) -> str:
     """The defender's frontier on the paper system at false alarm 0.01 by step 50 (seed 0).
 
     First table: ``dosctl defend``'s default grid (both channels and protocols, the members
     ``CLI_MONITORS``, IID attacks, budget 0.1). Second table: the paper's running mean and
-    two CUSUMs against every attack family (IID, front-loaded and the free schedule). The
-    sentences are written from the two tables.
+    two CUSUMs against every attack family (IID, front-loaded, the free schedule with its
+    bound, and the randomised attack). Third table: the randomised defence on the shared
+    channel (``dosctl defend --game``). The sentences are written from the tables.
     """
     from dosctl.studies.defender import (
         CLI_MONITORS,
         DEFAULT_BUDGET,
         PAPER_MONITOR,
+        defence_game_table,
         defender_grid,
         defender_study,
         frontier_summary,
@@ -235,11 +238,19 @@ def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = Non
         df = defender_study(executor="serial", grid=grid, seed=0)
     if tv is None:
         grid = defender_grid(monitors=DEFENDER_TV_MONITORS, false_alarms=(fa,), steps=T,
-                             families=("iid", "front-loaded", "schedule"), scaled=False)
+                             families=("iid", "front-loaded", "schedule", "mixed"),
+                             scaled=False)
         tv = defender_study(executor="serial", grid=grid, seed=0)
+    if game is None:
+        grid = defender_grid(channels=["shared"], monitors=CLI_MONITORS, false_alarms=(fa,),
+                             steps=T, families=("iid",))
+        game = defence_game_table(defender_study(executor="serial", grid=grid, seed=0))
     rec, rec_tv = recommend_monitor(df), recommend_monitor(tv)
     paper = tv[(tv["monitor"] == PAPER_MONITOR[0]) & (tv["parameter"] == PAPER_MONITOR[1])]
     ratio = paper["cost_increase"] / paper["increase_iid"]
+    n_cert = int(rec_tv["certified"].sum())
+    mixed_cert = bool(rec_tv["mixed_certified"].all())
+    rel_gap = tv["upper_increase"] / tv["cost_increase"]
     text = (
         f"Every monitor of `dosctl.monitors` is calibrated to the same false-alarm probability, "
         f"{fa:g} by step {T} (exactly; the EWMA by seeded Monte Carlo), and the worst attack "
@@ -252,21 +263,57 @@ def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = Non
         f"optimum) raise the paper's monitor's worst case {_span(ratio)} times over its IID "
         f"worst case; {', '.join(sorted(set(rec_tv['recommended'])))} still wins, by "
         f"{_span(100 * rec_tv['margin_relative'])} %. A monitor that forgets (or, with a "
-        f"burn-in, ignores) the start of the run is attacked there."
+        f"burn-in, ignores) the start of the run is attacked there.\n\n"
+        f"That ranking is certified in {n_cert} of {len(rec_tv)} cases. The free schedule's "
+        f"upper bound (`bound` below) is the value of the attacker who randomises: cost and "
+        f"alarm are multilinear in the delivery means, so the budget's Lagrangian peaks at a "
+        f"deterministic schedule, and a coin at the start (the worst silent schedule with "
+        f"probability {1 - DEFAULT_BUDGET:g}, the worst of all with "
+        f"probability {DEFAULT_BUDGET:g}) attains it. It is {_span(rel_gap, '.1f')} times the "
+        f"worst schedule of means found, so it cannot rank the monitors against schedules of "
+        f"means. Against the randomised attack itself (`randomised`, exact and certified on "
+        f"both sides where `status` says so) the best monitor is "
+        f"{', '.join(sorted(set(rec_tv['recommended_mixed'])))}"
+        f"{', certified in every case' if mixed_cert else ' (not certified everywhere)'}."
     )
     view = frontier_summary(df).drop(columns=["false_alarm"])
     view["protocol"] = [str(as_protocol(p)) for p in view["protocol"]]
     view = view.rename(columns={"running_mean": "running mean (best burn-in)",
                                 "margin_relative": "margin (relative)"})
     tv_view = tv[["channel", "protocol", "label", "false_alarm_achieved", "increase_iid",
-                  "increase_front-loaded", "increase_schedule", "status"]].rename(columns={
+                  "increase_front-loaded", "increase_schedule", "upper_increase",
+                  "increase_mixed", "status_mixed", "before_alarm_schedule"]].rename(columns={
                       "label": "monitor",
                       "false_alarm_achieved": "false alarm",
                       "increase_iid": "worst IID",
                       "increase_front-loaded": "worst front-loaded",
-                      "increase_schedule": "worst schedule"})
+                      "increase_schedule": "worst schedule",
+                      "upper_increase": "bound",
+                      "increase_mixed": "randomised",
+                      "status_mixed": "status",
+                      "before_alarm_schedule": "cost before alarm"})
     tv_view["protocol"] = [str(as_protocol(p)) for p in tv_view["protocol"]]
-    return text + "\n\n" + format_markdown(view) + "\n\n" + format_markdown(tv_view)
+    out = text + "\n\n" + format_markdown(view) + "\n\n" + format_markdown(tv_view)
+    if len(game):
+        g = game.iloc[0]
+        out += (
+            "\n\nThe randomised defence (`dosctl defend --game`, shared channel): the operator "
+            "draws its monitor at random, each calibrated to the same false-alarm rate, and "
+            "the randomised attacker knows the mixture, not the draw. The game's value lies "
+            "between `value` (a mixture of schedules the attacker can play against every "
+            "choice of the operator) and `upper bound` (what `mixture` holds every such "
+            f"attacker to); against the best monitor alone ({g['best_pure']}, "
+            f"{g['best_pure_increase']:.4g}) randomising saves at most "
+            f"{_span(game['best_pure_increase'] - game['value'], '.2f')} and, for certain, "
+            f"{_span(game['gain'].clip(lower=0.0), '.2f')}."
+        )
+        gv = game[["protocol", "mixture", "value", "upper_bound", "certified", "best_pure",
+                   "best_pure_increase", "response"]].rename(columns={
+                       "upper_bound": "upper bound", "best_pure": "best alone",
+                       "best_pure_increase": "alone", "response": "attacker's response"})
+        gv["protocol"] = [str(as_protocol(p)) for p in gv["protocol"]]
+        out += "\n\n" + format_markdown(gv)
+    return out
 
 
 #: Where the committed benchmark run lives (``uv run python -m benchmarks`` writes it).

@@ -33,6 +33,7 @@ from .settings import (
     DETECTION_BURN_IN,
     MEMORY_BUDGET_FAMILIES,
     MEMORY_LEVEL,
+    MEMORY_VERTEX_NODES,
     READINGS,
     READINGS_MAX_NODES,
     READINGS_TOL,
@@ -92,7 +93,8 @@ def _memory_rows(
                                   "closed_loop_seconds": nan}
         if reading == "alarm-budget":
             att = budgeted_attack(design, protocol, monitor, steps=T, region=region,
-                                  families=MEMORY_BUDGET_FAMILIES, progress=False)
+                                  families=MEMORY_BUDGET_FAMILIES, progress=False,
+                                  vertex_nodes=MEMORY_VERTEX_NODES)
             sim = simulate(design, protocol, att.delivery, steps=T, realizations=R, seed=seed,
                            monitor=monitor, progress=False)
             keep[reading], keep["budgeted"] = sim, att

@@ -46,6 +46,11 @@ MEMORY_PRINTED = (
 #: from their optima with exact gradients of cost and alarm probability: a local optimum,
 #: labelled ``local``).
 MEMORY_BUDGET_FAMILIES = ("iid", "front-loaded", "schedule")
+#: Node limit of the searches over deterministic schedules inside that attack (the free
+#: schedule's start from the worst silent schedule and its bound): enough to finish on the
+#: paper's shared channel, a cut on the independent ones, so that ``dosctl reproduce`` stays
+#: fast (:func:`dosctl.budgeted_attack`, ``vertex_nodes``).
+MEMORY_VERTEX_NODES = 5_000
 #: Confidence level of the Monte Carlo intervals of the "memory" table.
 MEMORY_LEVEL = 0.99
 #: Relative optimality tolerance of each closed-loop decision of the history-keeping receding

@@ -16,7 +16,10 @@
 #    frontier: worst-case cost increase against the false-alarm probability, one curve per family
 #    (`dosctl.studies.defender_study`, run through `dosctl.sweep`);
 # 4. the recommended monitor per channel model and protocol, and its margin over the paper's
-#    running mean (burn-in 10, recalibrated to the same rate).
+#    running mean (burn-in 10, recalibrated to the same rate);
+# 5. time-varying attacks, the free schedule's certified upper bound and the attacker who
+#    randomises, and whether the recommendation is certified;
+# 6. the randomised defence: the operator draws its monitor at random.
 
 # %%
 import time
@@ -141,7 +144,7 @@ show(studies.frontier_summary(df))
 tv_grid = studies.defender_grid(
     channels=["shared"], protocols=["udp"],
     monitors=[("running_mean", 10.0), ("cusum", 0.1), ("cusum", 0.2)],
-    false_alarms=(0.01,), steps=T, families=("iid", "front-loaded", "schedule"),
+    false_alarms=(0.01,), steps=T, families=("iid", "front-loaded", "schedule", "mixed"),
 )
 tv = studies.defender_study(executor="serial", grid=tv_grid, seed=0)
 
@@ -161,3 +164,60 @@ print(
     f"times its IID worst case; {rec_tv['recommended']} allows {num(rec_tv['cost_increase'])} "
     f"({num(100 * rec_tv['margin_relative'], 1)} % less), status {rec_tv['status']}."
 )
+
+# %% [markdown]
+# ### Is the recommendation certified?
+# The free schedule is a local optimum, a lower bound on the worst schedule of means. Its
+# **upper bound** (`upper_increase`) comes from multilinearity: the exact cost and the exact
+# alarm probability are expectations of functions of independent Bernoulli deliveries, hence
+# affine in each delivery mean, so for every multiplier $\lambda \ge 0$ the Lagrangian
+# $J(a) - \lambda (P(a) - \beta)$ peaks at a vertex of $[0, 1]^T$: a deterministic schedule, on
+# which the monitor alarms or not. With $A$ the worst deterministic schedule that never alarms
+# and $B$ the worst of all (both certified by a branch and bound on the monitor's automaton,
+# `dosctl.attacks.budget.vertex`), the worst schedule of means within the budget is at most
+# $A + \beta \max(B - A, 0)$. That value is attained by the **randomised attack** (family
+# `mixed`): a coin at the start, then the worst silent schedule with probability $1 - \beta$ or
+# the worst schedule with probability $\beta$. A recommendation is certified only when its bound
+# is below the worst case found against every other monitor (`certified`, `overlap`).
+# `before_alarm_*` is what the operator has lost when it reacts: the exact expected cost accrued
+# up to the first alarm (`dosctl.cost_before_alarm`) under each family's worst attack.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(tv[["label", "increase_schedule", "upper_increase", "increase_mixed", "status_mixed",
+         "before_alarm_schedule", "before_alarm_mixed"]])
+
+# %%
+# NBVAL_CHECK_OUTPUT
+r = studies.recommend_monitor(tv).iloc[0]
+print(
+    f"Against schedules of means: {r['recommended']} (worst found {num(r['cost_increase'])}, "
+    f"bound {num(r['upper_increase'])}); certified: {bool(r['certified'])} (its bound exceeds "
+    f"the worst case found against {r['overlap'] or 'no other monitor'}). Against the "
+    f"randomised attack: {r['recommended_mixed']} ({num(r['mixed_increase'])}), certified: "
+    f"{bool(r['mixed_certified'])}. By the cost before the first alarm: "
+    f"{r['recommended_before_alarm']} ({num(r['before_alarm_cost'])})."
+)
+
+# %% [markdown]
+# The bound is several times the worst schedule of means found: the coin buys the attacker
+# its budget's worth of a run with every transmission lost, which no product of Bernoulli means
+# can do without alarming almost surely. So against schedules of means the ranking stays
+# uncertified; against the randomised attacker, which does at least as well as every schedule
+# of means, the ranking is exact on both sides.
+#
+# ## 6. The randomised defence
+# The operator draws one monitor of the set at random (each calibrated to the same false-alarm
+# rate, so the mixture meets it too); the randomised attacker knows the mixture, not the draw,
+# and keeps the mixture's alarm probability within the budget. The game is a linear programme
+# over deterministic schedules and its dual, solved by column generation over the sets of
+# monitors a schedule keeps silent (`dosctl.randomised_defence`, here through
+# `studies.defence_game_table` with a node limit per search). `value` is what the attacker can
+# get against every mixture, `upper_bound` what the operator's `mixture` holds every such
+# attacker to; `gain` is what randomising saves for certain over the best monitor alone.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+game = studies.defence_game_table(tv, max_nodes=50_000)
+show(game[["mixture", "value", "upper_bound", "certified", "best_pure", "best_pure_increase",
+           "gain", "response"]])
