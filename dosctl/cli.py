@@ -659,6 +659,11 @@ def _cmd_defend(args: argparse.Namespace) -> int:
             print(line)
         print("\nfrontier (best member of each monitor family):")
         print(format_table(front))
+        cols = ["channel", "protocol", "false_alarm", "label"] + [
+            c for f in families for c in (f"increase_{f}", f"upper_{f}") if c in df.columns]
+        print("\nper monitor and attack family: the worst cost increase found (increase_) and "
+              "its certified upper bound (upper_; NaN: none), over the nominal cost:")
+        print(format_table(df[df["error"].isna() & df["cost_increase"].notna()][cols]))
         if args.game:
             game = defence_game_table(df)
             print("\nthe randomised defence (the operator draws its monitor; the attacker "
