@@ -36,6 +36,7 @@ and the tests can hold them equal.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import sys
 from collections.abc import Callable
@@ -60,7 +61,7 @@ from .._validate import (
     describe,
     ensure_instance,
 )
-from ..errors import DimensionError, InputError
+from ..errors import DimensionError, InputError, ProbabilityError
 from ..model.channel import Channel
 from ..model.design import MPCDesign, parse_design_protocol
 from ..model.gilbert_elliott import GilbertElliott, as_chain
@@ -82,6 +83,10 @@ __all__ = [
 ]
 
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
+
+#: Tolerance on the sum of a randomised attack's weights (its coin must be a distribution).
+WEIGHTS_ATOL = 1e-9
 
 #: A state-feedback attacker: ``policy(k, X) -> means`` with ``k = 0..steps-1`` the time index
 #: of the delivery ``V_k`` that gates ``u_k = -K X_k``, ``X`` the current states
@@ -160,6 +165,11 @@ class Simulation:
         The state a named stationary attack (``"iid"``) was solved at: the run's ``x0``, or the
         plant's ``x_mean`` when ``x0`` was ``None``.  ``None`` for other attacks (fixed
         deliveries, policies that re-solve at every state).
+    component : ndarray of int, shape (R,), or None
+        For a randomised attack (an attack result with several ``components``, e.g. the
+        ``"mixed"`` family of :func:`dosctl.budgeted_attack`): the component each realisation
+        drew at the start (its means are ``means[r] = components[component[r]]``).  ``None``
+        for every other attack.
     """
 
     states: FloatArray
@@ -172,6 +182,7 @@ class Simulation:
     alarms: MonitorAlarms | None
     protocol: Protocol
     attack_state: FloatArray | None = None
+    component: IntArray | None = None
 
     @property
     def realizations(self) -> int:
@@ -217,8 +228,9 @@ class Simulation:
         -------
         pandas.DataFrame
             Columns ``realization``, ``step``, ``state_i``, ``input_i``, ``delivered_i``,
-            ``mean_i``, ``running_delivery_i``, ``stage_cost``, ``cumulative_cost`` and, with a
-            monitor, ``alarm``.  Per-step quantities are NaN on the row ``step = steps``,
+            ``mean_i``, ``running_delivery_i``, ``stage_cost``, ``cumulative_cost``, with a
+            monitor ``alarm`` and, for a randomised attack, ``component`` (the realisation's
+            draw, :attr:`component`).  Per-step quantities are NaN on the row ``step = steps``,
             which holds the final state only.  ``attrs["attack_state"]`` is
             :attr:`attack_state` as a list (or ``None``), ``attrs["protocol"]`` the protocol.
         """
@@ -246,12 +258,22 @@ class Simulation:
         data["cumulative_cost"] = pad(self.cumulative_cost)
         if self.alarms is not None:
             data["alarm"] = pad(self.alarms.alarm.astype(float))
+        if self.component is not None:
+            data["component"] = np.repeat(self.component, T1)
         df = pd.DataFrame(data)
         df.attrs["protocol"] = str(self.protocol)
         df.attrs["attack_state"] = (
             None if self.attack_state is None else [float(v) for v in self.attack_state]
         )
         return df
+
+
+@dataclass(frozen=True)
+class _Mixture:
+    """A randomised attack: a coin at the start picks one schedule of means for the run."""
+
+    weights: FloatArray  # (k,), a probability vector
+    components: FloatArray  # (k, steps, m)
 
 
 @dataclass(frozen=True)
@@ -272,6 +294,8 @@ class _Setup:
     monitor: DeliveryMonitor | None
     protocol: Protocol
     attack_state: FloatArray | None
+    mixture: _Mixture | None = None  # a randomised attack (table and policy are None)
+    component: IntArray | None = None  # each realisation's draw of it, set by _entrance
 
     @property
     def shared(self) -> bool:
@@ -317,7 +341,7 @@ def _resolve_attack(
     region: DetectionRegion | None,
     steps: int,
     X0: FloatArray | None,
-) -> tuple[FloatArray | None, AttackPolicy | None, FloatArray | None]:
+) -> tuple[FloatArray | None, AttackPolicy | None, FloatArray | None, _Mixture | None]:
     spec: Any = attack
     state: FloatArray | None = None
     if isinstance(spec, str) and spec.strip().lower() == "nominal":
@@ -343,9 +367,11 @@ def _resolve_attack(
                 f"attack resolver {key!r} must return a policy or a delivery; found {spec!r}"
             )
     spec = _own_attack(design, proto, spec, steps)
+    if isinstance(spec, _Mixture):
+        return None, None, state, spec
     if callable(spec):
-        return None, spec, state
-    return design.plant.channel.table(spec, steps, name="attack"), None, state
+        return None, spec, state, None
+    return design.plant.channel.table(spec, steps, name="attack"), None, state, None
 
 
 def _own_attack(design: MPCDesign, proto: Protocol, spec: Any, steps: int) -> Any:
@@ -354,7 +380,9 @@ def _own_attack(design: MPCDesign, proto: Protocol, spec: Any, steps: int) -> An
     A closed-loop policy of :mod:`dosctl.attacks.policy` (an object with a ``closed_loop``
     method, a ``design`` and a ``protocol``) runs as its ``closed_loop``; an attack result
     (:class:`dosctl.attacks.result.Attack`: ``delivery``, ``expected_cost``, ``certified``)
-    runs as its ``delivery``. Either must have been computed for this design and protocol.
+    runs as its ``delivery``, or, when it has ``weights`` and ``components`` with more than
+    one component (a randomised attack), as that mixture (a :class:`_Mixture`,
+    :func:`_mixture`). Either must have been computed for this design and protocol.
     """
     closed = getattr(spec, "closed_loop", None)
     is_policy = callable(closed) and hasattr(spec, "protocol") and hasattr(spec, "design")
@@ -376,12 +404,95 @@ def _own_attack(design: MPCDesign, proto: Protocol, spec: Any, steps: int) -> An
         return closed
     rows = np.shape(spec.delivery)
     if len(rows) == 2 and rows[0] != steps:
-        raise InputError(
-            f"attack must cover the run: the {kind}'s schedule has {rows[0]} steps and the run "
-            f"has steps = {steps}; simulate {rows[0]} steps, or let the attacker re-solve at "
-            "every state (attack='nonstationary' or a NonStationaryPolicy's closed_loop)"
+        raise _uncovered(kind, rows[0], steps)
+    mixture = _mixture(design.plant.channel, spec, steps, kind)
+    return spec.delivery if mixture is None else mixture
+
+
+def _uncovered(kind: str, rows: int, steps: int) -> InputError:
+    """The error of an attack result whose schedule does not have the run's ``steps`` rows."""
+    return InputError(
+        f"attack must cover the run: the {kind}'s schedule has {rows} steps and the run "
+        f"has steps = {steps}; simulate {rows} steps, or let the attacker re-solve at "
+        "every state (attack='nonstationary' or a NonStationaryPolicy's closed_loop)"
+    )
+
+
+def _mixture(channel: Channel, spec: Any, steps: int, kind: str) -> _Mixture | None:
+    """The randomised attack of a result with ``weights`` (k,) and ``components`` (k, steps, m).
+
+    Both are checked (a probability vector; one schedule of means per weight covering the
+    run, fitting the channel).  ``None`` for a result without them or with one component,
+    which runs as its ``delivery`` exactly as a schedule of means
+    (:class:`dosctl.attacks.budgeted.BudgetedAttack`: ``weights = [1]``,
+    ``components = delivery[None]``).
+
+    Raises
+    ------
+    DimensionError, ProbabilityError, InputError
+        Naming ``attack``: weights not a vector in ``[0, 1]`` summing to 1 (within
+        :data:`WEIGHTS_ATOL`), components not shaped ``(k, steps, m)`` or not means in
+        ``[0, 1]`` (equal columns on a shared channel), a schedule not covering the run.
+    """
+    if not (hasattr(spec, "weights") and hasattr(spec, "components")):
+        return None
+    w = as_float_array(f"attack weights (the {kind}'s coin)", spec.weights)
+    if w.ndim != 1 or w.size == 0:
+        raise DimensionError(
+            f"attack weights (the {kind}'s coin) must be a vector (k,) with one probability "
+            f"per component; found shape {w.shape}"
         )
-    return spec.delivery
+    check_probabilities(f"attack weights (the {kind}'s coin)", w)
+    total = float(w.sum())
+    if abs(total - 1.0) > WEIGHTS_ATOL:
+        raise ProbabilityError(
+            f"attack weights (the {kind}'s coin) must sum to 1 (a probability vector); "
+            f"found a sum of {total!r}"
+        )
+    k = w.size
+    name = f"attack components (the {kind}'s schedules)"
+    comps = as_float_array(name, spec.components)
+    width = channel.nominal.shape[0]
+    if comps.ndim == 3 and comps.shape[1] != steps:
+        raise _uncovered(kind, comps.shape[1], steps)
+    if comps.ndim != 3 or comps.shape != (k, steps, width):
+        raise DimensionError(
+            f"{name} must have shape ({k}, {steps}, {width}) (one schedule of means per "
+            f"weight); found {comps.shape}"
+        )
+    check_probabilities(name, comps)
+    channel.check_rows(name, comps)
+    if k == 1:
+        return None
+    return _Mixture(weights=w / total, components=comps)
+
+
+def _draw_components(rng: np.random.Generator, weights: FloatArray, R: int) -> IntArray:
+    """Each realisation's component of a randomised attack, ``(R,)``, from a child of ``rng``.
+
+    The child is ``rng.spawn(1)[0]`` (:meth:`numpy.random.Generator.spawn`): it does not draw
+    from ``rng``, so the run's own numbers stay those of every other run with that seed.  For
+    an integer seed ``s`` the child is ``default_rng(SeedSequence(s, spawn_key=(0,)))``; a
+    Generator passed as ``seed`` spawns a new child at each call (its stream is untouched,
+    its seed sequence counts the child).  Component ``i`` is drawn when a uniform falls in
+    ``[w_0 + ... + w_{i-1}, w_0 + ... + w_i)``.
+
+    Raises
+    ------
+    InputError
+        Naming ``seed``: a Generator whose bit generator cannot spawn (legacy seeding).
+    """
+    try:
+        child = rng.spawn(1)[0]
+    except TypeError as exc:
+        raise InputError(
+            "seed must be None, an integer >= 0 or a Generator that can spawn a child "
+            "(seeded by a SeedSequence, e.g. numpy.random.default_rng) to draw a randomised "
+            f"attack's components; found a Generator that cannot ({exc})"
+        ) from exc
+    cdf = np.cumsum(weights)
+    cdf[-1] = 1.0
+    return np.searchsorted(cdf, child.random(R), side="right").astype(np.intp)
 
 
 def _as_x0(design: MPCDesign, x0: Any, R: int) -> FloatArray | None:
@@ -439,9 +550,9 @@ def _setup(
     chain = _chain_attack(plant.channel, attack)
     if chain is None:
         plant.channel.require_iid("simulate with delivery means or an attack policy")
-        table, policy, state = _resolve_attack(design, proto, attack, reg, steps, X0)
+        table, policy, state, mixture = _resolve_attack(design, proto, attack, reg, steps, X0)
     else:
-        table, policy, state = None, None, None
+        table, policy, state, mixture = None, None, None, None
     m = plant.m
     return _Setup(
         A=plant.A,
@@ -460,6 +571,7 @@ def _setup(
         monitor=monitor,
         protocol=proto,
         attack_state=state,
+        mixture=mixture,
     )
 
 
@@ -550,6 +662,8 @@ def _entrance(
                  "choose fewer steps or realizations")
     X0 = _as_x0(design, x0, R)
     st = _setup(design, protocol, attack, steps, region, monitor, X0)
+    if st.mixture is not None:
+        st = dataclasses.replace(st, component=_draw_components(rng, st.mixture.weights, R))
     return st, steps, R, X0, rng
 
 
@@ -589,6 +703,7 @@ def _finish(
         alarms=alarms,
         protocol=st.protocol,
         attack_state=st.attack_state,
+        component=st.component,
     )
 
 
@@ -617,7 +732,12 @@ def simulate(
         ``"nominal"`` (the plant's nominal means); an attack result of :mod:`dosctl.attacks`
         (:class:`~dosctl.attacks.result.Attack`: :func:`dosctl.iid_attack`,
         :func:`dosctl.budgeted_attack`, ..., run as its ``delivery``, whose schedule must
-        cover ``steps``) or a policy of :mod:`dosctl.attacks.policy` (:class:`dosctl.IIDPolicy`,
+        cover ``steps``; a randomised attack, a result with several ``components`` (``k``
+        schedules, ``(k, steps, m)``) and ``weights`` (``k``), such as the ``"mixed"``
+        family of :func:`dosctl.budgeted_attack`, runs as that mixture: each realisation
+        draws its component once, at the start, with probabilities ``weights``
+        (:attr:`Simulation.component`), then plays its schedule) or a policy of
+        :mod:`dosctl.attacks.policy` (:class:`dosctl.IIDPolicy`,
         :class:`dosctl.NonStationaryPolicy`, run as its ``closed_loop``), each computed for
         this design and protocol; a name registered in
         :data:`ATTACK_RESOLVERS` (e.g. ``"iid"``, ``"nonstationary"``, resolved with
@@ -643,6 +763,8 @@ def simulate(
     seed : int, numpy.random.Generator or None, optional
         Seed of ``numpy.random.default_rng`` (default 0): an integer ``>= 0`` (not a boolean),
         a Generator, or ``None`` for fresh entropy; the same seed gives the same numbers.
+        A randomised attack's components are drawn from a child of the run's generator
+        (``Generator.spawn``), never from its stream (see Notes).
     region : DetectionRegion, optional
         The detection region ``C(M, L)`` of label ``eq:region`` the attacker respects: named
         attacks (``"iid"``, ``"nonstationary"``) are resolved against it.  It must fit the
@@ -685,6 +807,12 @@ def simulate(
     ``(R, c)`` (``c = 1`` on a shared channel: one draw gates all inputs; ``c = m``
     otherwise) with ``v = (uniform < mean)``, then noise normals ``(R, n)`` with
     ``W = Z L'``, ``L L' = Sigma_W``.  :func:`_simulate_loop` consumes the same numbers.
+    A randomised attack takes ``R`` uniforms for its components from a separate generator,
+    ``rng.spawn(1)[0]`` of the run's generator ``rng`` (``SeedSequence(seed,
+    spawn_key=(0,))`` for an integer seed), so the numbers above are those of the same run
+    with any fixed delivery: realisation ``r`` of the mixture is realisation ``r`` of the run
+    of schedule ``components[component[r]]``.  A Generator given as ``seed`` spawns a new
+    child at every call (its stream does not move; one that cannot spawn is refused).
     The loop runs over time only; everything within a step is vectorised over realisations.
     """
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
@@ -701,6 +829,7 @@ def simulate(
     stage_t = np.empty((steps, R))
     X = _initial_states(design, X0, R, rng)
     bad = None if st.chain is None else st.chain.sample_states(rng, steps, R)
+    mix = None if st.mixture is None else st.mixture.components.transpose(1, 0, 2)  # (T, k, m)
     states_t[0] = X
     At, Bt, mKt, Lwt, Q, psi = st.A.T, st.B.T, -st.K.T, st.Lw.T, st.Q, st.psi
     ones_n = np.ones(n)
@@ -713,6 +842,9 @@ def simulate(
         # fixed means: one row (m,) broadcast by the comparison; a policy: (R, m)
         if st.table is not None:
             P = st.table[k]
+        elif mix is not None:  # each realisation's component (R, m)
+            assert st.component is not None
+            P = mix[k][st.component]
         elif bad is not None:
             P = _chain_means(st, bad[:, k])
         elif st.history:
@@ -800,6 +932,9 @@ def _simulate_loop(
             hist = delivered[r:r + 1, :k] if st.history else None
             if bad is not None:
                 p = _chain_means(st, bad[r:r + 1, k])[0]
+            elif st.mixture is not None:
+                assert st.component is not None
+                p = st.mixture.components[st.component[r], k]
             else:
                 p = _policy_means(st, k, x[None, :], hist)[0]
             if st.shared:
