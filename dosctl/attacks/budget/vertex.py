@@ -50,7 +50,7 @@ import numpy as np
 from ..._validate import FloatArray
 from ...monitors import DeliveryMonitor
 from ...monitors.automaton import channel_automaton
-from ..jamming.search import LoopModel, SearchResult, cluster_bound, probes
+from ..jamming.search import LoopModel, SearchResult, cluster_bound, nominal_scale, probes
 from .cost import CostModel
 
 __all__ = ["PRODUCT_STATES", "Automaton", "MixedSearch", "automata", "mixed_attack", "product",
@@ -166,10 +166,7 @@ def silent_table(model: LoopModel, auto: Automaton | None,
     sizes = [1] * (T + 1) if auto is None else auto.sizes
     D = probes(model, pairs)
     L = D.shape[0]
-    scale, S = [], model.S0
-    for _ in range(T + 1):
-        scale.append(max(float(np.trace(S)), 1e-300))
-        S, _st = model.forward(S, 0)
+    scale = nominal_scale(model)
     Ps: list[FloatArray] = [np.zeros((sizes[T], L, n, n))]
     cs: list[FloatArray] = [np.zeros((sizes[T], L))]
     for k in range(T - 1, -1, -1):

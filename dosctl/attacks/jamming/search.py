@@ -77,7 +77,7 @@ from ..._validate import FloatArray
 from .alarm import AlarmChain, PrefixAlarm
 
 __all__ = ["LoopModel", "SearchResult", "best_blocks", "bound_table", "branch_and_bound",
-           "cluster_bound", "evaluate", "probes"]
+           "cluster_bound", "evaluate", "nominal_scale", "probes"]
 
 IntArray = np.ndarray
 
@@ -205,6 +205,15 @@ def probes(model: LoopModel, pairs: int) -> FloatArray:
     return np.einsum("li,lj->lij", v, v)
 
 
+def nominal_scale(model: LoopModel) -> list[float]:
+    """``tr S_k`` of the run without jamming, ``k = 0..T`` (the scale of the probes)."""
+    scale, S = [], model.S0
+    for _ in range(model.steps + 1):
+        scale.append(max(float(np.trace(S)), 1e-300))
+        S, _st = model.forward(S, 0)
+    return scale
+
+
 def bound_table(model: LoopModel, pairs: int = 8,
                 profile: IntArray | None = None) -> tuple[list[FloatArray], list[FloatArray]]:
     """``(Pbar, cbar)``: per step ``k = 0..T`` arrays over the budget grid (module notes).
@@ -234,11 +243,7 @@ def bound_table(model: LoopModel, pairs: int = 8,
     shape = tuple(int(r) + 1 for r in rmax)
     D = probes(model, pairs)
     L = D.shape[0]
-    # the nominal trajectory's scale at each step (the probes are scaled to it)
-    scale, S = [], model.S0
-    for _ in range(T + 1):
-        scale.append(max(float(np.trace(S)), 1e-300))
-        S, _st = model.forward(S, 0)
+    scale = nominal_scale(model)  # the probes are scaled to it
     P = np.zeros((*shape, L, n, n))
     c = np.zeros((*shape, L))
     Ps, cs = [P], [c]
