@@ -295,15 +295,15 @@ def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = Non
     tv_view["protocol"] = [str(as_protocol(p)) for p in tv_view["protocol"]]
     out = text + "\n\n" + format_markdown(view) + "\n\n" + format_markdown(tv_view)
     if len(game):
-        g = game.iloc[0]
         out += (
             "\n\nThe randomised defence (`dosctl defend --game`, shared channel): the operator "
             "draws its monitor at random, each calibrated to the same false-alarm rate, and "
             "the randomised attacker knows the mixture, not the draw. The game's value lies "
             "between `value` (a mixture of schedules the attacker can play against every "
             "choice of the operator) and `upper bound` (what `mixture` holds every such "
-            f"attacker to); against the best monitor alone ({g['best_pure']}, "
-            f"{g['best_pure_increase']:.4g}) randomising saves at most "
+            f"attacker to); against the best monitor alone "
+            f"({', '.join(sorted(set(game['best_pure'])))}, column `alone`) randomising "
+            f"saves at most "
             f"{_span(game['best_pure_increase'] - game['value'], '.2f')} and, for certain, "
             f"{_span(game['gain'].clip(lower=0.0), '.2f')}."
         )
