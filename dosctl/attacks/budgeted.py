@@ -319,7 +319,7 @@ def _run_families(
         alarm.channel(i, np.zeros(steps)) is not None for i in range(dim)
     )
     mix = None
-    if exact and ("schedule" in fams or "mixed" in fams):
+    if exact and vertex_nodes > 0 and ("schedule" in fams or "mixed" in fams):
         t0 = time.perf_counter()
         mix = mixed_attack(cost, alarm.monitor, beta, tol=VERTEX_RTOL, max_nodes=vertex_nodes,
                            time_limit=None)
@@ -401,7 +401,8 @@ def _mixed_row(cost: CostModel, alarm: AlarmModel, mix: MixedSearch | None,
     if mix is None:
         return FamilyResult(None, np.nan, None, "local", np.nan, 0,
                             "not searched: the monitor has no automaton (exact alarm "
-                            "probability of every deterministic schedule)", optimised=False)
+                            "probability of every deterministic schedule), or vertex_nodes=0",
+                            optimised=False)
     w, comps = mix.weights, mix.components
     parts = [_evaluated(cost, alarm, z, "") for z in comps]
     value = float(sum(wi * p.cost for wi, p in zip(w, parts, strict=True)))
@@ -491,7 +492,9 @@ def budgeted_attack(
     vertex_nodes : int, optional
         Node limit of each of the two searches over deterministic schedules (the randomised
         attack and the free schedule's bound; default :data:`VERTEX_NODES`).  A search
-        stopped by it leaves a valid, looser bound.
+        stopped by it leaves a valid, looser bound.  ``0``: no such search (the free schedule
+        then has no bound and no start from the worst silent schedule, and ``"mixed"`` is not
+        searched).
     before_alarm : bool, optional
         Add the column ``cost_before_alarm`` to ``families``: the exact expected cost
         accrued before the monitor's first alarm under each family's attack
@@ -576,7 +579,7 @@ def _solve_closed_loop(
     random_starts = as_int("random_starts", random_starts, minimum=0)
     schedule_iterations = as_int("schedule_iterations", schedule_iterations, minimum=1)
     realizations = as_int("realizations", realizations, minimum=1)
-    vertex_nodes = as_int("vertex_nodes", vertex_nodes, minimum=1)
+    vertex_nodes = as_int("vertex_nodes", vertex_nodes, minimum=0)
     before_alarm = as_bool("before_alarm", before_alarm)
     if isinstance(certify_rtol, bool) or not isinstance(certify_rtol, (int, float)) or not (
         certify_rtol >= 0.0

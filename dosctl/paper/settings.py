@@ -46,11 +46,11 @@ MEMORY_PRINTED = (
 #: from their optima with exact gradients of cost and alarm probability: a local optimum,
 #: labelled ``local``).
 MEMORY_BUDGET_FAMILIES = ("iid", "front-loaded", "schedule")
-#: Node limit of the searches over deterministic schedules inside that attack (the free
-#: schedule's start from the worst silent schedule and its bound): enough to finish on the
-#: paper's shared channel, a cut on the independent ones, so that ``dosctl reproduce`` stays
-#: fast (:func:`dosctl.budgeted_attack`, ``vertex_nodes``).
-MEMORY_VERTEX_NODES = 5_000
+#: Searches over deterministic schedules inside that attack: none (``0``).  The memory
+#: table compares attackers with and without memory, not against the free schedule's bound;
+#: the searches' fixed cost (a bound table per automaton state) would add seconds to every
+#: ``dosctl reproduce`` (:func:`dosctl.budgeted_attack`, ``vertex_nodes``).
+MEMORY_VERTEX_NODES = 0
 #: Confidence level of the Monte Carlo intervals of the "memory" table.
 MEMORY_LEVEL = 0.99
 #: Relative optimality tolerance of each closed-loop decision of the history-keeping receding
