@@ -16,6 +16,7 @@ import pytest
 from dosctl import (
     CusumMonitor,
     EWMAMonitor,
+    InputError,
     MPCDesign,
     RunningMeanMonitor,
     WindowMonitor,
@@ -204,3 +205,11 @@ def test_budgeted_attack_mixed_family() -> None:
     assert rows.loc["schedule", "upper_bound"] >= rows.loc["schedule", "expected_cost"]
     assert r.upper_bound == pytest.approx(rows.loc["mixed", "upper_bound"])
     assert np.allclose(r.delivery, np.tensordot(r.weights, r.components, axes=1))
+
+
+def test_no_silent_schedule_is_an_error_not_a_number() -> None:
+    """A monitor that every deterministic schedule alarms: every attack alarms (P = 1)."""
+    design = _design(1, True, 0.7)
+    mon = RunningMeanMonitor(0.7, 0.01, burn_in=0)  # no running mean of 0/1 stays in the band
+    with pytest.raises(InputError, match="no schedule of the families"):
+        budgeted_attack(design, "udp", mon, steps=4, budget=0.5, families=("mixed",))

@@ -403,6 +403,10 @@ def _mixed_row(cost: CostModel, alarm: AlarmModel, mix: MixedSearch | None,
                             "not searched: the monitor has no automaton (exact alarm "
                             "probability of every deterministic schedule), or vertex_nodes=0",
                             optimised=False)
+    if not math.isfinite(mix.silent.value) and mix.weights.size > 1:
+        # every deterministic schedule alarms: so does every schedule of means (P = 1)
+        return FamilyResult(None, np.nan, None, "certified", -math.inf, 0,
+                            "no deterministic schedule is silent: every attack alarms")
     w, comps = mix.weights, mix.components
     parts = [_evaluated(cost, alarm, z, "") for z in comps]
     value = float(sum(wi * p.cost for wi, p in zip(w, parts, strict=True)))
