@@ -291,7 +291,7 @@ def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = Non
                       "upper_increase": "bound",
                       "increase_mixed": "randomised",
                       "status_mixed": "status",
-                      "before_alarm_schedule": "cost before alarm"})
+                      "before_alarm_schedule": "cost before alarm (absolute)"})
     tv_view["protocol"] = [str(as_protocol(p)) for p in tv_view["protocol"]]
     out = text + "\n\n" + format_markdown(view) + "\n\n" + format_markdown(tv_view)
     if len(game):
