@@ -28,16 +28,12 @@ from dosctl import (
 )
 from dosctl.errors import DimensionError, InputError, ProbabilityError, RegionError
 
-from .helpers import random_design
+from .helpers import random_design_on
 
 
 def _design(seed: int, shared: bool, mu: Any) -> MPCDesign:
-    """A random design (random plant, weights, initial covariance) on the delivery ``mu``.
-
-    ``mu`` rational (tenths), so that the CUSUM has its lattice.
-    """
-    d = random_design(np.random.default_rng(seed), n=2, m=2, N=2, shared=shared, x_cov=True)
-    return MPCDesign(d.plant.with_delivery(mu), d.horizon, d.Q, d.Omega, d.Psi)
+    """A random design on the delivery ``mu`` (rational, tenths: the CUSUM has its lattice)."""
+    return random_design_on(seed, shared, mu)
 
 
 def _monitor(family: str, mu: Any) -> DeliveryMonitor:

@@ -24,12 +24,11 @@ from dosctl import (
 )
 from dosctl.attacks.budget.game import solve_game
 
-from .helpers import random_design
+from .helpers import random_design_on
 
 
 def _design(seed: int) -> MPCDesign:
-    d = random_design(np.random.default_rng(seed), n=2, m=2, N=2, shared=True, x_cov=True)
-    return MPCDesign(d.plant.with_delivery(0.7), d.horizon, d.Q, d.Omega, d.Psi)
+    return random_design_on(seed, True, 0.7)
 
 
 MONITORS = (RunningMeanMonitor(0.7, 0.3, burn_in=2), WindowMonitor(0.7, 0.4, window=3),

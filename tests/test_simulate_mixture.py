@@ -21,7 +21,7 @@ from dosctl.errors import DimensionError, InputError, NonFiniteError, Probabilit
 from dosctl.loop.closedloop import Simulation, _simulate_loop, simulate
 from dosctl.model.protocols import Protocol, as_protocol
 
-from .helpers import random_design
+from .helpers import random_design_on
 
 Z99 = 2.5758  # two-sided 99% normal quantile
 
@@ -39,10 +39,7 @@ class HandMixture:
 
 
 def _design(seed: int, shared: bool, mu: float | None = None) -> MPCDesign:
-    d = random_design(np.random.default_rng(seed), n=2, m=2, N=2, shared=shared, x_cov=True)
-    if mu is None:
-        return d
-    return MPCDesign(d.plant.with_delivery(mu), d.horizon, d.Q, d.Omega, d.Psi)
+    return random_design_on(seed, shared, mu)
 
 
 def _hand(design: MPCDesign, proto: str, weights: Any, steps: int, seed: int) -> HandMixture:

@@ -28,14 +28,13 @@ from dosctl.attacks.budget.vertex import automata, mixed_attack, vertex_model, v
 from dosctl.model.protocols import as_protocol
 from dosctl.monitors import DeliveryMonitor
 
-from .helpers import random_design
+from .helpers import random_design_on
 
 FAMILIES = ("running_mean", "window", "cusum", "ewma")
 
 
 def _design(seed: int, shared: bool, mu: Any) -> MPCDesign:
-    d = random_design(np.random.default_rng(seed), n=2, m=2, N=2, shared=shared, x_cov=True)
-    return MPCDesign(d.plant.with_delivery(mu), d.horizon, d.Q, d.Omega, d.Psi)
+    return random_design_on(seed, shared, mu)
 
 
 def _monitor(family: str, mu: Any) -> DeliveryMonitor:
