@@ -676,7 +676,7 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
         margin = paper - float(best["cost_increase"])
         others = pool[pool.index != best.name]
         upper = float(best.get("upper_increase", math.nan))
-        overlap = others[others["cost_increase"] <= upper] if math.isfinite(upper) else others
+        overlap = _overlap(others, "cost_increase", upper)
         mixed = _mixed_choice(pool)
         before = [c for c in (f"before_alarm_{f}" for f in MEANS_FAMILIES) if c in pool.columns]
         react = pool[before].max(axis=1) if before else pd.Series(math.nan, index=pool.index)
@@ -701,6 +701,14 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _overlap(others: pd.DataFrame, found: str, upper: float) -> pd.DataFrame:
+    """The others whose worst case ``found`` is within the bound ``upper`` (all without one).
+
+    Those are the monitors the recommendation does not beat for certain.
+    """
+    return others[others[found] <= upper] if math.isfinite(upper) else others
+
+
 def _mixed_choice(pool: pd.DataFrame) -> dict[str, Any]:
     """The monitor minimising the randomised attack (NaN columns without that family).
 
@@ -712,8 +720,7 @@ def _mixed_choice(pool: pd.DataFrame) -> dict[str, Any]:
     p = pool[pool["increase_mixed"].notna()]
     best = p.sort_values("increase_mixed", kind="stable").iloc[0]
     upper = float(best["upper_mixed"])
-    others = p[p.index != best.name]
-    overlap = others[others["increase_mixed"] <= upper]
+    overlap = _overlap(p[p.index != best.name], "increase_mixed", upper)
     return {"recommended_mixed": best["label"], "mixed_increase": float(best["increase_mixed"]),
             "mixed_certified": bool(overlap.empty and len(p) == len(pool)),
             "mixed_overlap": ",".join(str(lab) for lab in overlap["label"])}
