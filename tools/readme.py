@@ -241,10 +241,8 @@ def defender_block(df: pd.DataFrame | None = None, tv: pd.DataFrame | None = Non
                              families=("iid", "front-loaded", "schedule", "mixed"),
                              scaled=False)
         tv = defender_study(executor="serial", grid=grid, seed=0)
-    if game is None:
-        grid = defender_grid(channels=["shared"], monitors=CLI_MONITORS, false_alarms=(fa,),
-                             steps=T, families=("iid",))
-        game = defence_game_table(defender_study(executor="serial", grid=grid, seed=0))
+    if game is None:  # the first table's shared-channel monitors, calibrated there
+        game = defence_game_table(df[df["channel"] == "shared"])
     rec, rec_tv = recommend_monitor(df), recommend_monitor(tv)
     paper = tv[(tv["monitor"] == PAPER_MONITOR[0]) & (tv["parameter"] == PAPER_MONITOR[1])]
     ratio = paper["cost_increase"] / paper["increase_iid"]
