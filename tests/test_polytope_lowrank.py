@@ -18,11 +18,15 @@ from dosctl.boxqp.polytope_bounds import _lp, _new_highs
 from dosctl.boxqp.polytope_lowrank import LowRank
 
 
-def _instance(rng: np.random.Generator, n: int, rank: int, k: int) -> tuple[Any, ...]:
-    """A QP with ``rank`` positive eigenvalues (the attack QPs' shape) over a polytope."""
+def _instance(rng: np.random.Generator, n: int, rank: int, k: int,
+              convex: bool = False) -> tuple[Any, ...]:
+    """A QP with ``rank`` positive eigenvalues (the attack QPs' shape) over a polytope.
+
+    ``convex``: no negative eigenvalue (the TCP-like attack QPs), so the node problem is an LP.
+    """
     V = rng.normal(size=(n, rank))
     W = rng.normal(size=(n, n))
-    H = V @ V.T * rng.uniform(1.0, 4.0) - 0.5 * W @ W.T / n
+    H = V @ V.T * rng.uniform(1.0, 4.0) - (0.0 if convex else 0.5) * W @ W.T / n
     c = rng.normal(size=n)
     lo, hi = np.zeros(n), np.ones(n)
     A = rng.normal(size=(k, n))
@@ -31,15 +35,20 @@ def _instance(rng: np.random.Generator, n: int, rank: int, k: int) -> tuple[Any,
     return 0.5 * (H + H.T), c, lo, hi, A, b
 
 
+@pytest.mark.parametrize("convex", [False, True])
 @pytest.mark.parametrize("seed", range(3))
-def test_low_rank_search_equals_enumeration(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_low_rank_search_equals_enumeration(
+    seed: int, convex: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
     rng = np.random.default_rng(seed)
-    # the low-rank search from the start (no lifted-LP root), so that it is what certifies
+    # the low-rank search from the start (no lifted-LP root, which leaves it the race: a tie
+    # goes to it), so that it is what certifies
     monkeypatch.setattr(P, "LIFTED_FIRST", 0)
+    monkeypatch.setattr(P, "RACE_SLICE", 60.0)
     for _ in range(3):
         n, rank, k = int(rng.integers(4, 7)), int(rng.integers(1, 3)), int(rng.integers(2, 5))
-        H, c, lo, hi, A, b = _instance(rng, n, rank, k)
-        assert LowRank.applies(H)
+        H, c, lo, hi, A, b = _instance(rng, n, rank, k, convex)
+        assert LowRank.few(H)
         res = maximize_polytope_qp(H, c, lo, hi, A, b)
         ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
         assert res.method == "polytope-low-rank-branch-and-bound"
@@ -49,13 +58,17 @@ def test_low_rank_search_equals_enumeration(seed: int, monkeypatch: pytest.Monke
         assert np.all(A @ res.x <= b + 1e-8 * (1 + np.abs(b)))
 
 
-def test_node_bound_holds_for_any_multipliers() -> None:
-    """The dual bound of a node is above every feasible point of it, whatever the multipliers."""
+@pytest.mark.parametrize("convex", [False, True])
+def test_node_bound_holds_for_any_multipliers(convex: bool) -> None:
+    """The dual bound of a node is above every feasible point of it, whatever the multipliers.
+
+    ``convex``: no concave part, the node problem is an LP and the bound keeps the box.
+    """
     rng = np.random.default_rng(7)
     h = _new_highs()
     for _ in range(6):
         n = int(rng.integers(4, 8))
-        H, c, lo, hi, A, b = _instance(rng, n, int(rng.integers(1, 3)), 3)
+        H, c, lo, hi, A, b = _instance(rng, n, int(rng.integers(1, 3)), 3, convex)
         pb = P._normalise_poly(H, c, lo, hi, A, b)
         lr = LowRank(pb.Q, pb.q, pb.G, pb.g)
         y_lo, y_hi = lr.y_range(h)
@@ -76,9 +89,10 @@ def test_node_bound_holds_for_any_multipliers() -> None:
             best = max(float(z @ pb.Q @ z + pb.q @ z) for z in pts)
             rx = lr.relax(lw, up)
             assert rx is not None
-            assert lr.bound(lw, up, rx.mu, rx.rho, rx.sigma) >= best - 1e-9
-            k = lr.G.shape[0]
+            assert (lr.W.shape[1] == 0) == convex
+            assert lr.bound(lw, up, rx.mu, rx.rho, rx.sigma, rx.ydual) >= best - 1e-9
+            k, r = lr.G.shape[0], lr.V.shape[1]
             for _ in range(3):
-                mu, rho, sig = (rng.exponential(size=k), rng.exponential(size=lr.n),
-                                rng.exponential(size=lr.n))
-                assert lr.bound(lw, up, mu, rho, sig) >= best - 1e-9
+                mu, rho, sig, yd = (rng.exponential(size=k), rng.exponential(size=lr.n),
+                                    rng.exponential(size=lr.n), rng.exponential(size=2 * r))
+                assert lr.bound(lw, up, mu, rho, sig, yd) >= best - 1e-9

@@ -152,3 +152,128 @@ def test_bad_inputs() -> None:
     with pytest.raises(InputError, match="too large"):
         enumerate_polytope_qp(np.eye(30), np.ones(30), np.zeros(30), np.ones(30),
                               np.ones((1, 30)), [5.0])
+
+
+def test_triangle_rows_hold_at_every_product_point() -> None:
+    """The triangle rows separated on a node box hold at every ``(z, z z')`` of that box."""
+    from dosctl.boxqp.polytope_bounds import _triangle_cuts
+
+    rng = np.random.default_rng(11)
+    n = 6
+    iu, ju = np.triu_indices(n)
+    pos = np.zeros((n, n), dtype=np.intp)
+    pos[iu, ju] = n + np.arange(iu.shape[0])
+    pos[ju, iu] = pos[iu, ju]
+    ncol = n + iu.shape[0]
+    found = 0
+    for _ in range(10):
+        lw = rng.uniform(0.0, 0.5, size=n)
+        up = lw + rng.uniform(0.05, 0.5, size=n)
+        # an LP-like point: z in the box, W anything (symmetric), so some rows are violated
+        z = lw + (up - lw) * rng.uniform(size=n)
+        W = rng.uniform(-0.2, 1.2, size=(n, n))
+        W = 0.5 * (W + W.T)
+        cuts = _triangle_cuts(z, W, lw, up, pos, ncol, limit=40)
+        if cuts is None:
+            continue
+        R, rhs = cuts
+        x = np.r_[z, W[iu, ju]]
+        assert np.any(R @ x > rhs + 1e-9)  # they cut the point off
+        found += 1
+        for _ in range(200):
+            zp = lw + (up - lw) * rng.uniform(size=n)
+            at = rng.integers(0, 3, size=n)  # some coordinates at a bound of the box
+            zp = np.where(at == 1, lw, np.where(at == 2, up, zp))
+            Wp = np.outer(zp, zp)
+            assert np.all(R @ np.r_[zp, Wp[iu, ju]] <= rhs + 1e-12)
+        # the box's vertices too, where the rows are tight
+        for corner in itertools.product([0, 1], repeat=n):
+            zc = np.where(np.array(corner) == 1, up, lw)
+            Wc = np.outer(zc, zc)
+            assert np.all(R @ np.r_[zc, Wc[iu, ju]] <= rhs + 1e-12)
+    assert found >= 5
+
+
+@pytest.mark.parametrize("kind", ["convex", "indefinite"])
+def test_race_of_the_two_searches_matches_enumeration(
+    kind: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With a weak root (no cut rounds) the lifted and low-rank searches alternate in slices
+    of microseconds; the result is still the exact optimum, certified."""
+    from dosctl.boxqp import polytope as P
+    from dosctl.boxqp import polytope_bounds as PB
+    from dosctl.boxqp.polytope_lowrank import LowRank
+
+    monkeypatch.setattr(PB, "RLT_ROUNDS", 0)
+    monkeypatch.setattr(P, "RACE_SLICE", 1e-6)
+    monkeypatch.setattr(P, "RACE_SHARE", 0.0)
+    calls = {"low": 0, "lifted": 0}
+    search, run = LowRank.search, P._PolySolver.run
+
+    def spy_search(self: Any, *a: Any, **k: Any) -> Any:
+        calls["low"] += 1
+        return search(self, *a, **k)
+
+    def spy_run(self: Any, *a: Any, **k: Any) -> Any:
+        calls["lifted"] += 1
+        return run(self, *a, **k)
+
+    monkeypatch.setattr(LowRank, "search", spy_search)
+    monkeypatch.setattr(P._PolySolver, "run", spy_run)
+    rng = np.random.default_rng({"convex": 3, "indefinite": 4}[kind])
+    for _ in range(4):
+        n = int(rng.integers(5, 7))
+        V = rng.normal(size=(n, 2))
+        M = rng.normal(size=(n, n))
+        H = V @ V.T * 3.0 + (0.0 if kind == "convex" else -0.3 * M @ M.T / n)
+        c = rng.normal(size=n)
+        lo, hi = np.zeros(n), np.ones(n)
+        A = rng.normal(size=(3, n))
+        b = A @ rng.uniform(size=n) + rng.uniform(0.0, 0.3, size=3)
+        res = maximize_polytope_qp(H, c, lo, hi, A, b)
+        ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
+        assert res.certified
+        assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-8)
+        assert res.upper_bound >= ref.value - 1e-9
+        assert _feasible(A, b, lo, hi, res.x)
+    # every instance has its root, and the race resumed each search at least once
+    assert calls["low"] >= 2 and calls["lifted"] >= 5
+
+
+def test_basis_switch_matches_the_other_basis(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A running-mean polytope in cumulative variables: when the root does not close the gap
+    the increment basis's root is tried and the search may go on there; either way the value
+    equals the same problem solved directly in increments and the enumeration."""
+    from dosctl.attacks.nonstationary import _solve_cumulative
+    from dosctl.boxqp import polytope as P
+    from dosctl.boxqp import polytope_bounds as PB
+
+    monkeypatch.setattr(PB, "RLT_ROUNDS", 0)
+    tried = {"n": 0}
+    inc = P._solve_increments
+
+    def spy(*a: Any, **k: Any) -> Any:
+        tried["n"] += 1
+        return inc(*a, **k)
+
+    monkeypatch.setattr(P, "_solve_increments", spy)
+    rng = np.random.default_rng(21)
+    N = 5  # the enumeration's time grows about 8x per step
+    for _ in range(6):
+        M = rng.normal(size=(N, N))
+        H = 0.5 * (M + M.T)
+        c = rng.normal(size=N)
+        k = np.arange(1, N + 1, dtype=float)
+        L = np.where(k > 2, 0.3 * k, -np.inf)[:, None]
+        U = np.where(k > 2, 0.7 * k, np.inf)[:, None]
+        res = _solve_cumulative(H, c, L, U, tol=1e-6, max_nodes=100_000, time_limit=None)
+        # the same polytope in increments: 0 <= a <= 1 and the running sums in [L, U]
+        S = np.tril(np.ones((N, N)))[2:]
+        A = np.vstack([S, -S])
+        b = np.r_[0.7 * k[2:], -0.3 * k[2:]]
+        ref = enumerate_polytope_qp(H, c, np.zeros(N), np.ones(N), A, b)
+        assert res.certified
+        assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-8)
+        assert res.upper_bound >= ref.value - 1e-9
+        assert _feasible(A, b, np.zeros(N), np.ones(N), res.x)
+    assert tried["n"] >= 1

@@ -86,7 +86,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -124,6 +124,10 @@ LIFTED_FIRST = 1
 #: on the benchmark's polytope family: a 78-variable root LP took over 20 s where the low-rank
 #: search certified in 0.8 s; up to about 56 variables with few rows the root is cheap).
 LIFTED_CELLS = 8000
+#: The race of the two searches (:func:`_race`): the one behind runs until it has used this
+#: share more time than the other, and at least RACE_SLICE seconds.
+RACE_SHARE = 0.25
+RACE_SLICE = 0.005
 #: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
@@ -337,6 +341,7 @@ class _PolySolver:
         self.h = _new_highs()
         self.ascent = _Ascent(self.Q, self.q, self.G, self.g)
         self.seq = 0
+        self.heap: list[_Node] | None = None
 
     def _atol(self) -> float:
         return 0.5 * self.tol * max(1.0, abs(self.best_val + self.pb.k0))
@@ -370,7 +375,8 @@ class _PolySolver:
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
             if lifted is not None:
                 b, z, score = lifted
-                self._offer_relaxed(z)
+                # a node the bound already prunes needs no ascent from its point
+                self._offer_relaxed(z, search=b > stop)
                 return b, z, score, lw, up
         # the McCormick-Lagrangian LP: the fallback when the lifted LP fails
         rx = _relax(self.Q, self.q, lw, up)
@@ -386,25 +392,34 @@ class _PolySolver:
         self._offer_relaxed(z)
         return b, z, gap, lw, up
 
-    def _offer_relaxed(self, z: FloatArray) -> None:
-        """Offer a relaxation point; ascend from it when it improves (or every 16th node)."""
+    def _offer_relaxed(self, z: FloatArray, search: bool = True) -> None:
+        """Offer a relaxation point; ascend from it when it improves (or every 16th node).
+
+        ``search=False``: the point is only checked and kept if better, without an ascent.
+        """
         improve = self.best_z is None or float(z @ self.Q @ z + self.q @ z) > self.best_val
-        self.offer(z, ascend=improve or self.nodes % 16 == 1)
+        self.offer(z, ascend=search and (improve or self.nodes % 16 == 1))
 
     def _push(self, lw: FloatArray, up: FloatArray, bound: float) -> None:
         self.seq += 1
+        assert self.heap is not None
         heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
 
-    def run(self, node_limit: int | None = None) -> tuple[float, bool]:
-        """Best-first search up to ``node_limit`` nodes; (upper bound, finished)."""
+    def run(self, node_limit: int | None = None, until: float | None = None) -> tuple[float, bool]:
+        """Best-first search, resumed where it stopped; (upper bound, finished).
+
+        It stops after ``node_limit`` nodes in all (both searches count) or at the clock
+        time ``until`` (``time.perf_counter``), and goes on from there when called again.
+        """
         limit = self.max_nodes if node_limit is None else node_limit
-        self.heap: list[_Node] = []
-        n = self.n
-        # starting points: the centre and an LP vertex for the linear part, ascended
-        v0 = self.ascent.vertex(self.q)
-        if v0 is not None:
-            self.offer(v0, ascend=True)
-        self._push(np.zeros(n), np.ones(n), math.inf)
+        if self.heap is None:
+            self.heap = []
+            n = self.n
+            # starting points: the centre and an LP vertex for the linear part, ascended
+            v0 = self.ascent.vertex(self.q)
+            if v0 is not None:
+                self.offer(v0, ascend=True)
+            self._push(np.zeros(n), np.ones(n), math.inf)
         finished = True
         while self.heap:
             node = self.heap[0]
@@ -412,8 +427,9 @@ class _PolySolver:
                 self.pruned_max = max(self.pruned_max, node.bound)
                 self.heap.clear()
                 break
-            if self.nodes >= limit or (
-                self.deadline is not None and time.perf_counter() > self.deadline
+            now = time.perf_counter()
+            if self.nodes >= limit or (self.deadline is not None and now > self.deadline) or (
+                until is not None and now > until
             ):
                 finished = False
                 break
@@ -437,6 +453,49 @@ class _PolySolver:
             for child in _halves(lw, up, i, split):
                 self._push(*child, bound)
         return _open_bound(self.best_val, self.pruned_max, self.heap), finished
+
+
+def _race(
+    solver: _PolySolver, low: LowRank, max_nodes: int, deadline: float | None,
+    lifted_time: float, lifted_bound: float,
+) -> tuple[float, bool]:
+    """Run the lifted-LP and the low-rank searches in turn; (upper bound, low-rank's).
+
+    Neither search wins on every problem (a 21-variable horizon-mean instance: the lifted LP
+    certifies in 9 nodes where the low-rank search does not in 10,000; a 78-variable one: the
+    reverse), so each is resumed in turn for the one that has used less time until it has
+    used :data:`RACE_SHARE` more than the other (at least :data:`RACE_SLICE` s).  They share
+    the incumbent, and the bound is the smaller of the two, each valid for the whole
+    polytope: the time is at most about twice the faster search's.  A low-rank search whose
+    node QPs keep failing leaves the race.
+    """
+    spent = {"lifted": lifted_time, "low": 0.0}
+    bounds = {"lifted": lifted_bound, "low": math.inf}
+    active = ["low", "lifted"]  # a tie goes to the low-rank search (the root was lifted)
+    while True:
+        name = min(active, key=lambda k: spent[k])
+        other = max(spent[k] for k in active if k != name) if len(active) > 1 else spent[name]
+        t = time.perf_counter()
+        until = t + max(RACE_SLICE, other - spent[name] + RACE_SHARE * other)
+        if name == "low":
+            out = low.search(solver, max_nodes, deadline, until=until)
+            if out is None:  # its node QPs kept failing
+                active.remove("low")
+                bounds["low"] = math.inf
+                spent["low"] = math.inf
+                continue
+            b, fin = out
+        else:
+            b, fin = solver.run(max_nodes, until=until)
+        spent[name] += time.perf_counter() - t
+        bounds[name] = b
+        best = min(bounds, key=lambda k: bounds[k])
+        done = fin or bounds[best] <= solver.best_val + solver._atol()
+        if done or solver.nodes >= max_nodes or (
+            deadline is not None and time.perf_counter() > deadline
+        ):
+            pick = name if fin else best
+            return bounds[pick], pick == "low"
 
 
 def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
@@ -543,7 +602,7 @@ def maximize_polytope_qp(
     # the low-rank search is fastest in increments (a reading's rows on the attack's box),
     # the lifted LP in whichever basis has fewer rows
     inc = increment_form(Hs, cv, lov, hiv, A, b,
-                         row_fraction=1.0 if LowRank.applies(Hs) else ROW_FRACTION)
+                         row_fraction=1.0 if LowRank.few(Hs) else ROW_FRACTION)
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
                                  time_limit=time_limit, t0=t0)
@@ -560,15 +619,35 @@ def maximize_polytope_qp(
         # gap at once), then the low-rank search, whose node QPs stay small
         rows, n_free = pb.G.shape
         first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
-        upper_norm, finished = solver.run(max_nodes if low is None else min(max_nodes, first))
-        if low is not None and not finished and solver.nodes < max_nodes:
-            # the lifted LP did not close it: branch on the convex directions instead (its
-            # bound holds for the whole polytope)
-            out = low.search(solver, max_nodes, deadline)
-            if out is None:  # its node QPs kept failing: the lifted-LP search after all
+        # the other basis, when the rows chain the variables (its root is tried below)
+        alt = increment_form(Hs, cv, lov, hiv, A, b, row_fraction=1.0)
+        t_root = time.perf_counter()
+        upper_norm, finished = solver.run(
+            max_nodes if low is None and alt is None else min(max_nodes, first))
+        if alt is not None and not finished and 0 < solver.nodes < max_nodes:
+            # the root did not close it: the increment basis's root, and the search goes on
+            # in the basis whose root left the smaller gap (a TCP-like running-mean instance,
+            # 19 variables: 575 nodes here, 1 in increments; others the reverse)
+            left = None if deadline is None else max(1e-3, deadline - time.perf_counter())
+            trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
+                                      time_limit=left, t0=t0)
+            spent = solver.nodes + trial.nodes
+            switch = trial.certified or trial.gap < upper_norm - solver.best_val
+            if switch and not trial.certified and spent < max_nodes:
+                left = None if deadline is None else max(1e-3, deadline - time.perf_counter())
+                trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f,
+                                          max_nodes=max_nodes - spent, time_limit=left, t0=t0)
+                spent += trial.nodes
+            if switch:
+                return replace(trial, nodes=spent)
+        if not finished and solver.nodes < max_nodes:
+            if low is not None:
+                # the lifted LP did not close it: race it against the search on the convex
+                # directions (each bound holds for the whole polytope)
+                upper_norm, low_rank = _race(solver, low, max_nodes, deadline,
+                                             time.perf_counter() - t_root, upper_norm)
+            elif not finished:
                 upper_norm, _ = solver.run(max_nodes)
-            else:
-                upper_norm, low_rank = out[0], True
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
     x = _to_original(pb, lov, hiv, solver.best_z)

@@ -52,7 +52,23 @@ def _new_highs() -> Any:
     h.setOptionValue("presolve", "off")
     # LP points become incumbents: keep HiGHS's row violations below FEAS_TOL
     h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+    h.setOptionValue("dual_feasibility_tolerance", DUAL_TOL)
     return h
+
+
+def _tighter_duals(h: Any, ncol: int) -> tuple[FloatArray, FloatArray] | None:
+    """Re-solve the model held by ``h`` from its basis with :data:`TIGHT_DUAL_TOL`.
+
+    The bounds are evaluated from the duals: a reduced cost off by HiGHS's default ``1e-7``
+    on each of a lifted LP's thousand columns loosens the bound by up to ``1e-4`` (a
+    48-variable running-mean instance: the validated root bound ``1.2e-5`` above the LP's
+    optimum, ``1e-9`` with the tight tolerance, which certifies it at the root).
+    """
+    h.setOptionValue("dual_feasibility_tolerance", TIGHT_DUAL_TOL)
+    try:
+        return _run(h, ncol)
+    finally:
+        h.setOptionValue("dual_feasibility_tolerance", DUAL_TOL)
 
 
 # ============================================================================ the bound
@@ -241,12 +257,12 @@ def _rlt_lp(
     out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h)
     if out is None:
         return None
-    x, mu = out
     blocks = [R]
     rhs_all = [b]
-    val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
+    out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, stop)
     if val is None:  # pragma: no cover - HiGHS returned a short dual
         return None
+    x = out[0]
     if m and val > stop:
         pos = np.zeros((n, n), dtype=np.intp)
         pos[iu, ju] = widx
@@ -260,6 +276,7 @@ def _rlt_lp(
             Wf[iu, ju] = x[n:]
             Wf[ju, iu] = x[n:]
             psd = _psd_cuts(Wf, z, iu, ju, ncol, n)
+            tri = _triangle_cuts(z, Wf, lw, up, pos, ncol, TRIANGLES_PER_VAR * n)
             GW = G @ Wf
             Gz = G @ z
             # violation of the linearised products at (z, W), rows (r, i)
@@ -268,13 +285,14 @@ def _rlt_lp(
             thr = 1e-9 * (1.0 + np.abs(g))[:, None]
             sel_lo = np.argwhere(v_lo > thr)
             sel_up = np.argwhere(v_up > thr)
-            if sel_lo.shape[0] + sel_up.shape[0] == 0 and psd is None:
+            if sel_lo.shape[0] + sel_up.shape[0] == 0 and psd is None and tri is None:
                 break
             new_rows = []
             new_rhs = []
-            if psd is not None:
-                new_rows.append(psd[0])
-                new_rhs.append(psd[1])
+            for cut in (psd, tri):
+                if cut is not None:
+                    new_rows.append(cut[0])
+                    new_rhs.append(cut[1])
             for sel, lower in ((sel_lo, True), (sel_up, False)):
                 if sel.shape[0] == 0:
                     continue
@@ -304,15 +322,41 @@ def _rlt_lp(
             out = _run(h, ncol)
             if out is None:
                 return None
-            x, mu = out
-            val = _rlt_bound(blocks, rhs_all, mu, cost, col_lo, col_hi)
+            out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, stop)
             if val is None:  # pragma: no cover - HiGHS returned a short dual
                 return None
+            x = out[0]
     z = np.clip(x[:n], lw, up)
     W = x[n:]
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
     score = _scatter(iu, ju, err, err, n)
     return val, z, score
+
+
+def _validated(
+    h: Any, ncol: int, out: tuple[FloatArray, FloatArray], blocks: list[Any],
+    rhs_all: list[FloatArray], cost: FloatArray, col_lo: FloatArray, col_hi: FloatArray,
+    stop: float,
+) -> tuple[tuple[FloatArray, FloatArray], float | None]:
+    """The lifted LP's solution and validated bound, its duals tightened where that pays.
+
+    When the LP's optimum prunes the node (at most ``stop``) but the validated bound does not,
+    being above it by more than :data:`DUAL_SLACK` relative, the LP is re-solved with tighter
+    duals (:func:`_tighter_duals`) and the smaller of the two validated bounds kept.
+    """
+    val = _rlt_bound(blocks, rhs_all, out[1], cost, col_lo, col_hi)
+    if val is None or val <= stop:
+        return out, val
+    obj = float(h.getInfo().objective_function_value)
+    if obj > stop or val - obj <= DUAL_SLACK * (1.0 + abs(obj)):
+        # tighter duals cannot prune a node whose LP optimum is above the incumbent
+        return out, val
+    again = _tighter_duals(h, ncol)
+    if again is not None:
+        v2 = _rlt_bound(blocks, rhs_all, again[1], cost, col_lo, col_hi)
+        if v2 is not None and v2 < val:
+            return again, v2
+    return out, val
 
 
 def _rlt_bound(
@@ -370,6 +414,89 @@ def _psd_cuts(
     R.eliminate_zeros()
     assert R.shape == (k, ncol)
     return R, vz * vz
+
+
+#: Largest number of triangle rows added per cut round, per variable of the node.
+TRIANGLES_PER_VAR = 4
+#: HiGHS's dual feasibility tolerance for the bounds' LPs (its default), and the tighter one
+#: a lifted LP is re-solved with when its validated bound is above its optimum by more than
+#: DUAL_SLACK relative (:func:`_tighter_duals`).
+DUAL_TOL = 1e-7
+TIGHT_DUAL_TOL = 1e-10
+DUAL_SLACK = 1e-9
+#: Triangle rows are separated on nodes with at most this many free coordinates (the check
+#: enumerates the triples: 20,000 of them at 50).
+TRIANGLE_MAX_N = 90
+#: Sign patterns of the four triangle inequalities on ``(x_i, x_j, x_k, X_ij, X_ik, X_jk)``
+#: and their right-hand sides.
+_TRI_SIGNS = np.array([[1, 1, 1, -1, -1, -1], [-1, 0, 0, 1, 1, -1], [0, -1, 0, 1, -1, 1],
+                       [0, 0, -1, -1, 1, 1]], dtype=float)
+_TRI_RHS = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _triangle_cuts(
+    z: FloatArray, Wf: FloatArray, lw: FloatArray, up: FloatArray, pos: NDArray[np.intp],
+    ncol: int, limit: int,
+) -> tuple[Any, FloatArray] | None:
+    r"""Triangle inequalities violated at the LP point ``(z, W)``, on the node's box.
+
+    On the cube the projection of :math:`\mathrm{conv}\{(x, xx^\top)\}` onto ``x`` and the
+    off-diagonal :math:`X_{ij}` is the boolean quadric polytope (Burer and Letchford, 2009), so
+    its triangle facets :math:`x_i + x_j + x_k - X_{ij} - X_{ik} - X_{jk} \le 1` and
+    :math:`X_{ij} + X_{ik} - X_{jk} \le x_i` hold at every ``W = z z'`` with ``z`` in the node
+    box, written in ``x = (z - l)/w``, :math:`X_{ij} = (W_{ij} - l_i z_j - l_j z_i + l_i
+    l_j)/(w_i w_j)`: valid linear rows in ``(z, W)``.  Returns the ``limit`` most violated (by
+    more than ``1e-7``), each scaled to a largest coefficient of 1, or None.
+    """
+    import scipy.sparse as sp
+
+    w = up - lw
+    act = np.flatnonzero(w > 1e-9 * (1.0 + np.abs(up)))
+    na = act.shape[0]
+    if na < 3 or na > TRIANGLE_MAX_N:
+        return None
+    la, wa = lw[act], w[act]
+    x = (z[act] - la) / wa
+    Wa = Wf[np.ix_(act, act)]
+    X = (Wa - np.outer(la, z[act]) - np.outer(z[act], la) + np.outer(la, la)) / np.outer(wa, wa)
+    r = np.arange(na)
+    ti, tj, tk = np.nonzero((r[:, None, None] < r[None, :, None])
+                            & (r[None, :, None] < r[None, None, :]))
+    terms = np.stack([x[ti], x[tj], x[tk], X[ti, tj], X[ti, tk], X[tj, tk]], axis=1)  # (T, 6)
+    viol = terms @ _TRI_SIGNS.T - _TRI_RHS[None, :]  # (T, 4)
+    t_idx, kind = np.nonzero(viol > 1e-7)
+    if t_idx.shape[0] == 0:
+        return None
+    order = np.argsort(-viol[t_idx, kind])[:limit]
+    t_idx, kind = t_idx[order], kind[order]
+    k = t_idx.shape[0]
+    sg = _TRI_SIGNS[kind]  # (k, 6)
+    a, b, c = act[ti[t_idx]], act[tj[t_idx]], act[tk[t_idx]]
+    rows_: list[NDArray[np.intp]] = []
+    cols_: list[NDArray[np.intp]] = []
+    vals_: list[FloatArray] = []
+    const = np.zeros(k)
+    row = np.arange(k)
+    for col, v in ((0, a), (1, b), (2, c)):  # x_v = (z_v - l_v) / w_v
+        s_ = sg[:, col]
+        rows_.append(row)
+        cols_.append(v)
+        vals_.append(s_ / w[v])
+        const -= s_ * lw[v] / w[v]
+    for col, (p, q) in ((3, (a, b)), (4, (a, c)), (5, (b, c))):
+        s_ = sg[:, col] / (w[p] * w[q])
+        rows_ += [row, row, row]
+        cols_ += [pos[p, q], q, p]
+        vals_ += [s_, -s_ * lw[p], -s_ * lw[q]]
+        const += s_ * lw[p] * lw[q]
+    R = sp.csr_matrix((np.concatenate(vals_), (np.concatenate(rows_), np.concatenate(cols_))),
+                      shape=(k, ncol))
+    R.sum_duplicates()
+    rhs = _TRI_RHS[kind] - const
+    scale = np.maximum(abs(R).max(axis=1).toarray().ravel(), np.abs(rhs))
+    scale = np.where(scale > 0.0, scale, 1.0)
+    D = sp.diags(1.0 / scale)
+    return (D @ R).tocsr(), rhs / scale
 
 
 def _lp_sparse(

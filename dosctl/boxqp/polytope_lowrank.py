@@ -70,11 +70,25 @@ FAIL_AFTER = 64
 QP_ITERATIONS = 2000
 
 
-def _applies(lam: FloatArray) -> bool:
-    """The rule of :meth:`LowRank.applies` on the eigenvalues ``lam`` of ``Q``."""
+def _few(lam: FloatArray) -> bool:
+    """The rule of :meth:`LowRank.few` on the eigenvalues ``lam`` of ``Q``.
+
+    1 to :data:`MAX_RANK` convex directions, at most half the variables.
+    """
     scale = max(float(np.max(np.abs(lam))), 1e-300)
     pos = int(np.sum(lam > TAU * scale))
     return 0 < pos <= min(MAX_RANK, lam.shape[0] // 2)
+
+
+def _applies(lam: FloatArray) -> bool:
+    """The rule of :meth:`LowRank.of` on the eigenvalues ``lam`` of ``Q``.
+
+    Few convex directions (:func:`_few`), or convex directions and no concave one at all: then
+    the node problem is a linear programme, cheap at any rank.
+    """
+    scale = max(float(np.max(np.abs(lam))), 1e-300)
+    convex = bool(np.any(lam > TAU * scale)) and bool(np.all(lam > -TAU * scale))
+    return convex or _few(lam)
 
 
 class _Incumbents(Protocol):
@@ -97,6 +111,8 @@ class _Relaxed:
     mu: FloatArray
     rho: FloatArray
     sigma: FloatArray
+    #: multipliers of the rows ``V'z <= u`` then ``-V'z <= -l``
+    ydual: FloatArray
 
 
 class LowRank:
@@ -127,18 +143,29 @@ class LowRank:
         self.Gy = np.vstack([G, self.V.T, -self.V.T])
         self._h: Any = None
         self._cols = np.arange(n, dtype=np.int32)
+        # the state of the search between calls (:meth:`search` resumes)
+        self._heap: list[_Node] | None = None
+        self._duals: dict[int, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
+        self._pruned = -math.inf
+        self._seq = 0
+        self._failed = self._done = 0
         # |z'(Q - V D V' + P) z| <= ||residual||_F z'z <= ||residual||_F n on the cube
         resid = Q - (self.V * self.D) @ self.V.T - (self.W * lam[~keep]) @ self.W.T
         self.split_error = float(np.linalg.norm(resid)) * self.n + 8.0 * _EPS * scale * self.n
 
     @staticmethod
-    def applies(Q: FloatArray) -> bool:
-        """Whether ``Q`` has 1 to :data:`MAX_RANK` positive eigenvalues, at most half of n."""
-        return _applies(np.linalg.eigvalsh(Q))
+    def few(Q: FloatArray) -> bool:
+        """Whether ``Q`` has 1 to :data:`MAX_RANK` positive eigenvalues, at most half of n.
+
+        Such a problem is solved in increments (:func:`dosctl.boxqp.maximize_polytope_qp`),
+        where this search is fastest; a convex ``Q`` of higher rank (the search applies too)
+        keeps the basis the lifted LP prefers.
+        """
+        return _few(np.linalg.eigvalsh(Q))
 
     @classmethod
     def of(cls, Q: FloatArray, q: FloatArray, G: FloatArray, g: FloatArray) -> LowRank | None:
-        """The split of a problem to which the search :meth:`applies`, else None (one eigh)."""
+        """The split of a problem to which the search applies (:func:`_applies`), else None."""
         lam, vec = np.linalg.eigh(Q)
         return cls(Q, q, G, g, (lam, vec)) if _applies(lam) else None
 
@@ -152,9 +179,12 @@ class LowRank:
         return s, float(t.sum())
 
     def bound(
-        self, lw: FloatArray, u: FloatArray, mu: FloatArray, rho: FloatArray, sigma: FloatArray
+        self, lw: FloatArray, u: FloatArray, mu: FloatArray, rho: FloatArray, sigma: FloatArray,
+        ydual: FloatArray,
     ) -> float:
         """The dual bound ``U`` of the module docstring for the proposed multipliers."""
+        if self.W.shape[1] == 0:
+            return self._linear_bound(lw, u, mu, ydual)
         mu, rho, sigma = np.maximum(mu, 0.0), np.maximum(rho, 0.0), np.maximum(sigma, 0.0)
         s, kappa = self._linear(lw, u)
         base = self.q + self.V @ s + self.delta - self.G.T @ mu - rho + sigma
@@ -172,6 +202,31 @@ class LowRank:
         terms = (abs(kappa) + float(np.abs(mu) @ np.abs(self.g)) + float(alpha @ np.abs(u))
                  + float(beta @ np.abs(lw)) + float(rho.sum()) + quad)
         return lin + quad + quad_err + 64.0 * _EPS * (self.n + 8) * terms + self.split_error
+
+    def _linear_bound(
+        self, lw: FloatArray, u: FloatArray, mu: FloatArray, ydual: FloatArray
+    ) -> float:
+        """The bound of a node without concave part: the box kept, no regularisation.
+
+        ``f <= kappa + w'z`` on the node; with ``mu, alpha, beta >= 0`` for the rows, ``V'z <=
+        u`` and ``-V'z <= -l``, ``f <= kappa + mu'g + alpha'u - beta'l + sum_j max(r_j, 0)``
+        with ``r = w - G'mu - V (alpha - beta)``, the maximum of ``r'z`` over the cube.
+        """
+        mu, yd = np.maximum(mu, 0.0), np.maximum(ydual, 0.0)
+        r_ = self.V.shape[1]
+        alpha, beta = yd[:r_], yd[r_:]
+        s, kappa = self._linear(lw, u)
+        r = self.q + self.V @ s - self.G.T @ mu - self.V @ (alpha - beta)
+        box = float(np.maximum(r, 0.0).sum())
+        lin = kappa + float(mu @ self.g) + float(alpha @ u) - float(beta @ lw)
+        # rounding: r_j is off by at most 4 (n + r + 4) eps times the sum of its terms' sizes
+        r_err = 4.0 * (self.n + r_ + 4) * _EPS * (
+            np.abs(self.q) + np.abs(self.V) @ np.abs(s) + np.abs(self.G.T) @ mu
+            + np.abs(self.V) @ (alpha + beta))
+        terms = (abs(kappa) + float(mu @ np.abs(self.g)) + float(alpha @ np.abs(u))
+                 + float(beta @ np.abs(lw)) + box)
+        return (lin + box + float(r_err.sum()) + 64.0 * _EPS * (self.n + 8) * terms
+                + self.split_error)
 
     def _model(self) -> Any:
         """A HiGHS model of the node QP (costs and the rows on ``y`` change per node)."""
@@ -197,6 +252,11 @@ class LowRank:
         lp.a_matrix_.start_ = R.indptr.astype(np.int32)
         lp.a_matrix_.index_ = R.indices.astype(np.int32)
         lp.a_matrix_.value_ = R.data.astype(float)
+        if self.W.shape[1] == 0:
+            # no concave direction: the node problem is a linear programme (HiGHS's QP
+            # solver on the tiny d I alone is degenerate and fails on many nodes)
+            h.passModel(lp)
+            return h
         hess = highspy.HighsHessian()
         Hl = sp.csc_matrix(np.tril(self.P2))
         hess.dim_ = n
@@ -218,8 +278,9 @@ class LowRank:
         h = self._h
         s, _ = self._linear(lw, u)
         n, k = self.n, self.G.shape[0]
-        # the relaxed objective -z'(P + d I)z + (w + d 1)'z, minimised
-        w = self.q + self.V @ s + self.delta
+        # the relaxed objective -z'(P + d I)z + (w + d 1)'z, minimised (w'z without a
+        # concave part)
+        w = self.q + self.V @ s + (self.delta if self.W.shape[1] else 0.0)
         h.changeColsCost(n, self._cols, -w / self.scale)
         r = self.V.shape[1]
         idx = np.arange(k, k + 2 * r, dtype=np.int32)
@@ -234,7 +295,8 @@ class LowRank:
         if not (np.all(np.isfinite(z)) and np.all(np.isfinite(rd)) and np.all(np.isfinite(cd))):
             return None
         rd, cd = rd * self.scale, cd * self.scale
-        return _Relaxed(z, np.abs(rd[:k]), np.maximum(-cd, 0.0), np.maximum(cd, 0.0))
+        return _Relaxed(z, np.abs(rd[:k]), np.maximum(-cd, 0.0), np.maximum(cd, 0.0),
+                        np.abs(rd[k:]))
 
     def empty(self, lw: FloatArray, u: FloatArray, h: Any) -> bool:
         """True only if the phase-one LP's duals prove the node's polytope empty."""
@@ -261,30 +323,35 @@ class LowRank:
 
     # ------------------------------------------------------------------ the search
     def search(
-        self, inc: _Incumbents, max_nodes: int, deadline: float | None
+        self, inc: _Incumbents, max_nodes: int, deadline: float | None,
+        until: float | None = None,
     ) -> tuple[float, bool] | None:
-        """Best-first search; (upper bound in the normalised objective, finished).
+        """Best-first search, resumed where it stopped; (upper bound, finished).
 
-        None if the node QPs fail too often (more than :data:`FAIL_SHARE` of the nodes, after
-        :data:`FAIL_AFTER`): on such a problem (equality rows, thin nodes the emptiness
-        certificate cannot prune) the caller's lifted-LP search is used instead.
+        The bound is in the normalised objective.  It stops after ``max_nodes`` nodes in all
+        (``inc.nodes``), at ``deadline`` or at ``until`` (``time.perf_counter``) and goes on
+        from there when called again.  None if the node QPs fail too often (more than
+        :data:`FAIL_SHARE` of the nodes, after :data:`FAIL_AFTER`): on such a problem
+        (equality rows, thin nodes the emptiness certificate cannot prune) the caller's
+        lifted-LP search is used instead.
         """
-        l0, u0 = self.y_range(inc.h)
-        heap: list[_Node] = []
-        seq = 0
-        heapq.heappush(heap, _Node(-math.inf, seq, l0, u0, math.inf))
+        if self._heap is None:
+            l0, u0 = self.y_range(inc.h)
+            self._heap = [_Node(-math.inf, 0, l0, u0, math.inf)]
+        heap = self._heap
         # the multipliers of a node's parent bound it too (any multipliers >= 0 are valid)
-        duals: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
-        pruned = -math.inf
+        duals = self._duals
         finished = True
-        failed = done = 0
         while heap:
             node = heap[0]
             if inc.best_z is not None and node.bound <= inc.best_val + inc._atol():
-                pruned = max(pruned, node.bound)
+                self._pruned = max(self._pruned, node.bound)
                 heap.clear()
                 break
-            if inc.nodes >= max_nodes or (deadline is not None and time.perf_counter() > deadline):
+            now = time.perf_counter()
+            if inc.nodes >= max_nodes or (deadline is not None and now > deadline) or (
+                until is not None and now > until
+            ):
                 finished = False
                 break
             heapq.heappop(heap)
@@ -292,22 +359,23 @@ class LowRank:
             lw, u = node.lw, node.up
             parent = duals.pop(node.seq, None)
             rx = self.relax(lw, u)
-            done += 1
+            self._done += 1
             if rx is None:
-                failed += 1
-                if done >= FAIL_AFTER and failed > FAIL_SHARE * done:
+                self._failed += 1
+                if self._done >= FAIL_AFTER and self._failed > FAIL_SHARE * self._done:
                     return None
                 if self.empty(lw, u, inc.h):
                     continue
                 # any multipliers bound it: its parent's, or none at all (the root)
-                zero = (np.zeros(self.G.shape[0]), np.zeros(self.n), np.zeros(self.n))
+                zero = (np.zeros(self.G.shape[0]), np.zeros(self.n), np.zeros(self.n),
+                        np.zeros(2 * self.V.shape[1]))
                 bound = min(node.bound, self.bound(lw, u, *(zero if parent is None else parent)))
                 err = (u - lw) ** 2 * np.maximum(self.D, 0.0)
                 y = 0.5 * (lw + u)
                 mult = parent
             else:
                 z = rx.z
-                mult = (rx.mu, rx.rho, rx.sigma)
+                mult = (rx.mu, rx.rho, rx.sigma, rx.ydual)
                 bound = min(node.bound, self.bound(lw, u, *mult))
                 zc = np.clip(z, 0.0, 1.0)
                 # only a point of the polytope is offered (the ascent starts from it)
@@ -318,17 +386,17 @@ class LowRank:
                 y = np.clip(self.V.T @ z, lw, u)
                 err = np.maximum(self.D, 0.0) * (y - lw) * (u - y)
             if inc.best_z is not None and bound <= inc.best_val + inc._atol():
-                pruned = max(pruned, bound)
+                self._pruned = max(self._pruned, bound)
                 continue
             i = int(np.argmax(err))
             width = u[i] - lw[i]
             if err[i] <= 0.0 or width <= 1e-12 * (1.0 + abs(u[i])):
-                pruned = max(pruned, bound)
+                self._pruned = max(self._pruned, bound)
                 continue
             at = float(np.clip(y[i], lw[i] + SPLIT * width, u[i] - SPLIT * width))
             for c_lw, c_up in _halves(lw, u, i, at):
-                seq += 1
-                heapq.heappush(heap, _Node(-bound, seq, c_lw, c_up, bound))
+                self._seq += 1
+                heapq.heappush(heap, _Node(-bound, self._seq, c_lw, c_up, bound))
                 if mult is not None:
-                    duals[seq] = mult
-        return _open_bound(inc.best_val, pruned, heap), finished
+                    duals[self._seq] = mult
+        return _open_bound(inc.best_val, self._pruned, heap), finished
