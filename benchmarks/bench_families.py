@@ -36,8 +36,9 @@ from .families import FAMILIES, Instance
 __all__ = ["FAMILY_COUNTS", "bench_families", "summarise_families"]
 
 #: Instances per family in the benchmark group (fewer than issue 22's table: one run of the
-#: group has to fit in minutes on two shared cores; the seeds are new at every run).
-FAMILY_COUNTS = {"random_attack": 16, "polytope": 12, "paper_horizon_mean": 2, "dense": 4,
+#: group has to fit in minutes on two shared cores; the seeds are new at every run).  The
+#: polytope family, the widest spread, has twice the others' share.
+FAMILY_COUNTS = {"random_attack": 16, "polytope": 24, "paper_horizon_mean": 2, "dense": 4,
                  "small": 6}
 #: Peers timed in the first round only: references, slow on some families (Xpress took 7.5 s
 #: on a 126-variable attack QP Gurobi certified in 0.02 s; SCIP is slow on the polytopes).

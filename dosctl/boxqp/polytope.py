@@ -29,6 +29,11 @@ arithmetic with a rounding allowance.  Tangent cuts of the semidefinite conditio
 :math:`W - z z^\top \succeq 0` at the LP point (:math:`v^\top W v \ge 2 (v^\top \hat z)
 (v^\top z) - (v^\top \hat z)^2` for its negative eigenvectors ``v``, valid for ``W = z z'``)
 are added with the product rows; they close the gap at interior optima (concave directions).
+So are the triangle facets of the boolean quadric polytope, valid for ``(z, z z')`` on a box
+(Burer and Letchford, 2009), written on the node's box.  HiGHS's duals are only as exact as
+its dual tolerance, and a reduced cost off by ``1e-7`` on each of a thousand lifted columns
+loosens the validated bound by up to ``1e-4``: where the LP's optimum would prune the node but
+the validated bound does not, the LP is re-solved from its basis with tighter duals.
 On the attack problems the root usually closes the gap.  If that LP fails, the node falls
 back to the separable bound below.
 
@@ -63,17 +68,26 @@ box.  The returned point is the best checked one.
 so one long LP cannot overrun it) returns the largest open bound, valid, with ``certified``
 False unless the gap happens to be closed.
 
-**Low-rank search.**  When ``Q`` has few positive eigenvalues (at most half the variables:
-the attack QPs' convex part has about the plant's state dimension), the lifted LP's root is
-solved only if its LP is small (:data:`LIFTED_CELLS`), and the search then branches on the
+**Low-rank search, and the race.**  When ``Q`` has few positive eigenvalues (at most half the
+variables: the attack QPs' convex part has about the plant's state dimension), or no negative
+one (the TCP-like attack QPs: the node problems are then LPs), a second search branches on the
 convex directions alone (:mod:`~dosctl.boxqp.polytope_lowrank`: secants, concave node QPs,
-a dual bound by our arithmetic).  Its bound holds for the whole polytope; if its node QPs keep
-failing it hands back to the lifted-LP search.  Such problems are solved in increments (the
-presolve below, whatever the number of rows): a reading's rows on the attack's box.
+a dual bound by our arithmetic).  The lifted LP's root is solved first if its LP is small
+(:data:`LIFTED_CELLS`); if it does not close the gap, the two searches race
+(:func:`_race`): each is resumed in turn while it has used less time than the other, they
+share the incumbent, and the bound is the smaller of the two, each valid for the whole
+polytope.  Neither wins everywhere, so the race costs at most about twice the faster one
+(plus one node of the slower, which cannot be cut short).  A low-rank search whose node QPs
+keep failing leaves the race.  Problems with few convex directions are solved in increments
+(the presolve below, whatever the number of rows): a reading's rows on the attack's box.
 
-**Presolve.**  Rows that are differences chaining the variables (the cumulative form of a
-reading) are turned back into a box when that leaves at most a quarter of the rows
-(:mod:`~dosctl.boxqp.polytope_presolve`); the point is mapped back and re-evaluated.
+**Presolve, and the other basis.**  Rows that are differences chaining the variables (the
+cumulative form of a reading) are turned back into a box when that leaves at most a quarter of
+the rows (:mod:`~dosctl.boxqp.polytope_presolve`); the point is mapped back and re-evaluated.
+When the rows chain the variables but the problem stays in its own basis and the root does
+not close the gap, the increment basis's root is solved too and the search goes on in the
+basis whose root left the smaller gap (which basis has the tighter lifted LP depends on the
+instance, not on the row counts alone).
 Without rows the problem is a box QP and is handed to :func:`~dosctl.boxqp.maximize_box_qp`.
 
 Over 500 lines for one reason: the normalisation, the incumbent heuristics and the search
@@ -606,6 +620,15 @@ def maximize_polytope_qp(
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
                                  time_limit=time_limit, t0=t0)
+    # the other basis, when the rows chain the variables: its root first where it has fewer
+    # rows (a smaller lifted LP; it often closes the gap at once), else after this basis's
+    alt = increment_form(Hs, cv, lov, hiv, A, b, row_fraction=1.0)
+    trial = None
+    if alt is not None and alt.A.shape[0] < A.shape[0]:
+        trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
+                                  time_limit=time_limit, t0=t0)
+        if trial.certified:
+            return trial
     low_rank = False
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
@@ -614,13 +637,13 @@ def maximize_polytope_qp(
         z0 = _check_feasible(pb, solver.h)
         # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
         solver.offer(z0, ascend=False)
+        if trial is not None:  # the other basis's point, mapped to this one's cube
+            solver.offer((trial.x[pb.free] - lov[pb.free]) / pb.width, ascend=False)
         low = LowRank.of(pb.Q, pb.q, pb.G, pb.g)
         # cheap bounds first: the lifted LP's root where its LP is small (it often closes the
         # gap at once), then the low-rank search, whose node QPs stay small
         rows, n_free = pb.G.shape
         first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
-        # the other basis, when the rows chain the variables (its root is tried below)
-        alt = increment_form(Hs, cv, lov, hiv, A, b, row_fraction=1.0)
         t_root = time.perf_counter()
         upper_norm, finished = solver.run(
             max_nodes if low is None and alt is None else min(max_nodes, first))
@@ -628,9 +651,10 @@ def maximize_polytope_qp(
             # the root did not close it: the increment basis's root, and the search goes on
             # in the basis whose root left the smaller gap (a TCP-like running-mean instance,
             # 19 variables: 575 nodes here, 1 in increments; others the reverse)
-            left = None if deadline is None else max(1e-3, deadline - time.perf_counter())
-            trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
-                                      time_limit=left, t0=t0)
+            if trial is None:
+                left = None if deadline is None else max(1e-3, deadline - time.perf_counter())
+                trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
+                                          time_limit=left, t0=t0)
             spent = solver.nodes + trial.nodes
             switch = trial.certified or trial.gap < upper_norm - solver.best_val
             if switch and not trial.certified and spent < max_nodes:
@@ -646,7 +670,7 @@ def maximize_polytope_qp(
                 # directions (each bound holds for the whole polytope)
                 upper_norm, low_rank = _race(solver, low, max_nodes, deadline,
                                              time.perf_counter() - t_root, upper_norm)
-            elif not finished:
+            else:
                 upper_norm, _ = solver.run(max_nodes)
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
@@ -661,7 +685,7 @@ def maximize_polytope_qp(
         upper_bound=upper,
         gap=gap,
         certified=bool(gap <= tol_f * max(1.0, abs(val))),
-        nodes=solver.nodes,
+        nodes=solver.nodes + (0 if trial is None else trial.nodes),
         solve_time=time.perf_counter() - t0,
         method="polytope-low-rank-branch-and-bound" if low_rank else "polytope-branch-and-bound",
         tol=tol_f,
