@@ -41,10 +41,10 @@ def test_low_rank_search_equals_enumeration(
     seed: int, convex: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     rng = np.random.default_rng(seed)
-    # the low-rank search from the start (no lifted-LP root, which leaves it the race: a tie
-    # goes to it), so that it is what certifies
+    # the low-rank search from the start (no lifted-LP root; it goes first in the race, with
+    # a budget that outlasts it), so that it is what certifies
     monkeypatch.setattr(P, "LIFTED_FIRST", 0)
-    monkeypatch.setattr(P, "RACE_SLICE", 60.0)
+    monkeypatch.setattr(P, "RACE_RATIO", 1e9)
     for _ in range(3):
         n, rank, k = int(rng.integers(4, 7)), int(rng.integers(1, 3)), int(rng.integers(2, 5))
         H, c, lo, hi, A, b = _instance(rng, n, rank, k, convex)

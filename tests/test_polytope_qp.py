@@ -198,15 +198,14 @@ def test_triangle_rows_hold_at_every_product_point() -> None:
 def test_race_of_the_two_searches_matches_enumeration(
     kind: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """With a weak root (no cut rounds) the lifted and low-rank searches alternate in slices
-    of microseconds; the result is still the exact optimum, certified."""
+    """With a weak root (no cut rounds) the lifted and low-rank searches alternate from one
+    node each; the result is still the exact optimum, certified."""
     from dosctl.boxqp import polytope as P
     from dosctl.boxqp import polytope_bounds as PB
     from dosctl.boxqp.polytope_lowrank import LowRank
 
     monkeypatch.setattr(PB, "RLT_ROUNDS", 0)
-    monkeypatch.setattr(P, "RACE_SLICE", 1e-6)
-    monkeypatch.setattr(P, "RACE_SHARE", 0.0)
+    monkeypatch.setattr(P, "RACE_RATIO", 0.0)
     calls = {"low": 0, "lifted": 0}
     search, run = LowRank.search, P._PolySolver.run
 
@@ -277,3 +276,75 @@ def test_basis_switch_matches_the_other_basis(monkeypatch: pytest.MonkeyPatch) -
         assert res.upper_bound >= ref.value - 1e-9
         assert _feasible(A, b, np.zeros(N), np.ones(N), res.x)
     assert tried["n"] >= 1
+
+
+def test_race_takes_the_same_path_every_time() -> None:
+    """The race is by nodes, not by the clock: the same problem gives the same point, bound
+    and node count, bit for bit (seeded closed loops with a polytope reading depend on it)."""
+    from dosctl.boxqp import polytope_bounds as PB
+
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        n = 14
+        V = rng.normal(size=(n, 2))
+        M = rng.normal(size=(n, n))
+        H = V @ V.T * 3.0 - 0.3 * M @ M.T / n
+        c = rng.normal(size=n)
+        A = rng.normal(size=(4, n))
+        b = A @ rng.uniform(size=n) + rng.uniform(0.0, 0.3, size=4)
+        runs = []
+        for _ in range(3):
+            rounds = PB.RLT_ROUNDS
+            PB.RLT_ROUNDS = 0  # a weak root, so that the race decides
+            try:
+                runs.append(maximize_polytope_qp(H, c, np.zeros(n), np.ones(n), A, b))
+            finally:
+                PB.RLT_ROUNDS = rounds
+        first = runs[0]
+        assert first.certified and first.nodes > 1
+        for r in runs[1:]:
+            assert np.array_equal(r.x, first.x)
+            assert (r.value, r.upper_bound, r.nodes) == (first.value, first.upper_bound,
+                                                         first.nodes)
+
+
+def test_highs_time_limit_counts_its_accumulated_run_time(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """HiGHS compares ``time_limit`` with the run time its instance accumulated over all its
+    solves; each node's LP is given that plus the time left (else, late in a long run, every
+    lifted LP stopped at once and the nodes fell back to the weak bound)."""
+    import highspy
+    import scipy.sparse as sp
+
+    from dosctl.boxqp import polytope as P
+    from dosctl.boxqp.polytope_bounds import _lp_sparse, _new_highs
+
+    # the semantics the solver relies on
+    rng = np.random.default_rng(0)
+    A = sp.csc_matrix(rng.uniform(size=(200, 300)))
+    h = _new_highs()
+    for _ in range(3):
+        _lp_sparse(rng.normal(size=300), np.zeros(300), np.ones(300), A, np.full(200, 5.0), h)
+    h.setOptionValue("time_limit", 0.5 * float(h.getRunTime()))
+    _lp_sparse(rng.normal(size=300), np.zeros(300), np.ones(300), A, np.full(200, 5.0), h)
+    assert h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit
+    # and what each node's LP is given: at least the time left of the call's 300 s beyond the
+    # run time the instance has accumulated (the shortfall is below zero)
+    import time
+
+    short: list[float] = []
+    rlt = P._rlt_lp
+
+    def spy(Q: Any, q: Any, G: Any, g: Any, lw: Any, up: Any, hh: Any, stop: float) -> Any:
+        limit = hh.getOptionValue("time_limit")  # (status, value) in some highspy versions
+        limit = limit[1] if isinstance(limit, tuple) else limit
+        left = 300.0 - (time.perf_counter() - t0)
+        short.append(left - (float(limit) - float(hh.getRunTime())))
+        return rlt(Q, q, G, g, lw, up, hh, stop)
+
+    monkeypatch.setattr(P, "_rlt_lp", spy)
+    H, c, lo, hi, A2, b2 = _instance(np.random.default_rng(3), 8, 4, "indefinite")
+    t0 = time.perf_counter()
+    maximize_polytope_qp(H, c, lo, hi, A2, b2, time_limit=300.0)
+    assert short and max(short) <= 0.0

@@ -74,11 +74,11 @@ one (the TCP-like attack QPs: the node problems are then LPs), a second search b
 convex directions alone (:mod:`~dosctl.boxqp.polytope_lowrank`: secants, concave node QPs,
 a dual bound by our arithmetic).  The lifted LP's root is solved first if its LP is small
 (:data:`LIFTED_CELLS`); if it does not close the gap, the two searches race
-(:func:`_race`): each is resumed in turn while it has used less time than the other, they
-share the incumbent, and the bound is the smaller of the two, each valid for the whole
-polytope.  Neither wins everywhere, so the race costs at most about twice the faster one
-(plus one node of the slower, which cannot be cut short).  A low-rank search whose node QPs
-keep failing leaves the race.  Problems with few convex directions are solved in increments
+(:func:`_race`): each is resumed in turn with a node budget that doubles every round (in the
+ratio of their measured node times, so the race is about even in time yet takes the same path
+on every machine), they share the incumbent, and the bound is the smaller of the two, each
+valid for the whole polytope.  Neither wins everywhere.  A low-rank search whose node QPs keep
+failing leaves the race.  Problems with few convex directions are solved in increments
 (the presolve below, whatever the number of rows): a reading's rows on the attack's box.
 
 **Presolve, and the other basis.**  Rows that are differences chaining the variables (the
@@ -138,11 +138,12 @@ LIFTED_FIRST = 1
 #: on the benchmark's polytope family: a 78-variable root LP took over 20 s where the low-rank
 #: search certified in 0.8 s; up to about 56 variables with few rows the root is cheap).
 LIFTED_CELLS = 8000
-#: The race of the two searches (:func:`_race`): the one behind runs until it has used this
-#: share more time than the other, and at least RACE_SLICE seconds.
-RACE_SHARE = 0.25
-RACE_SLICE = 0.005
-#: Frank-Wolfe steps of one local ascent.
+#: The race of the two searches (:func:`_race`), by nodes so that the same problem takes the
+#: same path on any machine: round ``j`` gives the lifted search ``2^j`` nodes and the
+#: low-rank search ``ceil(RACE_RATIO (n / 20)^3) 2^j``, the measured ratio of their node
+#: times on the benchmark's polytope family (within about 5x from 20 to 75 variables).
+RACE_RATIO = 10.0
+#: Frank-Wolfe steps of one local ascent.#: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
 
@@ -382,8 +383,11 @@ class _PolySolver:
             return -math.inf, None, None, lw, up
         if self.deadline is not None:
             # one lifted LP can take longer than the whole limit (84 variables: minutes): HiGHS
-            # stops at the deadline, and a stopped LP only leaves the node its fallback bound
-            self.h.setOptionValue("time_limit", max(1e-3, self.deadline - time.perf_counter()))
+            # stops at the deadline, and a stopped LP only leaves the node its fallback bound.
+            # HiGHS compares its time_limit with the run time its instance has accumulated
+            # over all its solves, not with this solve's: the limit is that plus the time left
+            left = max(1e-3, self.deadline - time.perf_counter())
+            self.h.setOptionValue("time_limit", float(self.h.getRunTime()) + left)
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
@@ -419,11 +423,11 @@ class _PolySolver:
         assert self.heap is not None
         heapq.heappush(self.heap, _Node(-bound, self.seq, lw, up, bound))
 
-    def run(self, node_limit: int | None = None, until: float | None = None) -> tuple[float, bool]:
+    def run(self, node_limit: int | None = None) -> tuple[float, bool]:
         """Best-first search, resumed where it stopped; (upper bound, finished).
 
-        It stops after ``node_limit`` nodes in all (both searches count) or at the clock
-        time ``until`` (``time.perf_counter``), and goes on from there when called again.
+        It stops after ``node_limit`` nodes in all (both searches count) or at the deadline,
+        and goes on from there when called again.
         """
         limit = self.max_nodes if node_limit is None else node_limit
         if self.heap is None:
@@ -441,9 +445,8 @@ class _PolySolver:
                 self.pruned_max = max(self.pruned_max, node.bound)
                 self.heap.clear()
                 break
-            now = time.perf_counter()
-            if self.nodes >= limit or (self.deadline is not None and now > self.deadline) or (
-                until is not None and now > until
+            if self.nodes >= limit or (
+                self.deadline is not None and time.perf_counter() > self.deadline
             ):
                 finished = False
                 break
@@ -469,47 +472,48 @@ class _PolySolver:
         return _open_bound(self.best_val, self.pruned_max, self.heap), finished
 
 
-def _race(
-    solver: _PolySolver, low: LowRank, max_nodes: int, deadline: float | None,
-    lifted_time: float, lifted_bound: float,
-) -> tuple[float, bool]:
+def _race(solver: _PolySolver, low: LowRank, max_nodes: int, deadline: float | None,
+          lifted_bound: float) -> tuple[float, bool]:
     """Run the lifted-LP and the low-rank searches in turn; (upper bound, low-rank's).
 
     Neither search wins on every problem (a 21-variable horizon-mean instance: the lifted LP
     certifies in 9 nodes where the low-rank search does not in 10,000; a 78-variable one: the
-    reverse), so each is resumed in turn for the one that has used less time until it has
-    used :data:`RACE_SHARE` more than the other (at least :data:`RACE_SLICE` s).  They share
-    the incumbent, and the bound is the smaller of the two, each valid for the whole
-    polytope: the time is at most about twice the faster search's.  A low-rank search whose
-    node QPs keep failing leaves the race.
+    reverse), so each is resumed in turn with a node budget that doubles every round, the
+    low-rank search's :data:`RACE_RATIO` ``(n / 20)^3`` times the lifted one's (their measured
+    node times), low-rank first.  By nodes, not by the clock, so that the same problem takes
+    the same path on every machine.  They share the incumbent, and the bound is the smaller of
+    the two, each valid for the whole polytope.  A low-rank search whose node QPs keep failing
+    leaves the race, and the lifted search then runs to the end.
     """
-    spent = {"lifted": lifted_time, "low": 0.0}
+    ratio = max(1, math.ceil(RACE_RATIO * (solver.n / 20.0) ** 3))
     bounds = {"lifted": lifted_bound, "low": math.inf}
-    active = ["low", "lifted"]  # a tie goes to the low-rank search (the root was lifted)
+    active = ["low", "lifted"]
+    rnd = 0
     while True:
-        name = min(active, key=lambda k: spent[k])
-        other = max(spent[k] for k in active if k != name) if len(active) > 1 else spent[name]
-        t = time.perf_counter()
-        until = t + max(RACE_SLICE, other - spent[name] + RACE_SHARE * other)
-        if name == "low":
-            out = low.search(solver, max_nodes, deadline, until=until)
-            if out is None:  # its node QPs kept failing
-                active.remove("low")
-                bounds["low"] = math.inf
-                spent["low"] = math.inf
-                continue
-            b, fin = out
-        else:
-            b, fin = solver.run(max_nodes, until=until)
-        spent[name] += time.perf_counter() - t
-        bounds[name] = b
-        best = min(bounds, key=lambda k: bounds[k])
-        done = fin or bounds[best] <= solver.best_val + solver._atol()
-        if done or solver.nodes >= max_nodes or (
-            deadline is not None and time.perf_counter() > deadline
-        ):
-            pick = name if fin else best
-            return bounds[pick], pick == "low"
+        for name in list(active):
+            if len(active) == 1:
+                budget = max_nodes  # the one left runs to the end
+            else:
+                budget = (ratio if name == "low" else 1) * 2**rnd
+            limit = min(max_nodes, solver.nodes + budget)
+            if name == "low":
+                out = low.search(solver, limit, deadline)
+                if out is None:  # its node QPs kept failing
+                    active.remove("low")
+                    bounds["low"] = math.inf
+                    continue
+                b, fin = out
+            else:
+                b, fin = solver.run(limit)
+            bounds[name] = b
+            best = min(bounds, key=lambda k: bounds[k])
+            done = fin or bounds[best] <= solver.best_val + solver._atol()
+            if done or solver.nodes >= max_nodes or (
+                deadline is not None and time.perf_counter() > deadline
+            ):
+                pick = name if fin else best
+                return bounds[pick], pick == "low"
+        rnd += 1
 
 
 def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
@@ -644,7 +648,6 @@ def maximize_polytope_qp(
         # gap at once), then the low-rank search, whose node QPs stay small
         rows, n_free = pb.G.shape
         first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
-        t_root = time.perf_counter()
         upper_norm, finished = solver.run(
             max_nodes if low is None and alt is None else min(max_nodes, first))
         if alt is not None and not finished and 0 < solver.nodes < max_nodes:
@@ -668,8 +671,7 @@ def maximize_polytope_qp(
             if low is not None:
                 # the lifted LP did not close it: race it against the search on the convex
                 # directions (each bound holds for the whole polytope)
-                upper_norm, low_rank = _race(solver, low, max_nodes, deadline,
-                                             time.perf_counter() - t_root, upper_norm)
+                upper_norm, low_rank = _race(solver, low, max_nodes, deadline, upper_norm)
             else:
                 upper_norm, _ = solver.run(max_nodes)
     if solver.best_z is None:  # pragma: no cover - z0 is always offered

@@ -323,15 +323,14 @@ class LowRank:
 
     # ------------------------------------------------------------------ the search
     def search(
-        self, inc: _Incumbents, max_nodes: int, deadline: float | None,
-        until: float | None = None,
+        self, inc: _Incumbents, max_nodes: int, deadline: float | None
     ) -> tuple[float, bool] | None:
         """Best-first search, resumed where it stopped; (upper bound, finished).
 
         The bound is in the normalised objective.  It stops after ``max_nodes`` nodes in all
-        (``inc.nodes``), at ``deadline`` or at ``until`` (``time.perf_counter``) and goes on
-        from there when called again.  None if the node QPs fail too often (more than
-        :data:`FAIL_SHARE` of the nodes, after :data:`FAIL_AFTER`): on such a problem
+        (``inc.nodes``) or at ``deadline`` and goes on from there when called again.  None if
+        the node QPs fail too often (more than :data:`FAIL_SHARE` of the nodes, after
+        :data:`FAIL_AFTER`): on such a problem
         (equality rows, thin nodes the emptiness certificate cannot prune) the caller's
         lifted-LP search is used instead.
         """
@@ -348,10 +347,7 @@ class LowRank:
                 self._pruned = max(self._pruned, node.bound)
                 heap.clear()
                 break
-            now = time.perf_counter()
-            if inc.nodes >= max_nodes or (deadline is not None and now > deadline) or (
-                until is not None and now > until
-            ):
+            if inc.nodes >= max_nodes or (deadline is not None and time.perf_counter() > deadline):
                 finished = False
                 break
             heapq.heappop(heap)
