@@ -37,20 +37,36 @@ def _feasible(A: Any, b: Any, lo: Any, hi: Any, x: Any, tol: float = 1e-8) -> bo
     return bool(np.all(A @ x <= b + tol * (1 + np.abs(b))) and np.all(x >= lo) and np.all(x <= hi))
 
 
+def _assert_exact(H: Any, c: Any, lo: Any, hi: Any, A: Any, b: Any) -> None:
+    """The solver's result is the enumeration's optimum, certified, at a feasible point."""
+    res = maximize_polytope_qp(H, c, lo, hi, A, b)
+    ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
+    assert res.certified
+    assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-8)
+    assert res.upper_bound >= ref.value - 1e-9
+    assert _feasible(A, b, lo, hi, res.x)
+    assert res.value == pytest.approx(float(res.x @ H @ res.x + c @ res.x), abs=1e-12)
+
+
+def _low_rank_instance(rng: np.random.Generator, n: int, rows: int,
+                       convex: bool) -> tuple[Any, ...]:
+    """Two convex directions (the attack QPs' shape), concave elsewhere unless ``convex``."""
+    V = rng.normal(size=(n, 2))
+    M = rng.normal(size=(n, n))
+    H = V @ V.T * 3.0 + (0.0 if convex else -0.3 * M @ M.T / n)
+    c = rng.normal(size=n)
+    A = rng.normal(size=(rows, n))
+    b = A @ rng.uniform(size=n) + rng.uniform(0.0, 0.3, size=rows)
+    return H, c, np.zeros(n), np.ones(n), A, b
+
+
 @pytest.mark.parametrize("kind", ["convex", "concave", "indefinite"])
 def test_matches_enumeration(kind: str) -> None:
     rng = np.random.default_rng({"convex": 0, "concave": 1, "indefinite": 2}[kind])
     for _ in range(8):
         n = int(rng.integers(2, 5))
         k = int(rng.integers(1, 4))
-        H, c, lo, hi, A, b = _instance(rng, n, k, kind)
-        res = maximize_polytope_qp(H, c, lo, hi, A, b)
-        ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
-        assert res.certified
-        assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-8)
-        assert res.upper_bound >= ref.value - 1e-9
-        assert _feasible(A, b, lo, hi, res.x)
-        assert res.value == pytest.approx(float(res.x @ H @ res.x + c @ res.x), abs=1e-12)
+        _assert_exact(*_instance(rng, n, k, kind))
 
 
 def test_enumeration_against_a_grid() -> None:
@@ -221,20 +237,7 @@ def test_race_of_the_two_searches_matches_enumeration(
     monkeypatch.setattr(P._PolySolver, "run", spy_run)
     rng = np.random.default_rng({"convex": 3, "indefinite": 4}[kind])
     for _ in range(4):
-        n = int(rng.integers(5, 7))
-        V = rng.normal(size=(n, 2))
-        M = rng.normal(size=(n, n))
-        H = V @ V.T * 3.0 + (0.0 if kind == "convex" else -0.3 * M @ M.T / n)
-        c = rng.normal(size=n)
-        lo, hi = np.zeros(n), np.ones(n)
-        A = rng.normal(size=(3, n))
-        b = A @ rng.uniform(size=n) + rng.uniform(0.0, 0.3, size=3)
-        res = maximize_polytope_qp(H, c, lo, hi, A, b)
-        ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
-        assert res.certified
-        assert res.value == pytest.approx(ref.value, rel=1e-6, abs=1e-8)
-        assert res.upper_bound >= ref.value - 1e-9
-        assert _feasible(A, b, lo, hi, res.x)
+        _assert_exact(*_low_rank_instance(rng, int(rng.integers(5, 7)), 3, kind == "convex"))
     # every instance has its root, and the race resumed each search at least once
     assert calls["low"] >= 2 and calls["lifted"] >= 5
 
@@ -285,19 +288,13 @@ def test_race_takes_the_same_path_every_time() -> None:
 
     rng = np.random.default_rng(8)
     for _ in range(3):
-        n = 14
-        V = rng.normal(size=(n, 2))
-        M = rng.normal(size=(n, n))
-        H = V @ V.T * 3.0 - 0.3 * M @ M.T / n
-        c = rng.normal(size=n)
-        A = rng.normal(size=(4, n))
-        b = A @ rng.uniform(size=n) + rng.uniform(0.0, 0.3, size=4)
+        case = _low_rank_instance(rng, 14, 4, False)
         runs = []
         for _ in range(3):
             rounds = PB.RLT_ROUNDS
             PB.RLT_ROUNDS = 0  # a weak root, so that the race decides
             try:
-                runs.append(maximize_polytope_qp(H, c, np.zeros(n), np.ones(n), A, b))
+                runs.append(maximize_polytope_qp(*case))
             finally:
                 PB.RLT_ROUNDS = rounds
         first = runs[0]
