@@ -245,17 +245,21 @@ def test_race_of_the_two_searches_matches_enumeration(
 def test_basis_switch_matches_the_other_basis(monkeypatch: pytest.MonkeyPatch) -> None:
     """A running-mean polytope in cumulative variables: when the root does not close the gap
     the increment basis's root is tried and the search may go on there; either way the value
-    equals the same problem solved directly in increments and the enumeration."""
+    equals the same problem solved directly in increments and the enumeration.  Each solve in
+    the other basis is handed the caller's time limit (it deducts the time since the start
+    itself, once)."""
     from dosctl.attacks.nonstationary import _solve_cumulative
     from dosctl.boxqp import polytope as P
     from dosctl.boxqp import polytope_bounds as PB
 
     monkeypatch.setattr(PB, "RLT_ROUNDS", 0)
     tried = {"n": 0}
+    limits: list[float] = []
     inc = P._solve_increments
 
     def spy(*a: Any, **k: Any) -> Any:
         tried["n"] += 1
+        limits.append(k["time_limit"])
         return inc(*a, **k)
 
     monkeypatch.setattr(P, "_solve_increments", spy)
@@ -268,7 +272,7 @@ def test_basis_switch_matches_the_other_basis(monkeypatch: pytest.MonkeyPatch) -
         k = np.arange(1, N + 1, dtype=float)
         L = np.where(k > 2, 0.3 * k, -np.inf)[:, None]
         U = np.where(k > 2, 0.7 * k, np.inf)[:, None]
-        res = _solve_cumulative(H, c, L, U, tol=1e-6, max_nodes=100_000, time_limit=None)
+        res = _solve_cumulative(H, c, L, U, tol=1e-6, max_nodes=100_000, time_limit=300.0)
         # the same polytope in increments: 0 <= a <= 1 and the running sums in [L, U]
         S = np.tril(np.ones((N, N)))[2:]
         A = np.vstack([S, -S])
@@ -279,6 +283,7 @@ def test_basis_switch_matches_the_other_basis(monkeypatch: pytest.MonkeyPatch) -
         assert res.upper_bound >= ref.value - 1e-9
         assert _feasible(A, b, np.zeros(N), np.ones(N), res.x)
     assert tried["n"] >= 1
+    assert limits == [300.0] * len(limits)
 
 
 def test_race_takes_the_same_path_every_time() -> None:

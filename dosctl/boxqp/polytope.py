@@ -654,16 +654,16 @@ def maximize_polytope_qp(
             # the root did not close it: the increment basis's root, and the search goes on
             # in the basis whose root left the smaller gap (a TCP-like running-mean instance,
             # 19 variables: 575 nodes here, 1 in increments; others the reverse)
+            # (_solve_increments gives it the caller's time_limit less the time since t0)
             if trial is None:
-                left = None if deadline is None else max(1e-3, deadline - time.perf_counter())
                 trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
-                                          time_limit=left, t0=t0)
+                                          time_limit=time_limit, t0=t0)
             spent = solver.nodes + trial.nodes
             switch = trial.certified or trial.gap < upper_norm - solver.best_val
             if switch and not trial.certified and spent < max_nodes:
-                left = None if deadline is None else max(1e-3, deadline - time.perf_counter())
                 trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f,
-                                          max_nodes=max_nodes - spent, time_limit=left, t0=t0)
+                                          max_nodes=max_nodes - spent, time_limit=time_limit,
+                                          t0=t0)
                 spent += trial.nodes
             if switch:
                 return replace(trial, nodes=spent)
