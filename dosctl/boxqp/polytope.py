@@ -143,7 +143,7 @@ LIFTED_CELLS = 8000
 #: low-rank search ``ceil(RACE_RATIO (n / 20)^3) 2^j``, the measured ratio of their node
 #: times on the benchmark's polytope family (within about 5x from 20 to 75 variables).
 RACE_RATIO = 10.0
-#: Frank-Wolfe steps of one local ascent.#: Frank-Wolfe steps of one local ascent.
+#: Frank-Wolfe steps of one local ascent.
 FW_ITERS = 40
 
 

@@ -330,9 +330,8 @@ class LowRank:
         The bound is in the normalised objective.  It stops after ``max_nodes`` nodes in all
         (``inc.nodes``) or at ``deadline`` and goes on from there when called again.  None if
         the node QPs fail too often (more than :data:`FAIL_SHARE` of the nodes, after
-        :data:`FAIL_AFTER`): on such a problem
-        (equality rows, thin nodes the emptiness certificate cannot prune) the caller's
-        lifted-LP search is used instead.
+        :data:`FAIL_AFTER`): on such a problem (equality rows, thin nodes the emptiness
+        certificate cannot prune) the caller's lifted-LP search is used instead.
         """
         if self._heap is None:
             l0, u0 = self.y_range(inc.h)
