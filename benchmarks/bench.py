@@ -13,7 +13,7 @@ __all__ = ["GROUPS", "run_benchmarks"]
 GROUPS: dict[str, tuple[str, ...]] = {
     "solver": ("solver_paper", "solver_summary", "solver_dense"),
     "families": ("families", "families_summary"),
-    "receding": ("receding",),
+    "receding": ("receding", "history"),
     "import": ("import",),
     "monte_carlo": ("monte_carlo",),
     "sweep": ("sweep",),
@@ -44,7 +44,8 @@ def run_benchmarks(
         ``solver_paper`` (dosctl vs Gurobi, Xpress and SCIP on the paper's attack QPs, one
         row per instance), ``solver_summary`` (ratios per family), ``solver_dense`` (dense
         random n = 40), ``receding`` (the receding non-stationary attacker in closed loop
-        on the paper's plant and a four-state plant, against the IID one), ``import``
+        on the paper's plant and a four-state plant, against the IID one), ``history`` (the
+        memory table's history-keeping receding attacker on the same two plants), ``import``
         (``import dosctl`` time), ``monte_carlo``
         (vectorised vs per-realisation loop; exact moments vs Monte Carlo) and ``sweep``
         (points per second with 1 and 2 workers), ``families`` and ``families_summary``
@@ -81,11 +82,13 @@ def run_benchmarks(
         tables["families"] = fam
         tables["families_summary"] = summarise_families(fam)
     if "receding" in groups or "import" in groups:
-        from .bench_receding import bench_import, bench_receding
+        from .bench_receding import bench_history, bench_import, bench_receding
 
         if "receding" in groups:
             tables["receding"] = bench_receding(realizations=20 if quick else 1000,
                                                 steps=10 if quick else 50)
+            tables["history"] = bench_history(realizations=2 if quick else 10,
+                                              steps=10 if quick else 50)
         if "import" in groups:
             tables["import"] = bench_import(repeats=3 if quick else 5)
     if "monte_carlo" in groups:

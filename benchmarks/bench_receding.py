@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["FOUR_STATE", "bench_import", "bench_receding"]
+__all__ = ["FOUR_STATE", "bench_history", "bench_import", "bench_receding"]
 
 #: The four-state, two-input plant of the benchmark (and of the tests).
 FOUR_STATE = (Path(__file__).resolve().parents[1] / "tests" / "fixtures"
@@ -101,6 +101,65 @@ def bench_receding(realizations: int = 1000, steps: int = 50, *, seed: int = 0) 
             tot[col] = g[col].sum()
         tot["cpu_per_decision_ms"] = 1e3 * tot["cpu_s"] / tot["decisions"]
         tot["mean_cost"] = np.nan
+        totals.append(tot)
+    out = pd.concat([df, pd.DataFrame(totals)], ignore_index=True)
+    paper_cpu = float(out.loc[(out["plant"] == "paper") & (out["channel"] == "total"),
+                              "cpu_s"].iloc[0])
+    out["ratio_vs_paper"] = np.where(out["channel"] == "total", out["cpu_s"] / paper_cpu,
+                                     np.nan)
+    return out
+
+
+def bench_history(realizations: int = 10, steps: int = 50, *, seed: int = 0) -> pd.DataFrame:
+    """The history-keeping receding attacker of the memory table, paper plant and four-state.
+
+    The ``running-mean`` and ``horizon-mean`` readings of ``dosctl reproduce``'s memory table
+    in closed loop (:func:`dosctl.paper.memory_table.history_closed_loop`: a certified polytope
+    QP per realisation and step, tolerance ``READINGS_TOL``), each channel and protocol, on the
+    paper's plant and on the four-state plant of :func:`bench_receding`, in one run and in
+    this process (no pool).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per plant, channel, protocol and reading, then one ``total`` row per plant:
+        ``plant, n, m, channel, protocol, reading, realizations, steps, decisions`` (windows
+        solved), ``relaxed``, ``uncertified``, ``cpu_s``, ``wall_s``, ``cpu_per_decision_ms``
+        and, on the total rows, ``ratio_vs_paper`` (CPU time over the paper plant's).
+    """
+    from dosctl.infra.config import load_system
+    from dosctl.monitors import RunningMeanMonitor
+    from dosctl.paper.memory_table import history_closed_loop
+    from dosctl.paper.settings import DETECTION_BURN_IN, HISTORY_READINGS, PROTOCOLS
+
+    rows: list[dict[str, Any]] = []
+    for plant, path in (("paper", None), ("four-state", FOUR_STATE)):
+        cfg = load_system(path)
+        for channel, design in cfg.designs.items():
+            monitor = RunningMeanMonitor(cfg.region(channel), burn_in=DETECTION_BURN_IN)
+            for protocol in PROTOCOLS:
+                for reading in HISTORY_READINGS:
+                    c0, w0 = time.process_time(), time.perf_counter()
+                    _, counts = history_closed_loop(design, protocol, monitor, reading, steps,
+                                                    realizations, seed)
+                    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                    rows.append({
+                        "plant": plant, "n": design.plant.n, "m": design.plant.m,
+                        "channel": channel, "protocol": protocol.value, "reading": reading,
+                        "realizations": realizations, "steps": steps,
+                        "decisions": counts["decisions"], "relaxed": counts["relaxed_decisions"],
+                        "uncertified": counts["uncertified_decisions"], "cpu_s": cpu,
+                        "wall_s": wall, "cpu_per_decision_ms": 1e3 * cpu / counts["decisions"],
+                    })
+    df = pd.DataFrame(rows)
+    totals = []
+    for label, g in df.groupby("plant", sort=False):
+        tot: dict[str, Any] = {"plant": str(label), "n": int(g["n"].iloc[0]),
+                               "m": int(g["m"].iloc[0]), "channel": "total", "protocol": "all",
+                               "reading": "all", "realizations": realizations, "steps": steps}
+        for col in ("decisions", "relaxed", "uncertified", "cpu_s", "wall_s"):
+            tot[col] = g[col].sum()
+        tot["cpu_per_decision_ms"] = 1e3 * tot["cpu_s"] / tot["decisions"]
         totals.append(tot)
     out = pd.concat([df, pd.DataFrame(totals)], ignore_index=True)
     paper_cpu = float(out.loc[(out["plant"] == "paper") & (out["channel"] == "total"),

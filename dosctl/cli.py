@@ -184,14 +184,19 @@ def _out_file(text: str) -> Path:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .paper.reproduce import reproduce
+    from .paper.reproduce import READINGS_REALIZATIONS, reproduce
+
+    readings = (READINGS_REALIZATIONS if args.readings_realizations is None
+                else args.readings_realizations)
 
     # reproduce checks the config file, every setting and --out before any computation; a
-    # --dask cluster is reached first (a wrong address fails in seconds)
-    with _executor("reproduce", args, None) as executor:
+    # --dask cluster is reached first (a wrong address fails in seconds).  Without --workers
+    # or --dask a local pool of one process per core (each configuration has its own seed:
+    # the tables are those of a run in this process)
+    with _executor("reproduce", args, _cores()) as executor:
         reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=_say,
                   steps=args.steps, seed=args.seed,
-                  readings_realizations=args.readings_realizations,
+                  readings_realizations=readings,
                   executor=executor if executor not in (None, "serial") else None)
     return 0
 
@@ -339,13 +344,14 @@ def _capped_workers(command: str, workers: int | None) -> int | None:
     return workers
 
 
-def _add_executor_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--workers`` and ``--dask``: where the points run (read by :func:`_executor`)."""
+def _add_executor_arguments(parser: argparse.ArgumentParser, tasks: str = "the points") -> None:
+    """``--workers`` and ``--dask``: where ``tasks`` run (read by :func:`_executor`)."""
     parser.add_argument("--workers", type=_integer("--workers", 1), default=None,
-                        help="number of worker processes, an integer >= 1; 1 runs in this "
-                        "process (default: one per available core)")
+                        help=f"number of worker processes running {tasks}, an integer >= 1; "
+                        "1 runs in this process (default: one per available core); the results "
+                        "are the same")
     parser.add_argument("--dask", default=None, metavar="ADDRESS",
-                        help="run the points on the dask cluster whose scheduler is at ADDRESS "
+                        help=f"run {tasks} on the dask cluster whose scheduler is at ADDRESS "
                         "(e.g. tcp://10.0.0.5:8786; needs the 'distributed' extra) instead of "
                         "a local pool; the results are the same")
 
@@ -358,7 +364,7 @@ def _executor(command: str, args: argparse.Namespace, points: int | None) -> Ite
     ``--workers 1``: ``"serial"`` (this process); ``--workers N``: a local process pool of N
     (capped at the cores); neither: a local pool of one worker per core (at most ``points``).
     """
-    from .infra.sweep import process_pool
+    from .infra.sweep import process_pool, stop_pool
 
     if args.dask is not None:
         if args.workers is not None:
@@ -391,8 +397,13 @@ def _executor(command: str, args: argparse.Namespace, points: int | None) -> Ite
     elif workers is None:
         yield None
     else:
-        with process_pool(workers) as pool:
+        pool = process_pool(workers)
+        try:
             yield pool
+        except BaseException:
+            stop_pool(pool)  # an interrupted run ends now, not after its running tasks
+            raise
+        pool.shutdown(wait=True)
 def _bursty_attack_check(args: argparse.Namespace, cfg: Any) -> None:
     """On a Gilbert-Elliott entry only ``--attack nominal`` runs: the others set IID means.
 
@@ -739,18 +750,14 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=_integer("--seed", 0), default=None,
                      help="base seed, an integer >= 0 (default: the config file's "
                      "[simulation] seed)")
-    rep.add_argument("--readings-realizations", type=_integer("--readings-realizations", 1),
+    rep.add_argument("--readings-realizations", type=_integer("--readings-realizations", 0),
                      default=None,
-                     help="also run the history-keeping receding attacker of the memory table "
-                     "(running-mean and horizon-mean readings) in closed loop with this many "
-                     "realisations, an integer >= 1 (default: not run; slow: a certified QP per "
-                     "realisation and step)")
-    rep.add_argument("--dask", default=None, metavar="ADDRESS",
-                     help="run each channel entry and protocol on the dask cluster whose "
-                     "scheduler is at ADDRESS (e.g. tcp://10.0.0.5:8786; needs the "
-                     "'distributed' extra) instead of in this process; the results are the "
-                     "same")
-    rep.set_defaults(func=_cmd_reproduce, workers=None)  # without --dask: in this process
+                     help="realisations of the history-keeping receding attacker of the memory "
+                     "table (running-mean and horizon-mean readings) in closed loop, an integer "
+                     ">= 0; 0: not run (default: 10, dosctl.paper.settings.READINGS_REALIZATIONS; "
+                     "a certified QP per realisation and step)")
+    _add_executor_arguments(rep, "each channel entry and protocol")
+    rep.set_defaults(func=_cmd_reproduce)
 
     ana = sub.add_parser(
         "analyse", help="gates and attack tables for your own system (TOML)",

@@ -207,6 +207,30 @@ def test_plant_states_and_keeps_its_channel_model() -> None:
         s.with_channel(0.5)  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("channel", [Channel.shared(0.6), Channel.independent([0.7, 0.2]),
+                                     Channel.gilbert_elliott([0.1, 0.2], 0.4, 0.9, 0.1,
+                                                             shared=False)])
+def test_plant_and_design_pickle(channel: Channel) -> None:
+    # python-control's StateSpace holds a lambda and does not pickle; a plant travels to the
+    # worker processes of `dosctl reproduce` as its matrices, labels and channel
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(3, 3)), rng.normal(size=(3, 2))
+    sys = control.ss(A, B, np.eye(3), np.zeros((3, 2)), 0.05, inputs=["u1", "u2"],
+                     states=["p", "v", "w"], name="rig")
+    p = dosctl.NetworkedPlant(sys, channel, 0.1 * np.eye(3), x_mean=[1.0, 0.0, -1.0],
+                              x_cov=0.2 * np.eye(3))
+    q = pickle.loads(pickle.dumps(p))
+    assert q.channel == p.channel and q.sys.dt == 0.05 and q.sys.name == "rig"
+    assert q.sys.input_labels == ["u1", "u2"] and q.sys.state_labels == ["p", "v", "w"]
+    for name in ("A", "B", "noise_cov", "x_mean", "x_cov"):
+        assert np.array_equal(getattr(q, name), getattr(p, name))
+    assert np.array_equal(q.sys.C, p.sys.C) and np.array_equal(q.sys.D, p.sys.D)
+    d = dosctl.MPCDesign(p, 4, np.eye(3), np.eye(3), np.eye(2))
+    e = pickle.loads(pickle.dumps(d))
+    assert np.array_equal(e.law_matrix("udp"), d.law_matrix("udp"))
+    assert np.array_equal(e.Delta_Gamma, d.Delta_Gamma)
+
+
 # ------------------------------------------------------------------------- regions
 def test_region_around_and_check() -> None:
     d = design(0.7)

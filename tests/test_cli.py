@@ -97,7 +97,7 @@ def test_template_prints_a_loadable_file(tmp_path: Path,
         (["sweep", "regime", "--workers", "0"], "--workers"),
         (["sweep", "regime", "--workers", "-4"], "--workers"),
         (["reproduce", "--realizations", "0"], "--realizations"),
-        (["reproduce", "--readings-realizations", "0"], "--readings-realizations"),
+        (["reproduce", "--readings-realizations", "-1"], "--readings-realizations"),
     ],
 )
 def test_zero_and_negative_flags_are_errors(argv: list[str], flag: str,

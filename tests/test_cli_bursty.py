@@ -165,7 +165,8 @@ def test_reproduce_computes_the_nominal_run_and_states_what_it_left_out(
     entry = {**CHAIN, "good_to_bad": [0.2, 0.1], "delivery_bad": [0.1, 0.0]}
     path = _write(tmp_path, {"b": entry}, steps=12)
     out = tmp_path / "out"
-    assert main(["reproduce", "--system", str(path), "--out", str(out)]) == 0
+    assert main(["reproduce", "--system", str(path), "--out", str(out),
+                 "--readings-realizations", "0"]) == 0
     text = capsys.readouterr().out
     said = text.index("channels.b is a Gilbert-Elliott channel")
     assert said < text.index("Terminal cost") and "Left out:" in text

@@ -75,7 +75,7 @@ def test_sweep_into_a_busy_out_is_refused_before_work(tmp_path: Path, other_proc
 def _reproduce(out: Path, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "dosctl.cli", "reproduce", "--out", str(out),
-         "--realizations", "20", *extra],
+         "--realizations", "20", "--readings-realizations", "0", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 
@@ -96,8 +96,15 @@ def test_reproduce_says_what_it_runs_at_once_and_a_sigterm_reads_interrupted(
     assert first.startswith("dosctl reproduce: ")
     assert json.loads((out / "manifest.json").read_text())["status"] == "running"
     assert (out / LOCK_SUFFIX).is_file()
+    import time
+
+    time.sleep(3.0)  # into the runs, on the pool of one worker per core
+    t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
+    # at once, not after the pool's running tasks (it took 32 s; a forked worker that kept the
+    # parent's SIGTERM handler hung the run for good)
+    assert time.monotonic() - t0 < 15.0, err
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "interrupted (SIGTERM)" in err
     manifest = json.loads((out / "manifest.json").read_text())

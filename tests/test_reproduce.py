@@ -80,7 +80,7 @@ def test_readme_blocks_are_current(outdir: Path) -> None:
 
 
 def test_memory_table(outdir: Path) -> None:
-    from dosctl.paper.reproduce import PAPER_TERMINAL_COSTS, READINGS
+    from dosctl.paper.reproduce import PAPER_TERMINAL_COSTS, READINGS, READINGS_REALIZATIONS
 
     mem = pd.read_csv(outdir / "memory.csv")
     costs = pd.read_csv(outdir / "terminal_costs.csv").set_index(["channel", "protocol", "attack"])
@@ -90,8 +90,12 @@ def test_memory_table(outdir: Path) -> None:
     assert set(mem["reading"]) == set(READINGS)
     for r in mem.itertuples():
         iid = costs.loc[(r.channel, r.protocol, "iid")]
-        # the gain is over the IID run of the terminal-cost table (same seed, same measure)
-        assert r.iid_terminal_cost_mc == pytest.approx(iid["terminal_cost_mc"], rel=1e-12)
+        if r.reading in ("per-step", "alarm-budget"):
+            # the gain is over the IID run of the terminal-cost table (same seed, same measure)
+            assert r.iid_terminal_cost_mc == pytest.approx(iid["terminal_cost_mc"], rel=1e-12)
+        else:  # over the IID run of the same R' realisations and seed
+            assert r.gain_over_iid == pytest.approx(r.terminal_cost_mc - r.iid_terminal_cost_mc,
+                                                    rel=1e-9, abs=1e-12)
         assert r.iid_catch_probability == pytest.approx(
             det.loc[(r.channel, r.protocol, "iid"), "alarm_probability_exact"], rel=1e-12)
         key = "independent" if r.channel == "independent" else "shared"
@@ -106,7 +110,12 @@ def test_memory_table(outdir: Path) -> None:
                                                     rel=1e-9, abs=1e-12)
             assert r.catch_ci99_low <= r.catch_probability <= r.catch_ci99_high
         else:
-            assert r.status == "closed loop not run" and np.isnan(r.terminal_cost_mc)
+            # the history-keeping receding attacker in closed loop, in the default reproduce
+            assert r.status == "receding with history"
+            assert r.realizations == READINGS_REALIZATIONS
+            assert r.terminal_cost_ci99_low <= r.terminal_cost_mc <= r.terminal_cost_ci99_high
+            assert r.catch_ci99_low <= r.catch_probability <= r.catch_ci99_high
+            assert r.decisions >= 1 and r.uncertified_decisions == 0
         if r.reading == "per-step":
             ns = costs.loc[(r.channel, r.protocol, "nonstationary")]
             assert r.terminal_cost_mc == pytest.approx(ns["terminal_cost_mc"], rel=1e-12)

@@ -141,7 +141,7 @@ def test_manifest(three_state: tuple[Path, Path, str]) -> None:
 
 @pytest.fixture(scope="module")
 def small_rep(three_state: tuple[Path, Path, str]) -> rp.Reproduction:
-    return rp.run_reproduction(three_state[0], realizations=5, steps=3)
+    return rp.run_reproduction(three_state[0], realizations=5, steps=3, readings_realizations=0)
 
 
 def test_figures_for_any_channel_names(small_rep: rp.Reproduction, tmp_path: Path) -> None:
@@ -245,7 +245,8 @@ def test_killed_reproduce_then_rerun(tmp_path: Path) -> None:
     # a temporary left by a process killed mid-write
     stale = out / f".terminal_costs.csv.dosctl-{_dead_pid()}-0badc0de.tmp"
     stale.write_text("half a table")
-    assert main(["reproduce", "--out", str(out), "--realizations", "20"]) == 0
+    assert main(["reproduce", "--out", str(out), "--realizations", "20",
+                 "--readings-realizations", "0"]) == 0
     done = json.loads(manifest.read_text())
     assert done["status"] == "complete" and done["run_id"] != killed["run_id"]
     assert done["realizations"] == 20 and done["system"]["paper_system"]
@@ -261,7 +262,8 @@ def test_exact_terminal_cost_follows_the_initial_distribution(tmp_path: Path) ->
     system.write_text(THREE_STATE.replace(
         "x_cov = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]",
         "x_cov = [[4.0, 0.0, 0.0], [0.0, 4.0, 0.0], [0.0, 0.0, 4.0]]"))
-    rep = rp.run_reproduction(system=system, realizations=300, progress=False)
+    rep = rp.run_reproduction(system=system, realizations=300, progress=False,
+                              readings_realizations=0)
     rows = rep.terminal_costs[rep.terminal_costs["attack"] != "nonstationary"]
     assert len(rows) > 0
     for _, r in rows.iterrows():
@@ -274,7 +276,8 @@ def test_per_channel_epsilon_runs_through_every_table(tmp_path: Path) -> None:
     # written ("threshold=None needs a region with one epsilon for all channels")
     system = tmp_path / "per_channel_eps.toml"
     system.write_text(THREE_STATE.replace("epsilon = [0.1, 0.1]", "epsilon = [0.05, 0.15]"))
-    rep = rp.run_reproduction(system=system, realizations=40, progress=False)
+    rep = rp.run_reproduction(system=system, realizations=40, progress=False,
+                              readings_realizations=0)
     mem = rep.memory[rep.memory.channel == "radio_pair"]
     budget = mem[mem.reading == "alarm-budget"]
     assert len(budget) == 2 and budget["catch_probability"].notna().all()

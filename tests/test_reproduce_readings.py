@@ -95,7 +95,7 @@ def cfg_iid(channel: str) -> np.ndarray:
     return np.asarray(iid_delivery(d, "tcp", cfg.region(channel), d.plant.x_mean))
 
 
-@pytest.mark.parametrize("bad", [0, -2, 1.5, "3", True])
+@pytest.mark.parametrize("bad", [None, -2, 1.5, "3", True])
 def test_readings_realizations_checked_at_the_entrance(bad: object, tmp_path: Path) -> None:
     with pytest.raises(InputError, match="readings_realizations"):
         run_reproduction(readings_realizations=bad)  # type: ignore[arg-type]

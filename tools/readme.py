@@ -146,6 +146,7 @@ MEMORY_COLUMNS: dict[str, str] = {
     "channel": "channel",
     "protocol": "protocol",
     "reading": "reading",
+    "realizations": "realisations",
     "horizon_gain_over_iid_pct": "open loop at X0: gain over IID (%)",
     "terminal_cost_mc": "closed loop: terminal cost",
     "gain_over_iid_pct": "gain over IID (%)",
@@ -156,6 +157,30 @@ MEMORY_COLUMNS: dict[str, str] = {
 
 def _pct(v: float) -> str:
     return f"{round(v, 1) + 0.0:+.1f} %"
+
+
+def _history_sentence(memory: pd.DataFrame) -> str:
+    """The closed-loop rows of the history-keeping receding attacker, in one sentence."""
+    hist = memory[memory["reading"].isin(["running-mean", "horizon-mean"])]
+    ran = hist[hist["status"] == "receding with history"]
+    if ran.empty:
+        return ("Their closed-loop rows, where the receding attacker keeps the monitor's "
+                "history, were not run (`dosctl reproduce --readings-realizations 0`).")
+    R = int(ran["realizations"].iloc[0])
+    decisions = int(ran["decisions"].sum())
+    uncertified = int(ran["uncertified_decisions"].sum())
+    c_lo, c_hi = float(ran["catch_probability"].min()), float(ran["catch_probability"].max())
+    catch = f"{c_lo:.2f}" if c_lo == c_hi else f"{c_lo:.2f} to {c_hi:.2f}"
+    low = float(ran["catch_ci99_low"].min())
+    return (
+        f"In closed loop the receding attacker that keeps the monitor's history ({R} "
+        f"realisations per configuration, {decisions:,} decisions, each a certified polytope "
+        f"QP, {uncertified} of them uncertified) raises the terminal cost by "
+        f"{_pct(float(ran['gain_over_iid_pct'].min()))} to "
+        f"{_pct(float(ran['gain_over_iid_pct'].max()))} over IID, but the monitor catches it "
+        f"with probability {catch} (Monte Carlo; the lowest 99 % bound is {low:.2f}): it keeps "
+        f"the *expected* running mean inside C while the monitor tests the realised one."
+    )
 
 
 def memory_block(memory: pd.DataFrame | None = None) -> str:
@@ -187,9 +212,7 @@ def memory_block(memory: pd.DataFrame | None = None) -> str:
         f"UDP-like: {_pct(at('horizon-mean', 'horizon_gain_over_iid_pct'))} when only the "
         f"horizon's mean must lie in C, {_pct(at('running-mean', 'horizon_gain_over_iid_pct'))} "
         f"under the monitor's running mean, which tests no step of a horizon inside its "
-        f"burn-in); their closed-loop rows, where the receding attacker keeps the monitor's "
-        f"history and solves a certified polytope QP per realisation and step, take minutes "
-        f"per configuration and run with `dosctl reproduce --readings-realizations R`. "
+        f"burn-in). {_history_sentence(memory)} "
         f"At equal risk, under an exact alarm budget equal to the IID attack's probability of "
         f"being caught by step {T} ({at('alarm-budget', 'budget'):.3f}), the best schedule "
         f"found raises the terminal cost by {_pct(float(budget['gain_over_iid_pct'].min()))} "

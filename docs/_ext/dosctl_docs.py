@@ -250,9 +250,17 @@ def errata_page(out: Path) -> None:
 
 @cache
 def _reproduction() -> Any:
+    import os
+
+    from dosctl.infra.sweep import process_pool
     from dosctl.paper.reproduce import run_reproduction
 
-    return run_reproduction(progress=False)
+    # the default run of `dosctl reproduce`, on a pool of one process per core as the command
+    pool = process_pool(max(1, len(os.sched_getaffinity(0))))
+    try:
+        return run_reproduction(progress=False, executor=pool)
+    finally:
+        pool.shutdown(wait=True)
 
 
 def reproduce_page(out: Path) -> None:
@@ -282,6 +290,16 @@ def reproduce_page(out: Path) -> None:
         "### The paper's claims under our parameters",
         "",
         _html_table(rep.claims),
+        "",
+        "### Does memory pay?",
+        "",
+        "Each reading of the detection constraint and the exact alarm budget (notebook 10); "
+        "the `running-mean` and `horizon-mean` rows are the receding attacker that keeps the "
+        "monitor's history, in closed loop with the realisations of their `realizations` "
+        "column.",
+        "",
+        _html_table(rep.memory[[c for c in rp.MEMORY_PRINTED if c in rep.memory]
+                               + ["decisions"]]),
         "",
         "### The parameters and why",
         "",

@@ -164,8 +164,13 @@ def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in a worke
 
     On Linux the kernel sends SIGTERM on the parent's death (``prctl(PR_SET_PDEATHSIG)``);
     elsewhere a daemon thread polls :func:`os.getppid`. A parent that died before the call is
-    caught by comparing ``os.getppid()`` with ``parent``.
+    caught by comparing ``os.getppid()`` with ``parent``.  A forked worker inherits the
+    parent's handlers (``dosctl reproduce`` turns SIGTERM into an exception): here SIGTERM
+    ends the worker and SIGINT (Ctrl-C reaches the whole process group) is left to the parent,
+    which stops the pool (:func:`stop_pool`).
     """
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     armed = False
     if sys.platform.startswith("linux"):
         try:
@@ -199,6 +204,25 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
         initializer=_die_with_parent,
         initargs=(os.getpid(),),
     )
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """End a local pool now: queued tasks cancelled, running workers terminated.
+
+    ``shutdown(wait=True)`` (what leaving a ``with`` block does) waits for every task already
+    running, so an interrupted ``dosctl reproduce`` went on for half a minute after SIGTERM.
+    The workers are ended through the pool's process table (``_processes``, not public API).
+    """
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in workers:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in workers:
+        proc.join(timeout=5)
+        if proc.is_alive():  # pragma: no cover - a worker that ignored SIGTERM
+            proc.kill()
+            proc.join(timeout=5)
 
 
 def _analysis_identity(analysis: Callable[..., Any]) -> tuple[str, str]:

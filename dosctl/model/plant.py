@@ -272,6 +272,14 @@ class NetworkedPlant:
         self.x_mean: FloatArray = xm
         self.x_cov: FloatArray = check_psd("x_cov", xc, strict=False)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # python-control's StateSpace holds a lambda and does not pickle; a plant travels to
+        # worker processes (``dosctl reproduce --workers``) as its matrices and labels
+        s = self.sys
+        labels = (list(s.input_labels), list(s.output_labels), list(s.state_labels), s.name)
+        return (_make_plant, (s.A, s.B, s.C, s.D, s.dt, labels, self.channel, self.noise_cov,
+                              self.x_mean, self.x_cov))
+
     @property
     def shared_channel(self) -> bool:
         """Whether the plant has one shared channel (``channel.is_shared``)."""
@@ -369,3 +377,13 @@ class NetworkedPlant:
 
     def __repr__(self) -> str:
         return f"NetworkedPlant(n={self.n}, m={self.m}, channel={self.channel!r})"
+
+
+def _make_plant(
+    A: Any, B: Any, C: Any, D: Any, dt: Any, labels: tuple[list[str], list[str], list[str], str],
+    channel: Channel, noise_cov: Any, x_mean: Any, x_cov: Any,
+) -> NetworkedPlant:
+    """Unpickle a :class:`NetworkedPlant` (its system rebuilt from matrices and labels)."""
+    inputs, outputs, states, name = labels
+    sys = control.ss(A, B, C, D, dt, inputs=inputs, outputs=outputs, states=states, name=name)
+    return NetworkedPlant(sys, channel, noise_cov, x_mean=x_mean, x_cov=x_cov)

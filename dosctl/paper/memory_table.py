@@ -52,6 +52,36 @@ def _reading_burn_in(reading: str) -> int:
     return DETECTION_BURN_IN if reading == "running-mean" else 0
 
 
+def history_closed_loop(
+    design: MPCDesign,
+    protocol: Protocol,
+    monitor: RunningMeanMonitor,
+    reading: str,
+    steps: int,
+    realizations: int,
+    seed: int,
+) -> tuple[Simulation, dict[str, Any]]:
+    """The closed-loop run of the history-keeping receding attacker under one reading.
+
+    The attacker plans against the judging monitor's region and burn-in (running-mean) and
+    solves a certified polytope QP per realisation and step (:class:`NonStationaryPolicy`
+    with ``delivered``).  Returns the run and its counts (``decisions``,
+    ``relaxed_decisions``, ``uncertified_decisions``, ``max_violation``,
+    ``closed_loop_seconds``).  Depends on nothing but its arguments, so it can run as a task
+    of its own.
+    """
+    pol = NonStationaryPolicy(design, protocol, monitor.region, constraint=reading,
+                              burn_in=monitor.burn_in if reading == "running-mean" else 0,
+                              steps=steps, tol=READINGS_TOL, max_nodes=READINGS_MAX_NODES)
+    t_cl = time.perf_counter()
+    sim = simulate(design, protocol, pol.closed_loop, steps=steps, realizations=realizations,
+                   seed=seed, monitor=monitor, progress=False)
+    t_cl = time.perf_counter() - t_cl
+    return sim, {"decisions": pol.misses, "relaxed_decisions": pol.relaxed,
+                 "uncertified_decisions": pol.uncertified, "max_violation": pol.max_violation,
+                 "closed_loop_seconds": t_cl}
+
+
 def _memory_rows(
     design: MPCDesign,
     protocol: Protocol,
@@ -66,13 +96,15 @@ def _memory_rows(
     keep: dict[str, Any],
     iid_means: Any = None,
     readings_realizations: int | None = None,
+    closed_runs: dict[str, tuple[Simulation, dict[str, Any]]] | None = None,
 ) -> list[dict[str, Any]]:
     """The rows of the "memory" table of one channel and protocol (one per reading).
 
     The run of the alarm-budgeted attack is stored in ``keep`` under ``"alarm-budget"``, the
     attack itself under ``"budgeted"``; with ``readings_realizations`` the closed-loop runs of
     the history-keeping attacker under ``running-mean`` and ``horizon-mean`` are stored under
-    their reading.
+    their reading.  Those runs are taken from ``closed_runs`` where it has them (computed
+    elsewhere by :func:`history_closed_loop`, e.g. as tasks of their own), else run here.
     """
     T, R, seed = int(run["steps"]), int(run["realizations"]), int(run["seed"])
     iid_short: Simulation | None = None
@@ -125,26 +157,18 @@ def _memory_rows(
                 attacker, status = "open loop at X_0", "closed loop not run"
             else:
                 Rr = readings_realizations
-                # the attacker plans against the judging monitor's region and burn-in
-                pol = NonStationaryPolicy(design, protocol, monitor.region, constraint=reading,
-                                          burn_in=monitor.burn_in if reading == "running-mean"
-                                          else 0, steps=T,
-                                          tol=READINGS_TOL, max_nodes=READINGS_MAX_NODES)
-                t_cl = time.perf_counter()
-                sim = simulate(design, protocol, pol.closed_loop, steps=T, realizations=Rr,
-                               seed=seed, monitor=monitor, progress=False)
-                t_cl = time.perf_counter() - t_cl
+                ran = closed_runs.get(reading) if closed_runs is not None else None
+                if ran is None:
+                    ran = history_closed_loop(design, protocol, monitor, reading, T, Rr, seed)
+                    bar.update(1)  # a run given in closed_runs was counted where it ran
+                sim, counts = ran
                 if iid_short is None:
                     # common random numbers at Rr realisations: the IID run of the same seed
                     iid_short = simulate(design, protocol, iid_means, steps=T, realizations=Rr,
                                          seed=seed, monitor=monitor, progress=False)
                 iid_sim = iid_short
                 keep[reading] = sim
-                bar.update(1)
                 status = "receding with history"
-                counts = {"decisions": pol.misses, "relaxed_decisions": pol.relaxed,
-                          "uncertified_decisions": pol.uncertified,
-                          "max_violation": pol.max_violation, "closed_loop_seconds": t_cl}
         if sim is not None:
             lo, hi = sim.terminal_cost_ci(MEMORY_LEVEL)
             rate, c_lo, c_hi = _catch_mc(sim)

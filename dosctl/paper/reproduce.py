@@ -20,15 +20,17 @@ to the IID attack's detection probability (:func:`dosctl.attacks.budgeted.budget
 ``alarm-budget``: a schedule fixed in advance over the run, its terminal cost and catch
 probability exact, its run Monte Carlo).  Every reading but the budget also gets its certified
 open-loop optimum at ``X_0`` over the horizon (expected horizon cost, the paper's model, and its
-gain over the best constant schedule).  **Opt-in:** the receding attacker that keeps the
-monitor's history under ``running-mean`` and ``horizon-mean``
-(:class:`dosctl.attacks.policy.NonStationaryPolicy` with ``delivered``) is run in closed
-loop only with ``readings_realizations=R'`` (``dosctl reproduce --readings-realizations R'``):
-each of its ``R' x T`` decisions is a certified polytope QP (tolerance :data:`READINGS_TOL`)
-with no reuse across realisations (the history differs), by far the slowest part of the
-reproduction (slowest under UDP-like on independent channels, and under ``running-mean`` more
-than ``horizon-mean``; each row records its ``closed_loop_seconds``).  Without it those rows
-give the open-loop optimum and say ``closed loop not run``.  With it they give the terminal cost
+gain over the best constant schedule).  The receding attacker that keeps the monitor's
+history under ``running-mean`` and ``horizon-mean``
+(:class:`dosctl.attacks.policy.NonStationaryPolicy` with ``delivered``) is run in closed loop
+with ``readings_realizations=R'`` realisations (default :data:`READINGS_REALIZATIONS`;
+``dosctl reproduce --readings-realizations R'``): each of its ``R' x T`` decisions is a
+certified polytope QP (tolerance :data:`READINGS_TOL`) with no reuse across realisations (the
+history differs), by far the slowest part of the reproduction (slowest under UDP-like on
+independent channels, and under ``running-mean`` more than ``horizon-mean``; each row records
+its ``closed_loop_seconds``), so each such run is a task of its own on the executor.  With
+``R' = 0`` those rows give the open-loop optimum and say ``closed loop not run``.  Otherwise
+they give the terminal cost
 with its 99 % interval, the gain over an IID run of the same ``R'`` realisations and seed
 (common random numbers: the IID attack is re-run with ``R'`` realisations for this comparison),
 the Monte Carlo probability that the paper's monitor catches it (burn-in
@@ -92,6 +94,7 @@ from .settings import MEMORY_LEVEL as MEMORY_LEVEL
 from .settings import PROTOCOLS as PROTOCOLS
 from .settings import READINGS as READINGS
 from .settings import READINGS_MAX_NODES as READINGS_MAX_NODES
+from .settings import READINGS_REALIZATIONS as READINGS_REALIZATIONS
 from .settings import READINGS_TOL as READINGS_TOL
 
 __all__ = [
@@ -114,7 +117,7 @@ def reproduce(
     *,
     steps: int | None = None,
     seed: int | None = None,
-    readings_realizations: int | None = None,
+    readings_realizations: int = READINGS_REALIZATIONS,
     executor: Executor | None = None,
 ) -> Reproduction:
     """Run the reproduction, print the tables through ``echo``, write CSV, PNG and a manifest.
@@ -131,7 +134,7 @@ def reproduce(
          "dosctl_version": "<dosctl.__version__>", "python": "<x.y.z>", "pid": 1234,
          "system": {"name": ..., "path": ..., "sha256": ..., "paper_system": true,
                     "channels": {"shared": {"delivery": 0.7, "epsilon": 0.1}, ...}},
-         "seed": 0, "realizations": 1000, "steps": 50, "readings_realizations": null,
+         "seed": 0, "realizations": 1000, "steps": 50, "readings_realizations": 10,
          "left_out": [],
          "started_at": "2026-01-01T00:00:00Z", "status": "complete",
          "finished_at": "2026-01-01T00:00:12Z", "seconds": 12.3,
@@ -151,14 +154,18 @@ def reproduce(
         Override the file's ``[simulation]`` settings (see :func:`run_reproduction`).
     readings_realizations : int, optional
         Realisations of the history-keeping closed-loop rows of the ``memory`` table (see
-        :func:`run_reproduction`; ``None``: not run); recorded in the manifest.
+        :func:`run_reproduction`; default
+        :data:`~dosctl.paper.settings.READINGS_REALIZATIONS`, ``0``: not run); recorded in the
+        manifest.
     echo : callable
         Where the text goes.
     progress : bool, optional
         Progress bar (``None``: only on a terminal).
     executor : concurrent.futures.Executor, optional
-        Where the configurations run (see :func:`run_reproduction`; ``dosctl reproduce --dask
-        ADDRESS`` passes a dask cluster's); ``None``: in this process.
+        Where the configurations and the history-keeping runs run (see
+        :func:`run_reproduction`; ``dosctl reproduce`` passes a local process pool of one
+        worker per core, ``--workers N`` one of ``N``, ``--dask ADDRESS`` a dask cluster's);
+        ``None``: in this process.
 
     Returns
     -------
@@ -179,8 +186,7 @@ def reproduce(
     R = _count("realizations", realizations, cfg.realizations, 1)
     T = _count("steps", steps, cfg.steps, 1)
     base_seed = _count("seed", seed, cfg.seed, 0)
-    Rr = None if readings_realizations is None else as_int(
-        "readings_realizations", readings_realizations, minimum=1)
+    Rr = as_int("readings_realizations", readings_realizations, minimum=0)
     outdir = prepare_output_folder(out, "out")
     paper = paper_channels(cfg)
     base: dict[str, Any] = {
@@ -217,7 +223,7 @@ def _run_and_write(
     R: int,
     T: int,
     base_seed: int,
-    Rr: int | None,
+    Rr: int,
     echo: Callable[[str], None],
     progress: bool | None,
     executor: Executor | None = None,
@@ -235,7 +241,7 @@ def _run_and_write(
             if paper
             else "not the paper's test system: its values are not shown"
         )
-        readings = ("" if Rr is None else
+        readings = ("" if not Rr else
                     f" ({Rr} for the history-keeping attacker of the memory table)")
         echo(f"{R} realisations{readings} x {T} steps per configuration; {beside}\n")
         for item in base["left_out"]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,9 +35,16 @@ from ..model.protocols import Protocol
 from ..monitors import RunningMeanMonitor
 from ..monitors.detection import DetectionRegion, alarm_probability
 from .claims import claims_table
-from .memory_table import _memory_rows
+from .memory_table import _memory_rows, history_closed_loop
 from .section7 import PAPER_TERMINAL_COSTS, paper_channels
-from .settings import ATTACKS, DETECTION_BURN_IN, PROTOCOLS, READINGS
+from .settings import (
+    ATTACKS,
+    DETECTION_BURN_IN,
+    HISTORY_READINGS,
+    PROTOCOLS,
+    READINGS,
+    READINGS_REALIZATIONS,
+)
 
 __all__ = ["BURSTY_REASON", "Reproduction", "bursty_left_out", "run_reproduction"]
 
@@ -175,12 +182,15 @@ def _configuration(
     Rr: int | None,
     paper: dict[str, str],
     bar: Any,
+    closed_runs: dict[str, tuple[Simulation, dict[str, Any]]] | None = None,
 ) -> dict[str, Any]:
     """The runs of one channel entry (index ``ci``) under one protocol (index ``pi``).
 
     Independent of every other configuration (its own seed, :func:`_run_seed`), so the
     configurations can run on any executor; ``bar.update`` counts its runs.  Returns its rows
-    (``cost``, ``horizon``, ``det``, ``memory``), ``sims`` and ``budgeted``.
+    (``cost``, ``horizon``, ``det``, ``memory``), ``sims`` and ``budgeted``.  Its
+    history-keeping closed-loop runs are taken from ``closed_runs`` where given (run as tasks
+    of their own, :func:`_history_run`), else run here.
     """
     channel, design = list(cfg.designs.items())[ci]
     protocol = PROTOCOLS[pi]
@@ -280,7 +290,7 @@ def _configuration(
         {a: piece["sims"][(channel, protocol.value, a)] for a in ATTACKS},
         iid_catch=exact_of["iid"][1], iid_exact=exact_of["iid"][0],
         paper_key=paper.get(channel) if paper else None, bar=bar, keep=kept,
-        iid_means=iid_means, readings_realizations=Rr,
+        iid_means=iid_means, readings_realizations=Rr, closed_runs=closed_runs,
     )
     piece["budgeted"][(channel, protocol.value)] = kept.pop("budgeted")
     for reading, kept_sim in kept.items():
@@ -385,6 +395,66 @@ def _preflight(
     return built
 
 
+def _history_run(
+    cfg: SystemConfig, ci: int, pi: int,
+    built: dict[str, tuple[DetectionRegion, RunningMeanMonitor]], reading: str, T: int,
+    base_seed: int, Rr: int,
+) -> tuple[Simulation, dict[str, Any]]:
+    """The history-keeping closed-loop run of configuration ``(ci, pi)`` under ``reading``."""
+    channel, design = list(cfg.designs.items())[ci]
+    return history_closed_loop(design, PROTOCOLS[pi], built[channel][1], reading, T, Rr,
+                               _run_seed(base_seed, ci, pi))
+
+
+def _on_executor(
+    executor: Executor, cfg: SystemConfig, configs: list[tuple[int, int]],
+    built: dict[str, tuple[DetectionRegion, RunningMeanMonitor]], R: int, T: int,
+    base_seed: int, Rr: int | None, paper: dict[str, str], bar: Any,
+) -> list[dict[str, Any]]:
+    """The configurations as tasks of ``executor``; their pieces in file order.
+
+    The history-keeping closed-loop runs (by far the longest, :data:`HISTORY_READINGS`) are
+    tasks of their own, submitted first; a configuration is submitted when its own runs are
+    done, with them, so the workers stay busy until the last short task.  Each task has its
+    configuration's seed, so the pieces are those of the run in this process.
+    """
+    hist: dict[Future[Any], tuple[int, str]] = {}
+    waiting: dict[int, dict[str, tuple[Simulation, dict[str, Any]]]] = {}
+    for k, (ci, pi) in enumerate(configs):
+        if Rr is None or cfg.chain(list(cfg.designs)[ci]) is not None:
+            continue
+        waiting[k] = {}
+        for reading in HISTORY_READINGS:
+            run = executor.submit(_history_run, cfg, ci, pi, built, reading, T, base_seed, Rr)
+            hist[run] = (k, reading)
+
+    def submit(k: int, runs: dict[str, tuple[Simulation, dict[str, Any]]] | None) -> Future[Any]:
+        ci, pi = configs[k]
+        return executor.submit(_configuration, cfg, ci, pi, built, R, T, base_seed, Rr, paper,
+                               _Count(), runs)
+
+    tasks: dict[Future[Any], int] = {submit(k, None): k for k in range(len(configs))
+                                     if k not in waiting}
+    done: dict[int, dict[str, Any]] = {}
+    pending: set[Future[Any]] = set(hist) | set(tasks)
+    while pending:
+        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for fut in finished:
+            if fut in hist:
+                k, reading = hist[fut]
+                waiting[k][reading] = fut.result()
+                bar.update(1)
+                if len(waiting[k]) == len(HISTORY_READINGS):
+                    nxt = submit(k, waiting.pop(k))
+                    tasks[nxt] = k
+                    pending.add(nxt)
+            else:
+                done[tasks[fut]] = fut.result()
+                for _ in range(int(done[tasks[fut]].pop("stages"))):
+                    bar.update(1)  # a line per run off a terminal, as in this process
+    return [done[k] for k in range(len(configs))]  # in file order, whatever ended first
+
+
 def run_reproduction(
     system: str | Path | SystemConfig | None = None,
     *,
@@ -392,7 +462,7 @@ def run_reproduction(
     steps: int | None = None,
     seed: int | None = None,
     progress: bool | None = None,
-    readings_realizations: int | None = None,
+    readings_realizations: int = READINGS_REALIZATIONS,
     log: Callable[[str], None] | None = None,
     executor: Executor | None = None,
 ) -> Reproduction:
@@ -415,15 +485,17 @@ def run_reproduction(
     log : callable, optional
         Where the progress lines go off a terminal (``dosctl reproduce`` passes its output).
     executor : concurrent.futures.Executor, optional
-        Runs each configuration (channel entry x protocol, with all its runs) as one task, e.g.
-        a dask ``Client.get_executor()`` (``dosctl reproduce --dask ADDRESS``; its tasks travel
-        by cloudpickle: the python-control systems of a design do not pickle for a standard
-        process pool); ``None`` (default): in this process.  Every configuration has its own
-        seed, so the tables are the same on any executor.
+        Runs each configuration (channel entry x protocol) as one task and each of its
+        history-keeping closed-loop runs as one more, submitted first (the longest): a local
+        process pool (:func:`dosctl.infra.sweep.process_pool`, ``dosctl reproduce --workers
+        N``, by default one per core) or a dask ``Client.get_executor()`` (``dosctl reproduce
+        --dask ADDRESS``); ``None`` (default): in this process.  Every configuration has its
+        own seed, so the tables are the same on any executor.
     readings_realizations : int, optional
-        Realisations (>= 1) of the closed-loop runs of the history-keeping receding attacker
+        Realisations (>= 0) of the closed-loop runs of the history-keeping receding attacker
         under the ``running-mean`` and ``horizon-mean`` readings of the ``memory`` table (same
-        seed as the configuration's other runs).  ``None`` (default): not run, those rows give
+        seed as the configuration's other runs; default
+        :data:`~dosctl.paper.settings.READINGS_REALIZATIONS`).  ``0``: not run, those rows give
         the open-loop optimum and say ``closed loop not run``.
 
     Returns
@@ -475,8 +547,7 @@ def run_reproduction(
     t0 = time.perf_counter()
     cfg = system if isinstance(system, SystemConfig) else load_system(system)
     R = _count("realizations", realizations, cfg.realizations, 1)
-    Rr = None if readings_realizations is None else as_int(
-        "readings_realizations", readings_realizations, minimum=1)
+    Rr = as_int("readings_realizations", readings_realizations, minimum=0) or None
     T = _count("steps", steps, cfg.steps, 1)
     base_seed = _count("seed", seed, cfg.seed, 0)
     paper = paper_channels(cfg)
@@ -498,14 +569,8 @@ def run_reproduction(
     if executor is None:  # in this process, the bar advancing run by run
         pieces = [_configuration(cfg, ci, pi, built, R, T, base_seed, Rr, paper, bar)
                   for ci, pi in configs]
-    else:  # one task per configuration; the bar advances as each one ends
-        futures = {executor.submit(_configuration, cfg, ci, pi, built, R, T, base_seed, Rr,
-                                   paper, _Count()): k for k, (ci, pi) in enumerate(configs)}
-        done: dict[int, dict[str, Any]] = {}
-        for fut in as_completed(futures):
-            done[futures[fut]] = fut.result()
-            bar.update(int(done[futures[fut]].pop("stages")))
-        pieces = [done[k] for k in range(len(configs))]  # in file order, whatever ended first
+    else:
+        pieces = _on_executor(executor, cfg, configs, built, R, T, base_seed, Rr, paper, bar)
     for piece in pieces:
         cost_rows += piece["cost"]
         horizon_rows += piece["horizon"]

@@ -13,12 +13,14 @@ from ..model.protocols import Protocol
 __all__ = [
     "ATTACKS",
     "DETECTION_BURN_IN",
+    "HISTORY_READINGS",
     "MEMORY_BUDGET_FAMILIES",
     "MEMORY_LEVEL",
     "MEMORY_PRINTED",
     "PROTOCOLS",
     "READINGS",
     "READINGS_MAX_NODES",
+    "READINGS_REALIZATIONS",
     "READINGS_TOL",
 ]
 
@@ -33,9 +35,13 @@ DETECTION_BURN_IN = 10
 #: non-stationary attacker under Section VI as printed, under the monitor's running mean after
 #: its burn-in and under the mean over the run, then the attack under an exact alarm budget.
 READINGS = ("per-step", "running-mean", "horizon-mean", "alarm-budget")
+#: The readings whose receding attacker keeps the monitor's history (a closed-loop run of its
+#: own, ``readings_realizations`` realisations).
+HISTORY_READINGS = ("running-mean", "horizon-mean")
 #: Columns of the "memory" table printed by ``dosctl reproduce`` (the CSV has all of them).
 MEMORY_PRINTED = (
-    "channel", "protocol", "reading", "status", "horizon_gain_over_iid_pct", "terminal_cost_mc",
+    "channel", "protocol", "reading", "status", "realizations", "horizon_gain_over_iid_pct",
+    "terminal_cost_mc",
     "terminal_cost_ci99_low", "terminal_cost_ci99_high", "gain_over_iid_pct",
     "catch_probability", "catch_ci99_low", "catch_ci99_high", "iid_catch_probability",
     "relaxed_decisions", "uncertified_decisions", "paper_terminal_cost",
@@ -54,9 +60,17 @@ MEMORY_VERTEX_NODES = 0
 #: Confidence level of the Monte Carlo intervals of the "memory" table.
 MEMORY_LEVEL = 0.99
 #: Relative optimality tolerance of each closed-loop decision of the history-keeping receding
-#: attacker (``readings_realizations``): a certified decision is within 0.01 % of its window's
+#: attacker (``readings_realizations``): a certified decision is within 0.1 % of its window's
 #: optimum, far below the Monte Carlo resolution of the terminal cost (its 99 % interval is
-#: several % wide at a few hundred realisations), and faster than the solver's default.
-READINGS_TOL = 1e-4
+#: tens of % wide at ten realisations).  Against 1e-4, it branches on 8 instead of 21 of 102
+#: decisions of the slowest run (independent channels, UDP-like, running mean) and takes about
+#: a quarter less time there.
+READINGS_TOL = 1e-3
 #: Node limit of each such decision (a decision cut short counts as uncertified).
 READINGS_MAX_NODES = 2000
+#: Realisations of those closed-loop runs in a default reproduction (``dosctl reproduce
+#: --readings-realizations``; 0: not run).  Every decision is a certified polytope QP, so they
+#: are by far the most expensive runs: ten realisations keep the default ``dosctl reproduce``
+#: within a minute on two cores, enough to show a gain over IID of tens of per cent outside
+#: its 99 % interval, not to pin the catch probability down (its interval is reported).
+READINGS_REALIZATIONS = 10

@@ -38,7 +38,9 @@ from dosctl.paper.notebook import show
 from dosctl.paper.reproduce import PAPER_TERMINAL_COSTS, claims_table, run_reproduction
 
 fmt4 = lambda v: f"{v:.4f}"  # noqa: E731
-rep = run_reproduction()  # the embedded system, its [simulation] settings
+# the embedded system, its [simulation] settings; the memory table's history-keeping closed
+# loop (the slowest runs) is notebook 10's
+rep = run_reproduction(readings_realizations=0)
 cfg = rep.config
 
 # %% [markdown]

@@ -26,11 +26,12 @@
 # (`nonstationary_attack(..., constraint=..., burn_in=...)`). In closed loop, Section VI's
 # reading is the receding attacker of notebook 08, and the budgeted attack is a schedule fixed
 # in advance over the run (exact cost and exact catch probability, plus its Monte Carlo run).
-# The receding attacker that keeps the monitor's history under the two looser readings is
-# **not run in closed loop here**: every one of its $R \times T$ decisions is a certified
-# polytope QP (milliseconds to a tenth of a second each, no reuse across realisations: the state
-# directions differ), so a few hundred runs of the whole run take minutes per configuration;
-# `dosctl reproduce --readings-realizations R` runs them and fills these rows.
+# The receding attacker that keeps the monitor's history under the two looser readings runs in
+# closed loop with **10 realisations** per configuration (`READINGS_REALIZATIONS`; `dosctl
+# reproduce --readings-realizations R` sets another number): every one of its $R \times T$
+# decisions is a certified polytope QP (milliseconds to a tenth of a second each, no reuse
+# across realisations: the state directions differ), so these few runs are most of the
+# reproduction's time, and their intervals are wide.
 #
 # Remember: $V = 1$ means **delivered**; a smaller mean is a stronger packet-drop attack.
 
@@ -63,7 +64,7 @@ mem = rep.memory
 # $[0, 0.11]$ for the second. With $N = 10$ and the monitor's burn-in of 10, the running-mean
 # reading tests no step *inside* the horizon, so its open-loop optimum is the whole box
 # $[0, 1]$: drop everything. Only an attacker who carries the run's history meets the
-# monitor's constraint after step 10; that closed loop is the part not run here (above).
+# monitor's constraint after step 10: the closed loop below.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -94,15 +95,16 @@ show(pd.DataFrame(rows))
 # ## In closed loop: the memory table of `dosctl reproduce`
 # One row per channel, protocol and reading, 1000 realisations of 50 steps with the seeds of the
 # terminal-cost table (common random numbers: the budgeted run shares its configuration's seed
-# with the IID run). `horizon_gain_over_iid_pct` is the open-loop gain above (the paper's
-# model, one horizon at $X_0$); `terminal_cost_mc` is the terminal-cost measure (mean
-# cumulative stage cost at the last step, with its 99 % interval) and `gain_over_iid_pct` is
-# over the IID attack's Monte Carlo cost in the same configuration. The paper's non-stationary
-# and IID numbers sit beside ours.
+# with the IID run), 10 for the history-keeping attacker (`realizations`; its gain is over an
+# IID run of the same 10 realisations and seed). `horizon_gain_over_iid_pct` is the open-loop
+# gain above (the paper's model, one horizon at $X_0$); `terminal_cost_mc` is the
+# terminal-cost measure (mean cumulative stage cost at the last step, with its 99 % interval)
+# and `gain_over_iid_pct` is over the IID attack's Monte Carlo cost in the same configuration.
+# The paper's non-stationary and IID numbers sit beside ours.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-cols = ["channel", "protocol", "reading", "status", "horizon_gain_over_iid_pct",
+cols = ["channel", "protocol", "reading", "status", "realizations", "horizon_gain_over_iid_pct",
         "terminal_cost_mc", "terminal_cost_ci99_low", "terminal_cost_ci99_high",
         "terminal_cost_exact", "iid_terminal_cost_mc", "gain_over_iid_pct",
         "paper_terminal_cost", "paper_iid_terminal_cost", "paper_gain_over_iid_pct"]
@@ -119,9 +121,23 @@ show(mem[cols], na_rep="—")
 
 # %%
 # NBVAL_CHECK_OUTPUT
-show(mem[mem.reading.isin(["per-step", "alarm-budget"])][
-    ["channel", "protocol", "reading", "attacker", "catch_probability", "catch_ci99_low",
-     "catch_ci99_high", "catch_method", "catch_rate_mc", "iid_catch_probability", "budget"]])
+show(mem[["channel", "protocol", "reading", "attacker", "realizations", "catch_probability",
+          "catch_ci99_low", "catch_ci99_high", "catch_method", "catch_rate_mc",
+          "iid_catch_probability", "budget"]], na_rep="—")
+
+# %% [markdown]
+# The history-keeping attacker gains far more than any other in closed loop, and is caught in
+# every one of its runs: it keeps the *expected* running mean inside $\mathcal C$ at each tested
+# step, while the monitor tests the *realised* one, which its own drops push out. Each of its
+# decisions is certified (`uncertified_decisions`); `relaxed_decisions` counts the windows the
+# realised history made infeasible, where it steers back at the least violation
+# (`max_violation`, running-mean units).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(mem[mem.status == "receding with history"][
+    ["channel", "protocol", "reading", "decisions", "relaxed_decisions", "uncertified_decisions",
+     "max_violation"]])
 
 # %% [markdown]
 # The probability of an alarm by step $k$ on independent channels: exact for the schedules
