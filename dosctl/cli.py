@@ -754,7 +754,7 @@ def build_parser() -> argparse.ArgumentParser:
                      default=None,
                      help="realisations of the history-keeping receding attacker of the memory "
                      "table (running-mean and horizon-mean readings) in closed loop, an integer "
-                     ">= 0; 0: not run (default: 10, dosctl.paper.settings.READINGS_REALIZATIONS; "
+                     ">= 0; 0: not run (default: 8, dosctl.paper.settings.READINGS_REALIZATIONS; "
                      "a certified QP per realisation and step)")
     _add_executor_arguments(rep, "each channel entry and protocol")
     rep.set_defaults(func=_cmd_reproduce)

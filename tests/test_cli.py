@@ -340,3 +340,13 @@ def test_simulate_attack_takes_one_mean_per_input(capsys: pytest.CaptureFixture[
     assert f"terminal cost {sim.terminal_cost:.4f}" in out
     assert main([*argv, "--attack", "0.6,1.5"]) == 2
     assert "--attack must lie in [0, 1]; found 1.5" in capsys.readouterr().err
+
+
+def test_reproduce_help_states_the_default_readings_realizations(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from dosctl.paper.settings import READINGS_REALIZATIONS
+
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default: {READINGS_REALIZATIONS}, dosctl.paper.settings.READINGS_REALIZATIONS" in text

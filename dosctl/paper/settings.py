@@ -70,7 +70,9 @@ READINGS_TOL = 1e-3
 READINGS_MAX_NODES = 2000
 #: Realisations of those closed-loop runs in a default reproduction (``dosctl reproduce
 #: --readings-realizations``; 0: not run).  Every decision is a certified polytope QP, so they
-#: are by far the most expensive runs: ten realisations keep the default ``dosctl reproduce``
-#: within a minute on two cores, enough to show a gain over IID of tens of per cent outside
-#: its 99 % interval, not to pin the catch probability down (its interval is reported).
-READINGS_REALIZATIONS = 10
+#: are by far the most expensive runs.  Chosen for the time of the default ``dosctl
+#: reproduce`` on two cores: at 10 a fresh clone's run took 55.5 s of computation (61.7 s
+#: wall), past the minute it must stay within.  Enough to show gains over IID of tens of per
+#: cent outside their 99 % intervals, not to pin the catch probability down (its interval is
+#: reported).
+READINGS_REALIZATIONS = 8

@@ -27,8 +27,10 @@
 # reading is the receding attacker of notebook 08, and the budgeted attack is a schedule fixed
 # in advance over the run (exact cost and exact catch probability, plus its Monte Carlo run).
 # The receding attacker that keeps the monitor's history under the two looser readings runs in
-# closed loop with **10 realisations** per configuration (`READINGS_REALIZATIONS`; `dosctl
-# reproduce --readings-realizations R` sets another number): every one of its $R \times T$
+# closed loop with a few realisations per configuration (`READINGS_REALIZATIONS`: the
+# `realizations` column below; `dosctl reproduce --readings-realizations R` sets another
+# number): every one of its
+# $R \times T$
 # decisions is a certified polytope QP (milliseconds to a tenth of a second each, no reuse
 # across realisations: the state directions differ), so these few runs are most of the
 # reproduction's time, and their intervals are wide.
@@ -95,8 +97,8 @@ show(pd.DataFrame(rows))
 # ## In closed loop: the memory table of `dosctl reproduce`
 # One row per channel, protocol and reading, 1000 realisations of 50 steps with the seeds of the
 # terminal-cost table (common random numbers: the budgeted run shares its configuration's seed
-# with the IID run), 10 for the history-keeping attacker (`realizations`; its gain is over an
-# IID run of the same 10 realisations and seed). `horizon_gain_over_iid_pct` is the open-loop
+# with the IID run), `READINGS_REALIZATIONS` for the history-keeping attacker (`realizations`;
+# its gain is over an IID run of the same realisations and seed). `horizon_gain_over_iid_pct` is the open-loop
 # gain above (the paper's model, one horizon at $X_0$); `terminal_cost_mc` is the
 # terminal-cost measure (mean cumulative stage cost at the last step, with its 99 % interval)
 # and `gain_over_iid_pct` is over the IID attack's Monte Carlo cost in the same configuration.
