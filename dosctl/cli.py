@@ -193,7 +193,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     # --dask cluster is reached first (a wrong address fails in seconds).  Without --workers
     # or --dask a local pool of one process per core (each configuration has its own seed:
     # the tables are those of a run in this process)
-    with _executor("reproduce", args, _cores()) as executor:
+    with _executor("reproduce", args, _cores()) as executor:  # one worker per core
         reproduce(out=args.out, system=args.system, realizations=args.realizations, echo=_say,
                   steps=args.steps, seed=args.seed,
                   readings_realizations=readings,
@@ -357,19 +357,20 @@ def _add_executor_arguments(parser: argparse.ArgumentParser, tasks: str = "the p
 
 
 @contextlib.contextmanager
-def _executor(command: str, args: argparse.Namespace, points: int | None) -> Iterator[Any]:
-    """The executor of ``--dask ADDRESS`` or ``--workers N`` for a sweep-based command.
+def _executor(command: str, args: argparse.Namespace, tasks: int | None) -> Iterator[Any]:
+    """The executor of ``--dask ADDRESS`` or ``--workers N`` (sweep, defend, reproduce).
 
     ``--dask``: a client of the dask scheduler at ``ADDRESS`` (its executor; closed after);
     ``--workers 1``: ``"serial"`` (this process); ``--workers N``: a local process pool of N
-    (capped at the cores); neither: a local pool of one worker per core (at most ``points``).
+    (capped at the cores); neither: a local pool of one worker per core, at most ``tasks``
+    (the number of tasks that can run at once; ``None``: the command's own default).
     """
     from .infra.sweep import process_pool, stop_pool
 
     if args.dask is not None:
         if args.workers is not None:
             raise InputError("--dask and --workers exclude each other: the cluster's workers "
-                             f"run the points; found --workers {args.workers}")
+                             f"run the {command}; found --workers {args.workers}")
         try:
             from distributed import Client
         except ImportError:
@@ -390,8 +391,8 @@ def _executor(command: str, args: argparse.Namespace, points: int | None) -> Ite
             client.close()
         return
     workers = _capped_workers(command, args.workers)
-    if workers is None and points is not None:
-        workers = min(_cores(), points)
+    if workers is None and tasks is not None:
+        workers = min(_cores(), tasks)
     if workers == 1:
         yield "serial"
     elif workers is None:

@@ -40,9 +40,12 @@ def _dead_pid() -> int:
     return proc.pid
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="checks pids through /proc")
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
-def test_killed_sweep_leaves_no_worker(tmp_path: Path, sig: signal.Signals) -> None:
+def _signalled_sweep(tmp_path: Path, sig: signal.Signals) -> tuple[int | None, float, list[int]]:
+    """A sweep on its own pool of two 60-second points, sent ``sig`` once both run.
+
+    Returns its exit code, the seconds it took to end after the signal, and the workers still
+    alive 15 s later (killed here, after being listed).
+    """
     pids = tmp_path / "pids"
     pids.mkdir()
     code = (
@@ -51,7 +54,7 @@ def test_killed_sweep_leaves_no_worker(tmp_path: Path, sig: signal.Signals) -> N
         f"sweep(slow_pid, {{'a': [1, 2], 'pids': [{str(pids)!r}]}}, progress=False,"
         f" out={str(tmp_path / 'res.csv')!r})\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT)
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60
         while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
@@ -59,8 +62,10 @@ def test_killed_sweep_leaves_no_worker(tmp_path: Path, sig: signal.Signals) -> N
             time.sleep(0.1)
         workers = [int(p.name) for p in pids.iterdir()]
         assert len(workers) == 2 and all(_alive(w) for w in workers)
+        t0 = time.monotonic()
         proc.send_signal(sig)
         proc.wait(timeout=30)
+        took = time.monotonic() - t0
         deadline = time.monotonic() + 15
         while any(_alive(w) for w in workers) and time.monotonic() < deadline:
             time.sleep(0.1)
@@ -70,7 +75,24 @@ def test_killed_sweep_leaves_no_worker(tmp_path: Path, sig: signal.Signals) -> N
             proc.kill()
     for w in orphans:  # clean up before failing
         os.kill(w, signal.SIGKILL)
+    return proc.returncode, took, orphans
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="checks pids through /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_killed_sweep_leaves_no_worker(tmp_path: Path, sig: signal.Signals) -> None:
+    _, _, orphans = _signalled_sweep(tmp_path, sig)
     assert not orphans, f"workers {orphans} survived their parent"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="checks pids through /proc")
+def test_interrupted_sweep_ends_at_once(tmp_path: Path) -> None:
+    # a sweep on its own pool, interrupted (Ctrl-C) while its workers run 60-second points,
+    # ends in seconds with no worker left: it used to wait for the running points
+    code, took, orphans = _signalled_sweep(tmp_path, signal.SIGINT)
+    assert code != 0
+    assert took < 15, f"the interrupted sweep took {took:.1f} s to end"
+    assert not orphans
 
 
 def test_files_get_the_usual_permissions(tmp_path: Path) -> None:

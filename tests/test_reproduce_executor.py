@@ -27,8 +27,13 @@ def own(tmp_path: Path) -> Path:
 class _Remote(Executor):
     """Each task and its result through cloudpickle, as a dask worker receives and returns them."""
 
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, tuple[object, ...]]] = []
+
     def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def, override]
         import cloudpickle
+
+        self.calls.append((fn.__name__, args))
 
         call = cloudpickle.loads(cloudpickle.dumps((fn, args, kwargs)))
         fut: Future[object] = Future()
@@ -47,10 +52,21 @@ def test_an_executor_gives_the_tables_of_this_process(own: Path) -> None:
     pytest.importorskip("cloudpickle")
     here = rp.run_reproduction(system=own, realizations=20, progress=False)
     lines: list[str] = []
+    remote = _Remote()
     there = rp.run_reproduction(system=own, realizations=20, progress=None, log=lines.append,
-                                executor=_Remote())
+                                executor=remote)
     for name in TABLES:
         _same_tables(getattr(there, name), getattr(here, name), name)
+    # the history-keeping runs first, the largest decision problems first (the independent
+    # channel's running-mean runs: most variables and rows), then the configurations
+    from dosctl.paper.runs import _history_size
+
+    names = [name for name, _ in remote.calls]
+    assert names[:8] == ["_history_run"] * 8 and "_history_run" not in names[8:]
+    sizes = [_history_size(list(a[0].designs.values())[a[1]], a[4])  # type: ignore[attr-defined]
+             for _, a in remote.calls[:8]]
+    assert sizes == sorted(sizes, reverse=True) and sizes[0] > sizes[-1]
+    assert remote.calls[0][1][4] == "running-mean"
     # the history-keeping closed-loop runs ran (tasks of their own on the executor)
     hist = here.memory[here.memory.reading.isin(["running-mean", "horizon-mean"])]
     assert (hist["status"] == "receding with history").all() and len(hist) == 8

@@ -206,7 +206,7 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     )
 
 
-def stop_pool(pool: ProcessPoolExecutor) -> None:
+def stop_pool(pool: Executor) -> None:
     """End a local pool now: queued tasks cancelled, running workers terminated.
 
     ``shutdown(wait=True)`` (what leaving a ``with`` block does) waits for every task already
@@ -465,6 +465,11 @@ def _run(
             ]
             for fut in as_completed(futures):
                 record(fut.result())
+    except BaseException:
+        if own_pool and pool is not None:
+            stop_pool(pool)  # an interrupted sweep ends now, not after its running chunks
+            own_pool = False
+        raise
     finally:
         bar.close()
         if fh is not None:

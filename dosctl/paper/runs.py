@@ -406,6 +406,18 @@ def _history_run(
                                _run_seed(base_seed, ci, pi))
 
 
+def _history_size(design: MPCDesign, reading: str) -> int:
+    """The size of one decision of a history-keeping run: variables times (variables + rows).
+
+    A schedule has ``v = N c`` variables (``c`` channels: 1 shared, ``m`` independent); the
+    running-mean reading has two rows per channel and step, the horizon-mean two per channel.
+    """
+    c = 1 if design.plant.shared_channel else design.plant.m
+    v = design.horizon * c
+    rows = 2 * c * (design.horizon if reading == "running-mean" else 1)
+    return v * (v + rows)
+
+
 def _on_executor(
     executor: Executor, cfg: SystemConfig, configs: list[tuple[int, int]],
     built: dict[str, tuple[DetectionRegion, RunningMeanMonitor]], R: int, T: int,
@@ -414,17 +426,25 @@ def _on_executor(
     """The configurations as tasks of ``executor``; their pieces in file order.
 
     The history-keeping closed-loop runs (by far the longest, :data:`HISTORY_READINGS`) are
-    tasks of their own, submitted first; a configuration is submitted when its own runs are
+    tasks of their own, submitted first, the largest decision problems first
+    (:func:`_history_size`); a configuration is submitted when its own runs are
     done, with them, so the workers stay busy until the last short task.  Each task has its
     configuration's seed, so the pieces are those of the run in this process.
     """
     hist: dict[Future[Any], tuple[int, str]] = {}
     waiting: dict[int, dict[str, tuple[Simulation, dict[str, Any]]]] = {}
-    for k, (ci, pi) in enumerate(configs):
-        if Rr is None or cfg.chain(list(cfg.designs)[ci]) is not None:
-            continue
-        waiting[k] = {}
-        for reading in HISTORY_READINGS:
+    if Rr is not None:
+        history: list[tuple[int, str]] = []
+        for k, (ci, _pi) in enumerate(configs):
+            if cfg.chain(list(cfg.designs)[ci]) is None:
+                waiting[k] = {}
+                history += [(k, reading) for reading in HISTORY_READINGS]
+        # the largest decision problems first (longest processing time first: the last task
+        # to start is a short one, so the workers end together)
+        designs = list(cfg.designs.values())
+        history.sort(key=lambda kr: -_history_size(designs[configs[kr[0]][0]], kr[1]))
+        for k, reading in history:
+            ci, pi = configs[k]
             run = executor.submit(_history_run, cfg, ci, pi, built, reading, T, base_seed, Rr)
             hist[run] = (k, reading)
 
