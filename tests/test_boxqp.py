@@ -185,9 +185,38 @@ def test_bad_options() -> None:
     with pytest.raises(InputError, match="method"):
         maximize_box_qp(np.eye(1), [0.0], [0.0], [1.0], method="magic")
     # a string or a NaN is a dosctl error naming the argument, not a ValueError from float()
-    for kw in ({"tol": "x"}, {"tol": float("nan")}, {"time_limit": "soon"}):
+    for kw in ({"tol": "x"}, {"tol": float("nan")}, {"time_limit": "soon"}, {"offset": "x"},
+               {"offset": float("inf")}):
         with pytest.raises(InputError, match=next(iter(kw))):
             maximize_box_qp(np.eye(1), [0.0], [0.0], [1.0], **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_offset_sets_what_the_tolerance_is_relative_to(seed: int) -> None:
+    # an attack's cost is its attack term plus a constant: with ``offset`` the certificate is
+    # relative to the term plus the offset. A root-only run's gap decides both verdicts
+    rng = np.random.default_rng(seed)
+    n = 30
+    M = rng.normal(size=(n, n))
+    H = M + M.T
+    np.fill_diagonal(H, 0.0)
+    c = rng.normal(size=n)
+    lo, hi = np.zeros(n), np.ones(n)
+    tol = 1e-6
+    root = maximize_box_qp(H, c, lo, hi, max_nodes=1, tol=tol)
+    assert root.gap > tol * max(1.0, abs(root.value))  # open at the root: the case under test
+    big = 2.0 * root.gap / tol + abs(root.value)
+    loose = maximize_box_qp(H, c, lo, hi, max_nodes=1, tol=tol, offset=big)
+    assert loose.certified and loose.gap <= tol * max(1.0, abs(loose.value + big))
+    # the looser tolerance ends the search sooner, at a value within it of the optimum
+    exact = maximize_box_qp(H, c, lo, hi, tol=1e-9)
+    assert exact.certified
+    for off in (0.0, 1e3 * abs(exact.value), -exact.value + 0.5):
+        res = maximize_box_qp(H, c, lo, hi, tol=1e-4, offset=off)
+        assert res.certified and res.gap <= 1e-4 * max(1.0, abs(res.value + off))
+        assert res.upper_bound >= exact.value - 1e-9 * max(1.0, abs(exact.value))
+        assert res.value >= exact.value - 1e-4 * max(1.0, abs(res.value + off)) - 1e-12
+        assert res.value == pytest.approx(float(res.x @ H @ res.x + c @ res.x), abs=1e-9)
 
 
 def test_deterministic() -> None:
@@ -242,3 +271,23 @@ def test_scip_reference_agrees(kind: str) -> None:
     assert val == pytest.approx(_f(H, c, x), rel=1e-12, abs=1e-12)
     assert val == pytest.approx(ours.value, rel=1e-6, abs=1e-6)
     assert info["scip"] >= 0.0 and info["wall"] >= info["scip"] * 0.5
+
+
+def test_single_thread_blas_nests() -> None:
+    # a caller solving many problems enters the limit once; the solves inside do not set and
+    # restore it again, and leaving an inner context keeps the outer one's limit
+    from threadpoolctl import threadpool_info
+
+    from dosctl.boxqp.solve import _single_thread_blas
+
+    def blas() -> list[int]:
+        return [int(i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
+
+    before = blas()
+    with _single_thread_blas():
+        assert all(t == 1 for t in blas())
+        with _single_thread_blas():
+            res = maximize_box_qp(np.eye(3), -np.ones(3), np.zeros(3), np.ones(3))
+            assert all(t == 1 for t in blas())
+        assert res.certified and all(t == 1 for t in blas())
+    assert blas() == before

@@ -79,6 +79,25 @@ def test_optimum_equals_enumeration(shared: bool, protocol: str, constraint: str
 
 
 @pytest.mark.parametrize("shared", [True, False])
+def test_tolerance_is_relative_to_the_cost(shared: bool) -> None:
+    # the solver's tolerance is relative to the cost the user reads (attack term plus const),
+    # here looser than the attack term's: at tol 1e-2 the reported cost is within 1e-2 of the
+    # enumerated optimum relative to the cost, and the bound stays above it
+    rng = np.random.default_rng([7, int(shared)])
+    for _ in range(3):
+        d = random_design(rng, n=2, m=2, N=4 if shared else 2, shared=shared)
+        reg = DetectionRegion(d.plant.channel_delivery, float(rng.uniform(0.05, 0.3)))
+        x = rng.normal(size=2)
+        att = nonstationary_attack(d, "udp", x, reg, constraint="running-mean", tol=1e-2)
+        ref = _reference(d, "udp", x, reg, "running-mean", 0)
+        allowed = 1e-2 * max(1.0, abs(att.expected_cost))
+        assert att.certified and att.gap <= allowed
+        assert att.upper_bound >= ref - 1e-8
+        assert att.expected_cost >= ref - allowed - 1e-9
+        _check_feasible(att, reg, "running-mean", 0)
+
+
+@pytest.mark.parametrize("shared", [True, False])
 def test_limiting_identities(shared: bool) -> None:
     rng = np.random.default_rng(21 + int(shared))
     for protocol in ("udp", "tcp"):

@@ -151,6 +151,25 @@ def test_scip_agrees_on_a_polytope() -> None:
         assert res.value == pytest.approx(model.getObjVal(), rel=1e-5, abs=1e-6)
 
 
+@pytest.mark.parametrize("kind", ["convex", "indefinite"])
+def test_offset_against_enumeration(kind: str) -> None:
+    # the tolerance relative to the objective plus ``offset``: a large offset certifies a
+    # point within it of the enumerated optimum, one that cancels the value tightens it
+    rng = np.random.default_rng({"convex": 10, "indefinite": 11}[kind])
+    for _ in range(4):
+        H, c, lo, hi, A, b = _instance(rng, 4, 3, kind)
+        ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
+        for off in (0.0, 1e4, -ref.value + 0.25):
+            res = maximize_polytope_qp(H, c, lo, hi, A, b, tol=1e-3, offset=off)
+            allowed = 1e-3 * max(1.0, abs(res.value + off))
+            assert res.certified and res.gap <= allowed
+            assert res.upper_bound >= ref.value - 1e-9
+            assert res.value >= ref.value - allowed - 1e-9
+            assert _feasible(A, b, lo, hi, res.x)
+    with pytest.raises(InputError, match="offset"):
+        maximize_polytope_qp(H, c, lo, hi, A, b, offset=float("nan"))
+
+
 def test_bad_inputs() -> None:
     H, c, lo, hi = np.eye(2), np.ones(2), np.zeros(2), np.ones(2)
     with pytest.raises(InputError, match="empty"):

@@ -45,6 +45,7 @@ from ..boxqp import maximize_box_qp
 from ..boxqp.envelope import _envelope_terms, _Pairs, _scatter
 from ..boxqp.lagrangian import _complementary, _phi
 from ..boxqp.repair import _repair_multipliers
+from ..boxqp.solve import _single_thread_blas
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol
 from .readings import _step_bounds
@@ -98,7 +99,7 @@ class StepQuadratics:
             R = X.shape[0]
             H = H.reshape(R, self.N, self.m, self.N, self.m).sum(axis=(2, 4))
             c = c.reshape(R, self.N, self.m).sum(axis=2)
-        const = np.einsum("ri,ij,rj->r", X, self.Qc, X) + self.kappa
+        const = np.sum((X @ self.Qc) * X, axis=1) + self.kappa
         return H, c, const
 
 
@@ -128,9 +129,17 @@ class BatchedDecisions:
     solved: NDArray[np.bool_]
 
 
+def _matvec(Q: FloatArray, Z: FloatArray) -> FloatArray:
+    """``Q_r z_r`` per realisation, ``(R, v)``.
+
+    A stacked matmul: einsum's loop is 2-8x slower on these shapes.
+    """
+    return (Q @ Z[:, :, None])[:, :, 0]
+
+
 def _values(Q: FloatArray, q: FloatArray, Z: FloatArray) -> FloatArray:
     """``z'Qz + q'z`` per realisation for ``Z`` of shape (R, v)."""
-    return np.einsum("ri,rij,rj->r", Z, Q, Z) + np.einsum("ri,ri->r", q, Z)
+    return np.sum((_matvec(Q, Z) + q) * Z, axis=1)
 
 
 def _propagate(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_]) -> tuple[FloatArray,
@@ -151,8 +160,8 @@ def _propagate(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_]) -> tuple
     Qp, Qn = np.maximum(Qo, 0.0), np.minimum(Qo, 0.0)
     for _ in range(v):
         free = lw < up
-        smin = q + 2.0 * (np.einsum("rij,rj->ri", Qp, lw) + np.einsum("rij,rj->ri", Qn, up))
-        smax = q + 2.0 * (np.einsum("rij,rj->ri", Qp, up) + np.einsum("rij,rj->ri", Qn, lw))
+        smin = q + 2.0 * (_matvec(Qp, lw) + _matvec(Qn, up))
+        smax = q + 2.0 * (_matvec(Qp, up) + _matvec(Qn, lw))
         one = free & vertex & (smin >= 0.0)
         zero = free & vertex & (smax <= 0.0) & ~one
         if not (np.any(one) or np.any(zero)):
@@ -172,7 +181,7 @@ def _incumbents(Q: FloatArray, q: FloatArray, cands: FloatArray,
     fixed = lw == up
     # candidates common to all realisations (K, v), projected: values (R, K)
     C = np.where(fixed[:, None, :], lw[:, None, :], cands[None])
-    vals = np.einsum("rki,rij,rkj->rk", C, Q, C) + np.einsum("rki,ri->rk", C, q)
+    vals = np.sum((C @ Q + q[:, None, :]) * C, axis=2)
     R, v = q.shape
     rows = np.arange(R)
     Z = C[rows, np.argmax(vals, axis=1)].copy()
@@ -180,10 +189,10 @@ def _incumbents(Q: FloatArray, q: FloatArray, cands: FloatArray,
         Wp = np.where(fixed, lw, warm)
         better = _values(Q, q, Wp) > _values(Q, q, Z)
         Z[better] = Wp[better]
-    diag = np.einsum("rii->ri", Q)
+    diag = np.diagonal(Q, axis1=1, axis2=2)
     for _ in range(2 * v + 2):
         # change of z'Qz + q'z when coordinate i flips (vertex form, z_i in {0, 1})
-        g = q + 2.0 * np.einsum("rij,rj->ri", Q, Z) - 2.0 * diag * Z
+        g = q + 2.0 * _matvec(Q, Z) - 2.0 * diag * Z
         gain = np.where(fixed, -np.inf, (1.0 - 2.0 * Z) * (g + diag))
         best = np.argmax(gain, axis=1)
         move = gain[rows, best] > 1e-12 * (1.0 + np.abs(q).sum(axis=1))
@@ -209,7 +218,7 @@ def _block_pairs(Q: FloatArray, q: FloatArray, vertex: NDArray[np.bool_], lw: Fl
     lwf, upf = lw.ravel(), up.ravel()
     a1i, a1j, b1, a2i, a2j, b2 = _envelope_terms(b, lwf[iu], upf[iu], lwf[ju], upf[ju])
     n = R * v
-    d = np.where(vertex, 0.0, np.minimum(np.einsum("rii->ri", Q), 0.0)).ravel()
+    d = np.where(vertex, 0.0, np.minimum(np.diagonal(Q, axis1=1, axis2=2), 0.0)).ravel()
     rho = q.ravel() + _scatter(iu, ju, a2i, a2j, n)
     return _Pairs(iu, ju, a2i, a2j, b2, a1i - a2i, a1j - a2j, b1 - b2, d, rho,
                   float(b2.sum()), 0.0)
@@ -282,8 +291,8 @@ def solve_step(
     Q = H * (w[:, None] * w[None, :])[None]
     g_lo = 2.0 * (H @ lo) + c
     q = w[None] * g_lo
-    k0 = np.einsum("i,rij,j->r", lo, H, lo) + c @ lo
-    dg = np.einsum("rii->ri", Q)
+    k0 = (H @ lo) @ lo + c @ lo
+    dg = np.diagonal(Q, axis1=1, axis2=2).copy()
     vertex = dg >= 0.0
     dq = np.where(vertex, dg, 0.0)
     Qv = Q.copy()
@@ -294,7 +303,7 @@ def solve_step(
     Z = _incumbents(Qv, qv, pool, warm, lw, up)
     mag = (np.abs(Qv).sum(axis=(1, 2)) + np.abs(qv).sum(axis=1))
     a = lo[None] + w[None] * Z
-    val = np.einsum("ri,rij,rj->r", a, H, a) + np.einsum("ri,ri->r", c, a)
+    val = _values(H, c, a)
     # rounding of the change of variables (the solver's 1e-13 of the terms involved)
     amax = max(1.0, float(np.max(np.abs(np.r_[lo, hi])))) if v else 1.0
     omag = np.abs(H).sum(axis=(1, 2)) * amax**2 + np.abs(c).sum(axis=1) * amax
@@ -312,14 +321,15 @@ def solve_step(
         rest = rest[upper[rest] - val[rest] > allowed[rest]]
     certified = upper - val <= allowed
     solved = ~certified
-    # where the repair did not close: the certified solver, one realisation at a time, at the
-    # tolerance that makes its gap (relative to the attack term) meet the cost's
-    for j in np.flatnonzero(solved):
-        rel = max(1.0, abs(float(val[j] + const[j]))) / max(1.0, abs(float(val[j])))
-        res = maximize_box_qp(H[j], c[j], lo, hi, tol=tol * min(1.0, rel), max_nodes=max_nodes)
-        if res.value > val[j]:
-            a[j], val[j] = res.x, res.value
-        upper[j] = max(min(upper[j], float(res.upper_bound)), float(val[j]))
+    # where the repair did not close: the certified solver, one realisation at a time, its
+    # tolerance relative to the cost (the attack term plus const)
+    with _single_thread_blas():  # entered once for the step's solves
+        for j in np.flatnonzero(solved):
+            res = maximize_box_qp(H[j], c[j], lo, hi, tol=tol, max_nodes=max_nodes,
+                                  offset=float(const[j]))
+            if res.value > val[j]:
+                a[j], val[j] = res.x, res.value
+            upper[j] = max(min(upper[j], float(res.upper_bound)), float(val[j]))
     allowed = tol * np.maximum(1.0, np.abs(val + const))
     certified = upper - val <= allowed
     return BatchedDecisions(schedules=a, values=val, upper=upper, certified=certified,

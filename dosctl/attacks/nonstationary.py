@@ -178,6 +178,7 @@ def _solve_cumulative(
     tol: float,
     max_nodes: int,
     time_limit: float | None,
+    offset: float = 0.0,
 ) -> BoxQPResult:
     r"""Maximise ``a'Hv a + cv'a`` over a reading's polytope, in cumulative variables.
 
@@ -187,6 +188,7 @@ def _solve_cumulative(
     on which the McCormick envelopes of :func:`dosctl.boxqp.maximize_polytope_qp` are far
     tighter.  The optimum is mapped back to ``a`` (clipped to ``[0, 1]``, a rounding-level
     change) and the bound is widened by ``1e-12`` relative for the change of variables.
+    ``offset`` is the attack's constant: the tolerance is relative to the cost.
     """
     N, c = L.shape
     Dn = np.eye(N) - np.eye(N, k=-1)
@@ -202,12 +204,12 @@ def _solve_cumulative(
     slo[:c] = np.maximum(slo[:c], 0.0)
     shi[:c] = np.minimum(shi[:c], 1.0)
     res = maximize_polytope_qp(Hs, cs, slo, np.maximum(shi, slo), A, b, tol=tol,
-                               max_nodes=max_nodes, time_limit=time_limit)
+                               max_nodes=max_nodes, time_limit=time_limit, offset=offset)
     a = np.clip(D @ res.x, 0.0, 1.0)
     val = float(a @ Hv @ a + cv @ a)
     upper = max(res.upper_bound + 1e-12 * max(1.0, abs(res.upper_bound)), val)
     return BoxQPResult(x=a, value=val, upper_bound=upper, gap=upper - val,
-                       certified=bool(upper - val <= tol * max(1.0, abs(val))),
+                       certified=bool(upper - val <= tol * max(1.0, abs(val + offset))),
                        nodes=res.nodes, solve_time=res.solve_time, method=res.method, tol=tol)
 
 
@@ -320,21 +322,16 @@ def _nonstationary_attack(
     elif not per_step:
         L, U = bounds  # type: ignore[misc]
 
-    def _solve(t: float) -> BoxQPResult:
-        if per_step:
-            return maximize_box_qp(Hv, cv, np.tile(lo_s, N), np.tile(hi_s, N), tol=t,
-                                   max_nodes=max_nodes, time_limit=time_limit)
-        return _solve_cumulative(Hv, cv, L, U, tol=t, max_nodes=max_nodes,
-                                 time_limit=time_limit)
-
-    res = _solve(tol)
-    # the solver's tolerance is relative to the attack term a'Ha + c'a, the certificate is
-    # relative to the cost the user reads (value + const): where the two differ by orders of
-    # magnitude (unstable plants, long horizons) solve once more to the tolerance that meets
-    # the cost's, so that "certified" means the gap is within tol of the reported cost
-    val0 = float(res.value)
-    if res.certified and res.gap > tol * max(1.0, abs(val0 + const)):
-        res = _solve(tol * max(1.0, abs(val0 + const)) / max(1.0, abs(val0)))
+    # the solver's tolerance is relative to the cost the user reads (the attack term a'Ha +
+    # c'a plus const), so that "certified" means the gap is within tol of the reported cost:
+    # tighter than the attack term's where the cost is the smaller (unstable plants, long
+    # horizons), looser where the attack term is a small part of the cost
+    if per_step:
+        res = maximize_box_qp(Hv, cv, np.tile(lo_s, N), np.tile(hi_s, N), tol=tol,
+                              max_nodes=max_nodes, time_limit=time_limit, offset=const)
+    else:
+        res = _solve_cumulative(Hv, cv, L, U, tol=tol, max_nodes=max_nodes,
+                                time_limit=time_limit, offset=const)
     if shared:
         a = np.repeat(res.x, m)
         t_iid = quad_max_on(float(Hv.sum()), float(cv.sum()), float(lo_s[0]), float(hi_s[0]))

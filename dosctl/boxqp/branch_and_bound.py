@@ -89,10 +89,13 @@ class _Solver:
         max_nodes: int,
         time_limit: float | None,
         t0: float,
+        offset: float = 0.0,
     ) -> None:
         self.Q = prob.Q
         self.q = prob.q
         self.k0 = prob.k0
+        #: the constant the tolerance is relative to, with the objective (``offset``)
+        self.offset = offset
         self.vertex = prob.vertex
         self.n = prob.q.shape[0]
         self.tol = tol
@@ -118,10 +121,12 @@ class _Solver:
         self._gap = np.zeros(self.n)
         #: a coordinate's widest possible curvature error per squared width (branching ties)
         self._curv = -np.diag(self.Q) + np.abs(self.Q).sum(axis=1)
+        #: ``(max(Q, 0), min(Q, 0))`` of every node's propagation
+        self._signed = (np.maximum(self.Q, 0.0), np.minimum(self.Q, 0.0))
 
     # -- helpers -----------------------------------------------------------------------------
     def _atol(self) -> float:
-        return 0.5 * self.tol * max(1.0, abs(self.best_val + self.k0))
+        return 0.5 * self.tol * max(1.0, abs(self.best_val + self.k0 + self.offset))
 
     def _search_due(self) -> bool:
         """Whether this node runs the local search (all early nodes, then ever more rarely).
@@ -153,10 +158,15 @@ class _Solver:
 
     # -- node processing ---------------------------------------------------------------------
     def _evaluate(
-        self, lw: FloatArray, up: FloatArray, root: bool
+        self, lw: FloatArray, up: FloatArray, root: bool, propagated: bool = False
     ) -> tuple[float, FloatArray | None, FloatArray, FloatArray]:
-        """Bound a node: returns (bound, relaxation point or None if exact, lw, up)."""
-        lw, up = _propagate(self.Q, self.q, self.vertex, lw, up)
+        """Bound a node: returns (bound, relaxation point or None if exact, lw, up).
+
+        ``propagated``: the box is already the output of :func:`_propagate` (the root, when
+        :meth:`run` propagated it to see whether it enumerates).
+        """
+        if not propagated:
+            lw, up = _propagate(self.Q, self.q, self.vertex, lw, up, signed=self._signed)
         F, QFF, qF, const = _reduce(self.Q, self.q, lw, up)
         vF = self.vertex[F]
         if F.shape[0] == 0:
@@ -369,12 +379,22 @@ class _Solver:
     def run(self) -> tuple[float, bool]:
         """Run the search; return (upper bound on max f - k0, whether it finished)."""
         self.heap: list[_Node] = []
-        starts = [np.zeros(self.n), np.ones(self.n)]
-        if not np.all(self.vertex):  # on vertex coordinates 0.5 rounds to the zero start
-            starts.append(np.full(self.n, 0.5))
-        for z0 in starts:
-            self._offer(z0)
-        self._push(np.zeros(self.n), np.ones(self.n), math.inf)
+        lw0: FloatArray = np.zeros(self.n)
+        up0: FloatArray = np.ones(self.n)
+        if np.all(self.vertex):
+            # a root that propagation leaves small enough to enumerate is solved exactly by
+            # its evaluation: the starts' local searches would be thrown away (most attack
+            # QPs of a closed loop's step: 1 ms a call, half of it in those searches)
+            lw0, up0 = _propagate(self.Q, self.q, self.vertex, lw0, up0, signed=self._signed)
+        exact_root = bool(np.all(self.vertex)) and int(np.sum(up0 > lw0)) <= ENUM_LEAF_MAX
+        if not exact_root:
+            starts = [np.zeros(self.n), np.ones(self.n)]
+            if not np.all(self.vertex):  # on vertex coordinates 0.5 rounds to the zero start
+                starts.append(np.full(self.n, 0.5))
+            for z0 in starts:
+                self._offer(z0)
+            lw0, up0 = np.zeros(self.n), np.ones(self.n)
+        self._push(lw0, up0, math.inf)
         finished = True
         while self.heap:
             node = self.heap[0]
@@ -393,7 +413,8 @@ class _Solver:
                 self._root_rlt()
             self.nodes += 1
             before = self.best_val
-            bound, zrel, lw, up = self._evaluate(node.lw, node.up, root=self.nodes == 1)
+            bound, zrel, lw, up = self._evaluate(node.lw, node.up, root=self.nodes == 1,
+                                                 propagated=exact_root and self.nodes == 1)
             if self.best_val > before:
                 self._last_improve = self.nodes
             bound = min(bound, node.bound)

@@ -341,9 +341,12 @@ class _Ascent:
 # ============================================================================ branch and bound
 class _PolySolver:
     def __init__(
-        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None
+        self, pb: _Poly, tol: float, max_nodes: int, deadline: float | None,
+        offset: float = 0.0,
     ) -> None:
         self.pb = pb
+        #: the constant the tolerance is relative to, with the objective (``offset``)
+        self.offset = offset
         self.Q, self.q, self.G, self.g = pb.Q, pb.q, pb.G, pb.g
         self.n = pb.q.shape[0]
         self.tol = tol
@@ -359,7 +362,7 @@ class _PolySolver:
         self.heap: list[_Node] | None = None
 
     def _atol(self) -> float:
-        return 0.5 * self.tol * max(1.0, abs(self.best_val + self.pb.k0))
+        return 0.5 * self.tol * max(1.0, abs(self.best_val + self.pb.k0 + self.offset))
 
     def offer(self, z: FloatArray, ascend: bool) -> None:
         z = np.clip(z, 0.0, 1.0)
@@ -516,12 +519,16 @@ def _race(solver: _PolySolver, low: LowRank, max_nodes: int, deadline: float | N
         rnd += 1
 
 
-def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
-    """A point of the normalised polytope, or :class:`InputError` if it is empty."""
+def _check_feasible(pb: _Poly, ascent: _Ascent, h: Any) -> FloatArray:
+    """A point of the normalised polytope, or :class:`InputError` if it is empty.
+
+    The point is the ascent's LP vertex for the linear part (its model is the one the search
+    starts from, so the check costs no LP of its own); ``h`` diagnoses an empty polytope.
+    """
     n = pb.q.shape[0]
-    out = _lp(np.zeros(n), np.zeros(n), np.ones(n), pb.G, pb.g, h)
-    if out is not None and _violation(pb.G, pb.g, out[0]) <= FEAS_TOL:
-        return np.clip(out[0], 0.0, 1.0)
+    out = ascent.vertex(pb.q)
+    if out is not None and _violation(pb.G, pb.g, out) <= FEAS_TOL:
+        return out
     m = pb.G.shape[0]
     R = np.hstack([pb.G, -np.eye(m)])
     ph = _lp(np.r_[np.zeros(n), -np.ones(m)], np.r_[np.zeros(n), np.zeros(m)],
@@ -536,17 +543,17 @@ def _check_feasible(pb: _Poly, h: Any) -> FloatArray:
 
 def _solve_increments(
     Hs: FloatArray, cv: FloatArray, lov: FloatArray, hiv: FloatArray, inc: IncrementForm, *,
-    tol: float, max_nodes: int, time_limit: float | None, t0: float
+    tol: float, max_nodes: int, time_limit: float | None, t0: float, offset: float
 ) -> BoxQPResult:
     """Solve in the increment basis (:mod:`~dosctl.boxqp.polytope_presolve`), map back."""
     left = None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
     res = maximize_polytope_qp(inc.H, inc.c, inc.lo, inc.hi, inc.A, inc.b, tol=tol,
-                               max_nodes=max_nodes, time_limit=left)
+                               max_nodes=max_nodes, time_limit=left, offset=offset)
     x = np.clip(inc.T @ res.x, lov, hiv)
     val = _objective(Hs, cv, x)
     upper = max(res.upper_bound + inc.allowance, val)
     return BoxQPResult(x=x, value=val, upper_bound=upper, gap=upper - val,
-                       certified=bool(upper - val <= tol * max(1.0, abs(val))),
+                       certified=bool(upper - val <= tol * max(1.0, abs(val + offset))),
                        nodes=res.nodes, solve_time=time.perf_counter() - t0,
                        method=res.method, tol=tol)
 
@@ -564,6 +571,7 @@ def maximize_polytope_qp(
     tol: float = 1e-6,
     max_nodes: int = 100_000,
     time_limit: float | None = None,
+    offset: float = 0.0,
 ) -> BoxQPResult:
     r"""Globally maximise ``a'Ha + c'a`` over a polytope with a certificate.
 
@@ -585,11 +593,17 @@ def maximize_polytope_qp(
     A_eq, b_eq : array_like, shape (e, n) and (e,), optional
         Equality rows ``A_eq a = b_eq``.
     tol : float, optional
-        Relative optimality tolerance of the certificate.
+        Relative optimality tolerance of the certificate: ``certified`` means
+        ``upper_bound - value <= tol * max(1, |value + offset|)``.
     max_nodes : int, optional
         Node limit of the branch-and-bound.
     time_limit : float, optional
         Wall-time limit in seconds (None: no limit).
+    offset : float, optional
+        A constant the caller adds to the objective (an attack's cost is its attack term plus
+        a constant): the tolerance is relative to the objective plus ``offset``, as for
+        :func:`~dosctl.boxqp.maximize_box_qp`; ``value`` and ``upper_bound`` are of
+        ``a'Ha + c'a``.
 
     Returns
     -------
@@ -612,33 +626,34 @@ def maximize_polytope_qp(
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
     if time_limit is not None:
         time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    offset = as_float("offset", offset)
     A = np.vstack([Au, Ae, -Ae])
     b = np.r_[bu, be, -be]
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
-                               time_limit=time_limit)
+                               time_limit=time_limit, offset=offset)
     # the low-rank search is fastest in increments (a reading's rows on the attack's box),
     # the lifted LP in whichever basis has fewer rows
     inc = increment_form(Hs, cv, lov, hiv, A, b,
                          row_fraction=1.0 if LowRank.few(Hs) else ROW_FRACTION)
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
-                                 time_limit=time_limit, t0=t0)
+                                 time_limit=time_limit, t0=t0, offset=offset)
     # the other basis, when the rows chain the variables: its root first where it has fewer
     # rows (a smaller lifted LP; it often closes the gap at once), else after this basis's
     alt = increment_form(Hs, cv, lov, hiv, A, b, row_fraction=1.0)
     trial = None
     if alt is not None and alt.A.shape[0] < A.shape[0]:
         trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
-                                  time_limit=time_limit, t0=t0)
+                                  time_limit=time_limit, t0=t0, offset=offset)
         if trial.certified:
             return trial
     low_rank = False
     with _single_thread_blas():
         pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
         deadline = None if time_limit is None else t0 + time_limit
-        solver = _PolySolver(pb, tol_f, max_nodes, deadline)
-        z0 = _check_feasible(pb, solver.h)
+        solver = _PolySolver(pb, tol_f, max_nodes, deadline, offset)
+        z0 = _check_feasible(pb, solver.ascent, solver.h)
         # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
         solver.offer(z0, ascend=False)
         if trial is not None:  # the other basis's point, mapped to this one's cube
@@ -657,13 +672,13 @@ def maximize_polytope_qp(
             # (_solve_increments gives it the caller's time_limit less the time since t0)
             if trial is None:
                 trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
-                                          time_limit=time_limit, t0=t0)
+                                          time_limit=time_limit, t0=t0, offset=offset)
             spent = solver.nodes + trial.nodes
             switch = trial.certified or trial.gap < upper_norm - solver.best_val
             if switch and not trial.certified and spent < max_nodes:
                 trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f,
                                           max_nodes=max_nodes - spent, time_limit=time_limit,
-                                          t0=t0)
+                                          t0=t0, offset=offset)
                 spent += trial.nodes
             if switch:
                 return replace(trial, nodes=spent)
@@ -686,7 +701,7 @@ def maximize_polytope_qp(
         value=val,
         upper_bound=upper,
         gap=gap,
-        certified=bool(gap <= tol_f * max(1.0, abs(val))),
+        certified=bool(gap <= tol_f * max(1.0, abs(val + offset))),
         nodes=solver.nodes + (0 if trial is None else trial.nodes),
         solve_time=time.perf_counter() - t0,
         method="polytope-low-rank-branch-and-bound" if low_rank else "polytope-branch-and-bound",

@@ -39,10 +39,20 @@ def _lp(
     h: Any,
 ) -> tuple[FloatArray, FloatArray] | None:
     """``max cost'x`` s.t. ``rows x <= row_hi``, column bounds; (x, |row duals|) or None."""
-    import scipy.sparse as sp
+    return _lp_sparse(cost, col_lo, col_hi, _Colwise(np.asarray(rows, dtype=float)), row_hi, h)
 
-    return _lp_sparse(cost, col_lo, col_hi, sp.csc_matrix(np.asarray(rows, dtype=float)),
-                      row_hi, h)
+
+class _Colwise:
+    """The column-wise (CSC) arrays of a dense matrix, built by numpy (``_lp``'s matrices are
+    small and dense: scipy's constructor costs more than HiGHS's solve of them)."""
+
+    def __init__(self, M: FloatArray) -> None:
+        self.shape = M.shape
+        Mt = M.T
+        nz = Mt != 0.0
+        self.indptr = np.r_[0, np.cumsum(nz.sum(axis=1))]
+        self.indices = np.nonzero(nz)[1]
+        self.data = Mt[nz]
 
 
 def _new_highs() -> Any:
@@ -507,7 +517,8 @@ def _lp_sparse(
     row_hi: FloatArray,
     h: Any,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a scipy CSC matrix (infinite column bounds allowed)."""
+    """:func:`_lp` for a CSC matrix (scipy's or :class:`_Colwise`; infinite column bounds
+    allowed)."""
     import highspy
 
     nrow, ncol = R.shape

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -37,6 +39,7 @@ def _finish(
     nodes: int,
     t0: float,
     method: str,
+    offset: float = 0.0,
 ) -> BoxQPResult:
     x = _to_original(prob, lov, hiv, z)
     val = _objective(Hs, cv, x)
@@ -46,7 +49,7 @@ def _finish(
     mag = float(np.abs(Hs).sum()) * amax**2 + float(np.abs(cv).sum()) * amax
     upper = max(upper_norm + prob.k0 + 1e-13 * mag, val) if math.isfinite(upper_norm) else math.inf
     gap = upper - val
-    certified = bool(gap <= tol * max(1.0, abs(val)))
+    certified = bool(gap <= tol * max(1.0, abs(val + offset)))
     return BoxQPResult(
         x=x,
         value=val,
@@ -70,6 +73,7 @@ def maximize_box_qp(
     max_nodes: int = 100_000,
     time_limit: float | None = None,
     method: str = "auto",
+    offset: float = 0.0,
 ) -> BoxQPResult:
     """Globally maximise ``f(a) = a'Ha + c'a`` over ``lo <= a <= hi`` with a certificate.
 
@@ -83,7 +87,7 @@ def maximize_box_qp(
         Box bounds with ``lo <= hi`` (equal bounds fix a coordinate).
     tol : float, optional
         Relative optimality tolerance: ``certified`` means
-        ``upper_bound - value <= tol * max(1, |value|)``.
+        ``upper_bound - value <= tol * max(1, |value + offset|)``.
     max_nodes : int, optional
         Node limit of the branch-and-bound.
     time_limit : float, optional
@@ -92,6 +96,11 @@ def maximize_box_qp(
     method : str, optional
         ``"auto"`` (enumeration for small vertex problems, one convex QP for concave ones,
         branch and bound otherwise) or ``"branch-and-bound"`` to force the search.
+    offset : float, optional
+        A constant the caller adds to ``f`` (an attack's cost is its attack term plus a
+        constant): the tolerance is relative to ``f + offset``, so that ``certified`` speaks
+        of the number the caller reports.  It changes nothing else (``value`` and
+        ``upper_bound`` are of ``f``).
 
     Returns
     -------
@@ -112,25 +121,38 @@ def maximize_box_qp(
     """
     with _single_thread_blas():
         return _maximize(H, c, lo, hi, tol=tol, max_nodes=max_nodes, time_limit=time_limit,
-                         method=method)
+                         method=method, offset=offset)
 
 
-def _single_thread_blas() -> Any:
-    """Context limiting BLAS to one thread (restored on exit).
+@contextlib.contextmanager
+def _single_thread_blas() -> Iterator[None]:
+    """Context limiting BLAS to one thread (restored on exit); inside one, a no-op.
 
     The solver's linear algebra is on small matrices, where BLAS threads only contend for the
     cores (on a loaded machine even a 1-D dot product slows down with them); the peers are
-    compared single-threaded too.
+    compared single-threaded too.  Setting and restoring the limit costs about 0.1 ms, as much
+    as a small solve: a caller that solves many problems (a closed loop's step) enters it once,
+    and the solves inside do not enter it again.
     """
-    global _CONTROLLER
+    global _CONTROLLER, _DEPTH
+    if _DEPTH:
+        yield
+        return
     if _CONTROLLER is None:
         from threadpoolctl import ThreadpoolController
 
         _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER.limit(limits=1, user_api="blas")
+    with _CONTROLLER.limit(limits=1, user_api="blas"):
+        _DEPTH += 1
+        try:
+            yield
+        finally:
+            _DEPTH -= 1
 
 
 _CONTROLLER: Any = None
+#: How many :func:`_single_thread_blas` contexts are open (only the outermost sets the limit).
+_DEPTH = 0
 
 
 def _maximize(
@@ -143,6 +165,7 @@ def _maximize(
     max_nodes: int,
     time_limit: float | None,
     method: str,
+    offset: float,
 ) -> BoxQPResult:
     """:func:`maximize_box_qp` without the thread limit."""
     t0 = time.perf_counter()
@@ -152,6 +175,7 @@ def _maximize(
     max_nodes = as_int("max_nodes", max_nodes, minimum=1)
     if time_limit is not None:
         time_limit = as_float("time_limit", time_limit, minimum=0.0, strict_minimum=True)
+    offset = as_float("offset", offset)
     if method not in ("auto", "branch-and-bound"):
         raise InputError(f"method must be 'auto' or 'branch-and-bound'; found {method!r}")
     auto = method == "auto"
@@ -160,11 +184,11 @@ def _maximize(
     v, s = _enumeration_size(prob.vertex)
     if n == 0:
         return _finish(Hs, cv, lov, hiv, prob, np.zeros(0), 0.0, tol=tol_f, nodes=1, t0=t0,
-                       method="enumeration")
+                       method="enumeration", offset=offset)
     if auto and s == 0 and v <= ENUM_VERTEX_MAX:
         z, val = _enumerate_vertices(prob.Q, prob.q)
         return _finish(Hs, cv, lov, hiv, prob, z, val, tol=tol_f, nodes=1, t0=t0,
-                       method="enumeration")
+                       method="enumeration", offset=offset)
     # concave problem: the (vertex-form) quadratic is negative semidefinite
     qmax = max(1.0, float(np.max(np.abs(prob.Q))))
     # a negative semidefinite matrix with a zero diagonal entry has a zero row: a vertex
@@ -179,10 +203,10 @@ def _maximize(
         ub = min(ub, _fw_bound(prob.Q, prob.q, lw, up, z, max(lam, 0.0) + 1e-14 * n * qmax))
         z, _ = _local_search(prob.Q, prob.q, prob.vertex, z) if v > 0 else (z, 0.0)
         res = _finish(Hs, cv, lov, hiv, prob, z, ub, tol=tol_f, nodes=1, t0=t0,
-                      method="concave-qp")
+                      method="concave-qp", offset=offset)
         if res.certified:
             return res
-    solver = _Solver(prob, tol_f, max_nodes, time_limit, t0)
+    solver = _Solver(prob, tol_f, max_nodes, time_limit, t0, offset=offset)
     upper, _finished = solver.run()
     return _finish(Hs, cv, lov, hiv, prob, solver.best_z, upper, tol=tol_f,
-                   nodes=solver.nodes, t0=t0, method="branch-and-bound")
+                   nodes=solver.nodes, t0=t0, method="branch-and-bound", offset=offset)
