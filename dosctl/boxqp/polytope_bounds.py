@@ -43,8 +43,10 @@ def _lp(
 
 
 class _Colwise:
-    """The column-wise (CSC) arrays of a dense matrix, built by numpy (``_lp``'s matrices are
-    small and dense: scipy's constructor costs more than HiGHS's solve of them)."""
+    """The column-wise (CSC) arrays of a dense matrix, built by numpy.
+
+    ``_lp``'s matrices are small and dense: scipy's constructor costs more than HiGHS's solve.
+    """
 
     def __init__(self, M: FloatArray) -> None:
         self.shape = M.shape
@@ -517,8 +519,7 @@ def _lp_sparse(
     row_hi: FloatArray,
     h: Any,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """:func:`_lp` for a CSC matrix (scipy's or :class:`_Colwise`; infinite column bounds
-    allowed)."""
+    """:func:`_lp` for a CSC matrix, scipy's or :class:`_Colwise` (infinite bounds allowed)."""
     import highspy
 
     nrow, ncol = R.shape
