@@ -54,7 +54,10 @@ def _signalled_sweep(tmp_path: Path, sig: signal.Signals) -> tuple[int | None, f
         f"sweep(slow_pid, {{'a': [1, 2], 'pids': [{str(pids)!r}]}}, progress=False,"
         f" out={str(tmp_path / 'res.csv')!r})\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stderr=subprocess.DEVNULL)
+    # a shell's background job inherits SIGINT ignored, and Python then keeps it ignored: the
+    # child gets the default disposition, as a sweep started from a terminal has
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stderr=subprocess.DEVNULL,
+                            preexec_fn=_default_sigint)
     try:
         deadline = time.monotonic() + 60
         while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
@@ -73,9 +76,14 @@ def _signalled_sweep(tmp_path: Path, sig: signal.Signals) -> tuple[int | None, f
     finally:
         if proc.poll() is None:
             proc.kill()
+            proc.wait()
     for w in orphans:  # clean up before failing
         os.kill(w, signal.SIGKILL)
     return proc.returncode, took, orphans
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="checks pids through /proc")
