@@ -381,19 +381,19 @@ class _Solver:
         self.heap: list[_Node] = []
         lw0: FloatArray = np.zeros(self.n)
         up0: FloatArray = np.ones(self.n)
-        if np.all(self.vertex):
-            # a root that propagation leaves small enough to enumerate is solved exactly by
-            # its evaluation: the starts' local searches would be thrown away (most attack
-            # QPs of a closed loop's step: 1 ms a call, half of it in those searches)
+        # an all-vertex root is propagated here, once (its evaluation does not repeat it); one
+        # that propagation leaves small enough to enumerate is solved exactly by that
+        # evaluation, so the starts' local searches would be thrown away (most attack QPs of a
+        # closed loop's step: 1 ms a call, half of it in those searches)
+        root_propagated = bool(np.all(self.vertex))
+        if root_propagated:
             lw0, up0 = _propagate(self.Q, self.q, self.vertex, lw0, up0, signed=self._signed)
-        exact_root = bool(np.all(self.vertex)) and int(np.sum(up0 > lw0)) <= ENUM_LEAF_MAX
-        if not exact_root:
+        if not (root_propagated and int(np.sum(up0 > lw0)) <= ENUM_LEAF_MAX):
             starts = [np.zeros(self.n), np.ones(self.n)]
             if not np.all(self.vertex):  # on vertex coordinates 0.5 rounds to the zero start
                 starts.append(np.full(self.n, 0.5))
             for z0 in starts:
                 self._offer(z0)
-            lw0, up0 = np.zeros(self.n), np.ones(self.n)
         self._push(lw0, up0, math.inf)
         finished = True
         while self.heap:
@@ -414,7 +414,7 @@ class _Solver:
             self.nodes += 1
             before = self.best_val
             bound, zrel, lw, up = self._evaluate(node.lw, node.up, root=self.nodes == 1,
-                                                 propagated=exact_root and self.nodes == 1)
+                                                 propagated=root_propagated and self.nodes == 1)
             if self.best_val > before:
                 self._last_improve = self.nodes
             bound = min(bound, node.bound)

@@ -468,14 +468,14 @@ def _run(
     except BaseException:
         if own_pool and pool is not None:
             stop_pool(pool)  # an interrupted sweep ends now, not after its running chunks
-            own_pool = False
         raise
+    else:
+        if own_pool and pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
     finally:
         bar.close()
         if fh is not None:
             fh.close()
-        if own_pool and pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
 
     df = pd.DataFrame([done[k] for k in keys]).drop(columns=["_key", "_origin"], errors="ignore")
     if out_path is not None:
