@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -105,3 +106,45 @@ def test_readings_realizations_checked_at_the_entrance(bad: object, tmp_path: Pa
     with pytest.raises(InputError, match="readings_realizations"):
         reproduce(out=out, readings_realizations=bad, echo=lambda s: None)  # type: ignore[arg-type]
     assert not out.exists()
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+
+def test_memory_rows_take_the_judging_monitors_burn_in() -> None:
+    """One burn-in rule for every row: the monitor's, not the reproduction's default.
+
+    With a monitor of burn-in 2 (the reproduction's is :data:`DETECTION_BURN_IN`), the
+    running-mean row states 2 and its open-loop optimum is the attack planned against burn-in
+    2, and the alarm-budget row's catch probability is that monitor's exact one.
+    """
+    from dosctl.attacks.named import iid_delivery
+    from dosctl.attacks.nonstationary import nonstationary_attack
+    from dosctl.model.protocols import Protocol
+    from dosctl.monitors.detection import alarm_probability
+    from dosctl.paper.memory_table import _memory_rows
+
+    cfg = load_system()
+    design, region = cfg.designs["shared"], cfg.region("shared")
+    assert DETECTION_BURN_IN != 2
+    monitor = RunningMeanMonitor(region, burn_in=2)
+    x0 = design.plant.x_mean
+    iid = iid_delivery(design, "udp", region, x0)
+    sim = simulate(design, "udp", iid, steps=STEPS, realizations=R, seed=1, monitor=monitor,
+                   progress=False)
+    keep: dict[str, object] = {}
+    rows = _memory_rows(design, Protocol.UDP, region, monitor,
+                        {"channel": "shared", "protocol": "udp", "seed": 1, "steps": STEPS,
+                         "realizations": R},
+                        {"iid": sim, "nonstationary": sim}, iid_catch=0.0, iid_exact=0.0,
+                        paper_key=None, bar=_NoBar(), keep=keep, iid_means=iid)
+    by = {r["reading"]: r for r in rows}
+    assert by["running-mean"]["burn_in"] == 2
+    assert by["horizon-mean"]["burn_in"] == 0
+    ns = nonstationary_attack(design, "udp", x0, region, constraint="running-mean", burn_in=2)
+    assert by["running-mean"]["horizon_cost"] == pytest.approx(ns.expected_cost, rel=1e-9)
+    att: Any = keep["budgeted"]
+    exact = float(alarm_probability(att.schedule, region, STEPS, burn_in=2)[-1])
+    assert by["alarm-budget"]["catch_probability"] == pytest.approx(exact, abs=1e-12)

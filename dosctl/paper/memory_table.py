@@ -30,7 +30,6 @@ from ..monitors import RunningMeanMonitor
 from ..monitors.detection import DetectionRegion, alarm_probability
 from .section7 import PAPER_TERMINAL_COSTS
 from .settings import (
-    DETECTION_BURN_IN,
     MEMORY_BUDGET_FAMILIES,
     MEMORY_LEVEL,
     MEMORY_VERTEX_NODES,
@@ -47,9 +46,13 @@ def _catch_mc(sim: Simulation) -> tuple[float, float, float]:
     return sim.alarms.rate, lo, hi
 
 
-def _reading_burn_in(reading: str) -> int:
-    """The burn-in of a reading: the monitor's for the running mean, none otherwise."""
-    return DETECTION_BURN_IN if reading == "running-mean" else 0
+def reading_burn_in(reading: str, monitor: RunningMeanMonitor) -> int:
+    """The burn-in of a reading's constraint, one rule for every row and run of the table.
+
+    The judging monitor's for the running mean (the attacker plans against the test it
+    faces); none for the horizon mean and the per-step reading of Section VI.
+    """
+    return int(monitor.burn_in) if reading == "running-mean" else 0
 
 
 def history_closed_loop(
@@ -71,7 +74,7 @@ def history_closed_loop(
     of its own.
     """
     pol = NonStationaryPolicy(design, protocol, monitor.region, constraint=reading,
-                              burn_in=monitor.burn_in if reading == "running-mean" else 0,
+                              burn_in=reading_burn_in(reading, monitor),
                               steps=steps, tol=READINGS_TOL, max_nodes=READINGS_MAX_NODES)
     t_cl = time.perf_counter()
     sim = simulate(design, protocol, pol.closed_loop, steps=steps, realizations=realizations,
@@ -135,14 +138,14 @@ def _memory_rows(
             exact = expected_closed_loop_cost(design, protocol, att.delivery,
                                               steps=T).terminal_cost
             catch = float(alarm_probability(att.schedule, region, T,
-                                            burn_in=DETECTION_BURN_IN)[-1]) + 0.0
+                                            burn_in=int(monitor.burn_in))[-1]) + 0.0
             closed.update(terminal_cost_exact=exact, catch_probability=catch,
                           catch_ci99_low=catch, catch_ci99_high=catch)
             budget, method, attacker = float(att.budget), "exact", "fixed schedule"
             status = f"{'certified' if att.certified else 'local'} ({att.family})"
         else:
             ns = nonstationary_attack(design, protocol, x0, region, constraint=reading,
-                                      burn_in=_reading_burn_in(reading))
+                                      burn_in=reading_burn_in(reading, monitor))
             horizon = {
                 "horizon_cost": ns.expected_cost,
                 "iid_horizon_cost": ns.iid_expected_cost,
@@ -186,7 +189,7 @@ def _memory_rows(
             "channel": run["channel"],
             "protocol": run["protocol"],
             "reading": reading,
-            "burn_in": _reading_burn_in(reading) if reading != "alarm-budget" else nan,
+            "burn_in": reading_burn_in(reading, monitor) if reading != "alarm-budget" else nan,
             "attacker": attacker,
             "status": status,
             "seed": seed,
