@@ -204,6 +204,76 @@ def test_recommendation_and_margin_over_the_paper_monitor() -> None:
     assert math.isnan(no_ref["paper_increase"].iloc[0])
 
 
+def test_certified_only_when_the_bound_is_below_every_other_worst_case() -> None:
+    """``certified``/``overlap``: the recommended monitor's bound against the others' found.
+
+    cusum (found 1.0) is recommended; window found 1.0 too, ewma 2.0, the running mean 3.0.
+    """
+    t = _table()
+    labels = dict(zip(t["monitor"], t["label"], strict=True))
+
+    def rec(upper: float) -> pd.Series:
+        return recommend_monitor(t.assign(upper_increase=upper)).iloc[0]
+
+    r = rec(1.5)  # within the bound: window (1.0); ewma (2.0) and running mean (3.0) beaten
+    assert r["recommended"] == labels["cusum"] and r["upper_increase"] == 1.5
+    assert not r["certified"] and r["overlap"] == labels["window"]
+    r = rec(2.5)
+    assert not r["certified"] and r["overlap"] == f"{labels['window']},{labels['ewma']}"
+    r = rec(math.nan)  # no bound: nothing is beaten for certain
+    assert not r["certified"]
+    assert set(r["overlap"].split(",")) == {labels[m] for m in ("window", "ewma", "running_mean")}
+    # the tie removed: a bound below every other worst case found certifies
+    t.loc[t["monitor"] == "window", "cost_increase"] = 1.2
+    r = rec(1.1)
+    assert r["certified"] and r["overlap"] == ""
+    r = rec(1.2)  # equal to a worst case found: that monitor may be as good
+    assert not r["certified"] and r["overlap"] == labels["window"]
+    # a monitor left out of the comparison (weaker search) is not in the overlap
+    t2 = t.assign(not_optimised="", upper_increase=1.1)
+    t2.loc[t2["monitor"] == "window", ["cost_increase", "not_optimised"]] = [1.05, "schedule"]
+    r = recommend_monitor(t2).iloc[0]
+    assert r["certified"] and r["overlap"] == "" and r["not_compared"] == labels["window"]
+
+
+def test_mixed_columns_certify_against_every_monitor_of_the_pool() -> None:
+    t = _table().assign(increase_mixed=[3.5, 1.4, 1.6, 2.5], upper_mixed=[4.0, 1.5, 1.7, 2.6])
+    labels = dict(zip(t["monitor"], t["label"], strict=True))
+    r = recommend_monitor(t).iloc[0]
+    assert r["recommended_mixed"] == labels["window"] and r["mixed_increase"] == 1.4
+    assert r["mixed_certified"] and r["mixed_overlap"] == ""
+    t.loc[t["monitor"] == "window", "upper_mixed"] = 1.6  # cusum's 1.6 is within it
+    r = recommend_monitor(t).iloc[0]
+    assert not r["mixed_certified"] and r["mixed_overlap"] == labels["cusum"]
+    # a monitor without the randomised attack: its value unknown, nothing certified
+    t.loc[t["monitor"] == "window", "upper_mixed"] = 1.5
+    t.loc[t["monitor"] == "ewma", ["increase_mixed", "upper_mixed"]] = math.nan
+    r = recommend_monitor(t).iloc[0]
+    assert r["recommended_mixed"] == labels["window"] and not r["mixed_certified"]
+    assert r["mixed_overlap"] == ""
+    none = recommend_monitor(_table()).iloc[0]
+    assert none["recommended_mixed"] == "" and math.isnan(none["mixed_increase"])
+    assert not none["mixed_certified"]
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_certificate_columns_against_a_plain_loop_on_random_tables(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    t = _table()
+    t["cost_increase"] = rng.choice([0.5, 1.0, 1.5, 2.0], size=len(t))
+    t["upper_increase"] = t["cost_increase"] + rng.choice([0.0, 0.25, 0.6, np.inf], size=len(t))
+    r = recommend_monitor(t).iloc[0]
+    rows = sorted(t.to_dict("records"),
+                  key=lambda d: (d["cost_increase"], -d["boundary_caught"]))
+    best = rows[0]
+    upper = best["upper_increase"]
+    within = [d["label"] for d in t.to_dict("records")
+              if d["label"] != best["label"] and not (d["cost_increase"] > upper)]
+    assert r["recommended"] == best["label"]
+    assert r["certified"] == (math.isfinite(upper) and not within)
+    assert r["overlap"] == ",".join(within)
+
+
 def test_a_monitor_whose_schedule_search_could_not_run_is_not_compared() -> None:
     # the EWMA's smaller worst case (0.5) comes from a weaker search (no free schedule): the
     # recommendation compares only fully searched monitors and names the one left out
