@@ -914,6 +914,47 @@ def _unrecognized(parser: argparse.ArgumentParser, command: str, extra: list[str
     sub.error(f"unrecognized arguments: {' '.join(extra)}{hint} (see dosctl {command} --help)")
 
 
+class _QuietOnClosedPipe:
+    """``sys.stdout`` that goes quiet when its reader closes the pipe (``dosctl ... | head``).
+
+    The command goes on and writes every file it was asked to (``--out``); only what it
+    prints is dropped.  File descriptor 1 is pointed at ``os.devnull``, so the interpreter's
+    last flush at exit finds no broken pipe either.
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+        self.closed_pipe = False
+
+    def write(self, text: str) -> int:
+        if not self.closed_pipe:
+            try:
+                return int(self._stream.write(text))
+            except BrokenPipeError:
+                self._silence()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.closed_pipe:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._silence()
+
+    def _silence(self) -> None:
+        self.closed_pipe = True
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            fd = self._stream.fileno()
+            null = os.open(os.devnull, os.O_WRONLY)
+            try:
+                os.dup2(null, fd)
+            finally:
+                os.close(null)
+
+    def __getattr__(self, name: str) -> Any:  # isatty, fileno, encoding, ...
+        return getattr(self._stream, name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``dosctl`` command; returns the exit status.
 
@@ -932,8 +973,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if exc.code in (0, None):
             raise  # --help and --version end the program as argparse intends
         return int(exc.code) if isinstance(exc.code, int) else 2
+    stdout = sys.stdout
+    sys.stdout = _QuietOnClosedPipe(stdout)
     try:
         status: int = args.func(args)
+        sys.stdout.flush()
     except DosctlError as exc:
         print(f"dosctl {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -946,6 +990,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print(f"dosctl: interrupted ({interrupt_reason(exc)})", file=sys.stderr)
         return 128 + int(getattr(exc, "signum", 2))
+    finally:
+        sys.stdout = stdout
     return status
 
 

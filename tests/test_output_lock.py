@@ -155,3 +155,31 @@ def test_reproduce_reports_each_run_off_a_terminal(tmp_path: Path) -> None:
     total = int(lines[0].split("/")[1].split()[0])
     assert [int(ln.split()[1].split("/")[0]) for ln in lines] == list(range(1, total + 1))
     assert out.index(lines[-1]) < out.index("Terminal cost")  # progress first, then the tables
+
+
+@pytest.mark.slow  # a whole reproduction in a child process
+def test_a_reader_that_closes_the_pipe_loses_no_file(tmp_path: Path) -> None:
+    """`dosctl reproduce | head -3`: the run went on to BrokenPipeError and wrote nothing.
+
+    It keeps computing and writes every table and figure; only its printing is dropped, and
+    nothing is printed about the closed pipe.
+    """
+    import json
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dosctl.cli", "reproduce", "--out", str(out), "--workers", "1",
+         "--realizations", "10", "--steps", "12", "--readings-realizations", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    assert proc.stdout.readline().startswith("dosctl reproduce: ")
+    proc.stdout.close()  # the reader goes away, as `head` does
+    with proc.stderr:
+        err = proc.stderr.read()
+    assert proc.wait(timeout=300) == 0, err
+    assert "BrokenPipe" not in err and "Traceback" not in err, err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "complete", manifest.get("error")
+    for stem in ("terminal_costs", "horizon_costs", "detection", "claims", "memory"):
+        assert (out / f"{stem}.csv").is_file()
