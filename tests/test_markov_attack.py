@@ -172,6 +172,32 @@ def test_monte_carlo_of_the_returned_chain_agrees_with_its_cost(shared: bool) ->
     assert lo <= res.expected_cost <= hi
 
 
+@pytest.mark.parametrize("bursty", [False, True])
+def test_the_result_itself_runs_as_its_chain_in_simulate(bursty: bool) -> None:
+    """``simulate(design, protocol, markov_result)`` ran the chain's stationary *mean* as IID
+    deliveries on an IID channel (another attack: 6.0 for an exact 21.8 on the paper system)
+    and was refused on a bursty one; it runs the attacker's chain, as its ``chain`` does."""
+    rng = np.random.default_rng(70 + bursty)
+    d = draw_design(rng, 2, 2, 2, shared=True, x_cov=True)
+    if bursty:
+        d = _on(d, Channel.gilbert_elliott(0.2, 0.5, 0.95, 0.15, shared=True))
+    steps = 6
+    res = markov_attack(d, "udp", steps=steps, epsilon=0.05, correlation=(0.5, 0.9),
+                        tol=1e-3)
+    assert float(res.correlation[0]) >= 0.5 - 1e-12  # a bursty attack, not an IID one
+    mon = dosctl.RunningMeanMonitor(dosctl.DetectionRegion.around(d, 0.05))
+    kw = {"steps": steps, "realizations": 4000, "seed": 3, "monitor": mon}
+    sim = dosctl.simulate(d, "udp", res, **kw)
+    by_chain = dosctl.simulate(d, "udp", res.chain, **kw)
+    np.testing.assert_array_equal(sim.delivered, by_chain.delivered)
+    np.testing.assert_array_equal(sim.stage_cost, by_chain.stage_cost)
+    lo, hi = sim.terminal_cost_ci(0.999)
+    assert lo <= res.expected_cost <= hi
+    assert sim.alarms is not None and sim.alarms.exact is not None  # the chain's own alarm
+    with pytest.raises(InputError, match="computed for the protocol simulated"):
+        dosctl.simulate(d, "tcp", res, steps=steps, realizations=2)
+
+
 # ========================================================================== bursty channel
 def test_on_a_bursty_channel_the_markov_family_keeps_the_physical_deliveries() -> None:
     rng = np.random.default_rng(60)

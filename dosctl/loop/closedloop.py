@@ -547,7 +547,7 @@ def _setup(
     design, proto = parse_design_protocol(design, protocol)
     plant = design.plant
     reg, monitor = _operator(plant, region, monitor, steps)
-    chain = _chain_attack(plant.channel, attack)
+    chain = _chain_attack(plant.channel, proto, attack)
     if chain is None:
         plant.channel.require_iid("simulate with delivery means or an attack policy")
         table, policy, state, mixture = _resolve_attack(design, proto, attack, reg, steps, X0)
@@ -575,13 +575,25 @@ def _setup(
     )
 
 
-def _chain_attack(channel: Channel, attack: Any) -> GilbertElliott | None:
-    """The chains that draw the means: a chain given as the attack, or a bursty channel's own.
+def _chain_attack(channel: Channel, proto: Protocol, attack: Any) -> GilbertElliott | None:
+    """The chains that draw the means: the attack's (a chain, a Markov attack's) or the channel's.
 
-    ``None`` for every other attack (IID or scheduled means, policies, named attacks).
+    A chain given as the attack, an attack result on the chain (:func:`dosctl.markov_attack`,
+    its ``chain``), or a bursty channel's own.  A Markov attack's ``delivery`` is only its
+    chains' stationary mean: run as IID means it would be another attack (a shared chain of
+    correlation 0.95 on the paper's system: a terminal cost of 6.0 for 21.8).  ``None`` for
+    every other attack (IID or scheduled means, policies, named attacks).
     """
     if isinstance(attack, GilbertElliott):
         return as_chain("attack", attack, channel.dim)
+    chain = getattr(attack, "chain", None)
+    if isinstance(chain, GilbertElliott) and hasattr(attack, "expected_cost"):
+        if getattr(attack, "protocol", proto) != proto:
+            raise InputError(
+                f"attack must be computed for the protocol simulated ({proto}); found a "
+                f"{type(attack).__name__} for {attack.protocol}"
+            )
+        return as_chain("attack", chain, channel.dim)
     nominal = isinstance(attack, str) and attack.strip().lower() == "nominal"
     if channel.burst is not None and (attack is None or nominal):
         return channel.burst
@@ -736,7 +748,9 @@ def simulate(
         schedules, ``(k, steps, m)``) and ``weights`` (``k``), such as the ``"mixed"``
         family of :func:`dosctl.budgeted_attack`, runs as that mixture: each realisation
         draws its component once, at the start, with probabilities ``weights``
-        (:attr:`Simulation.component`), then plays its schedule) or a policy of
+        (:attr:`Simulation.component`), then plays its schedule; a Markov attack,
+        :func:`dosctl.markov_attack`, runs as its ``chain``, not as its stationary mean) or
+        a policy of
         :mod:`dosctl.attacks.policy` (:class:`dosctl.IIDPolicy`,
         :class:`dosctl.NonStationaryPolicy`, run as its ``closed_loop``), each computed for
         this design and protocol; a name registered in
