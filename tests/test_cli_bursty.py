@@ -174,6 +174,9 @@ def test_reproduce_computes_the_nominal_run_and_states_what_it_left_out(
     assert manifest["status"] == "complete"
     assert [m["channel"] for m in manifest["left_out"]] == ["b"]
     assert "horizon_costs" in manifest["left_out"][0]["left_out"]
+    # independent chains: the Markov attack is left out too, and why
+    assert "terminal_costs and detection: the Markov attack" in manifest["left_out"][0]["left_out"]
+    assert "two dimensions per input" in manifest["left_out"][0]["reason"]
     # the manifest records the chain: its entry loads back as the same channel
     rec = manifest["system"]["channels"]["b"]
     back = load_system(_write(tmp_path, {"b": rec}, steps=12, name="back.toml"))
@@ -199,6 +202,47 @@ def test_reproduce_computes_the_nominal_run_and_states_what_it_left_out(
         assert drow.alarm_rate_mc == pytest.approx(sim.alarms.rate, abs=1e-12)
     assert sorted(p.name for p in out.glob("*.png")) == [
         "trajectories_b_tcp.png", "trajectories_b_udp.png"]
+
+
+def test_reproduce_runs_the_worst_markov_attack_on_a_shared_chain(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """On a shared chain the attacker acts on the chain: the worst stationary Markov attack in
+    the region, its exact cost and alarm on the attacker's chain, its Monte Carlo on it."""
+    import pandas as pd
+
+    from dosctl.attacks.markov import markov_attack
+
+    path = _write(tmp_path, {"b": CHAIN}, steps=12)
+    out = tmp_path / "out"
+    assert main(["reproduce", "--system", str(path), "--out", str(out), "--workers", "1",
+                 "--readings-realizations", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "worst stationary Markov attack" in text.split("Left out:")[0]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert "the Markov attack" not in " ".join(manifest["left_out"][0]["left_out"])
+    costs = pd.read_csv(out / "terminal_costs.csv")
+    det = pd.read_csv(out / "detection.csv")
+    assert list(costs["attack"]) == ["nominal", "markov"] * 2
+    cfg = load_system(path)
+    design, region = cfg.designs["b"], cfg.region("b")
+    mon = RunningMeanMonitor(region, burn_in=10)
+    for row, drow in zip(costs.itertuples(), det.itertuples(), strict=True):
+        if row.attack == "nominal":
+            continue
+        att = markov_attack(design, row.protocol, steps=12, region=region)
+        assert att.certified
+        assert row.terminal_cost_exact == pytest.approx(att.expected_cost, rel=1e-12)
+        nominal = costs[(costs.protocol == row.protocol) & (costs.attack == "nominal")]
+        # the nominal chain is one of the family's (its mean is the region's centre)
+        assert row.terminal_cost_exact >= float(nominal["terminal_cost_exact"].iloc[0]) - 1e-9
+        sim = simulate(design, row.protocol, att.chain, steps=12, realizations=REALIZATIONS,
+                       seed=int(row.seed), monitor=mon)
+        assert row.terminal_cost_mc == pytest.approx(sim.terminal_cost, rel=1e-12)
+        assert row.terminal_cost_ci99_low <= att.expected_cost <= row.terminal_cost_ci99_high
+        assert drow.attack == "markov"
+        assert drow.alarm_probability_exact == pytest.approx(
+            float(mon.alarm_probability(att.chain, 12).values[-1]), abs=1e-12)
+        assert drow.alarm_rate_mc == pytest.approx(sim.alarms.rate, abs=1e-12)
 
 
 def test_defend_calibrates_under_the_chain_and_says_no_attack_first(

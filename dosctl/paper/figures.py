@@ -38,7 +38,7 @@ def _figures(rep: Reproduction, outdir: Path) -> list[Path]:
     configs = list(dict.fromkeys((ch, pr) for ch, pr, _ in rep.simulations))
     for channel, proto in configs:
         fig_name = names.get((rep.paper.get(channel, ""), proto), "trajectories")
-        # a Gilbert-Elliott entry has its nominal run only (runs.bursty_left_out)
+        # a Gilbert-Elliott entry: its nominal run is drawn (runs.bursty_left_out)
         sims = {a: rep.simulations[(channel, proto, a)] for a in ATTACKS
                 if (channel, proto, a) in rep.simulations}
         plant = rep.config.plants[channel]

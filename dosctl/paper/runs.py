@@ -22,6 +22,7 @@ import pandas as pd
 
 from .._validate import as_int
 from ..attacks.budgeted import BudgetedAttack
+from ..attacks.markov import markov_attack
 from ..attacks.named import iid_delivery, nonstationary_closed_loop_policy
 from ..attacks.nonstationary import nonstationary_attack
 from ..attacks.problem import AlarmBudget, AttackProblem, RegionConstraint
@@ -53,7 +54,14 @@ BURSTY_REASON = (
     "the paper's IID and non-stationary attacks set IID delivery means, and its expected "
     "horizon costs (labels eq11, eq:basic, eq:31), the memory table's readings and alarm budget "
     "and the claims built on them assume IID deliveries across steps; on a Gilbert-Elliott "
-    "channel the attacker acts on the chain (not in this reproduction)"
+    "channel the attacker acts on the chain (the worst stationary Markov attack in the region, "
+    "dosctl.markov_attack, run on a shared chain)"
+)
+#: Why the Markov attack is left out on independent chains.
+BURSTY_INDEPENDENT_REASON = (
+    "on independent chains the Markov attack's certified search has two dimensions per input "
+    "and does not close in a reproduction's time (two inputs, 12 steps: gaps of 70-100 % of "
+    "the cost after 60 s)"
 )
 
 #: What the reproduction computes on a Gilbert-Elliott channel entry, and what it leaves out.
@@ -62,6 +70,12 @@ BURSTY_COMPUTED = (
     "detection: the nominal run (the paper's running mean; exact alarm probability on the "
     "chain)",
 )
+#: Computed as well on a shared chain: the attack on the chain.
+BURSTY_SHARED_COMPUTED = (
+    "terminal_costs and detection: the worst stationary Markov attack in the region "
+    "(attack 'markov': dosctl.markov_attack, certified, its exact cost and alarm probability "
+    "on the attacker's chain, its Monte Carlo on that chain)",
+)
 BURSTY_OMITTED = (
     "terminal_costs and detection: the iid and nonstationary attacks",
     "horizon_costs",
@@ -69,6 +83,16 @@ BURSTY_OMITTED = (
     "claims",
     "figures: the attacks' trajectories (the nominal one is drawn)",
 )
+#: Left out as well on independent chains.
+BURSTY_INDEPENDENT_OMITTED = ("terminal_costs and detection: the Markov attack",)
+
+
+def _bursty_attacks(design: MPCDesign) -> tuple[str, ...]:
+    """The attacks run on a Gilbert-Elliott entry (:data:`BURSTY_INDEPENDENT_REASON`).
+
+    The nominal run, and on a shared chain the worst stationary Markov attack's.
+    """
+    return ("nominal", "markov") if design.plant.shared_channel else ("nominal",)
 
 
 def bursty_left_out(cfg: SystemConfig) -> list[dict[str, Any]]:
@@ -82,11 +106,17 @@ def bursty_left_out(cfg: SystemConfig) -> list[dict[str, Any]]:
         One per bursty entry, file order: ``channel``, ``model`` (``"gilbert-elliott"``),
         ``computed``, ``left_out`` (lists of str) and ``reason``; empty without one.
     """
-    return [
-        {"channel": channel, "model": "gilbert-elliott", "computed": list(BURSTY_COMPUTED),
-         "left_out": list(BURSTY_OMITTED), "reason": BURSTY_REASON}
-        for channel in cfg.bursty
-    ]
+    out = []
+    for channel in cfg.bursty:
+        shared = "markov" in _bursty_attacks(cfg.designs[channel])
+        out.append({
+            "channel": channel, "model": "gilbert-elliott",
+            "computed": list(BURSTY_COMPUTED) + (list(BURSTY_SHARED_COMPUTED) if shared else []),
+            "left_out": list(BURSTY_OMITTED) + ([] if shared else
+                                                list(BURSTY_INDEPENDENT_OMITTED)),
+            "reason": BURSTY_REASON + ("" if shared else f"; {BURSTY_INDEPENDENT_REASON}"),
+        })
+    return out
 
 
 @dataclass
@@ -313,40 +343,49 @@ def _bursty_configuration(
     bar: Any,
     piece: dict[str, Any],
 ) -> None:
-    """The runs of a Gilbert-Elliott entry: the nominal run only (:data:`BURSTY_COMPUTED`).
+    """The runs of a Gilbert-Elliott entry (:data:`BURSTY_COMPUTED`).
 
-    The Monte Carlo draws the chain (:func:`dosctl.simulate`); the exact terminal cost is the
-    moments on the chain (:func:`dosctl.expected_closed_loop_cost`) and the exact alarm
-    probability the monitor's programme on the chain (Monte Carlo of the chain, seeded by the
-    run's seed, where the monitor has none).
+    The nominal run and, on a shared chain, the worst stationary Markov attack in the region
+    (:func:`dosctl.markov_attack`, :data:`BURSTY_SHARED_COMPUTED`), with the same seed (common
+    random numbers).  The Monte Carlo draws the chain (:func:`dosctl.simulate`); the exact
+    terminal cost is the moments on the chain (:func:`dosctl.expected_closed_loop_cost`, the
+    attack's ``expected_cost``) and the exact alarm probability the monitor's programme on the
+    chain (Monte Carlo of the chain, seeded by the run's seed, where the monitor has none).
     """
-    chain = cfg.chain(channel)
-    sim = simulate(design, protocol, "nominal", steps=T, realizations=R, seed=run_seed,
-                   monitor=monitor, progress=False)
-    bar.update(1)
-    piece["sims"][(channel, protocol.value, "nominal")] = sim
-    run = {"channel": channel, "protocol": protocol.value, "attack": "nominal",
-           "seed": run_seed, "steps": T, "realizations": R}
-    lo, hi = sim.terminal_cost_ci(0.99)
-    row: dict[str, Any] = dict(run)
-    if paper:
-        row["paper_terminal_cost"] = np.nan
-    row.update({
-        "terminal_cost_mc": sim.terminal_cost,
-        "terminal_cost_ci99_low": lo,
-        "terminal_cost_ci99_high": hi,
-        "terminal_cost_exact": expected_closed_loop_cost(design, protocol, steps=T).terminal_cost,
-    })
-    piece["cost"].append(row)
-    caught = monitor.alarm_probability(chain, T, seed=run_seed)
-    piece["det"].append({
-        **run,
-        "burn_in": DETECTION_BURN_IN,
-        "alarm_rate_mc": sim.alarms.rate if sim.alarms is not None else np.nan,
-        "alarm_probability_exact": (float(caught.values[-1]) + 0.0
-                                    if caught.method == "exact" else np.nan),
-        "mean_delivery": float(sim.delivered.mean()),
-    })
+    for attack in _bursty_attacks(design):
+        if attack == "nominal":
+            spec: Any = "nominal"
+            chain = cfg.chain(channel)
+            exact = expected_closed_loop_cost(design, protocol, steps=T).terminal_cost
+        else:
+            spec = markov_attack(design, protocol, steps=T, region=monitor.region)
+            chain, exact = spec.chain, spec.expected_cost
+        sim = simulate(design, protocol, spec, steps=T, realizations=R, seed=run_seed,
+                       monitor=monitor, progress=False)
+        bar.update(1)
+        piece["sims"][(channel, protocol.value, attack)] = sim
+        run = {"channel": channel, "protocol": protocol.value, "attack": attack,
+               "seed": run_seed, "steps": T, "realizations": R}
+        lo, hi = sim.terminal_cost_ci(0.99)
+        row: dict[str, Any] = dict(run)
+        if paper:
+            row["paper_terminal_cost"] = np.nan
+        row.update({
+            "terminal_cost_mc": sim.terminal_cost,
+            "terminal_cost_ci99_low": lo,
+            "terminal_cost_ci99_high": hi,
+            "terminal_cost_exact": exact,
+        })
+        piece["cost"].append(row)
+        caught = monitor.alarm_probability(chain, T, seed=run_seed)
+        piece["det"].append({
+            **run,
+            "burn_in": DETECTION_BURN_IN,
+            "alarm_rate_mc": sim.alarms.rate if sim.alarms is not None else np.nan,
+            "alarm_probability_exact": (float(caught.values[-1]) + 0.0
+                                        if caught.method == "exact" else np.nan),
+            "mean_delivery": float(sim.delivered.mean()),
+        })
     if isinstance(bar, _Count):
         piece["stages"] = bar.n
 
@@ -376,9 +415,11 @@ def _preflight(
         try:
             region = cfg.region(channel)
             monitor = RunningMeanMonitor(region, burn_in=DETECTION_BURN_IN)
-            if cfg.chain(channel) is not None:  # the nominal run only (bursty_left_out)
+            if cfg.chain(channel) is not None:  # its runs: bursty_left_out
                 for protocol in PROTOCOLS:
                     expected_closed_loop_cost(design, protocol, steps=1)
+                    if "markov" in _bursty_attacks(design):
+                        AttackProblem(design, protocol, None, RegionConstraint(region))
                 built[channel] = (region, monitor)
                 continue
             for protocol in PROTOCOLS:
@@ -579,9 +620,10 @@ def run_reproduction(
     sims: dict[tuple[str, str, str], Simulation] = {}
     # one bar over all runs on a terminal; off a terminal a line per run through ``log``
     iid_entries = len(cfg.designs) - len(cfg.bursty)
+    bursty_runs = sum(len(_bursty_attacks(cfg.designs[ch])) for ch in cfg.bursty)
     bar = progress_bar(
         len(PROTOCOLS) * ((len(ATTACKS) + 1 + (0 if Rr is None else 2)) * iid_entries
-                          + len(cfg.bursty)),
+                          + bursty_runs),
         "reproduce", "run", progress, log,
     )
     built = _preflight(cfg, T)
