@@ -186,6 +186,13 @@ def _run_seed(base_seed: int, channel_index: int, protocol_index: int) -> int:
     return base_seed + 10 * channel_index + protocol_index
 
 
+def _cost_columns(sim: Simulation, exact: float) -> dict[str, float]:
+    """A run's terminal-cost columns: Monte Carlo mean, its 99 % interval, the exact value."""
+    lo, hi = sim.terminal_cost_ci(0.99)
+    return {"terminal_cost_mc": sim.terminal_cost, "terminal_cost_ci99_low": lo,
+            "terminal_cost_ci99_high": hi, "terminal_cost_exact": exact}
+
+
 def _horizon_row(
     design: MPCDesign, protocol: Protocol, x0: Any, region: DetectionRegion, iid_means: Any
 ) -> dict[str, Any]:
@@ -268,7 +275,6 @@ def _configuration(
             "steps": T,
             "realizations": R,
         }
-        lo, hi = sim.terminal_cost_ci(0.99)
         exact = np.nan
         if attack != "nonstationary":
             delivery = None if attack == "nominal" else iid_means
@@ -284,12 +290,7 @@ def _configuration(
                 if key is not None
                 else np.nan
             )
-        row.update({
-            "terminal_cost_mc": sim.terminal_cost,
-            "terminal_cost_ci99_low": lo,
-            "terminal_cost_ci99_high": hi,
-            "terminal_cost_exact": exact,
-        })
+        row.update(_cost_columns(sim, exact))
         piece["cost"].append(row)
         alarms = sim.alarms
         mc_rate = alarms.rate if alarms is not None else np.nan
@@ -366,16 +367,10 @@ def _bursty_configuration(
         piece["sims"][(channel, protocol.value, attack)] = sim
         run = {"channel": channel, "protocol": protocol.value, "attack": attack,
                "seed": run_seed, "steps": T, "realizations": R}
-        lo, hi = sim.terminal_cost_ci(0.99)
         row: dict[str, Any] = dict(run)
         if paper:
             row["paper_terminal_cost"] = np.nan
-        row.update({
-            "terminal_cost_mc": sim.terminal_cost,
-            "terminal_cost_ci99_low": lo,
-            "terminal_cost_ci99_high": hi,
-            "terminal_cost_exact": exact,
-        })
+        row.update(_cost_columns(sim, exact))
         piece["cost"].append(row)
         caught = monitor.alarm_probability(chain, T, seed=run_seed)
         piece["det"].append({
