@@ -390,11 +390,7 @@ def _own_attack(design: MPCDesign, proto: Protocol, spec: Any, steps: int) -> An
     if not (is_policy or is_result):
         return spec
     kind = type(spec).__name__
-    if spec.protocol != proto:
-        raise InputError(
-            f"attack must be computed for the protocol simulated ({proto}); found a {kind} "
-            f"for {spec.protocol}"
-        )
+    _check_protocol(spec, proto)
     if is_policy:
         if spec.design is not design:
             raise InputError(
@@ -407,6 +403,15 @@ def _own_attack(design: MPCDesign, proto: Protocol, spec: Any, steps: int) -> An
         raise _uncovered(kind, rows[0], steps)
     mixture = _mixture(design.plant.channel, spec, steps, kind)
     return spec.delivery if mixture is None else mixture
+
+
+def _check_protocol(spec: Any, proto: Protocol) -> None:
+    """An attack result or policy of dosctl must be computed for the protocol simulated."""
+    if spec.protocol != proto:
+        raise InputError(
+            f"attack must be computed for the protocol simulated ({proto}); found a "
+            f"{type(spec).__name__} for {spec.protocol}"
+        )
 
 
 def _uncovered(kind: str, rows: int, steps: int) -> InputError:
@@ -588,11 +593,7 @@ def _chain_attack(channel: Channel, proto: Protocol, attack: Any) -> GilbertElli
         return as_chain("attack", attack, channel.dim)
     chain = getattr(attack, "chain", None)
     if isinstance(chain, GilbertElliott) and hasattr(attack, "expected_cost"):
-        if getattr(attack, "protocol", proto) != proto:
-            raise InputError(
-                f"attack must be computed for the protocol simulated ({proto}); found a "
-                f"{type(attack).__name__} for {attack.protocol}"
-            )
+        _check_protocol(attack, proto)
         return as_chain("attack", chain, channel.dim)
     nominal = isinstance(attack, str) and attack.strip().lower() == "nominal"
     if channel.burst is not None and (attack is None or nominal):
