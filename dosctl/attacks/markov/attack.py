@@ -54,6 +54,7 @@ from ...model.design import MPCDesign
 from ...model.gilbert_elliott import GilbertElliott
 from ...model.protocols import Protocol
 from ...monitors import DeliveryMonitor
+from ...monitors.automaton import channel_automaton
 from ...monitors.detection import DetectionRegion
 from ..problem import (
     AlarmBudget,
@@ -64,6 +65,7 @@ from ..problem import (
     solver_options,
 )
 from ..result import Attack, delivery_cell
+from .alarm_box import AlarmBox
 from .chains import chain_space
 from .search import SearchResult, branch_and_bound
 from .space import ChainSpace, MarkovLoop
@@ -207,15 +209,20 @@ def _search(problem: AttackProblem, space: ChainSpace, steps: int, tol: float, m
             budget: float = math.inf) -> SearchResult:
     L = space.links
     loop = _loop(problem, space, steps)
-    alarm = None
+    alarm = alarm_box = None
     if monitor is not None:
         def alarm(point: FloatArray) -> float:
             return float(monitor.alarm_probability(space.chain(point), steps,
                                                    method="exact").values[-1])
+
+        autos = [channel_automaton(monitor, i, steps) for i in range(monitor.dim)]
+        if monitor.dim == L and all(a is not None for a in autos):
+            alarm_box = AlarmBox([a for a in autos if a is not None], space.delivery_good,
+                                 space.delivery_bad)
     with _single_thread_blas():
         return branch_and_bound(loop, space.lo, space.hi, L, tol=tol, max_nodes=max_nodes,
-                                time_limit=time_limit, alarm=alarm, budget=budget,
-                                starts=_starts(space))
+                                time_limit=time_limit, alarm=alarm, alarm_box=alarm_box,
+                                budget=budget, starts=_starts(space))
 
 
 def _result(problem: AttackProblem, space: ChainSpace, band: tuple[float, float], steps: int,

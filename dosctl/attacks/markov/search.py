@@ -8,9 +8,11 @@ is evaluated exactly and, when it meets the constraint, is a candidate incumbent
 dropped when
 
 * no point of it has ``p, r <= 1`` (it lies beyond the cut ``s max(q, 1 - q) = 1``);
-* with an alarm budget ``beta``: the alarm probability at its point minus the largest fall
-  over the box (:func:`~dosctl.attacks.markov.space.alarm_slope`) exceeds ``beta``: no point of
-  it meets the budget;
+* with an alarm budget ``beta``: a lower bound of the alarm probability over the box exceeds
+  ``beta``: no point of it meets the budget.  The bound is the larger of the alarm at its
+  point minus the largest fall over the box (:func:`~dosctl.attacks.markov.space.alarm_slope`)
+  and the monitor's programme run with the chain factors' ends
+  (:class:`~dosctl.attacks.markov.alarm_box.AlarmBox`, where the monitor is an automaton);
 * its upper bound is within the tolerance of the incumbent (the bound is kept: the reported
   upper bound is the largest of the incumbent and every such bound, so it stays valid when a
   node or time limit stops the search).
@@ -31,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..._validate import FloatArray
+from .alarm_box import AlarmBox
 from .space import MarkovLoop, alarm_slope, box_factors, box_points, joint
 
 __all__ = ["SearchResult", "branch_and_bound"]
@@ -80,6 +83,7 @@ def branch_and_bound(
     max_nodes: int,
     time_limit: float | None,
     alarm: Callable[[FloatArray], float] | None = None,
+    alarm_box: AlarmBox | None = None,
     budget: float = math.inf,
     starts: FloatArray | None = None,
     batch: int = 16,
@@ -100,6 +104,10 @@ def branch_and_bound(
         Limits of the search (boxes evaluated, seconds).
     alarm : callable, optional
         ``alarm(point)``: the monitor's exact alarm probability of the chain at a point.
+    alarm_box : AlarmBox, optional
+        The monitor's alarm over boxes (:class:`~dosctl.attacks.markov.alarm_box.AlarmBox`),
+        with ``alarm``: its lower bound drops boxes, its value at points screens them, and
+        ``alarm`` confirms an incumbent.
     budget : float, optional
         The alarm budget ``beta`` (with ``alarm``).
     starts : ndarray (k, 2 links), optional
@@ -164,15 +172,26 @@ def branch_and_bound(
         live = np.ones(b, dtype=bool)
         if alarm is not None:
             fall = alarm_slope(blo, bhi, pts, links, loop.steps)
-            for j in range(b):
-                if ub[j] <= best_val + slack(best_val):
-                    continue
-                a = alarm(pts[j])
-                least = min(least, a)
-                if a - fall[j] > budget:
-                    live[j] = False  # no point of the box meets the budget
-                elif a <= budget and val[j] > best_val:
-                    _set_best(float(val[j]), pts[j])
+            idx = np.flatnonzero(ub > best_val + slack(best_val))
+            if idx.size:
+                if alarm_box is None:
+                    a_pts = np.array([alarm(pts[j]) for j in idx])
+                    lower = a_pts - fall[idx]
+                else:
+                    a_pts = alarm_box.at(pts[idx])
+                    lower = np.maximum(a_pts - fall[idx], alarm_box.lower(blo[idx], bhi[idx]))
+                least = min(least, float(a_pts.min()))
+                # no point of the box meets the budget (allowing for the rounding)
+                live[idx[lower > budget + ROUNDING]] = False
+                for pos in np.argsort(-val[idx]):
+                    j = idx[pos]
+                    if val[j] <= best_val:
+                        break
+                    # the monitor's own exact probability confirms an incumbent
+                    if a_pts[pos] <= budget + ROUNDING and (
+                            alarm_box is None or alarm(pts[j]) <= budget):
+                        _set_best(float(val[j]), pts[j])
+                        break
         else:
             top = int(np.argmax(val))
             if val[top] > best_val:
