@@ -584,6 +584,7 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     from .studies.defender import (
         ALL_MONITORS,
         ATTACK_FAMILIES,
+        CHAIN_FAMILY,
         CHAIN_REASON,
         CLI_MONITORS,
         chain_rows,
@@ -621,9 +622,9 @@ def _cmd_defend(args: argparse.Namespace) -> int:
          f"monitors {args.monitors}; false alarm {', '.join(f'{b:g}' for b in args.false_alarm)}"
          f" by step {steps}; attack families {', '.join(families)}), seed {args.seed}")
     for channel in (c for c in channels if c in cfg.bursty):
-        _say(f"channels.{channel} is a Gilbert-Elliott channel: {CHAIN_REASON} (and, beside "
-             "each, under IID deliveries of the same mean, with that threshold's real "
-             "false-alarm rate on the chain)")
+        _say(f"channels.{channel} is a Gilbert-Elliott channel: {CHAIN_REASON}; each monitor "
+             "is also calibrated under IID deliveries of the same mean, with that threshold's "
+             "real false-alarm rate on the chain")
     start = time.perf_counter()
     with _executor("defend", args, len(grid)) as executor:
         df = defender_study(executor=executor, grid=grid, progress=True, seed=args.seed,
@@ -637,12 +638,16 @@ def _cmd_defend(args: argparse.Namespace) -> int:
     if len(failed) == len(df):
         raise InputError(f"every point of the frontier failed; first: {failed['error'].iloc[0]}")
     on_chain = chain_rows(df)
-    attacked = len(df) - len(failed) - len(on_chain) > 0
+    game = None
+    attacked = bool(df["cost_increase"].notna().any()) if "cost_increase" in df else False
     if attacked:
         rec = recommend_monitor(df)
         front = frontier_table(df)
+        searched = dict.fromkeys(
+            f for v in (df["searched"].dropna() if "searched" in df else families)
+            for f in str(v).split(",") if f)
         print(f"recommended monitor per channel and protocol (false alarm by step {steps}; "
-              f"attack families searched: {', '.join(families)}; margin = worst case under "
+              f"attack families searched: {', '.join(searched)}; margin = worst case under "
               "the paper's running mean with burn-in 10 minus the recommended one's):")
         print(format_table(rec))
         left_out = sorted({lab for v in rec["not_compared"] for lab in str(v).split(",")
@@ -672,11 +677,12 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         print("\nfrontier (best member of each monitor family):")
         print(format_table(front))
         cols = ["channel", "protocol", "false_alarm", "label"] + [
-            c for f in families for c in (f"increase_{f}", f"upper_{f}") if c in df.columns]
+            c for f in (*families, CHAIN_FAMILY) for c in (f"increase_{f}", f"upper_{f}")
+            if c in df.columns]
         print("\nper monitor and attack family: the worst cost increase found (increase_) and "
               "its certified upper bound (upper_; NaN: none), over the nominal cost:")
         print(format_table(df[df["error"].isna() & df["cost_increase"].notna()][cols]))
-        if args.game:
+        if args.game and len(on_chain) < len(df) - len(failed):  # the game needs IID entries
             game = defence_game_table(df)
             print("\nthe randomised defence (the operator draws its monitor; the attacker "
                   "randomises between deterministic schedules, knowing the mixture):")
@@ -685,12 +691,13 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         print(("\n" if attacked else "") + f"monitors on the Gilbert-Elliott channels "
               f"(false alarm by step {steps}; threshold calibrated under the nominal chain, "
               "iid_threshold under IID deliveries of the same mean and its real false-alarm "
-              "rate on the chain; no attack searched):")
+              "rate on the chain; the worst Markov attack's chain, good_to_bad and "
+              "bad_to_good per link):")
         print(format_table(on_chain[list(_CHAIN_COLUMNS)]))
     print(f"\n{len(df)} points in {elapsed:.1f} s, seed {args.seed}")
     if outdir is not None:
         csv = write_text_atomic(outdir / "frontier.csv", df.to_csv(index=False))
-        if attacked and args.game:
+        if game is not None:
             print(f"wrote {write_text_atomic(outdir / 'game.csv', game.to_csv(index=False))}")
         if attacked:
             fig = plot_frontier(df)
@@ -702,8 +709,9 @@ def _cmd_defend(args: argparse.Namespace) -> int:
 
 
 #: Columns of ``dosctl defend``'s table of the monitors on Gilbert-Elliott channel entries.
-_CHAIN_COLUMNS = ("channel", "false_alarm", "label", "threshold", "false_alarm_achieved",
-                  "calibration", "iid_threshold", "iid_false_alarm_on_chain")
+_CHAIN_COLUMNS = ("channel", "protocol", "false_alarm", "label", "threshold",
+                  "false_alarm_achieved", "calibration", "iid_threshold",
+                  "iid_false_alarm_on_chain", "attack_good_to_bad", "attack_bad_to_good")
 
 
 def _cmd_template(args: argparse.Namespace) -> int:
@@ -867,7 +875,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "schedule, mixed (default: all four, the slowest; iid alone is far quicker "
                      "but misses the time-varying attacks, which are the worst against every "
                      "monitor; mixed is the attacker who randomises between deterministic "
-                     "schedules)")
+                     "schedules); on a Gilbert-Elliott entry the attacker sets the chain "
+                     "instead (the worst stationary Markov attack, family markov)")
     dfd.add_argument("--game", action="store_true",
                      help="also solve the randomised defence: the operator draws its monitor "
                      "at random, the attacker randomises between deterministic schedules "

@@ -245,43 +245,60 @@ def test_reproduce_runs_the_worst_markov_attack_on_a_shared_chain(
         assert drow.alarm_rate_mc == pytest.approx(sim.alarms.rate, abs=1e-12)
 
 
-def test_defend_calibrates_under_the_chain_and_says_no_attack_first(
+def test_defend_calibrates_under_the_chain_and_searches_the_markov_attack(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = _write(tmp_path, {"b": CHAIN}, steps=14)
+    path = _write(tmp_path, {"b": CHAIN}, steps=10)
     out = tmp_path / "dfd"
-    assert main(["defend", str(path), "--steps", "14", "--families", "iid", "--out",
-                 str(out), "--workers", "1"]) == 0
+    assert main(["defend", str(path), "--steps", "10", "--families", "iid", "--protocol",
+                 "udp", "--out", str(out), "--workers", "1"]) == 0
     text = capsys.readouterr().out
     assert text.index("channels.b is a Gilbert-Elliott channel") < text.index("sweep:")
-    assert "not searched" in text and "no frontier.png" in text
+    assert "the attacker sets the chain" in text and "frontier.png" in text
+    assert "attack families searched: markov" in text
     import pandas as pd
 
-    from dosctl.studies.defender import CHAIN_ONLY
-
     df = pd.read_csv(out / "frontier.csv")
-    assert (df["status"] == CHAIN_ONLY).all() and set(df["protocol"]) == {"udp"}
+    assert set(df["protocol"]) == {"udp"} and (df["worst_family"] == "markov").all()
     cfg = load_system(path)
-    chain, region = cfg.chain("b"), cfg.region("b")
+    chain, region, design = cfg.chain("b"), cfg.region("b"), cfg.designs["b"]
     rm = df[df["monitor"] == "running_mean"]
     assert len(rm) == 2
     for row in rm.itertuples():  # exact calibrations: no seed enters
         def member(h: float, b: int = int(row.parameter)) -> RunningMeanMonitor:
             return RunningMeanMonitor(region, h, burn_in=b)
 
-        assert row.threshold == pytest.approx(
-            calibrate(member, 0.01, 14, chain=chain).threshold, abs=1e-9)
-        iid = calibrate(member, 0.01, 14)
+        cal = calibrate(member, 0.01, 10, chain=chain)
+        assert row.threshold == pytest.approx(cal.threshold, abs=1e-9)
+        iid = calibrate(member, 0.01, 10)
         assert row.iid_threshold == pytest.approx(iid.threshold, abs=1e-9)
         assert row.iid_false_alarm_on_chain == pytest.approx(
-            float(iid.monitor.alarm_probability(chain, 14).values[-1]), abs=1e-12)
+            float(iid.monitor.alarm_probability(chain, 10).values[-1]), abs=1e-12)
+        # the worst Markov attack against the calibrated monitor, at the same budget
+        att = markov_attack(design, str(row.protocol), steps=10, monitor=cal.monitor,
+                            probability=0.1)
+        assert row.attack_budget == 0.1 and row.attack_alarm_probability <= 0.1
+        assert row.status == ("certified" if att.certified else "local")
+        tol = 1e-6 * att.expected_cost
+        assert row.expected_cost == pytest.approx(att.expected_cost, abs=tol)
+        assert row.increase_markov == pytest.approx(att.cost_increase, abs=tol)
+        assert row.upper_markov + row.nominal_cost >= att.expected_cost - tol
+        assert row.nominal_cost == pytest.approx(
+            expected_closed_loop_cost(design, str(row.protocol), steps=10).terminal_cost,
+            rel=1e-12)
+        # the chain it reports is the attack's: its exact cost is the row's
+        got = GilbertElliott(float(row.attack_good_to_bad), float(row.attack_bad_to_good),
+                             CHAIN["delivery_good"], CHAIN["delivery_bad"])
+        assert expected_closed_loop_cost(design, str(row.protocol), got,
+                                         steps=10).terminal_cost == pytest.approx(
+            row.expected_cost, rel=1e-5)
 
 
-def test_defender_grid_mixes_entries_and_leaves_chain_rows_out_of_the_frontier(
+def test_defender_grid_mixes_entries_and_ranks_each_within_its_entry(
         tmp_path: Path) -> None:
     from dosctl.studies.defender import (
-        CHAIN_ONLY,
         chain_rows,
         check_defender_grid,
+        defence_game_table,
         defender_grid,
         defender_study,
         frontier_table,
@@ -290,14 +307,21 @@ def test_defender_grid_mixes_entries_and_leaves_chain_rows_out_of_the_frontier(
 
     path = _write(tmp_path, {"iid": {"delivery": [0.8, 0.6], "epsilon": 0.15}, "b": CHAIN},
                   steps=8)
-    grid = defender_grid(system=path, monitors=[("running_mean", 2.0)], steps=8,
-                         families=("iid",), scaled=False)
+    grid = defender_grid(system=path, monitors=[("running_mean", 2.0), ("window", 3.0)],
+                         steps=8, families=("iid",), scaled=False)
     assert [(p["channel"], p["protocol"]) for p in grid] == [
-        ("iid", "udp"), ("iid", "tcp"), ("b", "udp")]
-    check_defender_grid(grid)  # no attack problem is built on the bursty entry
+        ("iid", "udp")] * 2 + [("iid", "tcp")] * 2 + [("b", "udp")] * 2 + [("b", "tcp")] * 2
+    check_defender_grid(grid)
     df = defender_study(executor="serial", grid=grid)
     assert df["error"].isna().all(), df["error"].tolist()
-    assert list(chain_rows(df)["channel"]) == ["b"]
-    assert (df.loc[df["channel"] == "iid", "status"] != CHAIN_ONLY).all()
-    assert set(recommend_monitor(df)["channel"]) == {"iid"}
-    assert set(frontier_table(df)["channel"]) == {"iid"}
+    assert set(chain_rows(df)["channel"]) == {"b"}
+    assert set(df.loc[df["channel"] == "iid", "worst_family"]) == {"iid"}
+    assert set(df.loc[df["channel"] == "b", "worst_family"]) == {"markov"}
+    rec = recommend_monitor(df)
+    assert set(rec["channel"]) == {"iid", "b"}
+    for r in rec.itertuples():  # each entry's own rows, the least worst case found
+        g = df[(df["channel"] == r.channel) & (df["protocol"] == r.protocol)]
+        assert r.cost_increase == g["cost_increase"].min()
+    assert set(frontier_table(df)["channel"]) == {"iid", "b"}
+    # the randomised defence plays schedules of deliveries: the IID entry only
+    assert set(defence_game_table(df)["channel"]) == {"iid"}

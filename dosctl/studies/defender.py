@@ -35,11 +35,14 @@ channels a ``scaled`` member uses per-channel thresholds proportional to the sta
 **Bursty channels.**  On a Gilbert--Elliott channel entry (``model = "gilbert-elliott"``)
 every monitor is calibrated under the entry's nominal chain (:func:`dosctl.monitors.calibrate`,
 ``chain=``), and the row gives beside it the threshold calibrated under IID deliveries of the
-same mean and that monitor's real false-alarm rate on the chain.  The worst attack under an
-alarm budget sets IID delivery means (:class:`~dosctl.attacks.problem.AttackProblem` refuses a
-bursty channel), so it is not searched there: such rows have ``status`` :data:`CHAIN_ONLY`,
-NaN attack columns, one protocol per entry (a monitor does not depend on it), and
-:func:`frontier_table` and :func:`recommend_monitor` leave them out (:func:`chain_rows`).
+same mean and that monitor's real false-alarm rate on the chain.  The attacker there sets the
+chain, not IID means: the worst attack is the worst stationary Markov attack under the same
+alarm budget (:func:`dosctl.markov_attack` with the calibrated monitor, family ``"markov"``,
+certified by its branch and bound where the search closes), whatever families the grid asks
+for on IID entries; with ``budget=None`` its default budget is the alarm probability of the
+worst IID attack on the region, the chains' means then also kept in the region.  Such rows
+are ranked like the others (:func:`frontier_table`, :func:`recommend_monitor`), within their
+entry; :func:`chain_rows` gives their calibration columns.
 
 Over 500 lines for one reason: it is one study, its point, grid, frontier table,
 recommendation and figure, each short, all reading the same rows.
@@ -78,7 +81,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "ALL_MONITORS",
     "ATTACK_FAMILIES",
-    "CHAIN_ONLY",
+    "CHAIN_FAMILY",
     "CLI_MONITORS",
     "DEFAULT_BUDGET",
     "MEANS_FAMILIES",
@@ -151,17 +154,19 @@ CLI_MONITORS: tuple[tuple[str, float], ...] = (
 #: boundary IID attack, which differs per monitor and makes that attack the worst IID one).
 DEFAULT_BUDGET = 0.1
 
-#: ``status`` of a row on a Gilbert-Elliott channel entry: the monitor calibrated under the
-#: nominal chain, no attack searched (the alarm-budget attack sets IID delivery means).
-CHAIN_ONLY = "calibration only (Gilbert-Elliott channel)"
+#: The attack family searched on a Gilbert-Elliott channel entry: the attacker's chain.
+CHAIN_FAMILY = "markov"
 
-#: Why no attack is searched on a Gilbert-Elliott channel entry (``dosctl defend`` says so
-#: before any point runs).
+#: What the attack is on a Gilbert-Elliott channel entry (``dosctl defend`` says so before any
+#: point runs).
 CHAIN_REASON = (
-    "the worst attack under an alarm budget sets IID delivery means (its families and cost "
-    "assume IID deliveries), so it is not searched on a Gilbert-Elliott channel; its monitors "
-    "are calibrated under the nominal chain"
+    "its monitors are calibrated under the nominal chain, and the attacker sets the chain: "
+    "the worst stationary Markov attack under the same alarm budget (family markov, "
+    "dosctl.markov_attack), not the families of IID delivery means"
 )
+#: Node limit of the Markov attack's search at a point (a limit by nodes keeps every machine's
+#: frontier the same; a shared chain closes in a few thousand, independent links may not).
+CHAIN_MAX_NODES = 20_000
 
 
 def _family(family: Any) -> str:
@@ -355,8 +360,8 @@ def defender_point(
 
     chain = cfg.chain(channel)
     if chain is not None:
-        return _chain_point(member, monitor, parameter, bool(scaled), beta, T, names, chain,
-                            cal_seed, catch_seed)
+        return _chain_point(design, proto, region, member, monitor, parameter, bool(scaled),
+                            beta, T, budget, chain, cal_seed, catch_seed)
     cal = calibrate(member, beta, T, seed=cal_seed)
     res = budgeted_attack(
         design, proto, cal.monitor, steps=T, budget=budget, region=region, families=names,
@@ -411,19 +416,29 @@ def defender_point(
     return row
 
 
-def _chain_point(member: Any, monitor: str, parameter: float, scaled: bool, beta: float,
-                 T: int, names: tuple[str, ...], chain: Any, cal_seed: int,
-                 catch_seed: int) -> dict[str, Any]:
-    """A point on a Gilbert-Elliott entry: calibrated under the chain and under IID (module notes).
+def _chain_point(design: Any, proto: Any, region: DetectionRegion, member: Any, monitor: str,
+                 parameter: float, scaled: bool, beta: float, T: int, budget: float | None,
+                 chain: Any, cal_seed: int, catch_seed: int) -> dict[str, Any]:
+    """A point on a Gilbert-Elliott entry: calibrations, then the worst Markov attack (notes).
 
     ``iid_threshold`` is the threshold calibrated under IID deliveries of the chain's mean and
     ``iid_false_alarm_on_chain`` that monitor's false-alarm probability by ``T`` on the chain
     (exact where the monitor's programme takes the chain's state, else Monte Carlo seeded by
-    the point).  The attack columns are NaN, ``status`` is :data:`CHAIN_ONLY`.
+    the point).  The attack columns are those of the family :data:`CHAIN_FAMILY`; the paper's
+    boundary IID attack and the cost before the first alarm, which assume IID deliveries, are
+    NaN.
     """
+    from ..attacks.markov import markov_attack
+
     cal = calibrate(member, beta, T, seed=cal_seed, chain=chain)
     iid = calibrate(member, beta, T, seed=cal_seed)
     on_chain = iid.monitor.alarm_probability(chain, T, seed=catch_seed)
+    res = markov_attack(design, proto, steps=T, monitor=cal.monitor, probability=budget,
+                        region=region if budget is None else None,
+                        max_nodes=CHAIN_MAX_NODES)
+    nominal, cost = float(res.nominal_cost), float(res.expected_cost)
+    upper = max(float(res.upper_bound), cost)
+    status = "certified" if res.certified else "local"
     nan = math.nan
     return {
         "label": monitor_label(monitor, parameter, scaled),
@@ -435,28 +450,39 @@ def _chain_point(member: Any, monitor: str, parameter: float, scaled: bool, beta
         "iid_threshold": iid.threshold,
         "iid_false_alarm_on_chain": float(on_chain.values[-1]),
         "iid_false_alarm_method": on_chain.method,
-        "nominal_cost": nan, "expected_cost": nan, "cost_increase": nan,
-        "relative_increase": nan, "attack_alarm_probability": nan, "alarm_method": "",
-        "attack_budget": nan, "budget_source": "", "worst_family": "",
-        "status": CHAIN_ONLY,
-        "searched": "",
-        "not_optimised": ",".join(names),
+        "nominal_cost": nominal, "expected_cost": cost,
+        "cost_increase": float(res.cost_increase),
+        "relative_increase": relative_gain(float(res.cost_increase), nominal),
+        "upper_increase": upper - nominal, "gap": upper - cost,
+        "attack_alarm_probability": float(res.alarm_probability), "alarm_method": "exact",
+        "attack_budget": float(res.alarm_budget), "budget_source": str(res.budget_source),
+        "worst_family": CHAIN_FAMILY,
+        "status": status,
+        "searched": CHAIN_FAMILY,
+        "not_optimised": "",
+        f"increase_{CHAIN_FAMILY}": float(res.cost_increase),
+        f"status_{CHAIN_FAMILY}": status,
+        f"upper_{CHAIN_FAMILY}": upper - nominal,
+        f"before_alarm_{CHAIN_FAMILY}": nan,
+        "attack_good_to_bad": ",".join(f"{v:.6g}" for v in res.good_to_bad),
+        "attack_bad_to_good": ",".join(f"{v:.6g}" for v in res.bad_to_good),
+        "attack_delivery": ",".join(f"{v:.6g}" for v in np.atleast_1d(res.delivery)),
         "boundary_alpha": "", "boundary_caught": nan, "boundary_caught_method": "",
     }
 
 
 def chain_rows(df: pd.DataFrame) -> pd.DataFrame:
-    """The rows of Gilbert-Elliott entries (``status`` :data:`CHAIN_ONLY`), without errors."""
+    """The rows of Gilbert-Elliott entries (those with ``iid_threshold``), without errors."""
     d = ok_rows(df)
-    if "status" not in d:
+    if "iid_threshold" not in d:
         return d.iloc[0:0]
-    return d[d["status"] == CHAIN_ONLY]
+    return d[d["iid_threshold"].notna()]
 
 
 def _attacked(df: pd.DataFrame) -> pd.DataFrame:
-    """Rows without an error whose worst attack was searched (not :data:`CHAIN_ONLY`)."""
+    """Rows without an error whose worst attack was searched."""
     d = ok_rows(df)
-    return d if "status" not in d else d[d["status"] != CHAIN_ONLY]
+    return d if "cost_increase" not in d else d[d["cost_increase"].notna()]
 
 
 def check_defender_grid(points: Sequence[dict[str, Any]]) -> None:
@@ -495,13 +521,13 @@ def check_defender_grid(points: Sequence[dict[str, Any]]) -> None:
                     mon = make_monitor(region, p["monitor"], p["parameter"], 0.0,
                                        bool(p["scaled"]))
                     chain = design.plant.channel.burst
-                    if chain is not None:  # calibrations only: no attack problem
-                        mon.alarm_probability(chain, 1, realizations=1)
-                        continue
                     budget = p.get("budget")
                     budget = None if budget is None or budget != budget else float(budget)
                     AttackProblem(design, p["protocol"], None,
                                   AlarmBudget(mon, budget, int(p["steps"])))
+                    if chain is not None:  # the Markov attack: no boundary IID attack
+                        mon.alarm_probability(chain, 1, realizations=1)
+                        continue
                     AttackProblem(design, p["protocol"], design.plant.x_mean,
                                   RegionConstraint(region))
                 except DosctlError as exc:
@@ -575,8 +601,7 @@ def defender_grid(
         members = [(f, p, False) for f, p in mons]
         if scaled and not cfg.region(ch).shared and ("running_mean", 10.0) in mons:
             members.append(("running_mean", 10.0, True))
-        # a Gilbert-Elliott entry: calibrations only, which do not depend on the protocol
-        for proto in protos[:1] if cfg.chain(ch) is not None else protos:
+        for proto in protos:
             for rate in rates:
                 for fam, par, sc in members:
                     points.append({
@@ -610,7 +635,7 @@ def frontier_table(df: pd.DataFrame) -> pd.DataFrame:
     d = _attacked(df)
     if d.empty:
         raise InputError("frontier_table needs at least one row without an error whose attack "
-                         "was searched (not on a Gilbert-Elliott channel)")
+                         "was searched")
     cols = ["label", "false_alarm_achieved", "calibration", "cost_increase",
             "relative_increase", "worst_family", "status", "boundary_caught"]
     if "not_optimised" in d.columns:
@@ -660,7 +685,7 @@ def recommend_monitor(df: pd.DataFrame) -> pd.DataFrame:
     d = _attacked(df)
     if d.empty:
         raise InputError("recommend_monitor needs at least one row without an error whose "
-                         "attack was searched (not on a Gilbert-Elliott channel)")
+                         "attack was searched")
     rows = []
     fam, par, _ = PAPER_MONITOR
     for key, g in d.groupby(_KEYS, sort=False):  # grid order
@@ -732,7 +757,8 @@ def defence_game_table(df: pd.DataFrame, *, max_nodes: int = 100_000) -> pd.Data
     The operator draws one of the group's monitors at random (each calibrated to the same
     false-alarm rate, rebuilt from the row's ``threshold``); the attacker randomises between
     deterministic schedules, knowing the mixture, not the draw, within the same alarm budget.
-    Monitors without an automaton (a Monte Carlo EWMA, a long window) are left out.
+    Monitors without an automaton (a Monte Carlo EWMA, a long window) are left out, and so are
+    Gilbert-Elliott entries (their attacker sets the chain, not a schedule of deliveries).
 
     Parameters
     ----------
@@ -757,6 +783,7 @@ def defence_game_table(df: pd.DataFrame, *, max_nodes: int = 100_000) -> pd.Data
     from ..monitors.automaton import channel_automaton
 
     d = _attacked(df)
+    d = d.drop(chain_rows(d).index)  # the attacker sets the chain there, not schedules
     rows = []
     for key, g in d.groupby(_KEYS, sort=False):
         g = g[_fully_searched(g)]

@@ -40,6 +40,7 @@ search in ``2 links`` dimensions: independent channels with long runs take long 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -192,12 +193,19 @@ def _loop(problem: AttackProblem, space: ChainSpace, steps: int) -> MarkovLoop:
 
 
 def _starts(space: ChainSpace) -> FloatArray:
-    """Points tried first: the box's corners in ``q`` at the low ``s``, at ``s = 1``, the middle."""
+    """Points tried first: a grid of ``q`` at the lowest ``s``, at ``s = 1`` and the highest.
+
+    Per link 9 values of ``q`` across the box (their product over up to two links, the same
+    value on every link beyond): under an alarm budget the worst chain is often the stickiest
+    one at the ``q`` where the alarm meets the budget (a coin at the start, then a run that
+    hardly moves), which the search then only has to confirm.
+    """
     L = space.links
-    pts = []
-    for qq in (space.q_lo, space.q_hi, 0.5 * (space.q_lo + space.q_hi)):
-        for ss in (space.s_lo, np.clip(1.0, space.s_lo, space.s_hi), space.s_hi):
-            pts.append(np.concatenate([qq, ss]))
+    axes = [np.linspace(lo, hi, 9) for lo, hi in zip(space.q_lo, space.q_hi, strict=True)]
+    grid = (np.array(list(itertools.product(*axes))) if L <= 2
+            else np.linspace(space.q_lo, space.q_hi, 9))
+    pts = [np.concatenate([qq, ss]) for ss in
+           (space.s_lo, np.clip(1.0, space.s_lo, space.s_hi), space.s_hi) for qq in grid]
     P = np.array(pts)
     ok = np.all(P[:, L:] * np.maximum(P[:, :L], 1.0 - P[:, :L]) <= 1.0, axis=1)
     return P[ok]

@@ -129,10 +129,15 @@ def branch_and_bound(
 
     def consider(points: FloatArray, values: FloatArray) -> None:
         nonlocal best_val, best_pt, least
+        screen = (alarm_box.at(points) if alarm is not None and alarm_box is not None
+                  else None)
         for j in np.argsort(-values):
             if values[j] <= best_val:
                 break
             if alarm is not None:
+                if screen is not None and screen[j] > budget + ROUNDING:
+                    least = min(least, float(screen[j]))
+                    continue
                 a = alarm(points[j])
                 least = min(least, a)
                 if a > budget:
