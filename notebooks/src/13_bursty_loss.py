@@ -198,4 +198,56 @@ for band in (None, (0.0, 0.5)):
 # losses bursty already raises the cost far beyond the IID attacker's. An operator who also
 # watches an alarm budget (`markov_attack(..., monitor=..., probability=...)`) sees bursts: the
 # monitors above alarm far more often on bursty deliveries (section 5), which is what limits
-# that attacker. That search is not yet certified within a minute at $T = 50$.
+# that attacker (next section).
+
+# %% [markdown]
+# ## 7. Which monitor still wins when the channel is bursty
+# The shared channel made bursty at the nominal mean (correlation $0.5$, the link delivering
+# when good and losing when bad). Each monitor of `dosctl defend` is calibrated to a 1 %
+# false-alarm rate by step $T$ under this nominal chain, and the attacker sets the chain
+# within an alarm budget of $0.1$ by step $T$: the worst stationary Markov attack against that
+# monitor (`markov_attack(..., monitor=..., probability=0.1)`, certified by its branch and
+# bound, whose boxes of chains are dropped by a lower bound of the monitor's alarm over the
+# box). `dosctl defend` on a config with such an entry prints the same ranking.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from dosctl.studies.defender import CLI_MONITORS, make_monitor, monitor_label
+
+chain = dosctl.GilbertElliott.with_mean(0.7, 0.5)
+bursty = dosctl.MPCDesign(
+    design.plant.with_channel(dosctl.Channel.gilbert_elliott(
+        float(chain.good_to_bad[0]), float(chain.bad_to_good[0]), shared=True)),
+    design.horizon, design.Q, design.Omega, design.Psi)
+region = dosctl.DetectionRegion.around(bursty, 0.1)
+rows = []
+for family, parameter in CLI_MONITORS:
+    cal = dosctl.calibrate(lambda h, f=family, p=parameter: make_monitor(region, f, p, h),
+                           0.01, T, chain=chain)
+    for protocol in ("udp", "tcp"):
+        att = dosctl.markov_attack(bursty, protocol, steps=T, monitor=cal.monitor,
+                                   probability=0.1)
+        rows.append({"protocol": protocol, "monitor": monitor_label(family, parameter),
+                     "false_alarm": cal.achieved, "worst_increase": att.cost_increase,
+                     "bound": att.upper_bound - att.nominal_cost, "certified": att.certified,
+                     "attack_alarm": att.alarm_probability,
+                     "attack_mean": float(att.delivery),
+                     "attack_correlation": float(att.correlation[0])})
+ranking = pd.DataFrame(rows).sort_values(["protocol", "worst_increase"], kind="stable")
+show(ranking, digits=2)
+for protocol, g in ranking.groupby("protocol", sort=False):
+    best, rest = g.iloc[0], g.iloc[1:]
+    sure = bool(g["certified"].all() and best["bound"] < rest["worst_increase"].min())
+    print(f"{protocol}: {best['monitor']} has the least worst case; ranking certified: {sure}")
+blind = ranking[ranking["attack_alarm"] == 0.0]["monitor"].unique()
+print(f"monitors the worst chain never alarms: {', '.join(blind) if len(blind) else 'none'}")
+
+# %% [markdown]
+# The worst chain is the stickiest the correlation band allows, at a stationary mean *above*
+# the nominal one: with about the budget's probability the run starts in the bad state and
+# stays there (the monitor alarms, the loop runs open), otherwise it delivers almost every
+# packet. It is the randomised attacker of notebook 11 (a coin at the start, then a
+# deterministic schedule), played by a stationary chain. The CUSUM keeps the least worst case,
+# as against IID schedules (notebook 11). A window of 10 steps calibrated to 1 % on this chain
+# is blind: natural runs of ten losses are common enough on a bursty link that its band must
+# take every count, and the attacker then drops every packet unseen.
