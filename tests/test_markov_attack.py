@@ -15,7 +15,9 @@ from dosctl.attacks.markov.space import (
     ChainSpace,
     MarkovLoop,
     alarm_slope,
+    box_factors,
     box_points,
+    joint,
 )
 from dosctl.attacks.problem import families, handles_chains
 from dosctl.errors import InputError
@@ -73,9 +75,11 @@ def test_the_bounds_hold_at_random_points_of_random_boxes(shared: bool) -> None:
             up = loop.box_cost(lo[None], hi[None], L, True)[0]
             low = loop.box_cost(lo[None], hi[None], L, False)[0]
             second = loop.second_order_bound(lo[None], hi[None], L)[0][0]
+            norm = loop.normalised_bound(*joint(*box_factors(lo[None], hi[None], L, False)))[0]
             assert low <= vals.min() * (1 + 1e-12)
             assert up >= vals.max() * (1 - 1e-12)
             assert second >= vals.max() * (1 - 1e-12)
+            assert norm >= vals.max() * (1 - 1e-12)
             if w < 0.01:  # the second-order bound is tight on small boxes
                 assert second - vals.max() <= 0.01 * vals.max()
             # the alarm's fall from the box's point bounds every feasible point's alarm
@@ -84,6 +88,43 @@ def test_the_bounds_hold_at_random_points_of_random_boxes(shared: bool) -> None:
                  for p in np.vstack([pts[:8], rep])]
             assert min(a[:-1]) >= a[-1] - fall - 1e-12
             assert max(a[:-1]) <= a[-1] + fall + 1e-12
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_the_normalised_bound_is_the_cost_at_a_point_and_above_it_over_long_runs(
+        shared: bool) -> None:
+    rng = np.random.default_rng(20 + shared)
+    d = draw_design(rng, 3, 2, 2, shared=shared, x_cov=True)
+    L = d.plant.channel.dim
+    dg, db = rng.uniform(0.6, 1.0, L), rng.uniform(0.0, 0.4, L)
+    for proto, steps in (("udp", 30), ("tcp", 12)):
+        loop = _loop(d, proto, dg, db, steps)
+        pts = rng.uniform(0.05, 0.95, (5, 2 * L)) * np.r_[np.ones(L), np.full(L, 1.0)]
+        np.testing.assert_allclose(loop.normalised_bound(*joint(*box_factors(pts, pts, L,
+                                                                              False))),
+                                   loop.point_cost(pts, L), rtol=1e-10)
+        for w in (1.0, 0.2, 0.02):  # up to the whole space, where the factors' bound explodes
+            c = rng.uniform(0.1, 0.9, 2 * L)
+            lo = np.clip(c - w, 0.0, None)
+            hi = np.minimum(c + w, np.r_[np.ones(L), np.full(L, 2.0)])
+            pts = lo + rng.random((200, 2 * L)) * (hi - lo)
+            pts = pts[_feasible(pts, L)]
+            norm = loop.normalised_bound(*joint(*box_factors(lo[None], hi[None], L, False)))[0]
+            assert np.isfinite(norm) and norm >= loop.point_cost(pts, L).max() * (1 - 1e-12)
+
+
+def test_the_matrix_above_all_modes_is_above_each_in_the_semidefinite_order() -> None:
+    from dosctl.attacks.markov.space import _above_all
+
+    rng = np.random.default_rng(25)
+    G = rng.normal(size=(200, 4, 3, 3))
+    X = G @ np.swapaxes(G, -1, -2)  # random PSD sets, no one above the others in general
+    Y = _above_all(X)
+    least = np.linalg.eigvalsh(Y[:, None] - X).min()
+    assert least >= -1e-10
+    # where one is above every other, it is that one
+    X[:, 2] = X.sum(axis=1)
+    np.testing.assert_allclose(_above_all(X), X[:, 2], rtol=1e-10, atol=1e-10)
 
 
 # ================================================================= against IID attacks

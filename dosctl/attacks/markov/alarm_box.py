@@ -52,11 +52,11 @@ __all__ = ["AlarmBox"]
 class _Link:
     """One link's automaton as sparse moves.
 
-    ``moves[k][v]`` maps the live states before step ``k`` to the live states after it and,
-    in its last row, the alarm, when the delivery is ``v``.
+    ``moves[k]`` maps the live states before step ``k``, lost then delivered (stacked), to
+    the live states after it and, in its last row, the alarm.
     """
 
-    moves: list[tuple[sp.csr_matrix, sp.csr_matrix]]
+    moves: list[sp.csr_matrix]
     delivery: FloatArray  # (2,): good, bad
 
     @classmethod
@@ -66,38 +66,34 @@ class _Link:
         moves = []
         for k in range(steps):
             size, rows = live.sizes[k + 1], live.sizes[k]
-            pair = []
-            for to in (live.to0[k], live.to1[k]):
-                dest = np.where(to < 0, size, to)
-                pair.append(sp.csr_matrix((np.ones(rows), (dest, np.arange(rows))),
-                                          shape=(size + 1, rows)))
-            moves.append((pair[0], pair[1]))
+            dest = np.where(np.r_[live.to0[k], live.to1[k]] < 0, size,
+                            np.r_[live.to0[k], live.to1[k]])
+            moves.append(sp.csr_matrix((np.ones(2 * rows), (dest, np.arange(2 * rows))),
+                                       shape=(size + 1, 2 * rows)))
         return cls(moves, np.array([d_good, d_bad]))
 
-    def run(self, init: FloatArray, trans: FloatArray, survive: bool) -> FloatArray:
-        """The alarm mass (or, ``survive``, the mass live after the last step) per box.
+    def run(self, init: FloatArray, trans: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The mass that alarmed and the mass live after the last step, per column.
 
-        ``init`` (b, 2) and ``trans`` (b, 2, 2): one end of each chain factor.
+        ``init`` (c, 2) and ``trans`` (c, 2, 2): one end of each chain factor per column.
         """
-        b = init.shape[0]
-        # columns: the b boxes in the good state, then the b in the bad one
-        mass = np.zeros((1, 2 * b))
-        mass[0] = init.T.ravel()
-        lost = np.repeat(1.0 - self.delivery, b)
-        got = np.repeat(self.delivery, b)
-        alarmed = np.zeros(b)
+        c = init.shape[0]
+        # columns: the c runs in the good state, then the c in the bad one
+        mass = init.T.reshape(1, 2 * c)
+        lost = np.repeat(1.0 - self.delivery, c)
+        got = np.repeat(self.delivery, c)
+        alarmed = np.zeros(c)
         steps = len(self.moves)
-        for k, (m0, m1) in enumerate(self.moves):
-            nxt = m0 @ (mass * lost) + m1 @ (mass * got)
-            alarmed += nxt[-1, :b] + nxt[-1, b:]
-            g, bad = nxt[:-1, :b], nxt[:-1, b:]
+        for k, move in enumerate(self.moves):
+            nxt = move @ np.vstack([mass * lost, mass * got])
+            alarmed += nxt[-1, :c] + nxt[-1, c:]
+            g, bad = nxt[:-1, :c], nxt[:-1, c:]
             if k == steps - 1:
-                mass = nxt[:-1]
-                break
+                return alarmed, g.sum(axis=0) + bad.sum(axis=0)
             # the chain moves between deliveries
             mass = np.concatenate([g * trans[:, 0, 0] + bad * trans[:, 1, 0],
                                    g * trans[:, 0, 1] + bad * trans[:, 1, 1]], axis=1)
-        return np.asarray(mass.sum(axis=0).reshape(2, b).sum(axis=0)) if survive else alarmed
+        return alarmed, np.ones(c)  # pragma: no cover - steps >= 1
 
 
 class AlarmBox:
@@ -122,16 +118,25 @@ class AlarmBox:
         At most the alarm probability of every chain in the box (``p, r <= 1``); at a point
         (``lo = hi``) the exact probability up to rounding.
         """
-        L = len(self.links)
+        L, b = len(self.links), lo.shape[0]
         init_lo, trans_lo = box_factors(lo, hi, L, False)
         init_hi, trans_hi = box_factors(lo, hi, L, True)
-        silent = np.ones(lo.shape[0])
+        silent = np.ones(b)
         for i, link in enumerate(self.links):
-            a_lo = link.run(init_lo[:, i], trans_lo[:, i], survive=False)
-            s_hi = link.run(init_hi[:, i], trans_hi[:, i], survive=True)
-            silent *= 1.0 - np.clip(np.maximum(a_lo, 1.0 - s_hi), 0.0, 1.0)
+            # one run over both ends: the lower ends' alarm, the upper ends' survival
+            alarmed, live = link.run(np.concatenate([init_lo[:, i], init_hi[:, i]]),
+                                     np.concatenate([trans_lo[:, i], trans_hi[:, i]]))
+            a = np.maximum(alarmed[:b], 1.0 - live[b:])
+            silent *= 1.0 - np.clip(a, 0.0, 1.0)
         return np.asarray(1.0 - silent)
 
     def at(self, points: FloatArray) -> FloatArray:
         """The alarm probability at each point (b, 2 links): :meth:`lower` of the point."""
         return self.lower(points, points)
+
+    def with_points(self, lo: FloatArray, hi: FloatArray,
+                    points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`lower` over the boxes and :meth:`at` the points, in one run."""
+        b = lo.shape[0]
+        out = self.lower(np.concatenate([lo, points]), np.concatenate([hi, points]))
+        return out[:b], out[b:]

@@ -1,8 +1,10 @@
 r"""The branch and bound of the Markov attacker over boxes of chains (``(q, s)`` per link).
 
 Best first over boxes of :class:`~dosctl.attacks.markov.space.ChainSpace`: the box of the
-largest upper bound (:meth:`~dosctl.attacks.markov.space.MarkovLoop.box_cost`, the monotone
-recursion) is split in two along its widest coordinate (relative to the root box), a batch at
+largest upper bound (the smaller of the monotone recursion on the factors' upper ends,
+:meth:`~dosctl.attacks.markov.space.MarkovLoop.cost`, and the normalised backward bound,
+:meth:`~dosctl.attacks.markov.space.MarkovLoop.normalised_bound`, and on small boxes the
+second-order one) is split in two along its widest coordinate (relative to the root box), a batch at
 a time; every child's representative point (:func:`~dosctl.attacks.markov.space.box_points`)
 is evaluated exactly and, when it meets the constraint, is a candidate incumbent.  A child is
 dropped when
@@ -163,17 +165,18 @@ def branch_and_bound(
         blo, bhi, pts = blo[ok], bhi[ok], pts[ok]
         b = blo.shape[0]
         both = loop.cost(*_stack(blo, bhi, pts, links))
-        ub = both[:b]
         val = both[b:]
+        ub = np.minimum(both[:b], loop.normalised_bound(*joint(*box_factors(blo, bhi, links,
+                                                                            False))))
         grad = np.zeros_like(blo)
         rem = ub - val
-        small = _variation(blo, bhi, links).sum(axis=1) * loop.steps < 1.0
+        small = _variation(blo, bhi, links, loop.steps).sum(axis=1) * loop.steps < 1.0
         if small.any():  # where the second-order bound can be the tighter one
             second, grad[small], rem[small] = loop.second_order_bound(blo[small], bhi[small],
                                                                       links)
             ub[small] = np.minimum(ub[small], second)
         ub = ub + ROUNDING * np.abs(ub)
-        score = _split_scores(blo, bhi, links, grad, rem)
+        score = _split_scores(blo, bhi, links, loop.steps, grad, rem)
         live = np.ones(b, dtype=bool)
         if alarm is not None:
             fall = alarm_slope(blo, bhi, pts, links, loop.steps)
@@ -183,8 +186,8 @@ def branch_and_bound(
                     a_pts = np.array([alarm(pts[j]) for j in idx])
                     lower = a_pts - fall[idx]
                 else:
-                    a_pts = alarm_box.at(pts[idx])
-                    lower = np.maximum(a_pts - fall[idx], alarm_box.lower(blo[idx], bhi[idx]))
+                    box_lb, a_pts = alarm_box.with_points(blo[idx], bhi[idx], pts[idx])
+                    lower = np.maximum(a_pts - fall[idx], box_lb)
                 least = min(least, float(a_pts.min()))
                 # no point of the box meets the budget (allowing for the rounding)
                 live[idx[lower > budget + ROUNDING]] = False
@@ -246,24 +249,30 @@ def branch_and_bound(
                         least_alarm=least if alarm is not None else math.nan)
 
 
-def _split_scores(lo: FloatArray, hi: FloatArray, links: int, grad: FloatArray,
+def _split_scores(lo: FloatArray, hi: FloatArray, links: int, steps: int, grad: FloatArray,
                   rem: FloatArray) -> FloatArray:
     """How much each coordinate of a box adds to its bound's excess (the split goes there).
 
     The linear term ``|d_j J| h_j`` and the coordinate's share of the remainder, in
-    proportion to its part of the factors' first variation (``s h_q`` and ``h_s``).
+    proportion to its part of the factors' first variation (:func:`_variation`).
     """
     h = 0.5 * (hi - lo)
-    var = _variation(lo, hi, links)
+    var = _variation(lo, hi, links, steps)
     share = var / np.maximum(var.sum(axis=1, keepdims=True), 1e-300)
     return np.asarray(np.abs(grad) * h + np.maximum(rem, 0.0)[:, None] * share)
 
 
-def _variation(lo: FloatArray, hi: FloatArray, links: int) -> FloatArray:
-    """Per coordinate, the largest first variation of a factor over the box: ``s h_q``, ``h_s``."""
+def _variation(lo: FloatArray, hi: FloatArray, links: int, steps: int) -> FloatArray:
+    """Per coordinate, the largest first variation of a step's factors over the box.
+
+    ``h_s`` for ``s``; for ``q``, ``s h_q`` in each transition and ``h_q`` in the initial law,
+    which is one factor of the run's ``T``: ``(s + 1 / T) h_q`` per step.  On a sticky chain
+    (small ``s``) the initial law is what ``q`` moves (the coin at the start), and a box wide
+    in ``q`` is then split there.
+    """
     L = links
     h = 0.5 * (hi - lo)
-    return np.concatenate([hi[:, L:] * h[:, :L], h[:, L:]], axis=1)
+    return np.concatenate([(hi[:, L:] + 1.0 / steps) * h[:, :L], h[:, L:]], axis=1)
 
 
 def _stack(blo: FloatArray, bhi: FloatArray, pts: FloatArray,

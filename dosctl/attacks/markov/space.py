@@ -40,6 +40,24 @@ The bound (:func:`box_factors`)
     products).  Replacing every factor by its upper (lower) end in the recursion gives an
     upper (lower) bound of ``J`` over the box, because every term of the sum is a product of
     nonnegative factors times :math:`c(\theta) \ge 0`.  At a point the bounds are the value.
+    Over a wide box the upper factors' rows sum to well above 1 and the bound grows like that
+    sum to the power ``T``.
+
+The normalised bound (:meth:`MarkovLoop.normalised_bound`)
+    The same cost, backward: from mode ``s`` at step ``k`` with conditional second moment
+    ``S`` the rest of the run costs :math:`\operatorname{tr}(X^s_k S) + c^s_k`, with
+    :math:`X^s_k = Q_s + F_s^*\big(\sum_u P_{su} X^u_{k+1}\big)` and
+    :math:`c^s_k = \sum_u P_{su} (\operatorname{tr}(X^u_{k+1} \Sigma_W) + c^u_{k+1})`
+    (:math:`F_s^*` the adjoint of the mode's second-moment map, monotone on positive
+    semidefinite matrices), and :math:`J = \sum_s \pi_s (\operatorname{tr}(X^s_0 S_0) +
+    c^s_0)`.  On a box write every row as its lower ends plus a nonnegative rest of known total
+    :math:`\rho_s = 1 - \sum_u \underline P_{su}` (rows of a chain sum to 1).  Wherever the rest
+    goes it adds at most :math:`\rho_s Y_{k+1}`, with ``Y`` above every :math:`X^u_{k+1}` in the
+    semidefinite order (the largest-trace one plus the positive parts of the others'
+    differences from it), and for the scalars :math:`\rho_s \max_u`; likewise the initial law.
+    By induction the recursion with these terms bounds every chain of the box from above, and
+    since the rest's total is exact it does not grow with ``T`` as the factors' product does:
+    on a wide box it is the tighter bound by orders of magnitude.
 
 The alarm (:func:`alarm_slope`)
     The monitor's alarm probability is :math:`\sum_\theta w(\theta) a(\theta)` with
@@ -460,6 +478,44 @@ class MarkovLoop:
             S = 0.5 * (S + np.swapaxes(S, -1, -2))
         return total
 
+    def normalised_bound(self, w0: FloatArray, P: FloatArray) -> FloatArray:
+        """An upper bound of the cost over boxes from the weights' lower ends (module notes).
+
+        Parameters
+        ----------
+        w0 : ndarray (b, M)
+            Lower ends of the initial law's entries (:func:`box_factors` with ``upper=False``,
+            :func:`joint`).
+        P : ndarray (b, M, M)
+            Lower ends of the joint transition matrix's entries.
+
+        Returns
+        -------
+        ndarray (b,)
+            At least the exact cost of every chain whose weights are at least these, entry
+            by entry (rows summing to 1); at a point (the chain itself) the exact cost up to
+            rounding.
+        """
+        A, B, K, Sw = self.A, self.B, self.K, self.Sw
+        b, M = w0.shape
+        rest = np.maximum(1.0 - P.sum(axis=2), 0.0)  # (b, M): the rows' unplaced mass
+        X = np.broadcast_to(self.Qc, (b, *self.Qc.shape)).copy()  # the last counted step
+        c = np.zeros((b, M))
+        BPKt = np.swapaxes(self.BPK, 1, 2)
+        for _ in range(self.steps - 1):
+            Y = _above_all(X)
+            g = np.einsum("buij,ji->bu", X, Sw) + c
+            Z = np.einsum("bsu,buij->bsij", P, X) + rest[:, :, None, None] * Y[:, None]
+            ZA = Z @ A
+            T2 = BPKt @ ZA
+            X = (self.Qc + A.T @ ZA - T2 - np.swapaxes(T2, -1, -2)
+                 + K.T @ (self.E * (B.T @ Z @ B)) @ K)
+            X = 0.5 * (X + np.swapaxes(X, -1, -2))
+            c = np.einsum("bsu,bu->bs", P, g) + rest * g.max(axis=1, keepdims=True)
+        v = np.einsum("bsij,ji->bs", X, self.S0) + c
+        spare = np.maximum(1.0 - w0.sum(axis=1), 0.0)
+        return np.asarray((w0 * v).sum(axis=1) + spare * v.max(axis=1))
+
     def second_order_bound(self, lo: FloatArray, hi: FloatArray,
                            links: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``J(c) + sum_j |d_j J(c)| h_j + M2 / 2`` over boxes (module notes).
@@ -503,3 +559,26 @@ def as_points(value: Any, links: int) -> FloatArray:
     """Points as a ``(b, 2 links)`` array (one point: a ``(2 links,)`` vector)."""
     a = np.asarray(value, dtype=float)
     return a.reshape(-1, 2 * links)
+
+
+def _above_all(X: FloatArray) -> FloatArray:
+    """A matrix above every ``X[:, u]`` in the semidefinite order, per batch entry.
+
+    The largest-trace one plus the positive parts of the others' differences from it (equal to
+    it when it is above them all already).
+
+    Parameters
+    ----------
+    X : ndarray (b, M, n, n)
+        Symmetric matrices.
+
+    Returns
+    -------
+    ndarray (b, n, n)
+    """
+    top = np.argmax(np.trace(X, axis1=2, axis2=3), axis=1)
+    base = X[np.arange(X.shape[0]), top]
+    D = X - base[:, None]
+    ev, V = np.linalg.eigh(D)
+    pos = (V * np.maximum(ev, 0.0)[..., None, :]) @ np.swapaxes(V, -1, -2)
+    return np.asarray(base + pos.sum(axis=1))
