@@ -174,9 +174,7 @@ def test_reproduce_computes_the_nominal_run_and_states_what_it_left_out(
     assert manifest["status"] == "complete"
     assert [m["channel"] for m in manifest["left_out"]] == ["b"]
     assert "horizon_costs" in manifest["left_out"][0]["left_out"]
-    # independent chains: the Markov attack is left out too, and why
-    assert "terminal_costs and detection: the Markov attack" in manifest["left_out"][0]["left_out"]
-    assert "two dimensions per input" in manifest["left_out"][0]["reason"]
+    assert "the Markov attack" not in " ".join(manifest["left_out"][0]["left_out"])
     # the manifest records the chain: its entry loads back as the same channel
     rec = manifest["system"]["channels"]["b"]
     back = load_system(_write(tmp_path, {"b": rec}, steps=12, name="back.toml"))
@@ -186,8 +184,10 @@ def test_reproduce_computes_the_nominal_run_and_states_what_it_left_out(
 
     costs = pd.read_csv(out / "terminal_costs.csv")
     det = pd.read_csv(out / "detection.csv")
-    assert list(costs["attack"]) == ["nominal", "nominal"]
+    assert list(costs["attack"]) == ["nominal", "markov"] * 2
     assert pd.read_csv(out / "claims.csv").empty
+    # the nominal rows here; the Markov rows as on a shared chain (the test below)
+    costs, det = costs[costs["attack"] == "nominal"], det[det["attack"] == "nominal"]
     design, chain = cfg.designs["b"], cfg.chain("b")
     mon = RunningMeanMonitor(cfg.region("b"), burn_in=10)
     for row, drow in zip(costs.itertuples(), det.itertuples(), strict=True):
@@ -204,15 +204,17 @@ def test_reproduce_computes_the_nominal_run_and_states_what_it_left_out(
         "trajectories_b_tcp.png", "trajectories_b_udp.png"]
 
 
-def test_reproduce_runs_the_worst_markov_attack_on_a_shared_chain(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """On a shared chain the attacker acts on the chain: the worst stationary Markov attack in
-    the region, its exact cost and alarm on the attacker's chain, its Monte Carlo on it."""
+@pytest.mark.parametrize("shared", [True, False])
+def test_reproduce_runs_the_worst_markov_attack_on_the_chain(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], shared: bool) -> None:
+    """The attacker acts on the chain: the worst stationary Markov attack in the region, its
+    exact cost and alarm on the attacker's chain, its Monte Carlo on it."""
     import pandas as pd
 
     from dosctl.attacks.markov import markov_attack
 
-    path = _write(tmp_path, {"b": CHAIN}, steps=12)
+    entry = CHAIN if shared else {**CHAIN, "good_to_bad": [0.2, 0.1], "epsilon": [0.15, 0.2]}
+    path = _write(tmp_path, {"b": entry}, steps=12)
     out = tmp_path / "out"
     assert main(["reproduce", "--system", str(path), "--out", str(out), "--workers", "1",
                  "--readings-realizations", "0"]) == 0

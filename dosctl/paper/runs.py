@@ -55,26 +55,17 @@ BURSTY_REASON = (
     "horizon costs (labels eq11, eq:basic, eq:31), the memory table's readings and alarm budget "
     "and the claims built on them assume IID deliveries across steps; on a Gilbert-Elliott "
     "channel the attacker acts on the chain (the worst stationary Markov attack in the region, "
-    "dosctl.markov_attack, run on a shared chain)"
+    "dosctl.markov_attack)"
 )
-#: Why the Markov attack is left out on independent chains.
-BURSTY_INDEPENDENT_REASON = (
-    "on independent chains the Markov attack's certified search has two dimensions per input "
-    "and does not close in a reproduction's time (two inputs, 12 steps: gaps of 70-100 % of "
-    "the cost after 60 s)"
-)
-
 #: What the reproduction computes on a Gilbert-Elliott channel entry, and what it leaves out.
 BURSTY_COMPUTED = (
     "terminal_costs: the nominal run (Monte Carlo on the chain, exact moments on the chain)",
     "detection: the nominal run (the paper's running mean; exact alarm probability on the "
     "chain)",
-)
-#: Computed as well on a shared chain: the attack on the chain.
-BURSTY_SHARED_COMPUTED = (
     "terminal_costs and detection: the worst stationary Markov attack in the region "
-    "(attack 'markov': dosctl.markov_attack, certified, its exact cost and alarm probability "
-    "on the attacker's chain, its Monte Carlo on that chain)",
+    "(attack 'markov': dosctl.markov_attack, certified where its search closes within its "
+    "node limit, its exact cost and alarm probability on the attacker's chain, its Monte "
+    "Carlo on that chain)",
 )
 BURSTY_OMITTED = (
     "terminal_costs and detection: the iid and nonstationary attacks",
@@ -83,16 +74,8 @@ BURSTY_OMITTED = (
     "claims",
     "figures: the attacks' trajectories (the nominal one is drawn)",
 )
-#: Left out as well on independent chains.
-BURSTY_INDEPENDENT_OMITTED = ("terminal_costs and detection: the Markov attack",)
-
-
-def _bursty_attacks(design: MPCDesign) -> tuple[str, ...]:
-    """The attacks run on a Gilbert-Elliott entry (:data:`BURSTY_INDEPENDENT_REASON`).
-
-    The nominal run, and on a shared chain the worst stationary Markov attack's.
-    """
-    return ("nominal", "markov") if design.plant.shared_channel else ("nominal",)
+#: The attacks run on a Gilbert-Elliott entry (:data:`BURSTY_COMPUTED`).
+BURSTY_ATTACKS = ("nominal", "markov")
 
 
 def bursty_left_out(cfg: SystemConfig) -> list[dict[str, Any]]:
@@ -108,13 +91,10 @@ def bursty_left_out(cfg: SystemConfig) -> list[dict[str, Any]]:
     """
     out = []
     for channel in cfg.bursty:
-        shared = "markov" in _bursty_attacks(cfg.designs[channel])
         out.append({
             "channel": channel, "model": "gilbert-elliott",
-            "computed": list(BURSTY_COMPUTED) + (list(BURSTY_SHARED_COMPUTED) if shared else []),
-            "left_out": list(BURSTY_OMITTED) + ([] if shared else
-                                                list(BURSTY_INDEPENDENT_OMITTED)),
-            "reason": BURSTY_REASON + ("" if shared else f"; {BURSTY_INDEPENDENT_REASON}"),
+            "computed": list(BURSTY_COMPUTED), "left_out": list(BURSTY_OMITTED),
+            "reason": BURSTY_REASON,
         })
     return out
 
@@ -346,14 +326,14 @@ def _bursty_configuration(
 ) -> None:
     """The runs of a Gilbert-Elliott entry (:data:`BURSTY_COMPUTED`).
 
-    The nominal run and, on a shared chain, the worst stationary Markov attack in the region
-    (:func:`dosctl.markov_attack`, :data:`BURSTY_SHARED_COMPUTED`), with the same seed (common
-    random numbers).  The Monte Carlo draws the chain (:func:`dosctl.simulate`); the exact
-    terminal cost is the moments on the chain (:func:`dosctl.expected_closed_loop_cost`, the
-    attack's ``expected_cost``) and the exact alarm probability the monitor's programme on the
-    chain (Monte Carlo of the chain, seeded by the run's seed, where the monitor has none).
+    The nominal run and the worst stationary Markov attack in the region
+    (:func:`dosctl.markov_attack`), with the same seed (common random numbers).  The Monte
+    Carlo draws the chain (:func:`dosctl.simulate`); the exact terminal cost is the moments on
+    the chain (:func:`dosctl.expected_closed_loop_cost`, the attack's ``expected_cost``) and
+    the exact alarm probability the monitor's programme on the chain (Monte Carlo of the
+    chain, seeded by the run's seed, where the monitor has none).
     """
-    for attack in _bursty_attacks(design):
+    for attack in BURSTY_ATTACKS:
         if attack == "nominal":
             spec: Any = "nominal"
             chain = cfg.chain(channel)
@@ -413,8 +393,7 @@ def _preflight(
             if cfg.chain(channel) is not None:  # its runs: bursty_left_out
                 for protocol in PROTOCOLS:
                     expected_closed_loop_cost(design, protocol, steps=1)
-                    if "markov" in _bursty_attacks(design):
-                        AttackProblem(design, protocol, None, RegionConstraint(region))
+                    AttackProblem(design, protocol, None, RegionConstraint(region))
                 built[channel] = (region, monitor)
                 continue
             for protocol in PROTOCOLS:
@@ -615,7 +594,7 @@ def run_reproduction(
     sims: dict[tuple[str, str, str], Simulation] = {}
     # one bar over all runs on a terminal; off a terminal a line per run through ``log``
     iid_entries = len(cfg.designs) - len(cfg.bursty)
-    bursty_runs = sum(len(_bursty_attacks(cfg.designs[ch])) for ch in cfg.bursty)
+    bursty_runs = len(BURSTY_ATTACKS) * len(cfg.bursty)
     bar = progress_bar(
         len(PROTOCOLS) * ((len(ATTACKS) + 1 + (0 if Rr is None else 2)) * iid_entries
                           + bursty_runs),
