@@ -31,11 +31,13 @@ under a region the band's upper end is typically where the worst chain sits).
 
 The search is a certified branch and bound over boxes of chains
 (:mod:`dosctl.attacks.markov.search`) with upper bounds of the exact cost from the monotone
-mode recursion and a second-order Taylor bound (:mod:`dosctl.attacks.markov.space`); the
-result reports its bound, gap and ``certified`` (gap within ``tol`` of the cost it reports)
-like the other certified families.  The cost of a box grows with ``2**links`` modes and the
-search in ``2 links`` dimensions: independent channels with long runs take long (use
-``time_limit``; the bound stays valid when a limit stops the search).
+mode recursion, the normalised backward recursion and a second-order Taylor bound
+(:mod:`dosctl.attacks.markov.space`), and under an alarm budget lower bounds of the monitor's
+alarm over a box (:mod:`dosctl.attacks.markov.alarm_box`); the result reports its bound, gap
+and ``certified`` (gap within ``tol`` of the cost it reports) like the other certified
+families.  The cost of a box grows with ``2**links`` modes and the search in ``2 links``
+dimensions: on independent channels under an alarm budget it closes slowly (use
+``max_nodes`` or ``time_limit``; the bound stays valid when a limit stops the search).
 """
 
 from __future__ import annotations
