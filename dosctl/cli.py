@@ -618,10 +618,14 @@ def _cmd_defend(args: argparse.Namespace) -> int:
         system=None if args.system is None else str(Path(args.system).resolve()),
     )
     check_defender_grid(grid)  # every region, monitor and attack problem, before any work
+    bursty = [c for c in channels if c in cfg.bursty]
+    planned = [", ".join(families)] if not bursty else (
+        ([f"{', '.join(families)} (IID entries)"] if len(bursty) < len(channels) else [])
+        + [f"{CHAIN_FAMILY} (Gilbert-Elliott entries)"])
     _say(f"dosctl defend: {cfg.name}: {len(grid)} points (channels {', '.join(channels)}; "
          f"monitors {args.monitors}; false alarm {', '.join(f'{b:g}' for b in args.false_alarm)}"
-         f" by step {steps}; attack families {', '.join(families)}), seed {args.seed}")
-    for channel in (c for c in channels if c in cfg.bursty):
+         f" by step {steps}; attack families {'; '.join(planned)}), seed {args.seed}")
+    for channel in bursty:
         _say(f"channels.{channel} is a Gilbert-Elliott channel: {CHAIN_REASON}; each monitor "
              "is also calibrated under IID deliveries of the same mean, with that threshold's "
              "real false-alarm rate on the chain")

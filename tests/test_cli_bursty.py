@@ -256,6 +256,7 @@ def test_defend_calibrates_under_the_chain_and_searches_the_markov_attack(
     text = capsys.readouterr().out
     assert text.index("channels.b is a Gilbert-Elliott channel") < text.index("sweep:")
     assert "the attacker sets the chain" in text and "frontier.png" in text
+    assert "attack families markov (Gilbert-Elliott entries)" in text
     assert "attack families searched: markov" in text
     import pandas as pd
 
