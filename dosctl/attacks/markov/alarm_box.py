@@ -131,8 +131,14 @@ class AlarmBox:
         return np.asarray(1.0 - silent)
 
     def at(self, points: FloatArray) -> FloatArray:
-        """The alarm probability at each point (b, 2 links): :meth:`lower` of the point."""
-        return self.lower(points, points)
+        """The alarm probability at each point (b, 2 links): the programme on its chain."""
+        L = len(self.links)
+        init, trans = box_factors(points, points, L, False)
+        silent = np.ones(points.shape[0])
+        for i, link in enumerate(self.links):
+            alarmed, _ = link.run(init[:, i], trans[:, i])
+            silent *= 1.0 - np.clip(alarmed, 0.0, 1.0)
+        return np.asarray(1.0 - silent)
 
     def with_points(self, lo: FloatArray, hi: FloatArray,
                     points: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -197,18 +197,23 @@ def _loop(problem: AttackProblem, space: ChainSpace, steps: int) -> MarkovLoop:
 def _starts(space: ChainSpace) -> FloatArray:
     """Points tried first: a grid of ``q`` at the lowest ``s``, at ``s = 1`` and the highest.
 
-    Per link 9 values of ``q`` across the box (their product over up to two links, the same
-    value on every link beyond): under an alarm budget the worst chain is often the stickiest
-    one at the ``q`` where the alarm meets the budget (a coin at the start, then a run that
-    hardly moves), which the search then only has to confirm.
+    Per link 9 values of ``q`` across the box and the three values of ``s``, their product
+    over up to two links (the same values on every link beyond): under an alarm budget the
+    worst chain is often the stickiest one on some link at the ``q`` where the alarm meets the
+    budget (a coin at the start, then a run that hardly moves), which the search then only has
+    to confirm.
     """
     L = space.links
-    axes = [np.linspace(lo, hi, 9) for lo, hi in zip(space.q_lo, space.q_hi, strict=True)]
-    grid = (np.array(list(itertools.product(*axes))) if L <= 2
-            else np.linspace(space.q_lo, space.q_hi, 9))
-    pts = [np.concatenate([qq, ss]) for ss in
-           (space.s_lo, np.clip(1.0, space.s_lo, space.s_hi), space.s_hi) for qq in grid]
-    P = np.array(pts)
+    s_mid = np.clip(1.0, space.s_lo, space.s_hi)
+    if L <= 2:
+        q_axes = [np.linspace(lo, hi, 9) for lo, hi in zip(space.q_lo, space.q_hi, strict=True)]
+        s_axes = [np.array([lo, mid, hi]) for lo, mid, hi in
+                  zip(space.s_lo, s_mid, space.s_hi, strict=True)]
+        P = np.array([np.r_[qq, ss] for ss in itertools.product(*s_axes)
+                      for qq in itertools.product(*q_axes)])
+    else:
+        P = np.array([np.concatenate([qq, ss]) for ss in (space.s_lo, s_mid, space.s_hi)
+                      for qq in np.linspace(space.q_lo, space.q_hi, 9)])
     ok = np.all(P[:, L:] * np.maximum(P[:, :L], 1.0 - P[:, :L]) <= 1.0, axis=1)
     return P[ok]
 

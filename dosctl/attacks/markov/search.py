@@ -19,6 +19,12 @@ dropped when
   upper bound is the largest of the incumbent and every such bound, so it stays valid when a
   node or time limit stops the search).
 
+Before the first box, the best feasible start of each ``s`` among the starts is improved by a
+coordinate search (9 moves per coordinate, the step halved when none improves), and the best
+of them is the first incumbent: under an alarm budget the worst chain often sits on the
+budget's boundary between starts (a sticky link at the mean where the alarm meets the budget),
+where best-first boxes reach it late.
+
 The search is complete when no box is left above ``best + tol |best|``; the bound then
 certifies the incumbent within the tolerance.  The bounds converge as the boxes shrink
 (first order in the width: the factors' ranges are), so every box is eventually decided.
@@ -42,6 +48,12 @@ __all__ = ["SearchResult", "branch_and_bound"]
 
 #: Relative rounding allowance added to every bound (the recursion's floating point).
 ROUNDING = 1e-12
+#: The incumbent's coordinate search stops at this step, relative to the root box.
+POLISH_STEP = 1e-2
+#: An incumbent's alarm by the monitor's programme on boxes (:class:`AlarmBox`, exact at a point
+#: up to rounding) decides whether it meets the budget, except within this of the budget, where
+#: the monitor's own exact probability (the one the result reports) decides.
+INCUMBENT_MARGIN = 1e-9
 
 
 @dataclass
@@ -108,8 +120,9 @@ def branch_and_bound(
         ``alarm(point)``: the monitor's exact alarm probability of the chain at a point.
     alarm_box : AlarmBox, optional
         The monitor's alarm over boxes (:class:`~dosctl.attacks.markov.alarm_box.AlarmBox`),
-        with ``alarm``: its lower bound drops boxes, its value at points screens them, and
-        ``alarm`` confirms an incumbent.
+        with ``alarm``: its lower bound drops boxes and its value at points decides the
+        incumbents (``alarm`` where that value is within :data:`INCUMBENT_MARGIN` of the
+        budget).
     budget : float, optional
         The alarm budget ``beta`` (with ``alarm``).
     starts : ndarray (k, 2 links), optional
@@ -129,28 +142,70 @@ def branch_and_bound(
     def slack(v: float) -> float:
         return tol * abs(v) if math.isfinite(v) else 0.0
 
-    def consider(points: FloatArray, values: FloatArray) -> None:
-        nonlocal best_val, best_pt, least
+    def first_feasible(points: FloatArray, values: FloatArray, floor: float) -> int | None:
+        """The best of ``points`` above ``floor`` that meets the constraint (its index)."""
+        nonlocal least
         screen = (alarm_box.at(points) if alarm is not None and alarm_box is not None
                   else None)
         for j in np.argsort(-values):
-            if values[j] <= best_val:
-                break
+            if values[j] <= floor:
+                return None
             if alarm is not None:
-                if screen is not None and screen[j] > budget + ROUNDING:
-                    least = min(least, float(screen[j]))
-                    continue
-                a = alarm(points[j])
+                a = float(screen[j]) if screen is not None else alarm(points[j])
                 least = min(least, a)
-                if a > budget:
+                if not _meets(a, points[j], screen is not None):
                     continue
-            best_val, best_pt = float(values[j]), points[j].copy()
-            break
+            return int(j)
+        return None
+
+    def _meets(a: float, point: FloatArray, programme: bool) -> bool:
+        """Whether a point's alarm probability ``a`` meets the budget.
+
+        The programme's value (``programme``) decides unless it is within
+        :data:`INCUMBENT_MARGIN` of the budget; there the monitor's own exact probability does.
+        """
+        if not programme or a > budget + INCUMBENT_MARGIN:
+            return a <= budget
+        assert alarm is not None
+        return a <= budget - INCUMBENT_MARGIN or alarm(point) <= budget
+
+    def polish(pt: FloatArray, val: float) -> tuple[FloatArray, float]:
+        """Coordinate search from a feasible point: 9 moves a coordinate, halving the step."""
+        nonlocal nodes
+        step = (hi - lo) / 8.0
+        while np.max(step) > POLISH_STEP * np.max(hi - lo):
+            before = val
+            for j in range(lo.size):
+                if step[j] <= 0.0:
+                    continue
+                cand = np.repeat(pt[None], 9, axis=0)
+                cand[:, j] = np.clip(pt[j] + step[j] * np.arange(-4, 5), lo[j], hi[j])
+                q, sv = cand[:, :links], cand[:, links:]
+                cand = cand[np.all(sv * np.maximum(q, 1.0 - q) <= 1.0, axis=1)]
+                if not cand.shape[0]:
+                    continue
+                vals = loop.point_cost(cand, links)
+                nodes += cand.shape[0]
+                k = first_feasible(cand, vals, val)
+                if k is not None:
+                    pt, val = cand[k].copy(), float(vals[k])
+            if not val > before:
+                step = step / 2.0
+        return pt, val
 
     if starts is not None and len(starts):
+        # the best feasible start of each ``s`` of the starts, each polished
         st = np.asarray(starts, dtype=float).reshape(-1, lo.size)
-        consider(st, loop.point_cost(st, links))
+        values = loop.point_cost(st, links)
         nodes += st.shape[0]
+        _, group = np.unique(st[:, links:], axis=0, return_inverse=True)
+        for g in range(int(group.max()) + 1):
+            sel = np.flatnonzero(group.ravel() == g)
+            k = first_feasible(st[sel], values[sel], -math.inf)
+            if k is not None:
+                pt, val = polish(st[sel[k]].copy(), float(values[sel[k]]))
+                if val > best_val:
+                    best_val, best_pt = val, pt
 
     # the root box
     heap: list[tuple[float, int, FloatArray, FloatArray, FloatArray]] = []
@@ -195,9 +250,7 @@ def branch_and_bound(
                     j = idx[pos]
                     if val[j] <= best_val:
                         break
-                    # the monitor's own exact probability confirms an incumbent
-                    if a_pts[pos] <= budget + ROUNDING and (
-                            alarm_box is None or alarm(pts[j]) <= budget):
+                    if _meets(float(a_pts[pos]), pts[j], alarm_box is not None):
                         _set_best(float(val[j]), pts[j])
                         break
         else:
