@@ -28,7 +28,9 @@ from dosctl.monitors import CusumMonitor, EWMAMonitor, RunningMeanMonitor, Windo
 from dosctl.monitors.automaton import channel_automaton
 
 
-def _monitors(nominal: float | list[float]) -> list[dosctl.DeliveryMonitor]:
+def _monitors(links: int) -> list[dosctl.DeliveryMonitor]:
+    """Every automaton monitor on a shared channel (one link) or on two."""
+    nominal: float | list[float] = 0.7 if links == 1 else [0.7, 0.6]
     region = dosctl.DetectionRegion(nominal, 0.2)
     return [RunningMeanMonitor(region, burn_in=2), WindowMonitor(nominal, 0.3, window=3),
             CusumMonitor(nominal, 1.0, drift=0.1), EWMAMonitor(nominal, 0.25, lam=0.5)]
@@ -58,8 +60,7 @@ def _draw_points(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, links
 def test_at_a_point_it_is_the_monitors_exact_probability_on_the_chain(links: int) -> None:
     rng = np.random.default_rng(60 + links)
     steps = 9
-    nominal: float | list[float] = 0.7 if links == 1 else [0.7, 0.6]
-    for mon in _monitors(nominal):
+    for mon in _monitors(links):
         dg, db = rng.uniform(0.8, 1.0, links), rng.uniform(0.0, 0.3, links)
         box = _box(mon, steps, dg, db)
         for _ in range(4):
@@ -68,14 +69,16 @@ def test_at_a_point_it_is_the_monitors_exact_probability_on_the_chain(links: int
             space = ChainSpace(dg, db, q, q, s, s)
             got = float(box.at(pt[None])[0])
             assert got == pytest.approx(_exact(mon, space, pt, steps), rel=1e-10, abs=1e-13)
+            # the box bound of a point is the same number (the lower and upper ends agree)
+            assert float(box.lower(pt[None], pt[None])[0]) == pytest.approx(got, rel=1e-10,
+                                                                             abs=1e-13)
 
 
 @pytest.mark.parametrize("links", [1, 2])
 def test_over_a_box_it_is_below_every_chain_in_it(links: int) -> None:
     rng = np.random.default_rng(70 + links)
     steps = 10
-    nominal: float | list[float] = 0.7 if links == 1 else [0.7, 0.6]
-    for mon in _monitors(nominal):
+    for mon in _monitors(links):
         dg, db = np.full(links, 0.95), np.full(links, 0.05)
         box = _box(mon, steps, dg, db)
         for width in (0.3, 0.05, 1e-3):
