@@ -48,8 +48,10 @@ __all__ = ["SearchResult", "branch_and_bound"]
 
 #: Relative rounding allowance added to every bound (the recursion's floating point).
 ROUNDING = 1e-12
-#: The incumbent's coordinate search stops at this step, relative to the root box.
+#: The incumbent's coordinate search stops at this step, relative to the root box, or after
+#: this many rounds.
 POLISH_STEP = 1e-2
+POLISH_ROUNDS = 200
 #: An incumbent's alarm by the monitor's programme on boxes (:class:`AlarmBox`, exact at a point
 #: up to rounding) decides whether it meets the budget, except within this of the budget, where
 #: the monitor's own exact probability (the one the result reports) decides.
@@ -173,7 +175,9 @@ def branch_and_bound(
         """Coordinate search from a feasible point: 9 moves a coordinate, halving the step."""
         nonlocal nodes
         step = (hi - lo) / 8.0
-        while np.max(step) > POLISH_STEP * np.max(hi - lo):
+        for _ in range(POLISH_ROUNDS):
+            if not np.max(step) > POLISH_STEP * np.max(hi - lo):
+                break
             before = val
             for j in range(lo.size):
                 if step[j] <= 0.0:
@@ -186,7 +190,7 @@ def branch_and_bound(
                     continue
                 vals = loop.point_cost(cand, links)
                 nodes += cand.shape[0]
-                k = first_feasible(cand, vals, val)
+                k = first_feasible(cand, vals, val + ROUNDING * abs(val))
                 if k is not None:
                     pt, val = cand[k].copy(), float(vals[k])
             if not val > before:
