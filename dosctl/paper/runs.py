@@ -57,6 +57,7 @@ BURSTY_REASON = (
     "channel the attacker acts on the chain (the worst stationary Markov attack in the region, "
     "dosctl.markov_attack)"
 )
+
 #: What the reproduction computes on a Gilbert-Elliott channel entry, and what it leaves out.
 BURSTY_COMPUTED = (
     "terminal_costs: the nominal run (Monte Carlo on the chain, exact moments on the chain)",
@@ -89,14 +90,11 @@ def bursty_left_out(cfg: SystemConfig) -> list[dict[str, Any]]:
         One per bursty entry, file order: ``channel``, ``model`` (``"gilbert-elliott"``),
         ``computed``, ``left_out`` (lists of str) and ``reason``; empty without one.
     """
-    out = []
-    for channel in cfg.bursty:
-        out.append({
-            "channel": channel, "model": "gilbert-elliott",
-            "computed": list(BURSTY_COMPUTED), "left_out": list(BURSTY_OMITTED),
-            "reason": BURSTY_REASON,
-        })
-    return out
+    return [
+        {"channel": channel, "model": "gilbert-elliott", "computed": list(BURSTY_COMPUTED),
+         "left_out": list(BURSTY_OMITTED), "reason": BURSTY_REASON}
+        for channel in cfg.bursty
+    ]
 
 
 @dataclass

@@ -118,31 +118,33 @@ class AlarmBox:
         At most the alarm probability of every chain in the box (``p, r <= 1``); at a point
         (``lo = hi``) the exact probability up to rounding.
         """
-        L, b = len(self.links), lo.shape[0]
-        init_lo, trans_lo = box_factors(lo, hi, L, False)
-        init_hi, trans_hi = box_factors(lo, hi, L, True)
-        silent = np.ones(b)
-        for i, link in enumerate(self.links):
-            # one run over both ends: the lower ends' alarm, the upper ends' survival
-            alarmed, live = link.run(np.concatenate([init_lo[:, i], init_hi[:, i]]),
-                                     np.concatenate([trans_lo[:, i], trans_hi[:, i]]))
-            a = np.maximum(alarmed[:b], 1.0 - live[b:])
-            silent *= 1.0 - np.clip(a, 0.0, 1.0)
-        return np.asarray(1.0 - silent)
+        return self._union(lo, hi, lo.shape[0])
 
     def at(self, points: FloatArray) -> FloatArray:
         """The alarm probability at each point (b, 2 links): the programme on its chain."""
-        L = len(self.links)
-        init, trans = box_factors(points, points, L, False)
-        silent = np.ones(points.shape[0])
-        for i, link in enumerate(self.links):
-            alarmed, _ = link.run(init[:, i], trans[:, i])
-            silent *= 1.0 - np.clip(alarmed, 0.0, 1.0)
-        return np.asarray(1.0 - silent)
+        return self._union(points, points, 0)
 
     def with_points(self, lo: FloatArray, hi: FloatArray,
                     points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """:meth:`lower` over the boxes and :meth:`at` the points, in one run."""
         b = lo.shape[0]
-        out = self.lower(np.concatenate([lo, points]), np.concatenate([hi, points]))
+        out = self._union(np.concatenate([lo, points]), np.concatenate([hi, points]), b)
         return out[:b], out[b:]
+
+    def _union(self, lo: FloatArray, hi: FloatArray, boxes: int) -> FloatArray:
+        """The links' alarms combined; the first ``boxes`` rows are boxes, the rest points.
+
+        A box takes the larger of its lower ends' alarm and one less its upper ends' survival
+        (one run over both ends); a point, whose ends agree, its alarm.
+        """
+        L, n = len(self.links), lo.shape[0]
+        init_lo, trans_lo = box_factors(lo, hi, L, False)
+        init_hi, trans_hi = box_factors(lo[:boxes], hi[:boxes], L, True)
+        silent = np.ones(n)
+        for i, link in enumerate(self.links):
+            alarmed, live = link.run(np.concatenate([init_lo[:, i], init_hi[:, i]]),
+                                     np.concatenate([trans_lo[:, i], trans_hi[:, i]]))
+            a = alarmed[:n].copy()
+            a[:boxes] = np.maximum(a[:boxes], 1.0 - live[n:])
+            silent *= 1.0 - np.clip(a, 0.0, 1.0)
+        return np.asarray(1.0 - silent)

@@ -71,7 +71,7 @@ from ..result import Attack, delivery_cell
 from .alarm_box import AlarmBox
 from .chains import chain_space
 from .search import SearchResult, branch_and_bound
-from .space import ChainSpace, MarkovLoop
+from .space import ChainSpace, MarkovLoop, within_cut
 
 __all__ = ["MarkovAttack", "markov_attack"]
 
@@ -214,8 +214,7 @@ def _starts(space: ChainSpace) -> FloatArray:
     else:
         P = np.array([np.concatenate([qq, ss]) for ss in (space.s_lo, s_mid, space.s_hi)
                       for qq in np.linspace(space.q_lo, space.q_hi, 9)])
-    ok = np.all(P[:, L:] * np.maximum(P[:, :L], 1.0 - P[:, :L]) <= 1.0, axis=1)
-    return P[ok]
+    return P[within_cut(P, L)]
 
 
 # ============================================================================== solvers

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..._validate import FloatArray
 from .alarm_box import AlarmBox
-from .space import MarkovLoop, alarm_slope, box_factors, box_points, joint
+from .space import MarkovLoop, alarm_slope, box_factors, box_points, joint, within_cut
 
 __all__ = ["SearchResult", "branch_and_bound"]
 
@@ -144,18 +144,23 @@ def branch_and_bound(
     def slack(v: float) -> float:
         return tol * abs(v) if math.isfinite(v) else 0.0
 
-    def first_feasible(points: FloatArray, values: FloatArray, floor: float) -> int | None:
-        """The best of ``points`` above ``floor`` that meets the constraint (its index)."""
+    def first_feasible(points: FloatArray, values: FloatArray, floor: float,
+                       alarms: FloatArray | None = None) -> int | None:
+        """The best of ``points`` above ``floor`` that meets the constraint (its index).
+
+        ``alarms``: the points' alarm probabilities when the caller has them (the
+        programme's with ``alarm_box``, else the monitor's).
+        """
         nonlocal least
-        screen = (alarm_box.at(points) if alarm is not None and alarm_box is not None
-                  else None)
+        if alarms is None and alarm is not None and alarm_box is not None:
+            alarms = alarm_box.at(points)
         for j in np.argsort(-values):
             if values[j] <= floor:
                 return None
             if alarm is not None:
-                a = float(screen[j]) if screen is not None else alarm(points[j])
+                a = float(alarms[j]) if alarms is not None else alarm(points[j])
                 least = min(least, a)
-                if not _meets(a, points[j], screen is not None):
+                if not _meets(a, points[j], alarm_box is not None):
                     continue
             return int(j)
         return None
@@ -184,8 +189,7 @@ def branch_and_bound(
                     continue
                 cand = np.repeat(pt[None], 9, axis=0)
                 cand[:, j] = np.clip(pt[j] + step[j] * np.arange(-4, 5), lo[j], hi[j])
-                q, sv = cand[:, :links], cand[:, links:]
-                cand = cand[np.all(sv * np.maximum(q, 1.0 - q) <= 1.0, axis=1)]
+                cand = cand[within_cut(cand, links)]
                 if not cand.shape[0]:
                     continue
                 vals = loop.point_cost(cand, links)
@@ -250,13 +254,9 @@ def branch_and_bound(
                 least = min(least, float(a_pts.min()))
                 # no point of the box meets the budget (allowing for the rounding)
                 live[idx[lower > budget + ROUNDING]] = False
-                for pos in np.argsort(-val[idx]):
-                    j = idx[pos]
-                    if val[j] <= best_val:
-                        break
-                    if _meets(float(a_pts[pos]), pts[j], alarm_box is not None):
-                        _set_best(float(val[j]), pts[j])
-                        break
+                k = first_feasible(pts[idx], val[idx], best_val, a_pts)
+                if k is not None:
+                    _set_best(float(val[idx[k]]), pts[idx[k]])
         else:
             top = int(np.argmax(val))
             if val[top] > best_val:

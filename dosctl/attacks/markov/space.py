@@ -82,7 +82,7 @@ from ..._validate import FloatArray
 from ...model.gilbert_elliott import GilbertElliott
 
 __all__ = ["ChainSpace", "MarkovLoop", "alarm_slope", "box_factors", "box_points", "gradient_jets",
-           "joint", "joint_jets", "second_jets"]
+           "joint", "joint_jets", "second_jets", "within_cut"]
 
 
 # =============================================================================== chains
@@ -165,6 +165,12 @@ def box_points(lo: FloatArray, hi: FloatArray, links: int) -> tuple[FloatArray, 
     s = np.where(low, np.minimum(0.5 * (slo + shi), _cut(q)), s)
     ok = np.all(s >= slo, axis=1)
     return np.concatenate([q, np.maximum(s, slo)], axis=1), ok
+
+
+def within_cut(points: FloatArray, links: int) -> FloatArray:
+    """Which points ``(b, 2 links)`` are chains: ``p, r <= 1``, i.e. ``s max(q, 1 - q) <= 1``."""
+    q, s = points[:, :links], points[:, links:]
+    return np.asarray(np.all(s * np.maximum(q, 1.0 - q) <= 1.0, axis=1))
 
 
 def _cut(q: FloatArray) -> FloatArray:
