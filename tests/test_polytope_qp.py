@@ -357,15 +357,72 @@ def test_highs_time_limit_counts_its_accumulated_run_time(
     short: list[float] = []
     rlt = P._rlt_lp
 
-    def spy(Q: Any, q: Any, G: Any, g: Any, lw: Any, up: Any, hh: Any, stop: float) -> Any:
+    def spy(Q: Any, q: Any, G: Any, g: Any, lw: Any, up: Any, hh: Any, stop: float,
+            **kw: Any) -> Any:
         limit = hh.getOptionValue("time_limit")  # (status, value) in some highspy versions
         limit = limit[1] if isinstance(limit, tuple) else limit
         left = 300.0 - (time.perf_counter() - t0)
         short.append(left - (float(limit) - float(hh.getRunTime())))
-        return rlt(Q, q, G, g, lw, up, hh, stop)
+        return rlt(Q, q, G, g, lw, up, hh, stop, **kw)
 
     monkeypatch.setattr(P, "_rlt_lp", spy)
     H, c, lo, hi, A2, b2 = _instance(np.random.default_rng(3), 8, 4, "indefinite")
     t0 = time.perf_counter()
     maximize_polytope_qp(H, c, lo, hi, A2, b2, time_limit=300.0)
     assert short and max(short) <= 0.0
+
+
+def _unlifted_value(qn: Any, const: float, keep: Any, Q: Any, z: Any) -> float:
+    """The lifted LP's objective at ``W = z z'`` with the unlifted products' faces."""
+    iu, ju = np.triu_indices(z.shape[0])
+    w = np.where(iu == ju, 1.0, 2.0) * Q[iu, ju]
+    return float(qn @ z + const + np.sum(np.where(keep, w * z[iu] * z[ju], 0.0)))
+
+
+def test_unlifted_products_over_estimate_within_their_slack() -> None:
+    """The faces of the products left unlifted lie above them on the box, by at most ``slack``,
+    and are exact at a vertex reference point."""
+    from dosctl.boxqp.polytope_bounds import _unlifted
+
+    rng = np.random.default_rng(5)
+    n = 8
+    iu, ju = np.triu_indices(n)
+    dropped = 0
+    for _ in range(20):
+        M = rng.normal(size=(n, n)) * np.exp(-rng.uniform(0.0, 8.0, size=(n, n)))
+        Q = 0.5 * (M + M.T)
+        q = rng.normal(size=n)
+        lw = rng.uniform(-1.0, 0.5, size=n)
+        up = lw + rng.uniform(0.1, 1.0, size=n)
+        zr = np.where(rng.integers(0, 2, size=n) == 1, lw, up)
+        slack = float(rng.uniform(1e-4, 1e-1))
+        qn, const, keep = _unlifted(Q, q, lw, up, iu, ju, slack, zr)
+        assert keep[iu == ju].all()
+        dropped += int((~keep).sum())
+        for _ in range(300):
+            z = lw + (up - lw) * rng.uniform(size=n)
+            z = np.where(rng.integers(0, 4, size=n) == 0, lw, z)
+            exact = float(z @ Q @ z + q @ z)
+            assert exact - 1e-12 <= _unlifted_value(qn, const, keep, Q, z) <= exact + slack + 1e-12
+        assert _unlifted_value(qn, const, keep, Q, zr) == pytest.approx(
+            float(zr @ Q @ zr + q @ zr), abs=1e-12)
+    assert dropped > 50
+
+
+@pytest.mark.parametrize("kind", ["convex", "indefinite"])
+def test_unlifted_lifted_lp_bound_is_valid(kind: str) -> None:
+    """The lifted LP with its smallest products unlifted (any slack) bounds the enumerated
+    optimum, and the solver, which leaves them unlifted, certifies it."""
+    from dosctl.boxqp.polytope_bounds import _new_highs, _rlt_lp
+
+    rng = np.random.default_rng(8)
+    for _ in range(6):
+        H, c, lo, hi, A, b = _instance(rng, 6, 3, kind)
+        H = H * np.exp(-rng.uniform(0.0, 10.0, size=H.shape))
+        H = 0.5 * (H + H.T)
+        ref = enumerate_polytope_qp(H, c, lo, hi, A, b)
+        for slack in (1e-6, 1e-3, 1e-1, 10.0):
+            out = _rlt_lp(H, c, A, b, lo, hi, _new_highs(), -np.inf, slack=slack, z_ref=ref.x)
+            assert out is not None
+            assert out[0] >= ref.value - 1e-9
+        _assert_exact(H, c, lo, hi, A, b)

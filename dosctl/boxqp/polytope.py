@@ -131,6 +131,9 @@ __all__ = ["FEAS_TOL", "maximize_polytope_qp", "polytope_rows"]
 
 #: Whether nodes are bounded by the lifted (RLT) LP (else the McCormick-Lagrangian one).
 RLT = True
+#: Fraction of the pruning tolerance the lifted LP may lose by leaving its smallest products
+#: unlifted (:func:`~dosctl.boxqp.polytope_bounds._rlt_lp`'s ``slack``; 0: all lifted).
+UNLIFTED_SLACK = 0.1
 #: Nodes of the lifted-LP search before a problem with fewer convex directions than variables
 #: switches to the low-rank search (:mod:`~dosctl.boxqp.polytope_lowrank`): the root only.
 LIFTED_FIRST = 1
@@ -393,9 +396,18 @@ class _PolySolver:
             self.h.setOptionValue("time_limit", float(self.h.getRunTime()) + left)
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
-            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
+            # first with the smallest products unlifted (within a tenth of the pruning
+            # tolerance): a smaller LP; all lifted where that does not prune the node
+            slack = UNLIFTED_SLACK * self._atol() if self.best_z is not None else 0.0
+            lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
+                             slack=slack, z_ref=self.best_z)
+            if lifted is not None and lifted[3]:
+                self._offer_relaxed(lifted[1], search=False)
+                stop = self.best_val + self._atol()
+                if lifted[0] > stop:
+                    lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
             if lifted is not None:
-                b, z, score = lifted
+                b, z, score, _ = lifted
                 # a node the bound already prunes needs no ascent from its point
                 self._offer_relaxed(z, search=b > stop)
                 return b, z, score, lw, up

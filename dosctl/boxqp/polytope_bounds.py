@@ -200,7 +200,9 @@ def _rlt_lp(
     up: FloatArray,
     h: Any,
     stop: float = -math.inf,
-) -> tuple[float, FloatArray, FloatArray] | None:
+    slack: float = 0.0,
+    z_ref: FloatArray | None = None,
+) -> tuple[float, FloatArray, FloatArray, bool] | None:
     r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
 
     Variables ``z`` and ``W_ij ~ z_i z_j`` (``i <= j``).  Rows: the four McCormick inequalities
@@ -214,8 +216,18 @@ def _rlt_lp(
     form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  The validated
     bound is evaluated after every LP solve and the cut loop stops as soon as it is at most
     ``stop`` (the incumbent plus the pruning tolerance: the node is then pruned, and more cuts
-    could only lower a bound that already suffices).  Returns ``(bound, z, branching score)``
-    or None if the LP failed.
+    could only lower a bound that already suffices).  Returns ``(bound, z, branching score,
+    whether products were left unlifted)`` or None if the LP failed.
+
+    ``slack`` (absolute, ``>= 0``) lets the smallest products go unlifted: a product
+    ``2 Q_ij z_i z_j`` whose largest over-estimation on the box, ``2 |Q_ij| w_i w_j``, is
+    among the smallest summing to at most ``slack`` is replaced by the McCormick face that is
+    exact (or nearest) at ``z_ref`` (the incumbent; the box's centre if None): a linear
+    over-estimator of it on the box, so the bound stays valid and is at most ``slack`` looser.
+    Its ``W_ij`` keeps its column (the cuts use it) but loses its cost and McCormick rows.
+    On the attack QPs of a TCP-like protocol most products are tiny (a 60-variable
+    running-mean instance: 436 of 1,830 products above ``1e-9`` of the largest), and the LP
+    is that much smaller.
     """
     import highspy
     import scipy.sparse as sp
@@ -229,12 +241,20 @@ def _rlt_lp(
     wl, wu = prods.min(axis=0), prods.max(axis=0)
     same = iu == ju
     wl = np.where(same, np.where((li <= 0.0) & (ui >= 0.0), 0.0, wl), wl)
+    m = G.shape[0]
+    q, const, keep = _unlifted(Q, q, lw, up, iu, ju, slack, z_ref)
+    # the products of a row with a bound whose pairs are all lifted (the unlifted W_ij are
+    # free in their bounds: cuts on them would only chase those columns)
+    lifted_pairs = np.zeros((n, n), dtype=bool)
+    lifted_pairs[iu[keep], ju[keep]] = True
+    lifted_pairs |= lifted_pairs.T
+    usable = ((G != 0.0).astype(float) @ (~lifted_pairs).astype(float).T) == 0.0
     rows_i: list[NDArray[np.intp]] = []
     rows_j: list[NDArray[np.intp]] = []
     vals: list[FloatArray] = []
     rhs: list[FloatArray] = []
     nrow = 0
-    pr = np.arange(P)
+    pr = np.flatnonzero(keep)
     # McCormick: -W + lj zi + li zj <= li lj ; -W + uj zi + ui zj <= ui uj
     #            W - uj zi - li zj <= -li uj ; W - lj zi - ui zj <= -ui lj
     for sgn, ci, cj, rr in (
@@ -243,13 +263,12 @@ def _rlt_lp(
         (1.0, -uj, -li, -li * uj),
         (1.0, -lj, -ui, -ui * lj),
     ):
-        r = nrow + pr
+        r = nrow + np.arange(pr.shape[0])
         rows_i += [r, r, r]
-        rows_j += [widx, iu, ju]
-        vals += [np.full(P, sgn), ci, cj]
-        rhs.append(rr)
-        nrow += P
-    m = G.shape[0]
+        rows_j += [widx[pr], iu[pr], ju[pr]]
+        vals += [np.full(pr.shape[0], sgn), ci[pr], cj[pr]]
+        rhs.append(rr[pr])
+        nrow += pr.shape[0]
     if m:
         gr, gc = np.nonzero(G)
         rows_i.append(nrow + gr)
@@ -263,7 +282,8 @@ def _rlt_lp(
         shape=(nrow, ncol),
     )
     b = np.concatenate(rhs)
-    cost = np.r_[q, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
+    cost = np.r_[q, np.where(keep, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju]), 0.0)]
+    stop -= const
     col_lo = np.r_[lw, wl]
     col_hi = np.r_[up, wu]
     out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h)
@@ -295,8 +315,14 @@ def _rlt_lp(
             v_lo = -g[:, None] * z[None, :] + GW - lw[None, :] * Gz[:, None] + g[:, None] * lw
             v_up = g[:, None] * z[None, :] - GW + up[None, :] * Gz[:, None] - g[:, None] * up
             thr = 1e-9 * (1.0 + np.abs(g))[:, None]
-            sel_lo = np.argwhere(v_lo > thr)
-            sel_up = np.argwhere(v_up > thr)
+            viol_lo, viol_up = v_lo > thr, v_up > thr
+            sel_lo = np.argwhere(viol_lo & usable)
+            sel_up = np.argwhere(viol_up & usable)
+            skipped = int(np.count_nonzero(viol_lo) + np.count_nonzero(viol_up)) - (
+                sel_lo.shape[0] + sel_up.shape[0])
+            if skipped and sel_lo.shape[0] + sel_up.shape[0] == 0:
+                # every violated product needs unlifted pairs: the caller lifts them all
+                break
             if sel_lo.shape[0] + sel_up.shape[0] == 0 and psd is None and tri is None:
                 break
             new_rows = []
@@ -342,7 +368,47 @@ def _rlt_lp(
     W = x[n:]
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
     score = _scatter(iu, ju, err, err, n)
-    return val, z, score
+    return val + const + 8.0 * _EPS * (P + 4) * abs(const), z, score, not keep.all()
+
+
+def _unlifted(
+    Q: FloatArray, q: FloatArray, lw: FloatArray, up: FloatArray, iu: NDArray[np.intp],
+    ju: NDArray[np.intp], slack: float, z_ref: FloatArray | None,
+) -> tuple[FloatArray, float, NDArray[np.bool_]]:
+    """``_rlt_lp``'s products left unlifted within ``slack``: (linear term, constant, kept).
+
+    Each left-out product's McCormick face (nearest at ``z_ref``) is folded into the linear
+    term and the constant; ``kept`` marks the lifted pairs (every square is kept).
+    """
+    P = iu.shape[0]
+    keep = np.ones(P, dtype=bool)
+    if not slack > 0.0:
+        return q, 0.0, keep
+    w = up - lw
+    qq = 2.0 * Q[iu, ju]
+    mag = np.where(iu == ju, math.inf, np.abs(qq) * w[iu] * w[ju])
+    order = np.argsort(mag, kind="stable")
+    k = int(np.searchsorted(np.cumsum(mag[order]), slack, side="right"))
+    if k == 0:
+        return q, 0.0, keep
+    d = order[:k]
+    keep[d] = False
+    i, j, c = iu[d], ju[d], qq[d]
+    li, ui, lj, uj = lw[i], up[i], lw[j], up[j]
+    zr = 0.5 * (lw + up) if z_ref is None else np.clip(z_ref, lw, up)
+    zi, zj = zr[i], zr[j]
+    # c z_i z_j <= c (a z_i + b z_j - e): for c > 0 an over-, for c < 0 an under-estimator
+    # of z_i z_j; of its two faces, the one whose error at z_ref is smaller
+    over = c > 0.0
+    first = np.where(over, (zi - li) * (uj - zj) <= (ui - zi) * (zj - lj),
+                     (zi - li) * (zj - lj) <= (ui - zi) * (uj - zj))
+    a = np.where(over, np.where(first, uj, lj), np.where(first, lj, uj))
+    b = np.where(over, np.where(first, li, ui), np.where(first, li, ui))
+    e = a * b
+    qn = q.copy()
+    np.add.at(qn, i, c * a)
+    np.add.at(qn, j, c * b)
+    return qn, -float(np.sum(c * e)), keep
 
 
 def _validated(
