@@ -27,6 +27,10 @@ _EPS = float(np.finfo(float).eps)
 FEAS_TOL = 1e-9
 #: Largest number of cutting-plane rounds of RLT products per node LP.
 RLT_ROUNDS = 3
+#: A cut round that closes less than this fraction of the gap between the node's bound and
+#: the pruning threshold ends the rounds (on a 58-variable, 76-row running-mean instance the
+#: three rounds closed 62 %, 7 % and 2 % of it in 3.6, 5.2 and 6.3 s, none pruning the root).
+TAILING_OFF = 0.2
 
 
 # ============================================================================ HiGHS helpers
@@ -300,9 +304,15 @@ def _rlt_lp(
         pos[iu, ju] = widx
         pos[ju, iu] = widx
         Gs = sp.csr_matrix(G)
+        prev = math.inf
         for _ in range(RLT_ROUNDS):
             if val <= stop:
                 break
+            if math.isfinite(stop) and prev - val < TAILING_OFF * (prev - stop):
+                # the last round closed too little of the gap to the incumbent: more rounds
+                # of ever larger LPs would not prune the node either; branch instead
+                break
+            prev = val
             z = x[:n]
             Wf = np.empty((n, n))
             Wf[iu, ju] = x[n:]
