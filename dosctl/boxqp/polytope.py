@@ -35,7 +35,11 @@ its dual tolerance, and a reduced cost off by ``1e-7`` on each of a thousand lif
 loosens the validated bound by up to ``1e-4``: where the LP's optimum would prune the node but
 the validated bound does not, the LP is re-solved from its basis with tighter duals.
 On the attack problems the root usually closes the gap.  If that LP fails, the node falls
-back to the separable bound below.
+back to the separable bound below.  The smallest products (whose over-estimation on the node
+box sums to a tenth of the pruning tolerance: most of a TCP-like attack QP's, which decay
+along the horizon) are first left unlifted, each replaced by its McCormick face nearest the
+incumbent, a linear over-estimator; where that smaller LP does not prune the node, it is
+solved again with every product lifted.
 
 **Fallback bound.**  On a node box ``[l, u]`` every product ``2 Q_ij z_i z_j`` is
 over-estimated by a convex combination (multiplier :math:`\lambda_{ij} \in [0, 1]`) of the two

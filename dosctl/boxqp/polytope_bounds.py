@@ -228,7 +228,10 @@ def _rlt_lp(
     among the smallest summing to at most ``slack`` is replaced by the McCormick face that is
     exact (or nearest) at ``z_ref`` (the incumbent; the box's centre if None): a linear
     over-estimator of it on the box, so the bound stays valid and is at most ``slack`` looser.
-    Its ``W_ij`` keeps its column (the cuts use it) but loses its cost and McCormick rows.
+    Its ``W_ij`` keeps its column (the semidefinite and triangle cuts use it) but loses its
+    cost and McCormick rows, and the products of rows with bounds are cut only where every
+    pair they need is lifted; a round whose violated products all need unlifted pairs ends
+    the rounds (the caller then lifts every product).
     On the attack QPs of a TCP-like protocol most products are tiny (a 60-variable
     running-mean instance: 436 of 1,830 products above ``1e-9`` of the largest), and the LP
     is that much smaller.
@@ -249,10 +252,12 @@ def _rlt_lp(
     q, const, keep = _unlifted(Q, q, lw, up, iu, ju, slack, z_ref)
     # the products of a row with a bound whose pairs are all lifted (the unlifted W_ij are
     # free in their bounds: cuts on them would only chase those columns)
-    lifted_pairs = np.zeros((n, n), dtype=bool)
-    lifted_pairs[iu[keep], ju[keep]] = True
-    lifted_pairs |= lifted_pairs.T
-    usable = ((G != 0.0).astype(float) @ (~lifted_pairs).astype(float).T) == 0.0
+    usable = np.ones((m, n), dtype=bool)
+    if not keep.all():
+        unlifted = np.zeros((n, n))
+        unlifted[iu[~keep], ju[~keep]] = 1.0
+        unlifted = np.maximum(unlifted, unlifted.T)
+        usable = ((G != 0.0).astype(float) @ unlifted) == 0.0
     rows_i: list[NDArray[np.intp]] = []
     rows_j: list[NDArray[np.intp]] = []
     vals: list[FloatArray] = []
@@ -413,7 +418,7 @@ def _unlifted(
     first = np.where(over, (zi - li) * (uj - zj) <= (ui - zi) * (zj - lj),
                      (zi - li) * (zj - lj) <= (ui - zi) * (uj - zj))
     a = np.where(over, np.where(first, uj, lj), np.where(first, lj, uj))
-    b = np.where(over, np.where(first, li, ui), np.where(first, li, ui))
+    b = np.where(first, li, ui)
     e = a * b
     qn = q.copy()
     np.add.at(qn, i, c * a)
