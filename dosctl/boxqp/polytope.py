@@ -405,11 +405,13 @@ class _PolySolver:
             slack = UNLIFTED_SLACK * self._atol() if self.best_z is not None else 0.0
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
                              slack=slack, z_ref=self.best_z)
-            if lifted is not None and lifted[3]:
+            if lifted is not None and lifted[3]:  # some products were left unlifted
                 self._offer_relaxed(lifted[1], search=False)
                 stop = self.best_val + self._atol()
                 if lifted[0] > stop:
-                    lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop)
+                    # (should the full LP fail, the smaller one's bound still holds)
+                    lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h,
+                                     stop) or lifted
             if lifted is not None:
                 b, z, score, _ = lifted
                 # a node the bound already prunes needs no ascent from its point
