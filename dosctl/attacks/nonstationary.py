@@ -52,6 +52,7 @@ from .._validate import (
     FloatArray,
 )
 from ..boxqp import BoxQPResult, maximize_box_qp, maximize_polytope_qp
+from ..boxqp.solve import _single_thread_blas
 from ..model.design import MPCDesign
 from ..model.protocols import Protocol
 from ..monitors.detection import DetectionRegion
@@ -190,6 +191,16 @@ def _solve_cumulative(
     change) and the bound is widened by ``1e-12`` relative for the change of variables.
     ``offset`` is the attack's constant: the tolerance is relative to the cost.
     """
+    with _single_thread_blas():  # the change of basis too: a second thread only costs CPU
+        return _cumulative(Hv, cv, L, U, tol=tol, max_nodes=max_nodes, time_limit=time_limit,
+                           offset=offset)
+
+
+def _cumulative(
+    Hv: FloatArray, cv: FloatArray, L: FloatArray, U: FloatArray, *, tol: float,
+    max_nodes: int, time_limit: float | None, offset: float
+) -> BoxQPResult:
+    """:func:`_solve_cumulative` inside one BLAS thread."""
     N, c = L.shape
     Dn = np.eye(N) - np.eye(N, k=-1)
     D = np.kron(Dn, np.eye(c))

@@ -268,9 +268,15 @@ class _Ascent:
                 out = _lp(grad, self.lo, self.hi, self.G, self.g, self.h)
         return None if out is None else np.clip(out[0], 0.0, 1.0)
 
-    def run(self, z: FloatArray, iters: int = FW_ITERS) -> FloatArray:
+    def run(self, z: FloatArray, iters: int = FW_ITERS) -> tuple[FloatArray, bool]:
+        """Frank-Wolfe ascent from ``z``, polished; (point, whether it stopped stationary).
+
+        Stationary: no vertex of the polytope gives an ascent direction at the last iterate
+        (a first-order stationary point); otherwise the iterations ran out or an LP failed.
+        """
         Q, q = self.Q, self.q
         scale = 1.0 + float(np.abs(q).max(initial=0.0)) + float(np.abs(Q).max(initial=0.0))
+        stationary = False
         for _ in range(iters):
             grad = 2.0 * Q @ z + q
             v = self.vertex(grad)
@@ -279,11 +285,22 @@ class _Ascent:
             d = v - z
             slope = float(grad @ d)
             if slope <= 1e-12 * scale:
+                stationary = True
                 break
             curv = float(d @ Q @ d)
             t = 1.0 if curv >= 0.0 else min(1.0, -slope / (2.0 * curv))
             z = np.clip(z + t * d, 0.0, 1.0)
-        return self.polish(z)
+        zp = self.polish(z)
+        if not stationary and zp is not z:
+            # the face's exact stationary point may be one of the whole polytope: one LP
+            stationary = self.stationary(zp, scale)
+        return zp, stationary
+
+    def stationary(self, z: FloatArray, scale: float) -> bool:
+        """True if no vertex of the polytope is an ascent direction at ``z`` (one LP)."""
+        grad = 2.0 * self.Q @ z + self.q
+        v = self.vertex(grad)
+        return v is not None and float(grad @ (v - z)) <= 1e-12 * scale
 
     def polish(self, z: FloatArray) -> FloatArray:
         """Exact stationary point on the face of ``z`` (its active rows and bounds), if better.
@@ -373,12 +390,17 @@ class _PolySolver:
 
     def offer(self, z: FloatArray, ascend: bool) -> None:
         z = np.clip(z, 0.0, 1.0)
+        stationary = True
         if ascend:
-            z = self.ascent.run(z)
+            z, stationary = self.ascent.run(z)
         if _violation(self.G, self.g, z) > FEAS_TOL:
             return
         val = float(z @ self.Q @ z + self.q @ z)
-        if val > self.best_val and ascend:
+        if val > self.best_val and not stationary:
+            # SLSQP only where the ascent stopped short of a stationary point: from one it
+            # has no first-order move, and it cost a third of the solve time of the polytope
+            # family (a 56-variable root: 100 of 220 ms) without changing one incumbent's
+            # certificate or node count there
             z = self.ascent.slsqp(z)
             val = float(z @ self.Q @ z + self.q @ z)
         if val > self.best_val:
@@ -404,16 +426,17 @@ class _PolySolver:
             # tolerance): a smaller LP; all lifted where that does not prune the node
             slack = UNLIFTED_SLACK * self._atol() if self.best_z is not None else 0.0
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
-                             slack=slack, z_ref=self.best_z)
+                             slack=slack, z_ref=self.best_z, refresh=self._refresh)
             if lifted is not None and lifted[3]:  # some products were left unlifted
                 self._offer_relaxed(lifted[1], search=False)
                 stop = self.best_val + self._atol()
                 if lifted[0] > stop:
                     # (should the full LP fail, the smaller one's bound still holds)
                     lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h,
-                                     stop) or lifted
+                                     stop, refresh=self._refresh) or lifted
             if lifted is not None:
                 b, z, score, _ = lifted
+                stop = self.best_val + self._atol()
                 # a node the bound already prunes needs no ascent from its point
                 self._offer_relaxed(z, search=b > stop)
                 return b, z, score, lw, up
@@ -430,6 +453,11 @@ class _PolySolver:
         b, _ = _bound(rx, lam, y, self.G, self.g, lw, up)
         self._offer_relaxed(z)
         return b, z, gap, lw, up
+
+    def _refresh(self, z: FloatArray) -> float:
+        """Offer an LP point (checked, no ascent); the pruning threshold after it."""
+        self._offer_relaxed(z, search=False)
+        return self.best_val + self._atol()
 
     def _offer_relaxed(self, z: FloatArray, search: bool = True) -> None:
         """Offer a relaxation point; ascend from it when it improves (or every 16th node).
@@ -647,6 +675,20 @@ def maximize_polytope_qp(
     offset = as_float("offset", offset)
     A = np.vstack([Au, Ae, -Ae])
     b = np.r_[bu, be, -be]
+    # one BLAS thread for the whole solve, the change of basis included: on matrices of a few
+    # dozen rows a second thread only doubles the CPU time (a 22-variable instance: 16.6 ms
+    # of CPU in 8.7 ms of wall time, 7.7 ms of both with one thread)
+    with _single_thread_blas():
+        return _maximize(Hs, cv, lov, hiv, A, b, tol_f=tol_f, max_nodes=max_nodes,
+                         time_limit=time_limit, offset=offset, t0=t0)
+
+
+def _maximize(
+    Hs: FloatArray, cv: FloatArray, lov: FloatArray, hiv: FloatArray, A: FloatArray,
+    b: FloatArray, *, tol_f: float, max_nodes: int, time_limit: float | None, offset: float,
+    t0: float
+) -> BoxQPResult:
+    """:func:`maximize_polytope_qp` on validated arguments, rows stacked as ``A a <= b``."""
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
                                time_limit=time_limit, offset=offset)
@@ -667,46 +709,45 @@ def maximize_polytope_qp(
         if trial.certified:
             return trial
     low_rank = False
-    with _single_thread_blas():
-        pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
-        deadline = None if time_limit is None else t0 + time_limit
-        solver = _PolySolver(pb, tol_f, max_nodes, deadline, offset)
-        z0 = _check_feasible(pb, solver.ascent, solver.h)
-        # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
-        solver.offer(z0, ascend=False)
-        if trial is not None:  # the other basis's point, mapped to this one's cube
-            solver.offer((trial.x[pb.free] - lov[pb.free]) / pb.width, ascend=False)
-        low = LowRank.of(pb.Q, pb.q, pb.G, pb.g)
-        # cheap bounds first: the lifted LP's root where its LP is small (it often closes the
-        # gap at once), then the low-rank search, whose node QPs stay small
-        rows, n_free = pb.G.shape
-        first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
-        upper_norm, finished = solver.run(
-            max_nodes if low is None and alt is None else min(max_nodes, first))
-        if alt is not None and not finished and 0 < solver.nodes < max_nodes:
-            # the root did not close it: the increment basis's root, and the search goes on
-            # in the basis whose root left the smaller gap (a TCP-like running-mean instance,
-            # 19 variables: 575 nodes here, 1 in increments; others the reverse)
-            # (_solve_increments gives it the caller's time_limit less the time since t0)
-            if trial is None:
-                trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
-                                          time_limit=time_limit, t0=t0, offset=offset)
-            spent = solver.nodes + trial.nodes
-            switch = trial.certified or trial.gap < upper_norm - solver.best_val
-            if switch and not trial.certified and spent < max_nodes:
-                trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f,
-                                          max_nodes=max_nodes - spent, time_limit=time_limit,
-                                          t0=t0, offset=offset)
-                spent += trial.nodes
-            if switch:
-                return replace(trial, nodes=spent)
-        if not finished and solver.nodes < max_nodes:
-            if low is not None:
-                # the lifted LP did not close it: race it against the search on the convex
-                # directions (each bound holds for the whole polytope)
-                upper_norm, low_rank = _race(solver, low, max_nodes, deadline, upper_norm)
-            else:
-                upper_norm, _ = solver.run(max_nodes)
+    pb = _normalise_poly(Hs, cv, lov, hiv, A, b)
+    deadline = None if time_limit is None else t0 + time_limit
+    solver = _PolySolver(pb, tol_f, max_nodes, deadline, offset)
+    z0 = _check_feasible(pb, solver.ascent, solver.h)
+    # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
+    solver.offer(z0, ascend=False)
+    if trial is not None:  # the other basis's point, mapped to this one's cube
+        solver.offer((trial.x[pb.free] - lov[pb.free]) / pb.width, ascend=False)
+    low = LowRank.of(pb.Q, pb.q, pb.G, pb.g)
+    # cheap bounds first: the lifted LP's root where its LP is small (it often closes the
+    # gap at once), then the low-rank search, whose node QPs stay small
+    rows, n_free = pb.G.shape
+    first = 0 if (rows + n_free) * n_free > LIFTED_CELLS else LIFTED_FIRST
+    upper_norm, finished = solver.run(
+        max_nodes if low is None and alt is None else min(max_nodes, first))
+    if alt is not None and not finished and 0 < solver.nodes < max_nodes:
+        # the root did not close it: the increment basis's root, and the search goes on
+        # in the basis whose root left the smaller gap (a TCP-like running-mean instance,
+        # 19 variables: 575 nodes here, 1 in increments; others the reverse)
+        # (_solve_increments gives it the caller's time_limit less the time since t0)
+        if trial is None:
+            trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
+                                      time_limit=time_limit, t0=t0, offset=offset)
+        spent = solver.nodes + trial.nodes
+        switch = trial.certified or trial.gap < upper_norm - solver.best_val
+        if switch and not trial.certified and spent < max_nodes:
+            trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f,
+                                      max_nodes=max_nodes - spent, time_limit=time_limit,
+                                      t0=t0, offset=offset)
+            spent += trial.nodes
+        if switch:
+            return replace(trial, nodes=spent)
+    if not finished and solver.nodes < max_nodes:
+        if low is not None:
+            # the lifted LP did not close it: race it against the search on the convex
+            # directions (each bound holds for the whole polytope)
+            upper_norm, low_rank = _race(solver, low, max_nodes, deadline, upper_norm)
+        else:
+            upper_norm, _ = solver.run(max_nodes)
     if solver.best_z is None:  # pragma: no cover - z0 is always offered
         raise SolverError("internal: no feasible point was kept")
     x = _to_original(pb, lov, hiv, solver.best_z)

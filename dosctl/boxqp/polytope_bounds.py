@@ -10,6 +10,7 @@ docstring of :mod:`dosctl.boxqp.polytope`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +32,10 @@ RLT_ROUNDS = 3
 #: the pruning threshold ends the rounds (on a 58-variable, 76-row running-mean instance the
 #: three rounds closed 62 %, 7 % and 2 % of it in 3.6, 5.2 and 6.3 s, none pruning the root).
 TAILING_OFF = 0.2
+#: Largest number of negative eigenvectors of ``W - z z'`` cut per round (the most negative
+#: ones): each is a dense row over every lifted column, and a few of them make the LP's
+#: factorisation dense (a 40-variable root: 54 such rows, 1.3 s for its next LP).
+PSD_MAX = 3
 
 
 # ============================================================================ HiGHS helpers
@@ -206,6 +211,7 @@ def _rlt_lp(
     stop: float = -math.inf,
     slack: float = 0.0,
     z_ref: FloatArray | None = None,
+    refresh: Callable[[FloatArray], float] | None = None,
 ) -> tuple[float, FloatArray, FloatArray, bool] | None:
     r"""Lifted LP (McCormick + RLT products of rows with bounds), with a self-validated bound.
 
@@ -214,7 +220,10 @@ def _rlt_lp(
     bound slack, :math:`(g_r - G_r z)(z_i - l_i) \ge 0` and :math:`(g_r - G_r z)(u_i - z_i)
     \ge 0`, linearised; the products are added as cutting planes (those violated at the LP
     point, HiGHS warm-started) until none is violated by more than ``1e-9``, at most
-    :data:`RLT_ROUNDS` rounds.  Every row is valid for ``W = z z'`` on the node's polytope, so
+    :data:`RLT_ROUNDS` rounds.  The first round with violated products adds only them; the
+    semidefinite tangent rows (at most :data:`PSD_MAX`) and the triangle rows join from the
+    next round (or at once when no product is violated), and a products-only round does not
+    end the rounds by tailing off.  Every row is valid for ``W = z z'`` on the node's polytope, so
     for any multipliers ``mu >= 0`` of the rows
     ``f(z) <= mu'rhs + max_{cols in bounds} (cost - R'mu)'(z, W)``, evaluated here in closed
     form (each ``W_ij`` ranges over the interval of ``z_i z_j`` on the box).  The validated
@@ -235,6 +244,12 @@ def _rlt_lp(
     On the attack QPs of a TCP-like protocol most products are tiny (a 60-variable
     running-mean instance: 436 of 1,830 products above ``1e-9`` of the largest), and the LP
     is that much smaller.
+
+    ``refresh`` (the caller's incumbent): called with each LP point (clipped to the box, a
+    point of the polytope up to HiGHS's row tolerance), it offers it as an incumbent and
+    returns the pruning threshold after it; the rounds and the tighter duals then aim at the
+    larger of ``stop`` and that threshold (with a poor incumbent at the root, ``stop`` alone
+    ends the rounds by tailing off before the LP has found the optimum).
     """
     import highspy
     import scipy.sparse as sp
@@ -293,6 +308,15 @@ def _rlt_lp(
     b = np.concatenate(rhs)
     cost = np.r_[q, np.where(keep, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju]), 0.0)]
     stop -= const
+
+    def threshold(x: FloatArray) -> float:
+        # the LP point is a point of the polytope (its rows hold to HiGHS's 1e-10): offered
+        # as an incumbent, it may raise the pruning threshold (a poor incumbent at the root
+        # would otherwise stop the cut rounds, or the tighter duals, too early)
+        if refresh is None:
+            return stop
+        return max(stop, refresh(np.clip(x[:n], lw, up)) - const)
+
     col_lo = np.r_[lw, wl]
     col_hi = np.r_[up, wu]
     out = _lp_sparse(cost, col_lo, col_hi, R.tocsc(), b, h)
@@ -300,20 +324,23 @@ def _rlt_lp(
         return None
     blocks = [R]
     rhs_all = [b]
-    out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, stop)
+    thr_x = threshold(out[0])
+    out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, thr_x)
     if val is None:  # pragma: no cover - HiGHS returned a short dual
         return None
     x = out[0]
-    if m and val > stop:
+    if m and val > thr_x:
         pos = np.zeros((n, n), dtype=np.intp)
         pos[iu, ju] = widx
         pos[ju, iu] = widx
         Gs = sp.csr_matrix(G)
         prev = math.inf
+        products_done = deferred = False
         for _ in range(RLT_ROUNDS):
-            if val <= stop:
+            if val <= thr_x:
                 break
-            if math.isfinite(stop) and prev - val < TAILING_OFF * (prev - stop):
+            if math.isfinite(thr_x) and not deferred and (
+                    prev - val < TAILING_OFF * (prev - thr_x)):
                 # the last round closed too little of the gap to the incumbent: more rounds
                 # of ever larger LPs would not prune the node either; branch instead
                 break
@@ -322,8 +349,6 @@ def _rlt_lp(
             Wf = np.empty((n, n))
             Wf[iu, ju] = x[n:]
             Wf[ju, iu] = x[n:]
-            psd = _psd_cuts(Wf, z, iu, ju, ncol, n)
-            tri = _triangle_cuts(z, Wf, lw, up, pos, ncol, TRIANGLES_PER_VAR * n)
             GW = G @ Wf
             Gz = G @ z
             # violation of the linearised products at (z, W), rows (r, i)
@@ -338,6 +363,15 @@ def _rlt_lp(
             if skipped and sel_lo.shape[0] + sel_up.shape[0] == 0:
                 # every violated product needs unlifted pairs: the caller lifts them all
                 break
+            psd = tri = None
+            # the products of rows with bounds first: sparse rows that alone close most roots
+            # (a 56-variable one: 0.19 s to 0.08 s with the semidefinite and triangle rows
+            # left for a round where they are needed); the dense semidefinite rows then
+            deferred = not products_done and sel_lo.shape[0] + sel_up.shape[0] > 0
+            if not deferred:
+                psd = _psd_cuts(Wf, z, iu, ju, ncol, n)
+                tri = _triangle_cuts(z, Wf, lw, up, pos, ncol, TRIANGLES_PER_VAR * n)
+            products_done = True
             if sel_lo.shape[0] + sel_up.shape[0] == 0 and psd is None and tri is None:
                 break
             new_rows = []
@@ -375,7 +409,8 @@ def _rlt_lp(
             out = _run(h, ncol)
             if out is None:
                 return None
-            out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, stop)
+            thr_x = max(thr_x, threshold(out[0]))
+            out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, thr_x)
             if val is None:  # pragma: no cover - HiGHS returned a short dual
                 return None
             x = out[0]
@@ -489,7 +524,8 @@ def _psd_cuts(
     import scipy.sparse as sp
 
     w, V = np.linalg.eigh(Wf - np.outer(z, z))
-    vecs = [V[:, k] for k in np.flatnonzero(w < -1e-9)]
+    neg = np.flatnonzero(w < -1e-9)[:PSD_MAX]  # eigh sorts ascending: most negative first
+    vecs = [V[:, k] for k in neg]
     diag_gap = np.diag(Wf) - z * z
     for i in np.flatnonzero(diag_gap < -1e-9):
         e = np.zeros(n)
