@@ -94,6 +94,30 @@ def _quiet_highs() -> Any:
         return h
 
 
+def _pass_lp(
+    h: Any, cost: FloatArray, col_lo: FloatArray, col_hi: FloatArray, row_lo: FloatArray,
+    row_hi: FloatArray, start: Any, index: Any, value: Any, maximize: bool = False,
+) -> None:
+    """Pass an LP with a column-wise matrix to ``h`` (bounds may be +-``kHighsInf``).
+
+    Through highspy's array overload of ``passModel``: filling a ``HighsLp``'s fields
+    converts every array element by element (1.0 ms for a 350-column, 1,300-row LP,
+    against 0.1 ms here).  The integrality vector is all continuous: an LP.
+    """
+    import highspy
+
+    ncol, nrow = int(cost.shape[0]), int(row_hi.shape[0])
+    sense = highspy.ObjSense.kMaximize if maximize else highspy.ObjSense.kMinimize
+    f64 = np.float64
+    h.passModel(ncol, nrow, len(value), int(highspy.MatrixFormat.kColwise), int(sense),
+                0.0, np.ascontiguousarray(cost, dtype=f64),
+                np.ascontiguousarray(col_lo, dtype=f64), np.ascontiguousarray(col_hi, dtype=f64),
+                np.ascontiguousarray(row_lo, dtype=f64), np.ascontiguousarray(row_hi, dtype=f64),
+                np.ascontiguousarray(start, dtype=np.int32),
+                np.ascontiguousarray(index, dtype=np.int32),
+                np.ascontiguousarray(value, dtype=f64), np.zeros(ncol, dtype=np.int32))
+
+
 def _highs() -> Any:
     """One HiGHS instance per thread, kept alive across nodes and calls (quiet, one thread)."""
     h = getattr(_LOCAL, "highs", None)
@@ -163,21 +187,13 @@ def _lagrangian_lp(
     idx[col_of_j] = rows_j
     val[col_of_i] = vals_i
     val[col_of_j] = vals_j
-    lp = highspy.HighsLp()
-    lp.num_col_ = n + npair
-    lp.num_row_ = nrow
-    lp.col_cost_ = np.r_[np.ones(n), pr.db]
-    lp.col_lower_ = np.r_[np.full(n, -highspy.kHighsInf), np.zeros(npair)]
-    lp.col_upper_ = np.r_[np.full(n, highspy.kHighsInf), np.ones(npair)]
-    lp.row_lower_ = row_t * pr.rho[row_i] + pr.d[row_i] * row_t * row_t
-    lp.row_upper_ = np.full(nrow, highspy.kHighsInf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.r_[s_start, p_start[1:]].astype(np.int32)
-    lp.a_matrix_.index_ = np.r_[s_idx, idx].astype(np.int32)
-    lp.a_matrix_.value_ = np.r_[s_val, val]
     h = _highs()
     h.setOptionValue("solver", solver)
-    h.passModel(lp)
+    _pass_lp(h, np.r_[np.ones(n), pr.db], np.r_[np.full(n, -highspy.kHighsInf), np.zeros(npair)],
+             np.r_[np.full(n, highspy.kHighsInf), np.ones(npair)],
+             row_t * pr.rho[row_i] + pr.d[row_i] * row_t * row_t,
+             np.full(nrow, highspy.kHighsInf), np.r_[s_start, p_start[1:]], np.r_[s_idx, idx],
+             np.r_[s_val, val])
     h.run()
     status = h.getModelStatus()
     if status != highspy.HighsModelStatus.kOptimal and not (

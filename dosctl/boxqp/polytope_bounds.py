@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from .._validate import FloatArray
 from .envelope import _Pairs, _pairs, _scatter
-from .lagrangian import _phi, _quiet_highs
+from .lagrangian import _pass_lp, _phi, _quiet_highs
 
 __all__: list[str] = []
 
@@ -640,21 +640,10 @@ def _lp_sparse(
     import highspy
 
     nrow, ncol = R.shape
-    lp = highspy.HighsLp()
-    lp.num_col_ = ncol
-    lp.num_row_ = nrow
-    lp.sense_ = highspy.ObjSense.kMaximize
-    lp.col_cost_ = np.asarray(cost, dtype=float)
     inf = highspy.kHighsInf
-    lp.col_lower_ = np.where(np.isfinite(col_lo), col_lo, -inf).astype(float)
-    lp.col_upper_ = np.where(np.isfinite(col_hi), col_hi, inf).astype(float)
-    lp.row_lower_ = np.full(nrow, -inf)
-    lp.row_upper_ = np.asarray(row_hi, dtype=float)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = R.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = R.indices.astype(np.int32)
-    lp.a_matrix_.value_ = R.data.astype(float)
-    h.passModel(lp)
+    _pass_lp(h, np.asarray(cost, dtype=float), np.where(np.isfinite(col_lo), col_lo, -inf),
+             np.where(np.isfinite(col_hi), col_hi, inf), np.full(nrow, -inf),
+             np.asarray(row_hi, dtype=float), R.indptr, R.indices, R.data, maximize=True)
     return _run(h, ncol)
 
 
