@@ -426,3 +426,78 @@ def test_unlifted_lifted_lp_bound_is_valid(kind: str) -> None:
             assert out is not None
             assert out[0] >= ref.value - 1e-9
         _assert_exact(H, c, lo, hi, A, b)
+
+
+def _full_mccormick_lp(H: Any, c: Any, lo: Any, hi: Any, A: Any, b: Any) -> float:
+    """The McCormick LP with all four rows of every product, the rows and each product's
+    interval as its column's bounds, solved by scipy's HiGHS."""
+    from scipy.optimize import linprog
+
+    n = c.shape[0]
+    iu, ju = np.triu_indices(n)
+    P = iu.shape[0]
+    rows, rhs = [], []
+    for p, (i, j) in enumerate(zip(iu, ju, strict=True)):
+        li, ui, lj, uj = lo[i], hi[i], lo[j], hi[j]
+        for sgn, ci, cj, rr in ((-1.0, lj, li, li * lj), (-1.0, uj, ui, ui * uj),
+                                (1.0, -uj, -li, -li * uj), (1.0, -lj, -ui, -ui * lj)):
+            r = np.zeros(n + P)
+            r[n + p] = sgn
+            r[i] += ci
+            r[j] += cj
+            rows.append(r)
+            rhs.append(rr)
+    rows += [np.r_[a, np.zeros(P)] for a in A]
+    rhs += list(b)
+    cost = np.r_[c, np.where(iu == ju, np.diag(H)[iu], 2.0 * H[iu, ju])]
+    # each W_ij within the interval of z_i z_j on the box (a square's contains 0 if z_i may)
+    ends = np.stack([lo[iu] * lo[ju], lo[iu] * hi[ju], hi[iu] * lo[ju], hi[iu] * hi[ju]])
+    wl, wu = ends.min(axis=0), ends.max(axis=0)
+    wl = np.where((iu == ju) & (lo[iu] <= 0.0) & (hi[iu] >= 0.0), 0.0, wl)
+    res = linprog(-cost, A_ub=np.array(rows), b_ub=np.array(rhs),
+                  bounds=[(lo[i], hi[i]) for i in range(n)] + list(zip(wl, wu, strict=True)),
+                  method="highs")
+    assert res.status == 0
+    return float(-res.fun)
+
+
+@pytest.mark.parametrize("kind", ["convex", "concave", "indefinite"])
+def test_first_lifted_lp_keeps_the_full_mccormick_optimum(kind: str) -> None:
+    """The first lifted LP holds only the McCormick rows that bound each product in the
+    direction of its cost: its validated bound is the optimum of the LP with all four rows of
+    every product (built here independently and solved by scipy), never below it."""
+    from dosctl.boxqp.polytope_bounds import _new_highs, _rlt_lp
+
+    rng = np.random.default_rng(21)
+    for _ in range(8):
+        H, c, lo, hi, A, b = _instance(rng, 5, 3, kind)
+        full = _full_mccormick_lp(H, c, lo, hi, A, b)
+        # a stop above every bound: the first LP's bound is returned, no cut round
+        out = _rlt_lp(H, c, A, b, lo, hi, _new_highs(), np.inf)
+        assert out is not None
+        assert out[0] == pytest.approx(full, rel=1e-7, abs=1e-7)
+        assert out[0] >= full - 1e-9 * (1.0 + abs(full))
+
+
+def test_ascent_reports_a_stationary_point_only_where_it_is_one() -> None:
+    """Frank-Wolfe plus the face's KKT polish says "stationary" only at a first-order point:
+    on concave objectives (a local maximum is the global one) the point it calls stationary
+    has the enumerated optimum's value; SLSQP is skipped only from such points."""
+    from dosctl.boxqp.polytope import _Ascent
+
+    rng = np.random.default_rng(5)
+    seen = 0
+    for _ in range(10):
+        n, k = 5, 3
+        M = rng.normal(size=(n, n))
+        Q = -(M @ M.T) / n
+        q = rng.normal(size=n)
+        G = rng.normal(size=(k, n))
+        g = G @ rng.uniform(size=n) + rng.uniform(0.0, 0.3, size=k)
+        ref = enumerate_polytope_qp(Q, q, np.zeros(n), np.ones(n), G, g)
+        z, stationary = _Ascent(Q, q, G, g).run(np.full(n, 0.5) if _feasible(
+            G, g, np.zeros(n), np.ones(n), np.full(n, 0.5)) else ref.x)
+        if stationary:
+            seen += 1
+            assert float(z @ Q @ z + q @ z) == pytest.approx(ref.value, rel=1e-7, abs=1e-9)
+    assert seen >= 5

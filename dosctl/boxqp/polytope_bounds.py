@@ -273,26 +273,20 @@ def _rlt_lp(
         unlifted[iu[~keep], ju[~keep]] = 1.0
         unlifted = np.maximum(unlifted, unlifted.T)
         usable = ((G != 0.0).astype(float) @ unlifted) == 0.0
-    rows_i: list[NDArray[np.intp]] = []
-    rows_j: list[NDArray[np.intp]] = []
-    vals: list[FloatArray] = []
-    rhs: list[FloatArray] = []
-    nrow = 0
-    pr = np.flatnonzero(keep)
-    # McCormick: -W + lj zi + li zj <= li lj ; -W + uj zi + ui zj <= ui uj
-    #            W - uj zi - li zj <= -li uj ; W - lj zi - ui zj <= -ui lj
-    for sgn, ci, cj, rr in (
-        (-1.0, lj, li, li * lj),
-        (-1.0, uj, ui, ui * uj),
-        (1.0, -uj, -li, -li * uj),
-        (1.0, -lj, -ui, -ui * lj),
-    ):
-        r = nrow + np.arange(pr.shape[0])
-        rows_i += [r, r, r]
-        rows_j += [widx[pr], iu[pr], ju[pr]]
-        vals += [np.full(pr.shape[0], sgn), ci[pr], cj[pr]]
-        rhs.append(rr[pr])
-        nrow += pr.shape[0]
+    cost = np.r_[q, np.where(keep, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju]), 0.0)]
+    cw = cost[n:]
+    # McCormick: -W + lj zi + li zj <= li lj ; -W + uj zi + ui zj <= ui uj  (W from below)
+    #            W - uj zi - li zj <= -li uj ; W - lj zi - ui zj <= -ui lj  (W from above)
+    # While only the rows G z <= g bind z, a W_ij of positive cost meets only the two rows from
+    # above and one of negative cost only the two from below (each W_ij is in no other row):
+    # the first LP has those, half the rows and the same optimum; the other halves join the
+    # first cut round, whose rows bind W in both directions.
+    first_rows = _mccormick_rows(np.flatnonzero(keep & (cw > 0.0)),
+                                 np.flatnonzero(keep & (cw < 0.0)), widx, iu, ju, li, ui, lj,
+                                 uj, 0)
+    rest = _mccormick_rows(np.flatnonzero(keep & (cw < 0.0)), np.flatnonzero(keep & (cw > 0.0)),
+                           widx, iu, ju, li, ui, lj, uj, 0)
+    rows_i, rows_j, vals, rhs, nrow = first_rows
     if m:
         gr, gc = np.nonzero(G)
         rows_i.append(nrow + gr)
@@ -306,7 +300,12 @@ def _rlt_lp(
         shape=(nrow, ncol),
     )
     b = np.concatenate(rhs)
-    cost = np.r_[q, np.where(keep, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju]), 0.0)]
+    R_rest: Any = None
+    if rest[4]:
+        R_rest = sp.csr_matrix(
+            (np.concatenate(rest[2]), (np.concatenate(rest[0]), np.concatenate(rest[1]))),
+            shape=(rest[4], ncol))
+        b_rest = np.concatenate(rest[3])
     stop -= const
 
     def threshold(x: FloatArray) -> float:
@@ -376,6 +375,10 @@ def _rlt_lp(
                 break
             new_rows = []
             new_rhs = []
+            if R_rest is not None:  # the McCormick halves the first LP left out
+                new_rows.append(R_rest)
+                new_rhs.append(b_rest)
+                R_rest = None
             for cut in (psd, tri):
                 if cut is not None:
                     new_rows.append(cut[0])
@@ -419,6 +422,34 @@ def _rlt_lp(
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
     score = _scatter(iu, ju, err, err, n)
     return val + const + 8.0 * _EPS * (P + 4) * abs(const), z, score, not keep.all()
+
+
+def _mccormick_rows(
+    above: NDArray[np.intp], below: NDArray[np.intp], widx: NDArray[np.intp],
+    iu: NDArray[np.intp], ju: NDArray[np.intp], li: FloatArray, ui: FloatArray, lj: FloatArray,
+    uj: FloatArray, nrow: int,
+) -> tuple[list[Any], list[Any], list[Any], list[Any], int]:
+    """Triplets of McCormick rows: ``W_p`` from above for ``above``, from below for ``below``.
+
+    Rows are numbered from ``nrow``; returns (rows, columns, values, rhs, row count).
+    """
+    rows_i: list[Any] = []
+    rows_j: list[Any] = []
+    vals: list[Any] = []
+    rhs: list[Any] = []
+    for pr, sgn, ci, cj, rr in (
+        (below, -1.0, lj, li, li * lj),
+        (below, -1.0, uj, ui, ui * uj),
+        (above, 1.0, -uj, -li, -li * uj),
+        (above, 1.0, -lj, -ui, -ui * lj),
+    ):
+        r = nrow + np.arange(pr.shape[0])
+        rows_i += [r, r, r]
+        rows_j += [widx[pr], iu[pr], ju[pr]]
+        vals += [np.full(pr.shape[0], sgn), ci[pr], cj[pr]]
+        rhs.append(rr[pr])
+        nrow += pr.shape[0]
+    return rows_i, rows_j, vals, rhs, nrow
 
 
 def _unlifted(
