@@ -480,13 +480,10 @@ class _PolySolver:
         """
         limit = self.max_nodes if node_limit is None else node_limit
         if self.heap is None:
+            # (the caller has offered the starting points: the LP vertex of the linear part,
+            # ascended)
             self.heap = []
-            n = self.n
-            # starting points: the centre and an LP vertex for the linear part, ascended
-            v0 = self.ascent.vertex(self.q)
-            if v0 is not None:
-                self.offer(v0, ascend=True)
-            self._push(np.zeros(n), np.ones(n), math.inf)
+            self._push(np.zeros(self.n), np.ones(self.n), math.inf)
         finished = True
         while self.heap:
             node = self.heap[0]
@@ -713,8 +710,10 @@ def _maximize(
     deadline = None if time_limit is None else t0 + time_limit
     solver = _PolySolver(pb, tol_f, max_nodes, deadline, offset)
     z0 = _check_feasible(pb, solver.ascent, solver.h)
-    # a feasible incumbent; the ascent starts from the LP vertex of the linear part (run)
+    # the first incumbents: the LP vertex of the linear part (the emptiness check's point),
+    # and the ascent from it
     solver.offer(z0, ascend=False)
+    solver.offer(z0, ascend=True)
     if trial is not None:  # the other basis's point, mapped to this one's cube
         solver.offer((trial.x[pb.free] - lov[pb.free]) / pb.width, ascend=False)
     low = LowRank.of(pb.Q, pb.q, pb.G, pb.g)
