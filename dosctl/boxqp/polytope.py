@@ -589,9 +589,11 @@ def _solve_increments(
     tol: float, max_nodes: int, time_limit: float | None, t0: float, offset: float
 ) -> BoxQPResult:
     """Solve in the increment basis (:mod:`~dosctl.boxqp.polytope_presolve`), map back."""
-    left = None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
-    res = maximize_polytope_qp(inc.H, inc.c, inc.lo, inc.hi, inc.A, inc.b, tol=tol,
-                               max_nodes=max_nodes, time_limit=left, offset=offset)
+    now = time.perf_counter()
+    left = None if time_limit is None else max(1e-3, time_limit - (now - t0))
+    # the increment form is built from validated arrays: no second validation
+    res = _maximize(inc.H, inc.c, inc.lo, inc.hi, inc.A, inc.b, tol_f=tol, max_nodes=max_nodes,
+                    time_limit=left, offset=offset, t0=now, presolve=False)
     x = np.clip(inc.T @ res.x, lov, hiv)
     val = _objective(Hs, cv, x)
     upper = max(res.upper_bound + inc.allowance, val)
@@ -683,22 +685,29 @@ def maximize_polytope_qp(
 def _maximize(
     Hs: FloatArray, cv: FloatArray, lov: FloatArray, hiv: FloatArray, A: FloatArray,
     b: FloatArray, *, tol_f: float, max_nodes: int, time_limit: float | None, offset: float,
-    t0: float
+    t0: float, presolve: bool = True
 ) -> BoxQPResult:
-    """:func:`maximize_polytope_qp` on validated arguments, rows stacked as ``A a <= b``."""
+    """:func:`maximize_polytope_qp` on validated arguments, rows stacked as ``A a <= b``.
+
+    ``presolve=False``: the problem is already a presolved increment form (it is not
+    presolved again, and has no other basis).
+    """
     if A.shape[0] == 0:
         return maximize_box_qp(Hs, cv, lov, hiv, tol=tol_f, max_nodes=max_nodes,
                                time_limit=time_limit, offset=offset)
     # the low-rank search is fastest in increments (a reading's rows on the attack's box),
     # the lifted LP in whichever basis has fewer rows
-    inc = increment_form(Hs, cv, lov, hiv, A, b,
-                         row_fraction=1.0 if LowRank.few(Hs) else ROW_FRACTION)
+    inc = alt = None
+    if presolve:
+        inc = increment_form(Hs, cv, lov, hiv, A, b,
+                             row_fraction=1.0 if LowRank.few(Hs) else ROW_FRACTION)
     if inc is not None:
         return _solve_increments(Hs, cv, lov, hiv, inc, tol=tol_f, max_nodes=max_nodes,
                                  time_limit=time_limit, t0=t0, offset=offset)
     # the other basis, when the rows chain the variables: its root first where it has fewer
     # rows (a smaller lifted LP; it often closes the gap at once), else after this basis's
-    alt = increment_form(Hs, cv, lov, hiv, A, b, row_fraction=1.0)
+    if presolve:
+        alt = increment_form(Hs, cv, lov, hiv, A, b, row_fraction=1.0)
     trial = None
     if alt is not None and alt.A.shape[0] < A.shape[0]:
         trial = _solve_increments(Hs, cv, lov, hiv, alt, tol=tol_f, max_nodes=1,
