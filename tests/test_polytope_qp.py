@@ -501,3 +501,29 @@ def test_ascent_reports_a_stationary_point_only_where_it_is_one() -> None:
             seen += 1
             assert float(z @ Q @ z + q @ z) == pytest.approx(ref.value, rel=1e-7, abs=1e-9)
     assert seen >= 5
+
+
+def test_rlt_bound_is_the_dense_dual_bound_plus_an_allowance() -> None:
+    """The lifted LP's bound by dosctl's arithmetic, block by block: the dual bound
+    ``mu'b + max over the column bounds of (cost - R'mu)'x`` evaluated densely here, plus a
+    non-negative rounding allowance of a few ulps."""
+    import scipy.sparse as sp
+
+    from dosctl.boxqp.polytope_bounds import _rlt_bound
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        ncol = int(rng.integers(3, 40))
+        blocks = [sp.random(int(rng.integers(1, 30)), ncol, density=0.3, format="csr",
+                            random_state=int(rng.integers(1 << 30))) for _ in range(3)]
+        rhs = [rng.normal(size=B.shape[0]) for B in blocks]
+        mu = np.abs(rng.normal(size=sum(B.shape[0] for B in blocks)))
+        cost = rng.normal(size=ncol)
+        lo, hi = -rng.uniform(size=ncol), rng.uniform(size=ncol)
+        R = np.vstack([B.toarray() for B in blocks])
+        red = cost - R.T @ mu
+        dense = float(mu @ np.concatenate(rhs)) + float(np.maximum(red * lo, red * hi).sum())
+        got = _rlt_bound(blocks, rhs, mu, cost, lo, hi)
+        assert got is not None
+        assert dense <= got <= dense + 1e-12 * (1.0 + abs(dense) + float(mu.sum()))
+    assert _rlt_bound(blocks, rhs, mu[:-1], cost, lo, hi) is None  # a short dual

@@ -527,19 +527,27 @@ def _rlt_bound(
     ``f <= mu'rhs + max over the column bounds of (cost - R'mu)'(z, W)``, plus a rounding
     allowance; valid for any ``mu >= 0`` (HiGHS only proposes it).
     """
-    import scipy.sparse as sp
-
-    Rall = sp.vstack(blocks).tocsr() if len(blocks) > 1 else blocks[0]
-    ball = np.concatenate(rhs_all)
-    if mu.shape[0] != Rall.shape[0]:
+    ncol = cost.shape[0]
+    nrow = sum(B.shape[0] for B in blocks)
+    if mu.shape[0] != nrow:
         return None
-    ncol = Rall.shape[1]
-    red = cost - Rall.T @ mu
-    val = float(mu @ ball) + float(np.sum(np.maximum(red * col_lo, red * col_hi)))
     amax = max(1.0, float(np.max(np.abs(np.r_[col_lo, col_hi]))))
-    mag = float(mu @ (abs(Rall) @ np.full(ncol, amax) + np.abs(ball))) + float(
-        np.abs(cost).sum()) * amax
-    return val + 8.0 * _EPS * (ncol + Rall.shape[0] + 4) * mag
+    # block by block, in numpy (scipy's stacking and transposes cost more than the sums)
+    red = cost.copy()
+    val = 0.0
+    mag = float(np.abs(cost).sum()) * amax
+    off = 0
+    for B, rb in zip(blocks, rhs_all, strict=True):
+        k = B.shape[0]
+        mk = mu[off:off + k]
+        off += k
+        rows = np.repeat(np.arange(k), np.diff(B.indptr))
+        red -= np.bincount(B.indices, weights=B.data * mk[rows], minlength=ncol)
+        val += float(mk @ rb)
+        absrow = np.bincount(rows, weights=np.abs(B.data), minlength=k)
+        mag += float(mk @ (absrow * amax + np.abs(rb)))
+    val += float(np.sum(np.maximum(red * col_lo, red * col_hi)))
+    return val + 8.0 * _EPS * (ncol + nrow + 4) * mag
 
 
 def _psd_cuts(
