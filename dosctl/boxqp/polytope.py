@@ -425,15 +425,9 @@ class _PolySolver:
             # first with the smallest products unlifted (within a tenth of the pruning
             # tolerance): a smaller LP; all lifted where that does not prune the node
             slack = UNLIFTED_SLACK * self._atol() if self.best_z is not None else 0.0
+            # (where that does not prune the node, _rlt_lp lifts them in the same model)
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
                              slack=slack, z_ref=self.best_z, refresh=self._refresh)
-            if lifted is not None and lifted[3]:  # some products were left unlifted
-                self._offer_relaxed(lifted[1], search=False)
-                stop = self.best_val + self._atol()
-                if lifted[0] > stop:
-                    # (should the full LP fail, the smaller one's bound still holds)
-                    lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h,
-                                     stop, refresh=self._refresh) or lifted
             if lifted is not None:
                 b, z, score, _ = lifted
                 stop = self.best_val + self._atol()

@@ -264,6 +264,7 @@ def _rlt_lp(
     same = iu == ju
     wl = np.where(same, np.where((li <= 0.0) & (ui >= 0.0), 0.0, wl), wl)
     m = G.shape[0]
+    q0 = q
     q, const, keep = _unlifted(Q, q, lw, up, iu, ju, slack, z_ref)
     # the products of a row with a bound whose pairs are all lifted (the unlifted W_ij are
     # free in their bounds: cuts on them would only chase those columns)
@@ -328,14 +329,18 @@ def _rlt_lp(
     if val is None:  # pragma: no cover - HiGHS returned a short dual
         return None
     x = out[0]
-    if m and val > thr_x:
-        pos = np.zeros((n, n), dtype=np.intp)
-        pos[iu, ju] = widx
-        pos[ju, iu] = widx
-        Gs = sp.csr_matrix(G)
+    pos = np.zeros((n, n), dtype=np.intp)
+    pos[iu, ju] = widx
+    pos[ju, iu] = widx
+    Gs = sp.csr_matrix(G)
+    products_done = False
+    fallback = None
+    for _attempt in range(2):
+        if val <= thr_x:
+            break
         prev = math.inf
-        products_done = deferred = False
-        for _ in range(RLT_ROUNDS):
+        deferred = failed = False
+        for _ in range(RLT_ROUNDS if m else 0):
             if val <= thr_x:
                 break
             if math.isfinite(thr_x) and not deferred and (
@@ -409,14 +414,57 @@ def _rlt_lp(
                       Rn.data)
             blocks.append(Rn)
             rhs_all.append(bn)
-            out = _run(h, ncol)
-            if out is None:
+            out_r = _run(h, ncol)
+            if out_r is None:
+                failed = True
+                break
+            thr_x = max(thr_x, threshold(out_r[0]))
+            out_r, val_r = _validated(h, ncol, out_r, blocks, rhs_all, cost, col_lo, col_hi,
+                                      thr_x)
+            if val_r is None:  # pragma: no cover - HiGHS returned a short dual
+                failed = True
+                break
+            out, val, x = out_r, val_r, out_r[0]
+        if failed:
+            if not _attempt:
                 return None
-            thr_x = max(thr_x, threshold(out[0]))
-            out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, thr_x)
-            if val is None:  # pragma: no cover - HiGHS returned a short dual
-                return None
-            x = out[0]
+            break  # after lifting: the last validated LP's bound holds
+        if keep.all() or val <= thr_x:
+            break
+        # products were left unlifted and the node is not pruned: lift them in this model
+        # (their McCormick rows, their costs, the faces' linear terms out) and go on from its
+        # basis; lifting changes the bound by at most the slack, so this LP would not prune
+        # alone either, and the warm start saves solving it from scratch
+        fallback = (val + const + 8.0 * _EPS * (P + 4) * abs(const), x)
+        miss = np.flatnonzero(~keep)
+        mi, mj, mv, mb, mn = _mccormick_rows(miss, miss, widx, iu, ju, li, ui, lj, uj, 0)
+        Rm = sp.csr_matrix((np.concatenate(mv), (np.concatenate(mi), np.concatenate(mj))),
+                           shape=(mn, ncol))
+        bm = np.concatenate(mb)
+        cost = np.r_[q0, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
+        h.changeColsCost(ncol, np.arange(ncol, dtype=np.int32), cost)
+        h.addRows(mn, np.full(mn, -highspy.kHighsInf), bm, Rm.nnz,
+                  Rm.indptr[:-1].astype(np.int32), Rm.indices.astype(np.int32), Rm.data)
+        blocks.append(Rm)
+        rhs_all.append(bm)
+        stop += const
+        thr_x += const
+        const = 0.0
+        keep = np.ones(P, dtype=bool)
+        usable = np.ones((m, n), dtype=bool)
+        out_l = _run(h, ncol)
+        if out_l is None:
+            break
+        thr_x = max(thr_x, threshold(out_l[0]))
+        out_l, val_l = _validated(h, ncol, out_l, blocks, rhs_all, cost, col_lo, col_hi, thr_x)
+        if val_l is None:  # pragma: no cover - HiGHS returned a short dual
+            break
+        out, val, x = out_l, val_l, out_l[0]
+        fallback = None
+    if fallback is not None:  # the lifted LP failed: the smaller LP's bound still holds
+        val, x = fallback[0], fallback[1]
+        z = np.clip(x[:n], lw, up)
+        return val, z, np.zeros(n), True
     z = np.clip(x[:n], lw, up)
     W = x[n:]
     err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
