@@ -38,8 +38,9 @@ On the attack problems the root usually closes the gap.  If that LP fails, the n
 back to the separable bound below.  The smallest products (whose over-estimation on the node
 box sums to a tenth of the pruning tolerance: most of a TCP-like attack QP's, which decay
 along the horizon) are first left unlifted, each replaced by its McCormick face nearest the
-incumbent, a linear over-estimator; where that smaller LP does not prune the node, it is
-solved again with every product lifted.
+incumbent, a linear over-estimator; where that smaller LP does not prune the node, the
+products are lifted in the same LP model (their rows and costs added, warm-started) and the
+cut rounds go on.
 
 **Fallback bound.**  On a node box ``[l, u]`` every product ``2 Q_ij z_i z_j`` is
 over-estimated by a convex combination (multiplier :math:`\lambda_{ij} \in [0, 1]`) of the two

@@ -240,7 +240,10 @@ def _rlt_lp(
     Its ``W_ij`` keeps its column (the semidefinite and triangle cuts use it) but loses its
     cost and McCormick rows, and the products of rows with bounds are cut only where every
     pair they need is lifted; a round whose violated products all need unlifted pairs ends
-    the rounds (the caller then lifts every product).
+    the rounds.  Where the node is then not pruned, every product is lifted in the same
+    HiGHS model (the left-out McCormick rows added, the costs restored, the faces' linear
+    terms removed) and the rounds go on from its basis; should that LP fail, the smaller
+    LP's bound is returned (the last element True).
     On the attack QPs of a TCP-like protocol most products are tiny (a 60-variable
     running-mean instance: 436 of 1,830 products above ``1e-9`` of the largest), and the LP
     is that much smaller.
@@ -365,7 +368,7 @@ def _rlt_lp(
             skipped = int(np.count_nonzero(viol_lo) + np.count_nonzero(viol_up)) - (
                 sel_lo.shape[0] + sel_up.shape[0])
             if skipped and sel_lo.shape[0] + sel_up.shape[0] == 0:
-                # every violated product needs unlifted pairs: the caller lifts them all
+                # every violated product needs unlifted pairs: lift them (below)
                 break
             psd = tri = None
             # the products of rows with bounds first: sparse rows that alone close most roots
