@@ -670,8 +670,7 @@ def maximize_polytope_qp(
     A = np.vstack([Au, Ae, -Ae])
     b = np.r_[bu, be, -be]
     # one BLAS thread for the whole solve, the change of basis included: on matrices of a few
-    # dozen rows a second thread only doubles the CPU time (a 22-variable instance: 16.6 ms
-    # of CPU in 8.7 ms of wall time, 7.7 ms of both with one thread)
+    # dozen rows a second thread only adds CPU time (docs/benchmarks.md: OpenBLAS's worker)
     with _single_thread_blas():
         return _maximize(Hs, cv, lov, hiv, A, b, tol_f=tol_f, max_nodes=max_nodes,
                          time_limit=time_limit, offset=offset, t0=t0)
