@@ -424,9 +424,9 @@ class _PolySolver:
         if RLT:
             stop = self.best_val + self._atol() if self.best_z is not None else -math.inf
             # first with the smallest products unlifted (within a tenth of the pruning
-            # tolerance): a smaller LP; all lifted where that does not prune the node
+            # tolerance): a smaller LP; where that does not prune the node, _rlt_lp lifts
+            # them all in the same model
             slack = UNLIFTED_SLACK * self._atol() if self.best_z is not None else 0.0
-            # (where that does not prune the node, _rlt_lp lifts them in the same model)
             lifted = _rlt_lp(self.Q, self.q, self.G, self.g, lw, up, self.h, stop,
                              slack=slack, z_ref=self.best_z, refresh=self._refresh)
             if lifted is not None:

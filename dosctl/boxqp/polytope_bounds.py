@@ -254,7 +254,6 @@ def _rlt_lp(
     larger of ``stop`` and that threshold (with a poor incumbent at the root, ``stop`` alone
     ends the rounds by tailing off before the LP has found the optimum).
     """
-    import highspy
     import scipy.sparse as sp
 
     n = lw.shape[0]
@@ -299,17 +298,11 @@ def _rlt_lp(
         rhs.append(g.copy())
         nrow += m
     ncol = n + P
-    R = sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows_i), np.concatenate(rows_j))),
-        shape=(nrow, ncol),
-    )
+    R = _csr(rows_i, rows_j, vals, nrow, ncol)
     b = np.concatenate(rhs)
     R_rest: Any = None
     if rest[4]:
-        R_rest = sp.csr_matrix(
-            (np.concatenate(rest[2]), (np.concatenate(rest[0]), np.concatenate(rest[1]))),
-            shape=(rest[4], ncol))
-        b_rest = np.concatenate(rest[3])
+        R_rest, b_rest = _csr(*rest[:3], rest[4], ncol), np.concatenate(rest[3])
     stop -= const
 
     def threshold(x: FloatArray) -> float:
@@ -328,19 +321,31 @@ def _rlt_lp(
     blocks = [R]
     rhs_all = [b]
     thr_x = threshold(out[0])
-    out, val = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, thr_x)
-    if val is None:  # pragma: no cover - HiGHS returned a short dual
+    out, val0 = _validated(h, ncol, out, blocks, rhs_all, cost, col_lo, col_hi, thr_x)
+    if val0 is None:  # pragma: no cover - HiGHS returned a short dual
         return None
+    val: float = val0
     x = out[0]
-    pos = np.zeros((n, n), dtype=np.intp)
-    pos[iu, ju] = widx
-    pos[ju, iu] = widx
-    Gs = sp.csr_matrix(G)
+
+    def result() -> tuple[float, FloatArray, FloatArray, bool]:
+        # the bound with the unlifted faces' constant, the point, the branching scores
+        zr = np.clip(x[:n], lw, up)
+        err = np.abs(cost[n:]) * np.abs(x[n:] - zr[iu] * zr[ju])
+        return (val + const + 8.0 * _EPS * (P + 4) * abs(const), zr,
+                _scatter(iu, ju, err, err, n), not keep.all())
+
+    pos: Any = None
+    Gs: Any = None
     products_done = False
     fallback = None
     for _attempt in range(2):
         if val <= thr_x:
             break
+        if pos is None and m:  # the cut rounds' index data, only where they run
+            pos = np.zeros((n, n), dtype=np.intp)
+            pos[iu, ju] = widx
+            pos[ju, iu] = widx
+            Gs = sp.csr_matrix(G)
         prev = math.inf
         deferred = failed = False
         for _ in range(RLT_ROUNDS if m else 0):
@@ -412,9 +417,7 @@ def _rlt_lp(
             Rn = sp.vstack(new_rows).tocsr()
             Rn.sum_duplicates()
             bn = np.concatenate(new_rhs)
-            h.addRows(Rn.shape[0], np.full(Rn.shape[0], -highspy.kHighsInf), bn,
-                      Rn.nnz, Rn.indptr[:-1].astype(np.int32), Rn.indices.astype(np.int32),
-                      Rn.data)
+            _add_rows(h, Rn, bn)
             blocks.append(Rn)
             rhs_all.append(bn)
             out_r = _run(h, ncol)
@@ -438,16 +441,13 @@ def _rlt_lp(
         # (their McCormick rows, their costs, the faces' linear terms out) and go on from its
         # basis; lifting changes the bound by at most the slack, so this LP would not prune
         # alone either, and the warm start saves solving it from scratch
-        fallback = (val + const + 8.0 * _EPS * (P + 4) * abs(const), x)
+        fallback = result()
         miss = np.flatnonzero(~keep)
         mi, mj, mv, mb, mn = _mccormick_rows(miss, miss, widx, iu, ju, li, ui, lj, uj, 0)
-        Rm = sp.csr_matrix((np.concatenate(mv), (np.concatenate(mi), np.concatenate(mj))),
-                           shape=(mn, ncol))
-        bm = np.concatenate(mb)
+        Rm, bm = _csr(mi, mj, mv, mn, ncol), np.concatenate(mb)
         cost = np.r_[q0, np.where(same, np.diag(Q)[iu], 2.0 * Q[iu, ju])]
         h.changeColsCost(ncol, np.arange(ncol, dtype=np.int32), cost)
-        h.addRows(mn, np.full(mn, -highspy.kHighsInf), bm, Rm.nnz,
-                  Rm.indptr[:-1].astype(np.int32), Rm.indices.astype(np.int32), Rm.data)
+        _add_rows(h, Rm, bm)
         blocks.append(Rm)
         rhs_all.append(bm)
         stop += const
@@ -464,15 +464,24 @@ def _rlt_lp(
             break
         out, val, x = out_l, val_l, out_l[0]
         fallback = None
-    if fallback is not None:  # the lifted LP failed: the smaller LP's bound still holds
-        val, x = fallback[0], fallback[1]
-        z = np.clip(x[:n], lw, up)
-        return val, z, np.zeros(n), True
-    z = np.clip(x[:n], lw, up)
-    W = x[n:]
-    err = np.abs(cost[n:]) * np.abs(W - z[iu] * z[ju])
-    score = _scatter(iu, ju, err, err, n)
-    return val + const + 8.0 * _EPS * (P + 4) * abs(const), z, score, not keep.all()
+    # should the lifted LP have failed, the smaller LP's result still holds
+    return fallback if fallback is not None else result()
+
+
+def _csr(rows: list[Any], cols: list[Any], vals: list[Any], nrow: int, ncol: int) -> Any:
+    """A CSR matrix from lists of triplet arrays (duplicates summed)."""
+    import scipy.sparse as sp
+
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(nrow, ncol))
+
+
+def _add_rows(h: Any, R: Any, b: FloatArray) -> None:
+    """Append the rows ``R x <= b`` (CSR) to the model held by ``h``."""
+    import highspy
+
+    h.addRows(R.shape[0], np.full(R.shape[0], -highspy.kHighsInf), b, R.nnz,
+              R.indptr[:-1].astype(np.int32), R.indices.astype(np.int32), R.data)
 
 
 def _mccormick_rows(
