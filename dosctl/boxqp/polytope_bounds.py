@@ -717,9 +717,7 @@ def _triangle_cuts(
         cols_ += [pos[p, q], q, p]
         vals_ += [s_, -s_ * lw[p], -s_ * lw[q]]
         const += s_ * lw[p] * lw[q]
-    R = sp.csr_matrix((np.concatenate(vals_), (np.concatenate(rows_), np.concatenate(cols_))),
-                      shape=(k, ncol))
-    R.sum_duplicates()
+    R = _csr(rows_, cols_, vals_, k, ncol)
     rhs = _TRI_RHS[kind] - const
     scale = np.maximum(abs(R).max(axis=1).toarray().ravel(), np.abs(rhs))
     scale = np.where(scale > 0.0, scale, 1.0)
